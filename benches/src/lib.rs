@@ -1,0 +1,1 @@
+//! Shared support for the criterion benchmarks: fixed-seed inputs built once.

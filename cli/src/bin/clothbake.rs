@@ -1,0 +1,24 @@
+//! `clothbake`: bakes a weave into a `.ctab` table, and the tools around it.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Bake the light transport of a woven cell into a `.ctab` table file.
+#[derive(Parser, Debug)]
+#[command(version, about, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => Err(cloth_cli::UsageError("nothing to do: see clothbake --help".into()).into()),
+    };
+    cloth_cli::finish("clothbake", result)
+}
