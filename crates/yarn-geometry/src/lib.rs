@@ -2,4 +2,40 @@
 //!
 //! Weave matrix -> periodic yarn centre lines with crimp -> tubes triangulated after the
 //! paper (a polygon in the bisector plane at each control point) with smooth normals, the
-//! `(u, v)` surface parametrisation and its constant-time inverse, and local frames.
+//! `(u, v)` surface parametrisation and its constant-time inverse, and local frames
+//! (ALGORITHM.md sections 1-5).
+//!
+//! ```
+//! use glam::Vec2;
+//! use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+//!
+//! let yarn = YarnShape { radius: 0.2, sides: 8, segment: Segment::PerCrossing(8) };
+//! let plain = CellParams::uniform(vec![vec![1, 0], vec![0, 1]], 1.0, yarn);
+//! let cell = Cell::build(&plain)?;
+//! assert_eq!(cell.period, Vec2::new(2.0, 2.0));
+//! assert_eq!(cell.yarns.len(), 4);
+//!
+//! // Surface coordinates -> triangle and barycentrics -> point, frame and back.
+//! let tube = &cell.yarns[0].tube;
+//! let uv = Vec2::new(0.3, 0.7 * tube.y_length());
+//! let point = tube.uv_to_point(uv);
+//! assert!((point.uv - uv).length() < 1e-5);
+//! assert!(point.frame.z.dot(point.frame.x.cross(point.frame.y)) > 0.999);
+//! # Ok::<(), yarn_geometry::GeometryError>(())
+//! ```
+
+mod cell;
+mod centerline;
+mod error;
+mod frame;
+mod obj;
+mod param;
+mod params;
+mod tube;
+
+pub use cell::{Cell, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir};
+pub use error::GeometryError;
+pub use frame::Frame;
+pub use param::SurfacePoint;
+pub use params::{CellParams, Layers, Segment, YarnShape};
+pub use tube::Tube;

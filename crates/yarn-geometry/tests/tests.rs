@@ -1,1 +1,13 @@
 //! Integration tests of this crate.
+
+mod support;
+
+mod clearance;
+mod errors;
+mod frames;
+mod obj;
+mod param;
+mod periodic;
+mod random;
+mod topology;
+mod two_flat;

@@ -1,0 +1,307 @@
+//! The weave cell: every yarn of one repeat as a periodic tube (ALGORITHM.md sections 1-2).
+
+use std::fmt;
+
+use glam::{DVec3, Vec2, Vec3};
+
+use crate::centerline::Profile;
+use crate::{CellParams, GeometryError, Layers, Segment, Tube, YarnShape};
+
+/// Largest accepted number of polygon sides per ring.
+pub const MAX_SIDES: u32 = 256;
+/// Largest accepted number of centre-line segments per yarn and period.
+pub const MAX_SEGMENTS: u32 = 1 << 16;
+
+/// Which way a yarn runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum YarnDir {
+    /// Along `+y`; one per column of the matrix (an end).
+    Warp,
+    /// Along `+x`; one per row of the matrix (a pick).
+    Weft,
+}
+
+impl fmt::Display for YarnDir {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            YarnDir::Warp => "warp end",
+            YarnDir::Weft => "weft pick",
+        })
+    }
+}
+
+/// One yarn of the cell: which thread it is and its tube.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Yarn {
+    /// Warp or weft.
+    pub dir: YarnDir,
+    /// End index (warp) or pick index (weft).
+    pub index: usize,
+    /// Index into the yarn types it was built from.
+    pub yarn_type: usize,
+    /// Tube radius `R`.
+    pub radius: f32,
+    /// The triangulated tube; its polyline starts at `y = 0` (warp) or `x = 0` (weft).
+    pub tube: Tube,
+}
+
+impl Yarn {
+    /// The exact shift between the tube's end ring and start ring: `(0, H, 0)` for warp,
+    /// `(W, 0, 0)` for weft, with `period = (W, H)`.
+    pub fn period_shift(&self, period: Vec2) -> Vec3 {
+        match self.dir {
+            YarnDir::Warp => Vec3::new(0.0, period.y, 0.0),
+            YarnDir::Weft => Vec3::new(period.x, 0.0, 0.0),
+        }
+    }
+}
+
+/// One repeat of the weave: warp ends `0..n_ends` then weft picks `0..n_picks`, each a tube
+/// whose copies shifted by the period tile the cloth without gaps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    /// `(W, H)`: the cell is `[0, W) x [0, H)`.
+    pub period: Vec2,
+    /// Warp yarns first, then weft yarns.
+    pub yarns: Vec<Yarn>,
+    /// Lowest and highest z over all vertices (for bounding the tiling).
+    pub z_range: (f32, f32),
+}
+
+fn positive(what: impl FnOnce() -> String, value: f32) -> Result<(), GeometryError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(GeometryError::NonPositive {
+            what: what(),
+            value,
+        })
+    }
+}
+
+/// The matrix's `(n_picks, n_ends)` after checking its shape and values.
+fn check_matrix(matrix: &[Vec<u8>]) -> Result<(usize, usize), GeometryError> {
+    let rows = matrix.len();
+    let cols = matrix.first().map_or(0, Vec::len);
+    if rows == 0 || cols == 0 {
+        return Err(GeometryError::EmptyMatrix { rows, cols });
+    }
+    for (row, r) in matrix.iter().enumerate() {
+        if r.len() != cols {
+            return Err(GeometryError::RaggedRow {
+                row,
+                len: r.len(),
+                expected: cols,
+            });
+        }
+        if let Some(col) = r.iter().position(|&x| x > 1) {
+            return Err(GeometryError::MatrixValue {
+                row,
+                col,
+                value: r[col],
+            });
+        }
+    }
+    Ok((rows, cols))
+}
+
+fn check_shape(yarn_type: usize, shape: &YarnShape) -> Result<(), GeometryError> {
+    positive(|| format!("yarn type {yarn_type}: radius"), shape.radius)?;
+    if !(3..=MAX_SIDES).contains(&shape.sides) {
+        return Err(GeometryError::Sides {
+            yarn_type,
+            sides: shape.sides,
+            max: MAX_SIDES,
+        });
+    }
+    match shape.segment {
+        Segment::Length(l) => positive(|| format!("yarn type {yarn_type}: segment length"), l),
+        Segment::PerCrossing(0) => Err(GeometryError::ZeroSegmentsPerCrossing { yarn_type }),
+        Segment::PerCrossing(_) => Ok(()),
+    }
+}
+
+/// The yarn types of one direction's threads, each checked to exist and to fit its spacing.
+fn thread_shapes<'a>(
+    dir: YarnDir,
+    types: &'a [YarnShape],
+    of_thread: &[usize],
+    count: usize,
+    spacing: f32,
+) -> Result<Vec<&'a YarnShape>, GeometryError> {
+    if of_thread.len() != count {
+        return Err(GeometryError::YarnCount {
+            dir,
+            expected: count,
+            got: of_thread.len(),
+        });
+    }
+    of_thread
+        .iter()
+        .enumerate()
+        .map(|(index, &yarn_type)| {
+            let shape = types.get(yarn_type).ok_or(GeometryError::UnknownYarnType {
+                dir,
+                index,
+                yarn_type,
+                count: types.len(),
+            })?;
+            if 2.0 * shape.radius > spacing {
+                return Err(GeometryError::TooThick {
+                    dir,
+                    index,
+                    diameter: 2.0 * shape.radius,
+                    spacing,
+                });
+            }
+            Ok(shape)
+        })
+        .collect()
+}
+
+/// Segments per period for a yarn crossing `crossings` threads along `profile`.
+fn segment_count(
+    dir: YarnDir,
+    index: usize,
+    shape: &YarnShape,
+    profile: &Profile,
+) -> Result<usize, GeometryError> {
+    let count = match shape.segment {
+        Segment::Length(l) => (profile.arc_length() / f64::from(l)).round().max(1.0),
+        Segment::PerCrossing(m) => f64::from(m) * profile.heights.len() as f64,
+    };
+    if count > f64::from(MAX_SEGMENTS) {
+        return Err(GeometryError::TooManySegments {
+            dir,
+            index,
+            count: count.min(u64::MAX as f64) as u64,
+            max: MAX_SEGMENTS,
+        });
+    }
+    Ok(count as usize)
+}
+
+impl Cell {
+    /// Builds the cell's yarns: centre lines with crimp, resampled to equal segments, and
+    /// their tubes. Rejects inconsistent or impossible parameters with the numbers at fault.
+    pub fn build(p: &CellParams) -> Result<Cell, GeometryError> {
+        let (n_picks, n_ends) = check_matrix(&p.matrix)?;
+        positive(|| "warp spacing".into(), p.warp_spacing)?;
+        positive(|| "weft spacing".into(), p.weft_spacing)?;
+        if !(p.crimp.is_finite() && p.crimp >= 1.0) {
+            return Err(GeometryError::CrimpBelowOne(p.crimp));
+        }
+        if !(0.0..=1.0).contains(&p.crimp_balance) {
+            return Err(GeometryError::CrimpBalance(p.crimp_balance));
+        }
+        for (i, shape) in p.yarn_types.iter().enumerate() {
+            check_shape(i, shape)?;
+        }
+        let warp = thread_shapes(
+            YarnDir::Warp,
+            &p.yarn_types,
+            &p.warp_yarn,
+            n_ends,
+            p.warp_spacing,
+        )?;
+        let weft = thread_shapes(
+            YarnDir::Weft,
+            &p.yarn_types,
+            &p.weft_yarn,
+            n_picks,
+            p.weft_spacing,
+        )?;
+
+        let crimp = f64::from(p.crimp);
+        let share = f64::from(p.crimp_balance);
+        let r_warp: Vec<f64> = warp.iter().map(|s| f64::from(s.radius)).collect();
+        let r_weft: Vec<f64> = weft.iter().map(|s| f64::from(s.radius)).collect();
+        let max_warp = r_warp.iter().copied().fold(0.0, f64::max);
+        let max_weft = r_weft.iter().copied().fold(0.0, f64::max);
+        // Height of warp end i over pick j (and, negated, of pick j under end i) where they
+        // cross; two flat layers keep every warp clear of the thickest weft and vice versa.
+        let warp_height = |i: usize, j: usize| match p.layers {
+            Layers::Interlaced => {
+                let h = share * crimp * (r_warp[i] + r_weft[j]);
+                if p.matrix[j][i] == 1 { h } else { -h }
+            }
+            Layers::TwoFlat => share * crimp * (r_warp[i] + max_weft),
+        };
+        let weft_height = |i: usize, j: usize| match p.layers {
+            Layers::Interlaced => {
+                let h = (1.0 - share) * crimp * (r_warp[i] + r_weft[j]);
+                if p.matrix[j][i] == 1 { -h } else { h }
+            }
+            Layers::TwoFlat => -(1.0 - share) * crimp * (max_warp + r_weft[j]),
+        };
+
+        let (w, h) = (f64::from(p.warp_spacing), f64::from(p.weft_spacing));
+        let mut yarns = Vec::with_capacity(n_ends + n_picks);
+        for (i, shape) in warp.iter().enumerate() {
+            let profile = Profile {
+                pitch: h,
+                heights: (0..n_picks).map(|j| warp_height(i, j)).collect(),
+            };
+            let x = (i as f64 + 0.5) * w;
+            let n = segment_count(YarnDir::Warp, i, shape, &profile)?;
+            let line = profile.resample(n);
+            let points: Vec<DVec3> = line
+                .points
+                .iter()
+                .map(|&[a, z]| DVec3::new(x, a, z))
+                .collect();
+            yarns.push(Yarn {
+                dir: YarnDir::Warp,
+                index: i,
+                yarn_type: p.warp_yarn[i],
+                radius: shape.radius,
+                tube: Tube::around(&points, line.chord, r_warp[i], shape.sides),
+            });
+        }
+        for (j, shape) in weft.iter().enumerate() {
+            let profile = Profile {
+                pitch: w,
+                heights: (0..n_ends).map(|i| weft_height(i, j)).collect(),
+            };
+            let y = (j as f64 + 0.5) * h;
+            let n = segment_count(YarnDir::Weft, j, shape, &profile)?;
+            let line = profile.resample(n);
+            let points: Vec<DVec3> = line
+                .points
+                .iter()
+                .map(|&[a, z]| DVec3::new(a, y, z))
+                .collect();
+            yarns.push(Yarn {
+                dir: YarnDir::Weft,
+                index: j,
+                yarn_type: p.weft_yarn[j],
+                radius: shape.radius,
+                tube: Tube::around(&points, line.chord, r_weft[j], shape.sides),
+            });
+        }
+        let period = Vec2::new((w * n_ends as f64) as f32, (h * n_picks as f64) as f32);
+        Ok(Cell::from_parts(period, yarns))
+    }
+
+    /// A cell from already built yarns (the renderer rebuilds them from a table); computes
+    /// `z_range`, `(0, 0)` if there are no vertices.
+    pub fn from_parts(period: Vec2, yarns: Vec<Yarn>) -> Cell {
+        let z_range = yarns
+            .iter()
+            .flat_map(|y| y.tube.positions.iter().map(|p| p.z))
+            .fold(None, |acc: Option<(f32, f32)>, z| {
+                Some(acc.map_or((z, z), |(lo, hi)| (lo.min(z), hi.max(z))))
+            })
+            .unwrap_or((0.0, 0.0));
+        Cell {
+            period,
+            yarns,
+            z_range,
+        }
+    }
+
+    /// Triangles over all yarns.
+    pub fn triangle_count(&self) -> usize {
+        self.yarns.iter().map(|y| y.tube.triangle_count()).sum()
+    }
+}

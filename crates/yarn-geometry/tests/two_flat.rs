@@ -1,0 +1,61 @@
+//! The paper's first model: two flat layers of straight yarns, all warp above all weft.
+
+use crate::support::{check_cell, clearance, presets, shape};
+use glam::Vec3;
+use yarn_geometry::{Cell, CellParams, Layers, YarnDir};
+
+#[test]
+fn two_flat_layers_are_straight_and_stacked() {
+    for (name, m) in presets() {
+        let p = CellParams {
+            layers: Layers::TwoFlat,
+            ..CellParams::uniform(m, 1.0, shape())
+        };
+        let cell = Cell::build(&p).unwrap();
+        check_cell(name, &cell);
+        for yarn in &cell.yarns {
+            let (z, axis) = match yarn.dir {
+                YarnDir::Warp => (0.2, Vec3::Y),
+                YarnDir::Weft => (-0.2, Vec3::X),
+            };
+            assert!(
+                yarn.tube.centers.iter().all(|c| (c.z - z).abs() < 1e-7),
+                "{name}"
+            );
+            assert!(
+                yarn.tube
+                    .tangents
+                    .iter()
+                    .all(|&t| (t - axis).length() < 1e-6)
+            );
+        }
+        let (pt, seg) = clearance(&cell);
+        assert!(
+            (pt - 1.0).abs() < 1e-6 && (seg - 1.0).abs() < 1e-6,
+            "{name}: {pt} {seg}"
+        );
+    }
+}
+
+#[test]
+fn two_flat_layers_clear_the_thickest_yarn() {
+    let mut p = CellParams {
+        layers: Layers::TwoFlat,
+        crimp: 1.2,
+        ..CellParams::uniform(
+            vec![vec![1, 0, 0], vec![0, 1, 0], vec![0, 0, 1]],
+            1.0,
+            shape(),
+        )
+    };
+    p.yarn_types.push(yarn_geometry::YarnShape {
+        radius: 0.35,
+        ..shape()
+    });
+    p.warp_yarn[1] = 1;
+    p.weft_yarn[2] = 1;
+    let cell = Cell::build(&p).unwrap();
+    check_cell("two-flat mixed", &cell);
+    let (pt, _) = clearance(&cell);
+    assert!(pt >= 1.2 - 1e-6, "clearance ratio {pt}");
+}
