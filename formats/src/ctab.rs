@@ -1,0 +1,29 @@
+//! The `.ctab` table file: the baked light transport of one weave cell, its geometry and
+//! optics, low-rank and quantised. `formats/docs/ctab.md` specifies the bytes.
+//!
+//! The bake fills a [`CtabContents`] and calls [`write_atomic`]; the renderer opens the file
+//! with [`MappedCtab::open`], which validates it once, and then looks values up with
+//! [`Ctab::eval`] and [`Ctab::brdf`] without further checks.
+
+mod contents;
+mod error;
+mod grid;
+mod layout;
+mod lookup;
+mod quantize;
+mod reader;
+mod writer;
+
+pub use contents::{
+    BakeSettings, CellInfo, CtabContents, Figures, LowRankTable, Meta, SurfaceGrid, TableFigures,
+    Yarn, YarnDirection, YarnOptics,
+};
+pub use error::CtabError;
+pub use grid::DirGrid;
+pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
+pub use quantize::{
+    Codes, Encoding, QuantizedArray, ValueError, column_scales, dequantize, quantize,
+    quantize_with, value_error,
+};
+pub use reader::{Ctab, MappedCtab, SectionInfo, YarnTypeView, YarnView};
+pub use writer::{reseal_checksums, to_bytes, write_atomic};

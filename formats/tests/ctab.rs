@@ -1,0 +1,699 @@
+//! The `.ctab` file: round trips, the committed golden file, rejection of every truncation and
+//! every corrupted header byte, random mutations, lookups against brute force, atomic writes.
+
+use std::path::{Path, PathBuf};
+
+use cloth_formats::{
+    BakeSettings, CellInfo, Ctab, CtabContents, CtabError, DirGrid, Encoding, Figures,
+    LowRankTable, MappedCtab, Meta, SurfaceGrid, Table, TableFigures, Yarn, YarnDirection,
+    YarnOptics, reseal_checksums, to_bytes, write_atomic,
+};
+
+/// A smooth bump in [0, 1] from rational arithmetic only, so the golden bytes do not depend
+/// on the platform's libm.
+fn bump(t: f32) -> f32 {
+    let f = t - t.floor();
+    4.0 * f * (1.0 - f)
+}
+
+fn yarn(
+    direction: YarnDirection,
+    index: u32,
+    yarn_type: u32,
+    n_sides: u32,
+    n_rings: u32,
+    surface: SurfaceGrid,
+) -> Yarn {
+    let radius = 0.2;
+    let s_length = 0.5;
+    let (rings, sides) = (n_rings as usize + 1, n_sides as usize + 1);
+    let mut centers = Vec::with_capacity(rings);
+    let mut tangents = Vec::with_capacity(rings);
+    let mut positions = Vec::with_capacity(rings * sides);
+    let mut normals = Vec::with_capacity(rings * sides);
+    for k in 0..rings {
+        let along = k as f32 * s_length;
+        let z = 0.1 * (bump(k as f32 / n_rings as f32) - 0.5);
+        let c = match direction {
+            YarnDirection::Warp => [0.5 + index as f32, along, z],
+            YarnDirection::Weft => [along, 0.5 + index as f32, -z],
+        };
+        centers.push(c);
+        tangents.push(match direction {
+            YarnDirection::Warp => [0.0, 1.0, 0.0],
+            YarnDirection::Weft => [1.0, 0.0, 0.0],
+        });
+        for s in 0..sides {
+            // A polygon on the unit square's border: rational, platform independent.
+            let t = s as f32 / n_sides as f32;
+            let (a, b) = (1.0 - 2.0 * bump(t * 0.5), 2.0 * t - 1.0);
+            let len = (a * a + b * b).sqrt();
+            let n = match direction {
+                YarnDirection::Warp => [b / len, 0.0, a / len],
+                YarnDirection::Weft => [0.0, b / len, a / len],
+            };
+            positions.push([
+                c[0] + radius * n[0],
+                c[1] + radius * n[1],
+                c[2] + radius * n[2],
+            ]);
+            normals.push(n);
+        }
+    }
+    Yarn {
+        direction,
+        index,
+        yarn_type,
+        n_sides,
+        n_rings,
+        s_length,
+        radius,
+        surface,
+        centers,
+        tangents,
+        positions,
+        normals,
+    }
+}
+
+fn low_rank(
+    rank: u32,
+    encoding: Encoding,
+    yarns: &[Yarn],
+    n_light: usize,
+    n_view: usize,
+    seed: f32,
+) -> LowRankTable {
+    let basis = (0..rank as usize)
+        .flat_map(|k| {
+            (0..n_light).map(move |l| {
+                if k == 0 {
+                    0.5
+                } else {
+                    bump((l * (k + 1)) as f32 / n_light as f32) - 0.5
+                }
+            })
+        })
+        .collect();
+    let coef = yarns
+        .iter()
+        .map(|y| {
+            let n = y.surface.n_u as usize * y.surface.n_v as usize * n_view;
+            (0..n)
+                .flat_map(|e| {
+                    (0..rank as usize).flat_map(move |k| {
+                        (0..3).map(move |c| {
+                            let m = 1.0 / ((k + 1) * (k + 1)) as f32;
+                            let t = e as f32 * 0.071 + c as f32 * 0.3 + k as f32 * 0.17 + seed;
+                            if k == 0 {
+                                m * (1.0 + bump(t))
+                            } else {
+                                m * (bump(t) - 0.5)
+                            }
+                        })
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    LowRankTable {
+        rank,
+        encoding,
+        basis,
+        coef,
+    }
+}
+
+/// The contents of `testdata/golden/small.ctab`: two yarns of two types, small grids, L2 in
+/// 8-bit and L3 in 16-bit blocks. Changing this function changes the golden file.
+pub fn small_contents() -> CtabContents {
+    let light_grid = DirGrid::new(3, 4);
+    let view_grid = DirGrid::new(2, 4);
+    let yarns = vec![
+        yarn(
+            YarnDirection::Warp,
+            0,
+            0,
+            4,
+            3,
+            SurfaceGrid { n_u: 2, n_v: 3 },
+        ),
+        yarn(
+            YarnDirection::Weft,
+            0,
+            1,
+            3,
+            2,
+            SurfaceGrid { n_u: 3, n_v: 2 },
+        ),
+    ];
+    let (n_light, n_view) = (light_grid.len(), view_grid.len());
+    let optics = |tau: f32, albedo: [f32; 3]| YarnOptics {
+        radius: 0.2,
+        tau,
+        albedo,
+        g: 0.0,
+        kd: 0.3,
+        ks: 0.1,
+        exponent: 20.0,
+        rho_s: (0..5).map(|i| 0.1 + 0.02 * i as f32).collect(),
+    };
+    let brdf = (0..n_light * n_view * 3)
+        .map(|i| 0.05 + 0.1 * bump(i as f32 / 37.0))
+        .collect();
+    let mut stage_seconds = std::collections::BTreeMap::new();
+    stage_seconds.insert("f".to_string(), 1.5);
+    CtabContents {
+        meta: Meta {
+            generator: "cloth-formats golden".into(),
+            source_hash: 0x0123_4567_89ab_cdef,
+            settings: BakeSettings {
+                photons: 1000,
+                seed: 7,
+                neighbour_radius: 1,
+                bounces: 1,
+                indirect_reflection: false,
+            },
+            figures: Figures {
+                f_energy_lost: Some(0.015625),
+                l2: TableFigures {
+                    rank_truncation_rms_rel: Some(0.25),
+                    quant_rms_rel: Some(0.5),
+                    quant_max_rel: None,
+                },
+                l3: TableFigures::default(),
+                stage_seconds,
+            },
+        },
+        light_grid,
+        view_grid,
+        cell: CellInfo {
+            period: [1.0, 1.5],
+            z_range: [-0.3, 0.3],
+            neighbour_radius: 1,
+        },
+        l2: low_rank(2, Encoding::Block8, &yarns, n_light, n_view, 0.0),
+        l3: low_rank(3, Encoding::Block16, &yarns, n_light, n_view, 0.4),
+        yarns,
+        yarn_types: vec![optics(4.0, [0.9, 0.5, 0.2]), optics(2.0, [0.3, 0.6, 0.9])],
+        brdf,
+    }
+}
+
+fn golden_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab")
+}
+
+fn small_bytes() -> Vec<u8> {
+    to_bytes(&small_contents()).expect("golden contents are valid")
+}
+
+fn with_encoding(mut c: CtabContents, e: Encoding) -> CtabContents {
+    c.l2.encoding = e;
+    c.l3.encoding = e;
+    c
+}
+
+#[test]
+fn f32_round_trip_is_exact() {
+    let c = with_encoding(small_contents(), Encoding::F32);
+    let bytes = to_bytes(&c).unwrap();
+    assert_eq!(Ctab::from_bytes(&bytes).unwrap().contents(), c);
+}
+
+#[test]
+fn quantised_round_trip_is_exact_except_coefficients() {
+    let c = small_contents();
+    let bytes = small_bytes();
+    let back = Ctab::from_bytes(&bytes).unwrap().contents();
+    let mut exact = back.clone();
+    exact.l2.coef = c.l2.coef.clone();
+    exact.l3.coef = c.l3.coef.clone();
+    assert_eq!(exact, c);
+    for (t, tol) in [(&back.l2, c.l2.clone()), (&back.l3, c.l3.clone())].map(|(b, o)| {
+        let tol = if o.encoding == Encoding::Block8 {
+            1.5e-2
+        } else {
+            1e-4
+        };
+        ((b.clone(), o), tol)
+    }) {
+        let (b, o) = t;
+        for (by, oy) in b.coef.iter().zip(&o.coef) {
+            let max = oy.iter().fold(0f32, |m, x| m.max(x.abs()));
+            for (x, y) in by.iter().zip(oy) {
+                assert!((x - y).abs() <= tol * max, "{x} vs {y} (max {max})");
+            }
+        }
+    }
+    // Re-writing decoded contents gives a file that decodes to the same values within one step.
+    let again = Ctab::from_bytes(&to_bytes(&back).unwrap())
+        .unwrap()
+        .contents();
+    assert_eq!(again.brdf, back.brdf);
+}
+
+#[test]
+fn golden_file_reads_and_regenerates_byte_for_byte() {
+    let fresh = small_bytes();
+    if std::env::var_os("CTAB_BLESS").is_some() {
+        write_atomic(&golden_path(), &small_contents()).unwrap();
+    }
+    let golden =
+        std::fs::read(golden_path()).expect("testdata/golden/small.ctab (bless with CTAB_BLESS=1)");
+    let read = Ctab::from_bytes(&golden).expect("the committed golden file must stay readable");
+    let c = read.contents();
+    assert_eq!(c.meta, small_contents().meta);
+    assert_eq!(read.version(), (1, 0));
+    assert!(
+        golden == fresh,
+        "format changed: small.ctab differs from what the writer produces now; if intended, \
+         bless it with CTAB_BLESS=1 cargo test -p cloth-formats and bump the version if old \
+         readers cannot read the new file"
+    );
+    let mapped = MappedCtab::open(&golden_path()).unwrap();
+    assert_eq!(mapped.contents(), c);
+}
+
+#[test]
+fn every_truncation_is_rejected() {
+    let bytes = small_bytes();
+    for len in 0..bytes.len() {
+        let cut = &bytes[..len];
+        match Ctab::from_bytes(cut) {
+            Err(
+                CtabError::NotCtab { .. }
+                | CtabError::Truncated { .. }
+                | CtabError::FileLength { .. },
+            ) => {}
+            Err(e) => panic!("length {len}: unexpected error kind {e}"),
+            Ok(_) => panic!("length {len} accepted"),
+        }
+    }
+    let mut longer = bytes.clone();
+    longer.push(0);
+    assert!(matches!(
+        Ctab::from_bytes(&longer),
+        Err(CtabError::FileLength { .. })
+    ));
+}
+
+/// Every header and directory byte, every value: rejected. No byte there is harmless, since
+/// the header checksum covers them all (including reserved fields) and the checksum field
+/// itself must match.
+#[test]
+fn every_header_and_directory_byte_change_is_rejected() {
+    let bytes = small_bytes();
+    let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
+    let dir_end = 64 + 32 * n;
+    let mut b = bytes.clone();
+    for at in 0..dir_end {
+        for x in 1..=255u8 {
+            b[at] = bytes[at] ^ x;
+            assert!(Ctab::from_bytes(&b).is_err(), "byte {at} ^ {x:#x} accepted");
+        }
+        b[at] = bytes[at];
+    }
+}
+
+/// Every other byte (padding and payload): flipping any bit is rejected too.
+#[test]
+fn every_payload_bit_flip_is_rejected() {
+    let bytes = small_bytes();
+    let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
+    let mut b = bytes.clone();
+    for at in 64 + 32 * n..bytes.len() {
+        for bit in 0..8 {
+            b[at] = bytes[at] ^ (1 << bit);
+            match Ctab::from_bytes(&b) {
+                Err(CtabError::SectionChecksum { .. } | CtabError::NonZeroPadding { .. }) => {}
+                other => panic!("byte {at} bit {bit}: {:?}", other.map(|_| ())),
+            }
+        }
+        b[at] = bytes[at];
+    }
+}
+
+/// splitmix64: a fixed-seed generator without a dependency.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+}
+
+/// Random mutations anywhere, checksums resealed half of the time so that the checks behind
+/// them run too: never a panic; what decodes can be looked up and re-written.
+#[test]
+fn random_mutations_never_panic() {
+    let bytes = small_bytes();
+    let mut rng = Rng(42);
+    let (mut decoded, mut rejected) = (0, 0);
+    for i in 0..3000 {
+        let mut b = bytes.clone();
+        for _ in 0..1 + rng.next() % 4 {
+            let at = (rng.next() % b.len() as u64) as usize;
+            b[at] = rng.next() as u8;
+        }
+        if i % 2 == 0 {
+            reseal_checksums(&mut b);
+        }
+        match Ctab::from_bytes(&b) {
+            Ok(t) => {
+                decoded += 1;
+                let w = t.light_weights(Table::L3, 0.3, 1.0, [1.0; 3]);
+                let _ = t.eval(Table::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
+                let _ = t.brdf(0.1, 0.2, 0.3, 0.4);
+                let c = with_encoding(t.contents(), Encoding::F32);
+                if let Ok(again) = to_bytes(&c) {
+                    assert_eq!(Ctab::from_bytes(&again).unwrap().contents(), c);
+                }
+            }
+            Err(_) => rejected += 1,
+        }
+    }
+    assert!(rejected > 1000, "{decoded} decoded, {rejected} rejected");
+}
+
+#[test]
+fn version_rules() {
+    let bytes = small_bytes();
+    let mut b = bytes.clone();
+    b[8] = 2;
+    reseal_checksums(&mut b);
+    assert!(matches!(
+        Ctab::from_bytes(&b),
+        Err(CtabError::UnsupportedVersion { major: 2, .. })
+    ));
+    let mut b = bytes.clone();
+    b[10] = 9;
+    reseal_checksums(&mut b);
+    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (1, 9));
+    assert!(matches!(
+        Ctab::from_bytes(b"PK\x03\x04 not a table at all, a zip"),
+        Err(CtabError::NotCtab { .. })
+    ));
+}
+
+/// Rebuilds a file from the sections of `bytes` following the spec, with one more section of
+/// `kind` appended: how a newer minor version adds a section.
+fn with_extra_section(bytes: &[u8], kind: u16, elem: u16, payload: &[u8]) -> Vec<u8> {
+    let t = Ctab::from_bytes(bytes).unwrap();
+    let mut secs: Vec<(u16, u16, u32, Vec<u8>)> = t
+        .sections()
+        .iter()
+        .map(|s| {
+            let raw = &bytes[64 + 32 * t.sections().iter().position(|x| x == s).unwrap()..];
+            let (k, e) = (
+                u16::from_le_bytes([raw[0], raw[1]]),
+                u16::from_le_bytes([raw[2], raw[3]]),
+            );
+            (
+                k,
+                e,
+                s.id.index,
+                bytes[s.offset as usize..(s.offset + s.len) as usize].to_vec(),
+            )
+        })
+        .collect();
+    secs.insert(3, (kind, elem, 0, payload.to_vec()));
+    let dir_end = 64 + 32 * secs.len();
+    let mut out = bytes[..64].to_vec();
+    out[16..20].copy_from_slice(&(secs.len() as u32).to_le_bytes());
+    let mut end = dir_end as u64;
+    let mut entries = Vec::new();
+    let mut body: Vec<(u64, Vec<u8>)> = Vec::new();
+    for (k, e, i, p) in &secs {
+        let off = end.div_ceil(64) * 64;
+        let mut en = Vec::new();
+        en.extend(k.to_le_bytes());
+        en.extend(e.to_le_bytes());
+        en.extend(i.to_le_bytes());
+        en.extend(off.to_le_bytes());
+        en.extend((p.len() as u64).to_le_bytes());
+        en.extend(crc32fast::hash(p).to_le_bytes());
+        en.extend(0u32.to_le_bytes());
+        entries.extend(en);
+        body.push((off, p.clone()));
+        end = off + p.len() as u64;
+    }
+    out.extend(entries);
+    out.resize(end as usize, 0);
+    for (off, p) in body {
+        out[off as usize..off as usize + p.len()].copy_from_slice(&p);
+    }
+    out[24..32].copy_from_slice(&end.to_le_bytes());
+    reseal_checksums(&mut out);
+    out
+}
+
+#[test]
+fn unknown_sections_are_skipped_known_extra_ones_rejected() {
+    let bytes = small_bytes();
+    let plus = with_extra_section(&bytes, 999, 1, b"from the future");
+    let t = Ctab::from_bytes(&plus).unwrap();
+    assert_eq!(t.contents(), Ctab::from_bytes(&bytes).unwrap().contents());
+    // A second brdf (kind 8) is a duplicate.
+    let dup = with_extra_section(&bytes, 8, 3, &[0; 8]);
+    assert!(matches!(
+        Ctab::from_bytes(&dup),
+        Err(CtabError::DuplicateSection { .. })
+    ));
+}
+
+#[test]
+fn semantic_errors_are_typed() {
+    let bytes = small_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let find = |name: &str| {
+        t.sections()
+            .iter()
+            .find(|s| s.id.to_string() == name)
+            .unwrap()
+            .offset as usize
+    };
+    // yarn 0 n_sides (4th u32 of the first yarn record) = 2.
+    let mut b = bytes.clone();
+    b[find("yarns") + 12] = 2;
+    reseal_checksums(&mut b);
+    let e = Ctab::from_bytes(&b).err().unwrap();
+    assert!(matches!(e, CtabError::OutOfRange { .. }), "{e}");
+    assert_eq!(
+        e.to_string(),
+        "section yarns: yarn 0 n_sides 2 must be >= 3"
+    );
+    // A NaN vertex.
+    let mut b = bytes.clone();
+    let at = find("geometry (yarn 1)") + 8;
+    b[at..at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    reseal_checksums(&mut b);
+    assert!(matches!(
+        Ctab::from_bytes(&b),
+        Err(CtabError::NonFinite { element: 2, .. })
+    ));
+    // Rank 0.
+    let mut b = bytes.clone();
+    b[find("L3")..find("L3") + 4].copy_from_slice(&0u32.to_le_bytes());
+    reseal_checksums(&mut b);
+    assert!(matches!(
+        Ctab::from_bytes(&b),
+        Err(CtabError::OutOfRange { .. })
+    ));
+    // A corrupted section names itself.
+    let mut b = bytes.clone();
+    b[find("L3 codes (yarn 1)")] ^= 1;
+    let msg = Ctab::from_bytes(&b).err().unwrap().to_string();
+    assert!(
+        msg.starts_with("checksum mismatch in section L3 codes (yarn 1)"),
+        "{msg}"
+    );
+    // A misaligned buffer is refused, not cast.
+    let mut shifted = vec![0u8; bytes.len() + 1];
+    let start = if shifted.as_ptr().align_offset(4) == 0 {
+        1
+    } else {
+        0
+    };
+    shifted[start..start + bytes.len()].copy_from_slice(&bytes);
+    let r = Ctab::from_bytes(&shifted[start..start + bytes.len()]);
+    assert!(matches!(r, Err(CtabError::Misaligned { .. })) || start == 0);
+}
+
+#[test]
+fn inconsistent_contents_are_refused_by_the_writer() {
+    let mut c = small_contents();
+    c.l2.coef[1].pop();
+    assert!(matches!(to_bytes(&c), Err(CtabError::SizeMismatch { .. })));
+    let mut c = small_contents();
+    c.l3.coef[0][5] = f32::INFINITY;
+    assert!(matches!(to_bytes(&c), Err(CtabError::NonFinite { .. })));
+    let mut c = small_contents();
+    c.yarns[1].yarn_type = 5;
+    assert!(matches!(to_bytes(&c), Err(CtabError::OutOfRange { .. })));
+}
+
+/// Value of the stored (dequantised) table by brute force.
+fn value(c: &CtabContents, table: Table, yarn: usize, entry: usize, light: usize) -> [f32; 3] {
+    let t = match table {
+        Table::L2 => &c.l2,
+        Table::L3 => &c.l3,
+    };
+    let k = t.rank as usize;
+    let n_light = c.light_grid.len();
+    let mut out = [0f32; 3];
+    for kk in 0..k {
+        for (ch, o) in out.iter_mut().enumerate() {
+            *o += t.coef[yarn][(entry * k + kk) * 3 + ch] * t.basis[kk * n_light + light];
+        }
+    }
+    out
+}
+
+fn close(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
+    a.iter()
+        .zip(&b)
+        .all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
+}
+
+#[test]
+fn eval_agrees_with_brute_force_at_centres_and_midpoints() {
+    let bytes = small_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let c = t.contents();
+    let (lg, vg) = (c.light_grid, c.view_grid);
+    for table in Table::ALL {
+        for (yi, y) in c.yarns.iter().enumerate() {
+            let (n_u, n_v) = (y.surface.n_u as usize, y.surface.n_v as usize);
+            for l in 0..lg.len() {
+                let (tl, pl) = lg.centre(l);
+                let w = t.light_weights(table, tl, pl, [1.0, 2.0, 0.5]);
+                for iu in 0..n_u {
+                    for iv in 0..n_v {
+                        for vi in 0..vg.len() {
+                            let (tv, pv) = vg.centre(vi);
+                            let u = (iu as f32 + 0.5) / n_u as f32;
+                            let v = (iv as f32 + 0.5) / n_v as f32 * y.y_length();
+                            let got = t.eval(table, yi, u, v, tv, pv, &w);
+                            let e = (iu * n_v + iv) * vg.len() + vi;
+                            let want = value(&c, table, yi, e, l);
+                            let want = [want[0], want[1] * 2.0, want[2] * 0.5];
+                            assert!(close(got, want, 1e-5), "{table:?} y{yi} {got:?} {want:?}");
+                        }
+                    }
+                }
+            }
+            // Halfway between u cells 0 and 1 (wrapping for the last), the mean of both.
+            let w = t.light_weights(table, lg.centre(0).0, lg.centre(0).1, [1.0; 3]);
+            let (tv, pv) = vg.centre(0);
+            let v = 0.5 / n_v as f32 * y.y_length();
+            let got = t.eval(table, yi, 1.0 / n_u as f32, v, tv, pv, &w);
+            let a = value(&c, table, yi, 0, 0);
+            let b = value(&c, table, yi, n_v * vg.len(), 0);
+            let mean = [0, 1, 2].map(|i| 0.5 * (a[i] + b[i]));
+            assert!(close(got, mean, 1e-5));
+            // u wraps: u and u + 1 agree.
+            let (a, b) = (
+                t.eval(table, yi, 1.3, v, 0.2, 0.1, &w),
+                t.eval(table, yi, 0.3, v, 0.2, 0.1, &w),
+            );
+            assert!(close(a, b, 1e-5), "{a:?} {b:?}");
+        }
+    }
+    assert_eq!(t.eval(Table::L2, 99, 0.0, 0.0, 0.0, 0.0, &[]), [0.0; 3]);
+}
+
+#[test]
+fn sky_projection_matches_directional_lights() {
+    let bytes = small_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let g = t.light_grid();
+    // Radiance 1/solid_angle in bin 5 only is a unit directional light from its centre.
+    let w = t.project_radiance(Table::L2, |l| {
+        if l == 5 {
+            [1.0 / g.solid_angle(5); 3]
+        } else {
+            [0.0; 3]
+        }
+    });
+    let (th, ph) = g.centre(5);
+    let d = t.light_weights(Table::L2, th, ph, [1.0; 3]);
+    for (a, b) in w.iter().zip(&d) {
+        assert!(close(*a, *b, 1e-5), "{a:?} {b:?}");
+    }
+}
+
+#[test]
+fn brdf_interpolates_stored_values() {
+    let bytes = small_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let c = t.contents();
+    let nv = c.view_grid.len();
+    for l in 0..c.light_grid.len() {
+        for v in 0..nv {
+            let (a, b) = (c.light_grid.centre(l), c.view_grid.centre(v));
+            let got = t.brdf(a.0, a.1, b.0, b.1);
+            let at = (l * nv + v) * 3;
+            assert!(close(
+                got,
+                [c.brdf[at], c.brdf[at + 1], c.brdf[at + 2]],
+                1e-6
+            ));
+        }
+    }
+}
+
+#[test]
+fn atomic_write_keeps_a_mapped_old_file_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cell.ctab");
+    let first = small_contents();
+    let n = write_atomic(&path, &first).unwrap();
+    assert_eq!(n, std::fs::metadata(&path).unwrap().len());
+    let old = MappedCtab::open(&path).unwrap();
+    let mut second = small_contents();
+    second.meta.source_hash = 1;
+    write_atomic(&path, &second).unwrap();
+    assert_eq!(old.meta().source_hash, first.meta.source_hash);
+    assert_eq!(
+        old.contents(),
+        Ctab::from_bytes(&to_bytes(&first).unwrap())
+            .unwrap()
+            .contents()
+    );
+    assert_eq!(MappedCtab::open(&path).unwrap().meta().source_hash, 1);
+    // Invalid contents: the old file stays, no temporary is left behind.
+    second.l2.coef.pop();
+    assert!(write_atomic(&path, &second).is_err());
+    assert_eq!(MappedCtab::open(&path).unwrap().meta().source_hash, 1);
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "{names:?}");
+    // An unwritable place is an io error naming the path.
+    let bad = dir.path().join("missing/cell.ctab");
+    let e = write_atomic(&bad, &first).err().unwrap();
+    assert!(matches!(e, CtabError::Io { .. }) && e.to_string().contains("missing"));
+    // Opening a foreign file names it.
+    std::fs::write(dir.path().join("x.ctab"), b"hello").unwrap();
+    let e = MappedCtab::open(&dir.path().join("x.ctab"))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("x.ctab: not a .ctab file"), "{e}");
+}
+
+#[test]
+fn meta_tolerates_missing_and_unknown_fields() {
+    let m: Meta = serde_json::from_str(
+        r#"{"generator":"old","from_the_future":[1,2],"settings":{"seed":3}}"#,
+    )
+    .unwrap();
+    assert_eq!(m.generator, "old");
+    assert_eq!(m.settings.seed, 3);
+    assert_eq!(m.source_hash, 0);
+}
