@@ -1,1 +1,4 @@
 //! Integration tests of this crate.
+
+mod weave;
+mod wif;
