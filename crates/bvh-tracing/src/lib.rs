@@ -2,3 +2,34 @@
 //!
 //! A triangle BVH over obvhs (closest hit, occlusion), tracing in the exact infinite
 //! periodic tiling of a weave cell, and the length a segment runs inside yarns.
+//!
+//! ```
+//! use bvh_tracing::{PeriodicTracer, synthetic};
+//! use glam::{Vec2, Vec3};
+//!
+//! let tube = synthetic::TubeParams { radius: 0.2, sides: 12, segments: 8 };
+//! let cell = synthetic::two_flat(2, 2, Vec2::new(1.0, 1.0), 0.25, tube);
+//! let tracer = PeriodicTracer::new(cell).unwrap();
+//! // Straight down onto the first warp yarn (x = 0.25): it is hit from outside.
+//! let hit = tracer.trace(Vec3::new(0.25, 0.3, 1.0), Vec3::NEG_Z, 0.0).unwrap();
+//! assert!(hit.front && hit.yarn == 0);
+//! // The vertical chord through it, and through the weft below, is about 2 radii each.
+//! let l = tracer.inside_lengths(Vec3::new(0.25, 0.25, 1.0), Vec3::NEG_Z, f32::INFINITY);
+//! assert_eq!(l.len(), 2);
+//! assert!(l.iter().all(|&(_, len)| (len - 0.4).abs() < 0.02));
+//! ```
+
+mod brute;
+mod bvh;
+mod cell;
+mod error;
+mod inside;
+mod mesh;
+mod periodic;
+pub mod synthetic;
+
+pub use brute::{BruteForce, BruteHit};
+pub use bvh::{Bvh, Hit, Ray, spawn_origin};
+pub use error::TraceError;
+pub use mesh::CellMesh;
+pub use periodic::{DEFAULT_MAX_CELLS, PeriodicHit, PeriodicTracer};

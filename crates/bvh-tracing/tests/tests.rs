@@ -1,1 +1,5 @@
 //! Integration tests of this crate.
+
+mod common;
+mod inside;
+mod periodic;

@@ -1,0 +1,422 @@
+//! A triangle BVH over obvhs' compressed wide BVH8: closest hit and occlusion.
+
+use std::time::Duration;
+
+use glam::{Vec3, Vec3A};
+use obvhs::{
+    BvhBuildParams,
+    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
+    ray::RayHit,
+    rt_triangle::RtTriangle,
+    triangle::Triangle,
+};
+
+/// A ray `origin + t * dir`; `dir` need not be unit length (then `t` is in units of `|dir|`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Where the ray starts (`t = 0`).
+    pub origin: Vec3,
+    /// The direction; any non-zero length.
+    pub dir: Vec3,
+}
+
+/// What a closest-hit query found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// The caller's index of the triangle hit (its position in the slice given to [`Bvh::build`]).
+    pub prim: u32,
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Weights of the triangle's vertices 0, 1, 2 at the hit point; they sum to 1.
+    pub bary: Vec3,
+    /// True where the ray meets the side the winding faces: `dot(n_geom, dir) < 0`. Tubes are
+    /// wound outward, so a front hit enters a yarn and a back hit leaves it.
+    pub front: bool,
+    /// The hit point, interpolated from the vertices with `bary`.
+    pub p: Vec3,
+    /// Conservative per-axis bound on the distance of `p` from the true surface; feed it to
+    /// [`spawn_origin`] to leave the surface without a fixed epsilon.
+    pub p_error: Vec3,
+    /// Unit geometric normal `(v1 - v0) x (v2 - v0)`, normalised (the winding's side).
+    pub n_geom: Vec3,
+}
+
+/// Bound on the relative rounding error of `n` chained f32 operations, `n u / (1 - n u)`
+/// (pbrt-v4 `gamma`).
+#[inline]
+pub(crate) fn gamma(n: i32) -> f32 {
+    let u = f32::EPSILON * 0.5;
+    let nu = n as f32 * u;
+    nu / (1.0 - nu)
+}
+
+#[inline]
+fn next_float_up(v: f32) -> f32 {
+    if v.is_infinite() && v > 0.0 {
+        return v;
+    }
+    let v = if v == -0.0 { 0.0 } else { v };
+    let bits = v.to_bits();
+    f32::from_bits(if v >= 0.0 { bits + 1 } else { bits - 1 })
+}
+
+#[inline]
+fn next_float_down(v: f32) -> f32 {
+    if v.is_infinite() && v < 0.0 {
+        return v;
+    }
+    let v = if v == 0.0 { -0.0 } else { v };
+    let bits = v.to_bits();
+    f32::from_bits(if v > 0.0 { bits - 1 } else { bits + 1 })
+}
+
+/// Origin for a ray leaving a surface point `p` towards `dir`, pushed along the geometric
+/// normal just past the point's error box so that the ray cannot hit the surface it leaves
+/// (pbrt-v4 `OffsetRayOrigin`). Pushes to the side of the surface that `dir` points into.
+#[inline]
+pub fn spawn_origin(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
+    let d = n_geom.abs().dot(p_error);
+    let mut offset = d * n_geom;
+    if dir.dot(n_geom) < 0.0 {
+        offset = -offset;
+    }
+    let mut po = p + offset;
+    for i in 0..3 {
+        if offset[i] > 0.0 {
+            po[i] = next_float_up(po[i]);
+        } else if offset[i] < 0.0 {
+            po[i] = next_float_down(po[i]);
+        }
+    }
+    po
+}
+
+/// A triangle BVH (obvhs CWBVH) with the triangles stored in traversal order.
+///
+/// Wraps obvhs once so that its pitfalls are handled in one place: slots are mapped back to the
+/// caller's indices, barycentrics and `t` come from `RtTriangle` (not the scaled variants), and
+/// hits carry the error bound needed to spawn rays without self-intersection.
+#[derive(Clone)]
+pub struct Bvh {
+    cwbvh: CwBvh,
+    /// Triangles in slot order (reordered by `primitive_indices`).
+    tris: Vec<RtTriangle>,
+    /// Original vertices in slot order, for exact interpolation and error bounds.
+    verts: Vec<[Vec3A; 3]>,
+    /// Slot -> caller's index.
+    ids: Vec<u32>,
+}
+
+impl std::fmt::Debug for Bvh {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bvh")
+            .field("triangles", &self.ids.len())
+            .field("nodes", &self.cwbvh.nodes.len())
+            .finish()
+    }
+}
+
+impl Bvh {
+    /// Builds the BVH over `triangles` (vertex positions; any winding). Degenerate triangles
+    /// are kept and simply never hit.
+    pub fn build(triangles: &[[Vec3; 3]]) -> Bvh {
+        let input: Vec<Triangle> = triangles
+            .iter()
+            .map(|t| Triangle {
+                v0: t[0].into(),
+                v1: t[1].into(),
+                v2: t[2].into(),
+            })
+            .collect();
+        let cwbvh = if input.is_empty() {
+            CwBvh::default()
+        } else {
+            // No spatial splits: each triangle sits in exactly one leaf, so an any-hit walk
+            // reports each crossing once.
+            let mut params = BvhBuildParams::medium_build();
+            params.pre_split = false;
+            build_cwbvh_from_tris(&input, params, &mut Duration::default())
+        };
+        let ids = cwbvh.primitive_indices.clone();
+        let tris = ids
+            .iter()
+            .map(|&i| RtTriangle::from(&input[i as usize]))
+            .collect();
+        let verts = ids
+            .iter()
+            .map(|&i| {
+                let t = &input[i as usize];
+                [t.v0, t.v1, t.v2]
+            })
+            .collect();
+        Bvh {
+            cwbvh,
+            tris,
+            verts,
+            ids,
+        }
+    }
+
+    /// Number of triangles.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// True when built from no triangles (then nothing is ever hit).
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// The nearest hit with `t` in `[tmin, tmax)`, if any.
+    pub fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        let r = obvhs_ray(ray.origin, ray.dir, tmin, tmax);
+        let (slot, t) = self.closest_slot(&r)?;
+        Some(self.hit_at(slot, &r, t))
+    }
+
+    /// True when anything is hit with `t` in `[tmin, tmax)`: shadow rays.
+    pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        self.occluded_raw(&obvhs_ray(ray.origin, ray.dir, tmin, tmax))
+    }
+
+    #[inline]
+    pub(crate) fn closest_slot(&self, ray: &obvhs::ray::Ray) -> Option<(u32, f32)> {
+        if self.tris.is_empty() {
+            return None;
+        }
+        let mut hit = RayHit::none();
+        let tris = &self.tris;
+        if self
+            .cwbvh
+            .ray_traverse(*ray, &mut hit, |r, slot| tris[slot].intersect(r))
+        {
+            Some((hit.primitive_id, hit.t))
+        } else {
+            None
+        }
+    }
+
+    #[inline]
+    pub(crate) fn occluded_raw(&self, ray: &obvhs::ray::Ray) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let tris = &self.tris;
+        !self
+            .cwbvh
+            .ray_traverse_miss(*ray, |r, slot| tris[slot].intersect(r))
+    }
+
+    /// Calls `f(slot, t, front)` for every triangle crossing with `t` in `[ray.tmin, ray.tmax]`,
+    /// in no particular order. Uses [`intersect_closed`], so a line through a shared edge or
+    /// vertex is reported by every triangle there (never by none).
+    #[inline]
+    pub(crate) fn all_hits(&self, ray: &obvhs::ray::Ray, mut f: impl FnMut(u32, f32, bool)) {
+        if self.tris.is_empty() {
+            return;
+        }
+        let tris = &self.tris;
+        self.cwbvh.ray_traverse_anyhit(*ray, |r, slot| {
+            let tri = &tris[slot];
+            let t = intersect_closed(tri, r);
+            if t.is_finite() {
+                // RtTriangle::ng = (v0 - v1) x (v2 - v0) is minus the winding normal.
+                f(slot as u32, t, tri.ng.dot(r.direction) > 0.0);
+            }
+        });
+    }
+
+    /// Caller's index of a slot.
+    #[inline]
+    pub(crate) fn id(&self, slot: u32) -> u32 {
+        self.ids[slot as usize]
+    }
+
+    /// The full hit record of a slot hit at `t` by `ray` (in the frame the BVH was built in).
+    pub(crate) fn hit_at(&self, slot: u32, ray: &obvhs::ray::Ray, t: f32) -> Hit {
+        let tri = &self.tris[slot as usize];
+        let [v0, v1, v2] = self.verts[slot as usize];
+        // RtTriangle::compute_barycentric: x weights v1, y weights v2 (checked by a unit test).
+        let uv = tri.compute_barycentric(ray);
+        let (b1, b2) = (uv.x.clamp(0.0, 1.0), uv.y.clamp(0.0, 1.0));
+        let s = b1 + b2;
+        let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
+        let b0 = 1.0 - b1 - b2;
+        let p = v0 * b0 + v1 * b1 + v2 * b2;
+        let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
+        let n_geom = -tri.ng.normalize_or_zero();
+        Hit {
+            prim: self.ids[slot as usize],
+            t,
+            bary: Vec3::new(b0, b1, b2),
+            front: tri.ng.dot(ray.direction) > 0.0,
+            p: p.into(),
+            p_error: p_error.into(),
+            n_geom: n_geom.into(),
+        }
+    }
+}
+
+/// `RtTriangle::intersect` with each barycentric test widened by `1e-6`: Möller-Trumbore is
+/// not watertight, and a line exactly through an edge or vertex can slip between all the
+/// triangles sharing it, which would break the enter/leave parity of inside lengths. Widened,
+/// it hits each of them instead; equal crossings are merged by the caller.
+#[inline]
+pub(crate) fn intersect_closed(tri: &RtTriangle, ray: &obvhs::ray::Ray) -> f32 {
+    const WIDEN: f32 = 1e-6;
+    let c = tri.v0 - ray.origin;
+    let r = ray.direction.cross(c);
+    let det = tri.ng.dot(ray.direction);
+    if det == 0.0 {
+        return f32::INFINITY;
+    }
+    let inv_det = 1.0 / det;
+    let u = r.dot(tri.e2) * inv_det;
+    let v = r.dot(tri.e1) * inv_det;
+    let w = 1.0 - u - v;
+    if u >= -WIDEN && v >= -WIDEN && w >= -WIDEN {
+        let t = tri.ng.dot(c) * inv_det;
+        if t >= ray.tmin && t <= ray.tmax {
+            return t;
+        }
+    }
+    f32::INFINITY
+}
+
+/// An obvhs ray with its reciprocal direction (obvhs `safe_inverse`, so axis-parallel rays
+/// traverse correctly).
+#[inline]
+pub(crate) fn obvhs_ray(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> obvhs::ray::Ray {
+    obvhs::ray::Ray::new(origin.into(), dir.into(), tmin, tmax)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::vec3;
+
+    fn tri() -> [Vec3; 3] {
+        [
+            vec3(0.0, 0.0, 0.0),
+            vec3(2.0, 0.0, 0.0),
+            vec3(0.0, 3.0, 0.0),
+        ]
+    }
+
+    /// The two obvhs 0.4 pitfalls: `Triangle::compute_barycentric` is scaled by twice the area
+    /// and `intersect_embree` returns a scaled `t`. The wrapper must give true weights and `t`.
+    #[test]
+    fn barycentrics_and_t_are_unscaled() {
+        let [a, b, c] = tri();
+        let bvh = Bvh::build(&[[a, b, c]]);
+        let target = vec3(0.5, 0.75, 0.0);
+        let origin = vec3(0.2, 0.1, 4.0);
+        let dir = (target - origin) * 0.5; // non-unit on purpose: t = 2
+        let h = bvh
+            .closest(&Ray { origin, dir }, 0.0, f32::INFINITY)
+            .unwrap();
+        assert!((h.t - 2.0).abs() < 1e-5, "t {}", h.t);
+        assert!((h.bary.element_sum() - 1.0).abs() < 1e-6);
+        let p = a * h.bary.x + b * h.bary.y + c * h.bary.z;
+        assert!((p - target).length() < 1e-5, "{p} {:?}", h.bary);
+        assert!((h.p - target).length() < 1e-5);
+        // Known weights: target = 0.25*b + 0.25*c + 0.5*a.
+        assert!((h.bary - vec3(0.5, 0.25, 0.25)).abs().max_element() < 1e-5);
+        // The raw obvhs variants really are scaled here, so the test would catch a switch.
+        let t3 = Triangle {
+            v0: a.into(),
+            v1: b.into(),
+            v2: c.into(),
+        };
+        let r = obvhs_ray(origin, dir, 0.0, f32::INFINITY);
+        let raw = t3.compute_barycentric(&r);
+        let area2 = 6.0;
+        assert!(
+            (raw.element_sum() - 0.5 * area2).abs() < 1e-4
+                || (raw.element_sum() - 0.5).abs() > 1e-3
+        );
+        let te = RtTriangle::from(&t3).intersect_embree(&r);
+        assert!(
+            (te - 2.0).abs() > 1e-3,
+            "intersect_embree now unscaled: {te}"
+        );
+    }
+
+    #[test]
+    fn front_follows_winding_and_both_sides_hit() {
+        let bvh = Bvh::build(&[tri()]);
+        let down = Ray {
+            origin: vec3(0.3, 0.3, 1.0),
+            dir: vec3(0.0, 0.0, -1.0),
+        };
+        let up = Ray {
+            origin: vec3(0.3, 0.3, -1.0),
+            dir: vec3(0.0, 0.0, 1.0),
+        };
+        let hd = bvh.closest(&down, 0.0, 10.0).unwrap();
+        let hu = bvh.closest(&up, 0.0, 10.0).unwrap();
+        assert!(hd.front && !hu.front);
+        assert!((hd.n_geom - vec3(0.0, 0.0, 1.0)).length() < 1e-6);
+        assert!(bvh.occluded(&down, 0.0, 10.0));
+        assert!(!bvh.occluded(&down, 0.0, 0.5));
+    }
+
+    #[test]
+    fn prim_is_callers_index_after_reordering() {
+        let mut tris = Vec::new();
+        for i in 0..200 {
+            let z = i as f32 * 0.1;
+            tris.push([vec3(0.0, 0.0, z), vec3(1.0, 0.0, z), vec3(0.0, 1.0, z)]);
+        }
+        let bvh = Bvh::build(&tris);
+        for i in 0..200 {
+            let z = i as f32 * 0.1 + 0.05;
+            let h = bvh
+                .closest(
+                    &Ray {
+                        origin: vec3(0.2, 0.2, z),
+                        dir: vec3(0.0, 0.0, -1.0),
+                    },
+                    0.0,
+                    f32::INFINITY,
+                )
+                .unwrap();
+            assert_eq!(h.prim, i);
+        }
+    }
+
+    #[test]
+    fn spawned_origins_do_not_self_intersect() {
+        // A large, skewed triangle far from the origin: fixed epsilons fail here.
+        let tri = [
+            vec3(1000.0, 1000.0, 1000.0),
+            vec3(1003.7, 1000.2, 1001.1),
+            vec3(1000.3, 1004.1, 999.2),
+        ];
+        let bvh = Bvh::build(&[tri]);
+        let mut misses = 0;
+        for i in 0..2000 {
+            let a = i as f32 * 0.618_034;
+            let target =
+                tri[0] * 0.2 + tri[1] * (0.4 + 0.3 * a.sin()) + tri[2] * (0.4 - 0.3 * a.sin());
+            let origin = target + vec3(a.cos(), a.sin(), 0.7) * 5.0;
+            let h = bvh
+                .closest(
+                    &Ray {
+                        origin,
+                        dir: target - origin,
+                    },
+                    0.0,
+                    f32::INFINITY,
+                )
+                .unwrap();
+            for dir in [vec3(a.sin(), 0.3, a.cos()), vec3(-a.cos(), a.sin(), -0.5)] {
+                let o = spawn_origin(h.p, h.p_error, h.n_geom, dir);
+                if bvh.occluded(&Ray { origin: o, dir }, 0.0, f32::INFINITY) {
+                    misses += 1;
+                }
+            }
+        }
+        assert_eq!(misses, 0);
+    }
+}

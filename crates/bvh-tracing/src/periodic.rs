@@ -1,0 +1,349 @@
+//! Ray tracing in the exact infinite periodic tiling of a weave cell.
+//!
+//! The cell's triangles, together with every triangle of a neighbouring copy whose bounding box
+//! reaches into the cell, go into one BVH in the cell's frame (the "extended cell"). A ray walks
+//! the cells it crosses with a 2D DDA and, in each, traverses that BVH with its origin shifted
+//! into the cell's frame. A hit point lies in the cell the DDA is visiting when the ray is there,
+//! and the triangle holding it reaches into that cell, so it is in the extended set: the walk
+//! sees every triangle of the infinite tiling and stops as soon as the best hit lies before the
+//! exit of the current cell.
+
+use glam::{IVec2, Vec3, Vec3A};
+
+use crate::{Bvh, CellMesh, TraceError, bvh::gamma, bvh::obvhs_ray};
+
+/// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
+pub const DEFAULT_MAX_CELLS: u32 = 3;
+
+/// What a ray hit in the tiling.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PeriodicHit {
+    /// Index of the yarn in the cell mesh (`yarn_type_of_yarn`).
+    pub yarn: u32,
+    /// Index of the triangle within its yarn (`CellMesh::local_tri`).
+    pub tri: u32,
+    /// Index of the triangle in `CellMesh::triangles`.
+    pub prim: u32,
+    /// Ray parameter of the hit.
+    pub t: f32,
+    /// Weights of the triangle's vertices 0, 1, 2; they sum to 1.
+    pub bary: Vec3,
+    /// Which copy of the cell was hit: the triangle is the cell's triangle shifted by
+    /// `cell * period`.
+    pub cell: IVec2,
+    /// True when the ray enters the yarn here (`dot(n_geom, dir) < 0`).
+    pub front: bool,
+    /// The hit point in world coordinates.
+    pub p: Vec3,
+    /// Bound on the distance of `p` from the surface (see [`crate::spawn_origin`]).
+    pub p_error: Vec3,
+    /// Unit geometric normal, pointing out of the yarn.
+    pub n_geom: Vec3,
+}
+
+/// Per BVH slot: which cell triangle it is and from which neighbouring copy.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SlotInfo {
+    pub prim: u32,
+    pub yarn: u32,
+    pub copy: IVec2,
+}
+
+/// The part of a ray the tracer considers, in cell-frame terms.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Span {
+    /// Coarse cell of the start point; the walk runs in the frame shifted by `c0 * period`.
+    pub c0: IVec2,
+    /// Origin in that frame.
+    pub o_rel: Vec3,
+    pub t_start: f32,
+    pub t_end: f32,
+    /// True when `t_end` comes from leaving the slab (or `tmax`), not from `max_cells`.
+    pub ends_in_slab_exit: bool,
+}
+
+/// Traces rays in the infinite tiling of one cell, cut `max_cells` cells from the start.
+///
+/// Reach: a ray ends where it has moved `max_cells` periods in x (`max_cells * W`) or in y
+/// (`max_cells * H`) from the point where it starts inside the cloth's slab, whichever comes
+/// first, or where it leaves the slab `z_range` moving away from it.
+#[derive(Clone, Debug)]
+pub struct PeriodicTracer {
+    bvh: Bvh,
+    slots: Vec<SlotInfo>,
+    pub(crate) mesh: CellMesh,
+    z_lo: f32,
+    z_hi: f32,
+    max_cells: u32,
+    scale: f32,
+}
+
+impl PeriodicTracer {
+    /// Builds the tracer (validating the mesh) with `max_cells = 3`.
+    pub fn new(mesh: CellMesh) -> Result<PeriodicTracer, TraceError> {
+        mesh.validate()?;
+        let (w, h) = (mesh.period.x, mesh.period.y);
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for t in &mesh.triangles {
+            for v in t {
+                lo = lo.min(*v);
+                hi = hi.max(*v);
+            }
+        }
+        let eps = 1e-4 * w.max(h);
+        let mut tris = Vec::new();
+        let mut info = Vec::new();
+        if !mesh.triangles.is_empty() {
+            // Copies a, b whose geometry can reach into [-eps, W + eps] x [-eps, H + eps].
+            let a_lo = ((-eps - hi.x) / w).floor() as i32;
+            let a_hi = ((w + eps - lo.x) / w).ceil() as i32;
+            let b_lo = ((-eps - hi.y) / h).floor() as i32;
+            let b_hi = ((h + eps - lo.y) / h).ceil() as i32;
+            for b in b_lo..=b_hi {
+                for a in a_lo..=a_hi {
+                    let off = Vec3::new(a as f32 * w, b as f32 * h, 0.0);
+                    for (i, t) in mesh.triangles.iter().enumerate() {
+                        let s = [t[0] + off, t[1] + off, t[2] + off];
+                        let tlo = s[0].min(s[1]).min(s[2]);
+                        let thi = s[0].max(s[1]).max(s[2]);
+                        if tlo.x <= w + eps && thi.x >= -eps && tlo.y <= h + eps && thi.y >= -eps {
+                            tris.push(s);
+                            info.push(SlotInfo {
+                                prim: i as u32,
+                                yarn: mesh.yarn_of[i],
+                                copy: IVec2::new(a, b),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        let bvh = Bvh::build(&tris);
+        let slots = (0..bvh.len() as u32)
+            .map(|s| info[bvh.id(s) as usize])
+            .collect();
+        let pad = 1e-4 * (hi.z - lo.z).max(w.max(h)) + 1e-6;
+        let scale = w.max(h).max(hi.z - lo.z);
+        Ok(PeriodicTracer {
+            bvh,
+            slots,
+            mesh,
+            z_lo: lo.z - pad,
+            z_hi: hi.z + pad,
+            max_cells: DEFAULT_MAX_CELLS,
+            scale,
+        })
+    }
+
+    /// Sets how many cells away a ray may reach (>= 1).
+    pub fn with_max_cells(mut self, max_cells: u32) -> Result<PeriodicTracer, TraceError> {
+        if max_cells == 0 {
+            return Err(TraceError::BadMaxCells(max_cells));
+        }
+        self.max_cells = max_cells;
+        Ok(self)
+    }
+
+    /// The reach of a ray, in cells.
+    pub fn max_cells(&self) -> u32 {
+        self.max_cells
+    }
+
+    /// The cell mesh being traced.
+    pub fn mesh(&self) -> &CellMesh {
+        &self.mesh
+    }
+
+    /// The z range of the cloth's slab (the geometry's extent, slightly padded).
+    pub fn z_range(&self) -> (f32, f32) {
+        (self.z_lo, self.z_hi)
+    }
+
+    /// Triangles in the extended cell (the cell's own plus neighbours' reaching into it).
+    pub fn extended_triangle_count(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// The interval `[t_start, t_end]` of `origin + t dir` that tracing considers for the
+    /// query range `[tmin, tmax]`: clipped to the slab and to the `max_cells` reach. `None`
+    /// when empty (the ray misses the slab or `dir` is zero).
+    pub fn ray_extent(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<(f32, f32)> {
+        self.span(origin, dir, tmin, tmax)
+            .map(|s| (s.t_start, s.t_end))
+    }
+
+    pub(crate) fn span(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<Span> {
+        if !(origin.is_finite() && dir.is_finite()) || dir == Vec3::ZERO {
+            return None;
+        }
+        let (mut t0, mut t1) = (tmin, tmax);
+        if dir.z != 0.0 {
+            let a = (self.z_lo - origin.z) / dir.z;
+            let b = (self.z_hi - origin.z) / dir.z;
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+        } else if origin.z < self.z_lo || origin.z > self.z_hi {
+            return None;
+        }
+        let ends_in_slab_exit;
+        let reach_x = self.max_cells as f32 * self.mesh.period.x / dir.x.abs();
+        let reach_y = self.max_cells as f32 * self.mesh.period.y / dir.y.abs();
+        let reach = t0 + reach_x.min(reach_y);
+        if reach < t1 {
+            t1 = reach;
+            ends_in_slab_exit = false;
+        } else {
+            ends_in_slab_exit = true;
+        }
+        if t0.is_nan() || t1.is_nan() || t0 > t1 || !t0.is_finite() {
+            return None;
+        }
+        let start = origin + dir * t0;
+        let p = self.mesh.period;
+        let c0 = (start.truncate() / p).floor();
+        let c0 = IVec2::new(c0.x as i32, c0.y as i32);
+        let o_rel = origin - (c0.as_vec2() * p).extend(0.0);
+        Some(Span {
+            c0,
+            o_rel,
+            t_start: t0,
+            t_end: t1,
+            ends_in_slab_exit,
+        })
+    }
+
+    /// Walks the cells the span crosses, calling `f(cell, origin_in_cell_frame, t_in, t_out)`
+    /// in order until it returns false or the span ends.
+    #[inline]
+    pub(crate) fn walk(
+        &self,
+        span: &Span,
+        dir: Vec3,
+        mut f: impl FnMut(IVec2, Vec3, f32, f32) -> bool,
+    ) {
+        let p = self.mesh.period;
+        let o = span.o_rel;
+        let s = o + dir * span.t_start;
+        let mut i = (s.x / p.x).floor() as i32;
+        let mut j = (s.y / p.y).floor() as i32;
+        let (sx, sy) = (dir.x.signum() as i32, dir.y.signum() as i32);
+        let (inv_x, inv_y) = (1.0 / dir.x, 1.0 / dir.y);
+        let next_x = |i: i32| {
+            if dir.x > 0.0 {
+                ((i + 1) as f32 * p.x - o.x) * inv_x
+            } else if dir.x < 0.0 {
+                (i as f32 * p.x - o.x) * inv_x
+            } else {
+                f32::INFINITY
+            }
+        };
+        let next_y = |j: i32| {
+            if dir.y > 0.0 {
+                ((j + 1) as f32 * p.y - o.y) * inv_y
+            } else if dir.y < 0.0 {
+                (j as f32 * p.y - o.y) * inv_y
+            } else {
+                f32::INFINITY
+            }
+        };
+        let (mut tx, mut ty) = (next_x(i), next_y(j));
+        let mut t_in = span.t_start;
+        // Each step leaves a cell; the reach bounds the count, this guards against NaN loops.
+        let max_steps = 4 * (self.max_cells as usize + 2) + 8;
+        for _ in 0..max_steps {
+            let t_out = tx.min(ty).min(span.t_end);
+            let shift = Vec3::new(i as f32 * p.x, j as f32 * p.y, 0.0);
+            if !f(IVec2::new(i, j), o - shift, t_in, t_out) || t_out >= span.t_end {
+                return;
+            }
+            t_in = t_out;
+            if tx < ty {
+                i += sx;
+                tx = next_x(i);
+            } else {
+                j += sy;
+                ty = next_y(j);
+            }
+        }
+    }
+
+    /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
+    pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
+        let span = self.span(origin, dir, tmin, f32::INFINITY)?;
+        let mut ray = obvhs_ray(Vec3::ZERO, dir, tmin, span.t_end);
+        let mut best: Option<(u32, f32, IVec2, Vec3)> = None;
+        self.walk(&span, dir, |cell, o, _t_in, t_out| {
+            ray.origin = Vec3A::from(o);
+            if let Some((slot, t)) = self.bvh.closest_slot(&ray) {
+                ray.tmax = t;
+                best = Some((slot, t, cell, o));
+            }
+            // Done once the best hit lies before this cell's exit.
+            ray.tmax > t_out
+        });
+        let (slot, t, cell, o) = best?;
+        let r = obvhs_ray(o, dir, tmin, span.t_end);
+        let h = self.bvh.hit_at(slot, &r, t);
+        let info = self.slots[slot as usize];
+        let frame = span.c0 + cell;
+        let shift = (frame.as_vec2() * self.mesh.period).extend(0.0);
+        let p = h.p + shift;
+        // Shifting into the world frame rounds once more; neighbours' copies of a triangle
+        // were shifted (and rounded) by up to a few periods.
+        let p_error = h.p_error
+            + gamma(3) * (p.abs() + (self.mesh.period * (self.max_cells as f32 + 2.0)).extend(0.0));
+        Some(PeriodicHit {
+            yarn: info.yarn,
+            tri: self.mesh.local_tri[info.prim as usize],
+            prim: info.prim,
+            t,
+            bary: h.bary,
+            cell: frame + info.copy,
+            front: h.front,
+            p,
+            p_error,
+            n_geom: h.n_geom,
+        })
+    }
+
+    /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
+    pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
+        let Some(span) = self.span(origin, dir, tmin, tmax) else {
+            return false;
+        };
+        let mut ray = obvhs_ray(Vec3::ZERO, dir, tmin, span.t_end);
+        let mut hit = false;
+        self.walk(&span, dir, |_cell, o, _t_in, _t_out| {
+            ray.origin = Vec3A::from(o);
+            hit = self.bvh.occluded_raw(&ray);
+            !hit
+        });
+        hit
+    }
+
+    /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end]`; a crossing
+    /// on a cell boundary may be reported twice (same yarn, same side).
+    pub(crate) fn for_each_crossing(
+        &self,
+        span: &Span,
+        dir: Vec3,
+        mut f: impl FnMut(u32, f32, bool),
+    ) {
+        let mut ray = obvhs_ray(Vec3::ZERO, dir, 0.0, 0.0);
+        self.walk(span, dir, |_cell, o, t_in, t_out| {
+            ray.origin = Vec3A::from(o);
+            ray.tmin = t_in;
+            ray.tmax = t_out;
+            self.bvh.all_hits(&ray, |slot, t, front| {
+                f(self.slots[slot as usize].yarn, t, front)
+            });
+            true
+        });
+    }
+
+    /// Length scale of the cell, for tolerances.
+    pub(crate) fn scale(&self) -> f32 {
+        self.scale
+    }
+}
