@@ -159,6 +159,31 @@ fn thread_shapes<'a>(
         .collect()
 }
 
+/// The profile through `heights`, rejected where consecutive crossings differ in height by
+/// the pitch or more (the centre line would have to turn vertical).
+fn checked_profile(
+    dir: YarnDir,
+    index: usize,
+    pitch: f64,
+    heights: Vec<f64>,
+    wrap: &[f64],
+) -> Result<Profile, GeometryError> {
+    let n = heights.len();
+    for j in 0..n {
+        let rise = (heights[(j + 1) % n] - heights[j]).abs();
+        if rise >= pitch {
+            return Err(GeometryError::TooSteep {
+                dir,
+                index,
+                crossing: j,
+                rise: rise as f32,
+                pitch: pitch as f32,
+            });
+        }
+    }
+    Ok(Profile::new(pitch, heights, wrap))
+}
+
 /// Segments per period for a yarn crossing `crossings` threads along `profile`.
 fn segment_count(
     dir: YarnDir,
@@ -218,6 +243,8 @@ impl Cell {
         let r_weft: Vec<f64> = weft.iter().map(|s| f64::from(s.radius)).collect();
         let max_warp = r_warp.iter().copied().fold(0.0, f64::max);
         let max_weft = r_weft.iter().copied().fold(0.0, f64::max);
+        // Contact distance of end i and pick j: each wraps the other at this radius.
+        let contact = |i: usize, j: usize| r_warp[i] + r_weft[j];
         // Height of warp end i over pick j (and, negated, of pick j under end i) where they
         // cross; two flat layers keep every warp clear of the thickest weft and vice versa.
         let warp_height = |i: usize, j: usize| match p.layers {
@@ -238,10 +265,9 @@ impl Cell {
         let (w, h) = (f64::from(p.warp_spacing), f64::from(p.weft_spacing));
         let mut yarns = Vec::with_capacity(n_ends + n_picks);
         for (i, shape) in warp.iter().enumerate() {
-            let profile = Profile {
-                pitch: h,
-                heights: (0..n_picks).map(|j| warp_height(i, j)).collect(),
-            };
+            let wrap: Vec<f64> = (0..n_picks).map(|j| contact(i, j)).collect();
+            let heights = (0..n_picks).map(|j| warp_height(i, j)).collect();
+            let profile = checked_profile(YarnDir::Warp, i, h, heights, &wrap)?;
             let x = (i as f64 + 0.5) * w;
             let n = segment_count(YarnDir::Warp, i, shape, &profile)?;
             let line = profile.resample(n);
@@ -259,10 +285,9 @@ impl Cell {
             });
         }
         for (j, shape) in weft.iter().enumerate() {
-            let profile = Profile {
-                pitch: w,
-                heights: (0..n_ends).map(|i| weft_height(i, j)).collect(),
-            };
+            let wrap: Vec<f64> = (0..n_ends).map(|i| contact(i, j)).collect();
+            let heights = (0..n_ends).map(|i| weft_height(i, j)).collect();
+            let profile = checked_profile(YarnDir::Weft, j, w, heights, &wrap)?;
             let y = (j as f64 + 0.5) * h;
             let n = segment_count(YarnDir::Weft, j, shape, &profile)?;
             let line = profile.resample(n);

@@ -91,6 +91,24 @@ pub enum GeometryError {
         /// The spacing between neighbouring threads of this direction.
         spacing: f32,
     },
+    /// Consecutive crossings differ in height by at least their distance: the centre line
+    /// would turn vertical (lower the crimp or the radii, or widen the spacing).
+    #[error(
+        "{dir} {index}: height change {rise} after crossing {crossing} is not below the \
+         crossing distance {pitch}"
+    )]
+    TooSteep {
+        /// Warp or weft.
+        dir: YarnDir,
+        /// End or pick index.
+        index: usize,
+        /// The crossing the change starts at.
+        crossing: usize,
+        /// The height change.
+        rise: f32,
+        /// Distance between crossings.
+        pitch: f32,
+    },
     /// The number of per-thread yarn types differs from the number of threads.
     #[error("expected one yarn type per {dir} ({expected}), got {got}")]
     YarnCount {

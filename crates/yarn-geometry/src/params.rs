@@ -79,3 +79,46 @@ impl CellParams {
         }
     }
 }
+
+impl From<cloth_formats::Layers> for Layers {
+    fn from(l: cloth_formats::Layers) -> Layers {
+        match l {
+            cloth_formats::Layers::Interlaced => Layers::Interlaced,
+            cloth_formats::Layers::TwoFlat => Layers::TwoFlat,
+        }
+    }
+}
+
+impl From<cloth_formats::Segment> for Segment {
+    fn from(s: cloth_formats::Segment) -> Segment {
+        match s {
+            cloth_formats::Segment::Length(l) => Segment::Length(l),
+            cloth_formats::Segment::PerCrossing(n) => Segment::PerCrossing(n),
+        }
+    }
+}
+
+/// The geometric part of a resolved `weave.toml` (optics and bake settings stay behind).
+impl From<&cloth_formats::ResolvedWeave> for CellParams {
+    fn from(w: &cloth_formats::ResolvedWeave) -> CellParams {
+        CellParams {
+            matrix: w.matrix.clone(),
+            warp_spacing: w.warp_spacing,
+            weft_spacing: w.weft_spacing,
+            crimp: w.crimp,
+            crimp_balance: w.crimp_balance,
+            layers: w.layers.into(),
+            yarn_types: w
+                .yarn_types
+                .iter()
+                .map(|y| YarnShape {
+                    radius: y.radius,
+                    sides: y.sides,
+                    segment: y.segment.into(),
+                })
+                .collect(),
+            warp_yarn: w.warp_yarn.clone(),
+            weft_yarn: w.weft_yarn.clone(),
+        }
+    }
+}

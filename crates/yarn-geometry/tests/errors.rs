@@ -131,7 +131,7 @@ fn each_rejection_names_its_numbers() {
                 warp_spacing: 0.3,
                 ..good()
             },
-            "warp end 0: yarn diameter 0.4 exceeds the thread spacing 0.3",
+            "warp end 0: yarn diameter 0.5 exceeds the thread spacing 0.3",
         ),
         (
             CellParams {

@@ -26,9 +26,9 @@ fn centre_lines_sit_on_their_threads_and_start_at_the_edge() {
             }
         }
         let z = cell.z_range;
-        // Crossing heights +-0.2 plus the radius 0.2 (polygon vertex 0 is on top).
+        // Crossing heights +-0.25 plus the radius 0.25 (polygon vertex 0 is on top).
         assert!(
-            (z.1 - 0.4).abs() < 1e-3 && (z.0 + 0.4).abs() < 1e-2,
+            (z.1 - 0.5).abs() < 1e-3 && (z.0 + 0.5).abs() < 1e-2,
             "{name}: {z:?}"
         );
     }
@@ -44,14 +44,14 @@ fn floats_are_level_and_heights_follow_the_matrix() {
         .collect();
     let cell = Cell::build(&CellParams::uniform(m.clone(), 1.0, shape())).unwrap();
     let warp0 = &cell.yarns[0];
-    // Between picks 1 and 4 (y in [1.5, 4.5]) the warp stays at -0.2.
+    // Between picks 1 and 4 (y in [1.5, 4.5]) the warp stays at -0.25.
     for q in warp0
         .tube
         .centers
         .iter()
         .filter(|q| q.y >= 1.5 && q.y <= 4.5)
     {
-        assert!((q.z + 0.2).abs() < 1e-6, "float not level at {q}");
+        assert!((q.z + 0.25).abs() < 1e-6, "float not level at {q}");
     }
     let top = warp0
         .tube
@@ -59,7 +59,7 @@ fn floats_are_level_and_heights_follow_the_matrix() {
         .iter()
         .map(|q| q.z)
         .fold(f32::MIN, f32::max);
-    assert!(top <= 0.2 + 1e-6);
+    assert!(top <= 0.25 + 1e-6);
     // Heights change smoothly: consecutive slopes differ little at 8 segments per crossing.
     for w in warp0.tube.tangents.windows(2) {
         assert!(w[0].dot(w[1]) > 0.9, "kink between {} and {}", w[0], w[1]);

@@ -20,10 +20,10 @@ pub fn presets() -> Vec<(&'static str, Vec<Vec<u8>>)> {
     ]
 }
 
-/// A yarn that fits the presets' 1 mm spacing with room to bend: `R_w + R_f = 0.4`.
+/// The default yarn of `weave.toml` at the default 1 mm spacing: `R_w + R_f = 0.5`.
 pub fn shape() -> YarnShape {
     YarnShape {
-        radius: 0.2,
+        radius: 0.25,
         sides: 8,
         segment: Segment::PerCrossing(8),
     }
@@ -106,8 +106,8 @@ fn grid_edge(tube: &Tube, p: usize, q: usize) -> ((i64, i64, i64, i64), i8) {
 /// Once ring `n_rings` is identified with ring 0 and column `n_sides` with column 0, every
 /// edge is shared by exactly two triangles that traverse it in opposite directions (a closed,
 /// consistently oriented surface: a torus, V - E + F = 0); every geometric normal points away
-/// from the centre line, and the periodic divergence-theorem volume is positive and close to
-/// polygon area x length.
+/// from the centre line, and the periodic divergence-theorem volume is positive, at most
+/// polygon area x length and not much less.
 pub fn check_closed_and_outward(what: &str, tube: &Tube, radius: f32) {
     use std::collections::HashMap;
     let mut edges: HashMap<(i64, i64, i64, i64), Vec<i8>> = HashMap::new();
@@ -142,8 +142,10 @@ pub fn check_closed_and_outward(what: &str, tube: &Tube, radius: f32) {
     let r = f64::from(radius);
     let polygon = 0.5 * n * r * r * (std::f64::consts::TAU / n).sin();
     let expected = polygon * f64::from(tube.y_length());
+    // Rings in the bisector planes pinch the tube at bends by cos(half the bend angle).
+    let ratio = volume / expected;
     assert!(
-        (volume / expected - 1.0).abs() < 0.03,
+        ratio > 0.8 && ratio < 1.0 + 1e-4,
         "{what}: volume {volume} vs polygon x length {expected}"
     );
 }
@@ -235,10 +237,19 @@ pub fn check_round_trip(what: &str, tube: &Tube) -> f32 {
     worst
 }
 
-/// Spacing-independent closeness of two cells' centre lines: every warp/weft pair's minimum
-/// distance between control points (periodic copies included) and between segments, divided
-/// by `R_w + R_f`. Returns the worst `(points, segments)` ratios.
-pub fn clearance(cell: &Cell) -> (f64, f64) {
+/// How close crossing centre lines come, relative to `R_w + R_f`, over every warp/weft pair
+/// (periodic copies included).
+pub struct Clearance {
+    /// Smallest distance between control points (they lie on the smooth centre lines).
+    pub points: f64,
+    /// Smallest distance between polyline segments.
+    pub segments: f64,
+    /// Smallest `segments - allowed`, where `allowed` deducts from `D = R_w + R_f` the
+    /// sagittas by which chords of length `S_w`, `S_f` cut inside the wrapping arcs (radius D).
+    pub segment_margin: f64,
+}
+
+pub fn clearance(cell: &Cell) -> Clearance {
     let copies = |yarn: &yarn_geometry::Yarn| -> Vec<glam::DVec3> {
         let shift = yarn.period_shift(cell.period).as_dvec3();
         let c = &yarn.tube.centers;
@@ -246,7 +257,11 @@ pub fn clearance(cell: &Cell) -> (f64, f64) {
             .flat_map(|m: i32| c.iter().map(move |p| p.as_dvec3() + shift * f64::from(m)))
             .collect()
     };
-    let (mut worst_pt, mut worst_seg) = (f64::INFINITY, f64::INFINITY);
+    let mut worst = Clearance {
+        points: f64::INFINITY,
+        segments: f64::INFINITY,
+        segment_margin: f64::INFINITY,
+    };
     for warp in cell.yarns.iter().filter(|y| y.dir == YarnDir::Warp) {
         let a = copies(warp);
         for weft in cell.yarns.iter().filter(|y| y.dir == YarnDir::Weft) {
@@ -260,11 +275,17 @@ pub fn clearance(cell: &Cell) -> (f64, f64) {
                     seg = seg.min(segment_distance(p[0], p[1], q[0], q[1]));
                 }
             }
-            worst_pt = worst_pt.min(pt / contact);
-            worst_seg = worst_seg.min(seg / contact);
+            let d = contact;
+            let (sw, sf) = (f64::from(warp.tube.s_length), f64::from(weft.tube.s_length));
+            // A chord of length s inside an arc of radius d lies up to its sagitta inside.
+            let sagitta = |s: f64| d - (d * d - 0.25 * s * s).max(0.0).sqrt();
+            let allowed = (d - sagitta(sw) - sagitta(sf)) / contact;
+            worst.points = worst.points.min(pt / contact);
+            worst.segments = worst.segments.min(seg / contact);
+            worst.segment_margin = worst.segment_margin.min(seg / contact - allowed);
         }
     }
-    (worst_pt, worst_seg)
+    worst
 }
 
 /// Distance between segments `[p0, p1]` and `[q0, q1]` (Ericson, Real-Time Collision
@@ -288,4 +309,19 @@ fn segment_distance(p0: glam::DVec3, p1: glam::DVec3, q0: glam::DVec3, q1: glam:
         s = ((b - c) / a).clamp(0.0, 1.0);
     }
     (p0 + d1 * s).distance(q0 + d2 * t)
+}
+
+/// Whether the wrapping arcs fit between all neighbouring crossings of `p` (a sufficient
+/// test from the thickest yarn): there the centre lines are guaranteed to keep `R_w + R_f`.
+pub fn wraps_fit(p: &CellParams) -> bool {
+    let r_max = p
+        .yarn_types
+        .iter()
+        .map(|y| f64::from(y.radius))
+        .fold(0.0, f64::max);
+    let contact = 2.0 * r_max;
+    let share = f64::from(p.crimp_balance.max(1.0 - p.crimp_balance));
+    let rise = 2.0 * share * f64::from(p.crimp) * contact;
+    let pitch = f64::from(p.warp_spacing.min(p.weft_spacing));
+    rise < pitch && (pitch * pitch + rise * rise) / (2.0 * rise) >= 2.0 * contact
 }

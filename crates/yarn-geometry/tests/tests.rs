@@ -11,3 +11,4 @@ mod periodic;
 mod random;
 mod topology;
 mod two_flat;
+mod weaves;

@@ -15,8 +15,8 @@ fn two_flat_layers_are_straight_and_stacked() {
         check_cell(name, &cell);
         for yarn in &cell.yarns {
             let (z, axis) = match yarn.dir {
-                YarnDir::Warp => (0.2, Vec3::Y),
-                YarnDir::Weft => (-0.2, Vec3::X),
+                YarnDir::Warp => (0.25, Vec3::Y),
+                YarnDir::Weft => (-0.25, Vec3::X),
             };
             assert!(
                 yarn.tube.centers.iter().all(|c| (c.z - z).abs() < 1e-7),
@@ -29,11 +29,9 @@ fn two_flat_layers_are_straight_and_stacked() {
                     .all(|&t| (t - axis).length() < 1e-6)
             );
         }
-        let (pt, seg) = clearance(&cell);
-        assert!(
-            (pt - 1.0).abs() < 1e-6 && (seg - 1.0).abs() < 1e-6,
-            "{name}: {pt} {seg}"
-        );
+        let c = clearance(&cell);
+        assert!((c.points - 1.0).abs() < 1e-6, "{name}: {}", c.points);
+        assert!((c.segments - 1.0).abs() < 1e-6, "{name}: {}", c.segments);
     }
 }
 
@@ -49,13 +47,13 @@ fn two_flat_layers_clear_the_thickest_yarn() {
         )
     };
     p.yarn_types.push(yarn_geometry::YarnShape {
-        radius: 0.35,
+        radius: 0.4,
         ..shape()
     });
     p.warp_yarn[1] = 1;
     p.weft_yarn[2] = 1;
     let cell = Cell::build(&p).unwrap();
     check_cell("two-flat mixed", &cell);
-    let (pt, _) = clearance(&cell);
-    assert!(pt >= 1.2 - 1e-6, "clearance ratio {pt}");
+    let c = clearance(&cell);
+    assert!(c.points >= 1.2 - 1e-6, "clearance ratio {}", c.points);
 }

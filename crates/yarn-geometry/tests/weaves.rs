@@ -1,0 +1,46 @@
+//! The weaves under `testdata/weaves/` build into valid cells through `cloth_formats`.
+
+use crate::support::{check_cell, clearance, wraps_fit};
+use cloth_formats::WeaveSpec;
+use std::path::Path;
+use yarn_geometry::{Cell, CellParams, Layers};
+
+#[test]
+fn testdata_weaves_build_valid_cells() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves");
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 6, "{names:?}");
+    for path in names {
+        let spec = WeaveSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        let resolved = spec.resolved();
+        let params = CellParams::from(resolved);
+        assert_eq!(params.matrix, resolved.matrix);
+        let cell = Cell::build(&params).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        assert_eq!(
+            cell.yarns.len(),
+            resolved.n_ends + resolved.n_picks,
+            "{name}"
+        );
+        // The large WIF repeats only get the cheap checks.
+        if cell.triangle_count() < 100_000 {
+            check_cell(&name, &cell);
+            let c = clearance(&cell);
+            let fit = params.layers == Layers::TwoFlat || wraps_fit(&params);
+            eprintln!(
+                "{name}: clearance ratio {:.6} (wrapping arcs fit: {fit})",
+                c.points
+            );
+            assert!(
+                !fit || c.points >= 1.0 - 1e-3,
+                "{name}: clearance ratio {}",
+                c.points
+            );
+        }
+    }
+}
