@@ -1,1 +1,3 @@
-//! Integration tests of this crate.
+//! Integration tests of the bake.
+
+mod scatter;

@@ -1,0 +1,395 @@
+//! The internal scattering function F of one yarn type (ALGORITHM.md section 8).
+//!
+//! F is computed once per yarn type on a straight, infinitely long cylinder of radius R: by
+//! the cylinder's symmetry one entry cell suffices, and exits are stored as offsets
+//! `(du, dv)` from it. The estimator traces photons from a uniformly jittered entry point and
+//! direction inside one incidence bin and, on every flight, deposits the expected uncollided
+//! exit (the flight's transmittance times the weight) instead of waiting for the photon to
+//! escape; collisions are forced inside the chord. At each collision `splits` extra
+//! next-flight estimates in phase-sampled directions spread the deposits over the table. With
+//! albedo 1 the deposits telescope to exactly the entering flux, so the estimator is
+//! energy-conserving by construction (up to Russian roulette, which is unbiased).
+
+use glam::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use crate::grid::DirGrid;
+use crate::phase::Phase;
+
+/// The medium and boundary of a yarn type as F needs them.
+#[derive(Clone, Copy, Debug)]
+pub struct Medium {
+    pub radius: f32,
+    /// Extinction per unit length.
+    pub tau: f32,
+    /// Single-scattering albedo per colour channel.
+    pub albedo: [f32; 3],
+    pub phase: Phase,
+}
+
+/// How finely F is sampled and how hard the photons work.
+#[derive(Clone, Copy, Debug)]
+pub struct ScatterSettings {
+    /// Cells around the circumference (equal to the surface grid's `u` cells).
+    pub n_u: usize,
+    /// Length of one surface cell along the yarn.
+    pub dv: f32,
+    /// Cells kept on each side of the entry cell along the yarn (window `2 * half_v + 1`).
+    pub half_v: usize,
+    /// Photon paths per incidence bin.
+    pub photons: u32,
+    /// Next-flight estimates per collision.
+    pub splits: u32,
+    pub seed: u64,
+}
+
+/// F as a dense table `[incident][du][dv][exit][colour]`, outgoing radiance per unit
+/// entering flux. Directions are outward, in the local frame (Z normal, Y along the yarn).
+#[derive(Clone, Debug)]
+pub struct ScatterTable {
+    pub grid: DirGrid,
+    pub n_u: usize,
+    pub n_v: usize,
+    pub dv: f32,
+    pub radius: f32,
+    data: Vec<f32>,
+    /// Per incidence bin: the fraction of entering flux per colour that leaves the yarn at all.
+    pub exit_fraction: Vec<[f32; 3]>,
+    /// Per incidence bin: the fraction of entering flux that leaves outside the `dv` window.
+    pub lost_fraction: Vec<[f32; 3]>,
+}
+
+impl ScatterTable {
+    /// Number of floats in one incidence slice `[du][dv][exit][colour]`.
+    pub fn slice_len(&self) -> usize {
+        self.n_u * self.n_v * self.grid.len() * 3
+    }
+
+    /// The slice of one incidence bin.
+    pub fn incident(&self, inc: usize) -> &[f32] {
+        let n = self.slice_len();
+        &self.data[inc * n..(inc + 1) * n]
+    }
+
+    /// Radiance values `[exit][colour]` for one incidence bin and cell offset (`du` in
+    /// `0..n_u`, `dv` index in `0..n_v` with the entry cell at `n_v / 2`).
+    pub fn exits(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        let m = self.grid.len() * 3;
+        let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
+        &self.data[base..base + m]
+    }
+
+    /// Area of one surface cell on the cylinder.
+    pub fn cell_area(&self) -> f32 {
+        std::f32::consts::TAU * self.radius / self.n_u as f32 * self.dv
+    }
+
+    /// Flux leaving through every stored bin per unit entering flux, per colour: the sum of
+    /// radiance times cell area times projected solid angle. Equals `exit - lost`.
+    pub fn stored_flux(&self, inc: usize) -> [f32; 3] {
+        let mut out = [0.0f64; 3];
+        let proj: Vec<f32> = (0..self.grid.len())
+            .map(|d| self.grid.projected_solid_angle(d))
+            .collect();
+        for cell in self.incident(inc).chunks_exact(self.grid.len() * 3) {
+            for (d, rgb) in cell.chunks_exact(3).enumerate() {
+                for c in 0..3 {
+                    out[c] += (rgb[c] * proj[d]) as f64;
+                }
+            }
+        }
+        out.map(|v| (v * self.cell_area() as f64) as f32)
+    }
+
+    /// Photon-traces F. Deterministic: each incidence bin has its own seed, so the result is
+    /// the same for any thread count.
+    pub fn compute(medium: &Medium, grid: DirGrid, settings: &ScatterSettings) -> ScatterTable {
+        let n_v = 2 * settings.half_v + 1;
+        let n_dir = grid.len();
+        let slice = settings.n_u * n_v * n_dir * 3;
+        let n_phi = grid.n_phi;
+        let use_symmetry = n_phi % 4 == 0;
+        // Incidence bins traced directly: all, or one quadrant of phi when the mirror
+        // symmetries of the cylinder map bins onto bins.
+        let traced: Vec<usize> = (0..n_dir)
+            .filter(|&d| !use_symmetry || d % n_phi < n_phi / 4)
+            .collect();
+        let results: Vec<(usize, Vec<f32>, [f32; 3], [f32; 3])> = traced
+            .par_iter()
+            .map(|&inc| {
+                let (data, exit, lost) = trace_incidence(medium, &grid, settings, n_v, inc);
+                (inc, data, exit, lost)
+            })
+            .collect();
+        let mut table = ScatterTable {
+            grid,
+            n_u: settings.n_u,
+            n_v,
+            dv: settings.dv,
+            radius: medium.radius,
+            data: vec![0.0; n_dir * slice],
+            exit_fraction: vec![[0.0; 3]; n_dir],
+            lost_fraction: vec![[0.0; 3]; n_dir],
+        };
+        for (inc, data, exit, lost) in results {
+            table.data[inc * slice..(inc + 1) * slice].copy_from_slice(&data);
+            table.exit_fraction[inc] = exit;
+            table.lost_fraction[inc] = lost;
+        }
+        if use_symmetry {
+            table.fill_by_symmetry(&traced);
+        }
+        table
+    }
+
+    /// Mirror X -> -X maps phi to pi - phi and du to -du; mirror Y -> -Y maps phi to -phi and
+    /// dv to -dv. Both map the cylinder onto itself, so one quadrant of incidence bins gives
+    /// the other three.
+    fn fill_by_symmetry(&mut self, traced: &[usize]) {
+        let n_phi = self.grid.n_phi;
+        let n_dir = self.grid.len();
+        let (n_u, n_v) = (self.n_u, self.n_v);
+        let slice = self.slice_len();
+        let mirror_x = |d: usize| {
+            let (t, p) = (d / n_phi, d % n_phi);
+            t * n_phi + (n_phi / 2 + n_phi - 1 - p) % n_phi
+        };
+        let mirror_y = |d: usize| {
+            let (t, p) = (d / n_phi, d % n_phi);
+            t * n_phi + (n_phi - 1 - p)
+        };
+        for &src in traced {
+            for (fx, fy) in [(true, false), (false, true), (true, true)] {
+                let map_dir = |d: usize| {
+                    let d = if fx { mirror_x(d) } else { d };
+                    if fy { mirror_y(d) } else { d }
+                };
+                let dst = map_dir(src);
+                for du in 0..n_u {
+                    let du2 = if fx { (n_u - du) % n_u } else { du };
+                    for dv in 0..n_v {
+                        let dv2 = if fy { n_v - 1 - dv } else { dv };
+                        for e in 0..n_dir {
+                            let e2 = map_dir(e);
+                            let from = src * slice + ((du * n_v + dv) * n_dir + e) * 3;
+                            let to = dst * slice + ((du2 * n_v + dv2) * n_dir + e2) * 3;
+                            for c in 0..3 {
+                                self.data[to + c] = self.data[from + c];
+                            }
+                        }
+                    }
+                }
+                self.exit_fraction[dst] = self.exit_fraction[src];
+                self.lost_fraction[dst] = self.lost_fraction[src];
+            }
+        }
+    }
+}
+
+/// Position on the cylinder (axis along y) at angle `psi` from the top, and its local frame
+/// `(X, Y, Z)`: Z the outward normal, Y the axis, X = Y x Z, the direction of growing `u`.
+fn surface_frame(psi: f32) -> (Vec3, Vec3, Vec3) {
+    let (s, c) = psi.sin_cos();
+    (Vec3::new(c, 0.0, -s), Vec3::Y, Vec3::new(s, 0.0, c))
+}
+
+/// Distance from `p` inside the cylinder to its boundary along `d`.
+fn chord(p: Vec3, d: Vec3, radius: f32) -> f32 {
+    let a = d.x * d.x + d.z * d.z;
+    if a < 1e-12 {
+        return f32::INFINITY;
+    }
+    let b = p.x * d.x + p.z * d.z;
+    let c = (p.x * p.x + p.z * p.z - radius * radius).min(0.0);
+    let disc = (b * b - a * c).max(0.0);
+    ((-b + disc.sqrt()) / a).max(0.0)
+}
+
+/// One forced flight from `p` along `d`: hands the uncollided exit (point, weight) to
+/// `uncollided`, moves `p` to a collision sampled inside the chord and multiplies the weight
+/// by the collided fraction and the albedo. False when nothing is left to collide.
+fn flight(
+    p: &mut Vec3,
+    d: Vec3,
+    w: &mut [f32; 3],
+    medium: &Medium,
+    rng: &mut Pcg64Mcg,
+    mut uncollided: impl FnMut(Vec3, [f32; 3]),
+) -> bool {
+    let (r, tau) = (medium.radius, medium.tau);
+    let len = chord(*p, d, r);
+    let trans = if len.is_finite() {
+        (-tau * len).exp()
+    } else {
+        0.0
+    };
+    if len.is_finite() {
+        uncollided(*p + d * len, w.map(|x| x * trans));
+    }
+    if trans >= 1.0 {
+        return false;
+    }
+    let t = -(1.0 - rng.random::<f32>() * (1.0 - trans)).ln() / tau;
+    *p = keep_inside(*p + d * t.min(len), r);
+    for c in 0..3 {
+        w[c] *= (1.0 - trans) * medium.albedo[c];
+    }
+    w.iter().any(|&x| x > 0.0)
+}
+
+/// Pulls a collision point that rounding put on or outside the boundary back inside.
+fn keep_inside(mut p: Vec3, r: f32) -> Vec3 {
+    let rho = (p.x * p.x + p.z * p.z).sqrt();
+    if rho > r * 0.999_999 {
+        let k = r * 0.999_999 / rho;
+        p.x *= k;
+        p.z *= k;
+    }
+    p
+}
+
+struct Deposit<'a> {
+    data: &'a mut [f32],
+    grid: &'a DirGrid,
+    n_u: usize,
+    n_v: usize,
+    dv: f32,
+    exit: [f64; 3],
+    lost: [f64; 3],
+}
+
+impl Deposit<'_> {
+    /// Records flux `w` leaving the boundary point `p` in propagation direction `d`.
+    fn add(&mut self, p: Vec3, d: Vec3, w: [f32; 3]) {
+        for c in 0..3 {
+            self.exit[c] += w[c] as f64;
+        }
+        let psi = p.x.atan2(p.z);
+        let (x, y, z) = surface_frame(psi);
+        let cos_t = d.dot(z).clamp(0.0, 1.0);
+        let theta = cos_t.acos();
+        let phi = d.dot(y).atan2(d.dot(x));
+        let du = (psi / std::f32::consts::TAU * self.n_u as f32).round() as i64;
+        let du = du.rem_euclid(self.n_u as i64) as usize;
+        let dv = (p.y / self.dv).round() as i64 + (self.n_v / 2) as i64;
+        if dv < 0 || dv >= self.n_v as i64 {
+            for c in 0..3 {
+                self.lost[c] += w[c] as f64;
+            }
+            return;
+        }
+        let e = self.grid.bin_of(theta, phi);
+        let base = ((du * self.n_v + dv as usize) * self.grid.len() + e) * 3;
+        for c in 0..3 {
+            self.data[base + c] += w[c];
+        }
+    }
+}
+
+fn trace_incidence(
+    medium: &Medium,
+    grid: &DirGrid,
+    s: &ScatterSettings,
+    n_v: usize,
+    inc: usize,
+) -> (Vec<f32>, [f32; 3], [f32; 3]) {
+    let mut data = vec![0.0f32; s.n_u * n_v * grid.len() * 3];
+    let mut rng =
+        Pcg64Mcg::seed_from_u64(s.seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(inc as u64 + 1)));
+    let mut dep = Deposit {
+        data: &mut data,
+        grid,
+        n_u: s.n_u,
+        n_v,
+        dv: s.dv,
+        exit: [0.0; 3],
+        lost: [0.0; 3],
+    };
+    let (r, tau) = (medium.radius, medium.tau);
+    let split_w = 1.0 / s.splits.max(1) as f32;
+    let w0 = 1.0 / s.photons as f32;
+    for _ in 0..s.photons {
+        // Entry uniformly over the entry cell, direction uniformly (in projected solid angle)
+        // inside the incidence bin.
+        let psi = std::f32::consts::TAU / s.n_u as f32 * (rng.random::<f32>() - 0.5);
+        let y0 = s.dv * (rng.random::<f32>() - 0.5);
+        let (fx, fy, fz) = surface_frame(psi);
+        let local = grid.sample_in_bin(inc, rng.random(), rng.random());
+        let towards_light = fx * local.x + fy * local.y + fz * local.z;
+        let mut p = fz * r + Vec3::new(0.0, y0, 0.0);
+        let mut d = -towards_light;
+        let mut w = [w0; 3];
+        // The first flight is known exactly: deposit its uncollided exit, force the rest to
+        // collide inside the chord.
+        if !flight(&mut p, d, &mut w, medium, &mut rng, |q, wt| {
+            dep.add(q, d, wt)
+        }) {
+            continue;
+        }
+        let mut splits = Vec::with_capacity(s.splits.max(1) as usize);
+        loop {
+            // Next-flight estimates of the uncollided exit after this collision, in
+            // `splits` phase-sampled directions.
+            splits.clear();
+            let mut collided = 0.0f32;
+            for _ in 0..s.splits.max(1) {
+                let ds = medium.phase.sample(d, rng.random(), rng.random());
+                let l = chord(p, ds, r);
+                let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
+                if l.is_finite() {
+                    dep.add(p + ds * l, ds, w.map(|x| x * tr * split_w));
+                }
+                collided += 1.0 - tr;
+                splits.push((ds, l, collided));
+            }
+            if collided <= 0.0 {
+                break;
+            }
+            // The walk goes on along one of the split directions, chosen in proportion to
+            // what collides along it, carrying the collided weight of all of them: unbiased,
+            // and with albedo 1 the deposits telescope to exactly the entering flux.
+            let pick = rng.random::<f32>() * collided;
+            let &(dn, l, _) = splits
+                .iter()
+                .find(|(_, _, c)| *c >= pick)
+                .unwrap_or(&splits[splits.len() - 1]);
+            let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
+            let t = -(1.0 - rng.random::<f32>() * (1.0 - tr)).ln() / tau;
+            d = dn;
+            p = keep_inside(p + d * t.min(l), r);
+            for c in 0..3 {
+                w[c] *= collided * split_w * medium.albedo[c];
+            }
+            if w.iter().all(|&x| x <= 0.0) {
+                break;
+            }
+            // Russian roulette on the largest channel keeps the walk unbiased and finite.
+            let m = w[0].max(w[1]).max(w[2]);
+            if m < w0 * 1e-2 {
+                let survive = m / (w0 * 1e-2);
+                if rng.random::<f32>() >= survive {
+                    break;
+                }
+                w = w.map(|x| x / survive);
+            }
+        }
+    }
+    let exit = dep.exit.map(|v| v as f32);
+    let lost = dep.lost.map(|v| v as f32);
+    // Flux per bin -> radiance: divide by cell area and projected solid angle.
+    let area = std::f32::consts::TAU * r / s.n_u as f32 * s.dv;
+    let proj: Vec<f32> = (0..grid.len())
+        .map(|d| grid.projected_solid_angle(d))
+        .collect();
+    for cell in data.chunks_exact_mut(grid.len() * 3) {
+        for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
+            let k = 1.0 / (area * proj[e]);
+            for v in rgb {
+                *v *= k;
+            }
+        }
+    }
+    (data, exit, lost)
+}

@@ -1,0 +1,173 @@
+//! F by photon tracing: energy conservation, unscattered transmission, reciprocity,
+//! determinism.
+
+use cloth_precompute::{DirGrid, Medium, Phase, ScatterSettings, ScatterTable};
+
+const GRID: DirGrid = DirGrid {
+    n_theta: 6,
+    n_phi: 12,
+};
+
+fn settings(photons: u32) -> ScatterSettings {
+    ScatterSettings {
+        n_u: 8,
+        dv: 0.05,
+        half_v: 40,
+        photons,
+        splits: 4,
+        seed: 7,
+    }
+}
+
+fn medium(albedo: f32, g: f32) -> Medium {
+    Medium {
+        radius: 0.25,
+        tau: 8.0,
+        albedo: [albedo, albedo * 0.5, 0.0],
+        phase: Phase { g },
+    }
+}
+
+/// With albedo 1 everything that enters leaves: the exit fraction is 1 within Monte Carlo
+/// noise (stated: 1%), and what the table stores plus what fell outside its window is the
+/// same flux.
+#[test]
+fn albedo_one_loses_nothing() {
+    for g in [0.0, 0.6] {
+        let f = ScatterTable::compute(&medium(1.0, g), GRID, &settings(4000));
+        for inc in 0..GRID.len() {
+            let exit = f.exit_fraction[inc][0];
+            assert!((exit - 1.0).abs() < 0.01, "g={g} inc {inc}: exit {exit}");
+            let stored = f.stored_flux(inc)[0] + f.lost_fraction[inc][0];
+            assert!(
+                (stored - exit).abs() < 1e-3,
+                "inc {inc}: stored {stored} vs exit {exit}"
+            );
+            // Channel 2 has albedo 0, channel 1 albedo 0.5: strictly ordered.
+            assert!(f.exit_fraction[inc][2] < f.exit_fraction[inc][1]);
+            assert!(f.exit_fraction[inc][1] < exit);
+        }
+    }
+}
+
+/// Mean over the entry cell and the incidence bin of exp(-tau * chord): the exact flux that
+/// leaves unscattered, by quadrature.
+fn unscattered(m: &Medium, s: &ScatterSettings, inc: usize) -> f64 {
+    let n = 64;
+    let mut sum = 0.0f64;
+    for i in 0..n {
+        for j in 0..n {
+            let psi = std::f32::consts::TAU / s.n_u as f32 * ((i as f32 + 0.5) / n as f32 - 0.5);
+            let local = GRID.sample_in_bin(
+                inc,
+                (j as f32 + 0.5) / n as f32,
+                ((i * 7 + j * 3) % n) as f32 / n as f32,
+            );
+            // Direction through the cylinder in its cross-section: only the angle to the
+            // normal in the xz-plane and the axial component matter; the chord from a surface
+            // point along -l has length 2 R cos(a) / sqrt(1 - l_y^2), a the in-plane angle.
+            let _ = psi;
+            let ly = local.y;
+            let in_plane = (1.0 - ly * ly).max(1e-12).sqrt();
+            let cos_a = local.z / in_plane;
+            let len = 2.0 * m.radius * cos_a / in_plane;
+            sum += (-(m.tau * len) as f64).exp();
+        }
+    }
+    sum / (n * n) as f64
+}
+
+/// With albedo 0 only unscattered transmission leaves, and it leaves exactly once.
+#[test]
+fn albedo_zero_keeps_only_unscattered_transmission() {
+    let m = medium(0.0, 0.0);
+    let s = settings(20000);
+    let f = ScatterTable::compute(&m, GRID, &s);
+    for inc in 0..GRID.len() {
+        let want = unscattered(&m, &s, inc);
+        let got = f.exit_fraction[inc][0] as f64;
+        assert!(
+            (got - want).abs() < 0.01 + 0.03 * want,
+            "inc {inc}: {got} vs exact {want}"
+        );
+    }
+}
+
+/// F is a BSSRDF of a reciprocal medium: F(i, d, o) = F(o, -d, i). Single bins are noisy,
+/// so the test is statistical: ring sums (over `dv`, for each `du`) of the pair and of its
+/// reversal must differ no more than the same ring does between two independent seeds (RMS
+/// within 25%), with no systematic sign (mean signed difference below 0.5%).
+#[test]
+fn reciprocal_within_noise() {
+    let m = medium(0.9, 0.0);
+    let table = |seed| {
+        let s = ScatterSettings {
+            n_u: 8,
+            dv: 0.05,
+            half_v: 12,
+            photons: 10000,
+            splits: 8,
+            seed,
+        };
+        ScatterTable::compute(&m, GRID, &s)
+    };
+    let (f, g) = (table(3), table(4));
+    let ring = |t: &ScatterTable, i: usize, du: usize, o: usize| -> f32 {
+        (0..t.n_v).map(|dv| t.exits(i, du, dv)[o * 3]).sum()
+    };
+    let (mut recip, mut noise, mut signed, mut n) = (0.0f64, 0.0f64, 0.0f64, 0);
+    for i in 0..GRID.len() {
+        for o in 0..GRID.len() {
+            for du in 0..8 {
+                let a = ring(&f, i, du, o);
+                let b = ring(&f, o, (8 - du) % 8, i);
+                let a2 = ring(&g, i, du, o);
+                let scale = a.max(b);
+                let flux = scale
+                    * f.cell_area()
+                    * GRID.projected_solid_angle(o)
+                    * GRID.projected_solid_angle(i);
+                if flux < 1e-5 {
+                    continue;
+                }
+                let d = ((a - b) / scale) as f64;
+                recip += d * d;
+                signed += d;
+                noise += (((a - a2) / scale) as f64).powi(2);
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 5000, "only {n} rings compared");
+    let (recip, noise, signed) = (
+        (recip / n as f64).sqrt(),
+        (noise / n as f64).sqrt(),
+        signed / n as f64,
+    );
+    assert!(
+        recip < 1.25 * noise,
+        "reciprocity RMS {recip:.4} vs seed-to-seed noise {noise:.4}"
+    );
+    assert!(
+        signed.abs() < 5e-3,
+        "systematic asymmetry: mean signed difference {signed:.4}"
+    );
+}
+
+/// The same table, bit for bit, for one thread and for two.
+#[test]
+fn deterministic_across_thread_counts() {
+    let m = medium(0.8, 0.3);
+    let s = settings(500);
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| ScatterTable::compute(&m, GRID, &s))
+    };
+    let (a, b) = (run(1), run(2));
+    for inc in 0..GRID.len() {
+        assert_eq!(a.incident(inc), b.incident(inc));
+    }
+}
