@@ -3,6 +3,8 @@
 
 use std::process::ExitCode;
 
+pub mod draft;
+
 /// A mistake in what the user gave us (a flag, a path): exit code 2, like a library's
 /// input error.
 #[derive(Debug)]
@@ -20,7 +22,10 @@ impl std::error::Error for UsageError {}
 pub fn exit_code(err: &anyhow::Error) -> u8 {
     let bad_input = err.chain().any(|cause| {
         // Every library error type that means "bad input" is listed here.
-        cause.is::<UsageError>() || cause.is::<std::io::Error>()
+        cause.is::<UsageError>()
+            || cause.is::<std::io::Error>()
+            || cause.is::<cloth_formats::WeaveError>()
+            || cause.is::<cloth_formats::WifError>()
     });
     if bad_input { 2 } else { 1 }
 }

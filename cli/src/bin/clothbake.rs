@@ -13,11 +13,21 @@ struct Cli {
 }
 
 #[derive(Subcommand, Debug)]
-enum Command {}
+enum Command {
+    /// Show what a weaver's WIF draft reduces to: sizes, repeat, drawdown.
+    Draft {
+        /// The .wif file.
+        file: std::path::PathBuf,
+        /// Print the full drawdown and thread colours as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Some(Command::Draft { file, json }) => cloth_cli::draft::run(&file, json),
         None => Err(cloth_cli::UsageError("nothing to do: see clothbake --help".into()).into()),
     };
     cloth_cli::finish("clothbake", result)
