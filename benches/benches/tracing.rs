@@ -1,0 +1,149 @@
+//! Ray tracing in the periodic tiling: closest hit and occlusion, coherent and random rays,
+//! one thread and all, against brute force over the block of copies measured in the same run.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use bvh_tracing::{BruteForce, PeriodicTracer, synthetic};
+use cloth_benches::{coherent_rays, random_rays};
+use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+
+/// The cells benchmarked: yarn-geometry's plain weave and 2/2 twill (R = 0.3 mm, 1 mm
+/// spacing, 12-gon, 6 segments per crossing), as the bake builds them.
+fn cells() -> Vec<(&'static str, PeriodicTracer)> {
+    let shape = YarnShape {
+        radius: 0.3,
+        sides: 12,
+        segment: Segment::PerCrossing(6),
+    };
+    let plain = vec![vec![1, 0], vec![0, 1]];
+    let twill = synthetic::twill_matrix()
+        .into_iter()
+        .map(|r| r.into_iter().map(u8::from).collect())
+        .collect();
+    [("plain", plain), ("twill", twill)]
+        .into_iter()
+        .map(|(name, m)| {
+            let cell = Cell::build(&CellParams::uniform(m, 1.0, shape)).expect("valid cell");
+            (
+                name,
+                PeriodicTracer::new((&cell).into()).expect("valid mesh"),
+            )
+        })
+        .collect()
+}
+
+type Rays = Vec<(Vec3, Vec3)>;
+
+fn batches(tr: &PeriodicTracer, n: usize) -> [(&'static str, Rays); 2] {
+    let p: Vec2 = tr.mesh().period;
+    let side = (n as f64).sqrt() as usize;
+    [
+        ("coherent", coherent_rays(side, p, tr.z_range().1)),
+        ("random", random_rays(n, p, tr.z_range(), 1)),
+    ]
+}
+
+fn closest_all(tr: &PeriodicTracer, rays: &[(Vec3, Vec3)]) -> usize {
+    rays.iter()
+        .filter(|(o, d)| tr.trace(*o, *d, 0.0).is_some())
+        .count()
+}
+
+fn occluded_all(tr: &PeriodicTracer, rays: &[(Vec3, Vec3)]) -> usize {
+    rays.iter()
+        .filter(|(o, d)| tr.occluded(*o, *d, 0.0, f32::INFINITY))
+        .count()
+}
+
+fn bench_tracing(c: &mut Criterion) {
+    let n = 16_384;
+    for (name, tr) in cells() {
+        let mut g = c.benchmark_group(format!("trace/{name}"));
+        g.sample_size(10)
+            .warm_up_time(Duration::from_millis(300))
+            .measurement_time(Duration::from_millis(1200));
+        for (kind, rays) in batches(&tr, n) {
+            g.throughput(Throughput::Elements(rays.len() as u64));
+            g.bench_function(BenchmarkId::new("closest-1thread", kind), |b| {
+                b.iter(|| black_box(closest_all(&tr, &rays)))
+            });
+            g.bench_function(BenchmarkId::new("closest-rayon", kind), |b| {
+                b.iter(|| {
+                    black_box(
+                        rays.par_chunks(1024)
+                            .map(|c| closest_all(&tr, c))
+                            .sum::<usize>(),
+                    )
+                })
+            });
+            g.bench_function(BenchmarkId::new("occluded-1thread", kind), |b| {
+                b.iter(|| black_box(occluded_all(&tr, &rays)))
+            });
+            g.bench_function(BenchmarkId::new("occluded-rayon", kind), |b| {
+                b.iter(|| {
+                    black_box(
+                        rays.par_chunks(1024)
+                            .map(|c| occluded_all(&tr, c))
+                            .sum::<usize>(),
+                    )
+                })
+            });
+        }
+        // Baseline: every triangle of the (2k+1)^2 block, single thread, a small batch.
+        let bf = BruteForce::new(&tr);
+        let few: Rays = batches(&tr, 256)[1].1.clone();
+        g.throughput(Throughput::Elements(few.len() as u64));
+        g.bench_function(BenchmarkId::new("brute-force-1thread", "random"), |b| {
+            b.iter(|| {
+                black_box(
+                    few.iter()
+                        .filter(|(o, d)| bf.trace(*o, *d, 0.0).is_some())
+                        .count(),
+                )
+            })
+        });
+        g.bench_function(
+            BenchmarkId::new("closest-1thread-same-rays", "random"),
+            |b| b.iter(|| black_box(closest_all(&tr, &few))),
+        );
+        g.throughput(Throughput::Elements(few.len() as u64));
+        g.bench_function("inside-lengths-1thread/random", |b| {
+            let tau = [1.0, 1.0];
+            b.iter(|| {
+                black_box(
+                    few.iter()
+                        .map(|(o, d)| tr.optical_depth(*o, *d, f32::INFINITY, &tau))
+                        .sum::<f32>(),
+                )
+            })
+        });
+        g.finish();
+    }
+    let mut g = c.benchmark_group("build");
+    g.sample_size(10)
+        .warm_up_time(Duration::from_millis(200))
+        .measurement_time(Duration::from_millis(800));
+    for (name, tr) in cells() {
+        let mesh = tr.mesh().clone();
+        g.bench_function(
+            format!("periodic-tracer/{name}/{}-tris", mesh.triangles.len()),
+            |b| {
+                b.iter(|| {
+                    black_box(
+                        PeriodicTracer::new(mesh.clone())
+                            .unwrap()
+                            .extended_triangle_count(),
+                    )
+                })
+            },
+        );
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_tracing);
+criterion_main!(benches);
