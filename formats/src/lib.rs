@@ -4,9 +4,17 @@
 //! `scene.toml` schemas, weavers' WIF drafts, and the `.ctab` table file. Each format has
 //! its specification under `formats/docs/`.
 
+mod ctab;
 mod weave;
 mod wif;
 
+pub use ctab::{
+    BakeSettings, CellInfo, Codes, Ctab, CtabContents, CtabError, DirGrid, ElemType, Encoding,
+    Figures, LowRankTable, MappedCtab, Meta, QuantizedArray, SectionId, SectionInfo, SectionKind,
+    SurfaceGrid, Table, TableFigures, TablePart, ValueError, Yarn, YarnDirection, YarnOptics,
+    YarnTypeView, YarnView, column_scales, dequantize, quantize, quantize_with, reseal_checksums,
+    to_bytes, value_error, write_atomic,
+};
 pub use weave::{
     BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,
 };

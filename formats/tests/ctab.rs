@@ -369,9 +369,8 @@ fn random_mutations_never_panic() {
                 let _ = t.eval(Table::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
                 let _ = t.brdf(0.1, 0.2, 0.3, 0.4);
                 let c = with_encoding(t.contents(), Encoding::F32);
-                if let Ok(again) = to_bytes(&c) {
-                    assert_eq!(Ctab::from_bytes(&again).unwrap().contents(), c);
-                }
+                let again = to_bytes(&c).expect("decoded contents are writable");
+                assert_eq!(Ctab::from_bytes(&again).unwrap().contents(), c);
             }
             Err(_) => rejected += 1,
         }

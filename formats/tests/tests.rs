@@ -2,3 +2,4 @@
 
 mod weave;
 mod wif;
+mod ctab;

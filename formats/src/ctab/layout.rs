@@ -24,6 +24,8 @@ pub const MAX_SECTIONS: u32 = 1 << 16;
 pub const ALIGN: u64 = 64;
 /// Byte offset of the header checksum inside the fixed header.
 pub const HEADER_CRC_AT: usize = 60;
+/// Largest column scale `g_k`: keeps every dequantised coefficient finite.
+pub const MAX_COL_SCALE: f32 = 1e30;
 /// Largest rank K of a low-rank table.
 pub const MAX_RANK: u32 = 256;
 

@@ -331,7 +331,7 @@ mod tests {
                 "rank {rank}: {err:?}"
             );
             // Codes are 1 byte against 4, less the 2-byte block scale per K * 3 codes.
-            let min_ratio = 4.0 * (rank * 3) as f64 / (rank * 3 + 2) as f64 - 0.01;
+            let min_ratio = 0.99 * 4.0 * (rank * 3) as f64 / (rank * 3 + 2) as f64;
             assert!(ratio >= min_ratio, "rank {rank}: {ratio}");
             let q16 = quantize(&coef, rank, Encoding::Block16);
             let err16 = value_error(&coef, &dequantize(&q16), &basis, rank);

@@ -1034,13 +1034,10 @@ fn validate_table(
     let col_id = id(SectionKind::Table(table, TablePart::ColScale), 0);
     let col_scale = if encoding.is_block() {
         let (s, v) = dir.f32s(col_id, rank)?;
-        if let Some(k) = v.iter().position(|&g| g <= 0.0) {
-            return Err(out_of_range(
-                col_id,
-                format!("scale {k}"),
-                v[k],
-                "must be > 0",
-            ));
+        // Bounded so that a dequantised value (at most 65504 * g) stays finite.
+        if let Some(k) = v.iter().position(|&g| !(g > 0.0 && g <= MAX_COL_SCALE)) {
+            let expected = "must be in (0, 1e30]";
+            return Err(out_of_range(col_id, format!("scale {k}"), v[k], expected));
         }
         Dir::range(&s)
     } else {

@@ -1,0 +1,103 @@
+//! `clothbake inspect`: the listing of the golden table, and exit code 2 with a message naming
+//! the file for every kind of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn golden() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab")
+}
+
+fn inspect(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_clothbake"))
+        .arg("inspect")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn lists_the_golden_table() {
+    let out = inspect(&[golden().to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    for want in [
+        ".ctab version 1.0, 7520 bytes",
+        "all checksums ok",
+        "grids: light 3 x 4 (cell frame), view 2 x 4 (local frame)",
+        "L2: rank 2, block8",
+        "L3: rank 3, block16",
+        "L3 codes (yarn 1)",
+        "\"source_hash\": 81985529216486895",
+    ] {
+        assert!(text.contains(want), "missing {want:?} in\n{text}");
+    }
+}
+
+#[test]
+fn json_listing_is_machine_readable() {
+    let out = inspect(&[golden().to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["version"], "1.0");
+    assert_eq!(v["tables"]["L2"]["rank"], 2);
+    assert_eq!(v["tables"]["L3"]["encoding"], "block16");
+    assert_eq!(v["yarns"].as_array().unwrap().len(), 2);
+    assert_eq!(v["meta"]["settings"]["photons"], 1000);
+    let sections = v["sections"].as_array().unwrap();
+    let total: u64 = sections.iter().map(|s| s["length"].as_u64().unwrap()).sum();
+    assert!(total < v["bytes"].as_u64().unwrap());
+}
+
+#[test]
+fn bad_input_exits_2_naming_file_and_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(golden()).unwrap();
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        (
+            "truncated.ctab",
+            bytes[..bytes.len() - 10].to_vec(),
+            "truncated or extended",
+        ),
+        (
+            "foreign.ctab",
+            b"P6\n2 2\n255\n".to_vec(),
+            "not a .ctab file",
+        ),
+        (
+            "corrupt.ctab",
+            {
+                let mut b = bytes.clone();
+                let n = b.len();
+                b[n - 1] ^= 0x40;
+                b
+            },
+            "checksum mismatch in section L3 codes (yarn 1)",
+        ),
+        (
+            "future.ctab",
+            {
+                let mut b = bytes.clone();
+                b[8] = 9;
+                b
+            },
+            "unsupported version 9.0",
+        ),
+    ];
+    for (name, content, want) in cases {
+        let path = dir.path().join(name);
+        std::fs::write(&path, content).unwrap();
+        let out = inspect(&[path.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(err.contains(name) && err.contains(want), "{name}: {err}");
+        assert!(out.stdout.is_empty(), "{name}: partial output");
+    }
+    let out = inspect(&[dir.path().join("absent.ctab").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("absent.ctab"));
+}
