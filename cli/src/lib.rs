@@ -4,6 +4,7 @@
 use std::process::ExitCode;
 
 pub mod draft;
+pub mod inspect;
 
 /// A mistake in what the user gave us (a flag, a path): exit code 2, like a library's
 /// input error.
@@ -24,6 +25,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
         // Every library error type that means "bad input" is listed here.
         cause.is::<UsageError>()
             || cause.is::<std::io::Error>()
+            || cause.is::<cloth_formats::CtabError>()
             || cause.is::<cloth_formats::WeaveError>()
             || cause.is::<cloth_formats::WifError>()
     });

@@ -1,3 +1,4 @@
 //! Integration tests of this crate.
 
 mod draft;
+mod inspect;
