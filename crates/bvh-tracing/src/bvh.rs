@@ -1,15 +1,9 @@
-//! A triangle BVH over obvhs' compressed wide BVH8: closest hit and occlusion.
-
-use std::time::Duration;
+//! A triangle BVH (binary, binned SAH) with obvhs triangles: closest hit and occlusion.
 
 use glam::{Vec3, Vec3A};
-use obvhs::{
-    BvhBuildParams,
-    cwbvh::{CwBvh, builder::build_cwbvh_from_tris},
-    ray::RayHit,
-    rt_triangle::RtTriangle,
-    triangle::Triangle,
-};
+use obvhs::{rt_triangle::RtTriangle, triangle::Triangle};
+
+use crate::tree::{Tree, TreeRay};
 
 /// A ray `origin + t * dir`; `dir` need not be unit length (then `t` is in units of `|dir|`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -91,14 +85,16 @@ pub fn spawn_origin(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
     po
 }
 
-/// A triangle BVH (obvhs CWBVH) with the triangles stored in traversal order.
+/// A triangle BVH with the triangles stored in traversal order.
 ///
-/// Wraps obvhs once so that its pitfalls are handled in one place: slots are mapped back to the
-/// caller's indices, barycentrics and `t` come from `RtTriangle` (not the scaled variants), and
-/// hits carry the error bound needed to spawn rays without self-intersection.
+/// A binary SAH tree tuned for small meshes traced very often (it traces several times faster
+/// than obvhs' CWBVH on the weave cells), over obvhs' `RtTriangle` tests. Handles obvhs'
+/// pitfalls in one place: slots are mapped back to the caller's indices, barycentrics and `t`
+/// come from `RtTriangle` (not the scaled variants), and hits carry the error bound needed to
+/// spawn rays without self-intersection.
 #[derive(Clone)]
 pub struct Bvh {
-    cwbvh: CwBvh,
+    tree: Tree,
     /// Triangles in slot order (reordered by `primitive_indices`).
     tris: Vec<RtTriangle>,
     /// Original vertices in slot order, for exact interpolation and error bounds.
@@ -111,7 +107,7 @@ impl std::fmt::Debug for Bvh {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Bvh")
             .field("triangles", &self.ids.len())
-            .field("nodes", &self.cwbvh.nodes.len())
+            .field("nodes", &self.tree.node_count())
             .finish()
     }
 }
@@ -128,16 +124,18 @@ impl Bvh {
                 v2: t[2].into(),
             })
             .collect();
-        let cwbvh = if input.is_empty() {
-            CwBvh::default()
-        } else {
-            // No spatial splits: each triangle sits in exactly one leaf, so an any-hit walk
-            // reports each crossing once.
-            let mut params = BvhBuildParams::medium_build();
-            params.pre_split = false;
-            build_cwbvh_from_tris(&input, params, &mut Duration::default())
-        };
-        let ids = cwbvh.primitive_indices.clone();
+        let bounds: Vec<(Vec3A, Vec3A)> = input
+            .iter()
+            .map(|t| {
+                let (lo, hi) = (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2));
+                // Padded: `intersect_closed` accepts points up to ~1e-6 of an edge outside the
+                // triangle, and the slab test rounds; an exact box would cull those crossings.
+                let pad = 1e-5 * (hi - lo).max_element()
+                    + 8.0 * f32::EPSILON * lo.abs().max(hi.abs()).max_element();
+                (lo - pad, hi + pad)
+            })
+            .collect();
+        let (tree, ids) = Tree::build(&bounds);
         let tris = ids
             .iter()
             .map(|&i| RtTriangle::from(&input[i as usize]))
@@ -150,7 +148,7 @@ impl Bvh {
             })
             .collect();
         Bvh {
-            cwbvh,
+            tree,
             tris,
             verts,
             ids,
@@ -181,30 +179,27 @@ impl Bvh {
 
     #[inline]
     pub(crate) fn closest_slot(&self, ray: &obvhs::ray::Ray) -> Option<(u32, f32)> {
-        if self.tris.is_empty() {
-            return None;
-        }
-        let mut hit = RayHit::none();
+        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
         let tris = &self.tris;
-        if self
-            .cwbvh
-            .ray_traverse(*ray, &mut hit, |r, slot| tris[slot].intersect(r))
-        {
-            Some((hit.primitive_id, hit.t))
-        } else {
-            None
-        }
+        let mut r = *ray;
+        self.tree.closest(&tr, ray.tmax, |slot, tmax| {
+            r.tmax = tmax;
+            tris[slot].intersect(&r)
+        })
     }
 
     #[inline]
     pub(crate) fn occluded_raw(&self, ray: &obvhs::ray::Ray) -> bool {
-        if self.tris.is_empty() {
-            return false;
-        }
+        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
         let tris = &self.tris;
-        !self
-            .cwbvh
-            .ray_traverse_miss(*ray, |r, slot| tris[slot].intersect(r))
+        let mut hit = false;
+        self.tree.walk(&tr, ray.tmax, |first, count, _| {
+            hit = tris[first..first + count]
+                .iter()
+                .any(|t| t.intersect(ray) < ray.tmax);
+            !hit
+        });
+        hit
     }
 
     /// Calls `f(slot, t, front)` for every triangle crossing with `t` in `[ray.tmin, ray.tmax]`,
@@ -212,17 +207,17 @@ impl Bvh {
     /// vertex is reported by every triangle there (never by none).
     #[inline]
     pub(crate) fn all_hits(&self, ray: &obvhs::ray::Ray, mut f: impl FnMut(u32, f32, bool)) {
-        if self.tris.is_empty() {
-            return;
-        }
+        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
         let tris = &self.tris;
-        self.cwbvh.ray_traverse_anyhit(*ray, |r, slot| {
-            let tri = &tris[slot];
-            let t = intersect_closed(tri, r);
-            if t.is_finite() {
-                // RtTriangle::ng = (v0 - v1) x (v2 - v0) is minus the winding normal.
-                f(slot as u32, t, tri.ng.dot(r.direction) > 0.0);
+        self.tree.walk(&tr, ray.tmax, |first, count, _| {
+            for (slot, tri) in tris[first..first + count].iter().enumerate() {
+                let t = intersect_closed(tri, ray);
+                if t.is_finite() {
+                    // RtTriangle::ng = (v0 - v1) x (v2 - v0) is minus the winding normal.
+                    f((first + slot) as u32, t, tri.ng.dot(ray.direction) > 0.0);
+                }
             }
+            true
         });
     }
 
@@ -418,5 +413,90 @@ mod tests {
             }
         }
         assert_eq!(misses, 0);
+    }
+
+    /// The 4-wide tree finds exactly what testing every triangle finds: closest hits (same
+    /// triangle or same `t`), occlusion and the set of all crossings, on a soup with duplicates,
+    /// slivers and long triangles, for random and axis-parallel rays.
+    #[test]
+    fn tree_agrees_with_testing_every_triangle() {
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut f = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut tris = Vec::new();
+        for k in 0..3000 {
+            let c = vec3(f(), f(), f()) * 4.0 - 2.0;
+            let s = if k % 10 == 0 { 1.5 } else { 0.1 };
+            let mut t = [
+                c,
+                c + (vec3(f(), f(), f()) - 0.5) * s,
+                c + (vec3(f(), f(), f()) - 0.5) * s,
+            ];
+            if k % 97 == 0 {
+                t[2] = t[1]; // degenerate
+            }
+            tris.push(t);
+            if k % 50 == 0 {
+                tris.push(t); // duplicate
+            }
+        }
+        let bvh = Bvh::build(&tris);
+        let rt: Vec<RtTriangle> = tris
+            .iter()
+            .map(|t| RtTriangle::new(t[0].into(), t[1].into(), t[2].into()))
+            .collect();
+        let axes = [
+            Vec3::X,
+            Vec3::NEG_Y,
+            Vec3::Z,
+            vec3(1.0, 1.0, 0.0),
+            vec3(0.0, -1.0, 1e-9),
+        ];
+        for i in 0..3000 {
+            let origin = vec3(f(), f(), f()) * 6.0 - 3.0;
+            let dir = if i % 4 == 0 {
+                axes[i / 4 % axes.len()]
+            } else {
+                vec3(f(), f(), f()) - 0.5
+            };
+            let (tmin, tmax) = if i % 3 == 0 {
+                (0.5, 3.0)
+            } else {
+                (0.0, f32::INFINITY)
+            };
+            let r = obvhs_ray(origin, dir, tmin, tmax);
+            let brute = rt
+                .iter()
+                .enumerate()
+                .map(|(k, t)| (k as u32, t.intersect(&r)))
+                .filter(|h| h.1 < tmax)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            let got = bvh.closest(&Ray { origin, dir }, tmin, tmax);
+            match (got, brute) {
+                (None, None) => {}
+                (Some(h), Some((k, t))) => {
+                    assert!(h.prim == k || h.t == t, "{i}: {h:?} vs {k} {t}")
+                }
+                (a, b) => panic!("{i}: tree {a:?} brute {b:?}"),
+            }
+            assert_eq!(
+                bvh.occluded(&Ray { origin, dir }, tmin, tmax),
+                brute.is_some()
+            );
+            let mut all = Vec::new();
+            bvh.all_hits(&r, |slot, t, _| all.push((bvh.id(slot), t)));
+            all.sort_by_key(|h| h.0);
+            let want: Vec<(u32, f32)> = rt
+                .iter()
+                .enumerate()
+                .map(|(k, t)| (k as u32, intersect_closed(t, &r)))
+                .filter(|h| h.1.is_finite())
+                .collect();
+            assert_eq!(all, want, "{i}");
+        }
     }
 }

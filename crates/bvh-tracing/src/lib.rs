@@ -27,6 +27,7 @@ mod inside;
 mod mesh;
 mod periodic;
 pub mod synthetic;
+mod tree;
 
 pub use brute::{BruteForce, BruteHit};
 pub use bvh::{Bvh, Hit, Ray, spawn_origin};

@@ -1,16 +1,21 @@
 //! Ray tracing in the exact infinite periodic tiling of a weave cell.
 //!
-//! The cell's triangles, together with every triangle of a neighbouring copy whose bounding box
-//! reaches into the cell, go into one BVH in the cell's frame (the "extended cell"). A ray walks
-//! the cells it crosses with a 2D DDA and, in each, traverses that BVH with its origin shifted
-//! into the cell's frame. A hit point lies in the cell the DDA is visiting when the ray is there,
-//! and the triangle holding it reaches into that cell, so it is in the extended set: the walk
-//! sees every triangle of the infinite tiling and stops as soon as the best hit lies before the
-//! exit of the current cell.
+//! Every triangle of every copy of the cell that reaches into the 3 x 3 block of cells around
+//! the cell goes into one BVH in the cell's frame. A ray walks in blocks: from the cell `c`
+//! holding its current point it traverses that BVH, origin shifted by `-c * period`, up to where
+//! it leaves the block `c + [-1, 1]^2`. On that stretch the ray lies in the block, and a triangle
+//! holding a hit point there reaches into it, so the traversal sees every triangle of the
+//! infinite tiling; the walk stops once the best hit lies before the block's exit. Each block
+//! moves the ray at least one period along x or y, so a ray needs at most `max_cells + 1`
+//! traversals and usually one.
 
-use glam::{IVec2, Vec3, Vec3A};
+use glam::{IVec2, Vec2, Vec3, Vec3A};
 
 use crate::{Bvh, CellMesh, TraceError, bvh::gamma, bvh::obvhs_ray};
+
+/// How many cells around the ray's current cell the BVH covers on each side: one traversal
+/// serves the ray until it leaves that block, so most rays need one.
+const BLOCK_MARGIN: i32 = 1;
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
 pub const DEFAULT_MAX_CELLS: u32 = 3;
@@ -95,11 +100,15 @@ impl PeriodicTracer {
         let mut tris = Vec::new();
         let mut info = Vec::new();
         if !mesh.triangles.is_empty() {
-            // Copies a, b whose geometry can reach into [-eps, W + eps] x [-eps, H + eps].
-            let a_lo = ((-eps - hi.x) / w).floor() as i32;
-            let a_hi = ((w + eps - lo.x) / w).ceil() as i32;
-            let b_lo = ((-eps - hi.y) / h).floor() as i32;
-            let b_hi = ((h + eps - lo.y) / h).ceil() as i32;
+            // Copies a, b whose geometry can reach into the block of cells
+            // [-m, m + 1]^2 (m = BLOCK_MARGIN), padded by eps.
+            let m = BLOCK_MARGIN as f32;
+            let (x0, x1) = (-m * w - eps, (m + 1.0) * w + eps);
+            let (y0, y1) = (-m * h - eps, (m + 1.0) * h + eps);
+            let a_lo = ((x0 - hi.x) / w).floor() as i32;
+            let a_hi = ((x1 - lo.x) / w).ceil() as i32;
+            let b_lo = ((y0 - hi.y) / h).floor() as i32;
+            let b_hi = ((y1 - lo.y) / h).ceil() as i32;
             for b in b_lo..=b_hi {
                 for a in a_lo..=a_hi {
                     let off = Vec3::new(a as f32 * w, b as f32 * h, 0.0);
@@ -107,7 +116,7 @@ impl PeriodicTracer {
                         let s = [t[0] + off, t[1] + off, t[2] + off];
                         let tlo = s[0].min(s[1]).min(s[2]);
                         let thi = s[0].max(s[1]).max(s[2]);
-                        if tlo.x <= w + eps && thi.x >= -eps && tlo.y <= h + eps && thi.y >= -eps {
+                        if tlo.x <= x1 && thi.x >= x0 && tlo.y <= y1 && thi.y >= y0 {
                             tris.push(s);
                             info.push(SlotInfo {
                                 prim: i as u32,
@@ -160,7 +169,7 @@ impl PeriodicTracer {
         (self.z_lo, self.z_hi)
     }
 
-    /// Triangles in the extended cell (the cell's own plus neighbours' reaching into it).
+    /// Triangles in the BVH: every copy's triangles reaching into the 3 x 3 block of cells.
     pub fn extended_triangle_count(&self) -> usize {
         self.slots.len()
     }
@@ -213,8 +222,10 @@ impl PeriodicTracer {
         })
     }
 
-    /// Walks the cells the span crosses, calling `f(cell, origin_in_cell_frame, t_in, t_out)`
-    /// in order until it returns false or the span ends.
+    /// Walks the span block by block, calling `f(cell, origin_in_cell_frame, t_in, t_out)`
+    /// in order until it returns false or the span ends. `cell` is the cell holding the ray at
+    /// `t_in` (relative to `span.c0`); on `[t_in, t_out]` the ray stays inside the block of
+    /// cells `cell + [-m, m]^2` that the BVH covers, so it sees every triangle there.
     #[inline]
     pub(crate) fn walk(
         &self,
@@ -224,47 +235,34 @@ impl PeriodicTracer {
     ) {
         let p = self.mesh.period;
         let o = span.o_rel;
-        let s = o + dir * span.t_start;
-        let mut i = (s.x / p.x).floor() as i32;
-        let mut j = (s.y / p.y).floor() as i32;
-        let (sx, sy) = (dir.x.signum() as i32, dir.y.signum() as i32);
-        let (inv_x, inv_y) = (1.0 / dir.x, 1.0 / dir.y);
-        let next_x = |i: i32| {
-            if dir.x > 0.0 {
-                ((i + 1) as f32 * p.x - o.x) * inv_x
-            } else if dir.x < 0.0 {
-                (i as f32 * p.x - o.x) * inv_x
-            } else {
-                f32::INFINITY
-            }
-        };
-        let next_y = |j: i32| {
-            if dir.y > 0.0 {
-                ((j + 1) as f32 * p.y - o.y) * inv_y
-            } else if dir.y < 0.0 {
-                (j as f32 * p.y - o.y) * inv_y
-            } else {
-                f32::INFINITY
-            }
-        };
-        let (mut tx, mut ty) = (next_x(i), next_y(j));
+        let inv = Vec2::ONE / dir.truncate();
+        let m = BLOCK_MARGIN as f32;
         let mut t_in = span.t_start;
-        // Each step leaves a cell; the reach bounds the count, this guards against NaN loops.
-        let max_steps = 4 * (self.max_cells as usize + 2) + 8;
+        // Each block moves the ray at least m periods along x or y; the reach bounds the
+        // count, this guards against NaN loops.
+        let max_steps = 2 * self.max_cells as usize + 4;
         for _ in 0..max_steps {
-            let t_out = tx.min(ty).min(span.t_end);
-            let shift = Vec3::new(i as f32 * p.x, j as f32 * p.y, 0.0);
-            if !f(IVec2::new(i, j), o - shift, t_in, t_out) || t_out >= span.t_end {
+            let s = o + dir * t_in;
+            let c = (s.truncate() / p).floor();
+            // Exit of the block [c - m, c + m + 1] * period along each axis.
+            let lo = (c - m) * p;
+            let hi = (c + (m + 1.0)) * p;
+            let ox = o.truncate();
+            let exit_of = |k: usize| {
+                if inv[k].is_finite() {
+                    let b = if inv[k] > 0.0 { hi[k] } else { lo[k] };
+                    (b - ox[k]) * inv[k]
+                } else {
+                    f32::INFINITY
+                }
+            };
+            let t_out = exit_of(0).min(exit_of(1)).min(span.t_end).max(t_in);
+            let cell = IVec2::new(c.x as i32, c.y as i32);
+            let shift = (c * p).extend(0.0);
+            if !f(cell, o - shift, t_in, t_out) || t_out >= span.t_end {
                 return;
             }
             t_in = t_out;
-            if tx < ty {
-                i += sx;
-                tx = next_x(i);
-            } else {
-                j += sy;
-                ty = next_y(j);
-            }
         }
     }
 

@@ -236,3 +236,49 @@ fn yarn_geometry_cell_matches_brute_force() {
     let tr = PeriodicTracer::new(mesh).unwrap();
     random_rays(&tr, 6, 600);
 }
+
+/// The block walk (one traversal per 3 x 3 block of cells) against brute force where it
+/// matters: near-horizontal rays that cross several blocks, long reaches, axis-parallel
+/// directions, and start points far from the origin cell.
+#[test]
+fn block_walk_matches_brute_force_on_long_rays() {
+    for (tr, seed) in [(plain(), 21), (twill(), 22)] {
+        for max_cells in [1, 3, 6] {
+            let tr = tr.clone().with_max_cells(max_cells).unwrap();
+            let bf = BruteForce::new(&tr);
+            let mut r = rng(seed + max_cells as u64);
+            let p = tr.mesh().period;
+            let (zl, zh) = tr.z_range();
+            for k in 0..400 {
+                let far = Vec3::new(
+                    r.random_range(-20..20) as f32,
+                    r.random_range(-20..20) as f32,
+                    0.0,
+                );
+                let o = Vec3::new(
+                    r.random_range(0.0..p.x),
+                    r.random_range(0.0..p.y),
+                    r.random_range(zl..zh),
+                ) + far * p.extend(0.0);
+                let a: f32 = r.random_range(0.0..std::f32::consts::TAU);
+                let dz = match k % 4 {
+                    0 => 0.0,
+                    1 => r.random_range(-1e-3..1e-3),
+                    2 => r.random_range(-0.1..0.1),
+                    _ => r.random_range(-1.0..1.0),
+                };
+                let mut d = Vec3::new(a.cos(), a.sin(), dz);
+                if k % 9 == 0 {
+                    d = [Vec3::X, Vec3::NEG_Y, Vec3::new(1.0, -1.0, 0.0)][k / 9 % 3];
+                }
+                agree(&tr, o, d, 0.0);
+                let tmax = r.random_range(0.0..3.0 * p.x);
+                assert_eq!(
+                    tr.occluded(o, d, 0.0, tmax),
+                    bf.occluded(o, d, 0.0, tmax),
+                    "o {o} d {d} tmax {tmax}"
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,448 @@
+//! A 4-wide BVH over triangle bounds: binned-SAH binary build collapsed to four children per
+//! node, and a stack traversal testing the four child boxes at once.
+//!
+//! Built for the tracer's meshes (a few thousand to a few tens of thousands of triangles,
+//! traced billions of times): child boxes stored per axis so that one SIMD operation covers all
+//! four, the slab planes picked by the ray's signs (no per-lane min/max of `t1`, `t2`, and an
+//! empty slot's inverted box never hits), nearer children first, and far children culled on
+//! pop once a closer hit is known. Each triangle sits in exactly one leaf (no spatial splits),
+//! so a walk over all crossings reports each one once.
+
+use glam::{Vec3A, Vec4};
+
+/// Most triangles a leaf holds; larger ranges are always split.
+const MAX_LEAF: usize = 8;
+/// SAH bins per axis.
+const BINS: usize = 16;
+/// Cost of visiting a node relative to one triangle test.
+const NODE_COST: f32 = 1.0;
+/// Past this depth ranges are split at the median, which bounds the depth of the tree.
+const SAH_DEPTH: u32 = 24;
+/// Traversal stack size. A binary depth `D <= SAH_DEPTH + 28` (meshes < 2^28 triangles)
+/// bounds the entries pushed along any path by `2 D` (a 4-wide node pushes at most two
+/// siblings per binary level it spans).
+const STACK: usize = 2 * (SAH_DEPTH as usize + 28);
+/// Child code flag: a leaf, `(first << 3) | (count - 1)` in the low bits.
+const LEAF: u32 = 1 << 31;
+
+/// Binary build node: bounds, and either children at `first`, `first + 1` (`count == 0`) or
+/// `count` triangle slots from `first`.
+#[derive(Clone, Copy, Debug)]
+struct Node2 {
+    lo: Vec3A,
+    hi: Vec3A,
+    first: u32,
+    count: u32,
+}
+
+/// A 4-wide node: `b[0]` the low planes, `b[1]` the high planes, each `[x, y, z]` over the
+/// four children; `child[k]` a node index or a `LEAF` code. Empty slots have inverted boxes.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Node4 {
+    b: [[Vec4; 3]; 2],
+    child: [u32; 4],
+}
+
+/// A ray prepared for box tests: origin and reciprocal direction splatted over four lanes,
+/// zero direction components replaced by a huge value of the same sign so that no slab
+/// distance is NaN, and which plane of each axis is met first.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct TreeRay {
+    o: [Vec4; 3],
+    inv: [Vec4; 3],
+    /// Per axis: true when the ray runs towards -axis (it meets the high plane first).
+    neg: [bool; 3],
+    tmin: f32,
+}
+
+impl TreeRay {
+    #[inline(always)]
+    pub(crate) fn new(origin: Vec3A, dir: Vec3A, tmin: f32) -> TreeRay {
+        let inv = |d: f32| {
+            if d.abs() < 1e-30 {
+                1e30f32.copysign(d)
+            } else {
+                1.0 / d
+            }
+        };
+        let i = [inv(dir.x), inv(dir.y), inv(dir.z)];
+        TreeRay {
+            o: [
+                Vec4::splat(origin.x),
+                Vec4::splat(origin.y),
+                Vec4::splat(origin.z),
+            ],
+            inv: [Vec4::splat(i[0]), Vec4::splat(i[1]), Vec4::splat(i[2])],
+            neg: [i[0] < 0.0, i[1] < 0.0, i[2] < 0.0],
+            tmin,
+        }
+    }
+}
+
+impl Node4 {
+    /// Entry distances of the four children clipped to `[tmin, tmax]`, and the mask of hits.
+    #[inline(always)]
+    fn enter(&self, r: &TreeRay, tmax: f32) -> (Vec4, u32) {
+        let slab = |axis: usize| {
+            let n = r.neg[axis] as usize;
+            let near = (self.b[n][axis] - r.o[axis]) * r.inv[axis];
+            let far = (self.b[1 - n][axis] - r.o[axis]) * r.inv[axis];
+            (near, far)
+        };
+        let (nx, fx) = slab(0);
+        let (ny, fy) = slab(1);
+        let (nz, fz) = slab(2);
+        // glam's Vec4 min/max are plain `minps`/`maxps` (no NaN handling; none arises here).
+        let tn = nx.max(ny).max(nz.max(Vec4::splat(r.tmin)));
+        let tf = fx.min(fy).min(fz.min(Vec4::splat(tmax)));
+        (tn, tn.cmple(tf).bitmask())
+    }
+}
+
+/// The tree; triangle slots are positions in the order returned by [`Tree::build`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Tree {
+    nodes: Vec<Node4>,
+}
+
+fn half_area(lo: Vec3A, hi: Vec3A) -> f32 {
+    let d = (hi - lo).max(Vec3A::ZERO);
+    d.x * d.y + d.y * d.z + d.z * d.x
+}
+
+impl Tree {
+    /// Builds over the triangles' bounds; returns the tree and the slot order (slot -> input
+    /// index). Meshes are limited to 2^28 triangles (the leaf code's range).
+    pub(crate) fn build(bounds: &[(Vec3A, Vec3A)]) -> (Tree, Vec<u32>) {
+        let (bin, order) = build_binary(bounds);
+        let mut nodes = Vec::new();
+        if let Some(root) = bin.first() {
+            if root.count > 0 {
+                let mut n = empty_node();
+                set_child(&mut n, 0, root, leaf_code(root));
+                nodes.push(n);
+            } else {
+                collapse(&bin, 0, &mut nodes);
+            }
+        }
+        (Tree { nodes }, order)
+    }
+
+    /// Number of nodes.
+    pub(crate) fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Closest-hit walk: `hit(slot, tmax)` tests a triangle and returns its `t` (infinity on a
+    /// miss); hits with `t < tmax` shrink the range. Returns the best slot and `t`.
+    #[inline(always)]
+    pub(crate) fn closest(
+        &self,
+        r: &TreeRay,
+        tmax: f32,
+        mut hit: impl FnMut(usize, f32) -> f32,
+    ) -> Option<(u32, f32)> {
+        let mut best: Option<(u32, f32)> = None;
+        self.walk(r, tmax, |first, count, tmax| {
+            for s in first..first + count {
+                let t = hit(s, *tmax);
+                if t < *tmax {
+                    *tmax = t;
+                    best = Some((s as u32, t));
+                }
+            }
+            true
+        });
+        best
+    }
+
+    /// Visits the leaves the ray's `[tmin, tmax]` range meets, nearest entry first;
+    /// `leaf(first, count, tmax)` may lower `tmax` (culling what lies beyond) and returns
+    /// false to stop.
+    #[inline(always)]
+    pub(crate) fn walk(
+        &self,
+        r: &TreeRay,
+        tmax: f32,
+        mut leaf: impl FnMut(usize, usize, &mut f32) -> bool,
+    ) {
+        let nodes = &self.nodes[..];
+        if nodes.is_empty() {
+            return;
+        }
+        let mut tmax = tmax;
+        let mut stack = [(0u32, 0f32); STACK];
+        let mut sp = 0usize;
+        let mut code = 0u32;
+        loop {
+            if code & LEAF != 0 {
+                let first = ((code & !LEAF) >> 3) as usize;
+                let count = (code & 7) as usize + 1;
+                if !leaf(first, count, &mut tmax) {
+                    return;
+                }
+            } else {
+                let node = &nodes[code as usize];
+                let (tn, mut mask) = node.enter(r, tmax);
+                if mask != 0 {
+                    let tn = tn.to_array();
+                    // Nearest hit child goes next; the others are pushed far to near.
+                    let mut k = mask.trailing_zeros() as usize;
+                    mask &= mask - 1;
+                    if mask == 0 {
+                        code = node.child[k];
+                        continue;
+                    }
+                    let mut hits = [(0u32, 0f32); 4];
+                    let mut n = 0;
+                    hits[0] = (node.child[k], tn[k]);
+                    n += 1;
+                    while mask != 0 {
+                        k = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        // Insertion: keep `hits[..n]` sorted by decreasing distance.
+                        let e = (node.child[k], tn[k]);
+                        let mut j = n;
+                        while j > 0 && hits[j - 1].1 < e.1 {
+                            hits[j] = hits[j - 1];
+                            j -= 1;
+                        }
+                        hits[j] = e;
+                        n += 1;
+                    }
+                    for e in &hits[..n - 1] {
+                        stack[sp] = *e;
+                        sp += 1;
+                    }
+                    code = hits[n - 1].0;
+                    continue;
+                }
+            }
+            // Pop the next node still in front of the best hit.
+            loop {
+                if sp == 0 {
+                    return;
+                }
+                sp -= 1;
+                let (c, d) = stack[sp];
+                if d <= tmax {
+                    code = c;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+fn leaf_code(n: &Node2) -> u32 {
+    LEAF | (n.first << 3) | (n.count - 1)
+}
+
+fn empty_node() -> Node4 {
+    Node4 {
+        b: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
+        child: [0; 4],
+    }
+}
+
+fn set_child(n: &mut Node4, k: usize, c: &Node2, code: u32) {
+    for axis in 0..3 {
+        n.b[0][axis][k] = c.lo[axis];
+        n.b[1][axis][k] = c.hi[axis];
+    }
+    n.child[k] = code;
+}
+
+/// Collapses the binary subtree at `i` (an inner node) into 4-wide nodes; returns the index
+/// of its top node. Children are opened, largest surface first, until four are gathered.
+fn collapse(bin: &[Node2], i: usize, out: &mut Vec<Node4>) -> u32 {
+    let at = out.len();
+    out.push(empty_node());
+    let n = &bin[i];
+    let mut kids = vec![n.first as usize, n.first as usize + 1];
+    while kids.len() < 4 {
+        let open = kids
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| bin[**c].count == 0)
+            .max_by(|a, b| {
+                let (x, y) = (&bin[*a.1], &bin[*b.1]);
+                half_area(x.lo, x.hi).total_cmp(&half_area(y.lo, y.hi))
+            })
+            .map(|(k, _)| k);
+        let Some(k) = open else { break };
+        let c = kids.swap_remove(k);
+        kids.push(bin[c].first as usize);
+        kids.push(bin[c].first as usize + 1);
+    }
+    let mut node = empty_node();
+    for (k, &c) in kids.iter().enumerate() {
+        let code = if bin[c].count > 0 {
+            leaf_code(&bin[c])
+        } else {
+            collapse(bin, c, out)
+        };
+        set_child(&mut node, k, &bin[c], code);
+    }
+    out[at] = node;
+    at as u32
+}
+
+/// Binary binned-SAH build: nodes (root first) and the slot order.
+fn build_binary(bounds: &[(Vec3A, Vec3A)]) -> (Vec<Node2>, Vec<u32>) {
+    let mut order: Vec<u32> = (0..bounds.len() as u32).collect();
+    if bounds.is_empty() {
+        return (Vec::new(), order);
+    }
+    let cent: Vec<Vec3A> = bounds.iter().map(|(l, h)| (*l + *h) * 0.5).collect();
+    let blank = Node2 {
+        lo: Vec3A::ZERO,
+        hi: Vec3A::ZERO,
+        first: 0,
+        count: 0,
+    };
+    let mut nodes = vec![blank];
+    // (node, first, count, depth)
+    let mut work = vec![(0usize, 0usize, bounds.len(), 0u32)];
+    while let Some((ni, first, count, depth)) = work.pop() {
+        let range = &mut order[first..first + count];
+        let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+        let (mut clo, mut chi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
+        for &i in range.iter() {
+            let (l, h) = bounds[i as usize];
+            lo = lo.min(l);
+            hi = hi.max(h);
+            clo = clo.min(cent[i as usize]);
+            chi = chi.max(cent[i as usize]);
+        }
+        let leaf = Node2 {
+            lo,
+            hi,
+            first: first as u32,
+            count: count as u32,
+        };
+        if count == 1 {
+            nodes[ni] = leaf;
+            continue;
+        }
+        let split = if depth < SAH_DEPTH {
+            sah_split(range, bounds, &cent, clo, chi)
+        } else {
+            None
+        };
+        let mid = match split {
+            Some((cost, mid)) => {
+                let leaf_cost = count as f32;
+                let split_cost = NODE_COST + cost / half_area(lo, hi).max(f32::MIN_POSITIVE);
+                if count <= MAX_LEAF && leaf_cost <= split_cost {
+                    nodes[ni] = leaf;
+                    continue;
+                }
+                mid
+            }
+            None => {
+                if count <= MAX_LEAF && depth < SAH_DEPTH {
+                    nodes[ni] = leaf;
+                    continue;
+                }
+                // Median along the widest centroid axis.
+                let ext = chi - clo;
+                let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                    0
+                } else if ext.y >= ext.z {
+                    1
+                } else {
+                    2
+                };
+                range.sort_unstable_by(|&a, &b| {
+                    cent[a as usize][axis].total_cmp(&cent[b as usize][axis])
+                });
+                count / 2
+            }
+        };
+        let left = nodes.len();
+        nodes.push(blank);
+        nodes.push(blank);
+        nodes[ni] = Node2 {
+            lo,
+            hi,
+            first: left as u32,
+            count: 0,
+        };
+        work.push((left, first, mid, depth + 1));
+        work.push((left + 1, first + mid, count - mid, depth + 1));
+    }
+    (nodes, order)
+}
+
+/// Best binned-SAH split of `range`: `(cost, left count)`, cost `sum count * half area` of the
+/// two sides; the range is partitioned. `None` when no split separates the centroids.
+fn sah_split(
+    range: &mut [u32],
+    bounds: &[(Vec3A, Vec3A)],
+    cent: &[Vec3A],
+    clo: Vec3A,
+    chi: Vec3A,
+) -> Option<(f32, usize)> {
+    let ext = chi - clo;
+    let mut best: Option<(f32, usize, usize)> = None; // (cost, axis, last left bin)
+    for axis in 0..3 {
+        if ext[axis].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            continue;
+        }
+        let scale = BINS as f32 / ext[axis];
+        let bin_of = |c: Vec3A| (((c[axis] - clo[axis]) * scale) as usize).min(BINS - 1);
+        let mut n = [0usize; BINS];
+        let mut blo = [Vec3A::INFINITY; BINS];
+        let mut bhi = [Vec3A::NEG_INFINITY; BINS];
+        for &i in range.iter() {
+            let k = bin_of(cent[i as usize]);
+            let (l, h) = bounds[i as usize];
+            n[k] += 1;
+            blo[k] = blo[k].min(l);
+            bhi[k] = bhi[k].max(h);
+        }
+        // Right-side sweep: cost of bins k.. for every k.
+        let mut right = [0f32; BINS];
+        let (mut rl, mut rh, mut rn) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY, 0usize);
+        for k in (1..BINS).rev() {
+            rl = rl.min(blo[k]);
+            rh = rh.max(bhi[k]);
+            rn += n[k];
+            right[k] = if rn > 0 {
+                rn as f32 * half_area(rl, rh)
+            } else {
+                0.0
+            };
+        }
+        let (mut ll, mut lh, mut ln) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY, 0usize);
+        for k in 0..BINS - 1 {
+            ll = ll.min(blo[k]);
+            lh = lh.max(bhi[k]);
+            ln += n[k];
+            if ln == 0 || ln == range.len() {
+                continue;
+            }
+            let cost = ln as f32 * half_area(ll, lh) + right[k + 1];
+            if best.is_none_or(|b| cost < b.0) {
+                best = Some((cost, axis, k));
+            }
+        }
+    }
+    let (cost, axis, k) = best?;
+    let scale = BINS as f32 / ext[axis];
+    let left_of = |i: u32| {
+        let c = cent[i as usize];
+        (((c[axis] - clo[axis]) * scale) as usize).min(BINS - 1) <= k
+    };
+    // In-place partition.
+    let mut mid = 0;
+    for j in 0..range.len() {
+        if left_of(range[j]) {
+            range.swap(mid, j);
+            mid += 1;
+        }
+    }
+    Some((cost, mid))
+}
