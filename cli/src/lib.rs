@@ -3,7 +3,12 @@
 
 use std::process::ExitCode;
 
+/// `clothbake WEAVE.toml`.
+pub mod bake;
 pub mod draft;
+
+pub mod export_obj;
+
 pub mod inspect;
 
 /// A mistake in what the user gave us (a flag, a path): exit code 2, like a library's
@@ -28,6 +33,8 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_formats::CtabError>()
             || cause.is::<cloth_formats::WeaveError>()
             || cause.is::<cloth_formats::WifError>()
+            || cause.is::<yarn_geometry::GeometryError>()
+            || cause.is::<cloth_precompute::BakeError>()
     });
     if bad_input { 2 } else { 1 }
 }

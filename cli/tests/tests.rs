@@ -1,4 +1,4 @@
 //! Integration tests of this crate.
-
 mod draft;
+mod export_obj;
 mod inspect;

@@ -1,5 +1,6 @@
 //! `clothbake`: bakes a weave into a `.ctab` table, and the tools around it.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -10,14 +11,34 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// The weave.toml to bake.
+    weave: Option<PathBuf>,
+    /// Output table (default: the weave file with extension .ctab).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Refuse to bake a table larger than this many megabytes (default: the weave's
+    /// max_table_mb).
+    #[arg(long, value_name = "MB")]
+    max_size: Option<u64>,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Write the weave cell's yarn tubes as a Wavefront OBJ (with (u, v) and normals).
+    ExportObj {
+        /// The weave.toml file.
+        weave: PathBuf,
+        /// Output .obj file (written atomically).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Write the N x N tiling of the cell.
+        #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=64))]
+        tiles: u32,
+    },
     /// Show what a .ctab table holds: version, grids, yarns, tables, sections, meta.
     Inspect {
         /// The table file.
-        file: std::path::PathBuf,
+        file: PathBuf,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -25,7 +46,7 @@ enum Command {
     /// Show what a weaver's WIF draft reduces to: sizes, repeat, drawdown.
     Draft {
         /// The .wif file.
-        file: std::path::PathBuf,
+        file: PathBuf,
         /// Print the full drawdown and thread colours as JSON.
         #[arg(long)]
         json: bool,
@@ -35,11 +56,19 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Some(Command::Draft { file, json }) => cloth_cli::draft::run(&file, json),
         Some(Command::Inspect { file, json }) => {
             cloth_cli::inspect::run(&file, json, &mut std::io::stdout().lock())
         }
-        None => Err(cloth_cli::UsageError("nothing to do: see clothbake --help".into()).into()),
+        Some(Command::Draft { file, json }) => cloth_cli::draft::run(&file, json),
+        Some(Command::ExportObj {
+            weave,
+            output,
+            tiles,
+        }) => cloth_cli::export_obj::run(&weave, &output, tiles),
+        None => match &cli.weave {
+            Some(weave) => cloth_cli::bake::run(weave, cli.output.as_deref(), cli.max_size),
+            None => Err(cloth_cli::UsageError("nothing to do: give a weave.toml to bake (see clothbake --help)".into()).into()),
+        },
     };
     cloth_cli::finish("clothbake", result)
 }

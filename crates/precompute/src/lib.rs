@@ -2,12 +2,22 @@
 //!
 //! The internal scattering function F by photon tracing in a straight cylinder, shadow
 //! masks, direct light L1, in-yarn scattering L2 and between-yarn bounces L3, written as a
-//! quantised `.ctab` table.
+//! quantised `.ctab` table. See `docs/ALGORITHM.md` of the project for the model.
 
+mod bake;
+mod brdf;
 mod grid;
+mod mask;
+mod optics;
 mod phase;
 mod scatter;
+mod surface;
+mod transport;
 
-pub use grid::{DirGrid, dir_to_polar, polar_to_dir};
+pub use bake::{BakeError, BakeOptions, Estimate, Progress, Silent, bake, check, geometry};
+pub use brdf::cell_samples;
+pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};
+pub use mask::yarn_shadow;
+pub use optics::{Phong, direct, rho_at};
 pub use phase::Phase;
 pub use scatter::{Medium, ScatterSettings, ScatterTable};

@@ -23,6 +23,14 @@ impl Phase {
     /// Samples a scattered propagation direction around `dir` with probability `eval`.
     pub fn sample(&self, dir: Vec3, xi1: f32, xi2: f32) -> Vec3 {
         let g = self.g;
+        if g.abs() < 1e-4 {
+            // Isotropic: independent of `dir`, so paths traced with common random numbers from
+            // nearby directions stay together.
+            let z = 1.0 - 2.0 * xi1;
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = std::f32::consts::TAU * xi2;
+            return Vec3::new(r * phi.cos(), r * phi.sin(), z);
+        }
         let cos = if g.abs() < 1e-4 {
             1.0 - 2.0 * xi1
         } else {

@@ -15,7 +15,9 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use crate::grid::DirGrid;
+use cloth_formats::DirGrid;
+
+use crate::grid::{projected_solid_angle, sample_in_bin};
 use crate::phase::Phase;
 
 /// The medium and boundary of a yarn type as F needs them.
@@ -55,10 +57,13 @@ pub struct ScatterTable {
     pub dv: f32,
     pub radius: f32,
     data: Vec<f32>,
-    /// Per incidence bin: the fraction of entering flux per colour that leaves the yarn at all.
+    /// Per incidence bin: the fraction of entering flux per colour that leaves the yarn after
+    /// scattering at least once.
     pub exit_fraction: Vec<[f32; 3]>,
     /// Per incidence bin: the fraction of entering flux that leaves outside the `dv` window.
     pub lost_fraction: Vec<[f32; 3]>,
+    /// Per incidence bin: the fraction that crosses the yarn without scattering (not in F).
+    pub transmitted_fraction: Vec<[f32; 3]>,
 }
 
 impl ScatterTable {
@@ -91,7 +96,7 @@ impl ScatterTable {
     pub fn stored_flux(&self, inc: usize) -> [f32; 3] {
         let mut out = [0.0f64; 3];
         let proj: Vec<f32> = (0..self.grid.len())
-            .map(|d| self.grid.projected_solid_angle(d))
+            .map(|d| projected_solid_angle(&self.grid, d))
             .collect();
         for cell in self.incident(inc).chunks_exact(self.grid.len() * 3) {
             for (d, rgb) in cell.chunks_exact(3).enumerate() {
@@ -103,25 +108,22 @@ impl ScatterTable {
         out.map(|v| (v * self.cell_area() as f64) as f32)
     }
 
-    /// Photon-traces F. Deterministic: each incidence bin has its own seed, so the result is
-    /// the same for any thread count.
+    /// Photon-traces F. Deterministic: every incidence bin starts from the same seed, so the
+    /// result is the same for any thread count.
     pub fn compute(medium: &Medium, grid: DirGrid, settings: &ScatterSettings) -> ScatterTable {
         let n_v = 2 * settings.half_v + 1;
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
-        let n_phi = grid.n_phi;
+        let n_phi = grid.n_phi as usize;
         let use_symmetry = n_phi % 4 == 0;
         // Incidence bins traced directly: all, or one quadrant of phi when the mirror
         // symmetries of the cylinder map bins onto bins.
         let traced: Vec<usize> = (0..n_dir)
             .filter(|&d| !use_symmetry || d % n_phi < n_phi / 4)
             .collect();
-        let results: Vec<(usize, Vec<f32>, [f32; 3], [f32; 3])> = traced
+        let results: Vec<(usize, Incidence)> = traced
             .par_iter()
-            .map(|&inc| {
-                let (data, exit, lost) = trace_incidence(medium, &grid, settings, n_v, inc);
-                (inc, data, exit, lost)
-            })
+            .map(|&inc| (inc, trace_incidence(medium, &grid, settings, n_v, inc)))
             .collect();
         let mut table = ScatterTable {
             grid,
@@ -132,11 +134,13 @@ impl ScatterTable {
             data: vec![0.0; n_dir * slice],
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
+            transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
-        for (inc, data, exit, lost) in results {
-            table.data[inc * slice..(inc + 1) * slice].copy_from_slice(&data);
-            table.exit_fraction[inc] = exit;
-            table.lost_fraction[inc] = lost;
+        for (inc, r) in results {
+            table.data[inc * slice..(inc + 1) * slice].copy_from_slice(&r.data);
+            table.exit_fraction[inc] = r.exit;
+            table.lost_fraction[inc] = r.lost;
+            table.transmitted_fraction[inc] = r.transmitted;
         }
         if use_symmetry {
             table.fill_by_symmetry(&traced);
@@ -148,7 +152,7 @@ impl ScatterTable {
     /// dv to -dv. Both map the cylinder onto itself, so one quadrant of incidence bins gives
     /// the other three.
     fn fill_by_symmetry(&mut self, traced: &[usize]) {
-        let n_phi = self.grid.n_phi;
+        let n_phi = self.grid.n_phi as usize;
         let n_dir = self.grid.len();
         let (n_u, n_v) = (self.n_u, self.n_v);
         let slice = self.slice_len();
@@ -183,6 +187,7 @@ impl ScatterTable {
                 }
                 self.exit_fraction[dst] = self.exit_fraction[src];
                 self.lost_fraction[dst] = self.lost_fraction[src];
+                self.transmitted_fraction[dst] = self.transmitted_fraction[src];
             }
         }
     }
@@ -258,6 +263,9 @@ struct Deposit<'a> {
     dv: f32,
     exit: [f64; 3],
     lost: [f64; 3],
+    /// `cos` of the theta bin edges, falling from 1: bin `i` holds `cos_edges[i+1] < cos <=
+    /// cos_edges[i]`.
+    cos_edges: Vec<f32>,
 }
 
 impl Deposit<'_> {
@@ -266,11 +274,13 @@ impl Deposit<'_> {
         for c in 0..3 {
             self.exit[c] += w[c] as f64;
         }
+        // The frame at the exit point follows from the point itself (no trig): Z the normal
+        // (x, 0, z) / rho, Y the axis, X = Y x Z.
+        let rho = (p.x * p.x + p.z * p.z).sqrt().max(1e-30);
+        let (sin, cos) = (p.x / rho, p.z / rho);
+        let cos_t = (d.x * sin + d.z * cos).clamp(0.0, 1.0);
+        let phi = d.y.atan2(d.x * cos - d.z * sin);
         let psi = p.x.atan2(p.z);
-        let (x, y, z) = surface_frame(psi);
-        let cos_t = d.dot(z).clamp(0.0, 1.0);
-        let theta = cos_t.acos();
-        let phi = d.dot(y).atan2(d.dot(x));
         let du = (psi / std::f32::consts::TAU * self.n_u as f32).round() as i64;
         let du = du.rem_euclid(self.n_u as i64) as usize;
         let dv = (p.y / self.dv).round() as i64 + (self.n_v / 2) as i64;
@@ -280,12 +290,23 @@ impl Deposit<'_> {
             }
             return;
         }
-        let e = self.grid.bin_of(theta, phi);
+        let it = self.cos_edges[1..].iter().take_while(|&&e| cos_t <= e).count().min(self.grid.n_theta as usize - 1);
+        let n_phi = self.grid.n_phi as usize;
+        let ip = ((phi / std::f32::consts::TAU).rem_euclid(1.0) * n_phi as f32) as usize;
+        let e = it * n_phi + ip.min(n_phi - 1);
         let base = ((du * self.n_v + dv as usize) * self.grid.len() + e) * 3;
         for c in 0..3 {
             self.data[base + c] += w[c];
         }
     }
+}
+
+/// F of one incidence bin and its flux budget.
+struct Incidence {
+    data: Vec<f32>,
+    exit: [f32; 3],
+    lost: [f32; 3],
+    transmitted: [f32; 3],
 }
 
 fn trace_incidence(
@@ -294,10 +315,15 @@ fn trace_incidence(
     s: &ScatterSettings,
     n_v: usize,
     inc: usize,
-) -> (Vec<f32>, [f32; 3], [f32; 3]) {
+) -> Incidence {
+    let mut transmitted = [0.0f64; 3];
     let mut data = vec![0.0f32; s.n_u * n_v * grid.len() * 3];
-    let mut rng =
-        Pcg64Mcg::seed_from_u64(s.seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(inc as u64 + 1)));
+    // Common random numbers: every incidence bin replays the same random sequence, so
+    // neighbouring bins trace nearly the same paths and F's Monte Carlo error varies smoothly
+    // with the incident direction instead of independently from bin to bin. Tables built by
+    // interpolating F over incident directions then stay smooth (and low-rank) in the light
+    // direction; the error of each bin is unchanged.
+    let mut rng = Pcg64Mcg::seed_from_u64(s.seed);
     let mut dep = Deposit {
         data: &mut data,
         grid,
@@ -306,6 +332,7 @@ fn trace_incidence(
         dv: s.dv,
         exit: [0.0; 3],
         lost: [0.0; 3],
+        cos_edges: (0..=grid.n_theta).map(|i| (i as f32 * std::f32::consts::FRAC_PI_2 / grid.n_theta as f32).cos()).collect(),
     };
     let (r, tau) = (medium.radius, medium.tau);
     let split_w = 1.0 / s.splits.max(1) as f32;
@@ -316,15 +343,20 @@ fn trace_incidence(
         let psi = std::f32::consts::TAU / s.n_u as f32 * (rng.random::<f32>() - 0.5);
         let y0 = s.dv * (rng.random::<f32>() - 0.5);
         let (fx, fy, fz) = surface_frame(psi);
-        let local = grid.sample_in_bin(inc, rng.random(), rng.random());
+        let local = sample_in_bin(grid, inc, rng.random(), rng.random());
         let towards_light = fx * local.x + fy * local.y + fz * local.z;
         let mut p = fz * r + Vec3::new(0.0, y0, 0.0);
         let mut d = -towards_light;
         let mut w = [w0; 3];
-        // The first flight is known exactly: deposit its uncollided exit, force the rest to
-        // collide inside the chord.
-        if !flight(&mut p, d, &mut w, medium, &mut rng, |q, wt| {
-            dep.add(q, d, wt)
+        // The first flight is known exactly. Its uncollided exit is not scattering but
+        // attenuation along the light's own line (the yarn shadow G accounts for it): F
+        // keeps only what has scattered at least once, and the uncollided flux is recorded
+        // apart. Binned into F it would be a spike at the exit direction equal to the
+        // incident one, an identity in (light, view) that no low-rank basis represents.
+        if !flight(&mut p, d, &mut w, medium, &mut rng, |_, wt| {
+            for c in 0..3 {
+                transmitted[c] += wt[c] as f64;
+            }
         }) {
             continue;
         }
@@ -381,7 +413,7 @@ fn trace_incidence(
     // Flux per bin -> radiance: divide by cell area and projected solid angle.
     let area = std::f32::consts::TAU * r / s.n_u as f32 * s.dv;
     let proj: Vec<f32> = (0..grid.len())
-        .map(|d| grid.projected_solid_angle(d))
+        .map(|d| projected_solid_angle(&grid, d))
         .collect();
     for cell in data.chunks_exact_mut(grid.len() * 3) {
         for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
@@ -391,5 +423,5 @@ fn trace_incidence(
             }
         }
     }
-    (data, exit, lost)
+    Incidence { data, exit, lost, transmitted: transmitted.map(|v| v as f32) }
 }

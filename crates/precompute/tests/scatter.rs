@@ -1,12 +1,10 @@
 //! F by photon tracing: energy conservation, unscattered transmission, reciprocity,
 //! determinism.
 
-use cloth_precompute::{DirGrid, Medium, Phase, ScatterSettings, ScatterTable};
+use cloth_formats::DirGrid;
+use cloth_precompute::{Medium, Phase, ScatterSettings, ScatterTable, projected_solid_angle, sample_in_bin};
 
-const GRID: DirGrid = DirGrid {
-    n_theta: 6,
-    n_phi: 12,
-};
+const GRID: DirGrid = DirGrid::new(6, 12);
 
 fn settings(photons: u32) -> ScatterSettings {
     ScatterSettings {
@@ -28,24 +26,23 @@ fn medium(albedo: f32, g: f32) -> Medium {
     }
 }
 
-/// With albedo 1 everything that enters leaves: the exit fraction is 1 within Monte Carlo
-/// noise (stated: 1%), and what the table stores plus what fell outside its window is the
-/// same flux.
+/// With albedo 1 everything that enters leaves, scattered (in F) or uncollided (recorded
+/// apart): together 1 within Monte Carlo noise (stated: 1%); what the table stores plus what
+/// fell outside its window is the scattered flux.
 #[test]
 fn albedo_one_loses_nothing() {
     for g in [0.0, 0.6] {
         let f = ScatterTable::compute(&medium(1.0, g), GRID, &settings(4000));
         for inc in 0..GRID.len() {
-            let exit = f.exit_fraction[inc][0];
+            let exit = f.exit_fraction[inc][0] + f.transmitted_fraction[inc][0];
             assert!((exit - 1.0).abs() < 0.01, "g={g} inc {inc}: exit {exit}");
             let stored = f.stored_flux(inc)[0] + f.lost_fraction[inc][0];
-            assert!(
-                (stored - exit).abs() < 1e-3,
-                "inc {inc}: stored {stored} vs exit {exit}"
-            );
-            // Channel 2 has albedo 0, channel 1 albedo 0.5: strictly ordered.
-            assert!(f.exit_fraction[inc][2] < f.exit_fraction[inc][1]);
-            assert!(f.exit_fraction[inc][1] < exit);
+            let scattered = f.exit_fraction[inc][0];
+            assert!((stored - scattered).abs() < 1e-3, "inc {inc}: stored {stored} vs scattered {scattered}");
+            // Channel 1 has albedo 0.5, channel 2 albedo 0: less comes out, and nothing
+            // scattered at all.
+            assert!(f.exit_fraction[inc][1] < scattered);
+            assert_eq!(f.exit_fraction[inc][2], 0.0, "albedo 0 scatters nothing out");
         }
     }
 }
@@ -58,7 +55,7 @@ fn unscattered(m: &Medium, s: &ScatterSettings, inc: usize) -> f64 {
     for i in 0..n {
         for j in 0..n {
             let psi = std::f32::consts::TAU / s.n_u as f32 * ((i as f32 + 0.5) / n as f32 - 0.5);
-            let local = GRID.sample_in_bin(
+            let local = sample_in_bin(&GRID, 
                 inc,
                 (j as f32 + 0.5) / n as f32,
                 ((i * 7 + j * 3) % n) as f32 / n as f32,
@@ -77,7 +74,8 @@ fn unscattered(m: &Medium, s: &ScatterSettings, inc: usize) -> f64 {
     sum / (n * n) as f64
 }
 
-/// With albedo 0 only unscattered transmission leaves, and it leaves exactly once.
+/// With albedo 0 only unscattered transmission leaves: exactly the quadrature of
+/// exp(-tau chord), and F holds nothing.
 #[test]
 fn albedo_zero_keeps_only_unscattered_transmission() {
     let m = medium(0.0, 0.0);
@@ -85,7 +83,8 @@ fn albedo_zero_keeps_only_unscattered_transmission() {
     let f = ScatterTable::compute(&m, GRID, &s);
     for inc in 0..GRID.len() {
         let want = unscattered(&m, &s, inc);
-        let got = f.exit_fraction[inc][0] as f64;
+        let got = f.transmitted_fraction[inc][0] as f64;
+        assert_eq!(f.exit_fraction[inc][0], 0.0);
         assert!(
             (got - want).abs() < 0.01 + 0.03 * want,
             "inc {inc}: {got} vs exact {want}"
@@ -125,8 +124,8 @@ fn reciprocal_within_noise() {
                 let scale = a.max(b);
                 let flux = scale
                     * f.cell_area()
-                    * GRID.projected_solid_angle(o)
-                    * GRID.projected_solid_angle(i);
+                    * projected_solid_angle(&GRID, o)
+                    * projected_solid_angle(&GRID, i);
                 if flux < 1e-5 {
                     continue;
                 }

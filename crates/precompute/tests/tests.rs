@@ -1,3 +1,4 @@
 //! Integration tests of the bake.
 
+mod bake;
 mod scatter;

@@ -1,0 +1,80 @@
+//! `clothbake WEAVE.toml`: the bake, with a progress line per stage and a summary.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use cloth_formats::{CtabContents, WeaveSpec};
+use cloth_precompute::{BakeOptions, Progress};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Where the table of `weave` goes when no `-o` is given: beside it, `.ctab` for `.toml`.
+pub fn default_output(weave: &Path) -> PathBuf {
+    weave.with_extension("ctab")
+}
+
+/// A spinner per stage on stderr; hidden when stderr is not a terminal.
+struct Bars;
+
+thread_local! {
+    static BAR: std::cell::RefCell<Option<ProgressBar>> = const { std::cell::RefCell::new(None) };
+}
+
+impl Progress for Bars {
+    fn start(&self, stage: &str) {
+        let bar = ProgressBar::new_spinner();
+        bar.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"));
+        bar.set_message(stage.to_string());
+        bar.enable_steady_tick(Duration::from_millis(120));
+        BAR.with(|b| *b.borrow_mut() = Some(bar));
+    }
+
+    fn finish(&self, stage: &str, seconds: f64) {
+        BAR.with(|b| {
+            if let Some(bar) = b.borrow_mut().take() {
+                bar.finish_and_clear();
+            }
+        });
+        eprintln!("  {stage:<34} {seconds:>7.2} s");
+    }
+}
+
+/// Bakes `weave` into `output`, printing stages and a summary on stderr.
+pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> anyhow::Result<()> {
+    let spec = WeaveSpec::load(weave)?;
+    let resolved = spec.resolve();
+    let out = output.map(Path::to_path_buf).unwrap_or_else(|| default_output(weave));
+    let opts = BakeOptions { max_table_mb: max_size_mb, ..BakeOptions::default() };
+    let estimate = cloth_precompute::check(&resolved, &opts).with_context(|| format!("{}", weave.display()))?;
+    eprintln!(
+        "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}): table at most {:.1} MB, working memory about {:.2} GB",
+        weave.display(),
+        resolved.n_ends,
+        resolved.n_picks,
+        estimate.cells,
+        resolved.bake.theta_bins,
+        resolved.bake.phi_bins,
+        estimate.table_bytes as f64 / 1e6,
+        estimate.memory_bytes as f64 / 1e9,
+    );
+    let t0 = Instant::now();
+    let contents = cloth_precompute::bake(&resolved, &opts, &Bars).with_context(|| format!("{}", weave.display()))?;
+    let bytes = cloth_formats::write_atomic(&out, &contents).with_context(|| format!("{}", out.display()))?;
+    summary(&contents, &out, bytes, t0.elapsed().as_secs_f64());
+    Ok(())
+}
+
+fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64) {
+    let f = &c.meta.figures;
+    let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.3}%", 100.0 * v));
+    eprintln!("wrote {} ({:.2} MB) in {seconds:.1} s", out.display(), bytes as f64 / 1e6);
+    eprintln!("  rank {} over {} light directions", c.l2.rank, c.light_grid.len());
+    eprintln!(
+        "  L2: rank truncation {}, quantisation {} RMS; L3: rank truncation {}, quantisation {} RMS",
+        pct(f.l2.rank_truncation_rms_rel),
+        pct(f.l2.quant_rms_rel),
+        pct(f.l3.rank_truncation_rms_rel),
+        pct(f.l3.quant_rms_rel)
+    );
+    eprintln!("  F energy outside its window: {}", pct(f.f_energy_lost));
+}

@@ -1,0 +1,343 @@
+//! The whole bake: a resolved weave in, the contents of a `.ctab` file out.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use bvh_tracing::{CellMesh, PeriodicTracer, TraceError};
+use cloth_formats::{
+    BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta, ResolvedWeave, SurfaceGrid,
+    TableFigures, Yarn, YarnDirection, YarnOptics,
+};
+use glam::Vec3;
+use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
+
+use crate::brdf::average_table;
+use crate::mask::ShadowMasks;
+use crate::optics::Phong;
+use crate::phase::Phase;
+use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::surface::surface_grids;
+use crate::transport::{self, Basis, Bounces, FoldedScatter, Rows, Scene, SurfaceOptics};
+
+/// Ways a bake is refused before it starts.
+#[derive(Debug, thiserror::Error)]
+pub enum BakeError {
+    #[error("yarn geometry: {0}")]
+    Geometry(#[from] GeometryError),
+    #[error("ray tracing: {0}")]
+    Trace(#[from] TraceError),
+    #[error("the table would take about {estimate_mb:.1} MB, above the limit of {limit_mb} MB (raise max_table_mb or --max-size, or coarsen the grids)")]
+    TooLarge { estimate_mb: f64, limit_mb: u64 },
+    #[error("the bake would need about {estimate_gb:.1} GB of memory, above the limit of {limit_gb:.1} GB (coarsen the direction or surface grid)")]
+    TooMuchMemory { estimate_gb: f64, limit_gb: f64 },
+    #[error("[bake] {name} must be > 0, got 0")]
+    ZeroGrid { name: &'static str },
+}
+
+/// Knobs of the bake that are not in weave.toml.
+#[derive(Clone, Copy, Debug)]
+pub struct BakeOptions {
+    /// Relative RMS error allowed for the low-rank factorisation over light directions.
+    pub rank_tolerance: f64,
+    /// Largest rank kept.
+    pub max_rank: usize,
+    /// Next-flight estimates per collision in F.
+    pub splits: u32,
+    /// Encoding of the L2 and L3 coefficients.
+    pub encoding: Encoding,
+    /// Refuse bakes whose working memory would exceed this many bytes.
+    pub max_memory: u64,
+    /// Override of the weave's `max_table_mb`.
+    pub max_table_mb: Option<u64>,
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        BakeOptions {
+            rank_tolerance: 1e-2,
+            max_rank: 32,
+            splits: 8,
+            encoding: Encoding::Block8,
+            max_memory: 16 << 30,
+            max_table_mb: None,
+        }
+    }
+}
+
+/// Table size and working memory of a bake, known before anything is allocated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Bytes of the table file at the maximal rank.
+    pub table_bytes: u64,
+    /// Peak bytes of the dense working matrices.
+    pub memory_bytes: u64,
+    /// Surface cells over all yarns.
+    pub cells: u64,
+}
+
+fn grid_of(weave: &ResolvedWeave) -> DirGrid {
+    DirGrid::new(weave.bake.theta_bins, weave.bake.phi_bins)
+}
+
+/// Estimates the bake of `weave` and refuses it when it is too large.
+pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
+    let b = &weave.bake;
+    for (name, v) in [
+        ("theta_bins", b.theta_bins as u64),
+        ("phi_bins", b.phi_bins as u64),
+        ("u_cells", b.u_cells as u64),
+        ("v_cells_per_crossing", b.v_cells_per_crossing as u64),
+        ("photons", b.photons),
+    ] {
+        if v == 0 {
+            return Err(BakeError::ZeroGrid { name });
+        }
+    }
+    let n_dir = grid_of(weave).len() as u64;
+    let per_crossing = (b.u_cells * b.v_cells_per_crossing) as u64;
+    // Every warp end crosses n_picks picks; every weft pick n_ends ends.
+    let cells = per_crossing * (weave.n_ends * weave.n_picks * 2) as u64;
+    let rows = cells * n_dir * 3;
+    let rank = opts.max_rank as u64;
+    let code = match opts.encoding {
+        Encoding::F32 => 4,
+        Encoding::Block8 => 1,
+        Encoding::Block16 => 2,
+    };
+    // Two tables of coefficients, plus block scales (one f16 per K*3 block), the basis and
+    // the BRDF.
+    let table_bytes = 2 * (rows * rank * code + rows / 3 * 2 + rank * n_dir * 4) + n_dir * n_dir * 12;
+    // L2 and L_in per light (f32), their coefficients, F per yarn class.
+    let memory_bytes = 2 * rows * n_dir * 4 + 4 * rows * rank * 4 + 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
+    let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
+    let estimate_mb = table_bytes as f64 / 1e6;
+    if estimate_mb > limit_mb as f64 {
+        return Err(BakeError::TooLarge { estimate_mb, limit_mb });
+    }
+    if memory_bytes > opts.max_memory {
+        return Err(BakeError::TooMuchMemory { estimate_gb: memory_bytes as f64 / 1e9, limit_gb: opts.max_memory as f64 / 1e9 });
+    }
+    Ok(Estimate { table_bytes, memory_bytes, cells })
+}
+
+/// A named stage of the bake, reported as it starts and ends.
+pub trait Progress: Sync {
+    fn start(&self, stage: &str);
+    fn finish(&self, stage: &str, seconds: f64);
+}
+
+/// Progress that says nothing.
+pub struct Silent;
+
+impl Progress for Silent {
+    fn start(&self, _: &str) {}
+    fn finish(&self, _: &str, _: f64) {}
+}
+
+struct Stages<'a> {
+    progress: &'a dyn Progress,
+}
+
+impl Stages<'_> {
+    fn run<T>(&mut self, name: &str, f: impl FnOnce() -> T) -> T {
+        self.progress.start(name);
+        let t0 = Instant::now();
+        let out = f();
+        let s = t0.elapsed().as_secs_f64();
+        self.progress.finish(name, s);
+        out
+    }
+}
+
+/// The micro-geometry of a weave and its tracer.
+pub fn geometry(weave: &ResolvedWeave) -> Result<(Cell, PeriodicTracer), BakeError> {
+    let cell = Cell::build(&CellParams::from(weave))?;
+    let tracer = PeriodicTracer::new(CellMesh::from(&cell))?.with_max_cells(weave.bake.neighbour_radius.max(1))?;
+    Ok((cell, tracer))
+}
+
+/// Bakes `weave` into table contents.
+pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) -> Result<CtabContents, BakeError> {
+    check(weave, opts)?;
+    let b = &weave.bake;
+    let mut stages = Stages { progress };
+    let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
+    let grid = grid_of(weave);
+    let n_dir = grid.len();
+    let surfaces = stages.run("surface grid", || {
+        surface_grids(&cell, b.u_cells as usize, b.v_cells_per_crossing as usize, weave.n_ends, weave.n_picks)
+    });
+    let types = &weave.yarn_types;
+    let radii: Vec<f32> = types.iter().map(|t| t.radius).collect();
+    let taus: Vec<f32> = types.iter().map(|t| t.tau).collect();
+    let optics: Vec<SurfaceOptics> = types
+        .iter()
+        .map(|t| {
+            let phong = Phong { kd: t.kd, ks: t.ks, exponent: t.exponent };
+            SurfaceOptics { phong, rho_s: phong.albedo_table(64) }
+        })
+        .collect();
+
+    // F once per yarn class: a yarn type with one surface cell length.
+    let mut classes: Vec<(usize, usize, u32)> = Vec::new();
+    let class_of: Vec<usize> = surfaces
+        .iter()
+        .map(|s| {
+            let key = (s.yarn_type, s.n_v, s.dv().to_bits());
+            classes.iter().position(|&c| c == key).unwrap_or_else(|| {
+                classes.push(key);
+                classes.len() - 1
+            })
+        })
+        .collect();
+    let scatter: Vec<ScatterTable> = stages.run("F (photon tracing)", || {
+        classes
+            .iter()
+            .map(|&(ty, n_v, dv_bits)| {
+                let t = &types[ty];
+                let dv = f32::from_bits(dv_bits);
+                let reach = 8.0 / t.tau + 2.0 * t.radius;
+                let half_v = ((reach / dv).ceil() as usize).clamp(n_v, 4 * n_v);
+                let medium = Medium { radius: t.radius, tau: t.tau, albedo: t.albedo, phase: Phase { g: t.g } };
+                let settings = ScatterSettings {
+                    n_u: b.u_cells as usize,
+                    dv,
+                    half_v,
+                    photons: b.photons.min(u32::MAX as u64) as u32,
+                    splits: opts.splits,
+                    seed: b.seed ^ (ty as u64).wrapping_mul(0xA24B_AED4_963E_E407),
+                };
+                ScatterTable::compute(&medium, grid, &settings)
+            })
+            .collect()
+    });
+    let f_lost = scatter
+        .iter()
+        .flat_map(|f| f.lost_fraction.iter().zip(&f.exit_fraction).map(|(l, e)| l[0] as f64 / (e[0] as f64).max(1e-12)))
+        .fold(0.0f64, f64::max);
+    let folded: Vec<FoldedScatter> = surfaces.iter().zip(&class_of).map(|(s, &c)| FoldedScatter::new(&scatter[c], s)).collect();
+    drop(scatter);
+
+    let lights: Vec<Vec3> = (0..n_dir).map(|l| Vec3::from(grid.direction(l))).collect();
+    let masks = stages.run("shadow masks", || ShadowMasks::compute(&tracer, &surfaces, &lights, &radii, &taus));
+    let scene = Scene {
+        cell: &cell,
+        tracer: &tracer,
+        surfaces: &surfaces,
+        folded: folded.iter().collect(),
+        optics: &optics,
+        masks: &masks,
+        light_grid: grid,
+        dir_grid: grid,
+        radii: &radii,
+    };
+    let rows = Rows::new(&surfaces, n_dir);
+    let l2 = stages.run("L2 (in-yarn scattering)", || transport::in_yarn(&scene, &rows));
+    let sights = stages.run("tracing between yarns", || transport::trace_sights(&scene));
+    let arriving = stages.run("light arriving from other yarns", || transport::arriving(&scene, &rows, &sights, &l2));
+    let weights = rows.flux_weights(&grid);
+    let basis = stages.run("low-rank basis", || {
+        Basis::fit(&[&l2, &arriving], &weights, n_dir, rows.len, opts.rank_tolerance, opts.max_rank)
+    });
+    let (c2, c_in) = stages.run("projection", || (basis.project(&l2, rows.len), basis.project(&arriving, rows.len)));
+    let l2_trunc = Basis::truncation_error(&l2, &c2, &weights);
+    let in_trunc = Basis::truncation_error(&arriving, &c_in, &weights);
+    drop((l2, arriving));
+    let mode = Bounces { bounces: b.bounces, indirect_reflection: b.indirect_reflection };
+    let c3 = stages.run("L3 (between yarns)", || transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode));
+
+    let k = basis.rank;
+    let per_yarn = |coef: &[f32]| -> Vec<Vec<f32>> {
+        surfaces
+            .iter()
+            .enumerate()
+            .map(|(y, s)| {
+                let mut out = vec![0.0f32; s.len() * n_dir * k * 3];
+                for e in 0..s.len() * n_dir {
+                    for kk in 0..k {
+                        for c in 0..3 {
+                            out[(e * k + kk) * 3 + c] = coef[kk * rows.len + rows.offsets[y] + e * 3 + c];
+                        }
+                    }
+                }
+                out
+            })
+            .collect()
+    };
+    let (coef2, coef3) = (per_yarn(&c2), per_yarn(&c3));
+    drop((c2, c3));
+    let brdf = stages.run("cell-averaged BRDF", || average_table(&scene, &basis, &coef2, &coef3, b.seed));
+
+    let yarns: Vec<Yarn> = cell
+        .yarns
+        .iter()
+        .zip(&surfaces)
+        .map(|(y, s)| Yarn {
+            direction: match y.dir {
+                YarnDir::Warp => YarnDirection::Warp,
+                YarnDir::Weft => YarnDirection::Weft,
+            },
+            index: y.index as u32,
+            yarn_type: y.yarn_type as u32,
+            n_sides: y.tube.n_sides,
+            n_rings: y.tube.n_rings,
+            s_length: y.tube.s_length,
+            radius: y.radius,
+            surface: SurfaceGrid { n_u: s.n_u as u32, n_v: s.n_v as u32 },
+            centers: y.tube.centers.iter().map(|v| v.to_array()).collect(),
+            tangents: y.tube.tangents.iter().map(|v| v.to_array()).collect(),
+            positions: y.tube.positions.iter().map(|v| v.to_array()).collect(),
+            normals: y.tube.normals.iter().map(|v| v.to_array()).collect(),
+        })
+        .collect();
+    let yarn_types = types
+        .iter()
+        .zip(&optics)
+        .map(|(t, o)| YarnOptics {
+            radius: t.radius,
+            tau: t.tau,
+            albedo: t.albedo,
+            g: t.g,
+            kd: t.kd,
+            ks: t.ks,
+            exponent: t.exponent,
+            rho_s: o.rho_s.clone(),
+        })
+        .collect();
+    let table = |coef: Vec<Vec<f32>>| LowRankTable { rank: k as u32, encoding: opts.encoding, basis: basis.basis.clone(), coef };
+    Ok(CtabContents {
+        meta: Meta {
+            generator: format!("clothbake {}", env!("CARGO_PKG_VERSION")),
+            source_hash: weave.source_hash,
+            settings: BakeSettings {
+                photons: b.photons,
+                seed: b.seed,
+                neighbour_radius: b.neighbour_radius,
+                bounces: b.bounces,
+                indirect_reflection: b.indirect_reflection,
+            },
+            figures: Figures {
+                f_energy_lost: Some(f_lost),
+                l2: TableFigures { rank_truncation_rms_rel: Some(l2_trunc), ..Default::default() },
+                // L3 is computed on the basis coefficients of the arriving light, so its
+                // truncation error is that of the arriving light.
+                l3: TableFigures { rank_truncation_rms_rel: Some(in_trunc), ..Default::default() },
+                // Wall times differ run to run; they go to the progress reporter, not the file,
+                // so that the same inputs give the same bytes.
+                stage_seconds: BTreeMap::new(),
+            },
+        },
+        light_grid: grid,
+        view_grid: grid,
+        cell: CellInfo {
+            period: cell.period.to_array(),
+            z_range: [cell.z_range.0, cell.z_range.1],
+            neighbour_radius: b.neighbour_radius,
+        },
+        yarns,
+        yarn_types,
+        brdf,
+        l2: table(coef2),
+        l3: table(coef3),
+    })
+}

@@ -1,0 +1,50 @@
+//! Shadow masks (ALGORITHM.md section 10): the yarn shadow `G = exp(-sum tau L)` towards each
+//! light direction at the centre of every surface cell.
+
+use bvh_tracing::PeriodicTracer;
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+use crate::surface::YarnSurface;
+
+/// `G` along the ray from the surface point `p` (shading normal `n`) towards `l` through the
+/// periodic cloth. The origin is lifted off the surface by a small fraction of the yarn's
+/// radius so the yarn the point lies on does not shadow itself.
+pub fn yarn_shadow(tracer: &PeriodicTracer, p: Vec3, n: Vec3, l: Vec3, lift: f32, taus: &[f32]) -> f32 {
+    let origin = p + n * lift;
+    (-tracer.optical_depth(origin, l, f32::INFINITY, taus)).exp()
+}
+
+/// `G[yarn][cell][light]` for light directions `lights` (unit vectors, cell frame).
+#[derive(Clone, Debug)]
+pub struct ShadowMasks {
+    n_light: usize,
+    /// Per yarn, `cells * n_light` values.
+    values: Vec<Vec<f32>>,
+}
+
+impl ShadowMasks {
+    pub fn compute(tracer: &PeriodicTracer, surfaces: &[YarnSurface], lights: &[Vec3], radii: &[f32], taus: &[f32]) -> ShadowMasks {
+        let values = surfaces
+            .iter()
+            .map(|s| {
+                let lift = 1e-4 * radii[s.yarn_type];
+                s.centres
+                    .par_iter()
+                    .flat_map_iter(|c| lights.iter().map(move |&l| yarn_shadow(tracer, c.p, c.frame.z, l, lift, taus)))
+                    .collect()
+            })
+            .collect();
+        ShadowMasks { n_light: lights.len(), values }
+    }
+
+    /// `G` at the centre of cell `cell` of yarn `yarn` towards light `light`.
+    pub fn at(&self, yarn: usize, cell: usize, light: usize) -> f32 {
+        self.values[yarn][cell * self.n_light + light]
+    }
+
+    /// `G` interpolated bilinearly between cell centres at `uv` of yarn `yarn`.
+    pub fn interp(&self, surface: &YarnSurface, yarn: usize, uv: Vec2, light: usize) -> f32 {
+        surface.interp(uv).iter().map(|&(c, w)| w * self.at(yarn, c, light)).sum()
+    }
+}

@@ -1,0 +1,519 @@
+//! L2, the light arriving from other yarns, and L3 (ALGORITHM.md sections 11 and 12).
+//!
+//! Every quantity is a matrix over (light direction) x (row), a row being one
+//! `(yarn, surface cell, direction, colour)`. L2 is computed per light. The light that a
+//! surface cell receives from the yarn its grid direction hits, `L_in = L1 + L2` there, is
+//! gathered once per (cell, direction): each ray is traced once, not once per viewed point as
+//! in the paper's pseudocode. Both matrices are factored over light directions with one
+//! shared low-rank basis; since L3 and every further bounce are linear in the light, they
+//! are computed on the K basis coefficients instead of the `n_light` directions, as dense
+//! products over directions (faer GEMM) for each cell offset of F.
+
+use bvh_tracing::PeriodicTracer;
+use cloth_formats::DirGrid;
+use faer::{Accum, MatMut, MatRef, Par};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use yarn_geometry::Cell;
+
+use crate::mask::ShadowMasks;
+use crate::optics::{Phong, direct, rho_at};
+use crate::scatter::ScatterTable;
+use crate::surface::YarnSurface;
+
+/// Where each yarn's rows start: row `(yarn, cell, dir, c)` is
+/// `offsets[yarn] + (cell * n_dir + dir) * 3 + c`.
+#[derive(Clone, Debug)]
+pub struct Rows {
+    pub offsets: Vec<usize>,
+    pub len: usize,
+    pub n_dir: usize,
+}
+
+impl Rows {
+    /// Weight of each row in the basis fit: the mean cosine of its direction bin, so that
+    /// errors count as errors of exitant flux rather than radiance (grazing bins carry
+    /// large, noisy radiance but little flux).
+    pub fn flux_weights(&self, grid: &DirGrid) -> Vec<f32> {
+        let cos: Vec<f32> = (0..self.n_dir).map(|d| crate::grid::projected_solid_angle(grid, d) / grid.solid_angle(d)).collect();
+        (0..self.len).map(|r| cos[(r / 3) % self.n_dir]).collect()
+    }
+
+    pub fn new(surfaces: &[YarnSurface], n_dir: usize) -> Rows {
+        let mut offsets = Vec::with_capacity(surfaces.len());
+        let mut len = 0;
+        for s in surfaces {
+            offsets.push(len);
+            len += s.len() * n_dir * 3;
+        }
+        Rows { offsets, len, n_dir }
+    }
+
+    fn at(&self, yarn: usize, cell: usize, dir: usize) -> usize {
+        self.offsets[yarn] + (cell * self.n_dir + dir) * 3
+    }
+}
+
+/// F of one yarn folded onto the yarn's own period and `u` winding:
+/// `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v` cell offsets.
+pub struct FoldedScatter {
+    n_u: usize,
+    n_v: usize,
+    n_dir: usize,
+    data: Vec<f32>,
+    /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
+    significant: Vec<(usize, usize)>,
+}
+
+impl FoldedScatter {
+    pub fn new(f: &ScatterTable, surface: &YarnSurface) -> FoldedScatter {
+        let (n_u, n_v, n_dir) = (surface.n_u, surface.n_v, f.grid.len());
+        assert_eq!(f.n_u, n_u, "F and the surface grid must agree on u cells");
+        let m = n_dir * 3;
+        let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
+        let half = (f.n_v / 2) as i64;
+        for inc in 0..n_dir {
+            for du in 0..n_u {
+                let du_tube = if surface.u_along_x { du } else { (n_u - du) % n_u };
+                for j in 0..f.n_v {
+                    let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
+                    let src = f.exits(inc, du, j);
+                    let at = ((inc * n_u + du_tube) * n_v + dv) * m;
+                    for (d, s) in data[at..at + m].iter_mut().zip(src) {
+                        *d += s;
+                    }
+                }
+            }
+        }
+        // Energy per offset, summed over incident and exit bins (projected solid angles).
+        let grid = f.grid;
+        let proj: Vec<f32> = (0..n_dir).map(|d| crate::grid::projected_solid_angle(&grid, d)).collect();
+        let mut energy = vec![0.0f64; n_u * n_v];
+        for inc in 0..n_dir {
+            for off in 0..n_u * n_v {
+                let at = (inc * n_u * n_v + off) * m;
+                let e: f32 = data[at..at + m].chunks_exact(3).zip(&proj).map(|(rgb, p)| (rgb[0] + rgb[1] + rgb[2]) * p).sum();
+                energy[off] += (e * proj[inc]) as f64;
+            }
+        }
+        let total: f64 = energy.iter().sum();
+        let significant = (0..n_u * n_v).filter(|&o| energy[o] > 1e-5 * total).map(|o| (o / n_v, o % n_v)).collect();
+        FoldedScatter { n_u, n_v, n_dir, data, significant }
+    }
+
+    fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        let m = self.n_dir * 3;
+        let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
+        &self.data[at..at + m]
+    }
+}
+
+/// Per yarn type, what the transport needs of its surface.
+pub struct SurfaceOptics {
+    pub phong: Phong,
+    pub rho_s: Vec<f32>,
+}
+
+/// Everything the transport reads: geometry, grids, masks, F.
+pub struct Scene<'a> {
+    pub cell: &'a Cell,
+    pub tracer: &'a PeriodicTracer,
+    pub surfaces: &'a [YarnSurface],
+    pub folded: Vec<&'a FoldedScatter>,
+    pub optics: &'a [SurfaceOptics],
+    pub masks: &'a ShadowMasks,
+    pub light_grid: DirGrid,
+    pub dir_grid: DirGrid,
+    pub radii: &'a [f32],
+}
+
+fn axpy(w: f32, x: &[f32], y: &mut [f32]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += w * x;
+    }
+}
+
+/// L2 per light: row-major `[light][row]`, per unit irradiance.
+pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
+    let n_light = scene.light_grid.len();
+    let mut out = vec![0.0f32; n_light * rows.len];
+    let lights: Vec<Vec3> = (0..n_light).map(|l| Vec3::from(scene.light_grid.direction(l))).collect();
+    out.par_chunks_mut(rows.len).enumerate().for_each(|(l, row)| {
+        let light = lights[l];
+        for (y, s) in scene.surfaces.iter().enumerate() {
+            let f = scene.folded[y];
+            let rho = &scene.optics[s.yarn_type].rho_s;
+            let m = rows.n_dir * 3;
+            let dst = &mut row[rows.offsets[y]..rows.offsets[y] + s.len() * m];
+            for c in 0..s.len() {
+                let local = s.centres[c].frame.to_local(light);
+                if local.z <= 0.0 {
+                    continue;
+                }
+                let g = scene.masks.at(y, c, l);
+                let w0 = local.z * g * s.areas[c] * (1.0 - rho_at(rho, local.z));
+                if w0 <= 0.0 {
+                    continue;
+                }
+                let (theta, phi) = polar(local);
+                let (iu_c, iv_c) = (c / s.n_v, c % s.n_v);
+                for (b, wb) in scene.dir_grid.interp(theta, phi) {
+                    let w = w0 * wb;
+                    if w == 0.0 {
+                        continue;
+                    }
+                    for pv in 0..s.len() {
+                        let du = (pv / s.n_v + s.n_u - iu_c) % s.n_u;
+                        let dv = (pv % s.n_v + s.n_v - iv_c) % s.n_v;
+                        axpy(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                    }
+                }
+            }
+        }
+    });
+    out
+}
+
+/// Polar angles of a local direction, phi in `[0, 2 pi)`.
+fn polar(local: Vec3) -> (f32, f32) {
+    crate::grid::dir_to_polar(local.normalize_or(Vec3::Z))
+}
+
+/// What the ray from a surface cell along one grid direction hits.
+#[derive(Clone, Copy, Debug)]
+pub struct Sight {
+    pub yarn: u32,
+    pub uv: Vec2,
+    /// Shading normal at the hit, cell frame.
+    pub normal: Vec3,
+    /// Unit direction from the hit back to the cell it was traced from, cell frame.
+    pub back: Vec3,
+    /// That direction in the hit's local frame.
+    pub back_theta: f32,
+    pub back_phi: f32,
+}
+
+/// Traces every (yarn, cell, grid direction) once: `sights[yarn][cell * n_dir + dir]`.
+pub fn trace_sights(scene: &Scene) -> Vec<Vec<Option<Sight>>> {
+    let n_dir = scene.dir_grid.len();
+    let dirs: Vec<Vec3> = (0..n_dir).map(|d| Vec3::from(scene.dir_grid.direction(d))).collect();
+    scene
+        .surfaces
+        .iter()
+        .map(|s| {
+            let lift = 1e-4 * scene.radii[s.yarn_type];
+            (0..s.len() * n_dir)
+                .into_par_iter()
+                .map(|i| {
+                    let c = &s.centres[i / n_dir];
+                    let dir = c.frame.to_world(dirs[i % n_dir]);
+                    let hit = scene.tracer.trace(c.p + c.frame.z * lift, dir, 0.0)?;
+                    if !hit.front {
+                        return None;
+                    }
+                    let yarn = &scene.cell.yarns[hit.yarn as usize];
+                    let sp = yarn.tube.surface_point(hit.tri as usize, hit.bary);
+                    let back = -dir;
+                    let (back_theta, back_phi) = polar(sp.frame.to_local(back));
+                    Some(Sight { yarn: hit.yarn, uv: sp.uv, normal: sp.frame.z, back, back_theta, back_phi })
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The value of a row-major quantity (one light or basis row) at a sight: bilinear over the
+/// hit yarn's cells and over the direction back towards the viewer.
+fn at_sight(scene: &Scene, rows: &Rows, src: &[f32], sight: &Sight) -> [f32; 3] {
+    let y = sight.yarn as usize;
+    let s = &scene.surfaces[y];
+    let mut out = [0.0f32; 3];
+    let dirs = scene.dir_grid.interp(sight.back_theta, sight.back_phi);
+    for (cell, wc) in s.interp(sight.uv) {
+        for &(d, wd) in &dirs {
+            let w = wc * wd;
+            let at = rows.at(y, cell, d);
+            for c in 0..3 {
+                out[c] += w * src[at + c];
+            }
+        }
+    }
+    out
+}
+
+/// `L_in = L1 + L2` arriving at every (yarn, cell, direction) from the yarn that direction
+/// sees: row-major `[light][row]`.
+pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &[f32]) -> Vec<f32> {
+    let n_light = scene.light_grid.len();
+    let mut out = vec![0.0f32; n_light * rows.len];
+    out.par_chunks_mut(rows.len).enumerate().for_each(|(l, row)| {
+        let light = Vec3::from(scene.light_grid.direction(l));
+        let l2row = &l2[l * rows.len..(l + 1) * rows.len];
+        for (y, per_yarn) in sights.iter().enumerate() {
+            for (i, sight) in per_yarn.iter().enumerate() {
+                let Some(sight) = sight else { continue };
+                let hy = sight.yarn as usize;
+                let hs = &scene.surfaces[hy];
+                let g = scene.masks.interp(hs, hy, sight.uv, l);
+                let l1 = direct(&scene.optics[hs.yarn_type].phong, sight.normal, light, sight.back, g);
+                let l2v = at_sight(scene, rows, l2row, sight);
+                let at = rows.offsets[y] + i * 3;
+                for c in 0..3 {
+                    row[at + c] = l1 + l2v[c];
+                }
+            }
+        }
+    });
+    out
+}
+
+/// Columns per deterministic chunk of the big products: fixed, so results do not depend on
+/// the thread count.
+const CHUNK: usize = 8192;
+
+/// A low-rank basis over light directions: `basis[k][light]`, orthonormal rows, ordered by
+/// falling energy, and the energy fraction that the kept rank leaves out.
+pub struct Basis {
+    pub rank: usize,
+    pub n_light: usize,
+    pub basis: Vec<f32>,
+}
+
+impl Basis {
+    /// The basis of the joint column space of `mats` (each `[light][row]`, `n_light x
+    /// len`): the eigenvectors of the summed Gram matrix, truncated at the smallest rank
+    /// whose left-out energy is below `tolerance^2` of the total (relative RMS error
+    /// `tolerance`), at most `max_rank`.
+    pub fn fit(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize, tolerance: f64, max_rank: usize) -> Basis {
+        let chunks: Vec<(usize, usize)> = mats
+            .iter()
+            .enumerate()
+            .flat_map(|(m, _)| (0..len.div_ceil(CHUNK)).map(move |c| (m, c)))
+            .collect();
+        let partials: Vec<faer::Mat<f32>> = chunks
+            .par_iter()
+            .map(|&(m, c)| {
+                let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(len));
+                let width = end - start;
+                let mut scaled = vec![0.0f32; n_light * width];
+                for l in 0..n_light {
+                    let src = &mats[m][l * len + start..l * len + end];
+                    for ((d, s), w) in scaled[l * width..(l + 1) * width].iter_mut().zip(src).zip(&row_weight[start..end]) {
+                        *d = s * w.sqrt();
+                    }
+                }
+                let a = MatRef::from_row_major_slice(&scaled, n_light, width);
+                let mut g = faer::Mat::<f32>::zeros(n_light, n_light);
+                faer::linalg::matmul::matmul(&mut g, Accum::Replace, a, a.transpose(), 1.0, Par::Seq);
+                g
+            })
+            .collect();
+        let mut gram = faer::Mat::<f64>::zeros(n_light, n_light);
+        for p in &partials {
+            for j in 0..n_light {
+                for i in 0..n_light {
+                    gram[(i, j)] += p[(i, j)] as f64;
+                }
+            }
+        }
+        let eig = gram.self_adjoint_eigen(faer::Side::Lower).expect("the Gram matrix is symmetric and finite");
+        let (u, s) = (eig.U(), eig.S());
+        let energies: Vec<f64> = (0..n_light).rev().map(|i| s[i].max(0.0)).collect();
+        let total: f64 = energies.iter().sum();
+        let mut rank = 1;
+        let mut kept = energies[0];
+        while rank < max_rank.min(n_light) && total - kept > tolerance * tolerance * total {
+            kept += energies[rank];
+            rank += 1;
+        }
+        let mut basis = vec![0.0f32; rank * n_light];
+        for k in 0..rank {
+            let col = n_light - 1 - k;
+            // Fix the sign so the largest component is positive: deterministic and readable.
+            let big = (0..n_light).max_by(|&a, &b| u[(a, col)].abs().total_cmp(&u[(b, col)].abs())).unwrap_or(0);
+            let sign = if u[(big, col)] < 0.0 { -1.0 } else { 1.0 };
+            for l in 0..n_light {
+                basis[k * n_light + l] = (sign * u[(l, col)]) as f32;
+            }
+        }
+        Basis { rank, n_light, basis }
+    }
+
+    /// Coefficients `[k][row]` of `mat` (`[light][row]`): the projection onto the basis.
+    pub fn project(&self, mat: &[f32], len: usize) -> Vec<f32> {
+        let v = MatRef::from_row_major_slice(&self.basis, self.rank, self.n_light);
+        let blocks: Vec<Vec<f32>> = (0..len.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(len));
+                let a = MatRef::from_row_major_slice_with_stride(&mat[start..], self.n_light, end - start, len);
+                let mut out = vec![0.0f32; self.rank * (end - start)];
+                let dst = MatMut::from_row_major_slice_mut(&mut out, self.rank, end - start);
+                faer::linalg::matmul::matmul(dst, Accum::Replace, v, a, 1.0, Par::Seq);
+                out
+            })
+            .collect();
+        let mut coef = vec![0.0f32; self.rank * len];
+        for (c, block) in blocks.iter().enumerate() {
+            let (start, width) = (c * CHUNK, block.len() / self.rank);
+            for k in 0..self.rank {
+                coef[k * len + start..k * len + start + width].copy_from_slice(&block[k * width..(k + 1) * width]);
+            }
+        }
+        coef
+    }
+
+    /// Relative RMS error `||A - V^T V A|| / ||A||` given `A` and its coefficients, in the
+    /// norm that weights row `r` by `row_weight[r]`.
+    pub fn truncation_error(mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
+        let len = row_weight.len();
+        let norm = |m: &[f32]| -> f64 { m.iter().enumerate().map(|(i, &x)| row_weight[i % len] as f64 * (x as f64) * (x as f64)).sum() };
+        let (a, c) = (norm(mat), norm(coef));
+        if a <= 0.0 { 0.0 } else { ((a - c).max(0.0) / a).sqrt() }
+    }
+}
+
+/// Which light paths L3 takes (the paper's model is one bounce, no surface reflection of
+/// the gathered light).
+#[derive(Clone, Copy, Debug)]
+pub struct Bounces {
+    pub bounces: u32,
+    pub indirect_reflection: bool,
+}
+
+/// `P[w][v]`: radiance the Phong layer reflects towards view bin `v` per unit radiance
+/// arriving over incoming bin `w` (local frame). The lobe is integrated over each incoming
+/// bin on a stratified lattice, not evaluated at its centre, so that a column sums to the
+/// layer's directional albedo even on coarse grids (a centre value of a peaked lobe times
+/// the bin's solid angle can reflect more than arrives).
+fn reflection_matrix(phong: &Phong, grid: &DirGrid) -> Vec<f32> {
+    let n = grid.len();
+    let m = 6;
+    let views: Vec<Vec3> = (0..n).map(|v| Vec3::from(grid.direction(v))).collect();
+    let mut p = vec![0.0f32; n * n];
+    p.par_chunks_mut(n).enumerate().for_each(|(w, row)| {
+        let weight = crate::grid::projected_solid_angle(grid, w) / (m * m) as f32;
+        for a in 0..m {
+            for b in 0..m {
+                let l = crate::grid::sample_in_bin(grid, w, (a as f32 + 0.5) / m as f32, (b as f32 + 0.5) / m as f32);
+                // Samples are uniform in projected solid angle: the cosine is in the weight.
+                for (v, out) in row.iter_mut().enumerate() {
+                    *out += weight * phong.eval(Vec3::Z, l, views[v]);
+                }
+            }
+        }
+    });
+    p
+}
+
+/// One gather: what leaves every (yarn, cell, view direction) given the coefficients
+/// `incoming[k][row]` of the light arriving there, through F (and the Phong layer when
+/// `reflect`).
+fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bool) -> Vec<f32> {
+    let n_dir = rows.n_dir;
+    let grid = scene.dir_grid;
+    let proj: Vec<f32> = (0..n_dir).map(|d| crate::grid::projected_solid_angle(&grid, d)).collect();
+    let reflection: Option<Vec<Vec<f32>>> =
+        reflect.then(|| scene.optics.iter().map(|o| reflection_matrix(&o.phong, &grid)).collect());
+    let tasks: Vec<(usize, usize)> = (0..scene.surfaces.len()).flat_map(|y| (0..3).map(move |c| (y, c))).collect();
+    let results: Vec<Vec<f32>> = tasks
+        .par_iter()
+        .map(|&(y, c)| {
+            let s = &scene.surfaces[y];
+            let f = scene.folded[y];
+            let optics = &scene.optics[s.yarn_type];
+            let cells = s.len();
+            // X[(k, cell)][w]: arriving light times cos dOmega, cell area and the share that
+            // enters the yarn.
+            let mut x = vec![0.0f32; rank * cells * n_dir];
+            let mut raw = vec![0.0f32; rank * cells * n_dir];
+            for k in 0..rank {
+                for cell in 0..cells {
+                    for w in 0..n_dir {
+                        let v = incoming[k * rows.len + rows.at(y, cell, w) + c];
+                        let cos = grid.direction(w)[2];
+                        raw[(k * cells + cell) * n_dir + w] = v;
+                        x[(k * cells + cell) * n_dir + w] = v * proj[w] * s.areas[cell] * (1.0 - rho_at(&optics.rho_s, cos));
+                    }
+                }
+            }
+            let xm = MatRef::from_row_major_slice(&x, rank * cells, n_dir);
+            let mut out = vec![0.0f32; rank * cells * n_dir];
+            let mut fmat = vec![0.0f32; n_dir * n_dir];
+            let mut prod = vec![0.0f32; rank * cells * n_dir];
+            for &(du, dv) in &f.significant {
+                for w in 0..n_dir {
+                    let src = f.slice(w, du, dv);
+                    for v in 0..n_dir {
+                        fmat[w * n_dir + v] = src[v * 3 + c];
+                    }
+                }
+                let fm = MatRef::from_row_major_slice(&fmat, n_dir, n_dir);
+                let dst = MatMut::from_row_major_slice_mut(&mut prod, rank * cells, n_dir);
+                faer::linalg::matmul::matmul(dst, Accum::Replace, xm, fm, 1.0, Par::Seq);
+                for k in 0..rank {
+                    for cell in 0..cells {
+                        let pv = ((cell / s.n_v + du) % s.n_u) * s.n_v + (cell % s.n_v + dv) % s.n_v;
+                        let from = (k * cells + cell) * n_dir;
+                        let to = (k * cells + pv) * n_dir;
+                        for v in 0..n_dir {
+                            out[to + v] += prod[from + v];
+                        }
+                    }
+                }
+            }
+            if let Some(reflection) = &reflection {
+                // The Phong layer at the viewed point reflects the arriving light too.
+                fmat.copy_from_slice(&reflection[s.yarn_type]);
+                let rm = MatRef::from_row_major_slice(&raw, rank * cells, n_dir);
+                let fm = MatRef::from_row_major_slice(&fmat, n_dir, n_dir);
+                let dst = MatMut::from_row_major_slice_mut(&mut out, rank * cells, n_dir);
+                faer::linalg::matmul::matmul(dst, Accum::Add, rm, fm, 1.0, Par::Seq);
+            }
+            out
+        })
+        .collect();
+    let mut outgoing = vec![0.0f32; rank * rows.len];
+    for (&(y, c), out) in tasks.iter().zip(&results) {
+        let cells = scene.surfaces[y].len();
+        for k in 0..rank {
+            for cell in 0..cells {
+                for v in 0..n_dir {
+                    outgoing[k * rows.len + rows.at(y, cell, v) + c] = out[(k * cells + cell) * n_dir + v];
+                }
+            }
+        }
+    }
+    outgoing
+}
+
+/// L3 coefficients `[k][row]` from the coefficients of the first arriving light: each bounce
+/// gathers, and what leaves the yarns after bounce `b` arrives at bounce `b + 1`.
+pub fn between_yarns(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], rank: usize, arriving: Vec<f32>, mode: Bounces) -> Vec<f32> {
+    let mut total = vec![0.0f32; rank * rows.len];
+    let mut incoming = arriving;
+    for b in 0..mode.bounces.max(1) {
+        let out = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
+        for (t, o) in total.iter_mut().zip(&out) {
+            *t += o;
+        }
+        if b + 1 == mode.bounces.max(1) {
+            break;
+        }
+        // Light leaving after this bounce, seen from every (cell, direction).
+        let mut next = vec![0.0f32; rank * rows.len];
+        next.par_chunks_mut(rows.len).enumerate().for_each(|(k, row)| {
+            let src = &out[k * rows.len..(k + 1) * rows.len];
+            for (y, per_yarn) in sights.iter().enumerate() {
+                for (i, sight) in per_yarn.iter().enumerate() {
+                    if let Some(sight) = sight {
+                        let v = at_sight(scene, rows, src, sight);
+                        row[rows.offsets[y] + i * 3..rows.offsets[y] + i * 3 + 3].copy_from_slice(&v);
+                    }
+                }
+            }
+        });
+        incoming = next;
+    }
+    total
+}
