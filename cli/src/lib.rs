@@ -11,6 +11,9 @@ pub mod export_obj;
 
 pub mod inspect;
 
+/// `clothrender SCENE.toml`.
+pub mod render;
+
 /// A mistake in what the user gave us (a flag, a path): exit code 2, like a library's
 /// input error.
 #[derive(Debug)]
@@ -35,6 +38,8 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_formats::WifError>()
             || cause.is::<yarn_geometry::GeometryError>()
             || cause.is::<cloth_precompute::BakeError>()
+            || cause.is::<cloth_formats::SceneError>()
+            || cause.is::<cloth_render::RenderError>()
     });
     if bad_input { 2 } else { 1 }
 }

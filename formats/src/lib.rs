@@ -5,6 +5,7 @@
 //! its specification under `formats/docs/`.
 
 mod ctab;
+mod scene;
 mod weave;
 mod wif;
 
@@ -14,6 +15,10 @@ pub use ctab::{
     SurfaceGrid, Table, TableFigures, TablePart, ValueError, Yarn, YarnDirection, YarnOptics,
     YarnTypeView, YarnView, column_scales, dequantize, quantize, quantize_with, reseal_checksums,
     to_bytes, value_error, write_atomic,
+};
+pub use scene::{
+    CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, SceneError, SceneSpec, ShapeSpec, SkySpec,
+    SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
 };
 pub use weave::{
     BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,

@@ -1,10 +1,26 @@
 //! `clothrender`: renders scenes of meshes covered with baked cloth.
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use clap::Parser;
+
+/// Render a scene.toml of meshes covered with baked cloth into PNG and EXR images.
+/// Threads: set RAYON_NUM_THREADS (the image does not depend on it).
+#[derive(Parser, Debug)]
+#[command(version, about)]
+struct Cli {
+    /// The scene.toml to render.
+    scene: PathBuf,
+    /// Samples per pixel (default: the scene camera's `samples`).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
+    samples: Option<u32>,
+}
+
 fn main() -> ExitCode {
+    let cli = Cli::parse();
     cloth_cli::finish(
         "clothrender",
-        Err(cloth_cli::UsageError("the renderer is not built yet (issue 6)".into()).into()),
+        cloth_cli::render::run(&cli.scene, cli.samples),
     )
 }

@@ -1,4 +1,43 @@
 //! The renderer: scenes of OBJ meshes covered with baked cloth, lit by sun and sky.
 //!
-//! Camera, lights, the cloth material (lookups into memory-mapped `.ctab` tables), the
-//! integrator, the brute-force reference integrator and the film (PNG and EXR).
+//! `scene.toml` (validated by `cloth_formats::SceneSpec`) -> [`Scene`] (meshes in one BVH,
+//! cloth materials on memory-mapped `.ctab` tables, baked on first use from a weave) ->
+//! one [`Lighting`] per image (sun by direction or date, time and place; uniform or
+//! Preetham sky) -> [`render`] (rayon over tiles, deterministic per pixel and sample) ->
+//! [`Film`] (EXR with the L1, L2, L3 and other-surface layers, tone-mapped PNG).
+//! The shading follows ALGORITHM.md section 14: see `Cloth::shade`.
+//!
+//! ```no_run
+//! use cloth_formats::SceneSpec;
+//! use cloth_render::{Scene, render};
+//!
+//! let spec = SceneSpec::load("testdata/scenes/flat_noon.toml".as_ref())?;
+//! let scene = Scene::load(spec, &cloth_precompute::Silent)?;
+//! for light in scene.lightings()? {
+//!     let film = render(&scene, &light, scene.spec.camera.samples, &|_, _| {});
+//!     film.write(light.png.as_deref(), light.exr.as_deref(), scene.spec.output.exposure)?;
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+mod camera;
+mod cloth;
+mod error;
+mod film;
+mod integrator;
+mod light;
+mod mesh;
+mod render;
+mod scene;
+mod table;
+
+pub use camera::Camera;
+pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
+pub use error::{FilmError, RenderError};
+pub use film::{Film, LAYER_NAMES, write_atomic};
+pub use integrator::{Layers, radiance};
+pub use light::{Preetham, Sky, Sun, direction_from_angles, sun_at};
+pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
+pub use render::render;
+pub use scene::{Lighting, Material, Scene};
+pub use table::{cached_table_path, needs_bake, open_table};

@@ -1,1 +1,12 @@
 //! Integration tests of this crate.
+
+mod support;
+
+/// Bad scenes: the right error, naming the file.
+mod errors;
+/// Layers in the EXR, the close-up's yarn structure, thread-count independence.
+mod film;
+/// A flat cloth under the sun: the image mean against direct averages and the baked BRDF.
+mod flat;
+/// The real meshes of testdata/meshes.
+mod meshes;

@@ -1,0 +1,453 @@
+//! The cloth material (ALGORITHM.md section 14): a memory-mapped table, the cell's
+//! micro-geometry rebuilt from it, and the shading of one view ray.
+
+use std::path::{Path, PathBuf};
+
+use bvh_tracing::{CellMesh, PeriodicTracer};
+use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
+use cloth_precompute::{Phong, direct, yarn_shadow};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
+
+use crate::RenderError;
+use crate::light::{Sky, Sun};
+use crate::mesh::reference_frame;
+
+/// Nodes per side of the octahedral grid of cloth normals in the sky cache.
+const OCT: usize = 17;
+/// Twist nodes (rotation of the cloth frame about its normal) in the sky cache.
+const TWIST: usize = 16;
+/// Largest rank a table may have (the format's limit).
+const MAX_RANK: usize = 256;
+/// View directions closer to the cloth plane than this cosine are raised to it.
+const MIN_COS: f32 = 0.02;
+
+/// A cloth material: the table (mapped, not copied), the cell geometry and its tracer, and
+/// the tiling on the surface.
+pub struct Cloth {
+    /// The table's path, for messages.
+    pub path: PathBuf,
+    table: MappedCtab,
+    cell: Cell,
+    tracer: PeriodicTracer,
+    taus: Vec<f32>,
+    phong: Vec<Phong>,
+    tiles: Vec2,
+    rot: (f32, f32),
+    z_top: f32,
+    /// Per table, `n_light x K` light weights of each light-grid bin centre.
+    bin_weights: [Vec<f32>; 2],
+}
+
+/// What one view ray sees of the cloth, per unit of the light that reaches it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClothRadiance {
+    /// Direct light L1 (sun only; the sky's L1 is not computed).
+    pub l1: Vec3,
+    /// In-yarn scattering L2 (sun and sky).
+    pub l2: Vec3,
+    /// Between-yarn bounces L3 (sun and sky).
+    pub l3: Vec3,
+}
+
+/// What a view ray meets in the cloth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ClothHit {
+    /// A yarn: its radiance.
+    Yarn(ClothRadiance),
+    /// The ray passed through a gap between yarns and goes on into the scene.
+    Gap,
+}
+
+/// The cloth frame of a surface point: the mesh's orthonormal tangent frame and where on
+/// the tiled cloth the point is.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfacePlace {
+    /// `x` along the weft, `y` along the warp, `z` the cloth's front (world directions).
+    pub frame: Frame,
+    /// The point in the cell, `[0, W) x [0, H)`.
+    pub cell_point: Vec2,
+}
+
+impl Cloth {
+    /// Opens `path` and rebuilds its micro-geometry; `tiles` cells per UV unit, the weave
+    /// turned by `rotation_deg` on the surface.
+    pub fn open(path: &Path, tiles: [f32; 2], rotation_deg: f32) -> Result<Cloth, RenderError> {
+        let table = MappedCtab::open(path).map_err(|source| RenderError::Table {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Cloth::from_table(path, table, tiles, rotation_deg)
+    }
+
+    /// A cloth from an already mapped table.
+    pub fn from_table(
+        path: &Path,
+        table: MappedCtab,
+        tiles: [f32; 2],
+        rotation_deg: f32,
+    ) -> Result<Cloth, RenderError> {
+        let bad = |message: String| RenderError::CellGeometry {
+            path: path.to_path_buf(),
+            message,
+        };
+        let t: &Ctab<'static> = &table;
+        let mut yarns = Vec::with_capacity(t.n_yarns());
+        let v3 = |a: &[[f32; 3]]| a.iter().map(|&p| Vec3::from(p)).collect::<Vec<_>>();
+        for y in t.yarns() {
+            let tube = Tube::from_parts(
+                y.n_sides,
+                y.n_rings,
+                y.s_length,
+                v3(y.centers),
+                v3(y.tangents),
+                v3(y.positions),
+                v3(y.normals),
+            )
+            .map_err(|e| bad(e.to_string()))?;
+            yarns.push(Yarn {
+                dir: match y.direction {
+                    YarnDirection::Warp => YarnDir::Warp,
+                    YarnDirection::Weft => YarnDir::Weft,
+                },
+                index: y.index as usize,
+                yarn_type: y.yarn_type as usize,
+                radius: y.radius,
+                tube,
+            });
+        }
+        let info = t.cell();
+        let cell = Cell::from_parts(Vec2::from(info.period), yarns);
+        let tracer = PeriodicTracer::new(CellMesh::from(&cell))
+            .and_then(|tr| tr.with_max_cells(info.neighbour_radius.max(1)))
+            .map_err(|e| bad(e.to_string()))?;
+        let types: Vec<_> = (0..t.n_yarn_types())
+            .filter_map(|i| t.yarn_type(i))
+            .collect();
+        let taus = types.iter().map(|y| y.tau).collect();
+        let phong = types
+            .iter()
+            .map(|y| Phong {
+                kd: y.kd,
+                ks: y.ks,
+                exponent: y.exponent,
+            })
+            .collect();
+        let z_top = cell.z_range.1.max(info.z_range[1]) + 0.01 * cell.period.max_element();
+        let grid = t.light_grid();
+        let bin_weights = Table::ALL.map(|tab| {
+            (0..grid.len())
+                .flat_map(|l| {
+                    let (th, ph) = grid.centre(l);
+                    t.light_weights(tab, th, ph, [1.0; 3])
+                        .into_iter()
+                        .map(|w| w[0])
+                })
+                .collect()
+        });
+        let (s, c) = rotation_deg.to_radians().sin_cos();
+        Ok(Cloth {
+            path: path.to_path_buf(),
+            table,
+            cell,
+            tracer,
+            taus,
+            phong,
+            tiles: Vec2::from(tiles),
+            rot: (c, s),
+            z_top,
+            bin_weights,
+        })
+    }
+
+    /// The mapped table.
+    pub fn table(&self) -> &Ctab<'static> {
+        &self.table
+    }
+
+    /// The cell's period `(W, H)`.
+    pub fn period(&self) -> Vec2 {
+        self.cell.period
+    }
+
+    /// The cloth frame and cell point of a mesh point with texture coordinates `uv`, mesh
+    /// frame `mesh` (`x = dP/ds`) and UV orientation `sign`, seen from `wo` (world, towards
+    /// the viewer). Seen from behind, the frame is turned over (the back shows the front's
+    /// weave mirrored).
+    pub fn place(&self, uv: Vec2, mesh: Frame, sign: f32, wo: Vec3) -> SurfacePlace {
+        let flip = if mesh.z.dot(wo) < 0.0 { -1.0 } else { 1.0 };
+        let y = mesh.y * flip;
+        let q = Vec2::new(uv.x * self.tiles.x, uv.y * self.tiles.y * sign * flip);
+        let (c, s) = self.rot;
+        let q = Vec2::new(c * q.x + s * q.y, -s * q.x + c * q.y);
+        let x_axis = mesh.x * c + y * s;
+        let y_axis = y * c - mesh.x * s;
+        let frame = Frame {
+            x: x_axis,
+            y: y_axis,
+            z: mesh.z * flip,
+        };
+        let p = self.cell.period;
+        SurfacePlace {
+            frame,
+            cell_point: Vec2::new(q.x.rem_euclid(1.0) * p.x, q.y.rem_euclid(1.0) * p.y),
+        }
+    }
+
+    /// Traces the view ray towards `wo` (world, towards the viewer) through the micro-geometry
+    /// at `place` and shades the yarn point it meets: L1 with the yarn shadow and the scene
+    /// visibility `sun_visible` (asked only when needed), L2 and L3 from the tables for the
+    /// sun and the sky (`sky` from [`Cloth::sky_weights`]). Light from behind the cloth adds
+    /// nothing (the table's light grid is the front hemisphere).
+    pub fn shade(
+        &self,
+        place: &SurfacePlace,
+        wo: Vec3,
+        sun: Option<&Sun>,
+        sun_visible: impl FnOnce() -> f32,
+        sky: Option<&SkyWeights>,
+    ) -> ClothHit {
+        let f = &place.frame;
+        let mut w = f.to_local(wo);
+        if w.z < MIN_COS {
+            let h = Vec2::new(w.x, w.y).normalize_or(Vec2::X) * (1.0 - MIN_COS * MIN_COS).sqrt();
+            w = Vec3::new(h.x, h.y, MIN_COS);
+        }
+        let w = w.normalize();
+        let period = self.cell.period;
+        let start = place.cell_point.extend(0.0) + w * (self.z_top / w.z);
+        let origin = Vec3::new(
+            start.x.rem_euclid(period.x),
+            start.y.rem_euclid(period.y),
+            start.z,
+        );
+        let Some(hit) = self.tracer.trace(origin, -w, 0.0) else {
+            return ClothHit::Gap;
+        };
+        if !hit.front {
+            return ClothHit::Yarn(ClothRadiance::default());
+        }
+        let yarn = hit.yarn as usize;
+        let y = &self.cell.yarns[yarn];
+        let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
+        let (view_theta, view_phi) = sp.frame.polar(w);
+        let t = self.table();
+        let mut out = ClothRadiance::default();
+        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let mut weights = [[[0f32; 3]; MAX_RANK]; 2];
+        let mut lit = false;
+        if let Some(sun) = sun.filter(|s| s.is_up()) {
+            let l = f.to_local(sun.dir);
+            if l.z > 0.0 {
+                let vis = sun_visible();
+                if vis > 0.0 {
+                    lit = true;
+                    let e = sun.irradiance * vis;
+                    let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
+                    if let Some(phong) = self.phong.get(ty) {
+                        let g = yarn_shadow(
+                            &self.tracer,
+                            hit.p,
+                            sp.frame.z,
+                            l,
+                            1e-4 * y.radius,
+                            &self.taus,
+                        );
+                        out.l1 = e * direct(phong, sp.frame.z, l, w, g);
+                    }
+                    let theta = l.z.clamp(-1.0, 1.0).acos();
+                    let phi = l.y.atan2(l.x);
+                    for (slot, &k) in ranks.iter().enumerate() {
+                        let bw = &self.bin_weights[slot];
+                        for (bin, wc) in t.light_grid().interp(theta, phi) {
+                            if wc == 0.0 {
+                                continue;
+                            }
+                            let row = &bw[bin * k..(bin + 1) * k];
+                            for (acc, &b) in weights[slot].iter_mut().zip(row) {
+                                for c in 0..3 {
+                                    acc[c] += wc * b * e[c];
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(sky) = sky {
+            lit = true;
+            sky.add(f, &ranks, &mut weights);
+        }
+        if lit {
+            for (slot, tab) in Table::ALL.into_iter().enumerate() {
+                let v = t.eval(
+                    tab,
+                    yarn,
+                    sp.uv.x,
+                    sp.uv.y,
+                    view_theta,
+                    view_phi,
+                    &weights[slot][..ranks[slot]],
+                );
+                let v = Vec3::from(v);
+                match tab {
+                    Table::L2 => out.l2 = v,
+                    Table::L3 => out.l3 = v,
+                }
+            }
+        }
+        ClothHit::Yarn(out)
+    }
+
+    /// The sky's light weights for every cloth orientation of a grid (octahedral normals x
+    /// twists about the normal), so that curved cloth sees the sky in its own frame. `None`
+    /// for a black sky.
+    pub fn sky_weights(&self, sky: &Sky) -> Option<SkyWeights> {
+        if sky.is_black() {
+            return None;
+        }
+        let t = self.table();
+        let grid = t.light_grid();
+        let n_light = grid.len();
+        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let dirs: Vec<(Vec3, f32)> = (0..n_light)
+            .map(|l| (Vec3::from(grid.direction(l)), grid.solid_angle(l)))
+            .collect();
+        let nodes: Vec<[Vec<[f32; 3]>; 2]> = (0..OCT * OCT * TWIST)
+            .into_par_iter()
+            .map(|i| {
+                let frame = node_frame(i);
+                let e: Vec<Vec3> = dirs
+                    .iter()
+                    .map(|&(d, o)| sky.radiance(frame.to_world(d)) * o)
+                    .collect();
+                [0, 1].map(|slot| {
+                    let k = ranks[slot];
+                    let bw = &self.bin_weights[slot];
+                    let mut w = vec![[0f32; 3]; k];
+                    for (l, el) in e.iter().enumerate() {
+                        if *el == Vec3::ZERO {
+                            continue;
+                        }
+                        for (acc, &b) in w.iter_mut().zip(&bw[l * k..(l + 1) * k]) {
+                            for c in 0..3 {
+                                acc[c] += b * el[c];
+                            }
+                        }
+                    }
+                    w
+                })
+            })
+            .collect();
+        Some(SkyWeights { nodes })
+    }
+}
+
+/// The sky's light weights per table for a grid of cloth orientations, interpolated per
+/// shading point.
+pub struct SkyWeights {
+    nodes: Vec<[Vec<[f32; 3]>; 2]>,
+}
+
+impl SkyWeights {
+    /// Adds the weights of the cloth frame `f` (world), interpolated over the 8 grid frames
+    /// around it (bilinear in the octahedral normal, linear in the twist).
+    fn add(&self, f: &Frame, ranks: &[usize; 2], out: &mut [[[f32; 3]; MAX_RANK]; 2]) {
+        let (a, b) = oct_encode(f.z);
+        let fx = ((a + 1.0) * 0.5 * (OCT - 1) as f32).clamp(0.0, (OCT - 1) as f32);
+        let fy = ((b + 1.0) * 0.5 * (OCT - 1) as f32).clamp(0.0, (OCT - 1) as f32);
+        let (i0, j0) = ((fx as usize).min(OCT - 2), (fy as usize).min(OCT - 2));
+        let (tx, ty) = (fx - i0 as f32, fy - j0 as f32);
+        let (tr, br) = reference_frame(f.z);
+        let psi =
+            f.x.dot(br)
+                .atan2(f.x.dot(tr))
+                .rem_euclid(std::f32::consts::TAU);
+        let ft = psi / std::f32::consts::TAU * TWIST as f32;
+        let k0 = (ft as usize).min(TWIST - 1);
+        let tk = ft - k0 as f32;
+        let k1 = (k0 + 1) % TWIST;
+        for (di, wi) in [(0, 1.0 - tx), (1, tx)] {
+            for (dj, wj) in [(0, 1.0 - ty), (1, ty)] {
+                for (k, wk) in [(k0, 1.0 - tk), (k1, tk)] {
+                    let w = wi * wj * wk;
+                    if w <= 0.0 {
+                        continue;
+                    }
+                    let node = &self.nodes[((i0 + di) * OCT + (j0 + dj)) * TWIST + k];
+                    for slot in 0..2 {
+                        for (acc, v) in out[slot][..ranks[slot]].iter_mut().zip(&node[slot]) {
+                            for c in 0..3 {
+                                acc[c] += w * v[c];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Octahedral coordinates in `[-1, 1]^2` of a unit vector.
+fn oct_encode(n: Vec3) -> (f32, f32) {
+    let s = n.x.abs() + n.y.abs() + n.z.abs();
+    let (x, y) = (n.x / s, n.y / s);
+    if n.z >= 0.0 {
+        (x, y)
+    } else {
+        ((1.0 - y.abs()) * x.signum(), (1.0 - x.abs()) * y.signum())
+    }
+}
+
+/// The unit vector of octahedral coordinates `(a, b)`.
+fn oct_decode(a: f32, b: f32) -> Vec3 {
+    let z = 1.0 - a.abs() - b.abs();
+    let (x, y) = if z >= 0.0 {
+        (a, b)
+    } else {
+        ((1.0 - b.abs()) * a.signum(), (1.0 - a.abs()) * b.signum())
+    };
+    Vec3::new(x, y, z).normalize()
+}
+
+/// The cloth frame of sky-cache node `i`.
+fn node_frame(i: usize) -> Frame {
+    let (ij, k) = (i / TWIST, i % TWIST);
+    let (ia, ib) = (ij / OCT, ij % OCT);
+    let a = ia as f32 / (OCT - 1) as f32 * 2.0 - 1.0;
+    let b = ib as f32 / (OCT - 1) as f32 * 2.0 - 1.0;
+    let n = oct_decode(a, b);
+    let (t, bt) = reference_frame(n);
+    let psi = k as f32 / TWIST as f32 * std::f32::consts::TAU;
+    let x = t * psi.cos() + bt * psi.sin();
+    Frame {
+        x,
+        y: n.cross(x),
+        z: n,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn octahedral_map_round_trips_and_the_flat_frame_is_a_node() {
+        for n in [
+            Vec3::Z,
+            Vec3::NEG_Z,
+            Vec3::new(0.3, -0.5, 0.2).normalize(),
+            Vec3::new(-0.7, 0.1, -0.4).normalize(),
+        ] {
+            let (a, b) = oct_encode(n);
+            assert!((oct_decode(a, b) - n).length() < 1e-5, "{n}");
+        }
+        // +z with x along +x: octahedral centre, twist 0.
+        let f = node_frame(((OCT / 2) * OCT + OCT / 2) * TWIST);
+        assert!(
+            (f.z - Vec3::Z).length() < 1e-6 && (f.x - Vec3::X).length() < 1e-6,
+            "{f:?}"
+        );
+    }
+}

@@ -1,0 +1,78 @@
+//! Every way a scene is rejected before anything is drawn, and every way writing an image
+//! fails.
+
+use std::path::PathBuf;
+
+/// Why a scene could not be set up: bad input (the CLI exits with code 2). Each message
+/// starts with the file to look at.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// The scene file itself.
+    #[error(transparent)]
+    Scene(#[from] cloth_formats::SceneError),
+    /// A weave file that a cloth material names.
+    #[error(transparent)]
+    Weave(#[from] cloth_formats::WeaveError),
+    /// A table that does not exist, cannot be mapped or fails validation.
+    #[error("{}: unreadable table: {source}", path.display())]
+    Table {
+        path: PathBuf,
+        #[source]
+        source: cloth_formats::CtabError,
+    },
+    /// Baking a missing or stale table was refused.
+    #[error("{}: cannot bake: {source}", path.display())]
+    Bake {
+        path: PathBuf,
+        #[source]
+        source: cloth_precompute::BakeError,
+    },
+    /// The freshly baked table could not be written beside its weave.
+    #[error("{}: cannot write the baked table: {source}", path.display())]
+    WriteTable {
+        path: PathBuf,
+        #[source]
+        source: cloth_formats::CtabError,
+    },
+    /// A table whose micro-geometry cannot be rebuilt or traced.
+    #[error("{}: bad cell geometry: {message}", path.display())]
+    CellGeometry { path: PathBuf, message: String },
+    /// An OBJ file that cannot be read.
+    #[error("{}: cannot read mesh: {source}", path.display())]
+    MeshIo {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// An OBJ file that tobj rejects or whose contents are unusable.
+    #[error("{}: bad mesh: {message}", path.display())]
+    BadMesh { path: PathBuf, message: String },
+    /// A cloth material on a mesh without texture coordinates.
+    #[error(
+        "{}: mesh has no texture coordinates, but its material `{material}` is cloth, which needs them (mesh entry at {at})",
+        path.display()
+    )]
+    NoTexcoords {
+        path: PathBuf,
+        material: String,
+        at: String,
+    },
+    /// The sun position could not be computed for the date, time and place given.
+    #[error("{}: sun position: {message}", path.display())]
+    Solar { path: PathBuf, message: String },
+}
+
+/// Why an image could not be written (not bad input: the CLI exits with code 1).
+#[derive(Debug, thiserror::Error)]
+pub enum FilmError {
+    /// Creating, writing or renaming the file failed.
+    #[error("{}: cannot write image: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The encoder failed.
+    #[error("{}: cannot encode image: {message}", path.display())]
+    Encode { path: PathBuf, message: String },
+}

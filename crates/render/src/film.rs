@@ -1,0 +1,166 @@
+//! The film: per-pixel layers, and their files: EXR (linear, with the layers) and PNG
+//! (tone-mapped sRGB), both written atomically.
+
+use std::io::Write;
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::FilmError;
+use crate::integrator::Layers as Px;
+
+/// A rendered image: the mean radiance of every pixel, by layer, rows from the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Film {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Px>,
+}
+
+/// EXR layer names of [`Px`](crate::Layers), in order l1, l2, l3, other.
+pub const LAYER_NAMES: [&str; 4] = ["L1", "L2", "L3", "other"];
+
+impl Film {
+    /// Colour of every pixel.
+    pub fn rgb(&self) -> Vec<Vec3> {
+        self.pixels.iter().map(Px::total).collect()
+    }
+
+    /// Mean colour over the image.
+    pub fn mean(&self) -> Vec3 {
+        let s: glam::DVec3 = self.pixels.iter().map(|p| p.total().as_dvec3()).sum();
+        (s / self.pixels.len().max(1) as f64).as_vec3()
+    }
+
+    /// The OpenEXR file: `R, G, B` (linear) and `L1.*, L2.*, L3.*, other.*`, 32-bit float.
+    pub fn encode_exr(&self) -> Result<Vec<u8>, String> {
+        use exr::prelude::*;
+        let channel = |name: String, f: &dyn Fn(&Px) -> f32| {
+            AnyChannel::new(
+                name.as_str(),
+                FlatSamples::F32(self.pixels.iter().map(f).collect()),
+            )
+        };
+        let mut list: Vec<AnyChannel<FlatSamples>> = Vec::new();
+        for (ci, c) in ["R", "G", "B"].into_iter().enumerate() {
+            let get = |v: Vec3| v[ci];
+            list.push(channel(c.to_string(), &|p: &Px| get(p.total())));
+            for (li, name) in LAYER_NAMES.iter().enumerate() {
+                list.push(channel(format!("{name}.{c}"), &|p: &Px| {
+                    get([p.l1, p.l2, p.l3, p.other][li])
+                }));
+            }
+        }
+        let layer = Layer::new(
+            (self.width as usize, self.height as usize),
+            LayerAttributes::named("clothrender"),
+            Encoding::SMALL_LOSSLESS,
+            AnyChannels::sort(SmallVec::from_vec(list)),
+        );
+        let mut buf = std::io::Cursor::new(Vec::new());
+        Image::from_layer(layer)
+            .write()
+            .to_buffered(&mut buf)
+            .map_err(|e| e.to_string())?;
+        Ok(buf.into_inner())
+    }
+
+    /// 8-bit sRGB PNG: radiance times `exposure`, tone-mapped by `1 - exp(-x)`.
+    pub fn encode_png(&self, exposure: f32) -> Result<Vec<u8>, String> {
+        use image::ImageEncoder;
+        let bytes: Vec<u8> = self
+            .pixels
+            .iter()
+            .flat_map(|p| {
+                let c = p.total() * exposure;
+                [c.x, c.y, c.z].map(|x| (srgb(1.0 - (-x.max(0.0)).exp()) * 255.0 + 0.5) as u8)
+            })
+            .collect();
+        let mut out = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut out)
+            .write_image(
+                &bytes,
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgb8,
+            )
+            .map_err(|e| e.to_string())?;
+        Ok(out)
+    }
+
+    /// Writes the PNG and EXR asked for; each appears complete or not at all.
+    pub fn write(
+        &self,
+        png: Option<&Path>,
+        exr: Option<&Path>,
+        exposure: f32,
+    ) -> Result<(), FilmError> {
+        let enc = |path: &Path, r: Result<Vec<u8>, String>| {
+            r.map_err(|message| FilmError::Encode {
+                path: path.to_path_buf(),
+                message,
+            })
+        };
+        let mut files = Vec::new();
+        if let Some(p) = png {
+            files.push((p, enc(p, self.encode_png(exposure))?));
+        }
+        if let Some(p) = exr {
+            files.push((p, enc(p, self.encode_exr())?));
+        }
+        for (p, bytes) in files {
+            write_atomic(p, &bytes)?;
+        }
+        Ok(())
+    }
+}
+
+/// The sRGB transfer function of a linear value in `[0, 1]`.
+fn srgb(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// Writes a temporary sibling, syncs it and renames it over `path` (creating the directory).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FilmError> {
+    let io = |source| FilmError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_is_continuous_and_maps_the_ends() {
+        assert_eq!(srgb(0.0), 0.0);
+        assert!((srgb(1.0) - 1.0).abs() < 1e-6);
+        assert!((srgb(0.003_130_8) - srgb(0.003_130_9)).abs() < 1e-4);
+    }
+}

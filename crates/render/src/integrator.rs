@@ -1,0 +1,151 @@
+//! The integrator: what one camera ray brings back, split into the film's layers.
+
+use std::f32::consts::{PI, TAU};
+
+use bvh_tracing::{Ray, spawn_origin};
+use glam::Vec3;
+use rand::Rng;
+
+use crate::cloth::ClothHit;
+use crate::mesh::reference_frame;
+use crate::scene::{Lighting, Material, Scene};
+
+/// Radiance split by where it comes from; the four add up to the pixel's colour.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Layers {
+    /// Direct light on yarns (L1).
+    pub l1: Vec3,
+    /// Light scattered inside yarns (L2).
+    pub l2: Vec3,
+    /// Light bounced between yarns (L3).
+    pub l3: Vec3,
+    /// Everything else: diffuse surfaces and the sky seen directly.
+    pub other: Vec3,
+}
+
+impl Layers {
+    /// The pixel colour.
+    pub fn total(&self) -> Vec3 {
+        self.l1 + self.l2 + self.l3 + self.other
+    }
+
+    pub(crate) fn add(&mut self, o: &Layers) {
+        self.l1 += o.l1;
+        self.l2 += o.l2;
+        self.l3 += o.l3;
+        self.other += o.other;
+    }
+
+    pub(crate) fn scale(&mut self, s: f32) {
+        self.l1 *= s;
+        self.l2 *= s;
+        self.l3 *= s;
+        self.other *= s;
+    }
+}
+
+/// Origin of a ray leaving surface point `p` towards `dir`: `spawn_origin` past the
+/// point's error box, plus a relative margin along the normal (the error box is empty along
+/// an axis in which all three vertices are 0, and a ray from the surface itself would hit it
+/// at `t = 0`).
+fn leave(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
+    let side = if dir.dot(n_geom) < 0.0 { -1.0 } else { 1.0 };
+    spawn_origin(p, p_error, n_geom, dir) + n_geom * (side * 1e-6 * (1.0 + p.abs().max_element()))
+}
+
+/// How many gaps between yarns a ray may pass before it is given up (black).
+const MAX_GAPS: usize = 8;
+
+/// Radiance arriving along the ray `origin + t dir` (unit `dir`).
+pub fn radiance(
+    scene: &Scene,
+    light: &Lighting,
+    origin: Vec3,
+    dir: Vec3,
+    rng: &mut impl Rng,
+) -> Layers {
+    let mut out = Layers::default();
+    let mut o = origin;
+    let sun = light.sun.filter(|s| s.is_up());
+    for _ in 0..MAX_GAPS {
+        let Some(hit) = scene
+            .bvh
+            .closest(&Ray { origin: o, dir }, 0.0, f32::INFINITY)
+        else {
+            out.other += light.sky.radiance(dir);
+            return out;
+        };
+        let (m, t) = scene.locate(hit.prim);
+        let mesh = &scene.meshes[m];
+        let (uv, frame, sign) = mesh.shading(t, hit.bary);
+        let wo = -dir;
+        let visible = |l: Vec3| {
+            let from = leave(hit.p, hit.p_error, hit.n_geom, l);
+            !scene.bvh.occluded(
+                &Ray {
+                    origin: from,
+                    dir: l,
+                },
+                0.0,
+                f32::INFINITY,
+            )
+        };
+        let material = scene.mesh_material[m];
+        match &scene.materials[material] {
+            Material::Diffuse(albedo) => {
+                let side = if frame.z.dot(wo) < 0.0 { -1.0 } else { 1.0 };
+                let (n, ng) = (
+                    frame.z * side,
+                    hit.n_geom * if hit.n_geom.dot(wo) < 0.0 { -1.0 } else { 1.0 },
+                );
+                if let Some(s) = sun {
+                    let c = n.dot(s.dir);
+                    if c > 0.0 && ng.dot(s.dir) > 0.0 && visible(s.dir) {
+                        out.other += *albedo / PI * s.irradiance * c;
+                    }
+                }
+                if !light.sky.is_black() {
+                    // One cosine-distributed sky direction: albedo * L_sky estimates the
+                    // reflected sky light.
+                    let (u1, u2): (f32, f32) = (rng.random(), rng.random());
+                    let (r, phi) = (u1.sqrt(), TAU * u2);
+                    let (tx, ty) = reference_frame(n);
+                    let d = (tx * (r * phi.cos())
+                        + ty * (r * phi.sin())
+                        + n * (1.0 - u1).max(0.0).sqrt())
+                    .normalize();
+                    if ng.dot(d) > 0.0 && d.z > 0.0 && visible(d) {
+                        out.other += *albedo * light.sky.radiance(d);
+                    }
+                }
+                return out;
+            }
+            Material::Cloth(cloth) => {
+                let place = cloth.place(uv, frame, sign, wo);
+                let sun_vis = || {
+                    if sun.is_some_and(|s| visible(s.dir)) {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                };
+                match cloth.shade(
+                    &place,
+                    wo,
+                    sun.as_ref(),
+                    sun_vis,
+                    light.sky_weights[material].as_ref(),
+                ) {
+                    ClothHit::Yarn(r) => {
+                        out.l1 += r.l1;
+                        out.l2 += r.l2;
+                        out.l3 += r.l3;
+                        return out;
+                    }
+                    ClothHit::Gap => o = leave(hit.p, hit.p_error, hit.n_geom, dir),
+                }
+            }
+        }
+    }
+    out
+}

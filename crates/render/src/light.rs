@@ -1,0 +1,280 @@
+//! The sun (a directional light, placed by direction or by date, time and place) and the sky
+//! (uniform or Preetham's clear-sky model for the same sun).
+
+use std::f32::consts::{FRAC_PI_2, PI, TAU};
+
+use cloth_formats::{SkySpec, SunPosition, SunSpec, TimeOfDay};
+use glam::Vec3;
+use solar_positioning::{Location, RefractionCorrection, SolarPositions, time::JulianDate};
+
+/// A directional light: unit direction towards it (world, z up) and its irradiance on a
+/// surface facing it. A sun below the horizon lights nothing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sun {
+    pub dir: Vec3,
+    pub irradiance: Vec3,
+}
+
+impl Sun {
+    /// Whether the sun is above the horizon (z > 0).
+    pub fn is_up(&self) -> bool {
+        self.dir.z > 0.0
+    }
+}
+
+/// The direction towards the sun for azimuth (degrees from north, clockwise) and zenith
+/// angle (degrees) in the world frame: north is +y, east +x, up +z.
+pub fn direction_from_angles(azimuth_deg: f64, zenith_deg: f64) -> Vec3 {
+    let (a, z) = (azimuth_deg.to_radians(), zenith_deg.to_radians());
+    Vec3::new(
+        (z.sin() * a.sin()) as f32,
+        (z.sin() * a.cos()) as f32,
+        z.cos() as f32,
+    )
+}
+
+/// The sun of `spec` at local time `time` (ignored for a fixed direction): NREL's SPA
+/// with standard refraction, delta T estimated for the date.
+pub fn sun_at(spec: &SunSpec, time: Option<TimeOfDay>) -> Result<Sun, String> {
+    let irradiance = Vec3::from(spec.irradiance);
+    let dir = match &spec.position {
+        SunPosition::Direction(d) => Vec3::from(*d).normalize(),
+        SunPosition::Solar {
+            date,
+            times,
+            timezone_hours,
+            latitude,
+            longitude,
+        } => {
+            let t = time
+                .or_else(|| times.first().copied())
+                .ok_or("no time given")?;
+            let (y, m, d) = *date;
+            let delta_t =
+                solar_positioning::delta_t::estimate_from_date(y, m).map_err(|e| e.to_string())?;
+            let midnight =
+                JulianDate::from_utc(y, m, d, 0, 0, 0.0, delta_t).map_err(|e| e.to_string())?;
+            let hours_utc = f64::from(t.hour) + f64::from(t.minute) / 60.0 - timezone_hours;
+            let jd = JulianDate::new(midnight.julian_date() + hours_utc / 24.0, delta_t)
+                .map_err(|e| e.to_string())?;
+            let pos = SolarPositions::new()
+                .at_from_julian(
+                    jd,
+                    Location {
+                        latitude: *latitude,
+                        longitude: *longitude,
+                    },
+                    0.0,
+                    Some(RefractionCorrection::standard()),
+                )
+                .map_err(|e| e.to_string())?;
+            direction_from_angles(pos.azimuth(), pos.zenith_angle())
+        }
+    };
+    Ok(Sun { dir, irradiance })
+}
+
+/// Sky radiance over the upper hemisphere (nothing comes from below the horizon).
+#[derive(Clone, Debug)]
+pub enum Sky {
+    None,
+    Uniform(Vec3),
+    Preetham(Preetham),
+}
+
+impl Sky {
+    /// The sky of `spec` for the sun direction `sun` (needed by Preetham's model).
+    pub fn new(spec: &SkySpec, sun: Option<Vec3>) -> Sky {
+        match spec {
+            SkySpec::None => Sky::None,
+            SkySpec::Uniform { radiance } => Sky::Uniform(Vec3::from(*radiance)),
+            SkySpec::Preetham {
+                turbidity,
+                irradiance,
+            } => Sky::Preetham(Preetham::new(
+                sun.unwrap_or(Vec3::Z),
+                *turbidity,
+                *irradiance,
+            )),
+        }
+    }
+
+    /// Linear RGB radiance arriving from unit direction `d` (world).
+    pub fn radiance(&self, d: Vec3) -> Vec3 {
+        if d.z <= 0.0 {
+            return Vec3::ZERO;
+        }
+        match self {
+            Sky::None => Vec3::ZERO,
+            Sky::Uniform(l) => *l,
+            Sky::Preetham(p) => p.radiance(d),
+        }
+    }
+
+    /// Whether the sky gives no light at all.
+    pub fn is_black(&self) -> bool {
+        match self {
+            Sky::None => true,
+            Sky::Uniform(l) => *l == Vec3::ZERO,
+            Sky::Preetham(p) => p.scale == 0.0,
+        }
+    }
+}
+
+/// Preetham, Shirley and Smits 1999, "A practical analytic model for daylight": Perez
+/// distributions of luminance and chromaticity, scaled to a given horizontal irradiance.
+/// A sun below the horizon is taken at 89 degrees from the zenith (outside the model).
+#[derive(Clone, Debug)]
+pub struct Preetham {
+    sun: Vec3,
+    theta_s: f32,
+    coef: [[f32; 5]; 3],
+    zenith: [f32; 3],
+    /// Multiplies luminance so that the horizontal irradiance is the one asked for.
+    scale: f32,
+}
+
+impl Preetham {
+    /// The sky for sun direction `sun` and turbidity `t`, giving `irradiance` on a horizontal
+    /// surface (its luminance integrated against the cosine).
+    pub fn new(sun: Vec3, t: f32, irradiance: f32) -> Preetham {
+        let theta_s = sun.z.clamp(-1.0, 1.0).acos().min(89f32.to_radians());
+        let sun = Vec3::new(sun.x, sun.y, 0.0).normalize_or(Vec3::Y) * theta_s.sin()
+            + Vec3::Z * theta_s.cos();
+        let coef = [
+            [
+                0.1787 * t - 1.4630,
+                -0.3554 * t + 0.4275,
+                -0.0227 * t + 5.3251,
+                0.1206 * t - 2.5771,
+                -0.0670 * t + 0.3703,
+            ],
+            [
+                -0.0193 * t - 0.2592,
+                -0.0665 * t + 0.0008,
+                -0.0004 * t + 0.2125,
+                -0.0641 * t - 0.8989,
+                -0.0033 * t + 0.0452,
+            ],
+            [
+                -0.0167 * t - 0.2608,
+                -0.0950 * t + 0.0092,
+                -0.0079 * t + 0.2102,
+                -0.0441 * t - 1.6537,
+                -0.0109 * t + 0.0529,
+            ],
+        ];
+        let (s, s2, s3) = (theta_s, theta_s * theta_s, theta_s * theta_s * theta_s);
+        let chi = (4.0 / 9.0 - t / 120.0) * (PI - 2.0 * s);
+        let yz = ((4.0453 * t - 4.9710) * chi.tan() - 0.2155 * t + 2.4192).max(0.0);
+        let xz = t * t * (0.00166 * s3 - 0.00375 * s2 + 0.00209 * s)
+            + t * (-0.02903 * s3 + 0.06377 * s2 - 0.03202 * s + 0.00394)
+            + (0.11693 * s3 - 0.21196 * s2 + 0.06052 * s + 0.25886);
+        let y_z = t * t * (0.00275 * s3 - 0.00610 * s2 + 0.00317 * s)
+            + t * (-0.04214 * s3 + 0.08970 * s2 - 0.04153 * s + 0.00516)
+            + (0.15346 * s3 - 0.26756 * s2 + 0.06670 * s + 0.26688);
+        let mut p = Preetham {
+            sun,
+            theta_s,
+            coef,
+            zenith: [yz, xz, y_z],
+            scale: 1.0,
+        };
+        // Midpoint quadrature of the luminance's horizontal irradiance.
+        let (nt, np) = (64, 128);
+        let mut e = 0.0f64;
+        for i in 0..nt {
+            let th = (i as f32 + 0.5) / nt as f32 * FRAC_PI_2;
+            for j in 0..np {
+                let ph = (j as f32 + 0.5) / np as f32 * TAU;
+                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                e += (p.xyy(d)[0] * th.cos() * th.sin()) as f64;
+            }
+        }
+        let e = e * (FRAC_PI_2 / nt as f32 * TAU / np as f32) as f64;
+        p.scale = if e > 0.0 {
+            (irradiance as f64 / e) as f32
+        } else {
+            0.0
+        };
+        p
+    }
+
+    fn perez(c: &[f32; 5], cos_theta: f32, gamma: f32) -> f32 {
+        (1.0 + c[0] * (c[1] / cos_theta.max(0.01)).exp())
+            * (1.0 + c[2] * (c[3] * gamma).exp() + c[4] * gamma.cos().powi(2))
+    }
+
+    /// Luminance (unscaled) and chromaticity x, y towards `d`.
+    fn xyy(&self, d: Vec3) -> [f32; 3] {
+        let gamma = d.dot(self.sun).clamp(-1.0, 1.0).acos();
+        std::array::from_fn(|i| {
+            self.zenith[i] * Preetham::perez(&self.coef[i], d.z, gamma)
+                / Preetham::perez(&self.coef[i], 1.0, self.theta_s)
+        })
+    }
+
+    /// Linear sRGB radiance towards `d` (upper hemisphere).
+    pub fn radiance(&self, d: Vec3) -> Vec3 {
+        let [lum, x, y] = self.xyy(d);
+        let lum = lum * self.scale;
+        let y = y.max(1e-4);
+        let (cx, cz) = (x / y * lum, (1.0 - x - y) / y * lum);
+        Vec3::new(
+            3.2406 * cx - 1.5372 * lum - 0.4986 * cz,
+            -0.9689 * cx + 1.8758 * lum + 0.0415 * cz,
+            0.0557 * cx - 0.2040 * lum + 1.0570 * cz,
+        )
+        .max(Vec3::ZERO)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn preetham_sky_has_the_irradiance_asked_for_and_is_brightest_near_the_sun() {
+        let sun = Vec3::new(0.0, 0.6, 0.8);
+        let p = Preetham::new(sun, 3.0, 0.2);
+        let (nt, np) = (48, 96);
+        let mut e = 0.0;
+        for i in 0..nt {
+            let th = (i as f32 + 0.5) / nt as f32 * FRAC_PI_2;
+            for j in 0..np {
+                let ph = (j as f32 + 0.5) / np as f32 * TAU;
+                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                e += p.xyy(d)[0] * p.scale * th.cos() * th.sin();
+            }
+        }
+        e *= FRAC_PI_2 / nt as f32 * TAU / np as f32;
+        assert!((e - 0.2).abs() < 0.01, "{e}");
+        let near = p.radiance((sun + Vec3::new(0.05, 0.0, 0.0)).normalize());
+        let away = p.radiance(Vec3::new(0.0, -0.6, 0.8));
+        assert!(near.y > 2.0 * away.y, "{near} {away}");
+        // A clear sky is blue away from the sun.
+        assert!(away.z > away.x, "{away}");
+    }
+
+    #[test]
+    fn the_sun_rises_in_the_east_and_culminates_in_the_south() {
+        let spec = |h| SunSpec {
+            position: SunPosition::Solar {
+                date: (2005, 6, 21),
+                times: vec![TimeOfDay { hour: h, minute: 0 }],
+                timezone_hours: 0.0,
+                latitude: 51.48,
+                longitude: 0.0,
+            },
+            irradiance: [1.0; 3],
+        };
+        let morning = sun_at(&spec(7), None).unwrap().dir;
+        let noon = sun_at(&spec(12), None).unwrap().dir;
+        let evening = sun_at(&spec(18), None).unwrap().dir;
+        assert!(morning.x > 0.5 && evening.x < -0.5, "{morning} {evening}");
+        assert!(noon.y < -0.3 && noon.x.abs() < 0.1, "{noon}");
+        // Greenwich at the June solstice: the sun culminates at 90 - 51.48 + 23.44 degrees.
+        let elev = noon.z.asin().to_degrees();
+        assert!((elev - 61.96).abs() < 0.5, "{elev}");
+    }
+}

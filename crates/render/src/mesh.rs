@@ -1,0 +1,311 @@
+//! Triangle meshes: OBJ files through tobj (after dropping the statements it does not know),
+//! a built-in quad, transforms, smooth normals and tangent frames from the UVs.
+
+use std::path::Path;
+
+use cloth_formats::{ShapeSpec, TransformSpec};
+use glam::{Mat3, Vec2, Vec3};
+use yarn_geometry::Frame;
+
+use crate::RenderError;
+
+/// A mesh in world space. Normals and tangents are smooth (area-weighted per position);
+/// texture coordinates are per triangle corner.
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    /// Vertex positions (world).
+    pub positions: Vec<Vec3>,
+    /// Unit smooth normal per position.
+    pub normals: Vec<Vec3>,
+    /// Unit smooth `dP/ds` per position, orthogonal to the normal.
+    pub tangents: Vec<Vec3>,
+    /// Position indices per triangle.
+    pub triangles: Vec<[u32; 3]>,
+    /// Texture coordinates per triangle corner, if the mesh has them.
+    pub uvs: Option<Vec<[Vec2; 3]>>,
+    /// Per triangle: +1 where `(dP/ds, dP/dt, n)` is right-handed, -1 where the UVs are
+    /// mirrored.
+    pub uv_sign: Vec<f32>,
+}
+
+/// OBJ statements passed on to tobj; everything else (`seam`, `stitch`, `mtllib`, ...) is
+/// dropped, because tobj refuses statements it does not know.
+const KEPT: [&str; 6] = ["v", "vt", "f", "g", "o", "s"];
+
+impl Mesh {
+    /// The mesh of a scene entry, transformed into world space.
+    pub fn load(shape: &ShapeSpec, transform: &TransformSpec) -> Result<Mesh, RenderError> {
+        let (positions, triangles, uvs) = match shape {
+            ShapeSpec::Obj(path) => read_obj(path)?,
+            ShapeSpec::Quad { size } => {
+                let (w, h) = (size[0] * 0.5, size[1] * 0.5);
+                let p = vec![
+                    Vec3::new(-w, -h, 0.0),
+                    Vec3::new(w, -h, 0.0),
+                    Vec3::new(w, h, 0.0),
+                    Vec3::new(-w, h, 0.0),
+                ];
+                let uv = [
+                    Vec2::new(0.0, 0.0),
+                    Vec2::new(1.0, 0.0),
+                    Vec2::new(1.0, 1.0),
+                    Vec2::new(0.0, 1.0),
+                ];
+                (
+                    p,
+                    vec![[0, 1, 2], [0, 2, 3]],
+                    Some(vec![[uv[0], uv[1], uv[2]], [uv[0], uv[2], uv[3]]]),
+                )
+            }
+        };
+        let m = matrix(transform);
+        let t = Vec3::from(transform.translate);
+        let positions: Vec<Vec3> = positions.iter().map(|&p| m * p + t).collect();
+        Ok(Mesh::from_parts(positions, triangles, uvs))
+    }
+
+    /// A mesh from world positions, triangles and optional corner UVs: computes the smooth
+    /// normals, tangents and UV orientation.
+    pub fn from_parts(
+        positions: Vec<Vec3>,
+        triangles: Vec<[u32; 3]>,
+        uvs: Option<Vec<[Vec2; 3]>>,
+    ) -> Mesh {
+        let mut normals = vec![Vec3::ZERO; positions.len()];
+        let mut tangents = vec![Vec3::ZERO; positions.len()];
+        let mut uv_sign = vec![1.0; triangles.len()];
+        for (i, t) in triangles.iter().enumerate() {
+            let [a, b, c] = t.map(|k| positions[k as usize]);
+            let (e1, e2) = (b - a, c - a);
+            let n = e1.cross(e2);
+            for &k in t {
+                normals[k as usize] += n;
+            }
+            if let Some(uvs) = &uvs {
+                let [ua, ub, uc] = uvs[i];
+                let (d1, d2) = (ub - ua, uc - ua);
+                let det = d1.x * d2.y - d2.x * d1.y;
+                let scale = d1.length_squared().max(d2.length_squared());
+                if det.abs() > 1e-9 * scale && det.is_finite() {
+                    let dpds = (e1 * d2.y - e2 * d1.y) / det;
+                    let dpdt = (e2 * d1.x - e1 * d2.x) / det;
+                    uv_sign[i] = if n.cross(dpds).dot(dpdt) < 0.0 {
+                        -1.0
+                    } else {
+                        1.0
+                    };
+                    let w = 0.5 * n.length();
+                    let dir = dpds.normalize_or_zero() * w;
+                    for &k in t {
+                        tangents[k as usize] += dir;
+                    }
+                }
+            }
+        }
+        for (n, t) in normals.iter_mut().zip(&mut tangents) {
+            *n = n.normalize_or(Vec3::Z);
+            *t = orthonormal_tangent(*n, *t);
+        }
+        Mesh {
+            positions,
+            normals,
+            tangents,
+            triangles,
+            uvs,
+            uv_sign,
+        }
+    }
+
+    /// The three vertices of triangle `t`.
+    pub fn triangle(&self, t: usize) -> [Vec3; 3] {
+        self.triangles[t].map(|k| self.positions[k as usize])
+    }
+
+    /// Texture coordinates, the cloth frame `(x = dP/ds, y, z = normal)` made orthonormal
+    /// and right-handed, and the UV orientation sign at barycentrics `b` of triangle `t`.
+    pub fn shading(&self, t: usize, b: Vec3) -> (Vec2, Frame, f32) {
+        let idx = self.triangles[t].map(|k| k as usize);
+        let n =
+            (self.normals[idx[0]] * b.x + self.normals[idx[1]] * b.y + self.normals[idx[2]] * b.z)
+                .normalize_or(Vec3::Z);
+        let tan =
+            self.tangents[idx[0]] * b.x + self.tangents[idx[1]] * b.y + self.tangents[idx[2]] * b.z;
+        let x = orthonormal_tangent(n, tan);
+        let uv = self.uvs.as_ref().map_or(Vec2::ZERO, |u| {
+            u[t][0] * b.x + u[t][1] * b.y + u[t][2] * b.z
+        });
+        (
+            uv,
+            Frame {
+                x,
+                y: n.cross(x),
+                z: n,
+            },
+            self.uv_sign[t],
+        )
+    }
+}
+
+/// `t` made orthogonal to the unit `n` and unit length; where it vanishes, the tangent of
+/// Duff et al.'s branchless basis (singular only at `n = -z`).
+pub fn orthonormal_tangent(n: Vec3, t: Vec3) -> Vec3 {
+    let p = t - n * n.dot(t);
+    if p.length_squared() > 1e-12 {
+        return p.normalize();
+    }
+    reference_frame(n).0
+}
+
+/// The continuous tangent frame of Duff et al. 2017 ("Building an orthonormal basis,
+/// revisited") rotating +z onto `n`: `(tangent, bitangent)`; +z gives `(x, y)`.
+pub fn reference_frame(n: Vec3) -> (Vec3, Vec3) {
+    let a = 1.0 / (1.0 + n.z).max(1e-6);
+    let b = -n.x * n.y * a;
+    (
+        Vec3::new(1.0 - n.x * n.x * a, b, -n.x),
+        Vec3::new(b, 1.0 - n.y * n.y * a, -n.y),
+    )
+}
+
+/// Scale, then rotate about x, y, z (degrees), as [`TransformSpec`] says.
+fn matrix(t: &TransformSpec) -> Mat3 {
+    let [rx, ry, rz] = t.rotate_deg.map(f32::to_radians);
+    Mat3::from_rotation_z(rz)
+        * Mat3::from_rotation_y(ry)
+        * Mat3::from_rotation_x(rx)
+        * Mat3::from_diagonal(Vec3::from(t.scale))
+}
+
+type ObjParts = (Vec<Vec3>, Vec<[u32; 3]>, Option<Vec<[Vec2; 3]>>);
+
+/// Positions, triangles and corner UVs of an OBJ file (all groups merged). UVs are `None`
+/// unless every face has them.
+fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
+    let bad = |message: String| RenderError::BadMesh {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|source| RenderError::MeshIo {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let text = String::from_utf8_lossy(&bytes);
+    let mut kept = String::with_capacity(text.len());
+    for line in text.lines() {
+        let line = line.trim_end_matches('\r');
+        if line
+            .split_whitespace()
+            .next()
+            .is_some_and(|k| KEPT.contains(&k))
+        {
+            kept.push_str(line);
+            kept.push('\n');
+        }
+    }
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    let (models, _) = tobj::load_obj_buf(&mut std::io::Cursor::new(kept.as_bytes()), &opts, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| bad(format!("obj: {e}")))?;
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    let mut uvs = Some(Vec::new());
+    for model in &models {
+        let m = &model.mesh;
+        let base = positions.len() as u32;
+        for (i, p) in m.positions.chunks_exact(3).enumerate() {
+            let v = Vec3::new(p[0], p[1], p[2]);
+            if !v.is_finite() {
+                return Err(bad(format!(
+                    "group `{}`: vertex {} is not finite",
+                    model.name,
+                    i + 1
+                )));
+            }
+            positions.push(v);
+        }
+        let n_pos = m.positions.len() / 3;
+        if let Some(&k) = m.indices.iter().find(|&&k| k as usize >= n_pos) {
+            return Err(bad(format!(
+                "group `{}`: face refers to vertex {} of {n_pos}",
+                model.name,
+                k + 1
+            )));
+        }
+        let has_uv = !m.texcoord_indices.is_empty() && m.texcoord_indices.len() == m.indices.len();
+        if !has_uv {
+            uvs = None;
+        }
+        let n_uv = m.texcoords.len() / 2;
+        for (f, tri) in m.indices.chunks_exact(3).enumerate() {
+            triangles.push([tri[0] + base, tri[1] + base, tri[2] + base]);
+            if let Some(list) = uvs.as_mut() {
+                let c = &m.texcoord_indices[3 * f..3 * f + 3];
+                let mut corner = [Vec2::ZERO; 3];
+                for (j, &k) in c.iter().enumerate() {
+                    let k = k as usize;
+                    if k >= n_uv {
+                        return Err(bad(format!(
+                            "group `{}`: face refers to texture coordinate {} of {n_uv}",
+                            model.name,
+                            k + 1
+                        )));
+                    }
+                    corner[j] = Vec2::new(m.texcoords[2 * k], m.texcoords[2 * k + 1]);
+                    if !corner[j].is_finite() {
+                        return Err(bad(format!(
+                            "group `{}`: texture coordinate {} is not finite",
+                            model.name,
+                            k + 1
+                        )));
+                    }
+                }
+                list.push(corner);
+            }
+        }
+    }
+    if triangles.is_empty() {
+        return Err(bad("no faces".into()));
+    }
+    Ok((positions, triangles, uvs))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_quad_has_the_tangent_frame_of_its_uvs() {
+        let t = TransformSpec {
+            scale: [2.0; 3],
+            rotate_deg: [0.0, 0.0, 90.0],
+            translate: [1.0, 0.0, 0.0],
+        };
+        let m = Mesh::load(&ShapeSpec::Quad { size: [1.0, 1.0] }, &t).unwrap();
+        let (uv, f, sign) = m.shading(0, Vec3::new(0.2, 0.3, 0.5));
+        assert_eq!(sign, 1.0);
+        // u runs along +x before the 90 degree turn, so along +y after it.
+        assert!(
+            (f.x - Vec3::Y).length() < 1e-5 && (f.z - Vec3::Z).length() < 1e-5,
+            "{f:?}"
+        );
+        assert!((f.y - Vec3::NEG_X).length() < 1e-5);
+        assert!((uv - Vec2::new(0.8, 0.5)).length() < 1e-5, "{uv}");
+    }
+
+    #[test]
+    fn mirrored_and_degenerate_uvs_fall_back() {
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::Y];
+        let mirrored = vec![[Vec2::ZERO, Vec2::new(-1.0, 0.0), Vec2::new(0.0, 1.0)]];
+        let m = Mesh::from_parts(p.clone(), vec![[0, 1, 2]], Some(mirrored));
+        assert_eq!(m.uv_sign[0], -1.0);
+        let flat = vec![[Vec2::ZERO, Vec2::ZERO, Vec2::ZERO]];
+        let m = Mesh::from_parts(p, vec![[0, 1, 2]], Some(flat));
+        let (_, f, _) = m.shading(0, Vec3::splat(1.0 / 3.0));
+        assert!(f.x.is_finite() && f.x.dot(f.z).abs() < 1e-6 && (f.x.length() - 1.0).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,76 @@
+//! Rendering an image: tiles in parallel (rayon), every sample seeded from its pixel and
+//! index so that the image does not depend on the thread count.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rand::Rng;
+use rand::SeedableRng;
+use rand_pcg::Pcg32;
+use rayon::prelude::*;
+
+use crate::film::Film;
+use crate::integrator::{Layers, radiance};
+use crate::scene::{Lighting, Scene};
+
+/// Side of the square tiles that threads take.
+const TILE: u32 = 16;
+
+/// Renders `lighting` of `scene` with `samples` per pixel; `progress(done, total)` is
+/// called as tiles finish (from any thread).
+pub fn render(
+    scene: &Scene,
+    lighting: &Lighting,
+    samples: u32,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Film {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
+    let total = (tx * ty) as usize;
+    let done = AtomicUsize::new(0);
+    let samples = samples.max(1);
+    let tiles: Vec<(u32, u32, Vec<Layers>)> = (0..tx * ty)
+        .into_par_iter()
+        .map(|i| {
+            let (x0, y0) = ((i % tx) * TILE, (i / tx) * TILE);
+            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
+            let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let mut acc = Layers::default();
+                    for s in 0..samples {
+                        let mut rng = Pcg32::seed_from_u64(seed(y as u64 * w as u64 + x as u64, s));
+                        let (jx, jy): (f32, f32) = (rng.random(), rng.random());
+                        let (o, d) = cam.ray(x as f32 + jx, y as f32 + jy);
+                        acc.add(&radiance(scene, lighting, o, d, &mut rng));
+                    }
+                    acc.scale(1.0 / samples as f32);
+                    px.push(acc);
+                }
+            }
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            (x0, y0, px)
+        })
+        .collect();
+    let mut pixels = vec![Layers::default(); (w * h) as usize];
+    for (x0, y0, px) in tiles {
+        let tw = (x0 + TILE).min(w) - x0;
+        for (k, p) in px.into_iter().enumerate() {
+            let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+            pixels[(y * w + x) as usize] = p;
+        }
+    }
+    Film {
+        width: w,
+        height: h,
+        pixels,
+    }
+}
+
+/// A well-mixed seed from pixel index and sample index (splitmix64 of both).
+fn seed(pixel: u64, sample: u32) -> u64 {
+    let mut z = pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (u64::from(sample) << 32 | 0x5851_F42D);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

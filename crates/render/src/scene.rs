@@ -1,0 +1,163 @@
+//! A scene ready to render: meshes in one BVH, materials with their tables, the camera, and
+//! the sun and sky of each image the scene asks for.
+
+use std::path::PathBuf;
+
+use bvh_tracing::Bvh;
+use cloth_formats::{MaterialSpec, SceneSpec, SunPosition};
+use cloth_precompute::Progress;
+use glam::Vec3;
+
+use crate::RenderError;
+use crate::camera::Camera;
+use crate::cloth::{Cloth, SkyWeights};
+use crate::light::{Sky, Sun, sun_at};
+use crate::mesh::Mesh;
+use crate::table::open_table;
+
+/// How a surface reflects.
+pub enum Material {
+    /// Baked cloth.
+    Cloth(Box<Cloth>),
+    /// Lambertian with this albedo.
+    Diffuse(Vec3),
+}
+
+/// Meshes, materials and camera of a scene.
+pub struct Scene {
+    /// The validated scene file.
+    pub spec: SceneSpec,
+    pub camera: Camera,
+    pub meshes: Vec<Mesh>,
+    /// Material index of each mesh.
+    pub mesh_material: Vec<usize>,
+    pub materials: Vec<Material>,
+    pub(crate) bvh: Bvh,
+    /// First BVH primitive of each mesh (and the total at the end).
+    pub(crate) first_prim: Vec<u32>,
+}
+
+/// The sun and sky of one image and the outputs it goes to.
+pub struct Lighting {
+    /// `HHMM` of the sun's time where the scene gives several.
+    pub tag: Option<String>,
+    pub sun: Option<Sun>,
+    pub sky: Sky,
+    pub png: Option<PathBuf>,
+    pub exr: Option<PathBuf>,
+    /// Per material, the sky weights of a cloth (`None` for other materials or a black sky).
+    pub(crate) sky_weights: Vec<Option<SkyWeights>>,
+}
+
+impl Scene {
+    /// Loads meshes and tables (baking missing ones with `progress`) of a validated scene.
+    pub fn load(spec: SceneSpec, progress: &dyn Progress) -> Result<Scene, RenderError> {
+        let mut materials = Vec::with_capacity(spec.materials.len());
+        for (_, m) in &spec.materials {
+            materials.push(match m {
+                MaterialSpec::Diffuse { albedo } => Material::Diffuse(Vec3::from(*albedo)),
+                MaterialSpec::Cloth {
+                    source,
+                    tiles,
+                    rotation_deg,
+                } => {
+                    let (path, table) = open_table(source, progress)?;
+                    Material::Cloth(Box::new(Cloth::from_table(
+                        &path,
+                        table,
+                        *tiles,
+                        *rotation_deg,
+                    )?))
+                }
+            });
+        }
+        let mut meshes = Vec::with_capacity(spec.meshes.len());
+        for m in &spec.meshes {
+            let mesh = Mesh::load(&m.shape, &m.transform)?;
+            if mesh.uvs.is_none()
+                && matches!(materials[m.material], Material::Cloth(_))
+                && let cloth_formats::ShapeSpec::Obj(path) = &m.shape
+            {
+                return Err(RenderError::NoTexcoords {
+                    path: path.clone(),
+                    material: spec.materials[m.material].0.clone(),
+                    at: m.at.clone(),
+                });
+            }
+            meshes.push(mesh);
+        }
+        let mut tris = Vec::new();
+        let mut first_prim = vec![0u32];
+        for m in &meshes {
+            tris.extend((0..m.triangles.len()).map(|t| m.triangle(t)));
+            first_prim.push(tris.len() as u32);
+        }
+        let bvh = Bvh::build(&tris);
+        Ok(Scene {
+            camera: Camera::new(&spec.camera),
+            mesh_material: spec.meshes.iter().map(|m| m.material).collect(),
+            meshes,
+            materials,
+            bvh,
+            first_prim,
+            spec,
+        })
+    }
+
+    /// The lighting of every image the scene asks for: one per sun time (outputs with
+    /// `{time}` replaced by `HHMM`), else one.
+    pub fn lightings(&self) -> Result<Vec<Lighting>, RenderError> {
+        let spec = &self.spec;
+        let times: Vec<Option<cloth_formats::TimeOfDay>> =
+            match spec.sun.as_ref().map(|s| &s.position) {
+                Some(SunPosition::Solar { times, .. }) => times.iter().copied().map(Some).collect(),
+                _ => vec![None],
+            };
+        let several = times.len() > 1;
+        times
+            .into_iter()
+            .map(|time| {
+                let sun = spec
+                    .sun
+                    .as_ref()
+                    .map(|s| sun_at(s, time))
+                    .transpose()
+                    .map_err(|message| RenderError::Solar {
+                        path: spec.path.clone(),
+                        message,
+                    })?;
+                let sky = Sky::new(&spec.sky, sun.map(|s| s.dir));
+                let tag = time.filter(|_| several).map(|t| t.tag());
+                let out = |p: &Option<PathBuf>| {
+                    p.as_ref().map(|p| match &tag {
+                        Some(tag) => PathBuf::from(p.to_string_lossy().replace("{time}", tag)),
+                        None => p.clone(),
+                    })
+                };
+                let sky_weights = self
+                    .materials
+                    .iter()
+                    .map(|m| match m {
+                        Material::Cloth(c) => c.sky_weights(&sky),
+                        Material::Diffuse(_) => None,
+                    })
+                    .collect();
+                let (png, exr) = (out(&spec.output.png), out(&spec.output.exr));
+                Ok(Lighting {
+                    tag,
+                    sun,
+                    png,
+                    exr,
+                    sky,
+                    sky_weights,
+                })
+            })
+            .collect()
+    }
+
+    /// Mesh and triangle of BVH primitive `prim`.
+    pub(crate) fn locate(&self, prim: u32) -> (usize, usize) {
+        let m = self.first_prim.partition_point(|&f| f <= prim) - 1;
+        (m, (prim - self.first_prim[m]) as usize)
+    }
+}

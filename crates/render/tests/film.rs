@@ -1,0 +1,110 @@
+use cloth_render::render;
+use exr::prelude::*;
+
+use crate::support::{flat_scene, load, polar};
+
+/// The EXR's L1, L2, L3 and other layers add up to its RGB, pixel by pixel, and the PNG
+/// has the image's size.
+#[test]
+fn exr_layers_sum_to_rgb() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(
+        dir.path(),
+        &flat_scene(polar(30.0, 10.0), polar(40.0, 100.0), 24, 2, 1.0, 100.0),
+    );
+    let light = &scene.lightings().unwrap()[0];
+    let film = render(&scene, light, 2, &|_, _| {});
+    film.write(light.png.as_deref(), light.exr.as_deref(), 3.0)
+        .unwrap();
+    let img = read_all_flat_layers_from_file(light.exr.as_ref().unwrap()).unwrap();
+    let chans = &img.layer_data[0].channel_data.list;
+    let get = |name: &str| -> Vec<f32> {
+        let c = chans
+            .iter()
+            .find(|c| c.name.to_string() == name)
+            .unwrap_or_else(|| panic!("no channel {name}"));
+        c.sample_data.values_as_f32().collect()
+    };
+    let mut nonzero = [0usize; 3];
+    for c in ["R", "G", "B"] {
+        let total = get(c);
+        let parts: Vec<Vec<f32>> = ["L1", "L2", "L3", "other"]
+            .iter()
+            .map(|l| get(&format!("{l}.{c}")))
+            .collect();
+        assert_eq!(total.len(), 24 * 24);
+        for (i, t) in total.iter().enumerate() {
+            let s: f32 = parts.iter().map(|p| p[i]).sum();
+            assert!(
+                (s - t).abs() <= 1e-5 * t.abs().max(1e-3),
+                "{c} pixel {i}: {s} vs {t}"
+            );
+        }
+        for (k, p) in parts.iter().take(3).enumerate() {
+            nonzero[k] += p.iter().filter(|&&v| v > 0.0).count();
+        }
+    }
+    // L1, L2 and L3 all contribute somewhere.
+    assert!(nonzero.iter().all(|&n| n > 0), "{nonzero:?}");
+    let png = image::open(light.png.as_ref().unwrap()).unwrap();
+    assert_eq!((png.width(), png.height()), (24, 24));
+}
+
+/// A close-up (about two cells across the image) shows the yarns: the pixel luminance's
+/// coefficient of variation (standard deviation over mean) is above 0.15. (Measured: about
+/// 1.7. A far view of 5 cells per pixel at 4 spp measures about 0.4 of pure sampling noise:
+/// the footprint blend into the cell-averaged BRDF that would remove it is not built.)
+#[test]
+fn close_up_shows_yarn_structure() {
+    let dir = tempfile::tempdir().unwrap();
+    let cv = |view_width: f32, tiles: f32, sub: &str| {
+        let d = dir.path().join(sub);
+        std::fs::create_dir_all(&d).unwrap();
+        let scene = load(
+            &d,
+            &flat_scene(
+                polar(20.0, 30.0),
+                polar(35.0, 120.0),
+                48,
+                4,
+                view_width,
+                tiles,
+            ),
+        );
+        let film = render(&scene, &scene.lightings().unwrap()[0], 4, &|_, _| {});
+        let lum: Vec<f64> = film
+            .rgb()
+            .iter()
+            .map(|c| (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64)
+            .collect();
+        let m = lum.iter().sum::<f64>() / lum.len() as f64;
+        let var = lum.iter().map(|l| (l - m).powi(2)).sum::<f64>() / lum.len() as f64;
+        var.sqrt() / m
+    };
+    // The 8-unit quad holds `tiles` cells across: tiles = 8 puts two cells in the view
+    // 2 units wide.
+    let close = cv(2.0, 8.0, "close");
+    eprintln!("coefficient of variation of the close-up: {close:.3}");
+    assert!(close > 0.15, "close-up too uniform: {close}");
+}
+
+/// One thread and two give the same image, bit for bit.
+#[test]
+fn same_image_for_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(
+        dir.path(),
+        &flat_scene(polar(30.0, 10.0), polar(40.0, 100.0), 40, 2, 1.0, 50.0),
+    );
+    let light = &scene.lightings().unwrap()[0];
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| render(&scene, light, 2, &|_, _| {}))
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.mean().x > 0.0);
+    assert_eq!(a, b);
+}
