@@ -27,7 +27,8 @@ fn testdata_weaves_build_valid_cells() {
             resolved.n_ends + resolved.n_picks,
             "{name}"
         );
-        // The large WIF repeats only get the cheap checks.
+        // The large WIF repeats only get the cheap checks (the all-pairs clearance is
+        // quadratic in their length).
         if cell.triangle_count() < 100_000 {
             check_cell(&name, &cell);
             let c = clearance(&cell);
@@ -36,8 +37,10 @@ fn testdata_weaves_build_valid_cells() {
                 "{name}: clearance ratio {:.6} (wrapping arcs fit: {fit})",
                 c.points
             );
+            // Every example weave is loose enough for its crimp: the centre lines keep
+            // `R_w + R_f` at every crossing, whether or not the sufficient arc test holds.
             assert!(
-                !fit || c.points >= 1.0 - 1e-3,
+                c.points >= 1.0 - 1e-3,
                 "{name}: clearance ratio {}",
                 c.points
             );
