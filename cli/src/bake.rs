@@ -23,7 +23,9 @@ thread_local! {
 impl Progress for Bars {
     fn start(&self, stage: &str) {
         let bar = ProgressBar::new_spinner();
-        bar.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"));
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"),
+        );
         bar.set_message(stage.to_string());
         bar.enable_steady_tick(Duration::from_millis(120));
         BAR.with(|b| *b.borrow_mut() = Some(bar));
@@ -43,9 +45,15 @@ impl Progress for Bars {
 pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
     let resolved = spec.resolve();
-    let out = output.map(Path::to_path_buf).unwrap_or_else(|| default_output(weave));
-    let opts = BakeOptions { max_table_mb: max_size_mb, ..BakeOptions::default() };
-    let estimate = cloth_precompute::check(&resolved, &opts).with_context(|| format!("{}", weave.display()))?;
+    let out = output
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| default_output(weave));
+    let opts = BakeOptions {
+        max_table_mb: max_size_mb,
+        ..BakeOptions::default()
+    };
+    let estimate = cloth_precompute::check(&resolved, &opts)
+        .with_context(|| format!("{}", weave.display()))?;
     eprintln!(
         "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}): table at most {:.1} MB, working memory about {:.2} GB",
         weave.display(),
@@ -58,8 +66,10 @@ pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> any
         estimate.memory_bytes as f64 / 1e9,
     );
     let t0 = Instant::now();
-    let contents = cloth_precompute::bake(&resolved, &opts, &Bars).with_context(|| format!("{}", weave.display()))?;
-    let bytes = cloth_formats::write_atomic(&out, &contents).with_context(|| format!("{}", out.display()))?;
+    let contents = cloth_precompute::bake(&resolved, &opts, &Bars)
+        .with_context(|| format!("{}", weave.display()))?;
+    let bytes = cloth_formats::write_atomic(&out, &contents)
+        .with_context(|| format!("{}", out.display()))?;
     summary(&contents, &out, bytes, t0.elapsed().as_secs_f64());
     Ok(())
 }
@@ -67,8 +77,16 @@ pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> any
 fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64) {
     let f = &c.meta.figures;
     let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.3}%", 100.0 * v));
-    eprintln!("wrote {} ({:.2} MB) in {seconds:.1} s", out.display(), bytes as f64 / 1e6);
-    eprintln!("  rank {} over {} light directions", c.l2.rank, c.light_grid.len());
+    eprintln!(
+        "wrote {} ({:.2} MB) in {seconds:.1} s",
+        out.display(),
+        bytes as f64 / 1e6
+    );
+    eprintln!(
+        "  rank {} over {} light directions",
+        c.l2.rank,
+        c.light_grid.len()
+    );
     eprintln!(
         "  L2: rank truncation {}, quantisation {} RMS; L3: rank truncation {}, quantisation {} RMS",
         pct(f.l2.rank_truncation_rms_rel),

@@ -67,7 +67,10 @@ fn main() -> ExitCode {
         }) => cloth_cli::export_obj::run(&weave, &output, tiles),
         None => match &cli.weave {
             Some(weave) => cloth_cli::bake::run(weave, cli.output.as_deref(), cli.max_size),
-            None => Err(cloth_cli::UsageError("nothing to do: give a weave.toml to bake (see clothbake --help)".into()).into()),
+            None => Err(cloth_cli::UsageError(
+                "nothing to do: give a weave.toml to bake (see clothbake --help)".into(),
+            )
+            .into()),
         },
     };
     cloth_cli::finish("clothbake", result)

@@ -5,8 +5,8 @@ use std::time::Instant;
 
 use bvh_tracing::{CellMesh, PeriodicTracer, TraceError};
 use cloth_formats::{
-    BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta, ResolvedWeave, SurfaceGrid,
-    TableFigures, Yarn, YarnDirection, YarnOptics,
+    BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta,
+    ResolvedWeave, SurfaceGrid, TableFigures, Yarn, YarnDirection, YarnOptics,
 };
 use glam::Vec3;
 use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
@@ -26,10 +26,16 @@ pub enum BakeError {
     Geometry(#[from] GeometryError),
     #[error("ray tracing: {0}")]
     Trace(#[from] TraceError),
-    #[error("the table would take about {estimate_mb:.1} MB, above the limit of {limit_mb} MB (raise max_table_mb or --max-size, or coarsen the grids)")]
+    #[error(
+        "the table would take about {estimate_mb:.1} MB, above the limit of {limit_mb} MB (raise max_table_mb or --max-size, or coarsen the grids)"
+    )]
     TooLarge { estimate_mb: f64, limit_mb: u64 },
-    #[error("the bake would need about {estimate_gb:.1} GB of memory, above the limit of {limit_gb:.1} GB (coarsen the direction or surface grid)")]
+    #[error(
+        "the bake would need about {estimate_gb:.1} GB of memory, above the limit of {limit_gb:.1} GB (coarsen the direction or surface grid)"
+    )]
     TooMuchMemory { estimate_gb: f64, limit_gb: f64 },
+    #[error("table: {0}")]
+    Table(#[from] cloth_formats::CtabError),
     #[error("[bake] {name} must be > 0, got 0")]
     ZeroGrid { name: &'static str },
 }
@@ -106,18 +112,31 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     };
     // Two tables of coefficients, plus block scales (one f16 per K*3 block), the basis and
     // the BRDF.
-    let table_bytes = 2 * (rows * rank * code + rows / 3 * 2 + rank * n_dir * 4) + n_dir * n_dir * 12;
+    let table_bytes =
+        2 * (rows * rank * code + rows / 3 * 2 + rank * n_dir * 4) + n_dir * n_dir * 12;
     // L2 and L_in per light (f32), their coefficients, F per yarn class.
-    let memory_bytes = 2 * rows * n_dir * 4 + 4 * rows * rank * 4 + 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
+    let memory_bytes = 2 * rows * n_dir * 4
+        + 4 * rows * rank * 4
+        + 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
     let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
     let estimate_mb = table_bytes as f64 / 1e6;
     if estimate_mb > limit_mb as f64 {
-        return Err(BakeError::TooLarge { estimate_mb, limit_mb });
+        return Err(BakeError::TooLarge {
+            estimate_mb,
+            limit_mb,
+        });
     }
     if memory_bytes > opts.max_memory {
-        return Err(BakeError::TooMuchMemory { estimate_gb: memory_bytes as f64 / 1e9, limit_gb: opts.max_memory as f64 / 1e9 });
+        return Err(BakeError::TooMuchMemory {
+            estimate_gb: memory_bytes as f64 / 1e9,
+            limit_gb: opts.max_memory as f64 / 1e9,
+        });
     }
-    Ok(Estimate { table_bytes, memory_bytes, cells })
+    Ok(Estimate {
+        table_bytes,
+        memory_bytes,
+        cells,
+    })
 }
 
 /// A named stage of the bake, reported as it starts and ends.
@@ -152,12 +171,17 @@ impl Stages<'_> {
 /// The micro-geometry of a weave and its tracer.
 pub fn geometry(weave: &ResolvedWeave) -> Result<(Cell, PeriodicTracer), BakeError> {
     let cell = Cell::build(&CellParams::from(weave))?;
-    let tracer = PeriodicTracer::new(CellMesh::from(&cell))?.with_max_cells(weave.bake.neighbour_radius.max(1))?;
+    let tracer = PeriodicTracer::new(CellMesh::from(&cell))?
+        .with_max_cells(weave.bake.neighbour_radius.max(1))?;
     Ok((cell, tracer))
 }
 
 /// Bakes `weave` into table contents.
-pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) -> Result<CtabContents, BakeError> {
+pub fn bake(
+    weave: &ResolvedWeave,
+    opts: &BakeOptions,
+    progress: &dyn Progress,
+) -> Result<CtabContents, BakeError> {
     check(weave, opts)?;
     let b = &weave.bake;
     let mut stages = Stages { progress };
@@ -165,7 +189,13 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
     let grid = grid_of(weave);
     let n_dir = grid.len();
     let surfaces = stages.run("surface grid", || {
-        surface_grids(&cell, b.u_cells as usize, b.v_cells_per_crossing as usize, weave.n_ends, weave.n_picks)
+        surface_grids(
+            &cell,
+            b.u_cells as usize,
+            b.v_cells_per_crossing as usize,
+            weave.n_ends,
+            weave.n_picks,
+        )
     });
     let types = &weave.yarn_types;
     let radii: Vec<f32> = types.iter().map(|t| t.radius).collect();
@@ -173,8 +203,15 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
     let optics: Vec<SurfaceOptics> = types
         .iter()
         .map(|t| {
-            let phong = Phong { kd: t.kd, ks: t.ks, exponent: t.exponent };
-            SurfaceOptics { phong, rho_s: phong.albedo_table(64) }
+            let phong = Phong {
+                kd: t.kd,
+                ks: t.ks,
+                exponent: t.exponent,
+            };
+            SurfaceOptics {
+                phong,
+                rho_s: phong.albedo_table(64),
+            }
         })
         .collect();
 
@@ -198,7 +235,12 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
                 let dv = f32::from_bits(dv_bits);
                 let reach = 8.0 / t.tau + 2.0 * t.radius;
                 let half_v = ((reach / dv).ceil() as usize).clamp(n_v, 4 * n_v);
-                let medium = Medium { radius: t.radius, tau: t.tau, albedo: t.albedo, phase: Phase { g: t.g } };
+                let medium = Medium {
+                    radius: t.radius,
+                    tau: t.tau,
+                    albedo: t.albedo,
+                    phase: Phase { g: t.g },
+                };
                 let settings = ScatterSettings {
                     n_u: b.u_cells as usize,
                     dv,
@@ -213,13 +255,24 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
     });
     let f_lost = scatter
         .iter()
-        .flat_map(|f| f.lost_fraction.iter().zip(&f.exit_fraction).map(|(l, e)| l[0] as f64 / (e[0] as f64).max(1e-12)))
+        .flat_map(|f| {
+            f.lost_fraction
+                .iter()
+                .zip(&f.exit_fraction)
+                .map(|(l, e)| l[0] as f64 / (e[0] as f64).max(1e-12))
+        })
         .fold(0.0f64, f64::max);
-    let folded: Vec<FoldedScatter> = surfaces.iter().zip(&class_of).map(|(s, &c)| FoldedScatter::new(&scatter[c], s)).collect();
+    let folded: Vec<FoldedScatter> = surfaces
+        .iter()
+        .zip(&class_of)
+        .map(|(s, &c)| FoldedScatter::new(&scatter[c], s))
+        .collect();
     drop(scatter);
 
     let lights: Vec<Vec3> = (0..n_dir).map(|l| Vec3::from(grid.direction(l))).collect();
-    let masks = stages.run("shadow masks", || ShadowMasks::compute(&tracer, &surfaces, &lights, &radii, &taus));
+    let masks = stages.run("shadow masks", || {
+        ShadowMasks::compute(&tracer, &surfaces, &lights, &radii, &taus)
+    });
     let scene = Scene {
         cell: &cell,
         tracer: &tracer,
@@ -232,19 +285,40 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
         radii: &radii,
     };
     let rows = Rows::new(&surfaces, n_dir);
-    let l2 = stages.run("L2 (in-yarn scattering)", || transport::in_yarn(&scene, &rows));
+    let l2 = stages.run("L2 (in-yarn scattering)", || {
+        transport::in_yarn(&scene, &rows)
+    });
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&scene));
-    let arriving = stages.run("light arriving from other yarns", || transport::arriving(&scene, &rows, &sights, &l2));
+    let arriving = stages.run("light arriving from other yarns", || {
+        transport::arriving(&scene, &rows, &sights, &l2)
+    });
     let weights = rows.flux_weights(&grid);
     let basis = stages.run("low-rank basis", || {
-        Basis::fit(&[&l2, &arriving], &weights, n_dir, rows.len, opts.rank_tolerance, opts.max_rank)
+        Basis::fit(
+            &[&l2, &arriving],
+            &weights,
+            n_dir,
+            rows.len,
+            opts.rank_tolerance,
+            opts.max_rank,
+        )
     });
-    let (c2, c_in) = stages.run("projection", || (basis.project(&l2, rows.len), basis.project(&arriving, rows.len)));
+    let (c2, c_in) = stages.run("projection", || {
+        (
+            basis.project(&l2, rows.len),
+            basis.project(&arriving, rows.len),
+        )
+    });
     let l2_trunc = Basis::truncation_error(&l2, &c2, &weights);
     let in_trunc = Basis::truncation_error(&arriving, &c_in, &weights);
     drop((l2, arriving));
-    let mode = Bounces { bounces: b.bounces, indirect_reflection: b.indirect_reflection };
-    let c3 = stages.run("L3 (between yarns)", || transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode));
+    let mode = Bounces {
+        bounces: b.bounces,
+        indirect_reflection: b.indirect_reflection,
+    };
+    let c3 = stages.run("L3 (between yarns)", || {
+        transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
+    });
 
     let k = basis.rank;
     let per_yarn = |coef: &[f32]| -> Vec<Vec<f32>> {
@@ -256,7 +330,8 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
                 for e in 0..s.len() * n_dir {
                     for kk in 0..k {
                         for c in 0..3 {
-                            out[(e * k + kk) * 3 + c] = coef[kk * rows.len + rows.offsets[y] + e * 3 + c];
+                            out[(e * k + kk) * 3 + c] =
+                                coef[kk * rows.len + rows.offsets[y] + e * 3 + c];
                         }
                     }
                 }
@@ -266,7 +341,9 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
     };
     let (coef2, coef3) = (per_yarn(&c2), per_yarn(&c3));
     drop((c2, c3));
-    let brdf = stages.run("cell-averaged BRDF", || average_table(&scene, &basis, &coef2, &coef3, b.seed));
+    let brdf = stages.run("cell-averaged BRDF", || {
+        average_table(&scene, &basis, &coef2, &coef3, b.seed)
+    });
 
     let yarns: Vec<Yarn> = cell
         .yarns
@@ -283,7 +360,10 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
             n_rings: y.tube.n_rings,
             s_length: y.tube.s_length,
             radius: y.radius,
-            surface: SurfaceGrid { n_u: s.n_u as u32, n_v: s.n_v as u32 },
+            surface: SurfaceGrid {
+                n_u: s.n_u as u32,
+                n_v: s.n_v as u32,
+            },
             centers: y.tube.centers.iter().map(|v| v.to_array()).collect(),
             tangents: y.tube.tangents.iter().map(|v| v.to_array()).collect(),
             positions: y.tube.positions.iter().map(|v| v.to_array()).collect(),
@@ -304,8 +384,13 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
             rho_s: o.rho_s.clone(),
         })
         .collect();
-    let table = |coef: Vec<Vec<f32>>| LowRankTable { rank: k as u32, encoding: opts.encoding, basis: basis.basis.clone(), coef };
-    Ok(CtabContents {
+    let table = |coef: Vec<Vec<f32>>| LowRankTable {
+        rank: k as u32,
+        encoding: opts.encoding,
+        basis: basis.basis.clone(),
+        coef,
+    };
+    let mut contents = CtabContents {
         meta: Meta {
             generator: format!("clothbake {}", env!("CARGO_PKG_VERSION")),
             source_hash: weave.source_hash,
@@ -318,10 +403,16 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
             },
             figures: Figures {
                 f_energy_lost: Some(f_lost),
-                l2: TableFigures { rank_truncation_rms_rel: Some(l2_trunc), ..Default::default() },
+                l2: TableFigures {
+                    rank_truncation_rms_rel: Some(l2_trunc),
+                    ..Default::default()
+                },
                 // L3 is computed on the basis coefficients of the arriving light, so its
                 // truncation error is that of the arriving light.
-                l3: TableFigures { rank_truncation_rms_rel: Some(in_trunc), ..Default::default() },
+                l3: TableFigures {
+                    rank_truncation_rms_rel: Some(in_trunc),
+                    ..Default::default()
+                },
                 // Wall times differ run to run; they go to the progress reporter, not the file,
                 // so that the same inputs give the same bytes.
                 stage_seconds: BTreeMap::new(),
@@ -339,5 +430,31 @@ pub fn bake(weave: &ResolvedWeave, opts: &BakeOptions, progress: &dyn Progress) 
         brdf,
         l2: table(coef2),
         l3: table(coef3),
-    })
+    };
+    stages.run("quantisation error", || measure_quantisation(&mut contents))?;
+    Ok(contents)
+}
+
+/// Encodes the contents as the writer will, decodes them, and records the relative error of
+/// the decoded L2 and L3 values (over every 8th block and all light bins) in the figures.
+fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
+    let bytes = cloth_formats::to_bytes(contents)?;
+    let decoded = cloth_formats::Ctab::from_bytes(&bytes)?.contents();
+    for (table, back, figures) in [
+        (&contents.l2, &decoded.l2, &mut contents.meta.figures.l2),
+        (&contents.l3, &decoded.l3, &mut contents.meta.figures.l3),
+    ] {
+        let k = table.rank as usize;
+        let (mut orig, mut approx) = (Vec::new(), Vec::new());
+        for (a, b) in table.coef.iter().zip(&back.coef) {
+            for (block_a, block_b) in a.chunks(k * 3).zip(b.chunks(k * 3)).step_by(8) {
+                orig.extend_from_slice(block_a);
+                approx.extend_from_slice(block_b);
+            }
+        }
+        let e = cloth_formats::value_error(&orig, &approx, &table.basis, k);
+        figures.quant_rms_rel = Some(e.rms_rel);
+        figures.quant_max_rel = Some(e.max_rel);
+    }
+    Ok(())
 }

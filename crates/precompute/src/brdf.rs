@@ -16,7 +16,10 @@ pub fn cell_samples(period: Vec2, n: usize, seed: u64) -> Vec<Vec2> {
     for i in 0..n {
         for j in 0..n {
             let (a, b): (f32, f32) = (rng.random(), rng.random());
-            out.push(Vec2::new((i as f32 + a) / n as f32 * period.x, (j as f32 + b) / n as f32 * period.y));
+            out.push(Vec2::new(
+                (i as f32 + a) / n as f32 * period.x,
+                (j as f32 + b) / n as f32 * period.y,
+            ));
         }
     }
     out
@@ -28,26 +31,42 @@ const RAYS: usize = 16;
 /// `brdf[light][view][colour]` over the bake's grids (view in the cell frame), from the
 /// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 and L1 with the masks'
 /// yarn shadow.
-pub fn average_table(scene: &Scene, basis: &Basis, coef2: &[Vec<f32>], coef3: &[Vec<f32>], seed: u64) -> Vec<f32> {
+pub fn average_table(
+    scene: &Scene,
+    basis: &Basis,
+    coef2: &[Vec<f32>],
+    coef3: &[Vec<f32>],
+    seed: u64,
+) -> Vec<f32> {
     let (n_light, n_view) = (scene.light_grid.len(), scene.dir_grid.len());
     let k = basis.rank;
     let z_top = scene.cell.z_range.1 + 0.01 * scene.cell.period.max_element();
-    let lights: Vec<Vec3> = (0..n_light).map(|l| Vec3::from(scene.light_grid.direction(l))).collect();
+    let lights: Vec<Vec3> = (0..n_light)
+        .map(|l| Vec3::from(scene.light_grid.direction(l)))
+        .collect();
     let per_view: Vec<Vec<f32>> = (0..n_view)
         .into_par_iter()
         .map(|v| {
             let view = Vec3::from(scene.dir_grid.direction(v));
             let mut l1 = vec![0.0f64; n_light];
             let mut coef = vec![0.0f64; k * 3];
-            let samples = cell_samples(scene.cell.period, RAYS, seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let samples = cell_samples(
+                scene.cell.period,
+                RAYS,
+                seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+            );
             for s in &samples {
                 let origin = Vec3::new(s.x, s.y, z_top);
-                let Some(hit) = scene.tracer.trace(origin, -view, 0.0) else { continue };
+                let Some(hit) = scene.tracer.trace(origin, -view, 0.0) else {
+                    continue;
+                };
                 if !hit.front {
                     continue;
                 }
                 let y = hit.yarn as usize;
-                let sp = scene.cell.yarns[y].tube.surface_point(hit.tri as usize, hit.bary);
+                let sp = scene.cell.yarns[y]
+                    .tube
+                    .surface_point(hit.tri as usize, hit.bary);
                 let surf = &scene.surfaces[y];
                 let phong = &scene.optics[surf.yarn_type].phong;
                 let corners = surf.interp(sp.uv);
@@ -55,7 +74,10 @@ pub fn average_table(scene: &Scene, basis: &Basis, coef2: &[Vec<f32>], coef3: &[
                     if sp.frame.z.dot(lights[l]) <= 0.0 {
                         continue;
                     }
-                    let g: f32 = corners.iter().map(|&(c, w)| w * scene.masks.at(y, c, l)).sum();
+                    let g: f32 = corners
+                        .iter()
+                        .map(|&(c, w)| w * scene.masks.at(y, c, l))
+                        .sum();
                     *acc += direct(phong, sp.frame.z, lights[l], view, g) as f64;
                 }
                 let (theta, phi) = crate::grid::dir_to_polar(sp.frame.to_local(view));
@@ -87,7 +109,8 @@ pub fn average_table(scene: &Scene, basis: &Basis, coef2: &[Vec<f32>], coef3: &[
     let mut brdf = vec![0.0f32; n_light * n_view * 3];
     for (v, vals) in per_view.iter().enumerate() {
         for l in 0..n_light {
-            brdf[(l * n_view + v) * 3..(l * n_view + v) * 3 + 3].copy_from_slice(&vals[l * 3..l * 3 + 3]);
+            brdf[(l * n_view + v) * 3..(l * n_view + v) * 3 + 3]
+                .copy_from_slice(&vals[l * 3..l * 3 + 3]);
         }
     }
     brdf

@@ -10,7 +10,14 @@ use crate::surface::YarnSurface;
 /// `G` along the ray from the surface point `p` (shading normal `n`) towards `l` through the
 /// periodic cloth. The origin is lifted off the surface by a small fraction of the yarn's
 /// radius so the yarn the point lies on does not shadow itself.
-pub fn yarn_shadow(tracer: &PeriodicTracer, p: Vec3, n: Vec3, l: Vec3, lift: f32, taus: &[f32]) -> f32 {
+pub fn yarn_shadow(
+    tracer: &PeriodicTracer,
+    p: Vec3,
+    n: Vec3,
+    l: Vec3,
+    lift: f32,
+    taus: &[f32],
+) -> f32 {
     let origin = p + n * lift;
     (-tracer.optical_depth(origin, l, f32::INFINITY, taus)).exp()
 }
@@ -24,18 +31,31 @@ pub struct ShadowMasks {
 }
 
 impl ShadowMasks {
-    pub fn compute(tracer: &PeriodicTracer, surfaces: &[YarnSurface], lights: &[Vec3], radii: &[f32], taus: &[f32]) -> ShadowMasks {
+    pub fn compute(
+        tracer: &PeriodicTracer,
+        surfaces: &[YarnSurface],
+        lights: &[Vec3],
+        radii: &[f32],
+        taus: &[f32],
+    ) -> ShadowMasks {
         let values = surfaces
             .iter()
             .map(|s| {
                 let lift = 1e-4 * radii[s.yarn_type];
                 s.centres
                     .par_iter()
-                    .flat_map_iter(|c| lights.iter().map(move |&l| yarn_shadow(tracer, c.p, c.frame.z, l, lift, taus)))
+                    .flat_map_iter(|c| {
+                        lights
+                            .iter()
+                            .map(move |&l| yarn_shadow(tracer, c.p, c.frame.z, l, lift, taus))
+                    })
                     .collect()
             })
             .collect();
-        ShadowMasks { n_light: lights.len(), values }
+        ShadowMasks {
+            n_light: lights.len(),
+            values,
+        }
     }
 
     /// `G` at the centre of cell `cell` of yarn `yarn` towards light `light`.
@@ -45,6 +65,10 @@ impl ShadowMasks {
 
     /// `G` interpolated bilinearly between cell centres at `uv` of yarn `yarn`.
     pub fn interp(&self, surface: &YarnSurface, yarn: usize, uv: Vec2, light: usize) -> f32 {
-        surface.interp(uv).iter().map(|&(c, w)| w * self.at(yarn, c, light)).sum()
+        surface
+            .interp(uv)
+            .iter()
+            .map(|&(c, w)| w * self.at(yarn, c, light))
+            .sum()
     }
 }

@@ -64,7 +64,10 @@ impl Phong {
     /// stored per yarn type.
     pub fn albedo_table(&self, n: usize) -> Vec<f32> {
         (0..n)
-            .map(|i| self.directional_albedo(i as f32 / (n - 1).max(1) as f32).min(1.0))
+            .map(|i| {
+                self.directional_albedo(i as f32 / (n - 1).max(1) as f32)
+                    .min(1.0)
+            })
             .collect()
     }
 }
@@ -74,7 +77,8 @@ impl Phong {
 /// `8 pi [2 x^(n+4) / (n+4) - x^(n+2) / (n+2)]` from `x = 1/sqrt 2` to 1.
 pub fn lobe_norm(n: f32) -> f32 {
     let n = n.max(0.0);
-    let at = |x2: f32| 2.0 * x2.powf((n + 4.0) / 2.0) / (n + 4.0) - x2.powf((n + 2.0) / 2.0) / (n + 2.0);
+    let at =
+        |x2: f32| 2.0 * x2.powf((n + 4.0) / 2.0) / (n + 4.0) - x2.powf((n + 2.0) / 2.0) / (n + 2.0);
     8.0 * PI * (at(1.0) - at(0.5))
 }
 
@@ -106,12 +110,20 @@ mod tests {
     /// most its albedo, so kd + ks <= 1 never reflects more than arrives.
     #[test]
     fn albedos_conserve_energy() {
-        let lambert = Phong { kd: 0.7, ks: 0.0, exponent: 1.0 };
+        let lambert = Phong {
+            kd: 0.7,
+            ks: 0.0,
+            exponent: 1.0,
+        };
         for c in [0.05, 0.3, 0.7, 1.0] {
             assert!((lambert.directional_albedo(c) - 0.7).abs() < 2e-3);
         }
         for n in [1.0, 10.0, 50.0, 200.0] {
-            let p = Phong { kd: 0.0, ks: 1.0, exponent: n };
+            let p = Phong {
+                kd: 0.0,
+                ks: 1.0,
+                exponent: n,
+            };
             for c in [0.02, 0.2, 0.5, 0.9, 1.0] {
                 let a = p.directional_albedo(c);
                 assert!(a <= 1.0 + 5e-3, "n={n} cos={c}: albedo {a}");
@@ -124,7 +136,11 @@ mod tests {
 
     #[test]
     fn brdf_is_reciprocal() {
-        let p = Phong { kd: 0.3, ks: 0.5, exponent: 20.0 };
+        let p = Phong {
+            kd: 0.3,
+            ks: 0.5,
+            exponent: 20.0,
+        };
         let n = Vec3::new(0.1, 0.2, 1.0).normalize();
         let l = Vec3::new(0.5, -0.3, 0.8).normalize();
         let v = Vec3::new(-0.2, 0.6, 0.7).normalize();

@@ -115,7 +115,7 @@ impl ScatterTable {
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
         let n_phi = grid.n_phi as usize;
-        let use_symmetry = n_phi % 4 == 0;
+        let use_symmetry = n_phi.is_multiple_of(4);
         // Incidence bins traced directly: all, or one quadrant of phi when the mirror
         // symmetries of the cylinder map bins onto bins.
         let traced: Vec<usize> = (0..n_dir)
@@ -290,7 +290,11 @@ impl Deposit<'_> {
             }
             return;
         }
-        let it = self.cos_edges[1..].iter().take_while(|&&e| cos_t <= e).count().min(self.grid.n_theta as usize - 1);
+        let it = self.cos_edges[1..]
+            .iter()
+            .take_while(|&&e| cos_t <= e)
+            .count()
+            .min(self.grid.n_theta as usize - 1);
         let n_phi = self.grid.n_phi as usize;
         let ip = ((phi / std::f32::consts::TAU).rem_euclid(1.0) * n_phi as f32) as usize;
         let e = it * n_phi + ip.min(n_phi - 1);
@@ -332,7 +336,9 @@ fn trace_incidence(
         dv: s.dv,
         exit: [0.0; 3],
         lost: [0.0; 3],
-        cos_edges: (0..=grid.n_theta).map(|i| (i as f32 * std::f32::consts::FRAC_PI_2 / grid.n_theta as f32).cos()).collect(),
+        cos_edges: (0..=grid.n_theta)
+            .map(|i| (i as f32 * std::f32::consts::FRAC_PI_2 / grid.n_theta as f32).cos())
+            .collect(),
     };
     let (r, tau) = (medium.radius, medium.tau);
     let split_w = 1.0 / s.splits.max(1) as f32;
@@ -413,7 +419,7 @@ fn trace_incidence(
     // Flux per bin -> radiance: divide by cell area and projected solid angle.
     let area = std::f32::consts::TAU * r / s.n_u as f32 * s.dv;
     let proj: Vec<f32> = (0..grid.len())
-        .map(|d| projected_solid_angle(&grid, d))
+        .map(|d| projected_solid_angle(grid, d))
         .collect();
     for cell in data.chunks_exact_mut(grid.len() * 3) {
         for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
@@ -423,5 +429,10 @@ fn trace_incidence(
             }
         }
     }
-    Incidence { data, exit, lost, transmitted: transmitted.map(|v| v as f32) }
+    Incidence {
+        data,
+        exit,
+        lost,
+        transmitted: transmitted.map(|v| v as f32),
+    }
 }

@@ -56,7 +56,13 @@ fn wrap_lerp(t: f32, n: usize) -> (usize, usize, f32) {
 /// The surface grids of all yarns of `cell`: `u_cells` around each yarn and
 /// `v_per_crossing` along it per thread it crosses (`n_picks` for a warp end, `n_ends` for a
 /// weft pick).
-pub fn surface_grids(cell: &Cell, u_cells: usize, v_per_crossing: usize, n_ends: usize, n_picks: usize) -> Vec<YarnSurface> {
+pub fn surface_grids(
+    cell: &Cell,
+    u_cells: usize,
+    v_per_crossing: usize,
+    n_ends: usize,
+    n_picks: usize,
+) -> Vec<YarnSurface> {
     cell.yarns
         .par_iter()
         .map(|yarn| {
@@ -81,19 +87,34 @@ pub fn surface_grids(cell: &Cell, u_cells: usize, v_per_crossing: usize, n_ends:
                     // Area by a 4 x 4 lattice of small quads inside the cell.
                     let m = 4;
                     let at = |a: usize, b: usize| {
-                        tube.uv_to_point(Vec2::new((iu as f32 + a as f32 / m as f32) * du, (iv as f32 + b as f32 / m as f32) * dv)).p
+                        tube.uv_to_point(Vec2::new(
+                            (iu as f32 + a as f32 / m as f32) * du,
+                            (iv as f32 + b as f32 / m as f32) * dv,
+                        ))
+                        .p
                     };
                     let mut area = 0.0;
                     for a in 0..m {
                         for b in 0..m {
-                            let (p00, p10, p01, p11) = (at(a, b), at(a + 1, b), at(a, b + 1), at(a + 1, b + 1));
-                            area += 0.5 * ((p10 - p00).cross(p11 - p00).length() + (p11 - p00).cross(p01 - p00).length());
+                            let (p00, p10, p01, p11) =
+                                (at(a, b), at(a + 1, b), at(a, b + 1), at(a + 1, b + 1));
+                            area += 0.5
+                                * ((p10 - p00).cross(p11 - p00).length()
+                                    + (p11 - p00).cross(p01 - p00).length());
                         }
                     }
                     areas.push(area);
                 }
             }
-            YarnSurface { yarn_type: yarn.yarn_type, n_u, n_v, y_length, centres, areas, u_along_x: along_x > 0.0 }
+            YarnSurface {
+                yarn_type: yarn.yarn_type,
+                n_u,
+                n_v,
+                y_length,
+                centres,
+                areas,
+                u_along_x: along_x > 0.0,
+            }
         })
         .collect()
 }

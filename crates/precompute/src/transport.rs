@@ -35,7 +35,9 @@ impl Rows {
     /// errors count as errors of exitant flux rather than radiance (grazing bins carry
     /// large, noisy radiance but little flux).
     pub fn flux_weights(&self, grid: &DirGrid) -> Vec<f32> {
-        let cos: Vec<f32> = (0..self.n_dir).map(|d| crate::grid::projected_solid_angle(grid, d) / grid.solid_angle(d)).collect();
+        let cos: Vec<f32> = (0..self.n_dir)
+            .map(|d| crate::grid::projected_solid_angle(grid, d) / grid.solid_angle(d))
+            .collect();
         (0..self.len).map(|r| cos[(r / 3) % self.n_dir]).collect()
     }
 
@@ -46,7 +48,11 @@ impl Rows {
             offsets.push(len);
             len += s.len() * n_dir * 3;
         }
-        Rows { offsets, len, n_dir }
+        Rows {
+            offsets,
+            len,
+            n_dir,
+        }
     }
 
     fn at(&self, yarn: usize, cell: usize, dir: usize) -> usize {
@@ -74,7 +80,11 @@ impl FoldedScatter {
         let half = (f.n_v / 2) as i64;
         for inc in 0..n_dir {
             for du in 0..n_u {
-                let du_tube = if surface.u_along_x { du } else { (n_u - du) % n_u };
+                let du_tube = if surface.u_along_x {
+                    du
+                } else {
+                    (n_u - du) % n_u
+                };
                 for j in 0..f.n_v {
                     let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
                     let src = f.exits(inc, du, j);
@@ -87,18 +97,33 @@ impl FoldedScatter {
         }
         // Energy per offset, summed over incident and exit bins (projected solid angles).
         let grid = f.grid;
-        let proj: Vec<f32> = (0..n_dir).map(|d| crate::grid::projected_solid_angle(&grid, d)).collect();
+        let proj: Vec<f32> = (0..n_dir)
+            .map(|d| crate::grid::projected_solid_angle(&grid, d))
+            .collect();
         let mut energy = vec![0.0f64; n_u * n_v];
         for inc in 0..n_dir {
             for off in 0..n_u * n_v {
                 let at = (inc * n_u * n_v + off) * m;
-                let e: f32 = data[at..at + m].chunks_exact(3).zip(&proj).map(|(rgb, p)| (rgb[0] + rgb[1] + rgb[2]) * p).sum();
+                let e: f32 = data[at..at + m]
+                    .chunks_exact(3)
+                    .zip(&proj)
+                    .map(|(rgb, p)| (rgb[0] + rgb[1] + rgb[2]) * p)
+                    .sum();
                 energy[off] += (e * proj[inc]) as f64;
             }
         }
         let total: f64 = energy.iter().sum();
-        let significant = (0..n_u * n_v).filter(|&o| energy[o] > 1e-5 * total).map(|o| (o / n_v, o % n_v)).collect();
-        FoldedScatter { n_u, n_v, n_dir, data, significant }
+        let significant = (0..n_u * n_v)
+            .filter(|&o| energy[o] > 1e-5 * total)
+            .map(|o| (o / n_v, o % n_v))
+            .collect();
+        FoldedScatter {
+            n_u,
+            n_v,
+            n_dir,
+            data,
+            significant,
+        }
     }
 
     fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
@@ -137,40 +162,44 @@ fn axpy(w: f32, x: &[f32], y: &mut [f32]) {
 pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
     let n_light = scene.light_grid.len();
     let mut out = vec![0.0f32; n_light * rows.len];
-    let lights: Vec<Vec3> = (0..n_light).map(|l| Vec3::from(scene.light_grid.direction(l))).collect();
-    out.par_chunks_mut(rows.len).enumerate().for_each(|(l, row)| {
-        let light = lights[l];
-        for (y, s) in scene.surfaces.iter().enumerate() {
-            let f = scene.folded[y];
-            let rho = &scene.optics[s.yarn_type].rho_s;
-            let m = rows.n_dir * 3;
-            let dst = &mut row[rows.offsets[y]..rows.offsets[y] + s.len() * m];
-            for c in 0..s.len() {
-                let local = s.centres[c].frame.to_local(light);
-                if local.z <= 0.0 {
-                    continue;
-                }
-                let g = scene.masks.at(y, c, l);
-                let w0 = local.z * g * s.areas[c] * (1.0 - rho_at(rho, local.z));
-                if w0 <= 0.0 {
-                    continue;
-                }
-                let (theta, phi) = polar(local);
-                let (iu_c, iv_c) = (c / s.n_v, c % s.n_v);
-                for (b, wb) in scene.dir_grid.interp(theta, phi) {
-                    let w = w0 * wb;
-                    if w == 0.0 {
+    let lights: Vec<Vec3> = (0..n_light)
+        .map(|l| Vec3::from(scene.light_grid.direction(l)))
+        .collect();
+    out.par_chunks_mut(rows.len)
+        .enumerate()
+        .for_each(|(l, row)| {
+            let light = lights[l];
+            for (y, s) in scene.surfaces.iter().enumerate() {
+                let f = scene.folded[y];
+                let rho = &scene.optics[s.yarn_type].rho_s;
+                let m = rows.n_dir * 3;
+                let dst = &mut row[rows.offsets[y]..rows.offsets[y] + s.len() * m];
+                for c in 0..s.len() {
+                    let local = s.centres[c].frame.to_local(light);
+                    if local.z <= 0.0 {
                         continue;
                     }
-                    for pv in 0..s.len() {
-                        let du = (pv / s.n_v + s.n_u - iu_c) % s.n_u;
-                        let dv = (pv % s.n_v + s.n_v - iv_c) % s.n_v;
-                        axpy(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                    let g = scene.masks.at(y, c, l);
+                    let w0 = local.z * g * s.areas[c] * (1.0 - rho_at(rho, local.z));
+                    if w0 <= 0.0 {
+                        continue;
+                    }
+                    let (theta, phi) = polar(local);
+                    let (iu_c, iv_c) = (c / s.n_v, c % s.n_v);
+                    for (b, wb) in scene.dir_grid.interp(theta, phi) {
+                        let w = w0 * wb;
+                        if w == 0.0 {
+                            continue;
+                        }
+                        for pv in 0..s.len() {
+                            let du = (pv / s.n_v + s.n_u - iu_c) % s.n_u;
+                            let dv = (pv % s.n_v + s.n_v - iv_c) % s.n_v;
+                            axpy(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                        }
                     }
                 }
             }
-        }
-    });
+        });
     out
 }
 
@@ -196,7 +225,9 @@ pub struct Sight {
 /// Traces every (yarn, cell, grid direction) once: `sights[yarn][cell * n_dir + dir]`.
 pub fn trace_sights(scene: &Scene) -> Vec<Vec<Option<Sight>>> {
     let n_dir = scene.dir_grid.len();
-    let dirs: Vec<Vec3> = (0..n_dir).map(|d| Vec3::from(scene.dir_grid.direction(d))).collect();
+    let dirs: Vec<Vec3> = (0..n_dir)
+        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
+        .collect();
     scene
         .surfaces
         .iter()
@@ -215,7 +246,14 @@ pub fn trace_sights(scene: &Scene) -> Vec<Vec<Option<Sight>>> {
                     let sp = yarn.tube.surface_point(hit.tri as usize, hit.bary);
                     let back = -dir;
                     let (back_theta, back_phi) = polar(sp.frame.to_local(back));
-                    Some(Sight { yarn: hit.yarn, uv: sp.uv, normal: sp.frame.z, back, back_theta, back_phi })
+                    Some(Sight {
+                        yarn: hit.yarn,
+                        uv: sp.uv,
+                        normal: sp.frame.z,
+                        back,
+                        back_theta,
+                        back_phi,
+                    })
                 })
                 .collect()
         })
@@ -246,24 +284,32 @@ fn at_sight(scene: &Scene, rows: &Rows, src: &[f32], sight: &Sight) -> [f32; 3] 
 pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &[f32]) -> Vec<f32> {
     let n_light = scene.light_grid.len();
     let mut out = vec![0.0f32; n_light * rows.len];
-    out.par_chunks_mut(rows.len).enumerate().for_each(|(l, row)| {
-        let light = Vec3::from(scene.light_grid.direction(l));
-        let l2row = &l2[l * rows.len..(l + 1) * rows.len];
-        for (y, per_yarn) in sights.iter().enumerate() {
-            for (i, sight) in per_yarn.iter().enumerate() {
-                let Some(sight) = sight else { continue };
-                let hy = sight.yarn as usize;
-                let hs = &scene.surfaces[hy];
-                let g = scene.masks.interp(hs, hy, sight.uv, l);
-                let l1 = direct(&scene.optics[hs.yarn_type].phong, sight.normal, light, sight.back, g);
-                let l2v = at_sight(scene, rows, l2row, sight);
-                let at = rows.offsets[y] + i * 3;
-                for c in 0..3 {
-                    row[at + c] = l1 + l2v[c];
+    out.par_chunks_mut(rows.len)
+        .enumerate()
+        .for_each(|(l, row)| {
+            let light = Vec3::from(scene.light_grid.direction(l));
+            let l2row = &l2[l * rows.len..(l + 1) * rows.len];
+            for (y, per_yarn) in sights.iter().enumerate() {
+                for (i, sight) in per_yarn.iter().enumerate() {
+                    let Some(sight) = sight else { continue };
+                    let hy = sight.yarn as usize;
+                    let hs = &scene.surfaces[hy];
+                    let g = scene.masks.interp(hs, hy, sight.uv, l);
+                    let l1 = direct(
+                        &scene.optics[hs.yarn_type].phong,
+                        sight.normal,
+                        light,
+                        sight.back,
+                        g,
+                    );
+                    let l2v = at_sight(scene, rows, l2row, sight);
+                    let at = rows.offsets[y] + i * 3;
+                    for c in 0..3 {
+                        row[at + c] = l1 + l2v[c];
+                    }
                 }
             }
-        }
-    });
+        });
     out
 }
 
@@ -284,7 +330,14 @@ impl Basis {
     /// len`): the eigenvectors of the summed Gram matrix, truncated at the smallest rank
     /// whose left-out energy is below `tolerance^2` of the total (relative RMS error
     /// `tolerance`), at most `max_rank`.
-    pub fn fit(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize, tolerance: f64, max_rank: usize) -> Basis {
+    pub fn fit(
+        mats: &[&[f32]],
+        row_weight: &[f32],
+        n_light: usize,
+        len: usize,
+        tolerance: f64,
+        max_rank: usize,
+    ) -> Basis {
         let chunks: Vec<(usize, usize)> = mats
             .iter()
             .enumerate()
@@ -298,13 +351,24 @@ impl Basis {
                 let mut scaled = vec![0.0f32; n_light * width];
                 for l in 0..n_light {
                     let src = &mats[m][l * len + start..l * len + end];
-                    for ((d, s), w) in scaled[l * width..(l + 1) * width].iter_mut().zip(src).zip(&row_weight[start..end]) {
+                    for ((d, s), w) in scaled[l * width..(l + 1) * width]
+                        .iter_mut()
+                        .zip(src)
+                        .zip(&row_weight[start..end])
+                    {
                         *d = s * w.sqrt();
                     }
                 }
                 let a = MatRef::from_row_major_slice(&scaled, n_light, width);
                 let mut g = faer::Mat::<f32>::zeros(n_light, n_light);
-                faer::linalg::matmul::matmul(&mut g, Accum::Replace, a, a.transpose(), 1.0, Par::Seq);
+                faer::linalg::matmul::matmul(
+                    &mut g,
+                    Accum::Replace,
+                    a,
+                    a.transpose(),
+                    1.0,
+                    Par::Seq,
+                );
                 g
             })
             .collect();
@@ -316,7 +380,9 @@ impl Basis {
                 }
             }
         }
-        let eig = gram.self_adjoint_eigen(faer::Side::Lower).expect("the Gram matrix is symmetric and finite");
+        let eig = gram
+            .self_adjoint_eigen(faer::Side::Lower)
+            .expect("the Gram matrix is symmetric and finite");
         let (u, s) = (eig.U(), eig.S());
         let energies: Vec<f64> = (0..n_light).rev().map(|i| s[i].max(0.0)).collect();
         let total: f64 = energies.iter().sum();
@@ -330,13 +396,19 @@ impl Basis {
         for k in 0..rank {
             let col = n_light - 1 - k;
             // Fix the sign so the largest component is positive: deterministic and readable.
-            let big = (0..n_light).max_by(|&a, &b| u[(a, col)].abs().total_cmp(&u[(b, col)].abs())).unwrap_or(0);
+            let big = (0..n_light)
+                .max_by(|&a, &b| u[(a, col)].abs().total_cmp(&u[(b, col)].abs()))
+                .unwrap_or(0);
             let sign = if u[(big, col)] < 0.0 { -1.0 } else { 1.0 };
             for l in 0..n_light {
                 basis[k * n_light + l] = (sign * u[(l, col)]) as f32;
             }
         }
-        Basis { rank, n_light, basis }
+        Basis {
+            rank,
+            n_light,
+            basis,
+        }
     }
 
     /// Coefficients `[k][row]` of `mat` (`[light][row]`): the projection onto the basis.
@@ -346,7 +418,12 @@ impl Basis {
             .into_par_iter()
             .map(|c| {
                 let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(len));
-                let a = MatRef::from_row_major_slice_with_stride(&mat[start..], self.n_light, end - start, len);
+                let a = MatRef::from_row_major_slice_with_stride(
+                    &mat[start..],
+                    self.n_light,
+                    end - start,
+                    len,
+                );
                 let mut out = vec![0.0f32; self.rank * (end - start)];
                 let dst = MatMut::from_row_major_slice_mut(&mut out, self.rank, end - start);
                 faer::linalg::matmul::matmul(dst, Accum::Replace, v, a, 1.0, Par::Seq);
@@ -357,7 +434,8 @@ impl Basis {
         for (c, block) in blocks.iter().enumerate() {
             let (start, width) = (c * CHUNK, block.len() / self.rank);
             for k in 0..self.rank {
-                coef[k * len + start..k * len + start + width].copy_from_slice(&block[k * width..(k + 1) * width]);
+                coef[k * len + start..k * len + start + width]
+                    .copy_from_slice(&block[k * width..(k + 1) * width]);
             }
         }
         coef
@@ -367,9 +445,18 @@ impl Basis {
     /// norm that weights row `r` by `row_weight[r]`.
     pub fn truncation_error(mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
         let len = row_weight.len();
-        let norm = |m: &[f32]| -> f64 { m.iter().enumerate().map(|(i, &x)| row_weight[i % len] as f64 * (x as f64) * (x as f64)).sum() };
+        let norm = |m: &[f32]| -> f64 {
+            m.iter()
+                .enumerate()
+                .map(|(i, &x)| row_weight[i % len] as f64 * (x as f64) * (x as f64))
+                .sum()
+        };
         let (a, c) = (norm(mat), norm(coef));
-        if a <= 0.0 { 0.0 } else { ((a - c).max(0.0) / a).sqrt() }
+        if a <= 0.0 {
+            0.0
+        } else {
+            ((a - c).max(0.0) / a).sqrt()
+        }
     }
 }
 
@@ -395,7 +482,12 @@ fn reflection_matrix(phong: &Phong, grid: &DirGrid) -> Vec<f32> {
         let weight = crate::grid::projected_solid_angle(grid, w) / (m * m) as f32;
         for a in 0..m {
             for b in 0..m {
-                let l = crate::grid::sample_in_bin(grid, w, (a as f32 + 0.5) / m as f32, (b as f32 + 0.5) / m as f32);
+                let l = crate::grid::sample_in_bin(
+                    grid,
+                    w,
+                    (a as f32 + 0.5) / m as f32,
+                    (b as f32 + 0.5) / m as f32,
+                );
                 // Samples are uniform in projected solid angle: the cosine is in the weight.
                 for (v, out) in row.iter_mut().enumerate() {
                     *out += weight * phong.eval(Vec3::Z, l, views[v]);
@@ -412,10 +504,19 @@ fn reflection_matrix(phong: &Phong, grid: &DirGrid) -> Vec<f32> {
 fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bool) -> Vec<f32> {
     let n_dir = rows.n_dir;
     let grid = scene.dir_grid;
-    let proj: Vec<f32> = (0..n_dir).map(|d| crate::grid::projected_solid_angle(&grid, d)).collect();
-    let reflection: Option<Vec<Vec<f32>>> =
-        reflect.then(|| scene.optics.iter().map(|o| reflection_matrix(&o.phong, &grid)).collect());
-    let tasks: Vec<(usize, usize)> = (0..scene.surfaces.len()).flat_map(|y| (0..3).map(move |c| (y, c))).collect();
+    let proj: Vec<f32> = (0..n_dir)
+        .map(|d| crate::grid::projected_solid_angle(&grid, d))
+        .collect();
+    let reflection: Option<Vec<Vec<f32>>> = reflect.then(|| {
+        scene
+            .optics
+            .iter()
+            .map(|o| reflection_matrix(&o.phong, &grid))
+            .collect()
+    });
+    let tasks: Vec<(usize, usize)> = (0..scene.surfaces.len())
+        .flat_map(|y| (0..3).map(move |c| (y, c)))
+        .collect();
     let results: Vec<Vec<f32>> = tasks
         .par_iter()
         .map(|&(y, c)| {
@@ -433,7 +534,8 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
                         let v = incoming[k * rows.len + rows.at(y, cell, w) + c];
                         let cos = grid.direction(w)[2];
                         raw[(k * cells + cell) * n_dir + w] = v;
-                        x[(k * cells + cell) * n_dir + w] = v * proj[w] * s.areas[cell] * (1.0 - rho_at(&optics.rho_s, cos));
+                        x[(k * cells + cell) * n_dir + w] =
+                            v * proj[w] * s.areas[cell] * (1.0 - rho_at(&optics.rho_s, cos));
                     }
                 }
             }
@@ -453,7 +555,8 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
                 faer::linalg::matmul::matmul(dst, Accum::Replace, xm, fm, 1.0, Par::Seq);
                 for k in 0..rank {
                     for cell in 0..cells {
-                        let pv = ((cell / s.n_v + du) % s.n_u) * s.n_v + (cell % s.n_v + dv) % s.n_v;
+                        let pv =
+                            ((cell / s.n_v + du) % s.n_u) * s.n_v + (cell % s.n_v + dv) % s.n_v;
                         let from = (k * cells + cell) * n_dir;
                         let to = (k * cells + pv) * n_dir;
                         for v in 0..n_dir {
@@ -479,7 +582,8 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
         for k in 0..rank {
             for cell in 0..cells {
                 for v in 0..n_dir {
-                    outgoing[k * rows.len + rows.at(y, cell, v) + c] = out[(k * cells + cell) * n_dir + v];
+                    outgoing[k * rows.len + rows.at(y, cell, v) + c] =
+                        out[(k * cells + cell) * n_dir + v];
                 }
             }
         }
@@ -489,7 +593,14 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
 
 /// L3 coefficients `[k][row]` from the coefficients of the first arriving light: each bounce
 /// gathers, and what leaves the yarns after bounce `b` arrives at bounce `b + 1`.
-pub fn between_yarns(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], rank: usize, arriving: Vec<f32>, mode: Bounces) -> Vec<f32> {
+pub fn between_yarns(
+    scene: &Scene,
+    rows: &Rows,
+    sights: &[Vec<Option<Sight>>],
+    rank: usize,
+    arriving: Vec<f32>,
+    mode: Bounces,
+) -> Vec<f32> {
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
     for b in 0..mode.bounces.max(1) {
@@ -502,17 +613,20 @@ pub fn between_yarns(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], 
         }
         // Light leaving after this bounce, seen from every (cell, direction).
         let mut next = vec![0.0f32; rank * rows.len];
-        next.par_chunks_mut(rows.len).enumerate().for_each(|(k, row)| {
-            let src = &out[k * rows.len..(k + 1) * rows.len];
-            for (y, per_yarn) in sights.iter().enumerate() {
-                for (i, sight) in per_yarn.iter().enumerate() {
-                    if let Some(sight) = sight {
-                        let v = at_sight(scene, rows, src, sight);
-                        row[rows.offsets[y] + i * 3..rows.offsets[y] + i * 3 + 3].copy_from_slice(&v);
+        next.par_chunks_mut(rows.len)
+            .enumerate()
+            .for_each(|(k, row)| {
+                let src = &out[k * rows.len..(k + 1) * rows.len];
+                for (y, per_yarn) in sights.iter().enumerate() {
+                    for (i, sight) in per_yarn.iter().enumerate() {
+                        if let Some(sight) = sight {
+                            let v = at_sight(scene, rows, src, sight);
+                            row[rows.offsets[y] + i * 3..rows.offsets[y] + i * 3 + 3]
+                                .copy_from_slice(&v);
+                        }
                     }
                 }
-            }
-        });
+            });
         incoming = next;
     }
     total

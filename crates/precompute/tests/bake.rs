@@ -12,7 +12,9 @@ fn weave(extra: &str) -> ResolvedWeave {
     let text = format!(
         "[weave]\npreset = \"plain\"\n[[yarn]]\nradius = 0.25\n{extra}\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 600\n"
     );
-    WeaveSpec::from_toml_str(&text, Path::new("test.toml")).unwrap().resolve()
+    WeaveSpec::from_toml_str(&text, Path::new("test.toml"))
+        .unwrap()
+        .resolve()
 }
 
 /// The same table bytes for one thread and for two.
@@ -20,7 +22,10 @@ fn weave(extra: &str) -> ResolvedWeave {
 fn byte_identical_across_thread_counts() {
     let w = weave("albedo = [0.7, 0.5, 0.3]");
     let run = |threads| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| to_bytes(&bake(&w, &BakeOptions::default(), &Silent).unwrap()).unwrap())
     };
     let (a, b) = (run(1), run(2));
@@ -37,7 +42,8 @@ fn albedos(brdf: &[f32], grid: DirGrid) -> Vec<[f64; 3]> {
             let mut out = [0.0f64; 3];
             for v in 0..n {
                 for c in 0..3 {
-                    out[c] += brdf[(l * n + v) * 3 + c] as f64 * projected_solid_angle(&grid, v) as f64;
+                    out[c] +=
+                        brdf[(l * n + v) * 3 + c] as f64 * projected_solid_angle(&grid, v) as f64;
                 }
             }
             out.map(|x| x / cos_l)

@@ -2,7 +2,9 @@
 //! determinism.
 
 use cloth_formats::DirGrid;
-use cloth_precompute::{Medium, Phase, ScatterSettings, ScatterTable, projected_solid_angle, sample_in_bin};
+use cloth_precompute::{
+    Medium, Phase, ScatterSettings, ScatterTable, projected_solid_angle, sample_in_bin,
+};
 
 const GRID: DirGrid = DirGrid::new(6, 12);
 
@@ -38,11 +40,17 @@ fn albedo_one_loses_nothing() {
             assert!((exit - 1.0).abs() < 0.01, "g={g} inc {inc}: exit {exit}");
             let stored = f.stored_flux(inc)[0] + f.lost_fraction[inc][0];
             let scattered = f.exit_fraction[inc][0];
-            assert!((stored - scattered).abs() < 1e-3, "inc {inc}: stored {stored} vs scattered {scattered}");
+            assert!(
+                (stored - scattered).abs() < 1e-3,
+                "inc {inc}: stored {stored} vs scattered {scattered}"
+            );
             // Channel 1 has albedo 0.5, channel 2 albedo 0: less comes out, and nothing
             // scattered at all.
             assert!(f.exit_fraction[inc][1] < scattered);
-            assert_eq!(f.exit_fraction[inc][2], 0.0, "albedo 0 scatters nothing out");
+            assert_eq!(
+                f.exit_fraction[inc][2], 0.0,
+                "albedo 0 scatters nothing out"
+            );
         }
     }
 }
@@ -55,7 +63,8 @@ fn unscattered(m: &Medium, s: &ScatterSettings, inc: usize) -> f64 {
     for i in 0..n {
         for j in 0..n {
             let psi = std::f32::consts::TAU / s.n_u as f32 * ((i as f32 + 0.5) / n as f32 - 0.5);
-            let local = sample_in_bin(&GRID, 
+            let local = sample_in_bin(
+                &GRID,
                 inc,
                 (j as f32 + 0.5) / n as f32,
                 ((i * 7 + j * 3) % n) as f32 / n as f32,
