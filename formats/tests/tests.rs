@@ -1,5 +1,5 @@
 //! Integration tests of this crate.
 
+mod ctab;
 mod weave;
 mod wif;
-mod ctab;

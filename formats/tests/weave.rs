@@ -162,7 +162,16 @@ fn wif_weave_uses_repeat_or_window_and_colours() {
     // The window's colours: warp 1..4, weft 5, 1, 2, 3 of the table: five types, first seen
     // first (colour 1 = 55,117,178).
     let names: Vec<_> = r.yarn_types.iter().map(|y| y.name.as_str()).collect();
-    assert_eq!(names, ["silk-3775b2", "silk-7d3c57", "silk-3d674a", "silk-c79d4b", "silk-000000"]);
+    assert_eq!(
+        names,
+        [
+            "silk-3775b2",
+            "silk-7d3c57",
+            "silk-3d674a",
+            "silk-c79d4b",
+            "silk-000000"
+        ]
+    );
 }
 
 #[test]
