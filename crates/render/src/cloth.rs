@@ -74,9 +74,9 @@ impl Cloth {
     /// Opens `path` and rebuilds its micro-geometry; `tiles` cells per UV unit, the weave
     /// turned by `rotation_deg` on the surface.
     pub fn open(path: &Path, tiles: [f32; 2], rotation_deg: f32) -> Result<Cloth, RenderError> {
-        let table = MappedCtab::open(path).map_err(|source| RenderError::Table {
+        let table = MappedCtab::open(path).map_err(|error| RenderError::Table {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         Cloth::from_table(path, table, tiles, rotation_deg)
     }

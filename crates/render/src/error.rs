@@ -1,5 +1,6 @@
 //! Every way a scene is rejected before anything is drawn, and every way writing an image
-//! fails.
+//! fails. Causes are part of the message (not a `source` chain) so that `{:#}` prints each
+//! once; [`strip_path`] drops a cause's own leading `path: `.
 
 use std::path::PathBuf;
 
@@ -14,35 +15,31 @@ pub enum RenderError {
     #[error(transparent)]
     Weave(#[from] cloth_formats::WeaveError),
     /// A table that does not exist, cannot be mapped or fails validation.
-    #[error("{}: unreadable table: {source}", path.display())]
+    #[error("{}: unreadable table: {}", path.display(), strip_path(path, error))]
     Table {
         path: PathBuf,
-        #[source]
-        source: cloth_formats::CtabError,
+        error: cloth_formats::CtabError,
     },
     /// Baking a missing or stale table was refused.
-    #[error("{}: cannot bake: {source}", path.display())]
+    #[error("{}: cannot bake: {error}", path.display())]
     Bake {
         path: PathBuf,
-        #[source]
-        source: cloth_precompute::BakeError,
+        error: cloth_precompute::BakeError,
     },
     /// The freshly baked table could not be written beside its weave.
-    #[error("{}: cannot write the baked table: {source}", path.display())]
+    #[error("{}: cannot write the baked table: {}", path.display(), strip_path(path, error))]
     WriteTable {
         path: PathBuf,
-        #[source]
-        source: cloth_formats::CtabError,
+        error: cloth_formats::CtabError,
     },
     /// A table whose micro-geometry cannot be rebuilt or traced.
     #[error("{}: bad cell geometry: {message}", path.display())]
     CellGeometry { path: PathBuf, message: String },
     /// An OBJ file that cannot be read.
-    #[error("{}: cannot read mesh: {source}", path.display())]
+    #[error("{}: cannot read mesh: {error}", path.display())]
     MeshIo {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// An OBJ file that tobj rejects or whose contents are unusable.
     #[error("{}: bad mesh: {message}", path.display())]
@@ -66,13 +63,19 @@ pub enum RenderError {
 #[derive(Debug, thiserror::Error)]
 pub enum FilmError {
     /// Creating, writing or renaming the file failed.
-    #[error("{}: cannot write image: {source}", path.display())]
+    #[error("{}: cannot write image: {error}", path.display())]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The encoder failed.
     #[error("{}: cannot encode image: {message}", path.display())]
     Encode { path: PathBuf, message: String },
+}
+
+/// `error`'s message without a leading `path: ` (the messages here start with the path).
+pub fn strip_path(path: &std::path::Path, error: &dyn std::fmt::Display) -> String {
+    let msg = error.to_string();
+    let prefix = format!("{}: ", path.display());
+    msg.strip_prefix(&prefix).map(str::to_string).unwrap_or(msg)
 }

@@ -127,9 +127,9 @@ fn srgb(x: f32) -> f32 {
 
 /// Writes a temporary sibling, syncs it and renames it over `path` (creating the directory).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FilmError> {
-    let io = |source| FilmError::Io {
+    let io = |error| FilmError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     };
     let dir = path
         .parent()

@@ -33,7 +33,7 @@ mod table;
 
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
-pub use error::{FilmError, RenderError};
+pub use error::{FilmError, RenderError, strip_path};
 pub use film::{Film, LAYER_NAMES, write_atomic};
 pub use integrator::{Layers, radiance};
 pub use light::{Preetham, Sky, Sun, direction_from_angles, sun_at};

@@ -185,9 +185,9 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
         path: path.to_path_buf(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(|source| RenderError::MeshIo {
+    let bytes = std::fs::read(path).map_err(|error| RenderError::MeshIo {
         path: path.to_path_buf(),
-        source,
+        error,
     })?;
     let text = String::from_utf8_lossy(&bytes);
     let mut kept = String::with_capacity(text.len());

@@ -36,9 +36,9 @@ pub fn open_table(
 ) -> Result<(PathBuf, MappedCtab), RenderError> {
     match source {
         TableSource::Table(p) => {
-            let t = MappedCtab::open(p).map_err(|source| RenderError::Table {
+            let t = MappedCtab::open(p).map_err(|error| RenderError::Table {
                 path: p.clone(),
-                source,
+                error,
             })?;
             Ok((p.clone(), t))
         }
@@ -52,19 +52,19 @@ pub fn open_table(
                 return Ok((cached, t));
             }
             let contents = cloth_precompute::bake(&resolved, &BakeOptions::default(), progress)
-                .map_err(|source| RenderError::Bake {
+                .map_err(|error| RenderError::Bake {
                     path: w.clone(),
-                    source,
+                    error,
                 })?;
-            cloth_formats::write_atomic(&cached, &contents).map_err(|source| {
+            cloth_formats::write_atomic(&cached, &contents).map_err(|error| {
                 RenderError::WriteTable {
                     path: cached.clone(),
-                    source,
+                    error,
                 }
             })?;
-            let t = MappedCtab::open(&cached).map_err(|source| RenderError::Table {
+            let t = MappedCtab::open(&cached).map_err(|error| RenderError::Table {
                 path: cached.clone(),
-                source,
+                error,
             })?;
             Ok((cached, t))
         }
