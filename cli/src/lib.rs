@@ -5,6 +5,8 @@ use std::process::ExitCode;
 
 /// `clothbake WEAVE.toml`.
 pub mod bake;
+/// `clothbake brdf`.
+pub mod brdf;
 pub mod draft;
 
 pub mod export_obj;

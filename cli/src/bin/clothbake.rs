@@ -43,6 +43,28 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The cloth's cell-averaged reflectance for a parallel light seen by an orthographic
+    /// camera: the mean over the cell of what the renderer computes (gaps add nothing).
+    Brdf {
+        /// The table file.
+        file: PathBuf,
+        /// Direction towards the light, THETA,PHI in degrees (cell frame: theta from the
+        /// cloth normal, phi from the weft direction).
+        #[arg(long, allow_hyphen_values = true)]
+        light: String,
+        /// Direction towards the viewer, THETA,PHI in degrees.
+        #[arg(long, allow_hyphen_values = true)]
+        view: String,
+        /// Print one JSON object: {"rgb": [r, g, b], "l1", "l2", "l3", ...}.
+        #[arg(long)]
+        json: bool,
+        /// Also write the table's whole averaged BRDF on its grids as CSV.
+        #[arg(long, value_name = "OUT.csv")]
+        grid: Option<PathBuf>,
+        /// Stratified view rays per side of the cell (rays^2 in all).
+        #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
+        rays: u32,
+    },
     /// Show what a weaver's WIF draft reduces to: sizes, repeat, drawdown.
     Draft {
         /// The .wif file.
@@ -60,6 +82,14 @@ fn main() -> ExitCode {
             cloth_cli::inspect::run(&file, json, &mut std::io::stdout().lock())
         }
         Some(Command::Draft { file, json }) => cloth_cli::draft::run(&file, json),
+        Some(Command::Brdf {
+            file,
+            light,
+            view,
+            json,
+            grid,
+            rays,
+        }) => cloth_cli::brdf::run(&file, &light, &view, json, grid.as_deref(), rays as usize),
         Some(Command::ExportObj {
             weave,
             output,

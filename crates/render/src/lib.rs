@@ -20,6 +20,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+mod average;
 mod camera;
 mod cloth;
 mod error;
@@ -31,6 +32,7 @@ mod render;
 mod scene;
 mod table;
 
+pub use average::cell_average;
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use error::{FilmError, RenderError, strip_path};

@@ -2,6 +2,8 @@
 
 mod support;
 
+/// The cell-averaged reflectance against the table's BRDF section.
+mod average;
 /// Bad scenes: the right error, naming the file.
 mod errors;
 /// Layers in the EXR, the close-up's yarn structure, thread-count independence.

@@ -1,0 +1,55 @@
+use cloth_render::{Cloth, cell_average};
+use glam::Vec3;
+
+use crate::support::table;
+
+fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
+    let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
+    Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+}
+
+/// Two code paths agree: the renderer's shading averaged over the cell (exact yarn shadow,
+/// quantised tables) and the table's own cell-averaged BRDF section (mask-interpolated
+/// shadow, unquantised coefficients, 256 rays per view), at bin centres of the grids.
+/// Stated tolerance: 12%. The table's BRDF interpolates the yarn shadow between mask cells
+/// (a 4 x 2 grid per crossing on this tiny table) where the renderer traces it; at 75 degree
+/// light that alone made 11%.
+#[test]
+fn cell_average_matches_the_tables_brdf_section() {
+    let cloth = Cloth::open(table(), [1.0, 1.0], 0.0).unwrap();
+    let t = cloth.table();
+    let (lg, vg) = (t.light_grid(), t.view_grid());
+    for (l, v) in [(0, 0), (lg.len() / 2, vg.len() / 3), (lg.len() - 1, 2)] {
+        let ((tl, pl), (tv, pv)) = (lg.centre(l), vg.centre(v));
+        let avg = cell_average(
+            &cloth,
+            dir(tl.to_degrees(), pl.to_degrees()),
+            dir(tv.to_degrees(), pv.to_degrees()),
+            48,
+            3,
+        );
+        let rgb = avg.l1 + avg.l2 + avg.l3;
+        let table_value = Vec3::from(t.brdf(tl, pl, tv, pv));
+        for c in 0..3 {
+            let (a, b) = (rgb[c], table_value[c]);
+            assert!(
+                a > 0.0 && (a - b).abs() <= 0.12 * b,
+                "bins ({l}, {v}) colour {c}: average {a} vs table {b}"
+            );
+        }
+    }
+}
+
+/// The same average for one thread and two.
+#[test]
+fn cell_average_is_deterministic() {
+    let cloth = Cloth::open(table(), [1.0, 1.0], 0.0).unwrap();
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| cell_average(&cloth, dir(30.0, 10.0), dir(20.0, 200.0), 32, 9))
+    };
+    assert_eq!(run(1), run(2));
+}
