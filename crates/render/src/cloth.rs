@@ -171,6 +171,16 @@ impl Cloth {
         self.cell.period
     }
 
+    /// The cell's micro-geometry as rebuilt from the table (for the reference path tracer).
+    pub fn cell(&self) -> &Cell {
+        &self.cell
+    }
+
+    /// The tracer of the cell's infinite tiling, cut at the table's neighbour radius.
+    pub fn tracer(&self) -> &PeriodicTracer {
+        &self.tracer
+    }
+
     /// The cloth frame and cell point of a mesh point with texture coordinates `uv`, mesh
     /// frame `mesh` (`x = dP/ds`) and UV orientation `sign`, seen from `wo` (world, towards
     /// the viewer). Seen from behind, the frame is turned over (the back shows the front's

@@ -12,3 +12,5 @@ mod film;
 mod flat;
 /// The real meshes of testdata/meshes.
 mod meshes;
+/// The brute-force reference path tracer, and the baked model measured against it.
+mod reference;

@@ -1,0 +1,193 @@
+//! Baked cell-averaged BRDF against the brute-force reference (docs/VALIDATION.md).
+//!
+//! For each weave file, each albedo and each (light, view) pair: the reference path tracer's
+//! cell-averaged reflectance with its standard error, and the baked tables' cell average
+//! (`cell_average`) for the paper's model (bounces 1, no indirect reflection), with indirect
+//! reflection, and with bounces 2 and 3 (indirect reflection on). Prints a Markdown table and
+//! writes a CSV.
+//!
+//! ```text
+//! cargo run --release -p cloth-render --example validate -- \
+//!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] WEAVE.toml...
+//! ```
+//!
+//! Tables are cached in `DIR` (default `target/validation`) by weave, albedo, variant and grid.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use cloth_formats::{ResolvedWeave, WeaveSpec};
+use cloth_render::{Cloth, Reference, cell_average};
+use glam::Vec3;
+
+/// (theta_l, phi_l, theta_v, phi_v) in degrees, cell frame.
+const PAIRS: [(f32, f32, f32, f32); 14] = [
+    (0.0, 0.0, 0.0, 0.0),
+    (30.0, 0.0, 30.0, 180.0),
+    (30.0, 0.0, 30.0, 0.0),
+    (45.0, 0.0, 0.0, 0.0),
+    (0.0, 0.0, 45.0, 90.0),
+    (60.0, 0.0, 60.0, 180.0),
+    (60.0, 90.0, 60.0, 270.0),
+    (60.0, 0.0, 30.0, 90.0),
+    (30.0, 90.0, 60.0, 0.0),
+    (75.0, 0.0, 75.0, 180.0),
+    (75.0, 90.0, 30.0, 270.0),
+    (85.0, 0.0, 45.0, 180.0),
+    (45.0, 45.0, 85.0, 225.0),
+    (85.0, 0.0, 85.0, 180.0),
+];
+
+/// (label, bounces, indirect_reflection).
+const VARIANTS: [(&str, u32, bool); 4] = [
+    ("paper", 1, false),
+    ("+refl", 1, true),
+    ("b2", 2, true),
+    ("b3", 3, true),
+];
+
+fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
+    let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
+    Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
+}
+
+struct Args {
+    grid: String,
+    paths: u64,
+    albedos: Vec<f32>,
+    out: PathBuf,
+    weaves: Vec<PathBuf>,
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        grid: "small".into(),
+        paths: 200_000,
+        albedos: vec![0.3, 0.7, 0.95],
+        out: PathBuf::from("target/validation"),
+        weaves: Vec::new(),
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(s) = it.next() {
+        let mut val = || it.next().ok_or(format!("{s} needs a value"));
+        match s.as_str() {
+            "--grid" => a.grid = val()?,
+            "--paths" => a.paths = val()?.parse().map_err(|e| format!("--paths: {e}"))?,
+            "--albedo" => {
+                a.albedos = val()?
+                    .split(',')
+                    .map(|x| x.parse().map_err(|e| format!("--albedo: {e}")))
+                    .collect::<Result<_, _>>()?
+            }
+            "--out" => a.out = PathBuf::from(val()?),
+            _ => a.weaves.push(PathBuf::from(s)),
+        }
+    }
+    if a.weaves.is_empty() {
+        a.weaves.push(PathBuf::from("testdata/weaves/plain.toml"));
+    }
+    Ok(a)
+}
+
+fn configure(w: &mut ResolvedWeave, grid: &str, albedo: f32, bounces: u32, refl: bool) {
+    for y in &mut w.yarn_types {
+        y.albedo = [albedo; 3];
+    }
+    let b = &mut w.bake;
+    if grid == "small" {
+        b.theta_bins = 3;
+        b.phi_bins = 8;
+        b.u_cells = 8;
+        b.v_cells_per_crossing = 4;
+        b.photons = 2000;
+    }
+    b.bounces = bounces;
+    b.indirect_reflection = refl;
+}
+
+fn baked(path: &Path, w: &ResolvedWeave) -> Result<Cloth, Box<dyn std::error::Error>> {
+    if !path.exists() {
+        let t = Instant::now();
+        let contents = cloth_precompute::bake(
+            w,
+            &cloth_precompute::BakeOptions::default(),
+            &cloth_precompute::Silent,
+        )?;
+        cloth_formats::write_atomic(path, &contents)?;
+        eprintln!(
+            "baked {} in {:.1} s",
+            path.display(),
+            t.elapsed().as_secs_f64()
+        );
+    }
+    Ok(Cloth::open(path, [1.0, 1.0], 0.0)?)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = parse()?;
+    std::fs::create_dir_all(&args.out)?;
+    let csv_path = args.out.join(format!("validation_{}.csv", args.grid));
+    let mut csv = std::fs::File::create(&csv_path)?;
+    writeln!(
+        csv,
+        "weave,albedo,theta_l,phi_l,theta_v,phi_v,reference,ref_std_err,paper,refl,b2,b3"
+    )?;
+    println!(
+        "| weave | albedo | light (θ, φ) | view (θ, φ) | reference | ref. s.e. | paper | +refl | b2 | b3 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for weave in &args.weaves {
+        let text = std::fs::read_to_string(weave)?;
+        let spec = WeaveSpec::from_toml_str(&text, weave)?;
+        let name = weave
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        for &albedo in &args.albedos {
+            let mut cloths = Vec::new();
+            for (label, bounces, refl) in VARIANTS {
+                let mut w = spec.resolve();
+                configure(&mut w, &args.grid, albedo, bounces, refl);
+                let file = args.out.join(format!(
+                    "{name}_a{albedo}_{}_{}.ctab",
+                    label.trim_start_matches('+'),
+                    args.grid
+                ));
+                cloths.push(baked(&file, &w)?);
+            }
+            let reference = Reference::from_cloth(&cloths[0]);
+            for (i, &(tl, pl, tv, pv)) in PAIRS.iter().enumerate() {
+                let (l, v) = (dir(tl, pl), dir(tv, pv));
+                let t = Instant::now();
+                let r = reference.brdf(l, v, args.paths, 1000 + i as u64);
+                let secs = t.elapsed().as_secs_f64();
+                let (m, se) = (r.mean[0], r.std_err[0]);
+                let b: Vec<f64> = cloths
+                    .iter()
+                    .map(|c| {
+                        let a = cell_average(c, l, v, 64, 7);
+                        (a.l1 + a.l2 + a.l3).x as f64
+                    })
+                    .collect();
+                let rel = |x: f64| format!("{:+.1}%", 100.0 * (x - m) / m);
+                println!(
+                    "| {name} | {albedo} | ({tl}, {pl}) | ({tv}, {pv}) | {m:.4} | {:.1}% | {} | {} | {} | {} |",
+                    100.0 * se / m,
+                    rel(b[0]),
+                    rel(b[1]),
+                    rel(b[2]),
+                    rel(b[3])
+                );
+                writeln!(
+                    csv,
+                    "{name},{albedo},{tl},{pl},{tv},{pv},{m},{se},{},{},{},{}",
+                    b[0], b[1], b[2], b[3]
+                )?;
+                eprintln!("  reference {secs:.1} s");
+            }
+        }
+    }
+    eprintln!("wrote {}", csv_path.display());
+    Ok(())
+}
