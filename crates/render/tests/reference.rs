@@ -220,7 +220,8 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 
 /// Issue 7: three bounces within 3% of the reference at albedo 0.95.
 #[test]
-#[ignore = "measured (small grid 3x8): see docs/VALIDATION.md"]
+#[ignore = "measured (small grid 3x8): baked +134% of the reference at the first pair \
+            (s.e. 0.7%); the baked L2 is too bright, see docs/VALIDATION.md"]
 fn three_bounces_within_3_percent_at_albedo_0_95() {
     for (i, (rel, se)) in agreement(0.95, 3, true, &pairs()).into_iter().enumerate() {
         assert!(
