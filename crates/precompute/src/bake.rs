@@ -458,3 +458,94 @@ fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use cloth_formats::WeaveSpec;
+
+    use super::*;
+
+    /// L3's source, the light arriving at a surface cell from a grid direction, is exactly
+    /// zero where that direction sees no yarn (open sky above the cloth, or the gap below),
+    /// and real where it sees one.
+    #[test]
+    fn no_light_arrives_where_no_yarn_is_seen() {
+        let text = "[weave]\npreset = \"plain\"\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\nphotons = 300\n";
+        let weave = WeaveSpec::from_toml_str(text, Path::new("t.toml"))
+            .unwrap()
+            .resolve();
+        let (cell, tracer) = geometry(&weave).unwrap();
+        let grid = grid_of(&weave);
+        let surfaces = surface_grids(&cell, 4, 2, weave.n_ends, weave.n_picks);
+        let t = &weave.yarn_types[0];
+        let medium = Medium {
+            radius: t.radius,
+            tau: t.tau,
+            albedo: t.albedo,
+            phase: Phase { g: t.g },
+        };
+        let settings = ScatterSettings {
+            n_u: 4,
+            dv: surfaces[0].dv(),
+            half_v: 4,
+            photons: 300,
+            splits: 4,
+            seed: 1,
+        };
+        let f = ScatterTable::compute(&medium, grid, &settings);
+        let folded: Vec<FoldedScatter> =
+            surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
+        let phong = Phong {
+            kd: t.kd,
+            ks: t.ks,
+            exponent: t.exponent,
+        };
+        let optics = vec![SurfaceOptics {
+            phong,
+            rho_s: phong.albedo_table(16),
+        }];
+        let lights: Vec<Vec3> = (0..grid.len())
+            .map(|l| Vec3::from(grid.direction(l)))
+            .collect();
+        let masks = ShadowMasks::compute(&tracer, &surfaces, &lights, &[t.radius], &[t.tau]);
+        let scene = Scene {
+            cell: &cell,
+            tracer: &tracer,
+            surfaces: &surfaces,
+            folded: folded.iter().collect(),
+            optics: &optics,
+            masks: &masks,
+            light_grid: grid,
+            dir_grid: grid,
+            radii: &[t.radius],
+        };
+        let rows = Rows::new(&surfaces, grid.len());
+        let l2 = transport::in_yarn(&scene, &rows);
+        let sights = transport::trace_sights(&scene);
+        let arriving = transport::arriving(&scene, &rows, &sights, &l2);
+        let (mut blind, mut seen_lit) = (0, 0);
+        for (y, per_yarn) in sights.iter().enumerate() {
+            for (i, sight) in per_yarn.iter().enumerate() {
+                let at = rows.offsets[y] + i * 3;
+                let total: f32 = (0..grid.len()).map(|l| arriving[l * rows.len + at]).sum();
+                match sight {
+                    None => {
+                        blind += 1;
+                        assert_eq!(
+                            total, 0.0,
+                            "yarn {y} row {i} sees nothing yet receives {total}"
+                        );
+                    }
+                    Some(_) if total > 0.0 => seen_lit += 1,
+                    Some(_) => {}
+                }
+            }
+        }
+        assert!(
+            blind > 0 && seen_lit > 0,
+            "{blind} blind and {seen_lit} lit rows: the test saw nothing"
+        );
+    }
+}
