@@ -109,6 +109,10 @@ fn example_files_load() {
     let mut n = 0;
     for e in std::fs::read_dir(weaves_dir()).unwrap() {
         let p = e.unwrap().path();
+        // The directory also holds tables the renderer bakes and caches beside their weave.
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
         let spec = WeaveSpec::load(&p).unwrap_or_else(|e| panic!("{e}"));
         let r = spec.resolve();
         assert_eq!(r.matrix.len(), r.n_picks);

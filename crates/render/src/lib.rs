@@ -28,8 +28,8 @@ mod film;
 mod integrator;
 mod light;
 mod mesh;
-mod render;
 mod reference;
+mod render;
 mod scene;
 mod table;
 
@@ -41,10 +41,10 @@ pub use film::{Film, LAYER_NAMES, write_atomic};
 pub use integrator::{Layers, radiance};
 pub use light::{Preetham, Sky, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
-pub use render::render;
 pub use reference::{
     Reference, ReferenceBalance, ReferenceEstimate, ReferenceOptics, reference_brdf,
     reference_white_furnace,
 };
+pub use render::render;
 pub use scene::{Lighting, Material, Scene};
 pub use table::{cached_table_path, needs_bake, open_table};
