@@ -19,7 +19,7 @@ pub use contents::{
     Yarn, YarnDirection, YarnOptics,
 };
 pub use error::CtabError;
-pub use grid::DirGrid;
+pub use grid::{DirGrid, wrap_lerp};
 pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
 pub use quantize::{
     Codes, Encoding, QuantizedArray, ValueError, column_scales, dequantize, quantize,

@@ -14,7 +14,7 @@ pub use ctab::{
     Figures, LowRankTable, MappedCtab, Meta, QuantizedArray, SectionId, SectionInfo, SectionKind,
     SurfaceGrid, Table, TableFigures, TablePart, ValueError, Yarn, YarnDirection, YarnOptics,
     YarnTypeView, YarnView, column_scales, dequantize, quantize, quantize_with, reseal_checksums,
-    to_bytes, value_error, write_atomic,
+    to_bytes, value_error, wrap_lerp, write_atomic,
 };
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, SceneError, SceneSpec, ShapeSpec,

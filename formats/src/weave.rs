@@ -240,6 +240,28 @@ impl<'a> Builder<'a> {
         self.at(s.span().start)
     }
 
+    /// One of a fixed set of words, or `default` when absent.
+    fn word<T: Copy>(
+        &self,
+        v: &Option<Spanned<String>>,
+        key: &'static str,
+        choices: &[(&str, T)],
+        expected: &'static str,
+        default: T,
+    ) -> Result<T, WeaveError> {
+        let Some(s) = v else { return Ok(default) };
+        choices
+            .iter()
+            .find(|(w, _)| w == s.get_ref())
+            .map(|&(_, t)| t)
+            .ok_or_else(|| WeaveError::UnknownWord {
+                at: self.at_span(s),
+                key,
+                value: s.get_ref().clone(),
+                expected,
+            })
+    }
+
     fn out_of_range<T>(&self, s: &Spanned<T>, what: &str, expected: &str) -> WeaveError
     where
         T: std::fmt::Display,
@@ -346,21 +368,16 @@ impl<'a> Builder<'a> {
             |x| (0.0..=1.0).contains(&x),
             0.5,
         )? as f32;
-        let layers = match &cell.layers {
-            None => Layers::Interlaced,
-            Some(s) => match s.get_ref().as_str() {
-                "interlaced" => Layers::Interlaced,
-                "two-flat" => Layers::TwoFlat,
-                other => {
-                    return Err(WeaveError::UnknownWord {
-                        at: self.at_span(s),
-                        key: "layers",
-                        value: other.to_string(),
-                        expected: "\"interlaced\" or \"two-flat\"",
-                    });
-                }
-            },
-        };
+        let layers = self.word(
+            &cell.layers,
+            "layers",
+            &[
+                ("interlaced", Layers::Interlaced),
+                ("two-flat", Layers::TwoFlat),
+            ],
+            "\"interlaced\" or \"two-flat\"",
+            Layers::Interlaced,
+        )?;
 
         // Yarn types.
         let yarn_default = vec![Spanned::new(0..0, YarnToml::default())];
@@ -657,21 +674,13 @@ impl<'a> Builder<'a> {
             "twill" => {
                 let over = self.int(&wt.over, "twill over", 1, 64, 2)? as usize;
                 let under = self.int(&wt.under, "twill under", 1, 64, 1)? as usize;
-                let z = match &wt.direction {
-                    None => true,
-                    Some(d) => match d.get_ref().to_ascii_lowercase().as_str() {
-                        "z" => true,
-                        "s" => false,
-                        _ => {
-                            return Err(WeaveError::UnknownWord {
-                                at: self.at_span(d),
-                                key: "direction",
-                                value: d.get_ref().clone(),
-                                expected: "\"z\" or \"s\"",
-                            });
-                        }
-                    },
-                };
+                let z = self.word(
+                    &wt.direction,
+                    "direction",
+                    &[("z", true), ("Z", true), ("s", false), ("S", false)],
+                    "\"z\" or \"s\"",
+                    true,
+                )?;
                 preset::twill(over, under, z)
             }
             "satin" => {
@@ -688,21 +697,13 @@ impl<'a> Builder<'a> {
                         &format!("coprime with shafts = {n} (else some ends never interlace)"),
                     ));
                 }
-                let warp_face = match &wt.face {
-                    None => false,
-                    Some(f) => match f.get_ref().as_str() {
-                        "weft" => false,
-                        "warp" => true,
-                        _ => {
-                            return Err(WeaveError::UnknownWord {
-                                at: self.at_span(f),
-                                key: "face",
-                                value: f.get_ref().clone(),
-                                expected: "\"weft\" or \"warp\"",
-                            });
-                        }
-                    },
-                };
+                let warp_face = self.word(
+                    &wt.face,
+                    "face",
+                    &[("weft", false), ("warp", true)],
+                    "\"weft\" or \"warp\"",
+                    false,
+                )?;
                 preset::satin(n, step, warp_face)
             }
             "basket" => preset::basket(self.int(&wt.size, "basket size", 1, 64, 2)? as usize),

@@ -1,5 +1,6 @@
 //! The surface grid of every yarn: the cells on which masks and tables are kept.
 
+use cloth_formats::wrap_lerp;
 use glam::Vec2;
 use rayon::prelude::*;
 use yarn_geometry::{Cell, SurfacePoint, YarnDir};
@@ -34,8 +35,13 @@ impl YarnSurface {
 
     /// Bilinear weights of the four cell centres around `uv` (both axes wrap).
     pub fn interp(&self, uv: Vec2) -> [(usize, f32); 4] {
-        let (u0, u1, fu) = wrap_lerp(uv.x, self.n_u);
-        let (v0, v1, fv) = wrap_lerp(uv.y / self.y_length, self.n_v);
+        // The table's own interpolation between cell centres, so bake and lookups agree.
+        let lerp = |t: f32, n: usize| {
+            let (i0, i1, f) = wrap_lerp(t, n as u32);
+            (i0 as usize, i1 as usize, f)
+        };
+        let (u0, u1, fu) = lerp(uv.x, self.n_u);
+        let (v0, v1, fv) = lerp(uv.y / self.y_length, self.n_v);
         [
             (u0 * self.n_v + v0, (1.0 - fu) * (1.0 - fv)),
             (u0 * self.n_v + v1, (1.0 - fu) * fv),
@@ -43,14 +49,6 @@ impl YarnSurface {
             (u1 * self.n_v + v1, fu * fv),
         ]
     }
-}
-
-/// Cells `i0, i1` around position `t` (in periods) on a periodic axis of `n` cells, and the
-/// weight of `i1`.
-fn wrap_lerp(t: f32, n: usize) -> (usize, usize, f32) {
-    let x = (t.rem_euclid(1.0) * n as f32 - 0.5).rem_euclid(n as f32);
-    let i0 = (x as usize).min(n - 1);
-    (i0, (i0 + 1) % n, (x - i0 as f32).clamp(0.0, 1.0))
 }
 
 /// The surface grids of all yarns of `cell`: `u_cells` around each yarn and

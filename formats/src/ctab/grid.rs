@@ -100,7 +100,7 @@ fn finite(x: f32) -> f32 {
 
 /// Linear interpolation between cell centres on a periodic axis of `n` cells where `t` is the
 /// position in periods: the two cells and the weight of the second.
-pub(crate) fn wrap_lerp(t: f32, n: u32) -> (u32, u32, f32) {
+pub fn wrap_lerp(t: f32, n: u32) -> (u32, u32, f32) {
     let n = n.max(1);
     let t = if t.is_finite() { t } else { 0.0 };
     let x = (t.rem_euclid(1.0) * n as f32 - 0.5).rem_euclid(n as f32);
