@@ -1,12 +1,16 @@
 //! `clothbake brdf FILE.ctab --light THETA,PHI --view THETA,PHI`: the cloth's cell-averaged
-//! reflectance, and `--grid OUT.csv` for the whole averaged BRDF on the table's grids.
+//! reflectance, `--grid OUT.csv` for the whole averaged BRDF on the table's grids, and
+//! `--reference` for the same reflectance by the brute-force path tracer.
 
 use std::io::Write;
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use cloth_render::{Cloth, cell_average};
+use cloth_render::{Cloth, Reference, cell_average};
 use glam::Vec3;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::UsageError;
 
@@ -68,6 +72,81 @@ pub fn run(
     }
     if let Some(out) = grid {
         write_grid(&cloth, out).with_context(|| format!("{}", out.display()))?;
+    }
+    Ok(())
+}
+
+/// How `--reference` runs: camera paths and the seed of their generators.
+#[derive(Clone, Copy, Debug)]
+pub struct ReferenceRun {
+    /// Camera paths (uniform random cell points).
+    pub paths: u64,
+    /// Seed: the same seed gives the same estimate, whatever the thread count.
+    pub seed: u64,
+}
+
+/// `--reference`: the same reflectance as [`run`] estimated by the brute-force path tracer
+/// of the table's micro-geometry and optics, with its standard error; a progress bar on
+/// stderr once it has run for a second.
+pub fn run_reference(
+    file: &Path,
+    light: &str,
+    view: &str,
+    json: bool,
+    how: ReferenceRun,
+) -> anyhow::Result<()> {
+    let (l, v) = (
+        parse_direction("--light", light)?,
+        parse_direction("--view", view)?,
+    );
+    if how.paths < 2 {
+        return Err(UsageError(format!(
+            "--paths {}: a standard error needs at least 2 paths",
+            how.paths
+        ))
+        .into());
+    }
+    let cloth = Cloth::open(file, [1.0, 1.0], 0.0)?;
+    let reference = Reference::from_cloth(&cloth);
+    let t0 = Instant::now();
+    let bar = ProgressBar::with_draw_target(Some(how.paths), ProgressDrawTarget::hidden());
+    bar.set_style(
+        ProgressStyle::with_template("reference paths [{bar:30}] {pos}/{len} {elapsed}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let shown = AtomicBool::new(false);
+    let r = reference.brdf_with_progress(l, v, how.paths, how.seed, &|done, _| {
+        if t0.elapsed() > Duration::from_secs(1) && !shown.swap(true, Ordering::Relaxed) {
+            bar.set_draw_target(ProgressDrawTarget::stderr());
+        }
+        bar.set_position(done);
+    });
+    bar.finish_and_clear();
+    if json {
+        let value = serde_json::json!({
+            "rgb": r.mean,
+            "stderr": r.std_err,
+            "paths": r.paths,
+            "seed": how.seed,
+            "light": light,
+            "view": view,
+            "reference": true,
+        });
+        println!("{value}");
+    } else {
+        println!(
+            "reference cell-averaged reflectance (radiance per unit irradiance), light {light}, view {view}:"
+        );
+        let [m, e] = [r.mean, r.std_err];
+        println!("  rgb {:.6} {:.6} {:.6}", m[0], m[1], m[2]);
+        println!("  standard error {:.6} {:.6} {:.6}", e[0], e[1], e[2]);
+        println!(
+            "  {} paths, seed {}, {:.2} s",
+            r.paths,
+            how.seed,
+            t0.elapsed().as_secs_f64()
+        );
     }
     Ok(())
 }

@@ -1,4 +1,6 @@
 //! Integration tests of this crate.
+mod brdf_reference;
 mod draft;
 mod export_obj;
 mod inspect;
+mod render;

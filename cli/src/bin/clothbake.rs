@@ -64,6 +64,17 @@ enum Command {
         /// Stratified view rays per side of the cell (rays^2 in all).
         #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
         rays: u32,
+        /// Estimate the reflectance by the brute-force reference path tracer of the cell's
+        /// micro-geometry (no tables), with its standard error ("stderr" in JSON).
+        #[arg(long, conflicts_with = "grid")]
+        reference: bool,
+        /// Camera paths of --reference.
+        #[arg(long, requires = "reference", default_value_t = 100_000,
+              value_parser = clap::value_parser!(u64).range(2..))]
+        paths: u64,
+        /// Seed of --reference (the same seed gives the same estimate).
+        #[arg(long, requires = "reference", default_value_t = 1)]
+        seed: u64,
     },
     /// Show what a weaver's WIF draft reduces to: sizes, repeat, drawdown.
     Draft {
@@ -89,7 +100,17 @@ fn main() -> ExitCode {
             json,
             grid,
             rays,
-        }) => cloth_cli::brdf::run(&file, &light, &view, json, grid.as_deref(), rays as usize),
+            reference,
+            paths,
+            seed,
+        }) => {
+            if reference {
+                let how = cloth_cli::brdf::ReferenceRun { paths, seed };
+                cloth_cli::brdf::run_reference(&file, &light, &view, json, how)
+            } else {
+                cloth_cli::brdf::run(&file, &light, &view, json, grid.as_deref(), rays as usize)
+            }
+        }
         Some(Command::ExportObj {
             weave,
             output,

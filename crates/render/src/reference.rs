@@ -9,6 +9,8 @@
 //! (the baked yarn shadow `G = exp(-tau L)` leaves out those entry weights: one of the
 //! approximations measured).
 
+use std::sync::atomic::{AtomicU64, Ordering};
+
 use bvh_tracing::{PeriodicHit, PeriodicTracer, spawn_origin};
 use cloth_precompute::{Phase, Phong, rho_at};
 use glam::{Vec2, Vec3};
@@ -93,6 +95,16 @@ pub struct ReferenceBalance {
     pub lost: ReferenceEstimate,
 }
 
+/// The light that [`Reference::radiance_at`] sees, in the cell frame.
+#[derive(Clone, Copy, Default)]
+pub struct ReferenceLight<'s> {
+    /// The sun: direction towards it (unit) and its irradiance on a plane facing it, times
+    /// whatever blocks it at the scene's scale (the cell's own yarns are traced here).
+    pub sun: Option<(Vec3, Vec3)>,
+    /// The sky's radiance arriving from a direction (unit, towards the sky); `None`: black.
+    pub sky: Option<&'s (dyn Fn(Vec3) -> Vec3 + Sync)>,
+}
+
 /// The reference path tracer over one cell's micro-geometry and per-type optics.
 pub struct Reference<'a> {
     cell: &'a Cell,
@@ -167,15 +179,29 @@ fn run<const N: usize>(
     seed: u64,
     path: impl Fn(&mut Pcg64Mcg) -> [Vec3; N] + Sync,
 ) -> Tally<N> {
+    run_with_progress(n, seed, path, &|_, _| {})
+}
+
+/// [`run`], calling `progress(paths done, n)` as chunks finish (from any thread).
+fn run_with_progress<const N: usize>(
+    n: u64,
+    seed: u64,
+    path: impl Fn(&mut Pcg64Mcg) -> [Vec3; N] + Sync,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Tally<N> {
     let chunks = n.div_ceil(CHUNK);
+    let done = AtomicU64::new(0);
     let parts: Vec<Tally<N>> = (0..chunks)
         .into_par_iter()
         .map(|c| {
             let mut t = Tally::<N>::new();
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            let end = ((c + 1) * CHUNK).min(n);
+            for i in c * CHUNK..end {
                 let mut rng = path_rng(seed, i);
                 t.add(path(&mut rng));
             }
+            let k = end - c * CHUNK;
+            progress(done.fetch_add(k, Ordering::Relaxed) + k, n);
             t
         })
         .collect();
@@ -198,7 +224,7 @@ fn cosine_dir(n: Vec3, u1: f32, u2: f32) -> Vec3 {
 /// `wo` (the layer is symmetric, so this serves camera and photon paths): a mixture of a
 /// cosine lobe and the half-vector lobe, one-sample MIS. Returns `wi` and `f cos / pdf`,
 /// `None` when the sample falls below the shading hemisphere.
-fn sample_phong(phong: &Phong, n: Vec3, wo: Vec3, rng: &mut Pcg64Mcg) -> Option<(Vec3, f32)> {
+fn sample_phong(phong: &Phong, n: Vec3, wo: Vec3, rng: &mut impl Rng) -> Option<(Vec3, f32)> {
     let total = phong.kd + phong.ks;
     let p_spec = if total > 0.0 { phong.ks / total } else { 0.0 };
     let e = phong.exponent.max(0.0);
@@ -309,6 +335,19 @@ impl<'a> Reference<'a> {
     /// `paths` camera paths from uniform random points of the cell; deterministic for a
     /// seed, whatever the thread count.
     pub fn brdf(&self, light: Vec3, view: Vec3, paths: u64, seed: u64) -> ReferenceEstimate {
+        self.brdf_with_progress(light, view, paths, seed, &|_, _| {})
+    }
+
+    /// [`Reference::brdf`] (the identical estimate), calling `progress(paths done, paths)`
+    /// from any thread as batches of paths finish: for long runs behind a progress bar.
+    pub fn brdf_with_progress(
+        &self,
+        light: Vec3,
+        view: Vec3,
+        paths: u64,
+        seed: u64,
+        progress: &(dyn Fn(u64, u64) + Sync),
+    ) -> ReferenceEstimate {
         let (l, v) = (light.normalize(), view.normalize());
         if l.z <= 0.0 || v.z <= 0.0 {
             return ReferenceEstimate {
@@ -316,7 +355,7 @@ impl<'a> Reference<'a> {
                 ..Default::default()
             };
         }
-        let t = run::<1>(paths, seed, |rng| [self.camera_path(rng, l, v)]);
+        let t = run_with_progress::<1>(paths, seed, |rng| [self.camera_path(rng, l, v)], progress);
         t.estimate(0, paths)
     }
 
@@ -397,7 +436,7 @@ impl<'a> Reference<'a> {
 
     /// A start point above the slab, on the line through a uniform random point of the
     /// plane z = 0 in the cell along `dir` (pointing up).
-    fn start(&self, rng: &mut Pcg64Mcg, dir: Vec3) -> Vec3 {
+    fn start(&self, rng: &mut impl Rng, dir: Vec3) -> Vec3 {
         let p = self.cell.period * Vec2::new(rng.random(), rng.random());
         p.extend(0.0) + dir * (self.z_top / dir.z)
     }
@@ -436,7 +475,7 @@ impl<'a> Reference<'a> {
     /// the albedo, before the new direction is drawn.
     fn walk_medium(
         &self,
-        rng: &mut Pcg64Mcg,
+        rng: &mut impl Rng,
         (mut o, mut d): (Vec3, Vec3),
         mut ty: usize,
         mut beta: Vec3,
@@ -482,7 +521,7 @@ impl<'a> Reference<'a> {
     }
 
     /// Russian roulette after `RR_DEPTH` events: false when the path ends.
-    fn survive(&self, rng: &mut Pcg64Mcg, beta: &mut Vec3, events: u32) -> bool {
+    fn survive(&self, rng: &mut impl Rng, beta: &mut Vec3, events: u32) -> bool {
         if events >= self.max_events || beta.max_element() <= 0.0 {
             return false;
         }
@@ -500,22 +539,76 @@ impl<'a> Reference<'a> {
     /// The radiance one camera path brings back from the cell point it starts at, seen
     /// towards `v` under the sun towards `l`.
     fn camera_path(&self, rng: &mut Pcg64Mcg, l: Vec3, v: Vec3) -> Vec3 {
-        let mut o = self.start(rng, v);
+        let o = self.start(rng, v);
+        let light = ReferenceLight {
+            sun: Some((l, Vec3::ONE)),
+            sky: None,
+        };
+        let [a, b, c] = self.camera_path_from(rng, o, v, &light).unwrap_or_default();
+        a + b + c
+    }
+
+    /// The radiance leaving the micro-geometry at cell point `point` (the plane z = 0 of the
+    /// cell frame, any point: it is taken modulo the period) towards `wo` (unit, cell frame,
+    /// z > 0), by one camera path: next-event estimation to the sun at every surface hit
+    /// and scattering vertex, the sky where the path escapes to the front. This is what
+    /// [`Cloth::shade`] looks up in the tables, path traced instead. `None` when the view ray
+    /// passes through a gap between yarns (the caller goes on behind the cloth); light that
+    /// leaves through the back is not followed (as in the baked model, light from behind
+    /// the cloth adds nothing). Split as `[L1, L2, L3]`: light reflected by the first
+    /// surface the ray meets (sun and sky); light that entered that yarn there and scattered
+    /// in it before leaving it; everything that met a second surface.
+    pub fn radiance_at(
+        &self,
+        point: Vec2,
+        wo: Vec3,
+        light: &ReferenceLight,
+        rng: &mut impl Rng,
+    ) -> Option<[Vec3; 3]> {
+        let v = wo.normalize();
+        if v.z <= 0.0 {
+            return None;
+        }
+        let p = self.cell.period;
+        let start = point.extend(0.0) + v * (self.z_top / v.z);
+        let o = Vec3::new(start.x.rem_euclid(p.x), start.y.rem_euclid(p.y), start.z);
+        self.camera_path_from(rng, o, v, light)
+    }
+
+    /// The camera path from `o` (above the slab) along `-v`: `None` through a gap, else the
+    /// radiance by layer (see [`Reference::radiance_at`]).
+    fn camera_path_from(
+        &self,
+        rng: &mut impl Rng,
+        o: Vec3,
+        v: Vec3,
+        light: &ReferenceLight,
+    ) -> Option<[Vec3; 3]> {
+        let mut o = o;
         let mut d = -v;
         let mut beta = Vec3::ONE;
-        let mut out = Vec3::ZERO;
+        let mut out = [Vec3::ZERO; 3];
         let mut events = 0u32;
+        // Surfaces entered from outside so far, and the layer of the light that arrives at
+        // the path's current vertex (what an escape to the sky or a scattering adds to).
+        let mut hits = 0u32;
+        let mut layer = 0usize;
+        let sun = light
+            .sun
+            .filter(|(l, e)| l.z > 0.0 && e.max_element() > 0.0);
         // The medium the path is in at `o`, `None` outside the yarns.
         let mut medium: Option<usize> = None;
         loop {
             if let Some(ty) = medium.take() {
                 let walk = self.walk_medium(rng, (o, d), ty, beta, &mut events, |x, dir, b, t| {
-                    let phase = self.optics[t].phase.eval(l.dot(dir));
-                    let g = self.sun_transmittance(x, l, None);
-                    out += b * (phase * g);
+                    if let Some((l, e)) = sun {
+                        let phase = self.optics[t].phase.eval(l.dot(dir));
+                        let g = self.sun_transmittance(x, l, None);
+                        out[layer] += b * e * (phase * g);
+                    }
                 });
                 match walk {
-                    Walk::End { .. } => return out,
+                    Walk::End { .. } => return Some(out),
                     Walk::Exit {
                         hit,
                         dir,
@@ -532,7 +625,15 @@ impl<'a> Reference<'a> {
                 continue;
             }
             let Some(hit) = self.trace(o, d) else {
-                return out;
+                if hits == 0 {
+                    return None;
+                }
+                if d.z > 0.0
+                    && let Some(sky) = light.sky
+                {
+                    out[layer] += beta * sky(d);
+                }
+                return Some(out);
             };
             if !hit.front {
                 // Leaving a yarn that the point lies in (tubes that overlap where the path
@@ -540,38 +641,44 @@ impl<'a> Reference<'a> {
                 medium = Some(self.surface(&hit).1);
                 continue;
             }
+            hits += 1;
+            let at = if hits == 1 { 0 } else { 2 };
             let (n, ty) = self.surface(&hit);
             let opt = &self.optics[ty];
             let wo = -d;
-            if opt.reflects() {
+            if opt.reflects()
+                && let Some((l, e)) = sun
+            {
                 let cl = n.dot(l);
                 let f = opt.phong.eval(n, l, wo);
                 if cl > 0.0 && f > 0.0 {
                     let lift = 1e-4 * self.cell.yarns[hit.yarn as usize].radius;
                     let g =
                         self.sun_transmittance(hit.p + n * lift, l, Some((hit.yarn, 4.0 * lift)));
-                    out += beta * (f * cl * g);
+                    out[at] += beta * e * (f * cl * g);
                 }
             }
             let pr = opt.p_reflect(n.dot(wo));
             if rng.random::<f32>() < pr {
                 let Some((wi, w)) = sample_phong(&opt.phong, n, wo, rng) else {
-                    return out;
+                    return Some(out);
                 };
                 if wi.dot(hit.n_geom) <= 0.0 {
-                    return out;
+                    return Some(out);
                 }
                 beta *= w / pr;
                 events += 1;
                 if !self.survive(rng, &mut beta, events) {
-                    return out;
+                    return Some(out);
                 }
+                layer = at;
                 d = wi;
                 o = spawn_origin(hit.p, hit.p_error, hit.n_geom, d);
                 continue;
             }
             // Into the yarn: what reaches the camera from inside leaves freely.
             beta /= 1.0 - pr;
+            layer = if hits == 1 { 1 } else { 2 };
             o = spawn_origin(hit.p, hit.p_error, hit.n_geom, d);
             medium = Some(ty);
         }
