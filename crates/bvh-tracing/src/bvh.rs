@@ -1,9 +1,11 @@
-//! A triangle BVH (binary, binned SAH) with obvhs triangles: closest hit and occlusion.
+//! A triangle BVH (4-wide, binned SAH, packets of four triangles per test): closest hit and
+//! occlusion.
 
 use glam::{Vec3, Vec3A};
-use obvhs::{rt_triangle::RtTriangle, triangle::Triangle};
+use obvhs::rt_triangle::RtTriangle;
 
-use crate::tree::{Tree, TreeRay};
+use crate::packet::Packet;
+use crate::tree::{EMPTY, LANES, Tree, TreeRay};
 
 /// A ray `origin + t * dir`; `dir` need not be unit length (then `t` is in units of `|dir|`).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -87,164 +89,188 @@ pub fn spawn_origin(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
 
 /// A triangle BVH with the triangles stored in traversal order.
 ///
-/// A binary SAH tree tuned for small meshes traced very often (it traces several times faster
-/// than obvhs' CWBVH on the weave cells), over obvhs' `RtTriangle` tests. Handles obvhs'
-/// pitfalls in one place: slots are mapped back to the caller's indices, barycentrics and `t`
-/// come from `RtTriangle` (not the scaled variants), and hits carry the error bound needed to
-/// spawn rays without self-intersection.
+/// A 4-wide SAH tree tuned for small meshes traced very often (it traces several times faster
+/// than obvhs' CWBVH on the weave cells), whose leaves hold triangles in packets of four tested
+/// at once with obvhs' `RtTriangle` arithmetic. Handles obvhs' pitfalls in one place: slots are
+/// mapped back to the caller's indices, barycentrics and `t` are the unscaled ones, and hits
+/// carry the error bound needed to spawn rays without self-intersection.
 #[derive(Clone)]
 pub struct Bvh {
     tree: Tree,
-    /// Triangles in slot order (reordered by `primitive_indices`).
-    tris: Vec<RtTriangle>,
+    /// Triangles in slot order, four per packet (leaf order, padded).
+    packets: Vec<Packet>,
     /// Original vertices in slot order, for exact interpolation and error bounds.
     verts: Vec<[Vec3A; 3]>,
-    /// Slot -> caller's index.
+    /// Slot -> caller's index ([`EMPTY`] for padding).
     ids: Vec<u32>,
+    /// Number of triangles.
+    len: usize,
 }
 
 impl std::fmt::Debug for Bvh {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Bvh")
-            .field("triangles", &self.ids.len())
+            .field("triangles", &self.len)
             .field("nodes", &self.tree.node_count())
+            .field("packets", &self.packets.len())
             .finish()
     }
+}
+
+/// Padding of leaf bounds: `intersect_closed` accepts points up to ~1e-6 of an edge outside
+/// the triangle, and the slab test rounds; an exact box would cull those crossings.
+fn padded_bounds(t: &[Vec3A; 3]) -> (Vec3A, Vec3A) {
+    let (lo, hi) = (t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2]));
+    let pad =
+        1e-5 * (hi - lo).max_element() + 8.0 * f32::EPSILON * lo.abs().max(hi.abs()).max_element();
+    (lo - pad, hi + pad)
 }
 
 impl Bvh {
     /// Builds the BVH over `triangles` (vertex positions; any winding). Degenerate triangles
     /// are kept and simply never hit.
     pub fn build(triangles: &[[Vec3; 3]]) -> Bvh {
-        let input: Vec<Triangle> = triangles
+        let input: Vec<[Vec3A; 3]> = triangles
             .iter()
-            .map(|t| Triangle {
-                v0: t[0].into(),
-                v1: t[1].into(),
-                v2: t[2].into(),
-            })
+            .map(|t| [t[0].into(), t[1].into(), t[2].into()])
             .collect();
-        let bounds: Vec<(Vec3A, Vec3A)> = input
-            .iter()
-            .map(|t| {
-                let (lo, hi) = (t.v0.min(t.v1).min(t.v2), t.v0.max(t.v1).max(t.v2));
-                // Padded: `intersect_closed` accepts points up to ~1e-6 of an edge outside the
-                // triangle, and the slab test rounds; an exact box would cull those crossings.
-                let pad = 1e-5 * (hi - lo).max_element()
-                    + 8.0 * f32::EPSILON * lo.abs().max(hi.abs()).max_element();
-                (lo - pad, hi + pad)
-            })
-            .collect();
+        let bounds: Vec<(Vec3A, Vec3A)> = input.iter().map(padded_bounds).collect();
         let (tree, ids) = Tree::build(&bounds);
-        let tris = ids
-            .iter()
-            .map(|&i| RtTriangle::from(&input[i as usize]))
+        let vert = |i: u32| (i != EMPTY).then(|| input[i as usize]);
+        let packets = ids
+            .chunks(LANES)
+            .map(|c| {
+                let lanes: Vec<Option<[Vec3A; 3]>> = c.iter().map(|&i| vert(i)).collect();
+                Packet::new(&lanes)
+            })
             .collect();
         let verts = ids
             .iter()
-            .map(|&i| {
-                let t = &input[i as usize];
-                [t.v0, t.v1, t.v2]
-            })
+            .map(|&i| vert(i).unwrap_or([Vec3A::ZERO; 3]))
             .collect();
         Bvh {
             tree,
-            tris,
+            packets,
             verts,
             ids,
+            len: triangles.len(),
         }
     }
 
     /// Number of triangles.
     pub fn len(&self) -> usize {
-        self.ids.len()
+        self.len
     }
 
     /// True when built from no triangles (then nothing is ever hit).
     pub fn is_empty(&self) -> bool {
-        self.ids.is_empty()
+        self.len == 0
     }
 
     /// The nearest hit with `t` in `[tmin, tmax)`, if any.
     pub fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let r = obvhs_ray(ray.origin, ray.dir, tmin, tmax);
-        let (slot, t) = self.closest_slot(&r)?;
-        Some(self.hit_at(slot, &r, t))
+        let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
+        let (slot, t, u, v) = self.closest_slot(&r, tmax)?;
+        Some(self.hit_at(slot, ray.dir, t, u, v))
     }
 
     /// True when anything is hit with `t` in `[tmin, tmax)`: shadow rays.
     pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
-        self.occluded_raw(&obvhs_ray(ray.origin, ray.dir, tmin, tmax))
+        let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
+        self.occluded_ray(&r, tmax)
     }
 
+    /// Slots: triangles in packet order, including padding ([`Bvh::id`] tells which).
     #[inline]
-    pub(crate) fn closest_slot(&self, ray: &obvhs::ray::Ray) -> Option<(u32, f32)> {
-        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
-        let tris = &self.tris;
-        let mut r = *ray;
-        self.tree.closest(&tr, ray.tmax, |slot, tmax| {
-            r.tmax = tmax;
-            tris[slot].intersect(&r)
-        })
+    pub(crate) fn slot_count(&self) -> usize {
+        self.ids.len()
     }
 
+    /// Nearest hit with `t` in `[r.tmin, tmax)`: slot, `t` and the weights `u`, `v` of
+    /// vertices 1 and 2.
     #[inline]
-    pub(crate) fn occluded_raw(&self, ray: &obvhs::ray::Ray) -> bool {
-        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
-        let tris = &self.tris;
+    pub(crate) fn closest_slot(&self, r: &TreeRay, tmax: f32) -> Option<(u32, f32, f32, f32)> {
+        let packets = &self.packets[..];
+        let mut best: Option<(u32, f32, f32, f32)> = None;
+        self.tree.walk(r, tmax, |first, count, tmax| {
+            for (p, packet) in packets[first..first + count].iter().enumerate() {
+                let lanes = packet.intersect(r, *tmax, 0.0);
+                if let Some((k, t)) = lanes.nearest(*tmax) {
+                    *tmax = t;
+                    let slot = ((first + p) * LANES + k) as u32;
+                    best = Some((slot, t, lanes.u.to_array()[k], lanes.v.to_array()[k]));
+                }
+            }
+            true
+        });
+        best
+    }
+
+    /// True when anything is hit with `t` in `[r.tmin, tmax)`.
+    #[inline]
+    pub(crate) fn occluded_ray(&self, r: &TreeRay, tmax: f32) -> bool {
+        let packets = &self.packets[..];
         let mut hit = false;
-        self.tree.walk(&tr, ray.tmax, |first, count, _| {
-            hit = tris[first..first + count]
+        self.tree.walk(r, tmax, |first, count, _| {
+            hit = packets[first..first + count]
                 .iter()
-                .any(|t| t.intersect(ray) < ray.tmax);
+                .any(|p| p.intersect(r, tmax, 0.0).nearest(tmax).is_some());
             !hit
         });
         hit
     }
 
-    /// Calls `f(slot, t, front)` for every triangle crossing with `t` in `[ray.tmin, ray.tmax]`,
-    /// in no particular order. Uses [`intersect_closed`], so a line through a shared edge or
-    /// vertex is reported by every triangle there (never by none).
+    /// Calls `f(slot, t, front)` for every triangle crossing with `t` in `[r.tmin, tmax]`,
+    /// in no particular order. Uses the edge-inclusive test of [`intersect_closed`], so a line
+    /// through a shared edge or vertex is reported by every triangle there (never by none).
     #[inline]
-    pub(crate) fn all_hits(&self, ray: &obvhs::ray::Ray, mut f: impl FnMut(u32, f32, bool)) {
-        let tr = TreeRay::new(ray.origin, ray.direction, ray.tmin);
-        let tris = &self.tris;
-        self.tree.walk(&tr, ray.tmax, |first, count, _| {
-            for (slot, tri) in tris[first..first + count].iter().enumerate() {
-                let t = intersect_closed(tri, ray);
-                if t.is_finite() {
-                    // RtTriangle::ng = (v0 - v1) x (v2 - v0) is minus the winding normal.
-                    f((first + slot) as u32, t, tri.ng.dot(ray.direction) > 0.0);
+    pub(crate) fn all_hits(&self, r: &TreeRay, tmax: f32, mut f: impl FnMut(u32, f32, bool)) {
+        let packets = &self.packets[..];
+        self.tree.walk(r, tmax, |first, count, _| {
+            for (p, packet) in packets[first..first + count].iter().enumerate() {
+                let lanes = packet.intersect(r, tmax, CLOSED_WIDEN);
+                let mut m = lanes.mask;
+                if m != 0 {
+                    let t = lanes.t.to_array();
+                    while m != 0 {
+                        let k = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        f(
+                            ((first + p) * LANES + k) as u32,
+                            t[k],
+                            lanes.front & (1 << k) != 0,
+                        );
+                    }
                 }
             }
             true
         });
     }
 
-    /// Caller's index of a slot.
+    /// Caller's index of a slot ([`EMPTY`] for padding).
     #[inline]
     pub(crate) fn id(&self, slot: u32) -> u32 {
         self.ids[slot as usize]
     }
 
-    /// The full hit record of a slot hit at `t` by `ray` (in the frame the BVH was built in).
-    pub(crate) fn hit_at(&self, slot: u32, ray: &obvhs::ray::Ray, t: f32) -> Hit {
-        let tri = &self.tris[slot as usize];
+    /// The full hit record of a slot hit at `t` by a ray along `dir` with weights `u`, `v` of
+    /// vertices 1 and 2 (in the frame the BVH was built in).
+    #[inline]
+    pub(crate) fn hit_at(&self, slot: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
         let [v0, v1, v2] = self.verts[slot as usize];
-        // RtTriangle::compute_barycentric: x weights v1, y weights v2 (checked by a unit test).
-        let uv = tri.compute_barycentric(ray);
-        let (b1, b2) = (uv.x.clamp(0.0, 1.0), uv.y.clamp(0.0, 1.0));
+        let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
         let s = b1 + b2;
         let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
         let b0 = 1.0 - b1 - b2;
         let p = v0 * b0 + v1 * b1 + v2 * b2;
         let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
-        let n_geom = -tri.ng.normalize_or_zero();
+        let n = (v1 - v0).cross(v2 - v0);
+        let n_geom = n.normalize_or_zero();
         Hit {
             prim: self.ids[slot as usize],
             t,
             bary: Vec3::new(b0, b1, b2),
-            front: tri.ng.dot(ray.direction) > 0.0,
+            front: n.dot(dir.into()) < 0.0,
             p: p.into(),
             p_error: p_error.into(),
             n_geom: n_geom.into(),
@@ -252,13 +278,16 @@ impl Bvh {
     }
 }
 
+/// Widening of the edge-inclusive crossing test (see [`intersect_closed`]).
+const CLOSED_WIDEN: f32 = 1e-6;
+
 /// `RtTriangle::intersect` with each barycentric test widened by `1e-6`: Möller-Trumbore is
 /// not watertight, and a line exactly through an edge or vertex can slip between all the
 /// triangles sharing it, which would break the enter/leave parity of inside lengths. Widened,
 /// it hits each of them instead; equal crossings are merged by the caller.
 #[inline]
 pub(crate) fn intersect_closed(tri: &RtTriangle, ray: &obvhs::ray::Ray) -> f32 {
-    const WIDEN: f32 = 1e-6;
+    const WIDEN: f32 = CLOSED_WIDEN;
     let c = tri.v0 - ray.origin;
     let r = ray.direction.cross(c);
     let det = tri.ng.dot(ray.direction);
@@ -289,6 +318,7 @@ pub(crate) fn obvhs_ray(origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> obvhs:
 mod tests {
     use super::*;
     use glam::vec3;
+    use obvhs::triangle::Triangle;
 
     fn tri() -> [Vec3; 3] {
         [
@@ -488,7 +518,8 @@ mod tests {
                 brute.is_some()
             );
             let mut all = Vec::new();
-            bvh.all_hits(&r, |slot, t, _| all.push((bvh.id(slot), t)));
+            let tr = TreeRay::new(origin.into(), dir.into(), tmin);
+            bvh.all_hits(&tr, tmax, |slot, t, _| all.push((bvh.id(slot), t)));
             all.sort_by_key(|h| h.0);
             let want: Vec<(u32, f32)> = rt
                 .iter()

@@ -25,6 +25,7 @@ mod cell;
 mod error;
 mod inside;
 mod mesh;
+mod packet;
 mod periodic;
 pub mod synthetic;
 mod tree;

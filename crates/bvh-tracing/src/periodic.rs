@@ -11,7 +11,8 @@
 
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
-use crate::{Bvh, CellMesh, TraceError, bvh::gamma, bvh::obvhs_ray};
+use crate::tree::{EMPTY, TreeRay};
+use crate::{Bvh, CellMesh, TraceError, bvh::gamma};
 
 /// How many cells around the ray's current cell the BVH covers on each side: one traversal
 /// serves the ray until it leaves that block, so most rays need one.
@@ -129,8 +130,15 @@ impl PeriodicTracer {
             }
         }
         let bvh = Bvh::build(&tris);
-        let slots = (0..bvh.len() as u32)
-            .map(|s| info[bvh.id(s) as usize])
+        let slots = (0..bvh.slot_count() as u32)
+            .map(|s| match bvh.id(s) {
+                EMPTY => SlotInfo {
+                    prim: EMPTY,
+                    yarn: EMPTY,
+                    copy: IVec2::ZERO,
+                },
+                i => info[i as usize],
+            })
             .collect();
         let pad = 1e-4 * (hi.z - lo.z).max(w.max(h)) + 1e-6;
         let scale = w.max(h).max(hi.z - lo.z);
@@ -269,20 +277,20 @@ impl PeriodicTracer {
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
     pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
         let span = self.span(origin, dir, tmin, f32::INFINITY)?;
-        let mut ray = obvhs_ray(Vec3::ZERO, dir, tmin, span.t_end);
-        let mut best: Option<(u32, f32, IVec2, Vec3)> = None;
+        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
+        let mut tmax = span.t_end;
+        let mut best: Option<(u32, f32, f32, f32, IVec2)> = None;
         self.walk(&span, dir, |cell, o, _t_in, t_out| {
-            ray.origin = Vec3A::from(o);
-            if let Some((slot, t)) = self.bvh.closest_slot(&ray) {
-                ray.tmax = t;
-                best = Some((slot, t, cell, o));
+            ray.set_origin(o.into());
+            if let Some((slot, t, u, v)) = self.bvh.closest_slot(&ray, tmax) {
+                tmax = t;
+                best = Some((slot, t, u, v, cell));
             }
             // Done once the best hit lies before this cell's exit.
-            ray.tmax > t_out
+            tmax > t_out
         });
-        let (slot, t, cell, o) = best?;
-        let r = obvhs_ray(o, dir, tmin, span.t_end);
-        let h = self.bvh.hit_at(slot, &r, t);
+        let (slot, t, u, v, cell) = best?;
+        let h = self.bvh.hit_at(slot, dir, t, u, v);
         let info = self.slots[slot as usize];
         let frame = span.c0 + cell;
         let shift = (frame.as_vec2() * self.mesh.period).extend(0.0);
@@ -310,11 +318,11 @@ impl PeriodicTracer {
         let Some(span) = self.span(origin, dir, tmin, tmax) else {
             return false;
         };
-        let mut ray = obvhs_ray(Vec3::ZERO, dir, tmin, span.t_end);
+        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
         let mut hit = false;
         self.walk(&span, dir, |_cell, o, _t_in, _t_out| {
-            ray.origin = Vec3A::from(o);
-            hit = self.bvh.occluded_raw(&ray);
+            ray.set_origin(o.into());
+            hit = self.bvh.occluded_ray(&ray, span.t_end);
             !hit
         });
         hit
@@ -328,12 +336,11 @@ impl PeriodicTracer {
         dir: Vec3,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        let mut ray = obvhs_ray(Vec3::ZERO, dir, 0.0, 0.0);
+        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), 0.0);
         self.walk(span, dir, |_cell, o, t_in, t_out| {
-            ray.origin = Vec3A::from(o);
-            ray.tmin = t_in;
-            ray.tmax = t_out;
-            self.bvh.all_hits(&ray, |slot, t, front| {
+            ray.set_origin(o.into());
+            ray.set_tmin(t_in);
+            self.bvh.all_hits(&ray, t_out, |slot, t, front| {
                 f(self.slots[slot as usize].yarn, t, front)
             });
             true

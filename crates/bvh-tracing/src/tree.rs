@@ -7,22 +7,32 @@
 //! empty slot's inverted box never hits), nearer children first, and far children culled on
 //! pop once a closer hit is known. Each triangle sits in exactly one leaf (no spatial splits),
 //! so a walk over all crossings reports each one once.
+//!
+//! Leaves hold triangles in packets of four (slots `4 p .. 4 p + 4` of packet `p`, padded with
+//! empty slots), so that the caller tests a leaf's triangles four at a time; the SAH counts a
+//! leaf's cost in packets.
 
-use glam::{Vec3A, Vec4};
+use std::mem::MaybeUninit;
 
-/// Most triangles a leaf holds; larger ranges are always split.
+use glam::{BVec4A, Vec3A, Vec4, Vec4Swizzles};
+
+/// Most triangles a leaf holds (at most four packets); larger ranges are always split.
 const MAX_LEAF: usize = 8;
+/// Triangles per packet.
+pub(crate) const LANES: usize = 4;
+/// Slot id of a packet's padding lane.
+pub(crate) const EMPTY: u32 = u32::MAX;
 /// SAH bins per axis.
 const BINS: usize = 16;
-/// Cost of visiting a node relative to one triangle test.
-const NODE_COST: f32 = 1.0;
+/// Cost of visiting a (binary) node relative to one packet test.
+const NODE_COST: f32 = 0.6;
 /// Past this depth ranges are split at the median, which bounds the depth of the tree.
 const SAH_DEPTH: u32 = 24;
 /// Traversal stack size. A binary depth `D <= SAH_DEPTH + 28` (meshes < 2^28 triangles)
 /// bounds the entries pushed along any path by `2 D` (a 4-wide node pushes at most two
 /// siblings per binary level it spans).
 const STACK: usize = 2 * (SAH_DEPTH as usize + 28);
-/// Child code flag: a leaf, `(first << 3) | (count - 1)` in the low bits.
+/// Child code flag: a leaf, `(first_packet << 2) | (packets - 1)` in the low bits.
 const LEAF: u32 = 1 << 31;
 
 /// Binary build node: bounds, and either children at `first`, `first + 1` (`count == 0`) or
@@ -44,12 +54,14 @@ struct Node4 {
     child: [u32; 4],
 }
 
-/// A ray prepared for box tests: origin and reciprocal direction splatted over four lanes,
-/// zero direction components replaced by a huge value of the same sign so that no slab
-/// distance is NaN, and which plane of each axis is met first.
+/// A ray prepared for box and packet tests: origin, direction and reciprocal direction
+/// splatted over four lanes, zero direction components of the reciprocal replaced by a huge
+/// value of the same sign so that no slab distance is NaN, and which plane of each axis is met
+/// first.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct TreeRay {
-    o: [Vec4; 3],
+    pub(crate) o: [Vec4; 3],
+    pub(crate) d: [Vec4; 3],
     inv: [Vec4; 3],
     /// Per axis: true when the ray runs towards -axis (it meets the high plane first).
     neg: [bool; 3],
@@ -73,17 +85,40 @@ impl TreeRay {
                 Vec4::splat(origin.y),
                 Vec4::splat(origin.z),
             ],
+            d: [Vec4::splat(dir.x), Vec4::splat(dir.y), Vec4::splat(dir.z)],
             inv: [Vec4::splat(i[0]), Vec4::splat(i[1]), Vec4::splat(i[2])],
             neg: [i[0] < 0.0, i[1] < 0.0, i[2] < 0.0],
             tmin,
         }
+    }
+
+    /// The same ray from another origin (the direction's work is kept).
+    #[inline(always)]
+    pub(crate) fn set_origin(&mut self, origin: Vec3A) {
+        self.o = [
+            Vec4::splat(origin.x),
+            Vec4::splat(origin.y),
+            Vec4::splat(origin.z),
+        ];
+    }
+
+    /// Start of the ray's range.
+    #[inline(always)]
+    pub(crate) fn tmin(&self) -> f32 {
+        self.tmin
+    }
+
+    /// Sets the start of the ray's range.
+    #[inline(always)]
+    pub(crate) fn set_tmin(&mut self, tmin: f32) {
+        self.tmin = tmin;
     }
 }
 
 impl Node4 {
     /// Entry distances of the four children clipped to `[tmin, tmax]`, and the mask of hits.
     #[inline(always)]
-    fn enter(&self, r: &TreeRay, tmax: f32) -> (Vec4, u32) {
+    fn enter(&self, r: &TreeRay, tmax: f32) -> (Vec4, BVec4A) {
         let slab = |axis: usize| {
             let n = r.neg[axis] as usize;
             let near = (self.b[n][axis] - r.o[axis]) * r.inv[axis];
@@ -96,7 +131,7 @@ impl Node4 {
         // glam's Vec4 min/max are plain `minps`/`maxps` (no NaN handling; none arises here).
         let tn = nx.max(ny).max(nz.max(Vec4::splat(r.tmin)));
         let tf = fx.min(fy).min(fz.min(Vec4::splat(tmax)));
-        (tn, tn.cmple(tf).bitmask())
+        (tn, tn.cmple(tf))
     }
 }
 
@@ -106,27 +141,35 @@ pub(crate) struct Tree {
     nodes: Vec<Node4>,
 }
 
+/// SAH cost of `n` triangles in one leaf: its packet count.
+fn packets(n: usize) -> f32 {
+    n.div_ceil(LANES) as f32
+}
+
 fn half_area(lo: Vec3A, hi: Vec3A) -> f32 {
     let d = (hi - lo).max(Vec3A::ZERO);
     d.x * d.y + d.y * d.z + d.z * d.x
 }
 
 impl Tree {
-    /// Builds over the triangles' bounds; returns the tree and the slot order (slot -> input
-    /// index). Meshes are limited to 2^28 triangles (the leaf code's range).
+    /// Builds over the triangles' bounds; returns the tree and the slots (slot -> input
+    /// index, [`EMPTY`] for a packet's padding), a multiple of [`LANES`] long, leaves in
+    /// depth-first order. Meshes are limited to 2^27 triangles (the leaf code's range).
     pub(crate) fn build(bounds: &[(Vec3A, Vec3A)]) -> (Tree, Vec<u32>) {
         let (bin, order) = build_binary(bounds);
         let mut nodes = Vec::new();
+        let mut slots = Vec::with_capacity(order.len() * 3 / 2);
         if let Some(root) = bin.first() {
             if root.count > 0 {
                 let mut n = empty_node();
-                set_child(&mut n, 0, root, leaf_code(root));
+                let code = leaf_code(root, &order, &mut slots);
+                set_child(&mut n, 0, root, code);
                 nodes.push(n);
             } else {
-                collapse(&bin, 0, &mut nodes);
+                collapse(&bin, 0, &order, &mut slots, &mut nodes);
             }
         }
-        (Tree { nodes }, order)
+        (Tree { nodes }, slots)
     }
 
     /// Number of nodes.
@@ -134,32 +177,9 @@ impl Tree {
         self.nodes.len()
     }
 
-    /// Closest-hit walk: `hit(slot, tmax)` tests a triangle and returns its `t` (infinity on a
-    /// miss); hits with `t < tmax` shrink the range. Returns the best slot and `t`.
-    #[inline(always)]
-    pub(crate) fn closest(
-        &self,
-        r: &TreeRay,
-        tmax: f32,
-        mut hit: impl FnMut(usize, f32) -> f32,
-    ) -> Option<(u32, f32)> {
-        let mut best: Option<(u32, f32)> = None;
-        self.walk(r, tmax, |first, count, tmax| {
-            for s in first..first + count {
-                let t = hit(s, *tmax);
-                if t < *tmax {
-                    *tmax = t;
-                    best = Some((s as u32, t));
-                }
-            }
-            true
-        });
-        best
-    }
-
     /// Visits the leaves the ray's `[tmin, tmax]` range meets, nearest entry first;
-    /// `leaf(first, count, tmax)` may lower `tmax` (culling what lies beyond) and returns
-    /// false to stop.
+    /// `leaf(first_packet, packets, tmax)` may lower `tmax` (culling what lies beyond) and
+    /// returns false to stop.
     #[inline(always)]
     pub(crate) fn walk(
         &self,
@@ -172,50 +192,41 @@ impl Tree {
             return;
         }
         let mut tmax = tmax;
-        let mut stack = [(0u32, 0f32); STACK];
+        // Entries at `..sp` are initialised; `STACK + 3` leaves room for the scratch slot the
+        // branch-free push writes unused entries to.
+        let mut stack = [MaybeUninit::<(u32, f32)>::uninit(); STACK + 4];
         let mut sp = 0usize;
         let mut code = 0u32;
         loop {
             if code & LEAF != 0 {
-                let first = ((code & !LEAF) >> 3) as usize;
-                let count = (code & 7) as usize + 1;
+                let first = ((code & !LEAF) >> 2) as usize;
+                let count = (code & 3) as usize + 1;
                 if !leaf(first, count, &mut tmax) {
                     return;
                 }
             } else {
                 let node = &nodes[code as usize];
-                let (tn, mut mask) = node.enter(r, tmax);
+                let (tn, hit) = node.enter(r, tmax);
+                let mask = hit.bitmask();
                 if mask != 0 {
-                    let tn = tn.to_array();
-                    // Nearest hit child goes next; the others are pushed far to near.
-                    let mut k = mask.trailing_zeros() as usize;
-                    mask &= mask - 1;
-                    if mask == 0 {
-                        code = node.child[k];
+                    if mask & (mask - 1) == 0 {
+                        code = node.child[mask.trailing_zeros() as usize];
                         continue;
                     }
-                    let mut hits = [(0u32, 0f32); 4];
-                    let mut n = 0;
-                    hits[0] = (node.child[k], tn[k]);
-                    n += 1;
-                    while mask != 0 {
-                        k = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        // Insertion: keep `hits[..n]` sorted by decreasing distance.
-                        let e = (node.child[k], tn[k]);
-                        let mut j = n;
-                        while j > 0 && hits[j - 1].1 < e.1 {
-                            hits[j] = hits[j - 1];
-                            j -= 1;
-                        }
-                        hits[j] = e;
-                        n += 1;
+                    // Sort the hit children by entry distance without branches: the lane
+                    // index rides in the two low mantissa bits (rounding the distance down,
+                    // so culling stays conservative), misses sort last.
+                    let keys = with_lane_ids(Vec4::select(hit, tn, Vec4::splat(f32::MAX)));
+                    let s = sort4(keys).to_array().map(f32::to_bits);
+                    let n = mask.count_ones() as usize;
+                    code = node.child[(s[0] & 3) as usize];
+                    // Push the others far to near: entry `i` goes `n - 1 - i` above `sp`, or
+                    // to the scratch slot when it is a miss.
+                    for (i, &k) in s.iter().enumerate().skip(1) {
+                        let at = if i < n { sp + n - 1 - i } else { sp + 3 };
+                        stack[at].write((node.child[(k & 3) as usize], f32::from_bits(k & !3)));
                     }
-                    for e in &hits[..n - 1] {
-                        stack[sp] = *e;
-                        sp += 1;
-                    }
-                    code = hits[n - 1].0;
+                    sp += n - 1;
                     continue;
                 }
             }
@@ -225,7 +236,8 @@ impl Tree {
                     return;
                 }
                 sp -= 1;
-                let (c, d) = stack[sp];
+                // SAFETY: entries below `sp` were written by a push.
+                let (c, d) = unsafe { stack[sp].assume_init() };
                 if d <= tmax {
                     code = c;
                     break;
@@ -235,8 +247,54 @@ impl Tree {
     }
 }
 
-fn leaf_code(n: &Node2) -> u32 {
-    LEAF | (n.first << 3) | (n.count - 1)
+/// `v` with each lane's two low bits replaced by the lane index.
+#[inline(always)]
+fn with_lane_ids(v: Vec4) -> Vec4 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of the x86_64 baseline.
+        unsafe {
+            let bits = _mm_castps_si128(v.into());
+            let bits = _mm_or_si128(
+                _mm_and_si128(bits, _mm_set1_epi32(!3)),
+                _mm_set_epi32(3, 2, 1, 0),
+            );
+            Vec4::from(_mm_castsi128_ps(bits))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let mut a = v.to_array();
+        for (k, x) in a.iter_mut().enumerate() {
+            *x = f32::from_bits(x.to_bits() & !3 | k as u32);
+        }
+        Vec4::from_array(a)
+    }
+}
+
+/// Sorts four floats ascending (a sorting network: three compare-exchange rounds).
+#[inline(always)]
+fn sort4(a: Vec4) -> Vec4 {
+    // (0,1) (2,3)
+    let b = a.yxwz();
+    let a = Vec4::select(BVec4A::new(false, true, false, true), a.max(b), a.min(b));
+    // (0,2) (1,3)
+    let b = a.zwxy();
+    let a = Vec4::select(BVec4A::new(false, false, true, true), a.max(b), a.min(b));
+    // (1,2)
+    let b = a.xzyw();
+    Vec4::select(BVec4A::new(false, false, true, false), a.max(b), a.min(b))
+}
+
+/// Lays out the leaf's triangles as packets at the end of `slots` and returns its code.
+fn leaf_code(n: &Node2, order: &[u32], slots: &mut Vec<u32>) -> u32 {
+    let first = (slots.len() / LANES) as u32;
+    let range = &order[n.first as usize..(n.first + n.count) as usize];
+    slots.extend_from_slice(range);
+    let packets = range.len().div_ceil(LANES);
+    slots.resize((first as usize + packets) * LANES, EMPTY);
+    LEAF | (first << 2) | (packets as u32 - 1)
 }
 
 fn empty_node() -> Node4 {
@@ -256,7 +314,13 @@ fn set_child(n: &mut Node4, k: usize, c: &Node2, code: u32) {
 
 /// Collapses the binary subtree at `i` (an inner node) into 4-wide nodes; returns the index
 /// of its top node. Children are opened, largest surface first, until four are gathered.
-fn collapse(bin: &[Node2], i: usize, out: &mut Vec<Node4>) -> u32 {
+fn collapse(
+    bin: &[Node2],
+    i: usize,
+    order: &[u32],
+    slots: &mut Vec<u32>,
+    out: &mut Vec<Node4>,
+) -> u32 {
     let at = out.len();
     out.push(empty_node());
     let n = &bin[i];
@@ -279,9 +343,9 @@ fn collapse(bin: &[Node2], i: usize, out: &mut Vec<Node4>) -> u32 {
     let mut node = empty_node();
     for (k, &c) in kids.iter().enumerate() {
         let code = if bin[c].count > 0 {
-            leaf_code(&bin[c])
+            leaf_code(&bin[c], order, slots)
         } else {
-            collapse(bin, c, out)
+            collapse(bin, c, order, slots, out)
         };
         set_child(&mut node, k, &bin[c], code);
     }
@@ -333,7 +397,7 @@ fn build_binary(bounds: &[(Vec3A, Vec3A)]) -> (Vec<Node2>, Vec<u32>) {
         };
         let mid = match split {
             Some((cost, mid)) => {
-                let leaf_cost = count as f32;
+                let leaf_cost = packets(count);
                 let split_cost = NODE_COST + cost / half_area(lo, hi).max(f32::MIN_POSITIVE);
                 if count <= MAX_LEAF && leaf_cost <= split_cost {
                     nodes[ni] = leaf;
@@ -411,7 +475,7 @@ fn sah_split(
             rh = rh.max(bhi[k]);
             rn += n[k];
             right[k] = if rn > 0 {
-                rn as f32 * half_area(rl, rh)
+                packets(rn) * half_area(rl, rh)
             } else {
                 0.0
             };
@@ -424,7 +488,7 @@ fn sah_split(
             if ln == 0 || ln == range.len() {
                 continue;
             }
-            let cost = ln as f32 * half_area(ll, lh) + right[k + 1];
+            let cost = packets(ln) * half_area(ll, lh) + right[k + 1];
             if best.is_none_or(|b| cost < b.0) {
                 best = Some((cost, axis, k));
             }
@@ -445,4 +509,38 @@ fn sah_split(
         }
     }
     Some((cost, mid))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sorting network and the lane tags: every permutation of four distinct keys (and
+    /// ties) comes out ascending, each key still naming its lane.
+    #[test]
+    fn sort4_sorts_and_keeps_lane_ids() {
+        let vals = [0.5f32, 2.0, 1.25, 7.0];
+        let mut perm = [0usize, 1, 2, 3];
+        for _ in 0..24 {
+            let v = Vec4::from_array(perm.map(|i| vals[i]));
+            let s = sort4(with_lane_ids(v)).to_array();
+            for w in s.windows(2) {
+                assert!(w[0] <= w[1], "{s:?}");
+            }
+            for k in s.map(f32::to_bits) {
+                let lane = (k & 3) as usize;
+                let d = f32::from_bits(k & !3);
+                assert!(d <= vals[perm[lane]] && d >= vals[perm[lane]] * (1.0 - 1e-6));
+            }
+            // Next permutation (lexicographic).
+            let i = (0..3).rev().find(|&i| perm[i] < perm[i + 1]).unwrap_or(0);
+            let j = (i + 1..4).rev().find(|&j| perm[j] > perm[i]).unwrap_or(i);
+            perm.swap(i, j);
+            perm[i + 1..].reverse();
+        }
+        let s = sort4(with_lane_ids(Vec4::splat(1.0))).to_array();
+        let mut lanes = s.map(|x| x.to_bits() & 3);
+        lanes.sort();
+        assert_eq!(lanes, [0, 1, 2, 3]);
+    }
 }

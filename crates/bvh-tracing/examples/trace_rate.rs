@@ -1,0 +1,143 @@
+//! Load-insensitive tracing rates: rays per second of the thread's own CPU time (from
+//! `/proc/thread-self/schedstat`), plain weave cell as the benchmark builds it.
+//!
+//! `cargo run --release -p bvh-tracing --example trace_rate [rounds] [query name filter]`
+//!
+//! The machine is shared: wall-clock rates swing with other work, while on-CPU time of the
+//! tracing thread only moves with cache and frequency effects. Each figure is the best of
+//! `rounds` (default 7).
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use bvh_tracing::PeriodicTracer;
+use glam::{Vec2, Vec3};
+use rand::Rng;
+use rand_pcg::Pcg64Mcg;
+use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+
+/// Nanoseconds this thread has run on a CPU.
+fn thread_cpu_ns() -> u64 {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    s.split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0)
+}
+
+fn unit_dir(r: &mut impl Rng) -> Vec3 {
+    loop {
+        let v = Vec3::new(
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+        );
+        let l = v.length_squared();
+        if l > 1e-4 && l <= 1.0 {
+            return v / l.sqrt();
+        }
+    }
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(7);
+    let filter = std::env::args().nth(2).unwrap_or_default();
+    let shape = YarnShape {
+        radius: 0.3,
+        sides: 12,
+        segment: Segment::PerCrossing(6),
+    };
+    let cell = Cell::build(&CellParams::uniform(
+        vec![vec![1, 0], vec![0, 1]],
+        1.0,
+        shape,
+    ))
+    .expect("valid cell");
+    let tr = PeriodicTracer::new((&cell).into()).expect("valid mesh");
+    let p: Vec2 = tr.mesh().period;
+    let (zl, zh) = tr.z_range();
+    let n = 65_536;
+    let mut r = Pcg64Mcg::new(0x5eed_c107_4bac_e001);
+    let random: Vec<(Vec3, Vec3)> = (0..n)
+        .map(|_| {
+            let o = Vec3::new(
+                r.random_range(0.0..p.x),
+                r.random_range(0.0..p.y),
+                r.random_range(zl..zh),
+            );
+            (o, unit_dir(&mut r))
+        })
+        .collect();
+    let side = (n as f64).sqrt() as usize;
+    let d = Vec3::new(0.3, 0.2, -1.0).normalize();
+    let coherent: Vec<(Vec3, Vec3)> = (0..side * side)
+        .map(|k| {
+            let (i, j) = (k % side, k / side);
+            let o = Vec3::new(
+                (i as f32 + 0.5) / side as f32 * p.x,
+                (j as f32 + 0.5) / side as f32 * p.y,
+                zh + p.x,
+            );
+            (o, d)
+        })
+        .collect();
+    let tau = [1.0f32, 1.0];
+    type Query<'a> = (
+        &'a str,
+        &'a [(Vec3, Vec3)],
+        Box<dyn Fn(Vec3, Vec3) -> f32 + Sync + 'a>,
+    );
+    let queries: Vec<Query> = vec![
+        (
+            "closest, random",
+            &random,
+            Box::new(|o, d| tr.trace(o, d, 0.0).map_or(0.0, |h| h.t)),
+        ),
+        (
+            "closest, coherent",
+            &coherent,
+            Box::new(|o, d| tr.trace(o, d, 0.0).map_or(0.0, |h| h.t)),
+        ),
+        (
+            "occluded, random",
+            &random,
+            Box::new(|o, d| tr.occluded(o, d, 0.0, f32::INFINITY) as u32 as f32),
+        ),
+        (
+            "optical depth, random",
+            &random[..n / 8],
+            Box::new(|o, d| tr.optical_depth(o, d, f32::INFINITY, &tau)),
+        ),
+    ];
+    println!("{} rays per batch, best of {rounds}", n);
+    for (name, rays, q) in queries.iter().filter(|q| q.0.contains(filter.as_str())) {
+        let mut best_cpu = f64::INFINITY;
+        let mut best_wall = f64::INFINITY;
+        let mut best_two = f64::INFINITY;
+        for _ in 0..rounds {
+            let (c0, w0) = (thread_cpu_ns(), Instant::now());
+            let s: f32 = rays.iter().map(|(o, d)| q(*o, *d)).sum();
+            black_box(s);
+            best_wall = best_wall.min(w0.elapsed().as_secs_f64());
+            best_cpu = best_cpu.min((thread_cpu_ns() - c0) as f64 * 1e-9);
+            // Both cores, each thread half of the batch.
+            let w0 = Instant::now();
+            std::thread::scope(|sc| {
+                for half in rays.chunks(rays.len() / 2) {
+                    sc.spawn(|| black_box(half.iter().map(|(o, d)| q(*o, *d)).sum::<f32>()));
+                }
+            });
+            best_two = best_two.min(w0.elapsed().as_secs_f64());
+        }
+        let m = rays.len() as f64 * 1e-6;
+        println!(
+            "{name:24} {:6.2} M rays per CPU-s   {:6.2} M/s wall 1 thread   {:6.2} M/s wall 2 threads",
+            m / best_cpu,
+            m / best_wall,
+            m / best_two
+        );
+    }
+}
