@@ -69,9 +69,17 @@ fn next_float_down(v: f32) -> f32 {
 /// Origin for a ray leaving a surface point `p` towards `dir`, pushed along the geometric
 /// normal just past the point's error box so that the ray cannot hit the surface it leaves
 /// (pbrt-v4 `OffsetRayOrigin`). Pushes to the side of the surface that `dir` points into.
+///
+/// The push is at least a few ulps of `p`'s largest coordinate: on a plane where every vertex
+/// has coordinate 0 along the normal's axis the error box has no extent along it, yet the
+/// intersection test still rounds at the scale of the other coordinates.
 #[inline]
 pub fn spawn_origin(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
-    let d = n_geom.abs().dot(p_error);
+    let d = n_geom
+        .abs()
+        .dot(p_error)
+        .max(gamma(3) * p.abs().max_element())
+        .max(f32::MIN_POSITIVE);
     let mut offset = d * n_geom;
     if dir.dot(n_geom) < 0.0 {
         offset = -offset;
@@ -443,6 +451,59 @@ mod tests {
             }
         }
         assert_eq!(misses, 0);
+    }
+
+    /// A plane at coordinate 0 along its normal's axis has an empty error box along that axis:
+    /// rays spawned from its hits, to either side, must still not hit it again (nor a coplanar
+    /// neighbour), at small and large coordinates of the other axes.
+    #[test]
+    fn spawned_origins_leave_axis_planes_at_zero() {
+        for scale in [1e-3f32, 1.0, 1000.0] {
+            for axis in 0..3 {
+                let at = |a: f32, b: f32| {
+                    let mut v = [0.0; 3];
+                    v[(axis + 1) % 3] = a * scale;
+                    v[(axis + 2) % 3] = b * scale;
+                    Vec3::from_array(v)
+                };
+                let quad = [
+                    [at(-1.0, -1.0), at(3.0, -1.0), at(3.0, 3.0)],
+                    [at(-1.0, -1.0), at(3.0, 3.0), at(-1.0, 3.0)],
+                ];
+                let bvh = Bvh::build(&quad);
+                let n = Vec3::from_array(std::array::from_fn(|k| (k == axis) as u8 as f32));
+                let mut checked = 0;
+                for i in 0..400 {
+                    let a = i as f32 * 0.618_034;
+                    let target = at(0.1 + 1.7 * a.sin().abs(), 0.2 + 1.3 * a.cos().abs());
+                    let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+                    let origin = target + (n * 2.0 + at(a.cos(), a.sin()) / scale) * side * scale;
+                    let h = bvh
+                        .closest(
+                            &Ray {
+                                origin,
+                                dir: target - origin,
+                            },
+                            0.0,
+                            f32::INFINITY,
+                        )
+                        .unwrap();
+                    assert_eq!(h.p[axis], 0.0);
+                    assert_eq!(h.p_error[axis], 0.0, "the case under test");
+                    let tilt = at(a.sin(), 0.3 * a.cos()) / scale;
+                    // Reflected (back to the origin's side) and transmitted, grazing or steep.
+                    for dir in [n * side + tilt, -n * side + tilt, n * side * 1e-3 + tilt] {
+                        let o = spawn_origin(h.p, h.p_error, h.n_geom, dir);
+                        assert!(
+                            !bvh.occluded(&Ray { origin: o, dir }, 0.0, f32::INFINITY),
+                            "scale {scale} axis {axis} ray {i}: {o} {dir} re-hits"
+                        );
+                        checked += 1;
+                    }
+                }
+                assert_eq!(checked, 1200);
+            }
+        }
     }
 
     /// The 4-wide tree finds exactly what testing every triangle finds: closest hits (same

@@ -218,7 +218,7 @@ impl PeriodicTracer {
         }
         let start = origin + dir * t0;
         let p = self.mesh.period;
-        let c0 = (start.truncate() / p).floor();
+        let c0 = floor2(start.truncate() / p);
         let c0 = IVec2::new(c0.x as i32, c0.y as i32);
         let o_rel = origin - (c0.as_vec2() * p).extend(0.0);
         Some(Span {
@@ -251,7 +251,7 @@ impl PeriodicTracer {
         let max_steps = 2 * self.max_cells as usize + 4;
         for _ in 0..max_steps {
             let s = o + dir * t_in;
-            let c = (s.truncate() / p).floor();
+            let c = floor2(s.truncate() / p);
             // Exit of the block [c - m, c + m + 1] * period along each axis.
             let lo = (c - m) * p;
             let hi = (c + (m + 1.0)) * p;
@@ -350,5 +350,55 @@ impl PeriodicTracer {
     /// Length scale of the cell, for tolerances.
     pub(crate) fn scale(&self) -> f32 {
         self.scale
+    }
+}
+
+/// `v.floor()` without the libm call (x86_64's baseline has no rounding instruction): exact
+/// for every float, as floats of magnitude `>= 2^23` are integers.
+#[inline(always)]
+fn floor2(v: Vec2) -> Vec2 {
+    let f = |x: f32| {
+        if x.abs() < 8_388_608.0 {
+            let i = x as i32 as f32;
+            if i > x { i - 1.0 } else { i }
+        } else {
+            x
+        }
+    };
+    Vec2::new(f(v.x), f(v.y))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor2_is_floor() {
+        let xs = [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.999_999_8,
+            -2.999_999_8,
+            1e-40,
+            -1e-40,
+            8_388_607.5,
+            -8_388_607.5,
+            8_388_608.0,
+            -8_388_609.0,
+            3e9,
+            -3e9,
+            1e30,
+            -1e30,
+        ];
+        for &x in &xs {
+            for &y in &xs {
+                let v = Vec2::new(x, y);
+                assert_eq!(floor2(v), v.floor(), "{v}");
+            }
+        }
     }
 }
