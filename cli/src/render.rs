@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use cloth_formats::{MaterialSpec, SceneSpec};
 use cloth_precompute::Progress;
-use cloth_render::{Scene, needs_bake, render};
+use cloth_render::{Scene, needs_bake, render, render_reference};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// A line per bake stage on stderr.
@@ -21,8 +21,9 @@ impl Progress for BakeStages {
     }
 }
 
-/// Renders `scene`, with `samples` overriding the camera's samples per pixel.
-pub fn run(scene: &Path, samples: Option<u32>) -> anyhow::Result<()> {
+/// Renders `scene`, with `samples` overriding the camera's samples per pixel; `reference`:
+/// cloth by the brute-force path tracer of its micro-geometry instead of the tables.
+pub fn run(scene: &Path, samples: Option<u32>, reference: bool) -> anyhow::Result<()> {
     let spec = SceneSpec::load(scene)?;
     for (name, m) in &spec.materials {
         if let MaterialSpec::Cloth { source, .. } = m
@@ -54,10 +55,15 @@ pub fn run(scene: &Path, samples: Option<u32>) -> anyhow::Result<()> {
                 .map_or("rendering".into(), |t| format!("rendering {t}")),
         );
         bar.enable_steady_tick(Duration::from_millis(200));
-        let film = render(&scene, &light, spp, &|done, total| {
+        let progress = |done: usize, total: usize| {
             bar.set_length(total as u64);
             bar.set_position(done as u64);
-        });
+        };
+        let film = if reference {
+            render_reference(&scene, &light, spp, &progress)
+        } else {
+            render(&scene, &light, spp, &progress)
+        };
         bar.finish_and_clear();
         let seconds = t.elapsed().as_secs_f64();
         film.write(

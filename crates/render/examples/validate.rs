@@ -8,10 +8,15 @@
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
-//!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] WEAVE.toml...
+//!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
+//!     WEAVE.toml...
+//! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
 //! Tables are cached in `DIR` (default `target/validation`) by weave, albedo, variant and grid.
+//! The plot of baked against reference values (`support/plot.rs`) goes to `--png` (default
+//! `DIR/validation_GRID.png`); `--plot-only` draws it from a CSV written before, without
+//! baking or tracing anything.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -20,6 +25,9 @@ use std::time::Instant;
 use cloth_formats::{ResolvedWeave, WeaveSpec};
 use cloth_render::{Cloth, Reference, cell_average};
 use glam::Vec3;
+
+#[path = "support/plot.rs"]
+mod plot;
 
 /// (theta_l, phi_l, theta_v, phi_v) in degrees, cell frame.
 const PAIRS: [(f32, f32, f32, f32); 14] = [
@@ -58,6 +66,8 @@ struct Args {
     albedos: Vec<f32>,
     out: PathBuf,
     weaves: Vec<PathBuf>,
+    png: Option<PathBuf>,
+    plot_only: Option<PathBuf>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -67,6 +77,8 @@ fn parse() -> Result<Args, String> {
         albedos: vec![0.3, 0.7, 0.95],
         out: PathBuf::from("target/validation"),
         weaves: Vec::new(),
+        png: None,
+        plot_only: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -81,6 +93,8 @@ fn parse() -> Result<Args, String> {
                     .collect::<Result<_, _>>()?
             }
             "--out" => a.out = PathBuf::from(val()?),
+            "--png" => a.png = Some(PathBuf::from(val()?)),
+            "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
             _ => a.weaves.push(PathBuf::from(s)),
         }
     }
@@ -126,6 +140,13 @@ fn baked(path: &Path, w: &ResolvedWeave) -> Result<Cloth, Box<dyn std::error::Er
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = parse()?;
+    if let Some(csv) = &args.plot_only {
+        let png = args
+            .png
+            .clone()
+            .unwrap_or_else(|| csv.with_extension("png"));
+        return draw(csv, &png);
+    }
     std::fs::create_dir_all(&args.out)?;
     let csv_path = args.out.join(format!("validation_{}.csv", args.grid));
     let mut csv = std::fs::File::create(&csv_path)?;
@@ -188,6 +209,29 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
+    drop(csv);
     eprintln!("wrote {}", csv_path.display());
+    let png = args
+        .png
+        .clone()
+        .unwrap_or_else(|| args.out.join(format!("validation_{}.png", args.grid)));
+    draw(&csv_path, &png)
+}
+
+/// The plot of the rows of `csv` into `png`.
+fn draw(csv: &Path, png: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let rows = plot::read_csv(csv)?;
+    let skipped = plot::plot(&rows, png)?;
+    eprintln!(
+        "wrote {} ({} rows x {} models{})",
+        png.display(),
+        rows.len(),
+        plot::MODELS.len(),
+        if skipped > 0 {
+            format!(", {skipped} values not positive left out")
+        } else {
+            String::new()
+        }
+    );
     Ok(())
 }

@@ -1,0 +1,190 @@
+//! The time each renderer needs to reach equal noise: 1% relative standard error of the
+//! image mean (docs/PERFORMANCE.md, "Equal noise: reference against baked").
+//!
+//! For each renderer, two renders of the same scene, with `s` and `2s` samples per pixel:
+//! the pixel's samples are seeded by pixel and sample index, so the second image's first
+//! `s` samples are the first image, and `A = F_s`, `B = 2 F_2s - F_s` are two independent
+//! `s`-sample images. The variance of a one-sample image mean is then
+//! `s * mean_p((A_p - B_p)^2 / 2) / P` (pixels are independent), the samples per pixel for
+//! 1% relative error `N = var_1 / (0.01 * mean)^2`, and the time to reach it `N` times the
+//! time of one sample pass (from the `2s` render).
+//!
+//! ```text
+//! cargo run --release -p cloth-render --example equal_noise -- \
+//!     [SCENE.toml] [--size WxH] [--image K] [--samples S] [--ref-samples S]
+//! ```
+//!
+//! Default: testdata/scenes/figure5.toml at 320 x 180, its second image (11:00), 4 samples
+//! baked and 1 path traced.
+
+use std::time::Instant;
+
+use cloth_formats::SceneSpec;
+use cloth_render::{Film, Lighting, Scene, render, render_reference};
+
+struct Args {
+    scene: String,
+    size: (u32, u32),
+    image: usize,
+    samples: u32,
+    ref_samples: u32,
+}
+
+fn parse() -> Result<Args, String> {
+    let mut a = Args {
+        scene: "testdata/scenes/figure5.toml".into(),
+        size: (320, 180),
+        image: 1,
+        samples: 4,
+        ref_samples: 1,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(s) = it.next() {
+        let mut val = || it.next().ok_or(format!("{s} needs a value"));
+        let num = |v: String| v.parse::<u32>().map_err(|e| format!("{s}: {e}"));
+        match s.as_str() {
+            "--size" => {
+                let v = val()?;
+                let (w, h) = v
+                    .split_once('x')
+                    .ok_or(format!("--size {v}: expected WxH"))?;
+                a.size = (
+                    w.parse().map_err(|e| format!("--size: {e}"))?,
+                    h.parse().map_err(|e| format!("--size: {e}"))?,
+                );
+            }
+            "--image" => a.image = num(val()?)? as usize,
+            "--samples" => a.samples = num(val()?)?.max(1),
+            "--ref-samples" => a.ref_samples = num(val()?)?.max(1),
+            _ => a.scene = s,
+        }
+    }
+    Ok(a)
+}
+
+/// What the two renders of one renderer give.
+struct Noise {
+    /// Image mean (grey: mean of the channels).
+    mean: f64,
+    /// Variance of the image mean of a one-sample image.
+    var1: f64,
+    /// Seconds per sample pass over the image.
+    pass: f64,
+    /// Mean over the pixels of a one-sample pixel's variance, over the mean squared pixel:
+    /// the squared relative noise of a single pixel at one sample.
+    pixel_rel_var1: f64,
+}
+
+impl Noise {
+    fn samples_for(&self, rse: f64) -> f64 {
+        self.var1 / (rse * self.mean).powi(2)
+    }
+}
+
+fn grey(f: &Film) -> Vec<f64> {
+    f.rgb()
+        .iter()
+        .map(|c| (c.x as f64 + c.y as f64 + c.z as f64) / 3.0)
+        .collect()
+}
+
+fn measure(name: &str, s: u32, go: &dyn Fn(u32) -> Film) -> Noise {
+    let f1 = go(s);
+    let t = Instant::now();
+    let f2 = go(2 * s);
+    let secs = t.elapsed().as_secs_f64();
+    let (a, b2) = (grey(&f1), grey(&f2));
+    let p = a.len() as f64;
+    let mut d2 = 0.0;
+    let mut sum = 0.0;
+    let mut sq = 0.0;
+    for (&a, &b2) in a.iter().zip(&b2) {
+        let b = 2.0 * b2 - a;
+        d2 += (a - b).powi(2) / 2.0;
+        sum += b2;
+        sq += b2 * b2;
+    }
+    let mean = sum / p;
+    let var1 = s as f64 * d2 / p / p;
+    let pass = secs / (2 * s) as f64;
+    let n = Noise {
+        mean,
+        var1,
+        pass,
+        pixel_rel_var1: s as f64 * d2 / sq,
+    };
+    eprintln!(
+        "{name}: mean {mean:.5}, {} spp in {secs:.2} s ({pass:.3} s per pass), relative s.e. \
+         of the mean at 1 spp {:.3}%, {:.3} spp for 1%",
+        2 * s,
+        100.0 * var1.sqrt() / mean,
+        n.samples_for(0.01)
+    );
+    eprintln!(
+        "{name}: relative noise of one pixel at 1 spp {:.1}%, {:.0} spp for 1% per pixel",
+        100.0 * n.pixel_rel_var1.sqrt(),
+        n.pixel_rel_var1 / 1e-4
+    );
+    n
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = parse()?;
+    let mut spec = SceneSpec::load(args.scene.as_ref())?;
+    (spec.camera.width, spec.camera.height) = args.size;
+    let scene = Scene::load(spec, &cloth_precompute::Silent)?;
+    let lights = scene.lightings()?;
+    let light: &Lighting = lights
+        .get(args.image)
+        .ok_or(format!("the scene has {} images", lights.len()))?;
+    eprintln!(
+        "{} at {} x {}, image {} ({}), {} threads",
+        args.scene,
+        args.size.0,
+        args.size.1,
+        args.image,
+        light.tag.as_deref().unwrap_or("-"),
+        rayon::current_num_threads()
+    );
+    let baked = measure("baked", args.samples, &|s| {
+        render(&scene, light, s, &|_, _| {})
+    });
+    let reference = measure("reference", args.ref_samples, &|s| {
+        render_reference(&scene, light, s, &|_, _| {})
+    });
+    let (tb, tr) = (
+        baked.samples_for(0.01) * baked.pass,
+        reference.samples_for(0.01) * reference.pass,
+    );
+    println!(
+        "| renderer | image mean | s per pass | rel. s.e. at 1 spp | spp for 1% | time for 1% |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (name, n, t) in [("baked", &baked, tb), ("reference", &reference, tr)] {
+        println!(
+            "| {name} | {:.5} | {:.3} | {:.3}% | {:.3} | {:.3} s |",
+            n.mean,
+            n.pass,
+            100.0 * n.var1.sqrt() / n.mean,
+            n.samples_for(0.01),
+            t
+        );
+    }
+    println!(
+        "\nratio (reference / baked time to 1% relative standard error): {:.0}x",
+        tr / tb
+    );
+    let per_pixel = |n: &Noise| n.pixel_rel_var1 / 1e-4 * n.pass;
+    println!(
+        "per-pixel noise: time for 1% relative noise per pixel, baked {:.1} s, reference {:.1} \
+         s, ratio {:.0}x",
+        per_pixel(&baked),
+        per_pixel(&reference),
+        per_pixel(&reference) / per_pixel(&baked)
+    );
+    println!(
+        "image means differ by {:+.1}% (reference - baked)",
+        100.0 * (reference.mean - baked.mean) / baked.mean
+    );
+    Ok(())
+}
