@@ -171,13 +171,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
     }
     println!(
-        "\nratio (reference / baked time to 1% relative standard error): {:.0}x",
+        "\nratio (reference / baked time to 1% relative standard error): {:.1}x",
         tr / tb
     );
     let per_pixel = |n: &Noise| n.pixel_rel_var1 / 1e-4 * n.pass;
     println!(
         "per-pixel noise: time for 1% relative noise per pixel, baked {:.1} s, reference {:.1} \
-         s, ratio {:.0}x",
+         s, ratio {:.1}x",
         per_pixel(&baked),
         per_pixel(&reference),
         per_pixel(&reference) / per_pixel(&baked)
