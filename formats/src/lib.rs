@@ -17,8 +17,8 @@ pub use ctab::{
     to_bytes, value_error, wrap_lerp, write_atomic,
 };
 pub use scene::{
-    CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, SceneError, SceneSpec, ShapeSpec,
-    SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
+    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
 };
 pub use weave::{
     BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,

@@ -192,6 +192,20 @@ pub enum SkySpec {
     Preetham { turbidity: f32, irradiance: f32 },
 }
 
+/// How the renderer shades (`[render]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderSpec {
+    /// Whether cloth blends into its cell-averaged BRDF where a pixel covers many weave
+    /// cells (no moire, fast convergence far away); on by default.
+    pub footprint: bool,
+}
+
+impl Default for RenderSpec {
+    fn default() -> RenderSpec {
+        RenderSpec { footprint: true }
+    }
+}
+
 /// A validated `scene.toml`, every path resolved against the file's directory.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneSpec {
@@ -203,6 +217,7 @@ pub struct SceneSpec {
     pub meshes: Vec<MeshSpec>,
     pub sun: Option<SunSpec>,
     pub sky: SkySpec,
+    pub render: RenderSpec,
 }
 
 #[derive(Deserialize)]
@@ -216,6 +231,13 @@ struct SceneToml {
     mesh: Vec<Spanned<MeshToml>>,
     sun: Option<Spanned<SunToml>>,
     sky: Option<Spanned<SkyToml>>,
+    render: Option<RenderToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RenderToml {
+    footprint: Option<bool>,
 }
 
 #[derive(Deserialize)]
@@ -409,6 +431,13 @@ impl SceneSpec {
             meshes,
             sun,
             sky,
+            render: RenderSpec {
+                footprint: raw
+                    .render
+                    .as_ref()
+                    .and_then(|r| r.footprint)
+                    .unwrap_or(true),
+            },
         })
     }
 }
@@ -951,5 +980,19 @@ model = "preetham"
         assert!(e.to_string().starts_with("dir/scene.toml:6:1"), "{e}");
         let e = parse(&GOOD.replace("2005-06-21", "2005-02-30")).unwrap_err();
         assert!(matches!(e, SceneError::BadDateTime { .. }), "{e}");
+        let e = parse(&format!("{GOOD}\n[render]\nfootprint = \"no\"\n")).unwrap_err();
+        assert!(
+            e.to_string().starts_with("dir/scene.toml:32:13") && e.to_string().contains("boolean"),
+            "{e}"
+        );
+        let e = parse(&format!("{GOOD}\n[render]\nblur = 1\n")).unwrap_err();
+        assert!(e.to_string().contains("unknown field `blur`"), "{e}");
+    }
+
+    #[test]
+    fn footprint_blending_is_on_unless_switched_off() {
+        assert!(parse(GOOD).unwrap().render.footprint);
+        let off = parse(&format!("{GOOD}\n[render]\nfootprint = false\n")).unwrap();
+        assert!(!off.render.footprint);
     }
 }

@@ -3,6 +3,8 @@
 use cloth_formats::{CameraSpec, Projection};
 use glam::Vec3;
 
+use crate::footprint::RayDifferential;
+
 /// A camera ready to generate rays; `x` grows to the right, `y` downwards, in pixels.
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
@@ -58,6 +60,15 @@ impl Camera {
                 self.origin,
                 (self.forward + self.right * sx + self.up * sy).normalize(),
             )
+        }
+    }
+
+    /// The rays through `(x + 1, y)` and `(x, y + 1)`: the differentials of the ray through
+    /// `(x, y)`, which give its pixel's footprint on what it hits.
+    pub fn differential(&self, x: f32, y: f32) -> RayDifferential {
+        RayDifferential {
+            x: self.ray(x + 1.0, y),
+            y: self.ray(x, y + 1.0),
         }
     }
 

@@ -23,6 +23,28 @@ const MAX_RANK: usize = 256;
 /// View directions closer to the cloth plane than this cosine are raised to it.
 const MIN_COS: f32 = 0.02;
 
+/// Ranks up to which the light weights of a shading point live in a small stack buffer.
+const SMALL_RANK: usize = 64;
+
+/// The light weights of both tables at one shading point, `rank` entries each.
+type Weights<'a> = [&'a mut [[f32; 3]]; 2];
+
+/// Zeroed weights for `ranks`: in `small` where both fit, else in `large`.
+fn weight_buffers<'a>(
+    ranks: &[usize; 2],
+    small: &'a mut [[f32; 3]; 2 * SMALL_RANK],
+    large: &'a mut Vec<[f32; 3]>,
+) -> Weights<'a> {
+    let buf: &mut [[f32; 3]] = if ranks[0] <= SMALL_RANK && ranks[1] <= SMALL_RANK {
+        &mut small[..ranks[0] + ranks[1]]
+    } else {
+        large.resize(ranks[0] + ranks[1], [0.0; 3]);
+        large
+    };
+    let (a, b) = buf.split_at_mut(ranks[0]);
+    [a, b]
+}
+
 /// A cloth material: the table (mapped, not copied), the cell geometry and its tracer, and
 /// the tiling on the surface.
 pub struct Cloth {
@@ -38,6 +60,8 @@ pub struct Cloth {
     z_top: f32,
     /// Per table, `n_light x K` light weights of each light-grid bin centre.
     bin_weights: [Vec<f32>; 2],
+    /// Gap fractions and mean coefficients for the cell-averaged shading.
+    average: CellAverage,
 }
 
 /// What one view ray sees of the cloth, per unit of the light that reaches it.
@@ -146,6 +170,7 @@ impl Cloth {
                 })
                 .collect()
         });
+        let average = CellAverage::compute(t, &cell, &tracer, z_top);
         let (s, c) = rotation_deg.to_radians().sin_cos();
         Ok(Cloth {
             path: path.to_path_buf(),
@@ -158,6 +183,7 @@ impl Cloth {
             rot: (c, s),
             z_top,
             bin_weights,
+            average,
         })
     }
 
@@ -169,6 +195,11 @@ impl Cloth {
     /// The cell's period `(W, H)`.
     pub fn period(&self) -> Vec2 {
         self.cell.period
+    }
+
+    /// Weave cells per UV unit in u and v.
+    pub fn tiles(&self) -> Vec2 {
+        self.tiles
     }
 
     /// The cell's micro-geometry as rebuilt from the table (for the reference path tracer).
@@ -219,12 +250,7 @@ impl Cloth {
         sky: Option<&SkyWeights>,
     ) -> ClothHit {
         let f = &place.frame;
-        let mut w = f.to_local(wo);
-        if w.z < MIN_COS {
-            let h = Vec2::new(w.x, w.y).normalize_or(Vec2::X) * (1.0 - MIN_COS * MIN_COS).sqrt();
-            w = Vec3::new(h.x, h.y, MIN_COS);
-        }
-        let w = w.normalize();
+        let w = view_in(f, wo);
         let period = self.cell.period;
         let start = place.cell_point.extend(0.0) + w * (self.z_top / w.z);
         let origin = Vec3::new(
@@ -245,7 +271,9 @@ impl Cloth {
         let t = self.table();
         let mut out = ClothRadiance::default();
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
-        let mut weights = [[[0f32; 3]; MAX_RANK]; 2];
+        let mut small = [[0f32; 3]; 2 * SMALL_RANK];
+        let mut large = Vec::new();
+        let mut weights = weight_buffers(&ranks, &mut small, &mut large);
         let mut lit = false;
         if let Some(sun) = sun.filter(|s| s.is_up()) {
             let l = f.to_local(sun.dir);
@@ -266,22 +294,7 @@ impl Cloth {
                         );
                         out.l1 = e * direct(phong, sp.frame.z, l, w, g);
                     }
-                    let theta = l.z.clamp(-1.0, 1.0).acos();
-                    let phi = l.y.atan2(l.x);
-                    for (slot, &k) in ranks.iter().enumerate() {
-                        let bw = &self.bin_weights[slot];
-                        for (bin, wc) in t.light_grid().interp(theta, phi) {
-                            if wc == 0.0 {
-                                continue;
-                            }
-                            let row = &bw[bin * k..(bin + 1) * k];
-                            for (acc, &b) in weights[slot].iter_mut().zip(row) {
-                                for c in 0..3 {
-                                    acc[c] += wc * b * e[c];
-                                }
-                            }
-                        }
-                    }
+                    self.add_sun_weights(l, e, &ranks, &mut weights);
                 }
             }
         }
@@ -298,7 +311,7 @@ impl Cloth {
                     sp.uv.y,
                     view_theta,
                     view_phi,
-                    &weights[slot][..ranks[slot]],
+                    weights[slot],
                 );
                 let v = Vec3::from(v);
                 match tab {
@@ -308,6 +321,96 @@ impl Cloth {
             }
         }
         ClothHit::Yarn(out)
+    }
+
+    /// Adds to `weights` the table weights of a sun towards `l` (cell frame, z > 0) with
+    /// irradiance `e`.
+    fn add_sun_weights(&self, l: Vec3, e: Vec3, ranks: &[usize; 2], weights: &mut Weights) {
+        let theta = l.z.clamp(-1.0, 1.0).acos();
+        let phi = l.y.atan2(l.x);
+        for (slot, &k) in ranks.iter().enumerate() {
+            let bw = &self.bin_weights[slot];
+            for (bin, wc) in self.table().light_grid().interp_light(theta, phi) {
+                if wc == 0.0 {
+                    continue;
+                }
+                let row = &bw[bin * k..(bin + 1) * k];
+                for (acc, &b) in weights[slot].iter_mut().zip(row) {
+                    for c in 0..3 {
+                        acc[c] += wc * b * e[c];
+                    }
+                }
+            }
+        }
+    }
+
+    /// The cell-averaged counterpart of [`Cloth::shade`] for a pixel that covers many cells:
+    /// no micro-geometry is traced. The sun goes through the table's cell-averaged BRDF
+    /// (L1 + L2 + L3 of the bake) times its irradiance and `sun_visible`; the sky through the
+    /// cell mean of the L2 and L3 coefficients (like `shade`, no sky L1). Returns the mean
+    /// over the cell of what `shade` gives (gaps counting 0) and the fraction of view rays
+    /// that pass through gaps (the caller continues the ray with that probability). The L1
+    /// layer is the BRDF's total minus the L2 and L3 parts (clamped at 0).
+    pub fn shade_average(
+        &self,
+        f: &Frame,
+        wo: Vec3,
+        sun: Option<&Sun>,
+        sun_visible: impl FnOnce() -> f32,
+        sky: Option<&SkyWeights>,
+    ) -> (ClothRadiance, f32) {
+        let w = view_in(f, wo);
+        let t = self.table();
+        let (view_theta, view_phi) = polar(w);
+        let views = t.view_grid().interp(view_theta, view_phi);
+        let gap: f32 = views.iter().map(|&(v, wv)| wv * self.average.gap[v]).sum();
+        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let mut small = [[0f32; 3]; 2 * SMALL_RANK];
+        let mut large = Vec::new();
+        let mut weights = weight_buffers(&ranks, &mut small, &mut large);
+        let mut out = ClothRadiance::default();
+        let mut total = Vec3::ZERO;
+        let mut lit = false;
+        if let Some(sun) = sun.filter(|s| s.is_up()) {
+            let l = f.to_local(sun.dir);
+            if l.z > 0.0 {
+                let vis = sun_visible();
+                if vis > 0.0 {
+                    lit = true;
+                    let e = sun.irradiance * vis;
+                    let (lt, lp) = polar(l);
+                    total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
+                    self.add_sun_weights(l, e, &ranks, &mut weights);
+                }
+            }
+        }
+        let sun_part = if lit {
+            self.average.eval(&views, &ranks, &weights)
+        } else {
+            [Vec3::ZERO; 2]
+        };
+        if let Some(sky) = sky {
+            lit = true;
+            sky.add(f, &ranks, &mut weights);
+        }
+        if lit {
+            let [l2, l3] = self.average.eval(&views, &ranks, &weights);
+            out.l2 = l2;
+            out.l3 = l3;
+            out.l1 = (total - sun_part[0] - sun_part[1]).max(Vec3::ZERO);
+        }
+        (out, gap)
+    }
+
+    /// The fraction of view rays towards `wo` (world) that pass the cloth at `f` through gaps.
+    pub fn gap_fraction(&self, f: &Frame, wo: Vec3) -> f32 {
+        let (theta, phi) = polar(view_in(f, wo));
+        self.table()
+            .view_grid()
+            .interp(theta, phi)
+            .iter()
+            .map(|&(v, wv)| wv * self.average.gap[v])
+            .sum()
     }
 
     /// The sky's light weights for every cloth orientation of a grid (octahedral normals x
@@ -363,7 +466,7 @@ pub struct SkyWeights {
 impl SkyWeights {
     /// Adds the weights of the cloth frame `f` (world), interpolated over the 8 grid frames
     /// around it (bilinear in the octahedral normal, linear in the twist).
-    fn add(&self, f: &Frame, ranks: &[usize; 2], out: &mut [[[f32; 3]; MAX_RANK]; 2]) {
+    fn add(&self, f: &Frame, ranks: &[usize; 2], out: &mut Weights) {
         let (a, b) = oct_encode(f.z);
         let fx = ((a + 1.0) * 0.5 * (OCT - 1) as f32).clamp(0.0, (OCT - 1) as f32);
         let fy = ((b + 1.0) * 0.5 * (OCT - 1) as f32).clamp(0.0, (OCT - 1) as f32);
@@ -396,6 +499,139 @@ impl SkyWeights {
                 }
             }
         }
+    }
+}
+
+/// The view direction towards `wo` (world) in the cloth frame `f`, raised to at least
+/// [`MIN_COS`] above the cloth plane.
+fn view_in(f: &Frame, wo: Vec3) -> Vec3 {
+    let mut w = f.to_local(wo);
+    if w.z < MIN_COS {
+        let h = Vec2::new(w.x, w.y).normalize_or(Vec2::X) * (1.0 - MIN_COS * MIN_COS).sqrt();
+        w = Vec3::new(h.x, h.y, MIN_COS);
+    }
+    w.normalize()
+}
+
+/// Polar angles `(theta, phi)` of a unit vector.
+fn polar(d: Vec3) -> (f32, f32) {
+    (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x))
+}
+
+/// Points per side of the stratified grid over the cell of each view direction in
+/// [`CellAverage`].
+const AVERAGE_RAYS: usize = 16;
+
+/// What the cell-averaged shading needs beyond the table's BRDF, per view direction of the
+/// table's view grid (cell frame): the fraction of view rays that pass through gaps, and
+/// the cell means (gaps counting 0) of the L2 and L3 coefficients, so that the sky and the
+/// L2/L3 layers go through the same light weights as [`Cloth::shade`].
+struct CellAverage {
+    gap: Vec<f32>,
+    /// Per table, `n_view x K` coefficient means per colour.
+    coef: [Vec<[f32; 3]>; 2],
+    ranks: [usize; 2],
+}
+
+impl CellAverage {
+    /// Traces `AVERAGE_RAYS^2` stratified view rays per view direction through the cell.
+    fn compute(t: &Ctab<'static>, cell: &Cell, tracer: &PeriodicTracer, z_top: f32) -> CellAverage {
+        let grid = t.view_grid();
+        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let period = cell.period;
+        let per_view: Vec<(f32, [Vec<[f32; 3]>; 2])> = (0..grid.len())
+            .into_par_iter()
+            .map(|v| {
+                let w = Vec3::from(grid.direction(v)).normalize();
+                let w = if w.z < MIN_COS {
+                    view_in(
+                        &Frame {
+                            x: Vec3::X,
+                            y: Vec3::Y,
+                            z: Vec3::Z,
+                        },
+                        w,
+                    )
+                } else {
+                    w
+                };
+                let points = cloth_precompute::cell_samples(
+                    period,
+                    AVERAGE_RAYS,
+                    0x5EED ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                );
+                let mut gaps = 0usize;
+                let mut sums = ranks.map(|k| vec![[0f32; 3]; k]);
+                for p in &points {
+                    let start = p.extend(0.0) + w * (z_top / w.z);
+                    let origin = Vec3::new(
+                        start.x.rem_euclid(period.x),
+                        start.y.rem_euclid(period.y),
+                        start.z,
+                    );
+                    let Some(hit) = tracer.trace(origin, -w, 0.0) else {
+                        gaps += 1;
+                        continue;
+                    };
+                    if !hit.front {
+                        continue;
+                    }
+                    let yarn = hit.yarn as usize;
+                    let sp = cell.yarns[yarn]
+                        .tube
+                        .surface_point(hit.tri as usize, hit.bary);
+                    let (vt, vp) = sp.frame.polar(w);
+                    for (slot, tab) in Table::ALL.into_iter().enumerate() {
+                        t.add_coefficients(
+                            tab,
+                            yarn,
+                            sp.uv.x,
+                            sp.uv.y,
+                            vt,
+                            vp,
+                            1.0,
+                            &mut sums[slot],
+                        );
+                    }
+                }
+                let n = points.len().max(1) as f32;
+                for s in &mut sums {
+                    for c in s.iter_mut() {
+                        *c = c.map(|x| x / n);
+                    }
+                }
+                (gaps as f32 / n, sums)
+            })
+            .collect();
+        let gap = per_view.iter().map(|p| p.0).collect();
+        let coef = [0, 1].map(|slot| {
+            per_view
+                .iter()
+                .flat_map(|p| p.1[slot].iter().copied())
+                .collect()
+        });
+        CellAverage { gap, coef, ranks }
+    }
+
+    /// Cell-mean L2 and L3 under `weights`, interpolated over the view corners `views`.
+    fn eval(&self, views: &[(usize, f32); 4], ranks: &[usize; 2], weights: &Weights) -> [Vec3; 2] {
+        [0, 1].map(|slot| {
+            let k = ranks[slot].min(self.ranks[slot]);
+            let stride = self.ranks[slot];
+            let mut out = Vec3::ZERO;
+            for &(v, wv) in views {
+                if wv == 0.0 {
+                    continue;
+                }
+                let row = &self.coef[slot][v * stride..v * stride + k];
+                let mut acc = Vec3::ZERO;
+                for (c, w) in row.iter().zip(&weights[slot][..k]) {
+                    acc += Vec3::from(*c) * Vec3::from(*w);
+                }
+                out += acc * wv;
+            }
+            out
+        })
     }
 }
 

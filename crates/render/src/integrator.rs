@@ -6,9 +6,20 @@ use bvh_tracing::{Ray, spawn_origin};
 use glam::Vec3;
 use rand::Rng;
 
-use crate::cloth::ClothHit;
+use crate::cloth::{ClothHit, ClothRadiance};
+use crate::footprint::{RayDifferential, average_weight, footprint_cells};
 use crate::mesh::reference_frame;
+use crate::reference::Reference;
+use crate::reference_render::shade_reference;
 use crate::scene::{Lighting, Material, Scene};
+
+/// The reference of material `m` when cloth is path traced.
+fn shading_reference<'a>(shading: &'a ClothShading, m: usize) -> Option<&'a Reference<'a>> {
+    match shading {
+        ClothShading::Baked => None,
+        ClothShading::Reference(refs) => refs.get(m)?.as_ref(),
+    }
+}
 
 /// Radiance split by where it comes from; the four add up to the pixel's colour.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -56,6 +67,14 @@ fn leave(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
 /// How many gaps between yarns a ray may pass before it is given up (black).
 const MAX_GAPS: usize = 8;
 
+/// How cloth hits are resolved.
+pub(crate) enum ClothShading<'a> {
+    /// From the baked tables (`Cloth::shade`).
+    Baked,
+    /// By the reference path tracer, one per material (`None` for other materials).
+    Reference(&'a [Option<Reference<'a>>]),
+}
+
 /// Radiance arriving along the ray `origin + t dir` (unit `dir`).
 pub fn radiance(
     scene: &Scene,
@@ -63,6 +82,20 @@ pub fn radiance(
     origin: Vec3,
     dir: Vec3,
     rng: &mut impl Rng,
+) -> Layers {
+    radiance_with(scene, light, origin, dir, rng, &ClothShading::Baked, None)
+}
+
+/// [`radiance`] with cloth resolved by `shading`; with the camera ray's `footprint`, baked
+/// cloth blends into its cell average where the pixel covers many weave cells.
+pub(crate) fn radiance_with(
+    scene: &Scene,
+    light: &Lighting,
+    origin: Vec3,
+    dir: Vec3,
+    rng: &mut impl Rng,
+    shading: &ClothShading,
+    footprint: Option<&RayDifferential>,
 ) -> Layers {
     let mut out = Layers::default();
     let mut o = origin;
@@ -129,13 +162,51 @@ pub fn radiance(
                         0.0
                     }
                 };
-                match cloth.shade(
-                    &place,
-                    wo,
-                    sun.as_ref(),
-                    sun_vis,
-                    light.sky_weights[material].as_ref(),
-                ) {
+                let to_average = footprint.map_or(0.0, |d| {
+                    average_weight(footprint_cells(
+                        d,
+                        hit.p,
+                        hit.n_geom,
+                        mesh,
+                        t,
+                        cloth.tiles(),
+                    ))
+                });
+                let shaded = match shading_reference(shading, material) {
+                    Some(r) => {
+                        shade_reference(r, &place, wo, sun.as_ref(), sun_vis, &light.sky, rng)
+                    }
+                    None if to_average > 0.0 && rng.random::<f32>() < to_average => {
+                        // The cell's mean, and the ray goes on through a gap with the cell's
+                        // gap fraction (what lies behind then adds its share).
+                        let (r, gap) = cloth.shade_average(
+                            &place.frame,
+                            wo,
+                            sun.as_ref(),
+                            sun_vis,
+                            light.sky_weights[material].as_ref(),
+                        );
+                        out.add(&Layers {
+                            l1: r.l1,
+                            l2: r.l2,
+                            l3: r.l3,
+                            other: Vec3::ZERO,
+                        });
+                        if rng.random::<f32>() < gap {
+                            ClothHit::Gap
+                        } else {
+                            ClothHit::Yarn(ClothRadiance::default())
+                        }
+                    }
+                    None => cloth.shade(
+                        &place,
+                        wo,
+                        sun.as_ref(),
+                        sun_vis,
+                        light.sky_weights[material].as_ref(),
+                    ),
+                };
+                match shaded {
                     ClothHit::Yarn(r) => {
                         out.l1 += r.l1;
                         out.l2 += r.l2;

@@ -25,10 +25,12 @@ mod camera;
 mod cloth;
 mod error;
 mod film;
+mod footprint;
 mod integrator;
 mod light;
 mod mesh;
 mod reference;
+mod reference_render;
 mod render;
 mod scene;
 mod table;
@@ -38,13 +40,15 @@ pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use error::{FilmError, RenderError, strip_path};
 pub use film::{Film, LAYER_NAMES, write_atomic};
+pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{Layers, radiance};
 pub use light::{Preetham, Sky, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
 pub use reference::{
-    Reference, ReferenceBalance, ReferenceEstimate, ReferenceOptics, reference_brdf,
-    reference_white_furnace,
+    Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight, ReferenceOptics,
+    reference_brdf, reference_white_furnace,
 };
+pub use reference_render::render_reference;
 pub use render::render;
 pub use scene::{Lighting, Material, Scene};
 pub use table::{cached_table_path, needs_bake, open_table};

@@ -146,6 +146,28 @@ impl Mesh {
     }
 }
 
+impl Mesh {
+    /// The change of texture coordinates along a small step `dp` (world) on the plane of
+    /// triangle `t`: the least-squares solution of `dp = a e1 + b e2` over its edges, mapped
+    /// through the edges' UV differences. `None` without UVs or for a degenerate triangle.
+    /// Pixel footprints in weave cells come from this (ray differentials).
+    pub fn uv_differential(&self, t: usize, dp: Vec3) -> Option<Vec2> {
+        let uvs = self.uvs.as_ref()?;
+        let [a, b, c] = self.triangle(t);
+        let (e1, e2) = (b - a, c - a);
+        let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+        let det = g11 * g22 - g12 * g12;
+        if det.is_nan() || det <= 1e-12 * g11 * g22 {
+            return None;
+        }
+        let (r1, r2) = (dp.dot(e1), dp.dot(e2));
+        let (ka, kb) = ((g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det);
+        let [ua, ub, uc] = uvs[t];
+        let d = (ub - ua) * ka + (uc - ua) * kb;
+        d.is_finite().then_some(d)
+    }
+}
+
 /// `t` made orthogonal to the unit `n` and unit length; where it vanishes, the tangent of
 /// Duff et al.'s branchless basis (singular only at `n = -z`).
 pub fn orthonormal_tangent(n: Vec3, t: Vec3) -> Vec3 {
@@ -295,6 +317,27 @@ mod tests {
         );
         assert!((f.y - Vec3::NEG_X).length() < 1e-5);
         assert!((uv - Vec2::new(0.8, 0.5)).length() < 1e-5, "{uv}");
+    }
+
+    #[test]
+    fn uv_differential_follows_the_mapping() {
+        // The quad scaled by 2 along x: one UV unit spans 2 world units in x, 1 in y.
+        let t = TransformSpec {
+            scale: [2.0, 1.0, 1.0],
+            rotate_deg: [0.0; 3],
+            translate: [0.0; 3],
+        };
+        let m = Mesh::load(&ShapeSpec::Quad { size: [1.0, 1.0] }, &t).unwrap();
+        for tri in 0..2 {
+            let d = m.uv_differential(tri, Vec3::new(0.1, 0.3, 0.0)).unwrap();
+            assert!((d - Vec2::new(0.05, 0.3)).length() < 1e-5, "{d}");
+            // Out of the plane steps do not count.
+            let d = m.uv_differential(tri, Vec3::new(0.0, 0.0, 5.0)).unwrap();
+            assert!(d.length() < 1e-5, "{d}");
+        }
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
+        let line = Mesh::from_parts(p, vec![[0, 1, 2]], Some(vec![[Vec2::ZERO; 3]]));
+        assert_eq!(line.uv_differential(0, Vec3::X), None);
     }
 
     #[test]

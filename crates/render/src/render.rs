@@ -9,7 +9,7 @@ use rand_pcg::Pcg32;
 use rayon::prelude::*;
 
 use crate::film::Film;
-use crate::integrator::{Layers, radiance};
+use crate::integrator::{ClothShading, Layers, radiance_with};
 use crate::scene::{Lighting, Scene};
 
 /// Side of the square tiles that threads take.
@@ -23,12 +23,24 @@ pub fn render(
     samples: u32,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Film {
+    render_with(scene, lighting, samples, progress, &ClothShading::Baked)
+}
+
+/// [`render`] with cloth resolved by `shading`.
+pub(crate) fn render_with(
+    scene: &Scene,
+    lighting: &Lighting,
+    samples: u32,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    shading: &ClothShading,
+) -> Film {
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
     let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
     let total = (tx * ty) as usize;
     let done = AtomicUsize::new(0);
     let samples = samples.max(1);
+    let footprint = scene.spec.render.footprint;
     let tiles: Vec<(u32, u32, Vec<Layers>)> = (0..tx * ty)
         .into_par_iter()
         .map(|i| {
@@ -41,8 +53,18 @@ pub fn render(
                     for s in 0..samples {
                         let mut rng = Pcg32::seed_from_u64(seed(y as u64 * w as u64 + x as u64, s));
                         let (jx, jy): (f32, f32) = (rng.random(), rng.random());
-                        let (o, d) = cam.ray(x as f32 + jx, y as f32 + jy);
-                        acc.add(&radiance(scene, lighting, o, d, &mut rng));
+                        let (px, py) = (x as f32 + jx, y as f32 + jy);
+                        let (o, d) = cam.ray(px, py);
+                        let diff = footprint.then(|| cam.differential(px, py));
+                        acc.add(&radiance_with(
+                            scene,
+                            lighting,
+                            o,
+                            d,
+                            &mut rng,
+                            shading,
+                            diff.as_ref(),
+                        ));
                     }
                     acc.scale(1.0 / samples as f32);
                     px.push(acc);

@@ -10,7 +10,11 @@ mod errors;
 mod film;
 /// A flat cloth under the sun: the image mean against direct averages and the baked BRDF.
 mod flat;
+/// Footprint blending into the cell average: far views keep the mean and lose the moire.
+mod footprint;
 /// The real meshes of testdata/meshes.
 mod meshes;
 /// The brute-force reference path tracer, and the baked model measured against it.
 mod reference;
+/// The path-traced image of a flat cloth against the reference's reflectance.
+mod reference_render;

@@ -106,6 +106,31 @@ impl Ctab<'_> {
         let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
         let block = self.rank(table) * 3;
         let stored = self.stored(table, yarn);
+        if block <= FAST_BLOCK {
+            // The 16 corners' codes summed with their weights first (contiguous, vectorised),
+            // then one dot product with the light weights.
+            let mut corners = [(0usize, 0f32); 16];
+            let mut n = 0;
+            for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
+                for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
+                    let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
+                    for &(vi, wd) in &view {
+                        let w = wu * wv * wd;
+                        if w != 0.0 {
+                            let e = cell + vi;
+                            corners[n] = (e, w * stored.scale(e));
+                            n += 1;
+                        }
+                    }
+                }
+            }
+            let corners = &corners[..n];
+            return match stored.codes {
+                CodeSlice::F32(c) => blend(c, corners, block, weights, |x| x),
+                CodeSlice::I8(c) => blend(c, corners, block, weights, f32::from),
+                CodeSlice::I16(c) => blend(c, corners, block, weights, f32::from),
+            };
+        }
         let mut out = [0f32; 3];
         for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
             for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
@@ -132,6 +157,53 @@ impl Ctab<'_> {
         out
     }
 
+    /// Adds `scale` times the K dequantised coefficient triples of `table` at `(u, v)` of
+    /// `yarn` seen from `(view_theta, view_phi)` (interpolated as in [`Ctab::eval`]) to
+    /// `out` (its first K entries): what `eval` takes the dot product of with the light
+    /// weights. For averages of the table over many points (one pass instead of K evals).
+    #[allow(clippy::too_many_arguments)]
+    pub fn add_coefficients(
+        &self,
+        table: Table,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view_theta: f32,
+        view_phi: f32,
+        scale: f32,
+        out: &mut [[f32; 3]],
+    ) {
+        let Some(y) = self.yarn(yarn) else {
+            return;
+        };
+        let view = self.view_grid().interp(view_theta, view_phi);
+        let n_view = self.view_grid().len();
+        let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
+        let (u0, u1, fu) = wrap_lerp(u, n_u);
+        let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
+        let block = self.rank(table) * 3;
+        let stored = self.stored(table, yarn);
+        for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
+            for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
+                let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
+                for &(vi, wd) in &view {
+                    let w = wu * wv * wd;
+                    if w == 0.0 {
+                        continue;
+                    }
+                    let e = cell + vi;
+                    let s = scale * w * stored.scale(e);
+                    let range = e * block..(e + 1) * block;
+                    for (i, o) in out.iter_mut().take(block / 3).enumerate() {
+                        for (c, oc) in o.iter_mut().enumerate() {
+                            *oc += s * stored.codes.at(range.start + 3 * i + c);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     /// The cell-averaged BRDF for light from `(theta_l, phi_l)` seen from `(theta_v, phi_v)`,
     /// both in the cell frame (radians), interpolated bilinearly in each direction.
     pub fn brdf(&self, theta_l: f32, phi_l: f32, theta_v: f32, phi_v: f32) -> [f32; 3] {
@@ -152,6 +224,38 @@ impl Ctab<'_> {
     }
 }
 
+/// Blocks of up to this many values (rank 64) take the summed-corners path of
+/// [`Ctab::eval`].
+const FAST_BLOCK: usize = 192;
+
+/// `sum_k (sum_corners s * code[k][c]) * w[k][c]` over `corners` (block index, weight times
+/// scale), for blocks of `block <= FAST_BLOCK` values.
+#[inline]
+fn blend<T: Copy>(
+    codes: &[T],
+    corners: &[(usize, f32)],
+    block: usize,
+    weights: &[[f32; 3]],
+    f: impl Fn(T) -> f32,
+) -> [f32; 3] {
+    let mut acc = [0f32; FAST_BLOCK];
+    let acc = &mut acc[..block];
+    for &(e, s) in corners {
+        if let Some(src) = codes.get(e * block..(e + 1) * block) {
+            for (a, &q) in acc.iter_mut().zip(src) {
+                *a += s * f(q);
+            }
+        }
+    }
+    let mut out = [0f32; 3];
+    for (a, w) in acc.chunks_exact(3).zip(weights) {
+        out[0] += a[0] * w[0];
+        out[1] += a[1] * w[1];
+        out[2] += a[2] * w[2];
+    }
+    out
+}
+
 /// `sum_k code[k][c] * w[k][c]` for one block.
 #[inline]
 fn dot<T: Copy>(block: &[T], weights: &[[f32; 3]], f: impl Fn(T) -> f32) -> [f32; 3] {
@@ -162,4 +266,40 @@ fn dot<T: Copy>(block: &[T], weights: &[[f32; 3]], f: impl Fn(T) -> f32) -> [f32
         a[2] += f(q[2]) * w[2];
     }
     a
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `add_coefficients` dotted with the light weights is `eval`, on the golden table
+    /// (both tables, every yarn, between grid nodes).
+    #[test]
+    fn coefficients_dotted_with_weights_are_eval() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/golden/small.ctab");
+        let bytes = std::fs::read(path).unwrap();
+        let t = Ctab::from_bytes(&bytes).unwrap();
+        for table in Table::ALL {
+            let w = t.light_weights(table, 0.7, 2.0, [1.0, 0.5, 2.0]);
+            for yarn in 0..t.n_yarns() {
+                let (u, v, vt, vp) = (0.37, 0.11, 0.5, 4.1);
+                let mut c = vec![[0f32; 3]; t.rank(table)];
+                t.add_coefficients(table, yarn, u, v, vt, vp, 2.0, &mut c);
+                let mut dot = [0f32; 3];
+                for (c, w) in c.iter().zip(&w) {
+                    for i in 0..3 {
+                        dot[i] += 0.5 * c[i] * w[i];
+                    }
+                }
+                let e = t.eval(table, yarn, u, v, vt, vp, &w);
+                for i in 0..3 {
+                    assert!(
+                        (dot[i] - e[i]).abs() <= 1e-5 * (1.0 + e[i].abs()),
+                        "{dot:?} {e:?}"
+                    );
+                }
+                assert!(e.iter().any(|&x| x != 0.0));
+            }
+        }
+    }
 }

@@ -1,0 +1,110 @@
+//! Footprint blending: a flat cloth seen so far away that a pixel covers many weave cells is
+//! shaded from the cell average, keeps the near view's mean and loses the moire.
+
+use cloth_render::{Film, render};
+use glam::Vec3;
+
+use crate::support::{flat_scene, load, polar};
+
+/// Light and view (as in `flat`): sun 45 degrees up, view 15 degrees from the normal.
+fn directions() -> ([f32; 3], [f32; 3]) {
+    (polar(45.0, 67.5), polar(15.0, 202.5))
+}
+
+/// Cells per UV unit for about 0.4 cells per pixel (96 px over a view 1 wide of an 8 x 8
+/// quad: 300 / 8 cells per unit, 0.0104 per pixel) and for about 40.
+const NEAR_TILES: f32 = 300.0;
+const FAR_TILES: f32 = 30000.0;
+
+fn render_flat(tiles: f32, spp: u32, extra: &str) -> Film {
+    let dir = tempfile::tempdir().unwrap();
+    let (sun, view) = directions();
+    let text = format!("{}{extra}", flat_scene(view, sun, 96, spp, 1.0, tiles));
+    let scene = load(dir.path(), &text);
+    let light = &scene.lightings().unwrap()[0];
+    render(&scene, light, spp, &|_, _| {})
+}
+
+/// Standard deviation over the pixels of the luminance (Rec. 709 weights).
+fn luminance_std(film: &Film) -> f32 {
+    let lum: Vec<f64> = film
+        .rgb()
+        .iter()
+        .map(|c| f64::from(c.dot(Vec3::new(0.2126, 0.7152, 0.0722))))
+        .collect();
+    let n = lum.len() as f64;
+    let mean = lum.iter().sum::<f64>() / n;
+    (lum.iter().map(|l| (l - mean) * (l - mean)).sum::<f64>() / n).sqrt() as f32
+}
+
+fn max_rel(a: Vec3, b: Vec3) -> f32 {
+    ((a - b).abs() / b).max_element()
+}
+
+/// Far away (about 40 cells per pixel) the image mean is the near view's (0.4 cells per
+/// pixel, micro-geometry traced) within 5 % per channel: the far image goes through the
+/// bake's cell-averaged BRDF, whose agreement with the renderer's own cell average is what
+/// `flat` checks (1-4 %). Under a uniform sky alone, where both paths use the same table
+/// coefficients, within 2 %.
+#[test]
+fn distant_cloth_keeps_the_near_mean() {
+    let near = render_flat(NEAR_TILES, 4, "").mean();
+    let far = render_flat(FAR_TILES, 1, "").mean();
+    eprintln!(
+        "sun: near {near}, far {far}, {:.2} %",
+        100.0 * max_rel(far, near)
+    );
+    assert!(max_rel(far, near) < 0.05, "near {near} far {far}");
+
+    let sky = "\n[sky]\nmodel = \"uniform\"\nradiance = 0.2\n";
+    let no_sun = |text: String| text.replace("irradiance = 2.0", "irradiance = 0.0");
+    let render_sky = |tiles: f32, spp: u32| {
+        let dir = tempfile::tempdir().unwrap();
+        let (sun, view) = directions();
+        let text = no_sun(format!(
+            "{}{sky}",
+            flat_scene(view, sun, 96, spp, 1.0, tiles)
+        ));
+        let scene = load(dir.path(), &text);
+        render(&scene, &scene.lightings().unwrap()[0], spp, &|_, _| {}).mean()
+    };
+    let (near, far) = (render_sky(NEAR_TILES, 4), render_sky(FAR_TILES, 1));
+    eprintln!(
+        "sky: near {near}, far {far}, {:.2} %",
+        100.0 * max_rel(far, near)
+    );
+    assert!(near.min_element() > 0.0);
+    assert!(max_rel(far, near) < 0.02, "near {near} far {far}");
+}
+
+/// Far away at one sample per pixel, the micro-geometry aliases: every pixel shows one
+/// random yarn point. Blended, every pixel shows the cell average: the standard deviation of
+/// pixel luminance drops at least 20-fold (to 0 here: flat cloth, parallel view and sun, no
+/// background behind the gaps).
+#[test]
+fn blending_removes_the_distant_moire() {
+    let off = render_flat(FAR_TILES, 1, "\n[render]\nfootprint = false\n");
+    let on = render_flat(FAR_TILES, 1, "");
+    let (s_off, s_on) = (luminance_std(&off), luminance_std(&on));
+    let mean = off.mean().dot(Vec3::new(0.2126, 0.7152, 0.0722));
+    eprintln!(
+        "luminance std: off {s_off} ({:.1} % of the mean), on {s_on}",
+        100.0 * s_off / mean
+    );
+    assert!(s_off > 0.2 * mean, "{s_off} vs mean {mean}");
+    assert!(s_on * 20.0 < s_off, "on {s_on} off {s_off}");
+}
+
+/// Between the two regimes (about 1.2 cells per pixel: part micro, part average) the mean
+/// stays within 5 % of the near view's; the near view itself is not changed by blending
+/// (its footprint is below the threshold: the image is the same with blending off).
+#[test]
+fn the_transition_keeps_the_mean_and_near_views_are_untouched() {
+    let near = render_flat(NEAR_TILES, 4, "");
+    let near_off = render_flat(NEAR_TILES, 4, "\n[render]\nfootprint = false\n");
+    assert_eq!(near, near_off);
+    let mid = render_flat(NEAR_TILES * 3.0, 4, "").mean();
+    let near = near.mean();
+    eprintln!("transition: near {near}, mid {mid}");
+    assert!(max_rel(mid, near) < 0.05, "near {near} mid {mid}");
+}
