@@ -271,7 +271,7 @@ pub fn bake(
 
     let lights: Vec<Vec3> = (0..n_dir).map(|l| Vec3::from(grid.direction(l))).collect();
     let masks = stages.run("shadow masks", || {
-        ShadowMasks::compute(&tracer, &surfaces, &lights, &radii, &taus)
+        ShadowMasks::compute(&cell, &tracer, &surfaces, &lights, &radii, &taus)
     });
     let scene = Scene {
         cell: &cell,
@@ -465,63 +465,105 @@ mod tests {
 
     use cloth_formats::WeaveSpec;
 
+    use crate::surface::YarnSurface;
+
     use super::*;
+
+    /// The pieces of a bake up to L2, on a small single-yarn-type weave, for tests that look
+    /// inside the pipeline.
+    struct Pieces {
+        weave: ResolvedWeave,
+        cell: Cell,
+        tracer: PeriodicTracer,
+        grid: DirGrid,
+        surfaces: Vec<YarnSurface>,
+        f: ScatterTable,
+        folded: Vec<FoldedScatter>,
+        optics: Vec<SurfaceOptics>,
+        lights: Vec<Vec3>,
+        masks: ShadowMasks,
+    }
+
+    impl Pieces {
+        /// `extra` goes into the weave file; the surface grid is `u x v` per crossing.
+        fn new(extra: &str, u: usize, v: usize, half_v: usize) -> Pieces {
+            let text = format!(
+                "[weave]\npreset = \"plain\"\n{extra}\n[bake]\ntheta_bins = 5\nphi_bins = 12\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 300\n"
+            );
+            let weave = WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+                .unwrap()
+                .resolve();
+            let (cell, tracer) = geometry(&weave).unwrap();
+            let grid = grid_of(&weave);
+            let surfaces = surface_grids(&cell, u, v, weave.n_ends, weave.n_picks);
+            let t = &weave.yarn_types[0];
+            let medium = Medium {
+                radius: t.radius,
+                tau: t.tau,
+                albedo: t.albedo,
+                phase: Phase { g: t.g },
+            };
+            let settings = ScatterSettings {
+                n_u: u,
+                dv: surfaces[0].dv(),
+                half_v,
+                photons: 300,
+                splits: 4,
+                seed: 1,
+            };
+            let f = ScatterTable::compute(&medium, grid, &settings);
+            let folded = surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
+            let phong = Phong {
+                kd: t.kd,
+                ks: t.ks,
+                exponent: t.exponent,
+            };
+            let optics = vec![SurfaceOptics {
+                phong,
+                rho_s: phong.albedo_table(16),
+            }];
+            let lights: Vec<Vec3> = (0..grid.len())
+                .map(|l| Vec3::from(grid.direction(l)))
+                .collect();
+            let (r, tau) = (t.radius, t.tau);
+            let masks = ShadowMasks::compute(&cell, &tracer, &surfaces, &lights, &[r], &[tau]);
+            Pieces {
+                weave,
+                cell,
+                tracer,
+                grid,
+                surfaces,
+                f,
+                folded,
+                optics,
+                lights,
+                masks,
+            }
+        }
+
+        fn scene(&self) -> Scene<'_> {
+            Scene {
+                cell: &self.cell,
+                tracer: &self.tracer,
+                surfaces: &self.surfaces,
+                folded: self.folded.iter().collect(),
+                optics: &self.optics,
+                masks: &self.masks,
+                light_grid: self.grid,
+                dir_grid: self.grid,
+                radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
+            }
+        }
+    }
 
     /// L3's source, the light arriving at a surface cell from a grid direction, is exactly
     /// zero where that direction sees no yarn (open sky above the cloth, or the gap below),
     /// and real where it sees one.
     #[test]
     fn no_light_arrives_where_no_yarn_is_seen() {
-        let text = "[weave]\npreset = \"plain\"\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\nphotons = 300\n";
-        let weave = WeaveSpec::from_toml_str(text, Path::new("t.toml"))
-            .unwrap()
-            .resolve();
-        let (cell, tracer) = geometry(&weave).unwrap();
-        let grid = grid_of(&weave);
-        let surfaces = surface_grids(&cell, 4, 2, weave.n_ends, weave.n_picks);
-        let t = &weave.yarn_types[0];
-        let medium = Medium {
-            radius: t.radius,
-            tau: t.tau,
-            albedo: t.albedo,
-            phase: Phase { g: t.g },
-        };
-        let settings = ScatterSettings {
-            n_u: 4,
-            dv: surfaces[0].dv(),
-            half_v: 4,
-            photons: 300,
-            splits: 4,
-            seed: 1,
-        };
-        let f = ScatterTable::compute(&medium, grid, &settings);
-        let folded: Vec<FoldedScatter> =
-            surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
-        let phong = Phong {
-            kd: t.kd,
-            ks: t.ks,
-            exponent: t.exponent,
-        };
-        let optics = vec![SurfaceOptics {
-            phong,
-            rho_s: phong.albedo_table(16),
-        }];
-        let lights: Vec<Vec3> = (0..grid.len())
-            .map(|l| Vec3::from(grid.direction(l)))
-            .collect();
-        let masks = ShadowMasks::compute(&tracer, &surfaces, &lights, &[t.radius], &[t.tau]);
-        let scene = Scene {
-            cell: &cell,
-            tracer: &tracer,
-            surfaces: &surfaces,
-            folded: folded.iter().collect(),
-            optics: &optics,
-            masks: &masks,
-            light_grid: grid,
-            dir_grid: grid,
-            radii: &[t.radius],
-        };
-        let rows = Rows::new(&surfaces, grid.len());
+        let p = Pieces::new("", 4, 2, 4);
+        let scene = p.scene();
+        let rows = Rows::new(&p.surfaces, p.grid.len());
         let l2 = transport::in_yarn(&scene, &rows);
         let sights = transport::trace_sights(&scene);
         let arriving = transport::arriving(&scene, &rows, &sights, &l2);
@@ -529,7 +571,7 @@ mod tests {
         for (y, per_yarn) in sights.iter().enumerate() {
             for (i, sight) in per_yarn.iter().enumerate() {
                 let at = rows.offsets[y] + i * 3;
-                let total: f32 = (0..grid.len()).map(|l| arriving[l * rows.len + at]).sum();
+                let total: f32 = (0..p.grid.len()).map(|l| arriving[l * rows.len + at]).sum();
                 match sight {
                     None => {
                         blind += 1;
@@ -547,5 +589,60 @@ mod tests {
             blind > 0 && seen_lit > 0,
             "{blind} blind and {seen_lit} lit rows: the test saw nothing"
         );
+    }
+
+    /// L2 moves F's energy around the yarn and makes none: for every light, the flux that L2
+    /// sends out of all surface cells equals the flux entering them times F's scattered exit
+    /// fraction, and no more flux enters than falls on the cell. (Both failed while the last
+    /// row of cells had the area of a quad spanning the whole period.)
+    #[test]
+    fn l2_carries_the_flux_that_enters() {
+        let p = Pieces::new("[[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]", 8, 4, 16);
+        let scene = p.scene();
+        let rows = Rows::new(&p.surfaces, p.grid.len());
+        let l2 = transport::in_yarn(&scene, &rows);
+        let proj: Vec<f32> = (0..p.grid.len())
+            .map(|d| crate::grid::projected_solid_angle(&p.grid, d))
+            .collect();
+        let rho = &p.optics[0].rho_s;
+        let cell_area = p.cell.period.x * p.cell.period.y;
+        for l in [0, 7, 13, 19, 25, 30, 37, 43, 49, 55] {
+            let light = p.lights[l];
+            let (mut entering, mut expected, mut out) = (0.0f64, 0.0f64, 0.0f64);
+            for (y, s) in p.surfaces.iter().enumerate() {
+                for c in 0..s.len() {
+                    let local = s.centres[c].frame.to_local(light);
+                    let w0 = p.masks.lit(y, c, l)
+                        * s.areas[c]
+                        * (1.0 - crate::optics::rho_at(rho, local.z.max(0.0)));
+                    if w0 > 0.0 {
+                        let (th, ph) = crate::grid::dir_to_polar(local);
+                        let scattered: f32 = p
+                            .grid
+                            .interp(th, ph)
+                            .iter()
+                            .map(|&(b, wb)| {
+                                wb * (p.f.exit_fraction[b][0] - p.f.lost_fraction[b][0])
+                            })
+                            .sum();
+                        entering += w0 as f64;
+                        expected += (w0 * scattered) as f64;
+                    }
+                    for e in 0..p.grid.len() {
+                        let v = l2[l * rows.len + rows.at(y, c, e)];
+                        out += (v * s.areas[c] * proj[e]) as f64;
+                    }
+                }
+            }
+            let falling = (cell_area * light.z) as f64;
+            assert!(
+                entering <= falling,
+                "light {l}: {entering} enters the yarns, only {falling} falls on the cell"
+            );
+            assert!(
+                (out / expected - 1.0).abs() < 1e-3,
+                "light {l}: L2 sends out {out}, F scatters {expected} of {entering} entering"
+            );
+        }
     }
 }

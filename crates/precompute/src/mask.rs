@@ -1,11 +1,19 @@
 //! Shadow masks (ALGORITHM.md section 10): the yarn shadow `G = exp(-sum tau L)` towards each
-//! light direction at the centre of every surface cell.
+//! light direction at the centre of every surface cell, and the lit, projected share of each
+//! cell that tells how much flux enters it.
 
 use bvh_tracing::PeriodicTracer;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 
+use yarn_geometry::Cell;
+
 use crate::surface::YarnSurface;
+
+/// Samples per side of a cell for its lit share: a cell's flux at a grazing light depends on
+/// which part of it a shadow edge crosses, which one centre sample misses (27% too much flux
+/// entered a plain weave at 81 degrees with centres alone).
+const LIT_SAMPLES: usize = 4;
 
 /// `G` along the ray from the surface point `p` (shading normal `n`) towards `l` through the
 /// periodic cloth. The origin is lifted off the surface by a small fraction of the yarn's
@@ -28,10 +36,13 @@ pub struct ShadowMasks {
     n_light: usize,
     /// Per yarn, `cells * n_light` values.
     values: Vec<Vec<f32>>,
+    /// Per yarn, `cells * n_light` means over the cell of `G * max(0, n . l)`.
+    lit: Vec<Vec<f32>>,
 }
 
 impl ShadowMasks {
     pub fn compute(
+        cell: &Cell,
         tracer: &PeriodicTracer,
         surfaces: &[YarnSurface],
         lights: &[Vec3],
@@ -52,10 +63,54 @@ impl ShadowMasks {
                     .collect()
             })
             .collect();
+        let lit = surfaces
+            .iter()
+            .zip(&cell.yarns)
+            .map(|(s, yarn)| {
+                let lift = 1e-4 * radii[s.yarn_type];
+                let m = LIT_SAMPLES;
+                (0..s.len())
+                    .into_par_iter()
+                    .flat_map_iter(|c| {
+                        let (iu, iv) = ((c / s.n_v) as f32, (c % s.n_v) as f32);
+                        let points: Vec<_> = (0..m * m)
+                            .map(|i| {
+                                let (a, b) = ((i / m) as f32 + 0.5, (i % m) as f32 + 0.5);
+                                yarn.tube.uv_to_point(Vec2::new(
+                                    (iu + a / m as f32) / s.n_u as f32,
+                                    (iv + b / m as f32) * s.dv(),
+                                ))
+                            })
+                            .collect();
+                        lights.iter().map(move |&l| {
+                            let sum: f32 = points
+                                .iter()
+                                .map(|p| {
+                                    let cos = p.frame.z.dot(l);
+                                    if cos <= 0.0 {
+                                        0.0
+                                    } else {
+                                        cos * yarn_shadow(tracer, p.p, p.frame.z, l, lift, taus)
+                                    }
+                                })
+                                .sum();
+                            sum / (m * m) as f32
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
         ShadowMasks {
             n_light: lights.len(),
             values,
+            lit,
         }
+    }
+
+    /// The mean of `G * max(0, n . l)` over cell `cell` of yarn `yarn` for light `light`:
+    /// the flux per unit irradiance and area that reaches the cell.
+    pub fn lit(&self, yarn: usize, cell: usize, light: usize) -> f32 {
+        self.lit[yarn][cell * self.n_light + light]
     }
 
     /// `G` at the centre of cell `cell` of yarn `yarn` towards light `light`.

@@ -71,6 +71,7 @@ pub fn surface_grids(
             let (n_u, n_v) = (u_cells, v_per_crossing * crossings);
             let tube = &yarn.tube;
             let y_length = tube.y_length();
+            let shift = tube.period_shift();
             let (du, dv) = (1.0 / n_u as f32, y_length / n_v as f32);
             let mut centres = Vec::with_capacity(n_u * n_v);
             let mut areas = Vec::with_capacity(n_u * n_v);
@@ -82,14 +83,22 @@ pub fn surface_grids(
                     let ahead = tube.uv_to_point(uv + Vec2::new(0.25 * du, 0.0));
                     along_x += (ahead.p - c.p).dot(c.frame.x);
                     centres.push(c);
-                    // Area by a 4 x 4 lattice of small quads inside the cell.
+                    // Area by a 4 x 4 lattice of small quads inside the cell. The far edge of
+                    // the last row wraps to `v = 0`, which is the same point one period back:
+                    // shift it forward so that the quads stay small.
                     let m = 4;
                     let at = |a: usize, b: usize| {
-                        tube.uv_to_point(Vec2::new(
-                            (iu as f32 + a as f32 / m as f32) * du,
-                            (iv as f32 + b as f32 / m as f32) * dv,
-                        ))
-                        .p
+                        let p = tube
+                            .uv_to_point(Vec2::new(
+                                (iu as f32 + a as f32 / m as f32) * du,
+                                (iv as f32 + b as f32 / m as f32) * dv,
+                            ))
+                            .p;
+                        if iv + 1 == n_v && b == m {
+                            p + shift
+                        } else {
+                            p
+                        }
                     };
                     let mut area = 0.0;
                     for a in 0..m {

@@ -55,7 +55,7 @@ impl Rows {
         }
     }
 
-    fn at(&self, yarn: usize, cell: usize, dir: usize) -> usize {
+    pub(crate) fn at(&self, yarn: usize, cell: usize, dir: usize) -> usize {
         self.offsets[yarn] + (cell * self.n_dir + dir) * 3
     }
 }
@@ -67,6 +67,8 @@ pub struct FoldedScatter {
     n_v: usize,
     n_dir: usize,
     data: Vec<f32>,
+    /// Area of one of F's cylinder cells: F's radiance times this is the flux it carries.
+    cell_area: f32,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     significant: Vec<(usize, usize)>,
 }
@@ -122,11 +124,24 @@ impl FoldedScatter {
             n_v,
             n_dir,
             data,
+            cell_area: f.cell_area(),
             significant,
         }
     }
 
-    fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+    /// Per surface cell of `surface`, the factor that turns F's radiance into the radiance
+    /// of that cell: F carries flux between cylinder cells of one area, but the cells of a
+    /// crimped yarn are larger on the outside of a bend and smaller inside. The flux F sends
+    /// to a cell leaves through the cell's own area, so that the yarn conserves energy.
+    pub(crate) fn exit_scale(&self, surface: &YarnSurface) -> Vec<f32> {
+        surface
+            .areas
+            .iter()
+            .map(|&a| if a > 0.0 { self.cell_area / a } else { 0.0 })
+            .collect()
+    }
+
+    pub(crate) fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
         let m = self.n_dir * 3;
         let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
         &self.data[at..at + m]
@@ -176,11 +191,8 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                 let dst = &mut row[rows.offsets[y]..rows.offsets[y] + s.len() * m];
                 for c in 0..s.len() {
                     let local = s.centres[c].frame.to_local(light);
-                    if local.z <= 0.0 {
-                        continue;
-                    }
-                    let g = scene.masks.at(y, c, l);
-                    let w0 = local.z * g * s.areas[c] * (1.0 - rho_at(rho, local.z));
+                    let lit = scene.masks.lit(y, c, l);
+                    let w0 = lit * s.areas[c] * (1.0 - rho_at(rho, local.z.max(0.0)));
                     if w0 <= 0.0 {
                         continue;
                     }
@@ -197,6 +209,11 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                             axpy(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
                         }
                     }
+                }
+                for (pv, scale) in f.exit_scale(s).into_iter().enumerate() {
+                    dst[pv * m..(pv + 1) * m]
+                        .iter_mut()
+                        .for_each(|v| *v *= scale);
                 }
             }
         });
@@ -563,6 +580,12 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
                             out[to + v] += prod[from + v];
                         }
                     }
+                }
+            }
+            for (pv, scale) in f.exit_scale(s).into_iter().enumerate() {
+                for k in 0..rank {
+                    let at = (k * cells + pv) * n_dir;
+                    out[at..at + n_dir].iter_mut().for_each(|v| *v *= scale);
                 }
             }
             if let Some(reflection) = &reflection {

@@ -81,11 +81,9 @@ fn white_furnace_never_exceeds_one() {
     assert!(furnace(&more) > paper, "more bounces must reflect more");
 }
 
-/// Known defect, kept visible: with the Phong reflection of inter-yarn light the bake
-/// reflects 1.056 of the light at 75 degrees (default surface grid; 1.196 on a 4 x 2 grid),
-/// a discretisation error of the surface grid at grazing light.
+/// With the Phong reflection of inter-yarn light as well. (It reflected 1.056 at 75 degrees
+/// while the surface cells' areas and lit shares were wrong; see docs/ALGORITHM.md.)
 #[test]
-#[ignore = "known: indirect reflection overshoots the white furnace by 5.6% at grazing light"]
 fn white_furnace_with_indirect_reflection() {
     let mut w = white();
     w.bake.bounces = 3;

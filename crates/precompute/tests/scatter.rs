@@ -179,3 +179,48 @@ fn deterministic_across_thread_counts() {
         assert_eq!(a.incident(inc), b.incident(inc));
     }
 }
+
+/// On a cylinder much thicker than the mean free path, F is the half-space's: the radiance
+/// leaving near the normal per unit flux entering near the normal is the classic
+/// `albedo / (4 pi) H(mu0) H(mu) / (mu0 + mu)` of isotropic scattering (Chandrasekhar's H
+/// function, here at mu = mu0 = 1: 1.1268 for albedo 0.3, 1.8501 for 0.9), with all orders of
+/// scattering. Stated tolerance 6%: the Monte Carlo noise of one 15-degree bin pair (seeds 3,
+/// 5 and 11 gave -3.4%, +4.9%, -2.3% at albedo 0.3 and within 1% at 0.9).
+#[test]
+fn thick_cylinder_reflects_like_a_half_space() {
+    let grid = DirGrid::new(6, 12);
+    for (albedo, expected) in [(0.3f32, 0.01516f64), (0.9, 0.12257)] {
+        let m = Medium {
+            radius: 20.0,
+            tau: 20.0,
+            albedo: [albedo; 3],
+            phase: Phase { g: 0.0 },
+        };
+        let s = ScatterSettings {
+            n_u: 64,
+            dv: 2.0,
+            half_v: 2,
+            photons: 8000,
+            splits: 4,
+            seed: 3,
+        };
+        let f = ScatterTable::compute(&m, grid, &s);
+        // Mean over the incidence and exit bins of the first ring (theta < 15 degrees) of
+        // the radiance summed over exit cells, per unit entering flux per unit area.
+        let n_phi = grid.n_phi as usize;
+        let mut sum = 0.0f64;
+        for inc in 0..n_phi {
+            for du in 0..f.n_u {
+                for dv in 0..f.n_v {
+                    let e = f.exits(inc, du, dv);
+                    sum += (0..n_phi).map(|x| e[x * 3] as f64).sum::<f64>();
+                }
+            }
+        }
+        let got = sum * f.cell_area() as f64 / (n_phi * n_phi) as f64;
+        assert!(
+            (got / expected - 1.0).abs() < 0.06,
+            "albedo {albedo}: F gives {got:.5}, the half-space {expected:.5}"
+        );
+    }
+}

@@ -91,6 +91,21 @@ impl DirGrid {
             (self.index(i1, j1), ft * fp),
         ]
     }
+
+    /// Weights of the bins of a light grid for a directional light at `(theta, phi)`, for
+    /// tables that hold light per unit irradiance facing the light. Such light falls to zero
+    /// as the light sinks to the horizon (the cloth intercepts `cos theta` of it), so what is
+    /// interpolated is the value per unit irradiance on the cloth plane, scaled back by the
+    /// light's own `cos theta`: beyond the last bin centre this follows the fall instead of
+    /// holding the last bin's value (85 degree light on a 3-bin grid came out 85% too
+    /// bright). At bin centres the weights are those of [`interp`](DirGrid::interp).
+    pub fn interp_light(&self, theta: f32, phi: f32) -> [(usize, f32); 4] {
+        let cos = finite(theta).cos().max(0.0);
+        self.interp(theta, phi).map(|(l, w)| {
+            let centre = self.direction(l)[2];
+            (l, if centre > 0.0 { w * cos / centre } else { 0.0 })
+        })
+    }
 }
 
 /// Maps a non-finite angle to 0 so that lookups never see NaN indices.

@@ -11,13 +11,14 @@ use super::layout::Table;
 use super::reader::{CodeSlice, Ctab};
 
 impl Ctab<'_> {
-    /// The K basis values of `table` interpolated at light direction `(theta, phi)` (cell
-    /// frame, radians): what the table's light dependence is at that direction.
+    /// The K basis values of `table` at light direction `(theta, phi)` (cell frame, radians):
+    /// what the table's light dependence is at that direction, interpolated as
+    /// [`DirGrid::interp_light`](super::grid::DirGrid::interp_light) does.
     pub fn basis_at(&self, table: Table, theta: f32, phi: f32) -> Vec<f32> {
         let grid = self.light_grid();
         let n_light = grid.len();
         let basis = self.basis(table);
-        let corners = grid.interp(theta, phi);
+        let corners = grid.interp_light(theta, phi);
         (0..self.rank(table))
             .map(|k| {
                 let row = basis.get(k * n_light..(k + 1) * n_light).unwrap_or(&[]);
@@ -96,10 +97,52 @@ impl Ctab<'_> {
         view_phi: f32,
         weights: &[[f32; 3]],
     ) -> [f32; 3] {
+        let view = self.view_grid().interp(view_theta, view_phi);
+        self.eval_views(table, yarn, u, v, &view, weights)
+    }
+
+    /// [`Ctab::eval`] with the view direction's four grid corners replaced by one, picked
+    /// with probability equal to its interpolation weight by `xi` (uniform in `[0, 1)`): the
+    /// mean over `xi` is `eval`, at a quarter of the table reads. For renderers that average
+    /// many samples per pixel anyway.
+    #[allow(clippy::too_many_arguments)]
+    pub fn eval_sampled(
+        &self,
+        table: Table,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view_theta: f32,
+        view_phi: f32,
+        weights: &[[f32; 3]],
+        xi: f32,
+    ) -> [f32; 3] {
+        let view = self.view_grid().interp(view_theta, view_phi);
+        let mut pick = view[3].0;
+        let mut acc = 0.0;
+        for &(vi, w) in &view {
+            acc += w;
+            if xi < acc {
+                pick = vi;
+                break;
+            }
+        }
+        self.eval_views(table, yarn, u, v, &[(pick, 1.0)], weights)
+    }
+
+    /// `eval` over the given view corners (index, weight).
+    fn eval_views(
+        &self,
+        table: Table,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view: &[(usize, f32)],
+        weights: &[[f32; 3]],
+    ) -> [f32; 3] {
         let Some(y) = self.yarn(yarn) else {
             return [0.0; 3];
         };
-        let view = self.view_grid().interp(view_theta, view_phi);
         let n_view = self.view_grid().len();
         let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
         let (u0, u1, fu) = wrap_lerp(u, n_u);
@@ -114,7 +157,7 @@ impl Ctab<'_> {
             for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
                 for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
                     let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-                    for &(vi, wd) in &view {
+                    for &(vi, wd) in view {
                         let w = wu * wv * wd;
                         if w != 0.0 {
                             let e = cell + vi;
@@ -135,7 +178,7 @@ impl Ctab<'_> {
         for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
             for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
                 let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-                for &(vi, wd) in &view {
+                for &(vi, wd) in view {
                     let w = wu * wv * wd;
                     if w == 0.0 {
                         continue;
@@ -299,6 +342,22 @@ mod tests {
                     );
                 }
                 assert!(e.iter().any(|&x| x != 0.0));
+                // The sampled view corner averages to eval over xi.
+                let n = 4000;
+                let mut mean = [0f64; 3];
+                for i in 0..n {
+                    let xi = (i as f32 + 0.5) / n as f32;
+                    let s = t.eval_sampled(table, yarn, u, v, vt, vp, &w, xi);
+                    for c in 0..3 {
+                        mean[c] += f64::from(s[c]) / f64::from(n);
+                    }
+                }
+                for i in 0..3 {
+                    assert!(
+                        (mean[i] as f32 - e[i]).abs() <= 1e-3 * (1.0 + e[i].abs()),
+                        "{mean:?} {e:?}"
+                    );
+                }
             }
         }
     }
