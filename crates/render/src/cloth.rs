@@ -249,6 +249,34 @@ impl Cloth {
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
     ) -> ClothHit {
+        self.shade_with(place, wo, sun, sun_visible, sky, None)
+    }
+
+    /// [`Cloth::shade`] with the tables read at one of the view direction's four grid
+    /// corners, picked by `xi` (uniform in `[0, 1)`) with probability equal to its weight
+    /// ([`Ctab::eval_sampled`]): the same mean over `xi` at a quarter of the table reads,
+    /// for the renderer's many samples per pixel.
+    pub fn shade_sampled(
+        &self,
+        place: &SurfacePlace,
+        wo: Vec3,
+        sun: Option<&Sun>,
+        sun_visible: impl FnOnce() -> f32,
+        sky: Option<&SkyWeights>,
+        xi: f32,
+    ) -> ClothHit {
+        self.shade_with(place, wo, sun, sun_visible, sky, Some(xi))
+    }
+
+    fn shade_with(
+        &self,
+        place: &SurfacePlace,
+        wo: Vec3,
+        sun: Option<&Sun>,
+        sun_visible: impl FnOnce() -> f32,
+        sky: Option<&SkyWeights>,
+        xi: Option<f32>,
+    ) -> ClothHit {
         let f = &place.frame;
         let w = view_in(f, wo);
         let period = self.cell.period;
@@ -304,16 +332,13 @@ impl Cloth {
         }
         if lit {
             for (slot, tab) in Table::ALL.into_iter().enumerate() {
-                let v = t.eval(
-                    tab,
-                    yarn,
-                    sp.uv.x,
-                    sp.uv.y,
-                    view_theta,
-                    view_phi,
-                    weights[slot],
-                );
-                let v = Vec3::from(v);
+                let (u, v) = (sp.uv.x, sp.uv.y);
+                let v = Vec3::from(match xi {
+                    Some(xi) => {
+                        t.eval_sampled(tab, yarn, u, v, view_theta, view_phi, weights[slot], xi)
+                    }
+                    None => t.eval(tab, yarn, u, v, view_theta, view_phi, weights[slot]),
+                });
                 match tab {
                     Table::L2 => out.l2 = v,
                     Table::L3 => out.l3 = v,

@@ -198,12 +198,13 @@ pub(crate) fn radiance_with(
                             ClothHit::Yarn(ClothRadiance::default())
                         }
                     }
-                    None => cloth.shade(
+                    None => cloth.shade_sampled(
                         &place,
                         wo,
                         sun.as_ref(),
                         sun_vis,
                         light.sky_weights[material].as_ref(),
+                        rng.random(),
                     ),
                 };
                 match shaded {
