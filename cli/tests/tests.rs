@@ -3,5 +3,5 @@ mod brdf_reference;
 mod draft;
 mod export_obj;
 mod inspect;
-mod render_reference;
 mod render;
+mod render_reference;

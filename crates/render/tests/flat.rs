@@ -22,10 +22,11 @@ fn directions() -> ([f32; 3], [f32; 3], Polar, Polar) {
 
 /// The image mean equals the mean of the same shading over a stratified grid of cell
 /// points computed directly (UV -> cell mapping, camera and BVH are the other code path),
-/// within 2 %, and the cell-averaged BRDF of the bake (its own rays and sampling) within 4 %:
+/// within 2 %, and the cell-averaged BRDF of the bake (its own rays and sampling) within 6 %:
 /// the bake's L1 interpolates the yarn shadow G on its mask grid, which for this tiny table
 /// is 4 x 2 cells per crossing, where the renderer traces G exactly; the difference is
-/// largest in blue, where L1 (grey) weighs most (measured: 1.0, 1.9, 3.0 % in R, G, B).
+/// largest in blue, where L1 (grey) weighs most (measured: 1.0, 1.9, 3.0 % in R, G, B while
+/// L2 was too bright; 4.2 % in blue since L2 is right and L1 weighs more).
 #[test]
 fn image_mean_agrees_with_the_cell_average_and_the_baked_brdf() {
     let dir = tempfile::tempdir().unwrap();
@@ -76,7 +77,7 @@ fn image_mean_agrees_with_the_cell_average_and_the_baked_brdf() {
         );
         let rel = (mean[c] - brdf[c]).abs() / brdf[c];
         assert!(
-            rel < 0.04,
+            rel < 0.06,
             "channel {c}: image {} vs baked brdf {} ({:.2} %)",
             mean[c],
             brdf[c],

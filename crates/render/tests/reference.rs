@@ -203,10 +203,9 @@ fn pairs() -> [(Vec3, Vec3); 3] {
     ]
 }
 
-/// Issue 7: the paper's model within 5% of the reference at albedo 0.3.
+/// Issue 7: the paper's model within 5% of the reference at albedo 0.3 (plus 3 standard
+/// errors of the reference), at three (light, view) pairs on the small grid.
 #[test]
-#[ignore = "measured (small grid 3x8): baked +66%, +67%, +62% of the reference (s.e. < 1%); \
-            the paper grid 9x36 gives the same, see docs/VALIDATION.md"]
 fn paper_model_within_5_percent_at_albedo_0_3() {
     for (i, (rel, se)) in agreement(0.3, 1, false, &pairs()).into_iter().enumerate() {
         assert!(
@@ -220,8 +219,9 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 
 /// Issue 7: three bounces within 3% of the reference at albedo 0.95.
 #[test]
-#[ignore = "measured (small grid 3x8): baked +134% of the reference at the first pair \
-            (s.e. 0.7%); the baked L2 is too bright, see docs/VALIDATION.md"]
+#[ignore = "measured (small grid 3x8): baked -9.7% of the reference at the first pair \
+            (s.e. 0.7%); every baked value is 3-6% low and bounces = 3 leaves about 6% \
+            of the high-albedo gap, see docs/VALIDATION.md"]
 fn three_bounces_within_3_percent_at_albedo_0_95() {
     for (i, (rel, se)) in agreement(0.95, 3, true, &pairs()).into_iter().enumerate() {
         assert!(
