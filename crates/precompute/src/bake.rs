@@ -392,7 +392,7 @@ pub fn bake(
     };
     let mut contents = CtabContents {
         meta: Meta {
-            generator: format!("clothbake {}", env!("CARGO_PKG_VERSION")),
+            generator: generator(),
             source_hash: weave.source_hash,
             settings: BakeSettings {
                 photons: b.photons,
@@ -433,6 +433,20 @@ pub fn bake(
     };
     stages.run("quantisation error", || measure_quantisation(&mut contents))?;
     Ok(contents)
+}
+
+/// Raised whenever a change to the bake changes what a table holds, so that tables cached
+/// by an older bake are rebaked rather than rendered. Revision 2: cell areas, lit shares and
+/// F's exit areas fixed (L2 was 40-100% too bright).
+const BAKE_REVISION: u32 = 2;
+
+/// The `generator` a table baked by this code records; a cached table whose generator differs
+/// is stale.
+pub fn generator() -> String {
+    format!(
+        "clothbake {} (bake revision {BAKE_REVISION})",
+        env!("CARGO_PKG_VERSION")
+    )
 }
 
 /// Encodes the contents as the writer will, decodes them, and records the relative error of

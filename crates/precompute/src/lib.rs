@@ -17,7 +17,9 @@ mod scatter;
 mod surface;
 mod transport;
 
-pub use bake::{BakeError, BakeOptions, Estimate, Progress, Silent, bake, check, geometry};
+pub use bake::{
+    BakeError, BakeOptions, Estimate, Progress, Silent, bake, check, generator, geometry,
+};
 pub use brdf::cell_samples;
 pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};
 pub use mask::yarn_shadow;
