@@ -1,21 +1,40 @@
-//! The bake: F by photon tracing at the paper's direction grid, and the whole bake of the
-//! default plain weave on a reduced grid (every stage: masks, L2, sights, basis, L3, BRDF).
-//! Stage times of a full-size bake come from `clothbake` itself (docs/PERFORMANCE.md).
+//! The bake: F by photon tracing at the paper's direction grid, the GEMM of L3 on its exact
+//! shape in the default plain bake (faer's own rate, to set against what L3 achieves in the
+//! bake), and the whole bake of the default plain weave on a reduced grid (every stage:
+//! masks, L2, sights, basis, L3, BRDF), whose stage times and L3 rate are printed after it.
+//! Masks, L2 and L3 are private pieces of the pipeline: they are measured inside the whole
+//! bake, not alone. Stage times of a full-size bake come from `clothbake` itself
+//! (docs/PERFORMANCE.md).
 
 use std::path::Path;
 use std::sync::Mutex;
 
 use cloth_formats::{DirGrid, WeaveSpec};
-use cloth_precompute::{BakeOptions, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake};
-use criterion::{Criterion, criterion_group, criterion_main};
+use cloth_precompute::{
+    BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,
+};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use faer::{Accum, MatMut, MatRef, Par};
 
-/// Records each stage's time of the last bake, printed once after the benchmark.
-struct Stages(Mutex<Vec<(String, f64)>>);
+/// Each stage's time and each figure of a bake, by name.
+#[derive(Default)]
+struct Last {
+    seconds: Vec<(String, f64)>,
+    figures: Vec<(String, f64)>,
+}
+
+/// Records the last bake, printed once after the benchmark.
+struct Stages(Mutex<Last>);
 
 impl Progress for Stages {
     fn start(&self, _: &str) {}
     fn finish(&self, stage: &str, seconds: f64) {
-        self.0.lock().unwrap().push((stage.to_string(), seconds));
+        let mut last = self.0.lock().unwrap();
+        last.seconds.push((stage.to_string(), seconds));
+    }
+    fn figure(&self, name: &str, value: f64) {
+        let mut last = self.0.lock().unwrap();
+        last.figures.push((name.to_string(), value));
     }
 }
 
@@ -44,18 +63,58 @@ fn scatter(c: &mut Criterion) {
     let weave = WeaveSpec::from_toml_str(text, Path::new("bench.toml"))
         .unwrap()
         .resolve();
-    let stages = Stages(Mutex::new(Vec::new()));
+    let stages = Stages(Mutex::new(Last::default()));
     g.bench_function("whole bake, plain, 5x12 grid", |b| {
         b.iter(|| {
-            stages.0.lock().unwrap().clear();
+            *stages.0.lock().unwrap() = Last::default();
             bake(&weave, &BakeOptions::default(), &stages).unwrap()
         })
     });
     g.finish();
-    for (stage, s) in stages.0.lock().unwrap().iter() {
+    let last = stages.0.lock().unwrap();
+    for (stage, s) in &last.seconds {
         println!("  last bake: {stage:<34} {:>8.1} ms", s * 1e3);
+    }
+    let l3_seconds = last.seconds.iter().find(|(s, _)| s.starts_with("L3"));
+    let gflop = last.figures.iter().find(|(n, _)| n == L3_GFLOP);
+    if let (Some(&(_, s)), Some(&(_, gflop))) = (l3_seconds, gflop) {
+        println!(
+            "  last bake: L3 products {gflop:.3} GFLOP at {:.2} GFLOP/s",
+            gflop / s
+        );
     }
 }
 
-criterion_group!(benches, scatter);
+/// L3's GEMM in the default plain bake (testdata/weaves/plain.toml): per yarn and colour,
+/// `X (rank * cells x n_dir)` times `F (n_dir x n_dir)`, row-major f32 as in the bake, with
+/// rank 32 (the bake's maximal rank, which the plain weave reaches), cells 8 x 8 per yarn
+/// (8 around, 4 per crossing x 2 crossings) and the 9 x 36 direction grid.
+fn l3_gemm(c: &mut Criterion) {
+    let (rank, cells, n_dir) = (32, 8 * 8, 9 * 36);
+    let m = rank * cells;
+    let x: Vec<f32> = (0..m * n_dir).map(|i| ((i % 97) as f32) * 1e-3).collect();
+    let f: Vec<f32> = (0..n_dir * n_dir)
+        .map(|i| ((i % 89) as f32) * 1e-3)
+        .collect();
+    let mut out = vec![0.0f32; m * n_dir];
+    let flops = 2 * (m * n_dir * n_dir) as u64;
+    let mut g = c.benchmark_group("L3 GEMM");
+    g.throughput(Throughput::Elements(flops));
+    for (name, par) in [
+        ("faer 2048x324x324 f32, 1 thread", Par::Seq),
+        ("faer 2048x324x324 f32, 2 threads", Par::rayon(2)),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let xm = MatRef::from_row_major_slice(&x, m, n_dir);
+                let fm = MatRef::from_row_major_slice(&f, n_dir, n_dir);
+                let dst = MatMut::from_row_major_slice_mut(&mut out, m, n_dir);
+                faer::linalg::matmul::matmul(dst, Accum::Replace, xm, fm, 1.0, par);
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, l3_gemm, scatter);
 criterion_main!(benches);

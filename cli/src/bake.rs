@@ -1,6 +1,7 @@
 //! `clothbake WEAVE.toml`: the bake, with a progress line per stage and a summary.
 
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -13,8 +14,14 @@ pub fn default_output(weave: &Path) -> PathBuf {
     weave.with_extension("ctab")
 }
 
-/// A spinner per stage on stderr; hidden when stderr is not a terminal.
-struct Bars;
+/// A spinner per stage on stderr; hidden when stderr is not a terminal. Keeps the last
+/// stage's time and the L3 GEMM work for the summary.
+#[derive(Default)]
+struct Bars {
+    last_seconds: Mutex<f64>,
+    /// L3's GEMM work in GFLOP and the L3 stage's wall time.
+    l3: Mutex<Option<(f64, f64)>>,
+}
 
 thread_local! {
     static BAR: std::cell::RefCell<Option<ProgressBar>> = const { std::cell::RefCell::new(None) };
@@ -38,6 +45,14 @@ impl Progress for Bars {
             }
         });
         eprintln!("  {stage:<34} {seconds:>7.2} s");
+        *self.last_seconds.lock().expect("no panic while held") = seconds;
+    }
+
+    fn figure(&self, name: &str, value: f64) {
+        if name == cloth_precompute::L3_GFLOP {
+            let seconds = *self.last_seconds.lock().expect("no panic while held");
+            *self.l3.lock().expect("no panic while held") = Some((value, seconds));
+        }
     }
 }
 
@@ -66,15 +81,18 @@ pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> any
         estimate.memory_bytes as f64 / 1e9,
     );
     let t0 = Instant::now();
-    let contents = cloth_precompute::bake(&resolved, &opts, &Bars)
+    let bars = Bars::default();
+    let contents = cloth_precompute::bake(&resolved, &opts, &bars)
         .with_context(|| format!("{}", weave.display()))?;
     let bytes = cloth_formats::write_atomic(&out, &contents)
         .with_context(|| format!("{}", out.display()))?;
-    summary(&contents, &out, bytes, t0.elapsed().as_secs_f64());
+    let l3 = *bars.l3.lock().expect("no panic while held");
+    summary(&contents, &out, bytes, t0.elapsed().as_secs_f64(), l3);
     Ok(())
 }
 
-fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64) {
+/// `l3`: L3's GEMM work in GFLOP and the L3 stage's wall time.
+fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64, l3: Option<(f64, f64)>) {
     let f = &c.meta.figures;
     let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.3}%", 100.0 * v));
     eprintln!(
@@ -95,4 +113,10 @@ fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64) {
         pct(f.l3.quant_rms_rel)
     );
     eprintln!("  F energy outside its window: {}", pct(f.f_energy_lost));
+    if let Some((gflop, l3_seconds)) = l3 {
+        eprintln!(
+            "  L3 products: {gflop:.1} GFLOP at {:.1} GFLOP/s",
+            gflop / l3_seconds.max(1e-9)
+        );
+    }
 }

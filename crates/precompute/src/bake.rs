@@ -143,7 +143,14 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
 pub trait Progress: Sync {
     fn start(&self, stage: &str);
     fn finish(&self, stage: &str, seconds: f64);
+    /// A figure of the stage that just finished, reported right after its `finish`: kept out
+    /// of the table so that the table stays the same bytes run to run. Today
+    /// [`L3_GFLOP`]: the work of L3's GEMMs, to set against the stage's wall time.
+    fn figure(&self, _name: &str, _value: f64) {}
 }
+
+/// Name of the figure that gives L3's GEMM work in GFLOP (`2 m n k` per product).
+pub const L3_GFLOP: &str = "L3 GFLOP";
 
 /// Progress that says nothing.
 pub struct Silent;
@@ -316,9 +323,10 @@ pub fn bake(
         bounces: b.bounces,
         indirect_reflection: b.indirect_reflection,
     };
-    let c3 = stages.run("L3 (between yarns)", || {
+    let (c3, l3_flops) = stages.run("L3 (between yarns)", || {
         transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
     });
+    progress.figure(L3_GFLOP, l3_flops as f64 / 1e9);
 
     let k = basis.rank;
     let per_yarn = |coef: &[f32]| -> Vec<Vec<f32>> {
@@ -567,6 +575,46 @@ mod tests {
                 dir_grid: self.grid,
                 radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
             }
+        }
+    }
+
+    /// L3 counts the work of its GEMMs exactly: per bounce, yarn and colour one
+    /// `(rank cells x n_dir) (n_dir x n_dir)` product per significant offset of F, plus one
+    /// when the surface reflects the gathered light.
+    #[test]
+    fn l3_counts_its_gemm_flops() {
+        let p = Pieces::new("", 4, 2, 4);
+        let scene = p.scene();
+        let n_dir = p.grid.len();
+        let rows = Rows::new(&p.surfaces, n_dir);
+        let sights = transport::trace_sights(&scene);
+        let rank = 3;
+        let incoming: Vec<f32> = (0..rank * rows.len)
+            .map(|i| (i % 7) as f32 * 0.01)
+            .collect();
+        for (bounces, indirect_reflection) in [(1, false), (1, true), (2, false), (3, true)] {
+            let mode = Bounces {
+                bounces,
+                indirect_reflection,
+            };
+            let (_, flops) =
+                transport::between_yarns(&scene, &rows, &sights, rank, incoming.clone(), mode);
+            let mut expected = 0u64;
+            for _bounce in 0..bounces {
+                for (s, f) in p.surfaces.iter().zip(&p.folded) {
+                    for _colour in 0..3 {
+                        let products = f.significant.len() + indirect_reflection as usize;
+                        for _ in 0..products {
+                            expected += 2 * (rank * s.len() * n_dir * n_dir) as u64;
+                        }
+                    }
+                }
+            }
+            assert!(p.folded.iter().all(|f| !f.significant.is_empty()));
+            assert_eq!(
+                flops, expected,
+                "bounces {bounces}, reflection {indirect_reflection}"
+            );
         }
     }
 

@@ -18,7 +18,7 @@ mod surface;
 mod transport;
 
 pub use bake::{
-    BakeError, BakeOptions, Estimate, Progress, Silent, bake, check, generator, geometry,
+    BakeError, BakeOptions, Estimate, L3_GFLOP, Progress, Silent, bake, check, generator, geometry,
 };
 pub use brdf::cell_samples;
 pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};

@@ -70,7 +70,7 @@ pub struct FoldedScatter {
     /// Area of one of F's cylinder cells: F's radiance times this is the flux it carries.
     cell_area: f32,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
-    significant: Vec<(usize, usize)>,
+    pub(crate) significant: Vec<(usize, usize)>,
 }
 
 impl FoldedScatter {
@@ -515,10 +515,22 @@ fn reflection_matrix(phong: &Phong, grid: &DirGrid) -> Vec<f32> {
     p
 }
 
+/// Floating-point operations of one dense product `(m x k) (k x n)`: a multiply and an add
+/// per term.
+fn gemm_flops(m: usize, k: usize, n: usize) -> u64 {
+    2 * (m as u64) * (k as u64) * (n as u64)
+}
+
 /// One gather: what leaves every (yarn, cell, view direction) given the coefficients
 /// `incoming[k][row]` of the light arriving there, through F (and the Phong layer when
-/// `reflect`).
-fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bool) -> Vec<f32> {
+/// `reflect`), and the floating-point operations of the GEMMs it ran.
+fn gather(
+    scene: &Scene,
+    rows: &Rows,
+    rank: usize,
+    incoming: &[f32],
+    reflect: bool,
+) -> (Vec<f32>, u64) {
     let n_dir = rows.n_dir;
     let grid = scene.dir_grid;
     let proj: Vec<f32> = (0..n_dir)
@@ -534,7 +546,7 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
     let tasks: Vec<(usize, usize)> = (0..scene.surfaces.len())
         .flat_map(|y| (0..3).map(move |c| (y, c)))
         .collect();
-    let results: Vec<Vec<f32>> = tasks
+    let results: Vec<(Vec<f32>, u64)> = tasks
         .par_iter()
         .map(|&(y, c)| {
             let s = &scene.surfaces[y];
@@ -560,6 +572,7 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
             let mut out = vec![0.0f32; rank * cells * n_dir];
             let mut fmat = vec![0.0f32; n_dir * n_dir];
             let mut prod = vec![0.0f32; rank * cells * n_dir];
+            let mut flops = 0u64;
             for &(du, dv) in &f.significant {
                 for w in 0..n_dir {
                     let src = f.slice(w, du, dv);
@@ -570,6 +583,7 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
                 let fm = MatRef::from_row_major_slice(&fmat, n_dir, n_dir);
                 let dst = MatMut::from_row_major_slice_mut(&mut prod, rank * cells, n_dir);
                 faer::linalg::matmul::matmul(dst, Accum::Replace, xm, fm, 1.0, Par::Seq);
+                flops += gemm_flops(xm.nrows(), xm.ncols(), fm.ncols());
                 for k in 0..rank {
                     for cell in 0..cells {
                         let pv =
@@ -595,12 +609,15 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
                 let fm = MatRef::from_row_major_slice(&fmat, n_dir, n_dir);
                 let dst = MatMut::from_row_major_slice_mut(&mut out, rank * cells, n_dir);
                 faer::linalg::matmul::matmul(dst, Accum::Add, rm, fm, 1.0, Par::Seq);
+                flops += gemm_flops(rm.nrows(), rm.ncols(), fm.ncols());
             }
-            out
+            (out, flops)
         })
         .collect();
     let mut outgoing = vec![0.0f32; rank * rows.len];
-    for (&(y, c), out) in tasks.iter().zip(&results) {
+    let mut flops = 0;
+    for (&(y, c), (out, f)) in tasks.iter().zip(&results) {
+        flops += f;
         let cells = scene.surfaces[y].len();
         for k in 0..rank {
             for cell in 0..cells {
@@ -611,11 +628,13 @@ fn gather(scene: &Scene, rows: &Rows, rank: usize, incoming: &[f32], reflect: bo
             }
         }
     }
-    outgoing
+    (outgoing, flops)
 }
 
 /// L3 coefficients `[k][row]` from the coefficients of the first arriving light: each bounce
-/// gathers, and what leaves the yarns after bounce `b` arrives at bounce `b + 1`.
+/// gathers, and what leaves the yarns after bounce `b` arrives at bounce `b + 1`. Also the
+/// floating-point operations of the GEMMs over directions, L3's dense kernel, so that its
+/// achieved rate can be set against the GEMM's own.
 pub fn between_yarns(
     scene: &Scene,
     rows: &Rows,
@@ -623,11 +642,13 @@ pub fn between_yarns(
     rank: usize,
     arriving: Vec<f32>,
     mode: Bounces,
-) -> Vec<f32> {
+) -> (Vec<f32>, u64) {
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
+    let mut flops = 0;
     for b in 0..mode.bounces.max(1) {
-        let out = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
+        let (out, f) = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
+        flops += f;
         for (t, o) in total.iter_mut().zip(&out) {
             *t += o;
         }
@@ -652,5 +673,5 @@ pub fn between_yarns(
             });
         incoming = next;
     }
-    total
+    (total, flops)
 }
