@@ -397,10 +397,28 @@ impl Basis {
                 }
             }
         }
-        let eig = gram
-            .self_adjoint_eigen(faer::Side::Lower)
-            .expect("the Gram matrix is symmetric and finite");
-        let (u, s) = (eig.U(), eig.S());
+        // Sequential on purpose: faer's default parallelism follows the thread count, and
+        // its blocked eigen-decomposition rounds differently with it, which changed the
+        // basis (and every table byte after it) between 1 and 2 threads at 9 x 36.
+        let par = Par::Seq;
+        let mut u = faer::Mat::<f64>::zeros(n_light, n_light);
+        let mut s = faer::diag::Diag::<f64>::zeros(n_light);
+        let scratch = faer::linalg::evd::self_adjoint_evd_scratch::<f64>(
+            n_light,
+            faer::linalg::evd::ComputeEigenvectors::Yes,
+            par,
+            Default::default(),
+        );
+        faer::linalg::evd::self_adjoint_evd(
+            gram.as_ref(),
+            s.as_mut(),
+            Some(u.as_mut()),
+            par,
+            faer::dyn_stack::MemStack::new(&mut faer::dyn_stack::MemBuffer::new(scratch)),
+            Default::default(),
+        )
+        .expect("the Gram matrix is symmetric and finite");
+        let (u, s) = (u.as_ref(), s.as_ref());
         let energies: Vec<f64> = (0..n_light).rev().map(|i| s[i].max(0.0)).collect();
         let total: f64 = energies.iter().sum();
         let mut rank = 1;
@@ -674,4 +692,38 @@ pub fn between_yarns(
         incoming = next;
     }
     (total, flops)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The basis at the paper's grid (324 lights) is the same bits on 1 and 2 threads: the
+    /// eigen-decomposition of its Gram matrix once rounded differently with the thread count.
+    #[test]
+    fn basis_is_the_same_bits_for_any_thread_count() {
+        let (n_light, len) = (324, 1500);
+        let mat: Vec<f32> = (0..n_light * len)
+            .map(|i| {
+                let (l, r) = (i / len, i % len);
+                ((l * 7919 + r * 104_729) % 1000) as f32 * 1e-3 + (l as f32 * 0.05).sin()
+            })
+            .collect();
+        let weights: Vec<f32> = (0..len).map(|r| 0.5 + (r % 3) as f32 * 0.25).collect();
+        let fit = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| Basis::fit(&[&mat], &weights, n_light, len, 1e-3, 32))
+        };
+        let (a, b) = (fit(1), fit(2));
+        assert_eq!(a.rank, b.rank);
+        assert!(a.rank > 1, "rank {}: the data are too simple", a.rank);
+        let bits = |b: &Basis| b.basis.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert!(
+            bits(&a) == bits(&b),
+            "the basis differs between 1 and 2 threads"
+        );
+    }
 }
