@@ -29,6 +29,22 @@ const SMALL_RANK: usize = 64;
 /// The light weights of both tables at one shading point, `rank` entries each.
 type Weights<'a> = [&'a mut [[f32; 3]]; 2];
 
+/// The sun in the cloth frame `f` and its irradiance at the shading point, if it is up, in
+/// front of the cloth and not hidden by the scene (`visible` is asked only then).
+fn sun_in_frame(
+    sun: Option<&Sun>,
+    f: &Frame,
+    visible: impl FnOnce() -> f32,
+) -> Option<(Vec3, Vec3)> {
+    let sun = sun.filter(|s| s.is_up())?;
+    let l = f.to_local(sun.dir);
+    if l.z <= 0.0 {
+        return None;
+    }
+    let vis = visible();
+    (vis > 0.0).then(|| (l, sun.irradiance * vis))
+}
+
 /// Zeroed weights for `ranks`: in `small` where both fit, else in `large`.
 fn weight_buffers<'a>(
     ranks: &[usize; 2],
@@ -303,28 +319,21 @@ impl Cloth {
         let mut large = Vec::new();
         let mut weights = weight_buffers(&ranks, &mut small, &mut large);
         let mut lit = false;
-        if let Some(sun) = sun.filter(|s| s.is_up()) {
-            let l = f.to_local(sun.dir);
-            if l.z > 0.0 {
-                let vis = sun_visible();
-                if vis > 0.0 {
-                    lit = true;
-                    let e = sun.irradiance * vis;
-                    let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
-                    if let Some(phong) = self.phong.get(ty) {
-                        let g = yarn_shadow(
-                            &self.tracer,
-                            hit.p,
-                            sp.frame.z,
-                            l,
-                            1e-4 * y.radius,
-                            &self.taus,
-                        );
-                        out.l1 = e * direct(phong, sp.frame.z, l, w, g);
-                    }
-                    self.add_sun_weights(l, e, &ranks, &mut weights);
-                }
+        if let Some((l, e)) = sun_in_frame(sun, f, sun_visible) {
+            lit = true;
+            let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
+            if let Some(phong) = self.phong.get(ty) {
+                let g = yarn_shadow(
+                    &self.tracer,
+                    hit.p,
+                    sp.frame.z,
+                    l,
+                    1e-4 * y.radius,
+                    &self.taus,
+                );
+                out.l1 = e * direct(phong, sp.frame.z, l, w, g);
             }
+            self.add_sun_weights(l, e, &ranks, &mut weights);
         }
         if let Some(sky) = sky {
             lit = true;
@@ -396,18 +405,11 @@ impl Cloth {
         let mut out = ClothRadiance::default();
         let mut total = Vec3::ZERO;
         let mut lit = false;
-        if let Some(sun) = sun.filter(|s| s.is_up()) {
-            let l = f.to_local(sun.dir);
-            if l.z > 0.0 {
-                let vis = sun_visible();
-                if vis > 0.0 {
-                    lit = true;
-                    let e = sun.irradiance * vis;
-                    let (lt, lp) = polar(l);
-                    total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
-                    self.add_sun_weights(l, e, &ranks, &mut weights);
-                }
-            }
+        if let Some((l, e)) = sun_in_frame(sun, f, sun_visible) {
+            lit = true;
+            let (lt, lp) = polar(l);
+            total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
+            self.add_sun_weights(l, e, &ranks, &mut weights);
         }
         let sun_part = if lit {
             self.average.eval(&views, &ranks, &weights)
