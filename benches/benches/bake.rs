@@ -2,14 +2,15 @@
 //! shape in the default plain bake (faer's own rate, to set against what L3 achieves in the
 //! bake), and the whole bake of the default plain weave on a reduced grid (every stage:
 //! masks, L2, sights, basis, L3, BRDF), whose stage times and L3 rate are printed after it.
-//! Masks, L2 and L3 are private pieces of the pipeline: they are measured inside the whole
-//! bake, not alone. Stage times of a full-size bake come from `clothbake` itself
-//! (docs/PERFORMANCE.md).
+//! The masks, L2 and L3 stages are also measured alone at the paper's grid, through the
+//! `internals` feature's `pieces`. Stage times of a full-size bake come from `clothbake`
+//! itself (docs/PERFORMANCE.md).
 
 use std::path::Path;
 use std::sync::Mutex;
 
 use cloth_formats::{DirGrid, WeaveSpec};
+use cloth_precompute::pieces::Pieces;
 use cloth_precompute::{
     BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,
 };
@@ -116,5 +117,21 @@ fn l3_gemm(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, l3_gemm, scatter);
+/// The masks, L2 and L3 stages alone on the default plain weave at the paper's 9 x 36 grid
+/// (F traced once beforehand with fewer photons: the stages' cost does not depend on them).
+fn stages(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/weaves/plain.toml");
+    let mut weave = WeaveSpec::load(&path).unwrap().resolve();
+    weave.bake.photons = 300;
+    let pieces = Pieces::new(weave, 8);
+    let input = pieces.l3_input(32);
+    let mut g = c.benchmark_group("bake stages, plain 9x36");
+    g.sample_size(10);
+    g.bench_function("shadow masks", |b| b.iter(|| pieces.shadow_masks()));
+    g.bench_function("L2 (in-yarn scattering)", |b| b.iter(|| pieces.l2()));
+    g.bench_function("L3 (one bounce, rank 32)", |b| b.iter(|| pieces.l3(&input)));
+    g.finish();
+}
+
+criterion_group!(benches, l3_gemm, scatter, stages);
 criterion_main!(benches);

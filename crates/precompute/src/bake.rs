@@ -81,7 +81,7 @@ pub struct Estimate {
     pub cells: u64,
 }
 
-fn grid_of(weave: &ResolvedWeave) -> DirGrid {
+pub(crate) fn grid_of(weave: &ResolvedWeave) -> DirGrid {
     DirGrid::new(weave.bake.theta_bins, weave.bake.phi_bins)
 }
 
@@ -487,95 +487,18 @@ mod tests {
 
     use cloth_formats::WeaveSpec;
 
-    use crate::surface::YarnSurface;
+    use crate::pieces::Pieces;
 
     use super::*;
 
-    /// The pieces of a bake up to L2, on a small single-yarn-type weave, for tests that look
-    /// inside the pipeline.
-    struct Pieces {
-        weave: ResolvedWeave,
-        cell: Cell,
-        tracer: PeriodicTracer,
-        grid: DirGrid,
-        surfaces: Vec<YarnSurface>,
-        f: ScatterTable,
-        folded: Vec<FoldedScatter>,
-        optics: Vec<SurfaceOptics>,
-        lights: Vec<Vec3>,
-        masks: ShadowMasks,
-    }
-
-    impl Pieces {
-        /// `extra` goes into the weave file; the surface grid is `u x v` per crossing.
-        fn new(extra: &str, u: usize, v: usize, half_v: usize) -> Pieces {
-            let text = format!(
-                "[weave]\npreset = \"plain\"\n{extra}\n[bake]\ntheta_bins = 5\nphi_bins = 12\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 300\n"
-            );
-            let weave = WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
-                .unwrap()
-                .resolve();
-            let (cell, tracer) = geometry(&weave).unwrap();
-            let grid = grid_of(&weave);
-            let surfaces = surface_grids(&cell, u, v, weave.n_ends, weave.n_picks);
-            let t = &weave.yarn_types[0];
-            let medium = Medium {
-                radius: t.radius,
-                tau: t.tau,
-                albedo: t.albedo,
-                phase: Phase { g: t.g },
-            };
-            let settings = ScatterSettings {
-                n_u: u,
-                dv: surfaces[0].dv(),
-                half_v,
-                photons: 300,
-                splits: 4,
-                seed: 1,
-            };
-            let f = ScatterTable::compute(&medium, grid, &settings);
-            let folded = surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
-            let phong = Phong {
-                kd: t.kd,
-                ks: t.ks,
-                exponent: t.exponent,
-            };
-            let optics = vec![SurfaceOptics {
-                phong,
-                rho_s: phong.albedo_table(16),
-            }];
-            let lights: Vec<Vec3> = (0..grid.len())
-                .map(|l| Vec3::from(grid.direction(l)))
-                .collect();
-            let (r, tau) = (t.radius, t.tau);
-            let masks = ShadowMasks::compute(&cell, &tracer, &surfaces, &lights, &[r], &[tau]);
-            Pieces {
-                weave,
-                cell,
-                tracer,
-                grid,
-                surfaces,
-                f,
-                folded,
-                optics,
-                lights,
-                masks,
-            }
-        }
-
-        fn scene(&self) -> Scene<'_> {
-            Scene {
-                cell: &self.cell,
-                tracer: &self.tracer,
-                surfaces: &self.surfaces,
-                folded: self.folded.iter().collect(),
-                optics: &self.optics,
-                masks: &self.masks,
-                light_grid: self.grid,
-                dir_grid: self.grid,
-                radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
-            }
-        }
+    /// A small plain weave with `extra` in its file and a `u x v` surface grid per crossing.
+    fn small(extra: &str, u: usize, v: usize) -> ResolvedWeave {
+        let text = format!(
+            "[weave]\npreset = \"plain\"\n{extra}\n[bake]\ntheta_bins = 5\nphi_bins = 12\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 300\n"
+        );
+        WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+            .unwrap()
+            .resolve()
     }
 
     /// L3 counts the work of its GEMMs exactly: per bounce, yarn and colour one
@@ -583,7 +506,7 @@ mod tests {
     /// when the surface reflects the gathered light.
     #[test]
     fn l3_counts_its_gemm_flops() {
-        let p = Pieces::new("", 4, 2, 4);
+        let p = Pieces::new(small("", 4, 2), 4);
         let scene = p.scene();
         let n_dir = p.grid.len();
         let rows = Rows::new(&p.surfaces, n_dir);
@@ -623,7 +546,7 @@ mod tests {
     /// and real where it sees one.
     #[test]
     fn no_light_arrives_where_no_yarn_is_seen() {
-        let p = Pieces::new("", 4, 2, 4);
+        let p = Pieces::new(small("", 4, 2), 4);
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
         let l2 = transport::in_yarn(&scene, &rows);
@@ -659,7 +582,10 @@ mod tests {
     /// row of cells had the area of a quad spanning the whole period.)
     #[test]
     fn l2_carries_the_flux_that_enters() {
-        let p = Pieces::new("[[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]", 8, 4, 16);
+        let p = Pieces::new(
+            small("[[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]", 8, 4),
+            16,
+        );
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
         let l2 = transport::in_yarn(&scene, &rows);

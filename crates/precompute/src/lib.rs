@@ -13,6 +13,9 @@ mod grid;
 mod mask;
 mod optics;
 mod phase;
+#[cfg(any(test, feature = "internals"))]
+#[doc(hidden)]
+pub mod pieces;
 mod scatter;
 mod surface;
 mod transport;

@@ -1,0 +1,167 @@
+//! The bake's pieces one stage at a time, on a weave of one yarn type: the fixture of the
+//! pipeline's unit tests and, with the `internals` feature, of the stage benchmarks
+//! (`benches/benches/bake.rs`). Not a stable API.
+
+use bvh_tracing::PeriodicTracer;
+use cloth_formats::{DirGrid, ResolvedWeave};
+use glam::Vec3;
+use yarn_geometry::Cell;
+
+use crate::bake::{geometry, grid_of};
+use crate::mask::ShadowMasks;
+use crate::optics::Phong;
+use crate::phase::Phase;
+use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::surface::{YarnSurface, surface_grids};
+use crate::transport::{self, Basis, Bounces, FoldedScatter, Rows, Scene, Sight, SurfaceOptics};
+
+/// Everything up to the shadow masks, for the first yarn type of a weave.
+pub struct Pieces {
+    pub weave: ResolvedWeave,
+    pub cell: Cell,
+    pub tracer: PeriodicTracer,
+    pub grid: DirGrid,
+    pub surfaces: Vec<YarnSurface>,
+    pub f: ScatterTable,
+    pub folded: Vec<FoldedScatter>,
+    pub optics: Vec<SurfaceOptics>,
+    pub lights: Vec<Vec3>,
+    pub masks: ShadowMasks,
+}
+
+/// What L3 starts from: the traced sights and the arriving light's basis coefficients.
+pub struct L3Input {
+    rows: Rows,
+    sights: Vec<Vec<Option<Sight>>>,
+    rank: usize,
+    arriving: Vec<f32>,
+}
+
+impl Pieces {
+    /// The geometry, surface grids, F (with the weave's photons, 4 splits, a window of
+    /// `half_v` cells each side) and masks of `weave`, whose yarns must share one type.
+    ///
+    /// # Panics
+    /// If the weave's geometry is refused.
+    pub fn new(weave: ResolvedWeave, half_v: usize) -> Pieces {
+        let (cell, tracer) = geometry(&weave).expect("a valid weave");
+        let grid = grid_of(&weave);
+        let b = &weave.bake;
+        let (u, v) = (b.u_cells as usize, b.v_cells_per_crossing as usize);
+        let surfaces = surface_grids(&cell, u, v, weave.n_ends, weave.n_picks);
+        let t = &weave.yarn_types[0];
+        let medium = Medium {
+            radius: t.radius,
+            tau: t.tau,
+            albedo: t.albedo,
+            phase: Phase { g: t.g },
+        };
+        let settings = ScatterSettings {
+            n_u: u,
+            dv: surfaces[0].dv(),
+            half_v,
+            photons: b.photons.min(u32::MAX as u64) as u32,
+            splits: 4,
+            seed: b.seed,
+        };
+        let f = ScatterTable::compute(&medium, grid, &settings);
+        let folded = surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
+        let phong = Phong {
+            kd: t.kd,
+            ks: t.ks,
+            exponent: t.exponent,
+        };
+        let optics = vec![SurfaceOptics {
+            phong,
+            rho_s: phong.albedo_table(16),
+        }];
+        let lights: Vec<Vec3> = (0..grid.len())
+            .map(|l| Vec3::from(grid.direction(l)))
+            .collect();
+        let (r, tau) = (t.radius, t.tau);
+        let masks = ShadowMasks::compute(&cell, &tracer, &surfaces, &lights, &[r], &[tau]);
+        Pieces {
+            weave,
+            cell,
+            tracer,
+            grid,
+            surfaces,
+            f,
+            folded,
+            optics,
+            lights,
+            masks,
+        }
+    }
+
+    /// The transport's view of the pieces.
+    pub fn scene(&self) -> Scene<'_> {
+        Scene {
+            cell: &self.cell,
+            tracer: &self.tracer,
+            surfaces: &self.surfaces,
+            folded: self.folded.iter().collect(),
+            optics: &self.optics,
+            masks: &self.masks,
+            light_grid: self.grid,
+            dir_grid: self.grid,
+            radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
+        }
+    }
+
+    /// The shadow masks again (the masks stage).
+    pub fn shadow_masks(&self) -> ShadowMasks {
+        let t = &self.weave.yarn_types[0];
+        ShadowMasks::compute(
+            &self.cell,
+            &self.tracer,
+            &self.surfaces,
+            &self.lights,
+            &[t.radius],
+            &[t.tau],
+        )
+    }
+
+    /// L2 per light, `[light][row]` (the L2 stage).
+    pub fn l2(&self) -> Vec<f32> {
+        transport::in_yarn(&self.scene(), &Rows::new(&self.surfaces, self.grid.len()))
+    }
+
+    /// Everything L3 needs, computed as the bake does (sights, arriving light, basis of at
+    /// most `max_rank`, projection).
+    pub fn l3_input(&self, max_rank: usize) -> L3Input {
+        let scene = self.scene();
+        let rows = Rows::new(&self.surfaces, self.grid.len());
+        let l2 = transport::in_yarn(&scene, &rows);
+        let sights = transport::trace_sights(&scene);
+        let arriving = transport::arriving(&scene, &rows, &sights, &l2);
+        let weights = rows.flux_weights(&self.grid);
+        let n = self.grid.len();
+        let basis = Basis::fit(&[&l2, &arriving], &weights, n, rows.len, 0.01, max_rank);
+        let arriving = basis.project(&arriving, rows.len);
+        L3Input {
+            rows,
+            sights,
+            rank: basis.rank,
+            arriving,
+        }
+    }
+
+    /// L3 of the weave's bounce settings from `input` (the L3 stage): its coefficients and
+    /// the GEMM flops it took.
+    pub fn l3(&self, input: &L3Input) -> (Vec<f32>, u64) {
+        let b = &self.weave.bake;
+        let mode = Bounces {
+            bounces: b.bounces,
+            indirect_reflection: b.indirect_reflection,
+        };
+        transport::between_yarns(
+            &self.scene(),
+            &input.rows,
+            &input.sights,
+            input.rank,
+            input.arriving.clone(),
+            mode,
+        )
+    }
+}
