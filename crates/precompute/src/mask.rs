@@ -5,7 +5,6 @@
 use bvh_tracing::PeriodicTracer;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-
 use yarn_geometry::Cell;
 
 use crate::surface::YarnSurface;
