@@ -31,7 +31,7 @@ type Weights<'a> = [&'a mut [[f32; 3]]; 2];
 
 /// The sun in the cloth frame `f` and its irradiance at the shading point, if it is up, in
 /// front of the cloth and not hidden by the scene (`visible` is asked only then).
-fn sun_in_frame(
+pub(crate) fn sun_in_frame(
     sun: Option<&Sun>,
     f: &Frame,
     visible: impl FnOnce() -> f32,
@@ -531,7 +531,7 @@ impl SkyWeights {
 
 /// The view direction towards `wo` (world) in the cloth frame `f`, raised to at least
 /// [`MIN_COS`] above the cloth plane.
-fn view_in(f: &Frame, wo: Vec3) -> Vec3 {
+pub(crate) fn view_in(f: &Frame, wo: Vec3) -> Vec3 {
     let mut w = f.to_local(wo);
     if w.z < MIN_COS {
         let h = Vec2::new(w.x, w.y).normalize_or(Vec2::X) * (1.0 - MIN_COS * MIN_COS).sqrt();

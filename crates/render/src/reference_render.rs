@@ -3,20 +3,16 @@
 //! of looking it up in the tables. Everything else (camera, meshes, diffuse surfaces, the
 //! scene's shadow ray for the sun) is the baked renderer's code.
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 use rand::Rng;
 
-use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
+use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace, sun_in_frame, view_in};
 use crate::film::Film;
 use crate::integrator::ClothShading;
 use crate::light::{Sky, Sun};
 use crate::reference::{Reference, ReferenceLight};
 use crate::render::render_with;
 use crate::scene::{Lighting, Material, Scene};
-
-/// View directions closer to the cloth plane than this cosine are raised to it (the value
-/// `Cloth::shade` uses, so both renderers look at the cells along the same directions).
-const MIN_COS: f32 = 0.02;
 
 /// Renders `lighting` of `scene` with `samples` per pixel, cloth by the reference path
 /// tracer: one camera path through the micro-geometry per cloth hit, next-event estimation
@@ -62,20 +58,10 @@ pub(crate) fn shade_reference(
     rng: &mut impl Rng,
 ) -> ClothHit {
     let f = &place.frame;
-    let mut w = f.to_local(wo);
-    if w.z < MIN_COS {
-        let h = Vec2::new(w.x, w.y).normalize_or(Vec2::X) * (1.0 - MIN_COS * MIN_COS).sqrt();
-        w = Vec3::new(h.x, h.y, MIN_COS);
-    }
-    let w = w.normalize();
-    let sun = sun.filter(|s| s.is_up()).and_then(|s| {
-        let l = f.to_local(s.dir);
-        if l.z <= 0.0 {
-            return None;
-        }
-        let vis = sun_visible();
-        (vis > 0.0).then(|| (l, s.irradiance * vis))
-    });
+    // The view and the sun in the cloth frame as `Cloth::shade` takes them, so that both
+    // renderers look at the cells along the same directions.
+    let w = view_in(f, wo);
+    let sun = sun_in_frame(sun, f, sun_visible);
     let sky_local = |d: Vec3| sky.radiance(f.to_world(d));
     let light = ReferenceLight {
         sun,
