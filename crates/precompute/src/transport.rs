@@ -67,8 +67,11 @@ pub struct FoldedScatter {
     n_v: usize,
     n_dir: usize,
     data: Vec<f32>,
-    /// Area of one of F's cylinder cells: F's radiance times this is the flux it carries.
-    cell_area: f32,
+    /// Per surface cell, the factor that turns F's radiance into the cell's radiance: F
+    /// carries flux between cylinder cells of one area, but the cells of a crimped yarn are
+    /// larger on the outside of a bend and smaller inside. The flux F sends to a cell leaves
+    /// through the cell's own area, so that the yarn conserves energy.
+    pub(crate) exit_scale: Vec<f32>,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     pub(crate) significant: Vec<(usize, usize)>,
 }
@@ -124,21 +127,13 @@ impl FoldedScatter {
             n_v,
             n_dir,
             data,
-            cell_area: f.cell_area(),
+            exit_scale: surface
+                .areas
+                .iter()
+                .map(|&a| if a > 0.0 { f.cell_area() / a } else { 0.0 })
+                .collect(),
             significant,
         }
-    }
-
-    /// Per surface cell of `surface`, the factor that turns F's radiance into the radiance
-    /// of that cell: F carries flux between cylinder cells of one area, but the cells of a
-    /// crimped yarn are larger on the outside of a bend and smaller inside. The flux F sends
-    /// to a cell leaves through the cell's own area, so that the yarn conserves energy.
-    pub(crate) fn exit_scale(&self, surface: &YarnSurface) -> Vec<f32> {
-        surface
-            .areas
-            .iter()
-            .map(|&a| if a > 0.0 { self.cell_area / a } else { 0.0 })
-            .collect()
     }
 
     pub(crate) fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
@@ -210,10 +205,10 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                         }
                     }
                 }
-                for (pv, scale) in f.exit_scale(s).into_iter().enumerate() {
+                for (pv, scale) in f.exit_scale.iter().enumerate() {
                     dst[pv * m..(pv + 1) * m]
                         .iter_mut()
-                        .for_each(|v| *v *= scale);
+                        .for_each(|v| *v *= *scale);
                 }
             }
         });
@@ -614,10 +609,10 @@ fn gather(
                     }
                 }
             }
-            for (pv, scale) in f.exit_scale(s).into_iter().enumerate() {
+            for (pv, scale) in f.exit_scale.iter().enumerate() {
                 for k in 0..rank {
                     let at = (k * cells + pv) * n_dir;
-                    out[at..at + n_dir].iter_mut().for_each(|v| *v *= scale);
+                    out[at..at + n_dir].iter_mut().for_each(|v| *v *= *scale);
                 }
             }
             if let Some(reflection) = &reflection {

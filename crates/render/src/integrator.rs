@@ -55,15 +55,6 @@ impl Layers {
     }
 }
 
-/// Origin of a ray leaving surface point `p` towards `dir`: `spawn_origin` past the
-/// point's error box, plus a relative margin along the normal (the error box is empty along
-/// an axis in which all three vertices are 0, and a ray from the surface itself would hit it
-/// at `t = 0`).
-fn leave(p: Vec3, p_error: Vec3, n_geom: Vec3, dir: Vec3) -> Vec3 {
-    let side = if dir.dot(n_geom) < 0.0 { -1.0 } else { 1.0 };
-    spawn_origin(p, p_error, n_geom, dir) + n_geom * (side * 1e-6 * (1.0 + p.abs().max_element()))
-}
-
 /// How many gaps between yarns a ray may pass before it is given up (black).
 const MAX_GAPS: usize = 8;
 
@@ -113,7 +104,7 @@ pub(crate) fn radiance_with(
         let (uv, frame, sign) = mesh.shading(t, hit.bary);
         let wo = -dir;
         let visible = |l: Vec3| {
-            let from = leave(hit.p, hit.p_error, hit.n_geom, l);
+            let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, l);
             !scene.bvh.occluded(
                 &Ray {
                     origin: from,
@@ -214,7 +205,7 @@ pub(crate) fn radiance_with(
                         out.l3 += r.l3;
                         return out;
                     }
-                    ClothHit::Gap => o = leave(hit.p, hit.p_error, hit.n_geom, dir),
+                    ClothHit::Gap => o = spawn_origin(hit.p, hit.p_error, hit.n_geom, dir),
                 }
             }
         }
