@@ -113,6 +113,8 @@ pub struct Bvh {
     ids: Vec<u32>,
     /// Number of triangles.
     len: usize,
+    /// The CPU has AVX2 and FMA: traversals take the 8-wide nodes.
+    avx2: bool,
 }
 
 impl std::fmt::Debug for Bvh {
@@ -162,6 +164,7 @@ impl Bvh {
             verts,
             ids,
             len: triangles.len(),
+            avx2: has_avx2(),
         }
     }
 
@@ -188,6 +191,19 @@ impl Bvh {
         self.occluded_ray(&r, tmax)
     }
 
+    /// True when traversals take the AVX2 8-wide nodes.
+    #[inline]
+    pub(crate) fn avx2(&self) -> bool {
+        self.avx2
+    }
+
+    /// The same BVH on the portable 4-wide traversal (tests compare the two).
+    #[cfg(test)]
+    pub(crate) fn portable(mut self) -> Bvh {
+        self.avx2 = false;
+        self
+    }
+
     /// Slots: triangles in packet order, including padding ([`Bvh::id`] tells which).
     #[inline]
     pub(crate) fn slot_count(&self) -> usize {
@@ -198,33 +214,79 @@ impl Bvh {
     /// vertices 1 and 2.
     #[inline]
     pub(crate) fn closest_slot(&self, r: &TreeRay, tmax: f32) -> Option<(u32, f32, f32, f32)> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `build`.
+            return unsafe { self.closest_slot_avx2(r, tmax) };
+        }
+        self.closest_slot_on::<false>(r, tmax)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn closest_slot_avx2(&self, r: &TreeRay, tmax: f32) -> Option<(u32, f32, f32, f32)> {
+        self.closest_slot_on::<true>(r, tmax)
+    }
+
+    #[inline(always)]
+    pub(crate) fn closest_slot_on<const WIDE: bool>(
+        &self,
+        r: &TreeRay,
+        tmax: f32,
+    ) -> Option<(u32, f32, f32, f32)> {
         let packets = &self.packets[..];
         let mut best: Option<(u32, f32, f32, f32)> = None;
-        self.tree.walk(r, tmax, |first, count, tmax| {
-            for (p, packet) in packets[first..first + count].iter().enumerate() {
-                let lanes = packet.intersect(r, *tmax, 0.0);
-                if let Some((k, t)) = lanes.nearest(*tmax) {
-                    *tmax = t;
-                    let slot = ((first + p) * LANES + k) as u32;
-                    best = Some((slot, t, lanes.u.to_array()[k], lanes.v.to_array()[k]));
+        self.tree.walk_on::<WIDE>(
+            r,
+            tmax,
+            #[inline(always)]
+            |first, count, tmax| {
+                for (p, packet) in packets[first..first + count].iter().enumerate() {
+                    let lanes = packet.intersect(r, *tmax, 0.0);
+                    if let Some((k, t)) = lanes.nearest(*tmax) {
+                        *tmax = t;
+                        let slot = ((first + p) * LANES + k) as u32;
+                        best = Some((slot, t, lanes.u.to_array()[k], lanes.v.to_array()[k]));
+                    }
                 }
-            }
-            true
-        });
+                true
+            },
+        );
         best
     }
 
     /// True when anything is hit with `t` in `[r.tmin, tmax)`.
     #[inline]
     pub(crate) fn occluded_ray(&self, r: &TreeRay, tmax: f32) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `build`.
+            return unsafe { self.occluded_ray_avx2(r, tmax) };
+        }
+        self.occluded_ray_on::<false>(r, tmax)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_ray_avx2(&self, r: &TreeRay, tmax: f32) -> bool {
+        self.occluded_ray_on::<true>(r, tmax)
+    }
+
+    #[inline(always)]
+    pub(crate) fn occluded_ray_on<const WIDE: bool>(&self, r: &TreeRay, tmax: f32) -> bool {
         let packets = &self.packets[..];
         let mut hit = false;
-        self.tree.walk(r, tmax, |first, count, _| {
-            hit = packets[first..first + count]
-                .iter()
-                .any(|p| p.intersect(r, tmax, 0.0).nearest(tmax).is_some());
-            !hit
-        });
+        self.tree.walk_on::<WIDE>(
+            r,
+            tmax,
+            #[inline(always)]
+            |first, count, _| {
+                hit = packets[first..first + count]
+                    .iter()
+                    .any(|p| p.intersect(r, tmax, 0.0).nearest(tmax).is_some());
+                !hit
+            },
+        );
         hit
     }
 
@@ -232,9 +294,30 @@ impl Bvh {
     /// in no particular order. Uses the edge-inclusive test of [`intersect_closed`], so a line
     /// through a shared edge or vertex is reported by every triangle there (never by none).
     #[inline]
-    pub(crate) fn all_hits(&self, r: &TreeRay, tmax: f32, mut f: impl FnMut(u32, f32, bool)) {
+    pub(crate) fn all_hits(&self, r: &TreeRay, tmax: f32, f: impl FnMut(u32, f32, bool)) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `build`.
+            return unsafe { self.all_hits_avx2(r, tmax, f) };
+        }
+        self.all_hits_on::<false>(r, tmax, f)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn all_hits_avx2(&self, r: &TreeRay, tmax: f32, f: impl FnMut(u32, f32, bool)) {
+        self.all_hits_on::<true>(r, tmax, f)
+    }
+
+    #[inline(always)]
+    fn all_hits_on<const WIDE: bool>(
+        &self,
+        r: &TreeRay,
+        tmax: f32,
+        mut f: impl FnMut(u32, f32, bool),
+    ) {
         let packets = &self.packets[..];
-        self.tree.walk(r, tmax, |first, count, _| {
+        self.tree.walk_on::<WIDE>(r, tmax, |first, count, _| {
             for (p, packet) in packets[first..first + count].iter().enumerate() {
                 let lanes = packet.intersect(r, tmax, CLOSED_WIDEN);
                 let mut m = lanes.mask;
@@ -263,7 +346,7 @@ impl Bvh {
 
     /// The full hit record of a slot hit at `t` by a ray along `dir` with weights `u`, `v` of
     /// vertices 1 and 2 (in the frame the BVH was built in).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn hit_at(&self, slot: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
         let [v0, v1, v2] = self.verts[slot as usize];
         let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
@@ -283,6 +366,18 @@ impl Bvh {
             p_error: p_error.into(),
             n_geom: n_geom.into(),
         }
+    }
+}
+
+/// True when the CPU runs AVX2 and FMA code (the 8-wide traversal).
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -506,7 +601,7 @@ mod tests {
         }
     }
 
-    /// The 4-wide tree finds exactly what testing every triangle finds: closest hits (same
+    /// The tree (8-wide AVX2 and portable 4-wide traversals) finds exactly what testing every triangle finds: closest hits (same
     /// triangle or same `t`), occlusion and the set of all crossings, on a soup with duplicates,
     /// slivers and long triangles, for random and axis-parallel rays.
     #[test]
@@ -535,7 +630,7 @@ mod tests {
                 tris.push(t); // duplicate
             }
         }
-        let bvh = Bvh::build(&tris);
+        let both = [Bvh::build(&tris), Bvh::build(&tris).portable()];
         let rt: Vec<RtTriangle> = tris
             .iter()
             .map(|t| RtTriangle::new(t[0].into(), t[1].into(), t[2].into()))
@@ -566,29 +661,31 @@ mod tests {
                 .map(|(k, t)| (k as u32, t.intersect(&r)))
                 .filter(|h| h.1 < tmax)
                 .min_by(|a, b| a.1.total_cmp(&b.1));
-            let got = bvh.closest(&Ray { origin, dir }, tmin, tmax);
-            match (got, brute) {
-                (None, None) => {}
-                (Some(h), Some((k, t))) => {
-                    assert!(h.prim == k || h.t == t, "{i}: {h:?} vs {k} {t}")
+            for bvh in &both {
+                let got = bvh.closest(&Ray { origin, dir }, tmin, tmax);
+                match (got, brute) {
+                    (None, None) => {}
+                    (Some(h), Some((k, t))) => {
+                        assert!(h.prim == k || h.t == t, "{i}: {h:?} vs {k} {t}")
+                    }
+                    (a, b) => panic!("{i}: tree {a:?} brute {b:?}"),
                 }
-                (a, b) => panic!("{i}: tree {a:?} brute {b:?}"),
+                assert_eq!(
+                    bvh.occluded(&Ray { origin, dir }, tmin, tmax),
+                    brute.is_some()
+                );
+                let mut all = Vec::new();
+                let tr = TreeRay::new(origin.into(), dir.into(), tmin);
+                bvh.all_hits(&tr, tmax, |slot, t, _| all.push((bvh.id(slot), t)));
+                all.sort_by_key(|h| h.0);
+                let want: Vec<(u32, f32)> = rt
+                    .iter()
+                    .enumerate()
+                    .map(|(k, t)| (k as u32, intersect_closed(t, &r)))
+                    .filter(|h| h.1.is_finite())
+                    .collect();
+                assert_eq!(all, want, "{i}");
             }
-            assert_eq!(
-                bvh.occluded(&Ray { origin, dir }, tmin, tmax),
-                brute.is_some()
-            );
-            let mut all = Vec::new();
-            let tr = TreeRay::new(origin.into(), dir.into(), tmin);
-            bvh.all_hits(&tr, tmax, |slot, t, _| all.push((bvh.id(slot), t)));
-            all.sort_by_key(|h| h.0);
-            let want: Vec<(u32, f32)> = rt
-                .iter()
-                .enumerate()
-                .map(|(k, t)| (k as u32, intersect_closed(t, &r)))
-                .filter(|h| h.1.is_finite())
-                .collect();
-            assert_eq!(all, want, "{i}");
         }
     }
 }

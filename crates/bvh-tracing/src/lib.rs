@@ -29,6 +29,8 @@ mod packet;
 mod periodic;
 pub mod synthetic;
 mod tree;
+#[cfg(target_arch = "x86_64")]
+mod wide;
 
 pub use brute::{BruteForce, BruteHit};
 pub use bvh::{Bvh, Hit, Ray, spawn_origin};

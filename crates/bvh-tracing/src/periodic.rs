@@ -190,6 +190,7 @@ impl PeriodicTracer {
             .map(|s| (s.t_start, s.t_end))
     }
 
+    #[inline(always)]
     pub(crate) fn span(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<Span> {
         if !(origin.is_finite() && dir.is_finite()) || dir == Vec3::ZERO {
             return None;
@@ -234,7 +235,7 @@ impl PeriodicTracer {
     /// in order until it returns false or the span ends. `cell` is the cell holding the ray at
     /// `t_in` (relative to `span.c0`); on `[t_in, t_out]` the ray stays inside the block of
     /// cells `cell + [-m, m]^2` that the BVH covers, so it sees every triangle there.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn walk(
         &self,
         span: &Span,
@@ -276,19 +277,45 @@ impl PeriodicTracer {
 
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
     pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
+        #[cfg(target_arch = "x86_64")]
+        if self.bvh.avx2() {
+            // SAFETY: the BVH detected AVX2 and FMA.
+            return unsafe { self.trace_avx2(origin, dir, tmin) };
+        }
+        self.trace_on::<false>(origin, dir, tmin)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn trace_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
+        self.trace_on::<true>(origin, dir, tmin)
+    }
+
+    #[inline(always)]
+    fn trace_on<const WIDE: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+    ) -> Option<PeriodicHit> {
         let span = self.span(origin, dir, tmin, f32::INFINITY)?;
         let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
         let mut tmax = span.t_end;
         let mut best: Option<(u32, f32, f32, f32, IVec2)> = None;
-        self.walk(&span, dir, |cell, o, _t_in, t_out| {
-            ray.set_origin(o.into());
-            if let Some((slot, t, u, v)) = self.bvh.closest_slot(&ray, tmax) {
-                tmax = t;
-                best = Some((slot, t, u, v, cell));
-            }
-            // Done once the best hit lies before this cell's exit.
-            tmax > t_out
-        });
+        self.walk(
+            &span,
+            dir,
+            #[inline(always)]
+            |cell, o, _t_in, t_out| {
+                ray.set_origin(o.into());
+                if let Some((slot, t, u, v)) = self.bvh.closest_slot_on::<WIDE>(&ray, tmax) {
+                    tmax = t;
+                    best = Some((slot, t, u, v, cell));
+                }
+                // Done once the best hit lies before this cell's exit.
+                tmax > t_out
+            },
+        );
         let (slot, t, u, v, cell) = best?;
         let h = self.bvh.hit_at(slot, dir, t, u, v);
         let info = self.slots[slot as usize];
@@ -315,16 +342,37 @@ impl PeriodicTracer {
 
     /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.bvh.avx2() {
+            // SAFETY: the BVH detected AVX2 and FMA.
+            return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) };
+        }
+        self.occluded_on::<false>(origin, dir, tmin, tmax)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
+        self.occluded_on::<true>(origin, dir, tmin, tmax)
+    }
+
+    #[inline(always)]
+    fn occluded_on<const WIDE: bool>(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
         let Some(span) = self.span(origin, dir, tmin, tmax) else {
             return false;
         };
         let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
         let mut hit = false;
-        self.walk(&span, dir, |_cell, o, _t_in, _t_out| {
-            ray.set_origin(o.into());
-            hit = self.bvh.occluded_ray(&ray, span.t_end);
-            !hit
-        });
+        self.walk(
+            &span,
+            dir,
+            #[inline(always)]
+            |_cell, o, _t_in, _t_out| {
+                ray.set_origin(o.into());
+                hit = self.bvh.occluded_ray_on::<WIDE>(&ray, span.t_end);
+                !hit
+            },
+        );
         hit
     }
 

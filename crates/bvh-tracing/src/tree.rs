@@ -31,9 +31,9 @@ const SAH_DEPTH: u32 = 24;
 /// Traversal stack size. A binary depth `D <= SAH_DEPTH + 28` (meshes < 2^28 triangles)
 /// bounds the entries pushed along any path by `2 D` (a 4-wide node pushes at most two
 /// siblings per binary level it spans).
-const STACK: usize = 2 * (SAH_DEPTH as usize + 28);
+pub(crate) const STACK: usize = 2 * (SAH_DEPTH as usize + 28);
 /// Child code flag: a leaf, `(first_packet << 2) | (packets - 1)` in the low bits.
-const LEAF: u32 = 1 << 31;
+pub(crate) const LEAF: u32 = 1 << 31;
 
 /// Binary build node: bounds, and either children at `first`, `first + 1` (`count == 0`) or
 /// `count` triangle slots from `first`.
@@ -45,14 +45,19 @@ struct Node2 {
     count: u32,
 }
 
-/// A 4-wide node: `b[0]` the low planes, `b[1]` the high planes, each `[x, y, z]` over the
-/// four children; `child[k]` a node index or a `LEAF` code. Empty slots have inverted boxes.
+/// A `W`-wide node: `b[0]` the low planes, `b[1]` the high planes, each `[x, y, z]` over the
+/// `W` children; `child[k]` a node index or a `LEAF` code. Empty slots have inverted boxes.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Node4 {
-    b: [[Vec4; 3]; 2],
-    child: [u32; 4],
+pub(crate) struct WideNode<const W: usize> {
+    pub(crate) b: [[[f32; W]; 3]; 2],
+    pub(crate) child: [u32; W],
 }
+
+/// The 4-wide node of the portable traversal.
+type Node4 = WideNode<4>;
+/// The 8-wide node of the AVX2 traversal.
+pub(crate) type Node8 = WideNode<8>;
 
 /// A ray prepared for box and packet tests: origin, direction and reciprocal direction
 /// splatted over four lanes, zero direction components of the reciprocal replaced by a huge
@@ -62,9 +67,9 @@ struct Node4 {
 pub(crate) struct TreeRay {
     pub(crate) o: [Vec4; 3],
     pub(crate) d: [Vec4; 3],
-    inv: [Vec4; 3],
+    pub(crate) inv: [Vec4; 3],
     /// Per axis: true when the ray runs towards -axis (it meets the high plane first).
-    neg: [bool; 3],
+    pub(crate) neg: [bool; 3],
     tmin: f32,
 }
 
@@ -115,14 +120,14 @@ impl TreeRay {
     }
 }
 
-impl Node4 {
+impl WideNode<4> {
     /// Entry distances of the four children clipped to `[tmin, tmax]`, and the mask of hits.
     #[inline(always)]
     fn enter(&self, r: &TreeRay, tmax: f32) -> (Vec4, BVec4A) {
         let slab = |axis: usize| {
             let n = r.neg[axis] as usize;
-            let near = (self.b[n][axis] - r.o[axis]) * r.inv[axis];
-            let far = (self.b[1 - n][axis] - r.o[axis]) * r.inv[axis];
+            let near = (Vec4::from_array(self.b[n][axis]) - r.o[axis]) * r.inv[axis];
+            let far = (Vec4::from_array(self.b[1 - n][axis]) - r.o[axis]) * r.inv[axis];
             (near, far)
         };
         let (nx, fx) = slab(0);
@@ -139,6 +144,8 @@ impl Node4 {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Tree {
     nodes: Vec<Node4>,
+    /// The same tree collapsed to 8-wide nodes over the same leaves (the AVX2 traversal).
+    pub(crate) nodes8: Vec<Node8>,
 }
 
 /// SAH cost of `n` triangles in one leaf: its packet count.
@@ -157,24 +164,38 @@ impl Tree {
     /// depth-first order. Meshes are limited to 2^27 triangles (the leaf code's range).
     pub(crate) fn build(bounds: &[(Vec3A, Vec3A)]) -> (Tree, Vec<u32>) {
         let (bin, order) = build_binary(bounds);
-        let mut nodes = Vec::new();
         let mut slots = Vec::with_capacity(order.len() * 3 / 2);
-        if let Some(root) = bin.first() {
-            if root.count > 0 {
-                let mut n = empty_node();
-                let code = leaf_code(root, &order, &mut slots);
-                set_child(&mut n, 0, root, code);
-                nodes.push(n);
-            } else {
-                collapse(&bin, 0, &order, &mut slots, &mut nodes);
-            }
-        }
-        (Tree { nodes }, slots)
+        let codes = leaf_codes(&bin, &order, &mut slots);
+        (
+            Tree {
+                nodes: wide_nodes(&bin, &codes),
+                nodes8: wide_nodes(&bin, &codes),
+            },
+            slots,
+        )
     }
 
     /// Number of nodes.
     pub(crate) fn node_count(&self) -> usize {
         self.nodes.len()
+    }
+
+    /// [`Tree::walk`], over the 8-wide nodes with AVX2 when `WIDE` (the caller has checked
+    /// that the CPU has AVX2 and FMA).
+    #[inline(always)]
+    pub(crate) fn walk_on<const WIDE: bool>(
+        &self,
+        r: &TreeRay,
+        tmax: f32,
+        leaf: impl FnMut(usize, usize, &mut f32) -> bool,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if WIDE {
+            // SAFETY: `WIDE` is only set behind run-time detection of AVX2 and FMA.
+            unsafe { self.walk8(r, tmax, leaf) };
+            return;
+        }
+        self.walk(r, tmax, leaf)
     }
 
     /// Visits the leaves the ray's `[tmin, tmax]` range meets, nearest entry first;
@@ -287,24 +308,52 @@ fn sort4(a: Vec4) -> Vec4 {
     Vec4::select(BVec4A::new(false, false, true, false), a.max(b), a.min(b))
 }
 
-/// Lays out the leaf's triangles as packets at the end of `slots` and returns its code.
-fn leaf_code(n: &Node2, order: &[u32], slots: &mut Vec<u32>) -> u32 {
-    let first = (slots.len() / LANES) as u32;
-    let range = &order[n.first as usize..(n.first + n.count) as usize];
-    slots.extend_from_slice(range);
-    let packets = range.len().div_ceil(LANES);
-    slots.resize((first as usize + packets) * LANES, EMPTY);
-    LEAF | (first << 2) | (packets as u32 - 1)
+/// Lays out every leaf's triangles as packets in `slots`, depth first, and returns each
+/// binary node's child code (its leaf code; 0 for inner nodes).
+fn leaf_codes(bin: &[Node2], order: &[u32], slots: &mut Vec<u32>) -> Vec<u32> {
+    let mut codes = vec![0u32; bin.len()];
+    let mut todo = if bin.is_empty() { vec![] } else { vec![0usize] };
+    while let Some(i) = todo.pop() {
+        let n = &bin[i];
+        if n.count == 0 {
+            todo.push(n.first as usize + 1);
+            todo.push(n.first as usize);
+            continue;
+        }
+        let first = (slots.len() / LANES) as u32;
+        let range = &order[n.first as usize..(n.first + n.count) as usize];
+        slots.extend_from_slice(range);
+        let packets = range.len().div_ceil(LANES);
+        slots.resize((first as usize + packets) * LANES, EMPTY);
+        codes[i] = LEAF | (first << 2) | (packets as u32 - 1);
+    }
+    codes
 }
 
-fn empty_node() -> Node4 {
-    Node4 {
-        b: [[Vec4::INFINITY; 3], [Vec4::NEG_INFINITY; 3]],
-        child: [0; 4],
+/// The binary tree collapsed to `W`-wide nodes, root first (none for an empty tree; a root
+/// leaf becomes a node with one child).
+fn wide_nodes<const W: usize>(bin: &[Node2], codes: &[u32]) -> Vec<WideNode<W>> {
+    let mut nodes = Vec::new();
+    if let Some(root) = bin.first() {
+        if root.count > 0 {
+            let mut n = empty_node();
+            set_child(&mut n, 0, root, codes[0]);
+            nodes.push(n);
+        } else {
+            collapse(bin, 0, codes, &mut nodes);
+        }
+    }
+    nodes
+}
+
+fn empty_node<const W: usize>() -> WideNode<W> {
+    WideNode {
+        b: [[[f32::INFINITY; W]; 3], [[f32::NEG_INFINITY; W]; 3]],
+        child: [0; W],
     }
 }
 
-fn set_child(n: &mut Node4, k: usize, c: &Node2, code: u32) {
+fn set_child<const W: usize>(n: &mut WideNode<W>, k: usize, c: &Node2, code: u32) {
     for axis in 0..3 {
         n.b[0][axis][k] = c.lo[axis];
         n.b[1][axis][k] = c.hi[axis];
@@ -312,20 +361,19 @@ fn set_child(n: &mut Node4, k: usize, c: &Node2, code: u32) {
     n.child[k] = code;
 }
 
-/// Collapses the binary subtree at `i` (an inner node) into 4-wide nodes; returns the index
-/// of its top node. Children are opened, largest surface first, until four are gathered.
-fn collapse(
+/// Collapses the binary subtree at `i` (an inner node) into `W`-wide nodes; returns the index
+/// of its top node. Children are opened, largest surface first, until `W` are gathered.
+fn collapse<const W: usize>(
     bin: &[Node2],
     i: usize,
-    order: &[u32],
-    slots: &mut Vec<u32>,
-    out: &mut Vec<Node4>,
+    codes: &[u32],
+    out: &mut Vec<WideNode<W>>,
 ) -> u32 {
     let at = out.len();
     out.push(empty_node());
     let n = &bin[i];
     let mut kids = vec![n.first as usize, n.first as usize + 1];
-    while kids.len() < 4 {
+    while kids.len() < W {
         let open = kids
             .iter()
             .enumerate()
@@ -343,9 +391,9 @@ fn collapse(
     let mut node = empty_node();
     for (k, &c) in kids.iter().enumerate() {
         let code = if bin[c].count > 0 {
-            leaf_code(&bin[c], order, slots)
+            codes[c]
         } else {
-            collapse(bin, c, order, slots, out)
+            collapse(bin, c, codes, out)
         };
         set_child(&mut node, k, &bin[c], code);
     }
