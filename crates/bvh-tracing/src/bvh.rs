@@ -348,24 +348,38 @@ impl Bvh {
     /// vertices 1 and 2 (in the frame the BVH was built in).
     #[inline(always)]
     pub(crate) fn hit_at(&self, slot: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
-        let [v0, v1, v2] = self.verts[slot as usize];
-        let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
-        let s = b1 + b2;
-        let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
-        let b0 = 1.0 - b1 - b2;
-        let p = v0 * b0 + v1 * b1 + v2 * b2;
-        let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
-        let n = (v1 - v0).cross(v2 - v0);
-        let n_geom = n.normalize_or_zero();
-        Hit {
-            prim: self.ids[slot as usize],
+        hit_record(
+            self.verts[slot as usize],
+            self.ids[slot as usize],
+            dir,
             t,
-            bary: Vec3::new(b0, b1, b2),
-            front: n.dot(dir.into()) < 0.0,
-            p: p.into(),
-            p_error: p_error.into(),
-            n_geom: n_geom.into(),
-        }
+            u,
+            v,
+        )
+    }
+}
+
+/// The full hit record of triangle `verts` (caller's index `prim`) hit at `t` by a ray along
+/// `dir` with weights `u`, `v` of vertices 1 and 2.
+#[inline(always)]
+pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
+    let [v0, v1, v2] = verts;
+    let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
+    let s = b1 + b2;
+    let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
+    let b0 = 1.0 - b1 - b2;
+    let p = v0 * b0 + v1 * b1 + v2 * b2;
+    let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
+    let n = (v1 - v0).cross(v2 - v0);
+    let n_geom = n.normalize_or_zero();
+    Hit {
+        prim,
+        t,
+        bary: Vec3::new(b0, b1, b2),
+        front: n.dot(dir.into()) < 0.0,
+        p: p.into(),
+        p_error: p_error.into(),
+        n_geom: n_geom.into(),
     }
 }
 

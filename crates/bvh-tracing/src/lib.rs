@@ -23,6 +23,7 @@ mod brute;
 mod bvh;
 mod cell;
 mod error;
+mod grid;
 mod inside;
 mod mesh;
 mod packet;

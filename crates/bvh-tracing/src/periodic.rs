@@ -11,8 +11,9 @@
 
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
+use crate::grid::{Grid, shifted};
 use crate::tree::{EMPTY, TreeRay};
-use crate::{Bvh, CellMesh, TraceError, bvh::gamma};
+use crate::{Bvh, CellMesh, Hit, TraceError, bvh::gamma, bvh::hit_record};
 
 /// How many cells around the ray's current cell the BVH covers on each side: one traversal
 /// serves the ray until it leaves that block, so most rays need one.
@@ -50,8 +51,11 @@ pub struct PeriodicHit {
 /// Per BVH slot: which cell triangle it is and from which neighbouring copy.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct SlotInfo {
+    /// Read by the BVH reference trace of the tests.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub prim: u32,
     pub yarn: u32,
+    #[cfg_attr(not(test), allow(dead_code))]
     pub copy: IVec2,
 }
 
@@ -76,6 +80,8 @@ pub(crate) struct Span {
 #[derive(Clone, Debug)]
 pub struct PeriodicTracer {
     bvh: Bvh,
+    /// The voxel grid of closest hits and occlusion.
+    grid: Grid,
     slots: Vec<SlotInfo>,
     pub(crate) mesh: CellMesh,
     z_lo: f32,
@@ -142,12 +148,15 @@ impl PeriodicTracer {
             .collect();
         let pad = 1e-4 * (hi.z - lo.z).max(w.max(h)) + 1e-6;
         let scale = w.max(h).max(hi.z - lo.z);
+        let (z_lo, z_hi) = (lo.z - pad, hi.z + pad);
+        let grid = Grid::new(&mesh.triangles, [w, h], z_lo, z_hi);
         Ok(PeriodicTracer {
             bvh,
+            grid,
             slots,
             mesh,
-            z_lo: lo.z - pad,
-            z_hi: hi.z + pad,
+            z_lo,
+            z_hi,
             max_cells: DEFAULT_MAX_CELLS,
             scale,
         })
@@ -282,17 +291,39 @@ impl PeriodicTracer {
             // SAFETY: the BVH detected AVX2 and FMA.
             return unsafe { self.trace_avx2(origin, dir, tmin) };
         }
-        self.trace_on::<false>(origin, dir, tmin)
+        self.trace_grid::<false>(origin, dir, tmin)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn trace_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
-        self.trace_on::<true>(origin, dir, tmin)
+        self.trace_grid::<true>(origin, dir, tmin)
     }
 
+    /// [`Self::trace`] by the voxel grid (`WIDE`: its AVX2 packet test).
     #[inline(always)]
-    fn trace_on<const WIDE: bool>(
+    pub(crate) fn trace_grid<const WIDE: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+    ) -> Option<PeriodicHit> {
+        let span = self.span(origin, dir, tmin, f32::INFINITY)?;
+        let (lane, t, u, v, k) =
+            self.grid
+                .closest::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
+        let r = self.grid.lane(lane);
+        let p = self.mesh.period;
+        let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
+        let h = hit_record(verts.map(Vec3A::from), r.prim, dir, t, u, v);
+        let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
+        Some(self.periodic_hit(&span, &h, k, r.prim, copy))
+    }
+
+    /// [`Self::trace`] by the BVH over the 3 x 3 block (the reference the grid is tested
+    /// against; `WIDE` takes the AVX2 8-wide nodes).
+    #[cfg(test)]
+    pub(crate) fn trace_bvh<const WIDE: bool>(
         &self,
         origin: Vec3,
         dir: Vec3,
@@ -302,42 +333,51 @@ impl PeriodicTracer {
         let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
         let mut tmax = span.t_end;
         let mut best: Option<(u32, f32, f32, f32, IVec2)> = None;
-        self.walk(
-            &span,
-            dir,
-            #[inline(always)]
-            |cell, o, _t_in, t_out| {
-                ray.set_origin(o.into());
-                if let Some((slot, t, u, v)) = self.bvh.closest_slot_on::<WIDE>(&ray, tmax) {
-                    tmax = t;
-                    best = Some((slot, t, u, v, cell));
-                }
-                // Done once the best hit lies before this cell's exit.
-                tmax > t_out
-            },
-        );
+        self.walk(&span, dir, |cell, o, _t_in, t_out| {
+            ray.set_origin(o.into());
+            if let Some((slot, t, u, v)) = self.bvh.closest_slot_on::<WIDE>(&ray, tmax) {
+                tmax = t;
+                best = Some((slot, t, u, v, cell));
+            }
+            // Done once the best hit lies before this cell's exit.
+            tmax > t_out
+        });
         let (slot, t, u, v, cell) = best?;
         let h = self.bvh.hit_at(slot, dir, t, u, v);
         let info = self.slots[slot as usize];
-        let frame = span.c0 + cell;
+        Some(self.periodic_hit(&span, &h, cell, info.prim, info.copy))
+    }
+
+    /// The world-frame hit record of a hit `h` found in the frame `span.c0 + frame` on the
+    /// copy `copy` of cell triangle `prim`.
+    #[inline(always)]
+    fn periodic_hit(
+        &self,
+        span: &Span,
+        h: &Hit,
+        frame: IVec2,
+        prim: u32,
+        copy: IVec2,
+    ) -> PeriodicHit {
+        let frame = span.c0 + frame;
         let shift = (frame.as_vec2() * self.mesh.period).extend(0.0);
         let p = h.p + shift;
         // Shifting into the world frame rounds once more; neighbours' copies of a triangle
         // were shifted (and rounded) by up to a few periods.
         let p_error = h.p_error
             + gamma(3) * (p.abs() + (self.mesh.period * (self.max_cells as f32 + 2.0)).extend(0.0));
-        Some(PeriodicHit {
-            yarn: info.yarn,
-            tri: self.mesh.local_tri[info.prim as usize],
-            prim: info.prim,
-            t,
+        PeriodicHit {
+            yarn: self.mesh.yarn_of[prim as usize],
+            tri: self.mesh.local_tri[prim as usize],
+            prim,
+            t: h.t,
             bary: h.bary,
-            cell: frame + info.copy,
+            cell: frame + copy,
             front: h.front,
             p,
             p_error,
             n_geom: h.n_geom,
-        })
+        }
     }
 
     /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
@@ -347,33 +387,29 @@ impl PeriodicTracer {
             // SAFETY: the BVH detected AVX2 and FMA.
             return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) };
         }
-        self.occluded_on::<false>(origin, dir, tmin, tmax)
+        self.occluded_grid::<false>(origin, dir, tmin, tmax)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn occluded_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
-        self.occluded_on::<true>(origin, dir, tmin, tmax)
+        self.occluded_grid::<true>(origin, dir, tmin, tmax)
     }
 
+    /// [`Self::occluded`] by the voxel grid (`WIDE`: its AVX2 packet test).
     #[inline(always)]
-    fn occluded_on<const WIDE: bool>(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
+    pub(crate) fn occluded_grid<const WIDE: bool>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        tmax: f32,
+    ) -> bool {
         let Some(span) = self.span(origin, dir, tmin, tmax) else {
             return false;
         };
-        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
-        let mut hit = false;
-        self.walk(
-            &span,
-            dir,
-            #[inline(always)]
-            |_cell, o, _t_in, _t_out| {
-                ray.set_origin(o.into());
-                hit = self.bvh.occluded_ray_on::<WIDE>(&ray, span.t_end);
-                !hit
-            },
-        );
-        hit
+        self.grid
+            .occluded::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)
     }
 
     /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end]`; a crossing
@@ -419,6 +455,100 @@ fn floor2(v: Vec2) -> Vec2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::synthetic;
+    use glam::Vec2;
+
+    /// The voxel grid (portable and AVX2 packet tests) finds the hits the BVH walk (portable
+    /// 4-wide and AVX2 8-wide) finds: same triangle and copy, or the same `t` (a tie on a
+    /// shared edge), and `t` equal to rounding; occlusion agrees. Random rays from inside and
+    /// above the slab, horizontal and axis-parallel ones, in a woven and a twill cell, with
+    /// origins far from the cell.
+    #[test]
+    fn grid_agrees_with_bvh_on_every_path() {
+        let tube = synthetic::TubeParams {
+            radius: 0.2,
+            sides: 8,
+            segments: 12,
+        };
+        let cells = [
+            synthetic::woven(&synthetic::plain_matrix(), Vec2::new(1.0, 1.0), 0.25, tube),
+            synthetic::woven(&synthetic::twill_matrix(), Vec2::new(2.0, 1.6), 0.25, tube),
+        ];
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut f = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for mesh in cells {
+            let tr = PeriodicTracer::new(mesh).unwrap();
+            let avx2 = tr.bvh.avx2();
+            let p = tr.mesh.period;
+            let (zl, zh) = tr.z_range();
+            let mut hits = 0;
+            for i in 0..3000 {
+                let far = if i % 5 == 0 {
+                    Vec2::new(-7.0, 13.0)
+                } else {
+                    Vec2::ZERO
+                };
+                let xy = (Vec2::new(f(), f()) + far) * p;
+                let z = if i % 7 == 0 {
+                    zh + 0.3
+                } else {
+                    zl + (zh - zl) * f()
+                };
+                let o = xy.extend(z);
+                let mut d = Vec3::new(f(), f(), f()) * 2.0 - 1.0;
+                match i % 13 {
+                    0 => d.z = 0.0,
+                    1 => d = Vec3::X,
+                    2 => d = Vec3::new(0.0, -1.0, 0.0),
+                    3 => d = Vec3::new(0.0, 0.0, -1.0),
+                    _ => {}
+                }
+                if i % 7 == 0 {
+                    d.z = -d.z.abs() - 0.1;
+                }
+                let want = tr.trace_bvh::<false>(o, d, 0.0);
+                let mut got = vec![tr.trace_grid::<false>(o, d, 0.0)];
+                if avx2 {
+                    got.push(tr.trace_bvh::<true>(o, d, 0.0));
+                    got.push(tr.trace_grid::<true>(o, d, 0.0));
+                }
+                for g in got {
+                    match (g, want) {
+                        (None, None) => {}
+                        (Some(a), Some(b)) => {
+                            let rel = (a.t - b.t).abs() / b.t.abs().max(1e-2);
+                            assert!(rel <= 1e-5, "{i}: o {o} d {d}: {a:?} vs {b:?}");
+                            assert!((a.prim, a.cell) == (b.prim, b.cell) || a.t == b.t);
+                        }
+                        (a, b) => panic!("{i}: o {o} d {d}: {a:?} vs {b:?}"),
+                    }
+                }
+                hits += want.is_some() as usize;
+                let tmax = 2.0 * f();
+                let span = tr.span(o, d, 0.0, tmax);
+                let occ = span.is_some_and(|s| {
+                    let mut ray = TreeRay::new(Vec3A::ZERO, d.into(), 0.0);
+                    let mut hit = false;
+                    tr.walk(&s, d, |_c, o, _a, _b| {
+                        ray.set_origin(o.into());
+                        hit = tr.bvh.occluded_ray_on::<false>(&ray, s.t_end);
+                        !hit
+                    });
+                    hit
+                });
+                assert_eq!(tr.occluded_grid::<false>(o, d, 0.0, tmax), occ, "{i}");
+                if avx2 {
+                    assert_eq!(tr.occluded_grid::<true>(o, d, 0.0, tmax), occ, "{i}");
+                }
+            }
+            assert!(hits > 1500, "{hits}");
+        }
+    }
 
     #[test]
     fn floor2_is_floor() {

@@ -1,0 +1,617 @@
+//! A periodic voxel grid over one cell, for closest hits and occlusion in the tiling.
+//!
+//! The cell's box `[0, W) x [0, H) x [z_lo, z_hi]` is cut into voxels; each voxel holds, in
+//! packets of eight, every triangle of every copy of the cell that touches it (padded). A ray
+//! steps through the voxels in order (3D DDA), the x, y voxel indices wrapping at the cell's
+//! edge, which moves the ray's origin one period into the next copy's frame: the grid is the
+//! exact infinite tiling, with no block of copies and no tree. The voxels are small next to a
+//! yarn (a few triangles each) and rays in a cloth hit within a few voxels, so a ray costs a
+//! few steps, each one packet test. The step is branch-free (the axis is picked by comparisons
+//! turned into an index, an empty voxel tests a shared packet that never hits), so the CPU
+//! runs the next steps speculatively while a packet test is in flight; the only unpredictable
+//! branch is the rare hit.
+//!
+//! A triangle lies in several voxels, so a hit found in a voxel may lie beyond it; the walk
+//! keeps the nearest hit over all tested triangles and stops at the first voxel whose exit lies
+//! past it. Every hit point lies in (or, by the padding, within rounding of) a voxel the walk
+//! visits before stopping, so none is missed.
+
+use glam::{IVec2, Vec3, Vec3A, Vec4};
+
+/// Voxels per triangle of the cell (sets the voxel size).
+const VOXELS_PER_TRIANGLE: f32 = 1.0;
+/// Registration padding, relative to the voxel size: covers the walk's rounding at voxel
+/// faces and the triangle test's rounding near edges.
+const PAD: f32 = 1e-3;
+/// Triangles per packet.
+const LANES: usize = 8;
+
+/// Which cell triangle a packet lane holds, and from which copy of the cell (the lane holds
+/// the triangle shifted by `copy * period`). `prim == u32::MAX` for padding.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GridRef {
+    /// Index into `CellMesh::triangles`.
+    pub prim: u32,
+    /// The copy, x and y.
+    pub copy: [i16; 2],
+}
+
+/// Eight triangles in obvhs' `RtTriangle` layout (`v0`, `e1 = v0 - v1`, `e2 = v2 - v0`,
+/// `ng = e1 x e2`), each component over the lanes: rows `v0 x y z, e1 x y z, e2 x y z,
+/// ng x y z`. Padding lanes have NaN vertices and never hit.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Packet8 {
+    v: [[f32; LANES]; 12],
+}
+
+impl Packet8 {
+    fn new(tris: &[[Vec3; 3]]) -> Packet8 {
+        let mut p = Packet8 {
+            v: [[0.0; LANES]; 12],
+        };
+        p.v[..3].iter_mut().for_each(|r| *r = [f32::NAN; LANES]);
+        for (k, &[a, b, c]) in tris.iter().enumerate() {
+            let (a, b, c) = (Vec3A::from(a), Vec3A::from(b), Vec3A::from(c));
+            let e1 = a - b;
+            let e2 = c - a;
+            let ng = e1.cross(e2);
+            for axis in 0..3 {
+                p.v[axis][k] = a[axis];
+                p.v[3 + axis][k] = e1[axis];
+                p.v[6 + axis][k] = e2[axis];
+                p.v[9 + axis][k] = ng[axis];
+            }
+        }
+        p
+    }
+
+    /// Lanes `4 h .. 4 h + 4` tested against the ray `o + t d`, `t` in `[tmin, tmax]`:
+    /// `Packet::intersect`'s arithmetic. Returns `t`, `u`, `v` and the mask of hits.
+    #[inline(always)]
+    fn intersect_half(
+        &self,
+        h: usize,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+    ) -> (Vec4, Vec4, Vec4, u32) {
+        let row = |i: usize| Vec4::from_slice(&self.v[i][4 * h..4 * h + 4]);
+        let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
+        let cx = row(0) - Vec4::splat(o.x);
+        let cy = row(1) - Vec4::splat(o.y);
+        let cz = row(2) - Vec4::splat(o.z);
+        let rx = dy * cz - dz * cy;
+        let ry = dz * cx - dx * cz;
+        let rz = dx * cy - dy * cx;
+        let (nx, ny, nz) = (row(9), row(10), row(11));
+        let det = nx * dx + ny * dy + nz * dz;
+        let inv = Vec4::ONE / det;
+        let u = (rx * row(6) + ry * row(7) + rz * row(8)) * inv;
+        let v = (rx * row(3) + ry * row(4) + rz * row(5)) * inv;
+        let w = Vec4::ONE - u - v;
+        let t = (nx * cx + ny * cy + nz * cz) * inv;
+        let ok = u.cmpge(Vec4::ZERO)
+            & v.cmpge(Vec4::ZERO)
+            & w.cmpge(Vec4::ZERO)
+            & t.cmpge(Vec4::splat(tmin))
+            & t.cmple(Vec4::splat(tmax))
+            & det.cmpne(Vec4::ZERO);
+        (t, u, v, ok.bitmask())
+    }
+
+    /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    #[inline(always)]
+    fn nearest_portable(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(usize, f32, f32, f32)> {
+        let mut best = None;
+        let mut tmax = tmax;
+        for h in 0..2 {
+            let (t, u, v, mut m) = self.intersect_half(h, o, d, tmin, tmax);
+            let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
+            while m != 0 {
+                let k = m.trailing_zeros() as usize;
+                m &= m - 1;
+                if t[k] < tmax {
+                    tmax = t[k];
+                    best = Some((4 * h + k, t[k], u[k], v[k]));
+                }
+            }
+        }
+        best
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    //! The packet test on 256-bit lanes.
+
+    use std::arch::x86_64::*;
+
+    use super::Packet8;
+
+    /// The ray's direction and `tmin` over eight lanes.
+    #[derive(Clone, Copy)]
+    pub(super) struct Dir8 {
+        d: [__m256; 3],
+        tmin: __m256,
+    }
+
+    impl Dir8 {
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        pub(super) fn new(d: glam::Vec3A, tmin: f32) -> Dir8 {
+            Dir8 {
+                d: [
+                    _mm256_set1_ps(d.x),
+                    _mm256_set1_ps(d.y),
+                    _mm256_set1_ps(d.z),
+                ],
+                tmin: _mm256_set1_ps(tmin),
+            }
+        }
+    }
+
+    /// `Packet8::intersect_half`'s arithmetic on all eight lanes (no fused operations, so
+    /// every lane rounds as obvhs' `RtTriangle::intersect` does); the nearest lane hit with
+    /// `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) fn nearest(
+        p: &Packet8,
+        o: glam::Vec3A,
+        r: &Dir8,
+        tmax: f32,
+    ) -> Option<(usize, f32, f32, f32)> {
+        // SAFETY: each row is eight floats.
+        let row = |i: usize| unsafe { _mm256_load_ps(p.v[i].as_ptr()) };
+        let [dx, dy, dz] = r.d;
+        let (sub, mul, add) = (_mm256_sub_ps, _mm256_mul_ps, _mm256_add_ps);
+        let cx = sub(row(0), _mm256_set1_ps(o.x));
+        let cy = sub(row(1), _mm256_set1_ps(o.y));
+        let cz = sub(row(2), _mm256_set1_ps(o.z));
+        let rx = sub(mul(dy, cz), mul(dz, cy));
+        let ry = sub(mul(dz, cx), mul(dx, cz));
+        let rz = sub(mul(dx, cy), mul(dy, cx));
+        let (nx, ny, nz) = (row(9), row(10), row(11));
+        let det = add(add(mul(nx, dx), mul(ny, dy)), mul(nz, dz));
+        let one = _mm256_set1_ps(1.0);
+        let inv = _mm256_div_ps(one, det);
+        let dot = |a: __m256, b: __m256, c: __m256, i: usize| {
+            add(add(mul(a, row(i)), mul(b, row(i + 1))), mul(c, row(i + 2)))
+        };
+        let u = mul(dot(rx, ry, rz, 6), inv);
+        let v = mul(dot(rx, ry, rz, 3), inv);
+        let w = sub(sub(one, u), v);
+        let t = mul(add(add(mul(nx, cx), mul(ny, cy)), mul(nz, cz)), inv);
+        let zero = _mm256_setzero_ps();
+        let ge = |a: __m256, b: __m256| _mm256_cmp_ps::<_CMP_GE_OQ>(a, b);
+        let ok = _mm256_and_ps(
+            _mm256_and_ps(_mm256_and_ps(ge(u, zero), ge(v, zero)), ge(w, zero)),
+            _mm256_and_ps(
+                _mm256_and_ps(
+                    ge(t, r.tmin),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
+                ),
+                _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero),
+            ),
+        );
+        if _mm256_movemask_ps(ok) == 0 {
+            return None;
+        }
+        let ts = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, ok);
+        let m = _mm256_min_ps(ts, _mm256_permute2f128_ps::<1>(ts, ts));
+        let m = _mm256_min_ps(m, _mm256_shuffle_ps::<0b01_00_11_10>(m, m));
+        let m = _mm256_min_ps(m, _mm256_shuffle_ps::<0b10_11_00_01>(m, m));
+        let lane = _mm256_movemask_ps(_mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_EQ_OQ>(ts, m)))
+            .trailing_zeros() as usize;
+        let mut a = [[0f32; 8]; 3];
+        // SAFETY: each array holds eight floats.
+        unsafe {
+            _mm256_storeu_ps(a[0].as_mut_ptr(), t);
+            _mm256_storeu_ps(a[1].as_mut_ptr(), u);
+            _mm256_storeu_ps(a[2].as_mut_ptr(), v);
+        }
+        Some((lane, a[0][lane], a[1][lane], a[2][lane]))
+    }
+}
+
+/// The grid: voxel `(ix, iy, iz)` at `(iz * ny + iy) * nx + ix` holds packets
+/// `first .. first + count`, at least one (empty voxels share packet 0, which never hits).
+#[derive(Clone, Debug)]
+pub(crate) struct Grid {
+    n: [i32; 3],
+    /// Voxel size per axis.
+    size: [f32; 3],
+    /// Low corner of voxel (0, 0, 0): `(0, 0, z_lo)`.
+    base: [f32; 3],
+    period: [f32; 2],
+    voxels: Vec<(u32, u32)>,
+    packets: Vec<Packet8>,
+    /// Per packet lane.
+    refs: Vec<GridRef>,
+}
+
+/// The nearest hit a grid walk found: lane (into the lane table), `t`, the weights of
+/// vertices 1 and 2, and the copy of the frame the ray was in (in periods from the walk's
+/// start frame).
+pub(crate) type GridHit = (u32, f32, f32, f32, IVec2);
+
+impl Grid {
+    /// Builds over the cell's triangles; `z_lo < z_hi` bound every vertex.
+    pub(crate) fn new(triangles: &[[Vec3; 3]], period: [f32; 2], z_lo: f32, z_hi: f32) -> Grid {
+        let ext = [period[0], period[1], z_hi - z_lo];
+        let volume = ext[0] * ext[1] * ext[2];
+        let target = VOXELS_PER_TRIANGLE * triangles.len().max(1) as f32;
+        let edge = (volume / target).cbrt();
+        let n: [i32; 3] = std::array::from_fn(|a| ((ext[a] / edge).round() as i32).clamp(1, 256));
+        let size: [f32; 3] = std::array::from_fn(|a| ext[a] / n[a] as f32);
+        let base = [0.0, 0.0, z_lo];
+        let count = (n[0] * n[1] * n[2]) as usize;
+        let mut lists: Vec<Vec<GridRef>> = vec![Vec::new(); count];
+        let pad: [f32; 3] = std::array::from_fn(|a| PAD * size[a]);
+        for (prim, t) in triangles.iter().enumerate() {
+            let lo = t[0].min(t[1]).min(t[2]);
+            let hi = t[0].max(t[1]).max(t[2]);
+            // Copies whose shifted triangle reaches into the padded cell box.
+            let copies = |a: usize| {
+                let first = ((-pad[a] - hi[a]) / period[a]).floor() as i32;
+                let last = ((period[a] + pad[a] - lo[a]) / period[a]).ceil() as i32;
+                first..=last
+            };
+            for b in copies(1) {
+                for a in copies(0) {
+                    let r = GridRef {
+                        prim: prim as u32,
+                        copy: [a as i16, b as i16],
+                    };
+                    let s = shifted(t, r.copy, period);
+                    let (slo, shi) = (s[0].min(s[1]).min(s[2]), s[0].max(s[1]).max(s[2]));
+                    let range = |axis: usize| {
+                        let f = |x: f32| ((x - base[axis]) / size[axis]).floor() as i32;
+                        let i0 = f(slo[axis] - pad[axis]).max(0);
+                        let i1 = f(shi[axis] + pad[axis]).min(n[axis] - 1);
+                        i0..=i1
+                    };
+                    for iz in range(2) {
+                        for iy in range(1) {
+                            for ix in range(0) {
+                                let at = Vec3::new(ix as f32, iy as f32, iz as f32);
+                                let vlo =
+                                    Vec3::from(base) + at * Vec3::from(size) - Vec3::from(pad);
+                                let vhi = vlo + Vec3::from(size) + 2.0 * Vec3::from(pad);
+                                if tri_box_overlap(&s, vlo, vhi) {
+                                    lists[((iz * n[1] + iy) * n[0] + ix) as usize].push(r);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let blank = GridRef {
+            prim: u32::MAX,
+            copy: [0; 2],
+        };
+        // Packet 0: the empty voxels' packet.
+        let mut packets = vec![Packet8::new(&[])];
+        let mut refs = vec![blank; LANES];
+        let mut voxels = Vec::with_capacity(count);
+        for list in &lists {
+            if list.is_empty() {
+                voxels.push((0, 1));
+                continue;
+            }
+            let first = packets.len() as u32;
+            for chunk in list.chunks(LANES) {
+                let tris: Vec<[Vec3; 3]> = chunk
+                    .iter()
+                    .map(|r| shifted(&triangles[r.prim as usize], r.copy, period))
+                    .collect();
+                packets.push(Packet8::new(&tris));
+                refs.extend((0..LANES).map(|k| chunk.get(k).copied().unwrap_or(blank)));
+            }
+            voxels.push((first, packets.len() as u32 - first));
+        }
+        Grid {
+            n,
+            size,
+            base,
+            period,
+            voxels,
+            packets,
+            refs,
+        }
+    }
+
+    /// Which triangle of which copy a hit lane is.
+    #[inline(always)]
+    pub(crate) fn lane(&self, lane: u32) -> GridRef {
+        self.refs[lane as usize]
+    }
+
+    /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell)
+    /// through the voxels up to `t_end`, calling `test(packet, index, origin, tmax, k)` on
+    /// each voxel's packets with the ray's origin in copy `k`'s frame; `test` may lower
+    /// `tmax` (a hit) and returns true to stop at once.
+    #[inline(always)]
+    fn walk(
+        &self,
+        o: Vec3,
+        dir: Vec3,
+        t_start: f32,
+        t_end: f32,
+        mut test: impl FnMut(&Packet8, u32, Vec3A, &mut f32, IVec2) -> bool,
+    ) {
+        let n = self.n;
+        let p0 = o + dir * t_start;
+        let stride = [1, n[0], n[0] * n[1]];
+        let mut g = [0i32; 3];
+        let mut idx = [0i32; 3];
+        let mut step = [0i32; 3];
+        let mut up = [0f32; 3];
+        let mut t_next = [f32::INFINITY; 3];
+        let mut inv = [0f32; 3];
+        let mut c = [0f32; 3];
+        let mut k = IVec2::ZERO;
+        for a in 0..3 {
+            let cell = floor1((p0[a] - self.base[a]) / self.size[a]) as i32;
+            g[a] = if a == 2 {
+                cell.clamp(0, n[2] - 1)
+            } else {
+                cell
+            };
+            idx[a] = g[a];
+            if a < 2 && !(0..n[a]).contains(&g[a]) {
+                k[a] = g[a].div_euclid(n[a]);
+                idx[a] = g[a] - k[a] * n[a];
+            }
+            c[a] = self.base[a] - o[a];
+            step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
+            up[a] = (dir[a] > 0.0) as i32 as f32;
+            inv[a] = 1.0 / dir[a];
+            if step[a] != 0 {
+                t_next[a] = ((g[a] as f32 + up[a]) * self.size[a] + c[a]) * inv[a];
+            }
+        }
+        let shift = |k: IVec2| {
+            Vec3A::new(
+                k.x as f32 * self.period[0],
+                k.y as f32 * self.period[1],
+                0.0,
+            )
+        };
+        let o3 = Vec3A::from(o);
+        let mut origin = o3 - shift(k);
+        let mut tmax = t_end;
+        let mut vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
+        // A ray crosses at most this many voxels inside the reach (guards against NaN).
+        let max_steps = 64 * (n[0] + n[1] + n[2]) as usize;
+        for _ in 0..max_steps {
+            let t_exit = t_next[0].min(t_next[1]).min(t_next[2]);
+            let (first, count) = self.voxels[vi];
+            for p in first..first + count {
+                if test(&self.packets[p as usize], p, origin, &mut tmax, k) {
+                    return;
+                }
+            }
+            if tmax <= t_exit || t_exit >= t_end {
+                return;
+            }
+            // The axis of the nearest face, without branches.
+            let a1 = t_next[1] < t_next[0];
+            let a = if t_next[2] < t_next[a1 as usize] {
+                2
+            } else {
+                a1 as usize
+            };
+            g[a] += step[a];
+            idx[a] += step[a];
+            t_next[a] = ((g[a] as f32 + up[a]) * self.size[a] + c[a]) * inv[a];
+            if idx[a] < 0 || idx[a] >= n[a] {
+                if a == 2 {
+                    // Out of the slab: the reach ends here (up to rounding).
+                    return;
+                }
+                // Into the next copy of the cell.
+                idx[a] -= step[a] * n[a];
+                k[a] += step[a];
+                origin = o3 - shift(k);
+            }
+            vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
+        }
+    }
+
+    /// The nearest hit of `o + t dir` with `t` in `[tmin, t_end)` (see [`Grid::walk`]);
+    /// `WIDE` takes the AVX2 packet test (the caller has checked the CPU).
+    #[inline(always)]
+    pub(crate) fn closest<const WIDE: bool>(
+        &self,
+        o: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        t_start: f32,
+        t_end: f32,
+    ) -> Option<GridHit> {
+        let mut best: Option<GridHit> = None;
+        let d = Vec3A::from(dir);
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: only used when `WIDE`, which is set behind detection.
+        let d8 = WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) });
+        self.walk(
+            o,
+            dir,
+            t_start,
+            t_end,
+            #[inline(always)]
+            |packet, index, origin, tmax, k| {
+                #[cfg(target_arch = "x86_64")]
+                let hit = match &d8 {
+                    // SAFETY: `d8` exists only behind detection.
+                    Some(d8) => unsafe { avx2::nearest(packet, origin, d8, *tmax) },
+                    None => packet.nearest_portable(origin, d, tmin, *tmax),
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let hit = packet.nearest_portable(origin, d, tmin, *tmax);
+                if let Some((lane, t, u, v)) = hit {
+                    *tmax = t;
+                    best = Some((index * LANES as u32 + lane as u32, t, u, v, k));
+                }
+                false
+            },
+        );
+        best
+    }
+
+    /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`.
+    #[inline(always)]
+    pub(crate) fn occluded<const WIDE: bool>(
+        &self,
+        o: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        t_start: f32,
+        t_end: f32,
+    ) -> bool {
+        self.closest_until::<WIDE>(o, dir, tmin, t_start, t_end)
+    }
+
+    /// Any hit, stopping at the first one found.
+    #[inline(always)]
+    fn closest_until<const WIDE: bool>(
+        &self,
+        o: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        t_start: f32,
+        t_end: f32,
+    ) -> bool {
+        let mut hit = false;
+        let d = Vec3A::from(dir);
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: only used when `WIDE`, which is set behind detection.
+        let d8 = WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) });
+        self.walk(
+            o,
+            dir,
+            t_start,
+            t_end,
+            #[inline(always)]
+            |packet, _index, origin, tmax, _k| {
+                #[cfg(target_arch = "x86_64")]
+                let h = match &d8 {
+                    // SAFETY: `d8` exists only behind detection.
+                    Some(d8) => unsafe { avx2::nearest(packet, origin, d8, *tmax) },
+                    None => packet.nearest_portable(origin, d, tmin, *tmax),
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let h = packet.nearest_portable(origin, d, tmin, *tmax);
+                hit = h.is_some();
+                hit
+            },
+        );
+        hit
+    }
+}
+
+/// Cell triangle `t` shifted by `copy * period` (the one rounding every user of the copy
+/// shares, so hit records are rebuilt from exactly the vertices tested).
+#[inline(always)]
+pub(crate) fn shifted(t: &[Vec3; 3], copy: [i16; 2], period: [f32; 2]) -> [Vec3; 3] {
+    let off = Vec3::new(copy[0] as f32 * period[0], copy[1] as f32 * period[1], 0.0);
+    [t[0] + off, t[1] + off, t[2] + off]
+}
+
+/// `x.floor()` without the libm call (x86_64's baseline has no rounding instruction): exact
+/// for every float, as floats of magnitude `>= 2^23` are integers.
+#[inline(always)]
+pub(crate) fn floor1(x: f32) -> f32 {
+    if x.abs() < 8_388_608.0 {
+        let i = x as i32 as f32;
+        if i > x { i - 1.0 } else { i }
+    } else {
+        x
+    }
+}
+
+/// Triangle-box overlap by the separating axis theorem (Akenine-Möller): the box's three axes,
+/// the triangle's normal, and the nine edge cross products.
+fn tri_box_overlap(t: &[Vec3; 3], lo: Vec3, hi: Vec3) -> bool {
+    let c = (lo + hi) * 0.5;
+    let h = (hi - lo) * 0.5;
+    let v = [t[0] - c, t[1] - c, t[2] - c];
+    // Box axes.
+    let tlo = v[0].min(v[1]).min(v[2]);
+    let thi = v[0].max(v[1]).max(v[2]);
+    if tlo.cmpgt(h).any() || thi.cmplt(-h).any() {
+        return false;
+    }
+    let e = [v[1] - v[0], v[2] - v[1], v[0] - v[2]];
+    // Separation along `axis`: the triangle's projection interval against the box's radius.
+    let separated = |axis: Vec3| {
+        let p = [axis.dot(v[0]), axis.dot(v[1]), axis.dot(v[2])];
+        let r = h.dot(axis.abs());
+        let (mn, mx) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+        mn > r || mx < -r
+    };
+    let normal = e[0].cross(e[1]);
+    if separated(normal) {
+        return false;
+    }
+    for edge in e {
+        for axis in [Vec3::X, Vec3::Y, Vec3::Z] {
+            if separated(axis.cross(edge)) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The overlap test against dense point sampling: a triangle that has a sample point inside
+    /// the box overlaps it; boxes far from every sample are rejected.
+    #[test]
+    fn tri_box_overlap_agrees_with_sampling() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut f = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (lo, hi) = (Vec3::splat(-0.5), Vec3::splat(0.5));
+        let mut both = [0; 2];
+        for _ in 0..3000 {
+            let t = [(); 3].map(|_| Vec3::new(f(), f(), f()) * 3.0 - 1.5);
+            let mut inside = false;
+            let mut near = false;
+            for i in 0..=40 {
+                for j in 0..=(40 - i) {
+                    let (a, b) = (i as f32 / 40.0, j as f32 / 40.0);
+                    let p = t[0] + (t[1] - t[0]) * a + (t[2] - t[0]) * b;
+                    inside |= p.cmpge(lo).all() && p.cmple(hi).all();
+                    near |= p.cmpge(lo - 0.2).all() && p.cmple(hi + 0.2).all();
+                }
+            }
+            let got = tri_box_overlap(&t, lo, hi);
+            if inside {
+                assert!(got, "{t:?}");
+            }
+            if !near {
+                assert!(!got, "{t:?}");
+            }
+            both[got as usize] += 1;
+        }
+        assert!(both[0] > 300 && both[1] > 300, "{both:?}");
+    }
+}
