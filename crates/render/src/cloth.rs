@@ -1,7 +1,9 @@
 //! The cloth material (ALGORITHM.md section 14): a memory-mapped table, the cell's
 //! micro-geometry rebuilt from it, and the shading of one view ray.
 
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
@@ -45,6 +47,43 @@ pub(crate) fn sun_in_frame(
     (vis > 0.0).then(|| (l, sun.irradiance * vis))
 }
 
+/// Identities of cloths and sky caches, so that a per-thread cache never mistakes a new
+/// object at a freed one's address for the old one.
+static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+
+fn next_id() -> u64 {
+    NEXT_ID.fetch_add(1, Ordering::Relaxed)
+}
+
+/// The light weights of the last sun direction and cloth frame a thread shaded. Consecutive
+/// shading points mostly share them (every point of a flat piece of cloth does), and then
+/// the sun's interpolation over light bins and the sky's over cached frames are not redone.
+/// The keys hold every input, so a hit gives the very numbers a recomputation would.
+#[derive(Default)]
+struct WeightCache {
+    /// (cloth, sun direction in the cloth frame) of `sun`.
+    sun_key: Option<(u64, [u32; 3])>,
+    /// Per table, the sun's weights per unit irradiance, one per rank.
+    sun: [Vec<f32>; 2],
+    /// (cloth, sky cache, cloth frame) of `sky`.
+    sky_key: Option<(u64, u64, [u32; 9])>,
+    /// Per table, the sky's weights per rank and colour.
+    sky: [Vec<[f32; 3]>; 2],
+}
+
+thread_local! {
+    static WEIGHTS: RefCell<WeightCache> = RefCell::default();
+}
+
+fn bits(v: Vec3) -> [u32; 3] {
+    v.to_array().map(f32::to_bits)
+}
+
+fn frame_bits(f: &Frame) -> [u32; 9] {
+    let [x, y, z] = [f.x, f.y, f.z].map(bits);
+    [x[0], x[1], x[2], y[0], y[1], y[2], z[0], z[1], z[2]]
+}
+
 /// Zeroed weights for `ranks`: in `small` where both fit, else in `large`.
 fn weight_buffers<'a>(
     ranks: &[usize; 2],
@@ -66,6 +105,8 @@ fn weight_buffers<'a>(
 pub struct Cloth {
     /// The table's path, for messages.
     pub path: PathBuf,
+    /// Identity for [`WeightCache`].
+    id: u64,
     table: MappedCtab,
     cell: Cell,
     tracer: PeriodicTracer,
@@ -190,6 +231,7 @@ impl Cloth {
         let (s, c) = rotation_deg.to_radians().sin_cos();
         Ok(Cloth {
             path: path.to_path_buf(),
+            id: next_id(),
             table,
             cell,
             tracer,
@@ -318,9 +360,8 @@ impl Cloth {
         let mut small = [[0f32; 3]; 2 * SMALL_RANK];
         let mut large = Vec::new();
         let mut weights = weight_buffers(&ranks, &mut small, &mut large);
-        let mut lit = false;
-        if let Some((l, e)) = sun_in_frame(sun, f, sun_visible) {
-            lit = true;
+        let sun = sun_in_frame(sun, f, sun_visible);
+        if let Some((l, e)) = sun {
             let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
             if let Some(phong) = self.phong.get(ty) {
                 let g = yarn_shadow(
@@ -333,13 +374,8 @@ impl Cloth {
                 );
                 out.l1 = e * direct(phong, sp.frame.z, l, w, g);
             }
-            self.add_sun_weights(l, e, &ranks, &mut weights);
         }
-        if let Some(sky) = sky {
-            lit = true;
-            sky.add(f, &ranks, &mut weights);
-        }
-        if lit {
+        if self.light_weights(sun, f, sky, &ranks, &mut weights) {
             for (slot, tab) in Table::ALL.into_iter().enumerate() {
                 let (u, v) = (sp.uv.x, sp.uv.y);
                 let v = Vec3::from(match xi {
@@ -357,22 +393,75 @@ impl Cloth {
         ClothHit::Yarn(out)
     }
 
-    /// Adds to `weights` the table weights of a sun towards `l` (cell frame, z > 0) with
-    /// irradiance `e`.
-    fn add_sun_weights(&self, l: Vec3, e: Vec3, ranks: &[usize; 2], weights: &mut Weights) {
+    /// Adds to `weights` the table weights of the sun `(l, e)` (towards `l` in the frame `f`,
+    /// z > 0, irradiance `e`) and of the sky seen in the cloth frame `f`, through the
+    /// thread's [`WeightCache`]. Whether there was any light.
+    fn light_weights(
+        &self,
+        sun: Option<(Vec3, Vec3)>,
+        f: &Frame,
+        sky: Option<&SkyWeights>,
+        ranks: &[usize; 2],
+        weights: &mut Weights,
+    ) -> bool {
+        if sun.is_none() && sky.is_none() {
+            return false;
+        }
+        WEIGHTS.with_borrow_mut(|cache| {
+            if let Some((l, e)) = sun {
+                let key = Some((self.id, bits(l)));
+                if cache.sun_key != key {
+                    self.sun_weights(l, ranks, &mut cache.sun);
+                    cache.sun_key = key;
+                }
+                for (out, unit) in weights.iter_mut().zip(&cache.sun) {
+                    for (acc, &b) in out.iter_mut().zip(unit) {
+                        for c in 0..3 {
+                            acc[c] += b * e[c];
+                        }
+                    }
+                }
+            }
+            if let Some(sky) = sky {
+                let key = Some((self.id, sky.id, frame_bits(f)));
+                if cache.sky_key != key {
+                    for (slot, w) in cache.sky.iter_mut().enumerate() {
+                        w.clear();
+                        w.resize(ranks[slot], [0.0; 3]);
+                    }
+                    let [a, b] = &mut cache.sky;
+                    sky.add(f, ranks, &mut [a.as_mut_slice(), b.as_mut_slice()]);
+                    cache.sky_key = key;
+                }
+                for (out, cached) in weights.iter_mut().zip(&cache.sky) {
+                    for (acc, v) in out.iter_mut().zip(cached) {
+                        for c in 0..3 {
+                            acc[c] += v[c];
+                        }
+                    }
+                }
+            }
+        });
+        true
+    }
+
+    /// The table weights of a sun towards `l` (cell frame, z > 0) per unit irradiance, into
+    /// `out` (one per rank and table).
+    fn sun_weights(&self, l: Vec3, ranks: &[usize; 2], out: &mut [Vec<f32>; 2]) {
         let theta = l.z.clamp(-1.0, 1.0).acos();
         let phi = l.y.atan2(l.x);
+        let bins = self.table().light_grid().interp_light(theta, phi);
         for (slot, &k) in ranks.iter().enumerate() {
             let bw = &self.bin_weights[slot];
-            for (bin, wc) in self.table().light_grid().interp_light(theta, phi) {
+            let w = &mut out[slot];
+            w.clear();
+            w.resize(k, 0.0);
+            for &(bin, wc) in &bins {
                 if wc == 0.0 {
                     continue;
                 }
-                let row = &bw[bin * k..(bin + 1) * k];
-                for (acc, &b) in weights[slot].iter_mut().zip(row) {
-                    for c in 0..3 {
-                        acc[c] += wc * b * e[c];
-                    }
+                for (acc, &b) in w.iter_mut().zip(&bw[bin * k..(bin + 1) * k]) {
+                    *acc += wc * b;
                 }
             }
         }
@@ -404,23 +493,16 @@ impl Cloth {
         let mut weights = weight_buffers(&ranks, &mut small, &mut large);
         let mut out = ClothRadiance::default();
         let mut total = Vec3::ZERO;
-        let mut lit = false;
-        if let Some((l, e)) = sun_in_frame(sun, f, sun_visible) {
-            lit = true;
+        let sun = sun_in_frame(sun, f, sun_visible);
+        let sun_part = if let Some((l, e)) = sun {
             let (lt, lp) = polar(l);
             total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
-            self.add_sun_weights(l, e, &ranks, &mut weights);
-        }
-        let sun_part = if lit {
+            self.light_weights(sun, f, None, &ranks, &mut weights);
             self.average.eval(&views, &ranks, &weights)
         } else {
             [Vec3::ZERO; 2]
         };
-        if let Some(sky) = sky {
-            lit = true;
-            sky.add(f, &ranks, &mut weights);
-        }
-        if lit {
+        if self.light_weights(None, f, sky, &ranks, &mut weights) || sun.is_some() {
             let [l2, l3] = self.average.eval(&views, &ranks, &weights);
             out.l2 = l2;
             out.l3 = l3;
@@ -480,13 +562,18 @@ impl Cloth {
                 })
             })
             .collect();
-        Some(SkyWeights { nodes })
+        Some(SkyWeights {
+            id: next_id(),
+            nodes,
+        })
     }
 }
 
 /// The sky's light weights per table for a grid of cloth orientations, interpolated per
 /// shading point.
 pub struct SkyWeights {
+    /// Identity for [`WeightCache`].
+    id: u64,
     nodes: Vec<[Vec<[f32; 3]>; 2]>,
 }
 

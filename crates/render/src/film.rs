@@ -32,29 +32,40 @@ impl Film {
         (s / self.pixels.len().max(1) as f64).as_vec3()
     }
 
-    /// The OpenEXR file: `R, G, B` (linear) and `L1.*, L2.*, L3.*, other.*`, 32-bit float.
+    /// The OpenEXR file: `R, G, B` (linear, 32-bit float) and the layers `L1.*, L2.*, L3.*,
+    /// other.*` (16-bit half float: relative precision 2^-11, plenty for a breakdown), RLE in
+    /// 64 x 64 tiles. Measured on a figure-5 image: 0.05 s and 19 MB, against 0.31-0.37 s and
+    /// 18 MB for ZIP with every channel f32 (the encoder's default).
     pub fn encode_exr(&self) -> Result<Vec<u8>, String> {
         use exr::prelude::*;
-        let channel = |name: String, f: &dyn Fn(&Px) -> f32| {
+        let full = |name: &str, ci: usize| {
+            AnyChannel::new(
+                name,
+                FlatSamples::F32(self.pixels.iter().map(|p| p.total()[ci]).collect()),
+            )
+        };
+        let half = |name: String, li: usize, ci: usize| {
             AnyChannel::new(
                 name.as_str(),
-                FlatSamples::F32(self.pixels.iter().map(f).collect()),
+                FlatSamples::F16(
+                    self.pixels
+                        .iter()
+                        .map(|p| f16::from_f32([p.l1, p.l2, p.l3, p.other][li][ci]))
+                        .collect(),
+                ),
             )
         };
         let mut list: Vec<AnyChannel<FlatSamples>> = Vec::new();
         for (ci, c) in ["R", "G", "B"].into_iter().enumerate() {
-            let get = |v: Vec3| v[ci];
-            list.push(channel(c.to_string(), &|p: &Px| get(p.total())));
+            list.push(full(c, ci));
             for (li, name) in LAYER_NAMES.iter().enumerate() {
-                list.push(channel(format!("{name}.{c}"), &|p: &Px| {
-                    get([p.l1, p.l2, p.l3, p.other][li])
-                }));
+                list.push(half(format!("{name}.{c}"), li, ci));
             }
         }
         let layer = Layer::new(
             (self.width as usize, self.height as usize),
             LayerAttributes::named("clothrender"),
-            Encoding::SMALL_LOSSLESS,
+            Encoding::FAST_LOSSLESS,
             AnyChannels::sort(SmallVec::from_vec(list)),
         );
         let mut buf = std::io::Cursor::new(Vec::new());

@@ -3,8 +3,9 @@ use exr::prelude::*;
 
 use crate::support::{flat_scene, load, polar};
 
-/// The EXR's L1, L2, L3 and other layers add up to its RGB, pixel by pixel, and the PNG
-/// has the image's size.
+/// The EXR's L1, L2, L3 and other layers add up to its RGB, pixel by pixel (within the
+/// layers' half-float rounding, 2^-11 of each non-negative part), and the PNG has the
+/// image's size.
 #[test]
 fn exr_layers_sum_to_rgb() {
     let dir = tempfile::tempdir().unwrap();
@@ -36,7 +37,7 @@ fn exr_layers_sum_to_rgb() {
         for (i, t) in total.iter().enumerate() {
             let s: f32 = parts.iter().map(|p| p[i]).sum();
             assert!(
-                (s - t).abs() <= 1e-5 * t.abs().max(1e-3),
+                (s - t).abs() <= 1e-3 * t.abs().max(1e-3),
                 "{c} pixel {i}: {s} vs {t}"
             );
         }

@@ -98,3 +98,73 @@ fn light_from_behind_gives_no_cloth_radiance() {
     let film = render(&scene, &scene.lightings().unwrap()[0], 1, &|_, _| {});
     assert_eq!(film.mean(), Vec3::ZERO);
 }
+
+/// Shading a point gives the same bits whatever the thread shaded before (the renderer
+/// caches the sun's and the sky's light weights of the last frame per thread): each of
+/// three (frame, sun) cases shaded on a fresh thread equals the same case shaded in a
+/// sequence that switches frame, sun and sky between calls.
+#[test]
+fn shading_does_not_depend_on_what_was_shaded_before() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(
+        dir.path(),
+        &flat_scene(polar(20.0, 0.0), polar(40.0, 30.0), 8, 1, 1.0, 100.0),
+    );
+    let Material::Cloth(cloth) = &scene.materials[0] else {
+        panic!()
+    };
+    let sky = cloth
+        .sky_weights(&cloth_render::Sky::Uniform(Vec3::new(0.2, 0.3, 0.4)))
+        .unwrap();
+    let tilted = {
+        let z = Vec3::new(0.3, -0.2, 1.0).normalize();
+        let x = (Vec3::X - z * z.x).normalize();
+        Frame {
+            x,
+            y: z.cross(x),
+            z,
+        }
+    };
+    let flat = Frame {
+        x: Vec3::X,
+        y: Vec3::Y,
+        z: Vec3::Z,
+    };
+    let suns = [
+        cloth_render::Sun {
+            dir: Vec3::from(polar(40.0, 30.0)),
+            irradiance: Vec3::ONE,
+        },
+        cloth_render::Sun {
+            dir: Vec3::from(polar(60.0, 200.0)),
+            irradiance: Vec3::new(1.0, 0.5, 0.2),
+        },
+    ];
+    let cases = [(flat, 0, true), (tilted, 0, true), (flat, 1, false)];
+    let shade = |&(frame, sun, with_sky): &(Frame, usize, bool)| {
+        let place = SurfacePlace {
+            frame,
+            cell_point: Vec2::new(0.37, 0.81) * cloth.period(),
+        };
+        let wo = frame.to_world(Vec3::from(polar(20.0, 100.0)));
+        match cloth.shade(
+            &place,
+            wo,
+            Some(&suns[sun]),
+            || 1.0,
+            with_sky.then_some(&sky),
+        ) {
+            ClothHit::Yarn(r) => [r.l1, r.l2, r.l3],
+            ClothHit::Gap => panic!("the point must be on a yarn"),
+        }
+    };
+    let fresh: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = cases.iter().map(|c| s.spawn(move || shade(c))).collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert!(fresh.iter().all(|r| r[1].x > 0.0), "{fresh:?}");
+    assert_ne!(fresh[0], fresh[1]);
+    for i in [0, 1, 0, 2, 1, 2, 2, 0] {
+        assert_eq!(shade(&cases[i]), fresh[i], "case {i}");
+    }
+}
