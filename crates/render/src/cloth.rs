@@ -10,6 +10,7 @@ use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
 use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
+use std::f32::consts::{PI, TAU};
 use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
 
 use crate::RenderError;
@@ -24,6 +25,14 @@ const TWIST: usize = 16;
 const MAX_RANK: usize = 256;
 /// View directions closer to the cloth plane than this cosine are raised to it.
 const MIN_COS: f32 = 0.02;
+
+/// Strata per side of the cosine-weighted directions over which [`Cloth::shade`] integrates
+/// the sky's direct light (its sampled form takes one direction).
+const SKY_STRATA: usize = 8;
+
+/// The least share of samples that estimate the sky's direct light (see
+/// [`SkyWeights`]); figure 5's sky (0.15 of the sun's 1.0) gives 0.15-0.3.
+const MIN_SKY_SHARE: f32 = 0.125;
 
 /// Ranks up to which the light weights of a shading point live in a small stack buffer.
 const SMALL_RANK: usize = 64;
@@ -69,6 +78,8 @@ struct WeightCache {
     sky_key: Option<(u64, u64, [u32; 9])>,
     /// Per table, the sky's weights per rank and colour.
     sky: [Vec<[f32; 3]>; 2],
+    /// Room for one-off weights per unit irradiance, not kept.
+    scratch: [Vec<f32>; 2],
 }
 
 thread_local! {
@@ -124,7 +135,7 @@ pub struct Cloth {
 /// What one view ray sees of the cloth, per unit of the light that reaches it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ClothRadiance {
-    /// Direct light L1 (sun only; the sky's L1 is not computed).
+    /// Direct light L1 (sun and sky).
     pub l1: Vec3,
     /// In-yarn scattering L2 (sun and sky).
     pub l2: Vec3,
@@ -295,10 +306,12 @@ impl Cloth {
     }
 
     /// Traces the view ray towards `wo` (world, towards the viewer) through the micro-geometry
-    /// at `place` and shades the yarn point it meets: L1 with the yarn shadow and the scene
-    /// visibility `sun_visible` (asked only when needed), L2 and L3 from the tables for the
-    /// sun and the sky (`sky` from [`Cloth::sky_weights`]). Light from behind the cloth adds
-    /// nothing (the table's light grid is the front hemisphere).
+    /// at `place` and shades the yarn point it meets: the sun's L1 with the yarn shadow and
+    /// the scene visibility `sun_visible` (asked only when needed), the sky's L1 with the
+    /// yarn shadow over [`SKY_STRATA`]^2 cosine-weighted directions, L2 and L3 from the
+    /// tables for the sun and the sky (`sky` from [`Cloth::sky_weights`]). Light from behind
+    /// the cloth adds nothing (the table's light grid is the front hemisphere); sky light is
+    /// not shadowed by the scene (nor is it in the tables' frame weights, or the reference).
     pub fn shade(
         &self,
         place: &SurfacePlace,
@@ -311,9 +324,10 @@ impl Cloth {
     }
 
     /// [`Cloth::shade`] with the tables read at one of the view direction's four grid
-    /// corners, picked by `xi` (uniform in `[0, 1)`) with probability equal to its weight
-    /// ([`Ctab::eval_sampled`]): the same mean over `xi` at a quarter of the table reads,
-    /// for the renderer's many samples per pixel.
+    /// corners, picked by `xi[0]` (uniform in `[0, 1)`) with probability equal to its weight
+    /// ([`Ctab::eval_sampled`]), and the sky's L1 from one cosine-weighted direction
+    /// (`xi[1..]`): the same mean over `xi` at a quarter of the table reads and one shadow
+    /// ray, for the renderer's many samples per pixel.
     pub fn shade_sampled(
         &self,
         place: &SurfacePlace,
@@ -321,7 +335,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: f32,
+        xi: [f32; 3],
     ) -> ClothHit {
         self.shade_with(place, wo, sun, sun_visible, sky, Some(xi))
     }
@@ -333,7 +347,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: Option<f32>,
+        xi: Option<[f32; 3]>,
     ) -> ClothHit {
         let f = &place.frame;
         let w = view_in(f, wo);
@@ -361,25 +375,48 @@ impl Cloth {
         let mut large = Vec::new();
         let mut weights = weight_buffers(&ranks, &mut small, &mut large);
         let sun = sun_in_frame(sun, f, sun_visible);
-        if let Some((l, e)) = sun {
-            let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
-            if let Some(phong) = self.phong.get(ty) {
-                let g = yarn_shadow(
-                    &self.tracer,
-                    hit.p,
-                    sp.frame.z,
-                    l,
-                    1e-4 * y.radius,
-                    &self.taus,
-                );
-                out.l1 = e * direct(phong, sp.frame.z, l, w, g);
+        let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
+        if let Some(phong) = self.phong.get(ty) {
+            let n = sp.frame.z;
+            let shadow =
+                |l: Vec3| yarn_shadow(&self.tracer, hit.p, n, l, 1e-4 * y.radius, &self.taus);
+            if let Some((l, e)) = sun {
+                out.l1 = e * direct(phong, n, l, w, shadow(l));
+            }
+            if let Some(sky) = sky {
+                // Cosine-weighted about the yarn normal: the estimate is L pi f G.
+                let one = |u: [f32; 2]| {
+                    let l = cosine_about(n, u);
+                    if l.z <= 0.0 {
+                        return Vec3::ZERO;
+                    }
+                    let brdf = phong.eval(n, l, w);
+                    let radiance = sky.sky.radiance(f.to_world(l));
+                    if brdf == 0.0 || radiance == Vec3::ZERO {
+                        return Vec3::ZERO;
+                    }
+                    radiance * (PI * brdf * shadow(l))
+                };
+                out.l1 += match xi {
+                    // Only a share of the samples, the sky's share of the light, pays for
+                    // this shadow ray: the estimate is unbiased, its noise small beside the
+                    // sun's.
+                    Some([_, a, b]) if a < sky.direct_share => {
+                        one([a / sky.direct_share, b]) / sky.direct_share
+                    }
+                    Some(_) => Vec3::ZERO,
+                    None => {
+                        stratified(SKY_STRATA).map(one).sum::<Vec3>()
+                            / (SKY_STRATA * SKY_STRATA) as f32
+                    }
+                };
             }
         }
         if self.light_weights(sun, f, sky, &ranks, &mut weights) {
             for (slot, tab) in Table::ALL.into_iter().enumerate() {
                 let (u, v) = (sp.uv.x, sp.uv.y);
                 let v = Vec3::from(match xi {
-                    Some(xi) => {
+                    Some([xi, ..]) => {
                         t.eval_sampled(tab, yarn, u, v, view_theta, view_phi, weights[slot], xi)
                     }
                     None => t.eval(tab, yarn, u, v, view_theta, view_phi, weights[slot]),
@@ -470,10 +507,11 @@ impl Cloth {
     /// The cell-averaged counterpart of [`Cloth::shade`] for a pixel that covers many cells:
     /// no micro-geometry is traced. The sun goes through the table's cell-averaged BRDF
     /// (L1 + L2 + L3 of the bake) times its irradiance and `sun_visible`; the sky through the
-    /// cell mean of the L2 and L3 coefficients (like `shade`, no sky L1). Returns the mean
-    /// over the cell of what `shade` gives (gaps counting 0) and the fraction of view rays
-    /// that pass through gaps (the caller continues the ray with that probability). The L1
-    /// layer is the BRDF's total minus the L2 and L3 parts (clamped at 0).
+    /// cell mean of the L2 and L3 coefficients, and its L1 from one cosine-weighted
+    /// direction picked by `xi` (uniform in `[0, 1)^2`). Returns the mean over the cell of
+    /// what `shade` gives (gaps counting 0) and the fraction of view rays that pass through
+    /// gaps (the caller continues the ray with that probability). L1 is the BRDF's total
+    /// minus its L2 and L3 parts (clamped at 0).
     pub fn shade_average(
         &self,
         f: &Frame,
@@ -481,6 +519,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
+        xi: [f32; 2],
     ) -> (ClothRadiance, f32) {
         let w = view_in(f, wo);
         let t = self.table();
@@ -508,6 +547,29 @@ impl Cloth {
             out.l3 = l3;
             out.l1 = (total - sun_part[0] - sun_part[1]).max(Vec3::ZERO);
         }
+        if let Some(sky) = sky {
+            // Cosine-weighted about the cloth normal: the estimate is L pi / cos times the
+            // L1 per unit irradiance.
+            let l = cosine_about(Vec3::Z, xi);
+            let radiance = sky.sky.radiance(f.to_world(l));
+            if l.z > 1e-4 && radiance != Vec3::ZERO {
+                let (lt, lp) = polar(l);
+                let total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi));
+                let mut small = [[0f32; 3]; 2 * SMALL_RANK];
+                let mut large = Vec::new();
+                let mut unit = weight_buffers(&ranks, &mut small, &mut large);
+                WEIGHTS.with_borrow_mut(|cache| {
+                    self.sun_weights(l, &ranks, &mut cache.scratch);
+                    for (out, w) in unit.iter_mut().zip(&cache.scratch) {
+                        for (acc, &b) in out.iter_mut().zip(w) {
+                            *acc = [b; 3];
+                        }
+                    }
+                });
+                let [l2, l3] = self.average.eval(&views, &ranks, &unit);
+                out.l1 += radiance * (PI / l.z) * (total - l2 - l3).max(Vec3::ZERO);
+            }
+        }
         (out, gap)
     }
 
@@ -524,8 +586,9 @@ impl Cloth {
 
     /// The sky's light weights for every cloth orientation of a grid (octahedral normals x
     /// twists about the normal), so that curved cloth sees the sky in its own frame. `None`
-    /// for a black sky.
-    pub fn sky_weights(&self, sky: &Sky) -> Option<SkyWeights> {
+    /// for a black sky. `sun` (the same image's) sets how many samples go to the sky's
+    /// direct light.
+    pub fn sky_weights(&self, sky: &Sky, sun: Option<&Sun>) -> Option<SkyWeights> {
         if sky.is_black() {
             return None;
         }
@@ -562,8 +625,19 @@ impl Cloth {
                 })
             })
             .collect();
+        let mean = |v: Vec3| v.element_sum() / 3.0;
+        let e_sky: f32 = dirs
+            .iter()
+            .map(|&(d, o)| mean(sky.radiance(d)) * o * d.z)
+            .sum();
+        let e_sun = sun
+            .filter(|s| s.is_up())
+            .map_or(0.0, |s| mean(s.irradiance) * s.dir.z);
         Some(SkyWeights {
             id: next_id(),
+            sky: sky.clone(),
+            direct_share: (e_sky / (e_sky + e_sun).max(f32::MIN_POSITIVE))
+                .clamp(MIN_SKY_SHARE, 1.0),
             nodes,
         })
     }
@@ -574,6 +648,11 @@ impl Cloth {
 pub struct SkyWeights {
     /// Identity for [`WeightCache`].
     id: u64,
+    /// The sky itself, for the direct light L1.
+    sky: Sky,
+    /// The share of samples that estimate the sky's L1 with a shadow ray:
+    /// `E_sky / (E_sky + E_sun)` on a horizontal surface, at least [`MIN_SKY_SHARE`].
+    direct_share: f32,
     nodes: Vec<[Vec<[f32; 3]>; 2]>,
 }
 
@@ -747,6 +826,22 @@ impl CellAverage {
             out
         })
     }
+}
+
+/// The unit vector of `u` (uniform in `[0, 1)^2`) distributed with density `cos / pi`
+/// about the unit `n`.
+fn cosine_about(n: Vec3, u: [f32; 2]) -> Vec3 {
+    let (r, phi) = (u[0].sqrt(), TAU * u[1]);
+    let (t, b) = reference_frame(n);
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u[0]).max(0.0).sqrt()).normalize()
+}
+
+/// Midpoints of an `m x m` grid over `[0, 1)^2`.
+fn stratified(m: usize) -> impl Iterator<Item = [f32; 2]> {
+    (0..m * m).map(move |i| {
+        let (a, b) = (i / m, i % m);
+        [(a as f32 + 0.5) / m as f32, (b as f32 + 0.5) / m as f32]
+    })
 }
 
 /// Octahedral coordinates in `[-1, 1]^2` of a unit vector.

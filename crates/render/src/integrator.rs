@@ -103,17 +103,8 @@ pub(crate) fn radiance_with(
         let mesh = &scene.meshes[m];
         let (uv, frame, sign) = mesh.shading(t, hit.bary);
         let wo = -dir;
-        let visible = |l: Vec3| {
-            let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, l);
-            !scene.bvh.occluded(
-                &Ray {
-                    origin: from,
-                    dir: l,
-                },
-                0.0,
-                f32::INFINITY,
-            )
-        };
+        let visible =
+            |l: Vec3| transmittance(scene, spawn_origin(hit.p, hit.p_error, hit.n_geom, l), l);
         let material = scene.mesh_material[m];
         match &scene.materials[material] {
             Material::Diffuse(albedo) => {
@@ -124,8 +115,8 @@ pub(crate) fn radiance_with(
                 );
                 if let Some(s) = sun {
                     let c = n.dot(s.dir);
-                    if c > 0.0 && ng.dot(s.dir) > 0.0 && visible(s.dir) {
-                        out.other += *albedo / PI * s.irradiance * c;
+                    if c > 0.0 && ng.dot(s.dir) > 0.0 {
+                        out.other += *albedo / PI * s.irradiance * (c * visible(s.dir));
                     }
                 }
                 if !light.sky.is_black() {
@@ -138,21 +129,15 @@ pub(crate) fn radiance_with(
                         + ty * (r * phi.sin())
                         + n * (1.0 - u1).max(0.0).sqrt())
                     .normalize();
-                    if ng.dot(d) > 0.0 && d.z > 0.0 && visible(d) {
-                        out.other += *albedo * light.sky.radiance(d);
+                    if ng.dot(d) > 0.0 && d.z > 0.0 {
+                        out.other += *albedo * light.sky.radiance(d) * visible(d);
                     }
                 }
                 return out;
             }
             Material::Cloth(cloth) => {
                 let place = cloth.place(uv, frame, sign, wo);
-                let sun_vis = || {
-                    if sun.is_some_and(|s| visible(s.dir)) {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                };
+                let sun_vis = || sun.map_or(0.0, |s| visible(s.dir));
                 let to_average = footprint.map_or(0.0, |d| {
                     average_weight(footprint_cells(
                         d,
@@ -176,6 +161,7 @@ pub(crate) fn radiance_with(
                             sun.as_ref(),
                             sun_vis,
                             light.sky_weights[material].as_ref(),
+                            [rng.random(), rng.random()],
                         );
                         out.add(&Layers {
                             l1: r.l1,
@@ -195,7 +181,7 @@ pub(crate) fn radiance_with(
                         sun.as_ref(),
                         sun_vis,
                         light.sky_weights[material].as_ref(),
-                        rng.random(),
+                        [rng.random(), rng.random(), rng.random()],
                     ),
                 };
                 match shaded {
@@ -211,4 +197,35 @@ pub(crate) fn radiance_with(
         }
     }
     out
+}
+
+/// The fraction of light travelling from `from` along `l` (towards the light) that leaves
+/// the scene: 0 behind an opaque surface; through cloth, the product of the gap fractions
+/// of the cloths it crosses (the share of lines in that direction that pass between the
+/// yarns, from the cell average: light through the yarns themselves, `exp(-tau L)` over a
+/// whole yarn, and light scattered through to the back are neglected).
+pub(crate) fn transmittance(scene: &Scene, from: Vec3, l: Vec3) -> f32 {
+    let ray = |origin| Ray { origin, dir: l };
+    if !scene.bvh.occluded(&ray(from), 0.0, f32::INFINITY) {
+        return 1.0;
+    }
+    let mut through = 1.0;
+    let mut o = from;
+    for _ in 0..MAX_GAPS {
+        let Some(hit) = scene.bvh.closest(&ray(o), 0.0, f32::INFINITY) else {
+            return through;
+        };
+        let (m, t) = scene.locate(hit.prim);
+        let Material::Cloth(cloth) = &scene.materials[scene.mesh_material[m]] else {
+            return 0.0;
+        };
+        let (uv, frame, sign) = scene.meshes[m].shading(t, hit.bary);
+        let place = cloth.place(uv, frame, sign, l);
+        through *= cloth.gap_fraction(&place.frame, l);
+        if through == 0.0 {
+            return 0.0;
+        }
+        o = spawn_origin(hit.p, hit.p_error, hit.n_geom, l);
+    }
+    0.0
 }

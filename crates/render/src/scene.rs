@@ -138,7 +138,7 @@ impl Scene {
                     .materials
                     .iter()
                     .map(|m| match m {
-                        Material::Cloth(c) => c.sky_weights(&sky),
+                        Material::Cloth(c) => c.sky_weights(&sky, sun.as_ref()),
                         Material::Diffuse(_) => None,
                     })
                     .collect();

@@ -18,3 +18,5 @@ mod meshes;
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
 mod reference_render;
+/// Shadows of cloth on what lies below: the sun through its gaps.
+mod shadow;
