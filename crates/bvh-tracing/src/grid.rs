@@ -355,10 +355,11 @@ impl Grid {
         let mut g = [0i32; 3];
         let mut idx = [0i32; 3];
         let mut step = [0i32; 3];
-        let mut up = [0f32; 3];
         let mut t_next = [f32::INFINITY; 3];
-        let mut inv = [0f32; 3];
-        let mut c = [0f32; 3];
+        let mut sinv = [0f32; 3];
+        let mut cinv = [0f32; 3];
+        let mut face = [0f32; 3];
+        let mut stepf = [0f32; 3];
         let mut k = IVec2::ZERO;
         for a in 0..3 {
             let cell = floor1((p0[a] - self.base[a]) / self.size[a]) as i32;
@@ -372,12 +373,17 @@ impl Grid {
                 k[a] = g[a].div_euclid(n[a]);
                 idx[a] = g[a] - k[a] * n[a];
             }
-            c[a] = self.base[a] - o[a];
             step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
-            up[a] = (dir[a] > 0.0) as i32 as f32;
-            inv[a] = 1.0 / dir[a];
+            stepf[a] = step[a] as f32;
+            let up = (dir[a] > 0.0) as i32 as f32;
+            let inv = 1.0 / dir[a];
+            // Distance to the next face, `(face * size + base - o) / d`, as
+            // `face * sinv + cinv`: two operations per step on the loop's critical path.
+            sinv[a] = self.size[a] * inv;
+            cinv[a] = (self.base[a] - o[a]) * inv;
+            face[a] = g[a] as f32 + up;
             if step[a] != 0 {
-                t_next[a] = ((g[a] as f32 + up[a]) * self.size[a] + c[a]) * inv[a];
+                t_next[a] = face[a] * sinv[a] + cinv[a];
             }
         }
         let shift = |k: IVec2| {
@@ -411,9 +417,9 @@ impl Grid {
             } else {
                 a1 as usize
             };
-            g[a] += step[a];
             idx[a] += step[a];
-            t_next[a] = ((g[a] as f32 + up[a]) * self.size[a] + c[a]) * inv[a];
+            face[a] += stepf[a];
+            t_next[a] = face[a] * sinv[a] + cinv[a];
             if idx[a] < 0 || idx[a] >= n[a] {
                 if a == 2 {
                     // Out of the slab: the reach ends here (up to rounding).
