@@ -37,11 +37,29 @@ fn coefficient_bytes(t: &Ctab<'_>, table: Table) -> (u64, u64) {
         .iter()
         .filter(|s| {
             matches!(s.id.kind, SectionKind::Table(tab, part) if tab == table
-                && matches!(part, TablePart::ColScale | TablePart::BlockScale | TablePart::Codes))
+                && matches!(part, TablePart::ColScale | TablePart::BlockScale | TablePart::Codes
+                    | TablePart::BitWidths))
         })
         .map(|s| s.len)
         .sum();
     (stored, values * 4)
+}
+
+/// The bit widths of a `mixed` table as runs, e.g. ` (bits per rank: 8 x 5, 4 x 11)`; empty
+/// for the other encodings.
+fn width_runs(widths: &[u8]) -> String {
+    let mut runs: Vec<(u8, usize)> = Vec::new();
+    for &w in widths {
+        match runs.last_mut() {
+            Some((last, n)) if *last == w => *n += 1,
+            _ => runs.push((w, 1)),
+        }
+    }
+    if runs.is_empty() {
+        return String::new();
+    }
+    let list: Vec<String> = runs.iter().map(|(w, n)| format!("{w} x {n}")).collect();
+    format!(" (bits per rank: {})", list.join(", "))
 }
 
 fn direction(d: YarnDirection) -> &'static str {
@@ -82,6 +100,7 @@ fn describe(t: &Ctab<'_>) -> serde_json::Value {
             let (stored, f32_bytes) = coefficient_bytes(t, tab);
             let v = json!({
                 "rank": t.rank(tab), "encoding": t.encoding(tab).name(),
+                "bit_widths": t.bit_widths(tab),
                 "coefficient_bytes": stored, "coefficient_bytes_as_f32": f32_bytes,
             });
             (tab.name().to_string(), v)
@@ -181,10 +200,11 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         let (stored, f32_bytes) = coefficient_bytes(t, tab);
         let _ = writeln!(
             s,
-            "  {}: rank {}, {}, coefficients {stored} bytes ({:.2}x smaller than f32)",
+            "  {}: rank {}, {}{}, coefficients {stored} bytes ({:.2}x smaller than f32)",
             tab.name(),
             t.rank(tab),
             t.encoding(tab).name(),
+            width_runs(t.bit_widths(tab)),
             f32_bytes as f64 / stored.max(1) as f64
         );
     }

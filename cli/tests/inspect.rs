@@ -39,6 +39,25 @@ fn lists_the_golden_table() {
 }
 
 #[test]
+fn lists_the_mixed_golden_table_with_its_bit_widths() {
+    let path = golden().with_file_name("small-mixed.ctab");
+    let out = inspect(&[path.to_str().unwrap()]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for want in [
+        ".ctab version 2.0",
+        "L2: rank 6, mixed (bits per rank: 8 x 1, 4 x 2, 2 x 3)",
+        "L3 bit widths",
+    ] {
+        assert!(text.contains(want), "missing {want:?} in\n{text}");
+    }
+    let out = inspect(&[path.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["tables"]["L3"]["encoding"], "mixed");
+    assert_eq!(v["tables"]["L3"]["bit_widths"].as_array().unwrap().len(), 9);
+}
+
+#[test]
 fn json_listing_is_machine_readable() {
     let out = inspect(&[golden().to_str().unwrap(), "--json"]);
     assert!(out.status.success());

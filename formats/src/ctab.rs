@@ -10,6 +10,7 @@ mod error;
 mod grid;
 mod layout;
 mod lookup;
+mod packed;
 mod quantize;
 mod reader;
 mod writer;
@@ -21,9 +22,10 @@ pub use contents::{
 pub use error::CtabError;
 pub use grid::{DirGrid, wrap_lerp};
 pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
+pub use packed::{MIXED_WIDTHS, width_max_code};
 pub use quantize::{
-    Codes, Encoding, QuantizedArray, ValueError, column_scales, dequantize, quantize,
-    quantize_with, value_error,
+    Codes, Encoding, MIXED_RMS_BUDGET, QuantizedArray, ValueError, bit_widths, column_scales,
+    dequantize, quantize, quantize_mixed, quantize_with, value_error,
 };
 pub use reader::{Ctab, MappedCtab, SectionInfo, YarnTypeView, YarnView};
 pub use writer::{reseal_checksums, to_bytes, write_atomic};

@@ -76,8 +76,11 @@ fn yarn(
     }
 }
 
-fn low_rank(
+/// A rank-`rank` table whose rank `k` has magnitude `1 / (k + 1)^power`.
+#[allow(clippy::too_many_arguments)]
+fn low_rank_decaying(
     rank: u32,
+    power: i32,
     encoding: Encoding,
     yarns: &[Yarn],
     n_light: usize,
@@ -103,7 +106,7 @@ fn low_rank(
                 .flat_map(|e| {
                     (0..rank as usize).flat_map(move |k| {
                         (0..3).map(move |c| {
-                            let m = 1.0 / ((k + 1) * (k + 1)) as f32;
+                            let m = 1.0 / ((k + 1) as f32).powi(power);
                             let t = e as f32 * 0.071 + c as f32 * 0.3 + k as f32 * 0.17 + seed;
                             if k == 0 {
                                 m * (1.0 + bump(t))
@@ -122,6 +125,17 @@ fn low_rank(
         basis,
         coef,
     }
+}
+
+fn low_rank(
+    rank: u32,
+    encoding: Encoding,
+    yarns: &[Yarn],
+    n_light: usize,
+    n_view: usize,
+    seed: f32,
+) -> LowRankTable {
+    low_rank_decaying(rank, 2, encoding, yarns, n_light, n_view, seed)
 }
 
 /// The contents of `testdata/golden/small.ctab`: two yarns of two types, small grids, L2 in
@@ -200,12 +214,38 @@ pub fn small_contents() -> CtabContents {
     }
 }
 
+/// The contents of `testdata/golden/small-mixed.ctab`: [`small_contents`] with L2 at rank 6
+/// (magnitudes falling as `1/(k+1)^2`) and L3 at rank 9 (as `1/(k+1)`), both in the `mixed`
+/// encoding (version 2), so that between them every bit width occurs. Changing this function
+/// changes that golden file.
+pub fn mixed_contents() -> CtabContents {
+    let mut c = small_contents();
+    let (n_light, n_view) = (c.light_grid.len(), c.view_grid.len());
+    c.meta.generator = "cloth-formats golden (mixed)".into();
+    c.l2 = low_rank(6, Encoding::Mixed, &c.yarns, n_light, n_view, 0.2);
+    c.l3 = low_rank_decaying(9, 1, Encoding::Mixed, &c.yarns, n_light, n_view, 0.7);
+    c
+}
+
 fn golden_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab")
 }
 
+fn mixed_golden_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small-mixed.ctab")
+}
+
 fn small_bytes() -> Vec<u8> {
     to_bytes(&small_contents()).expect("golden contents are valid")
+}
+
+fn mixed_bytes() -> Vec<u8> {
+    to_bytes(&mixed_contents()).expect("golden contents are valid")
+}
+
+/// Both golden files' bytes: every structural test runs on each encoding.
+fn both() -> [(&'static str, Vec<u8>); 2] {
+    [("small", small_bytes()), ("mixed", mixed_bytes())]
 }
 
 fn with_encoding(mut c: CtabContents, e: Encoding) -> CtabContents {
@@ -276,8 +316,98 @@ fn golden_file_reads_and_regenerates_byte_for_byte() {
 }
 
 #[test]
+fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
+    let fresh = mixed_bytes();
+    if std::env::var_os("CTAB_BLESS").is_some() {
+        write_atomic(&mixed_golden_path(), &mixed_contents()).unwrap();
+    }
+    let golden = std::fs::read(mixed_golden_path())
+        .expect("testdata/golden/small-mixed.ctab (bless with CTAB_BLESS=1)");
+    let read = Ctab::from_bytes(&golden).expect("the committed golden file must stay readable");
+    assert_eq!(read.version(), (2, 0));
+    assert_eq!(read.contents().meta, mixed_contents().meta);
+    assert!(
+        golden == fresh,
+        "format changed: small-mixed.ctab differs from what the writer produces now; if \
+         intended, bless it with CTAB_BLESS=1 cargo test -p cloth-formats"
+    );
+    for table in Table::ALL {
+        assert_eq!(read.encoding(table), Encoding::Mixed);
+        let w = read.bit_widths(table);
+        assert_eq!(w.len(), read.rank(table));
+        assert_eq!(w[0], 8, "{table:?} {w:?}");
+        assert!(w.iter().any(|&b| b < 8), "{table:?} {w:?}");
+    }
+    let all: Vec<u8> = Table::ALL
+        .iter()
+        .flat_map(|&t| read.bit_widths(t).to_vec())
+        .collect();
+    for w in cloth_formats::MIXED_WIDTHS {
+        assert!(all.contains(&w), "width {w} missing from {all:?}");
+    }
+    // The block encodings have no widths.
+    let small = small_bytes();
+    assert!(
+        Ctab::from_bytes(&small)
+            .unwrap()
+            .bit_widths(Table::L2)
+            .is_empty()
+    );
+}
+
+/// The mixed table decodes to its contents within its error budget, and a file holding it
+/// is much smaller than the same table in block8.
+#[test]
+fn mixed_round_trip_is_close_and_smaller() {
+    let c = mixed_contents();
+    let bytes = mixed_bytes();
+    let back = Ctab::from_bytes(&bytes).unwrap().contents();
+    let mut exact = back.clone();
+    exact.l2.coef = c.l2.coef.clone();
+    exact.l3.coef = c.l3.coef.clone();
+    assert_eq!(exact, c);
+    for (o, b) in [(&c.l2, &back.l2), (&c.l3, &back.l3)] {
+        let k = o.rank as usize;
+        let orig: Vec<f32> = o.coef.concat();
+        let approx: Vec<f32> = b.coef.concat();
+        let e = cloth_formats::value_error(&orig, &approx, &o.basis, k);
+        assert!(e.rms_rel <= 0.01, "rank {k}: {e:?}");
+    }
+    let block8 = to_bytes(&with_encoding(c.clone(), Encoding::Block8)).unwrap();
+    let codes = |b: &[u8]| -> u64 {
+        let t = Ctab::from_bytes(b).unwrap();
+        t.sections()
+            .iter()
+            .filter(|s| {
+                matches!(
+                    s.id.kind,
+                    cloth_formats::SectionKind::Table(_, cloth_formats::TablePart::Codes)
+                )
+            })
+            .map(|s| s.len)
+            .sum()
+    };
+    assert!(
+        codes(&bytes) * 3 < codes(&block8) * 2,
+        "{} vs {}",
+        codes(&bytes),
+        codes(&block8)
+    );
+    // Re-writing decoded contents decodes to the same values within one step.
+    let again = Ctab::from_bytes(&to_bytes(&back).unwrap())
+        .unwrap()
+        .contents();
+    assert_eq!(again.brdf, back.brdf);
+}
+
+#[test]
 fn every_truncation_is_rejected() {
-    let bytes = small_bytes();
+    for (_, bytes) in both() {
+        every_truncation_of(&bytes);
+    }
+}
+
+fn every_truncation_of(bytes: &[u8]) {
     for len in 0..bytes.len() {
         let cut = &bytes[..len];
         match Ctab::from_bytes(cut) {
@@ -290,7 +420,7 @@ fn every_truncation_is_rejected() {
             Ok(_) => panic!("length {len} accepted"),
         }
     }
-    let mut longer = bytes.clone();
+    let mut longer = bytes.to_vec();
     longer.push(0);
     assert!(matches!(
         Ctab::from_bytes(&longer),
@@ -303,34 +433,39 @@ fn every_truncation_is_rejected() {
 /// itself must match.
 #[test]
 fn every_header_and_directory_byte_change_is_rejected() {
-    let bytes = small_bytes();
-    let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
-    let dir_end = 64 + 32 * n;
-    let mut b = bytes.clone();
-    for at in 0..dir_end {
-        for x in 1..=255u8 {
-            b[at] = bytes[at] ^ x;
-            assert!(Ctab::from_bytes(&b).is_err(), "byte {at} ^ {x:#x} accepted");
+    for (name, bytes) in both() {
+        let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
+        let dir_end = 64 + 32 * n;
+        let mut b = bytes.clone();
+        for at in 0..dir_end {
+            for x in 1..=255u8 {
+                b[at] = bytes[at] ^ x;
+                assert!(
+                    Ctab::from_bytes(&b).is_err(),
+                    "{name}: byte {at} ^ {x:#x} accepted"
+                );
+            }
+            b[at] = bytes[at];
         }
-        b[at] = bytes[at];
     }
 }
 
 /// Every other byte (padding and payload): flipping any bit is rejected too.
 #[test]
 fn every_payload_bit_flip_is_rejected() {
-    let bytes = small_bytes();
-    let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
-    let mut b = bytes.clone();
-    for at in 64 + 32 * n..bytes.len() {
-        for bit in 0..8 {
-            b[at] = bytes[at] ^ (1 << bit);
-            match Ctab::from_bytes(&b) {
-                Err(CtabError::SectionChecksum { .. } | CtabError::NonZeroPadding { .. }) => {}
-                other => panic!("byte {at} bit {bit}: {:?}", other.map(|_| ())),
+    for (name, bytes) in both() {
+        let n = u32::from_le_bytes(bytes[16..20].try_into().unwrap()) as usize;
+        let mut b = bytes.clone();
+        for at in 64 + 32 * n..bytes.len() {
+            for bit in 0..8 {
+                b[at] = bytes[at] ^ (1 << bit);
+                match Ctab::from_bytes(&b) {
+                    Err(CtabError::SectionChecksum { .. } | CtabError::NonZeroPadding { .. }) => {}
+                    other => panic!("{name}: byte {at} bit {bit}: {:?}", other.map(|_| ())),
+                }
             }
+            b[at] = bytes[at];
         }
-        b[at] = bytes[at];
     }
 }
 
@@ -350,11 +485,16 @@ impl Rng {
 /// them run too: never a panic; what decodes can be looked up and re-written.
 #[test]
 fn random_mutations_never_panic() {
-    let bytes = small_bytes();
+    for (name, bytes) in both() {
+        random_mutations_of(name, &bytes);
+    }
+}
+
+fn random_mutations_of(name: &str, bytes: &[u8]) {
     let mut rng = Rng(42);
     let (mut decoded, mut rejected) = (0, 0);
     for i in 0..3000 {
-        let mut b = bytes.clone();
+        let mut b = bytes.to_vec();
         for _ in 0..1 + rng.next() % 4 {
             let at = (rng.next() % b.len() as u64) as usize;
             b[at] = rng.next() as u8;
@@ -367,6 +507,9 @@ fn random_mutations_never_panic() {
                 decoded += 1;
                 let w = t.light_weights(Table::L3, 0.3, 1.0, [1.0; 3]);
                 let _ = t.eval(Table::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
+                let _ = t.eval_sampled(Table::L2, 0, 0.9, 0.7, 0.5, 6.0, &w, 0.6);
+                let mut out = vec![[0f32; 3]; t.rank(Table::L2)];
+                t.add_coefficients(Table::L2, 0, 0.1, 0.3, 0.2, 1.0, 1.0, &mut out);
                 let _ = t.brdf(0.1, 0.2, 0.3, 0.4);
                 let c = with_encoding(t.contents(), Encoding::F32);
                 let again = to_bytes(&c).expect("decoded contents are writable");
@@ -375,19 +518,39 @@ fn random_mutations_never_panic() {
             Err(_) => rejected += 1,
         }
     }
-    assert!(rejected > 1000, "{decoded} decoded, {rejected} rejected");
+    assert!(
+        rejected > 1000,
+        "{name}: {decoded} decoded, {rejected} rejected"
+    );
 }
 
 #[test]
 fn version_rules() {
     let bytes = small_bytes();
+    for major in [0, 3, 9] {
+        let mut b = bytes.clone();
+        b[8] = major;
+        reseal_checksums(&mut b);
+        assert!(matches!(
+            Ctab::from_bytes(&b),
+            Err(CtabError::UnsupportedVersion { major: m, .. }) if m == u16::from(major)
+        ));
+    }
+    // A block8/16 file is stamped 1.0 (older readers read it) but is valid as 2.0 too.
     let mut b = bytes.clone();
     b[8] = 2;
     reseal_checksums(&mut b);
-    assert!(matches!(
-        Ctab::from_bytes(&b),
-        Err(CtabError::UnsupportedVersion { major: 2, .. })
-    ));
+    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (2, 0));
+    // The mixed encoding needs version 2: stamped 1 it is refused, naming the encoding.
+    let mut b = mixed_bytes();
+    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (2, 0));
+    b[8] = 1;
+    reseal_checksums(&mut b);
+    let e = Ctab::from_bytes(&b).err().unwrap();
+    assert!(
+        matches!(e, CtabError::OutOfRange { .. }) && e.to_string().contains("encoding 3"),
+        "{e}"
+    );
     let mut b = bytes.clone();
     b[10] = 9;
     reseal_checksums(&mut b);
@@ -522,6 +685,69 @@ fn semantic_errors_are_typed() {
     assert!(matches!(r, Err(CtabError::Misaligned { .. })) || start == 0);
 }
 
+/// The `mixed` layout's own checks: bit widths in range, a widths section of length K, no
+/// stray bits after the codes of a run, and the widths section only with that encoding.
+#[test]
+fn mixed_semantic_errors_are_typed() {
+    let bytes = mixed_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let find = |name: &str| {
+        *t.sections()
+            .iter()
+            .find(|s| s.id.to_string() == name)
+            .unwrap()
+    };
+    let widths = find("L3 bit widths");
+    assert_eq!(widths.len as usize, t.rank(Table::L3));
+    for bad in [0u8, 1, 3, 5, 7, 9, 16, 255] {
+        let mut b = bytes.clone();
+        b[widths.offset as usize + 2] = bad;
+        reseal_checksums(&mut b);
+        let e = Ctab::from_bytes(&b).err().unwrap();
+        assert!(matches!(e, CtabError::OutOfRange { .. }), "{e}");
+        assert!(e.to_string().contains("rank 2 bit width"), "{e}");
+    }
+    // A valid but different width changes the block size: the codes no longer fit.
+    let w = t.bit_widths(Table::L3).to_vec();
+    let mut b = bytes.clone();
+    let last = w.len() - 1;
+    b[widths.offset as usize + last] = if w[last] == 8 { 2 } else { 8 };
+    reseal_checksums(&mut b);
+    assert!(matches!(
+        Ctab::from_bytes(&b),
+        Err(CtabError::SizeMismatch { .. })
+    ));
+    // Stray bits after the last code of a run (the first run with unused bits, block 0).
+    let (mut offset, mut pad) = (0usize, None);
+    let mut k = 0;
+    while k < w.len() {
+        let run = w[k..].iter().take_while(|&&x| x == w[k]).count();
+        let bits = 3 * run * w[k] as usize;
+        offset += bits.div_ceil(8);
+        if !bits.is_multiple_of(8) && pad.is_none() {
+            pad = Some((offset - 1, bits % 8));
+        }
+        k += run;
+    }
+    let (at, used) = pad.expect("the golden L3 widths leave unused bits in some run");
+    let codes = find("L3 codes (yarn 1)");
+    let mut b = bytes.clone();
+    b[codes.offset as usize + at] |= 1 << used;
+    reseal_checksums(&mut b);
+    let e = Ctab::from_bytes(&b).err().unwrap();
+    assert!(
+        matches!(e, CtabError::NonZeroCodePadding { offset: o, .. } if o == codes.offset + at as u64),
+        "{e}"
+    );
+    // A bit widths section in a block8 table is unexpected.
+    let small = small_bytes();
+    let extra = with_extra_section(&small, 21, 1, &[8, 8]);
+    assert!(matches!(
+        Ctab::from_bytes(&extra),
+        Err(CtabError::UnexpectedSection { .. })
+    ));
+}
+
 #[test]
 fn inconsistent_contents_are_refused_by_the_writer() {
     let mut c = small_contents();
@@ -560,8 +786,13 @@ fn close(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
 
 #[test]
 fn eval_agrees_with_brute_force_at_centres_and_midpoints() {
-    let bytes = small_bytes();
-    let t = Ctab::from_bytes(&bytes).unwrap();
+    for (_, bytes) in both() {
+        eval_agrees_with_brute_force_on(&bytes);
+    }
+}
+
+fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
+    let t = Ctab::from_bytes(bytes).unwrap();
     let c = t.contents();
     let (lg, vg) = (c.light_grid, c.view_grid);
     for table in Table::ALL {

@@ -63,7 +63,7 @@ impl Default for BakeOptions {
             rank_tolerance: 1e-2,
             max_rank: 32,
             splits: 8,
-            encoding: Encoding::Block8,
+            encoding: Encoding::Mixed,
             max_memory: 16 << 30,
             max_table_mb: None,
         }
@@ -107,7 +107,8 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     let rank = opts.max_rank as u64;
     let code = match opts.encoding {
         Encoding::F32 => 4,
-        Encoding::Block8 => 1,
+        // Mixed: at most one byte per code (8-bit ranks); the estimate is an upper bound.
+        Encoding::Block8 | Encoding::Mixed => 1,
         Encoding::Block16 => 2,
     };
     // Two tables of coefficients, plus block scales (one f16 per K*3 block), the basis and
@@ -445,8 +446,9 @@ pub fn bake(
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered. Revision 2: cell areas, lit shares and
-/// F's exit areas fixed (L2 was 40-100% too bright).
-const BAKE_REVISION: u32 = 2;
+/// F's exit areas fixed (L2 was 40-100% too bright). Revision 3: coefficients in the `mixed`
+/// encoding (a bit width per rank; file version 2).
+const BAKE_REVISION: u32 = 3;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

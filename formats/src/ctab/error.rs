@@ -47,14 +47,18 @@ pub enum CtabError {
         /// Bytes present.
         len: u64,
     },
-    /// The major version is newer than this reader.
-    #[error("unsupported version {major}.{minor}: this reader reads major version {supported}")]
+    /// The major version is one this reader does not read (newer, or older than it supports).
+    #[error(
+        "unsupported version {major}.{minor}: this reader reads major versions {oldest} to {supported}"
+    )]
     UnsupportedVersion {
         /// File's major.
         major: u16,
         /// File's minor.
         minor: u16,
-        /// Our major.
+        /// Oldest major we read.
+        oldest: u16,
+        /// Newest major we read.
         supported: u16,
     },
     /// The header length field is out of bounds.
@@ -119,6 +123,16 @@ pub enum CtabError {
         /// Where.
         offset: u64,
         /// What was found.
+        value: u8,
+    },
+    /// Unused bits after the last code of a run in a `mixed` block are not zero.
+    #[error("section {section}: offset {offset}: unused code bits of byte {value:#04x} must be 0")]
+    NonZeroCodePadding {
+        /// The codes section.
+        section: SectionId,
+        /// Where (from the file start).
+        offset: u64,
+        /// The byte found.
         value: u8,
     },
     /// Bytes after the last section.

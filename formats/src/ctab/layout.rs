@@ -8,9 +8,13 @@ use bytemuck::{Pod, Zeroable};
 
 /// First eight bytes of every `.ctab` file. The `\r\n` and `\x1a` catch text-mode mangling.
 pub const MAGIC: [u8; 8] = *b"CTAB\0\r\n\x1a";
-/// Major version this reader writes and reads; files with a newer major are refused.
-pub const VERSION_MAJOR: u16 = 1;
-/// Minor version this writer stamps; readers accept any minor of their major.
+/// Newest major version this reader reads and the writer stamps on files that need it (a
+/// table in the `mixed` encoding); files with a newer major are refused.
+pub const VERSION_MAJOR: u16 = 2;
+/// Oldest major version this reader still reads; the writer stamps it on files that need
+/// nothing newer, so that older readers keep reading them.
+pub const OLDEST_MAJOR: u16 = 1;
+/// Minor version this writer stamps; readers accept any minor of a major they read.
 pub const VERSION_MINOR: u16 = 0;
 /// Length of the fixed header that every version starts with.
 pub const HEADER_LEN: usize = 64;
@@ -77,6 +81,8 @@ pub enum TablePart {
     BlockScale,
     /// The coefficient codes of one yarn.
     Codes,
+    /// `K` u8, the bits per code of each rank of a `mixed` table.
+    BitWidths,
 }
 
 /// What a section holds, from its `kind` field.
@@ -124,6 +130,7 @@ impl SectionKind {
                     TablePart::ColScale => 2,
                     TablePart::BlockScale => 3,
                     TablePart::Codes => 4,
+                    TablePart::BitWidths => 5,
                 }
             }
             SectionKind::Unknown(c) => c,
@@ -138,6 +145,7 @@ impl SectionKind {
             2 => SectionKind::Table(t, TablePart::ColScale),
             3 => SectionKind::Table(t, TablePart::BlockScale),
             4 => SectionKind::Table(t, TablePart::Codes),
+            5 => SectionKind::Table(t, TablePart::BitWidths),
             _ => SectionKind::Unknown(code),
         };
         match code {
@@ -149,8 +157,8 @@ impl SectionKind {
             6 => SectionKind::RhoS,
             7 => SectionKind::Geometry,
             8 => SectionKind::Brdf,
-            16..=20 => table(Table::L2, code - 16),
-            32..=36 => table(Table::L3, code - 32),
+            16..=21 => table(Table::L2, code - 16),
+            32..=37 => table(Table::L3, code - 32),
             _ => SectionKind::Unknown(code),
         }
     }
@@ -251,6 +259,7 @@ impl fmt::Display for SectionId {
                 write!(f, "{} block scales (yarn {i})", t.name())
             }
             SectionKind::Table(t, TablePart::Codes) => write!(f, "{} codes (yarn {i})", t.name()),
+            SectionKind::Table(t, TablePart::BitWidths) => write!(f, "{} bit widths", t.name()),
             SectionKind::Unknown(c) => write!(f, "unknown kind {c} #{i}"),
         }
     }

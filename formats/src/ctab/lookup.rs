@@ -7,8 +7,9 @@
 //! allocating. Weights are specific to their table (they fold in its column scales).
 
 use super::grid::wrap_lerp;
-use super::layout::Table;
-use super::reader::{CodeSlice, Ctab};
+use super::layout::{MAX_RANK, Table};
+use super::packed::PackedLayout;
+use super::reader::{CodeSlice, Ctab, Stored};
 
 impl Ctab<'_> {
     /// The K basis values of `table` at light direction `(theta, phi)` (cell frame, radians):
@@ -101,10 +102,12 @@ impl Ctab<'_> {
         self.eval_views(table, yarn, u, v, &view, weights)
     }
 
-    /// [`Ctab::eval`] with the view direction's four grid corners replaced by one, picked
-    /// with probability equal to its interpolation weight by `xi` (uniform in `[0, 1)`): the
-    /// mean over `xi` is `eval`, at a quarter of the table reads. For renderers that average
-    /// many samples per pixel anyway.
+    /// [`Ctab::eval`] with the sixteen grid corners (four view bins times the four surface
+    /// cells around `(u, v)`) replaced by one, picked with probability equal to its
+    /// interpolation weight by `xi` (uniform in `[0, 1)`; the view bin first, then `u`, then
+    /// `v`, each from what is left of `xi`): the mean over `xi` is `eval`, at a sixteenth of
+    /// the table reads (stochastic filtering). For renderers that average many samples per
+    /// pixel anyway.
     #[allow(clippy::too_many_arguments)]
     pub fn eval_sampled(
         &self,
@@ -117,17 +120,35 @@ impl Ctab<'_> {
         weights: &[[f32; 3]],
         xi: f32,
     ) -> [f32; 3] {
+        let Some(y) = self.yarn(yarn) else {
+            return [0.0; 3];
+        };
         let view = self.view_grid().interp(view_theta, view_phi);
-        let mut pick = view[3].0;
+        let (mut pick, mut xi) = (view[3].0, xi.clamp(0.0, 1.0));
         let mut acc = 0.0;
         for &(vi, w) in &view {
-            acc += w;
-            if xi < acc {
+            if w > 0.0 && xi < acc + w {
                 pick = vi;
+                xi = ((xi - acc) / w).clamp(0.0, 1.0);
                 break;
             }
+            acc += w;
         }
-        self.eval_views(table, yarn, u, v, &[(pick, 1.0)], weights)
+        // One of two neighbours by the interpolation weight `f` of the second, and what is
+        // left of `xi` for the next choice.
+        let choose = |xi: f32, (i0, i1, f): (u32, u32, f32)| {
+            if xi < 1.0 - f {
+                (i0, (xi / (1.0 - f)).clamp(0.0, 1.0))
+            } else {
+                (i1, ((xi - (1.0 - f)) / f).clamp(0.0, 1.0))
+            }
+        };
+        let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
+        let (iu, xi) = choose(xi, wrap_lerp(u, n_u));
+        let (iv, _) = choose(xi, wrap_lerp(v / y.y_length(), n_v));
+        let e = (iu as usize * n_v as usize + iv as usize) * self.view_grid().len() + pick;
+        let stored = self.stored(table, yarn);
+        self.blend_corners(table, &stored, &[(e, stored.scale(e))], weights)
     }
 
     /// `eval` over the given view corners (index, weight).
@@ -147,54 +168,60 @@ impl Ctab<'_> {
         let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
         let (u0, u1, fu) = wrap_lerp(u, n_u);
         let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
-        let block = self.rank(table) * 3;
         let stored = self.stored(table, yarn);
-        if block <= FAST_BLOCK {
-            // The 16 corners' codes summed with their weights first (contiguous, vectorised),
-            // then one dot product with the light weights.
-            let mut corners = [(0usize, 0f32); 16];
-            let mut n = 0;
-            for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
-                for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
-                    let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-                    for &(vi, wd) in view {
-                        let w = wu * wv * wd;
-                        if w != 0.0 {
-                            let e = cell + vi;
-                            corners[n] = (e, w * stored.scale(e));
-                            n += 1;
-                        }
+        let mut corners = [(0usize, 0f32); 16];
+        let mut n = 0;
+        for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
+            for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
+                let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
+                for &(vi, wd) in view.iter().take(4) {
+                    let w = wu * wv * wd;
+                    if w != 0.0 {
+                        let e = cell + vi;
+                        corners[n] = (e, w * stored.scale(e));
+                        n += 1;
                     }
                 }
             }
-            let corners = &corners[..n];
+        }
+        self.blend_corners(table, &stored, &corners[..n], weights)
+    }
+
+    /// `sum over corners (block, weight times block scale)` of the block's codes dotted with
+    /// the light weights.
+    fn blend_corners(
+        &self,
+        table: Table,
+        stored: &Stored<'_>,
+        corners: &[(usize, f32)],
+        weights: &[[f32; 3]],
+    ) -> [f32; 3] {
+        let block = self.rank(table) * 3;
+        if block <= FAST_BLOCK || matches!(stored.codes, CodeSlice::Packed(..)) {
+            // The corners' codes summed with their weights first (contiguous, vectorised),
+            // then one dot product with the light weights.
             return match stored.codes {
+                CodeSlice::Packed(c, l) if block <= FAST_BLOCK => {
+                    blend_packed::<FAST_BLOCK>(c, l, corners, weights)
+                }
+                CodeSlice::Packed(c, l) => blend_packed::<MAX_BLOCK>(c, l, corners, weights),
                 CodeSlice::F32(c) => blend(c, corners, block, weights, |x| x),
                 CodeSlice::I8(c) => blend(c, corners, block, weights, f32::from),
                 CodeSlice::I16(c) => blend(c, corners, block, weights, f32::from),
             };
         }
         let mut out = [0f32; 3];
-        for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
-            for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
-                let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-                for &(vi, wd) in view {
-                    let w = wu * wv * wd;
-                    if w == 0.0 {
-                        continue;
-                    }
-                    let e = cell + vi;
-                    let range = e * block..(e + 1) * block;
-                    let acc = match stored.codes {
-                        CodeSlice::F32(c) => dot(c.get(range).unwrap_or(&[]), weights, |x| x),
-                        CodeSlice::I8(c) => dot(c.get(range).unwrap_or(&[]), weights, f32::from),
-                        CodeSlice::I16(c) => dot(c.get(range).unwrap_or(&[]), weights, f32::from),
-                    };
-                    let s = w * stored.scale(e);
-                    for c in 0..3 {
-                        out[c] += s * acc[c];
-                    }
-                }
+        for &(e, s) in corners {
+            let range = e * block..(e + 1) * block;
+            let acc = match stored.codes {
+                CodeSlice::F32(c) => dot(c.get(range).unwrap_or(&[]), weights, |x| x),
+                CodeSlice::I8(c) => dot(c.get(range).unwrap_or(&[]), weights, f32::from),
+                CodeSlice::I16(c) => dot(c.get(range).unwrap_or(&[]), weights, f32::from),
+                // Blended above.
+                CodeSlice::Packed(..) => [0.0; 3],
+            };
+            for c in 0..3 {
+                out[c] += s * acc[c];
             }
         }
         out
@@ -236,6 +263,19 @@ impl Ctab<'_> {
                     }
                     let e = cell + vi;
                     let s = scale * w * stored.scale(e);
+                    if let CodeSlice::Packed(c, l) = stored.codes {
+                        let mut acc = [0f32; MAX_BLOCK];
+                        let acc = &mut acc[..l.values.min(MAX_BLOCK)];
+                        if let Some(src) = c.get(e * l.block_bytes..(e + 1) * l.block_bytes) {
+                            l.accumulate(src, s, acc);
+                        }
+                        for (o, a) in out.iter_mut().zip(acc.chunks_exact(3)) {
+                            for c in 0..3 {
+                                o[c] += a[c];
+                            }
+                        }
+                        continue;
+                    }
                     let range = e * block..(e + 1) * block;
                     for (i, o) in out.iter_mut().take(block / 3).enumerate() {
                         for (c, oc) in o.iter_mut().enumerate() {
@@ -288,6 +328,35 @@ fn blend<T: Copy>(
             for (a, &q) in acc.iter_mut().zip(src) {
                 *a += s * f(q);
             }
+        }
+    }
+    let mut out = [0f32; 3];
+    for (a, w) in acc.chunks_exact(3).zip(weights) {
+        out[0] += a[0] * w[0];
+        out[1] += a[1] * w[1];
+        out[2] += a[2] * w[2];
+    }
+    out
+}
+
+/// Values in the largest block (rank 256).
+const MAX_BLOCK: usize = 3 * MAX_RANK as usize;
+
+/// [`blend`] for `mixed` blocks, whose codes [`PackedLayout::accumulate`] decodes; `N` bounds
+/// the block's values.
+#[inline]
+fn blend_packed<const N: usize>(
+    codes: &[u8],
+    layout: &PackedLayout,
+    corners: &[(usize, f32)],
+    weights: &[[f32; 3]],
+) -> [f32; 3] {
+    let mut acc = [0f32; N];
+    let acc = &mut acc[..layout.values.min(N)];
+    let bb = layout.block_bytes;
+    for &(e, s) in corners {
+        if let Some(src) = codes.get(e * bb..(e + 1) * bb) {
+            layout.accumulate(src, s, acc);
         }
     }
     let mut out = [0f32; 3];

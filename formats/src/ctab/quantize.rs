@@ -7,9 +7,20 @@
 //! `q` an integer code in `[-Q, Q]`. Dividing by `g_k` first makes every rank use the full code
 //! range, so the absolute error of coefficient `k` shrinks with its magnitude, and the error
 //! of a reconstructed value is dominated by the few leading ranks instead of growing with
-//! `sqrt(K)`.
+//! `sqrt(K)`. The `mixed` encoding goes further: since a rank's share of the error is its
+//! share of the energy times its relative step `1 / Q`, small trailing ranks get fewer bits
+//! ([`bit_widths`] chooses them under an error budget).
 
 use half::f16;
+
+use super::packed::{MIXED_WIDTHS, PackedLayout, width_max_code};
+
+/// RMS relative error of the reconstructed values that [`bit_widths`] spends, well inside the
+/// 1 % target (8-bit codes alone typically use 0.4-0.5 % of it).
+pub const MIXED_RMS_BUDGET: f64 = 0.007;
+
+/// Blocks [`bit_widths`] measures its error estimate on, at most (about).
+const SAMPLE_BLOCKS: usize = 16_384;
 
 /// How the coefficient codes of a table are stored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -20,6 +31,10 @@ pub enum Encoding {
     Block8,
     /// 16-bit codes, per-rank column scale, f16 scale per block.
     Block16,
+    /// A bit width per rank (8, 6, 4 or 2, chosen by the writer from the data), per-rank
+    /// column scale, f16 scale per block: the default, about 2x smaller than `Block8` at the
+    /// same error budget.
+    Mixed,
 }
 
 impl Encoding {
@@ -29,6 +44,7 @@ impl Encoding {
             Encoding::F32 => 0,
             Encoding::Block8 => 1,
             Encoding::Block16 => 2,
+            Encoding::Mixed => 3,
         }
     }
 
@@ -38,6 +54,7 @@ impl Encoding {
             0 => Encoding::F32,
             1 => Encoding::Block8,
             2 => Encoding::Block16,
+            3 => Encoding::Mixed,
             _ => return None,
         })
     }
@@ -48,13 +65,28 @@ impl Encoding {
             Encoding::F32 => "f32",
             Encoding::Block8 => "block8",
             Encoding::Block16 => "block16",
+            Encoding::Mixed => "mixed",
         }
     }
 
-    /// Largest code magnitude `Q`, `None` for [`Encoding::F32`].
+    /// The encoding for a name of [`Encoding::name`].
+    pub fn from_name(name: &str) -> Option<Encoding> {
+        [
+            Encoding::F32,
+            Encoding::Block8,
+            Encoding::Block16,
+            Encoding::Mixed,
+        ]
+        .into_iter()
+        .find(|e| e.name() == name)
+    }
+
+    /// Largest code magnitude `Q` of the fixed-width block encodings; `None` for
+    /// [`Encoding::F32`] and for [`Encoding::Mixed`], whose `Q` is per rank
+    /// (`2^(width - 1) - 1`).
     pub fn max_code(self) -> Option<f32> {
         match self {
-            Encoding::F32 => None,
+            Encoding::F32 | Encoding::Mixed => None,
             Encoding::Block8 => Some(127.0),
             Encoding::Block16 => Some(32767.0),
         }
@@ -65,11 +97,12 @@ impl Encoding {
         self != Encoding::F32
     }
 
-    /// Bytes per stored value, scales not counted.
+    /// Bytes per stored value, scales not counted; for [`Encoding::Mixed`] the largest (one
+    /// byte, a rank of 8-bit codes).
     pub fn code_size(self) -> usize {
         match self {
             Encoding::F32 => 4,
-            Encoding::Block8 => 1,
+            Encoding::Block8 | Encoding::Mixed => 1,
             Encoding::Block16 => 2,
         }
     }
@@ -84,6 +117,8 @@ pub enum Codes {
     I8(Vec<i8>),
     /// [`Encoding::Block16`].
     I16(Vec<i16>),
+    /// [`Encoding::Mixed`]: the packed bytes, a fixed number per block.
+    Packed(Vec<u8>),
 }
 
 /// A quantised coefficient array: what one yarn's codes and block-scale sections hold.
@@ -95,6 +130,8 @@ pub struct QuantizedArray {
     pub rank: usize,
     /// `g_k`, one per rank (empty for [`Encoding::F32`]).
     pub col_scale: Vec<f32>,
+    /// Bits per code of each rank ([`Encoding::Mixed`] only, else empty).
+    pub bit_widths: Vec<u8>,
     /// `s_block`, one per block (empty for [`Encoding::F32`]).
     pub block_scale: Vec<f16>,
     /// The codes, `K * 3` per block.
@@ -102,14 +139,16 @@ pub struct QuantizedArray {
 }
 
 impl QuantizedArray {
-    /// Bytes the codes and scales take on disk (the column scales counted once).
+    /// Bytes the codes and scales take on disk (the column scales and bit widths counted
+    /// once).
     pub fn stored_bytes(&self) -> usize {
         let codes = match &self.codes {
             Codes::F32(c) => c.len() * 4,
             Codes::I8(c) => c.len(),
             Codes::I16(c) => c.len() * 2,
+            Codes::Packed(c) => c.len(),
         };
-        codes + self.block_scale.len() * 2 + self.col_scale.len() * 4
+        codes + self.block_scale.len() * 2 + self.col_scale.len() * 4 + self.bit_widths.len()
     }
 }
 
@@ -142,14 +181,41 @@ pub fn column_scales(arrays: &[&[f32]], rank: usize) -> Vec<f32> {
         .collect()
 }
 
-/// Quantises `values` (blocks of `rank * 3`) with their own column scales.
+/// The block scale `s_b`: the smallest f16 at least `max |x / g_k|` over the block.
+fn block_scale(block: &[f32], col_scale: &[f32]) -> f16 {
+    let s = block
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| (x / col_scale.get(i / 3).copied().unwrap_or(1.0)).abs())
+        .filter(|y| y.is_finite())
+        .fold(0f32, f32::max);
+    f16_at_least(s)
+}
+
+/// The code of `x` (of rank `k`) in a block of scale `s`, with `Q = q_max`.
+#[inline]
+fn code_of(x: f32, g: f32, s: f16, q_max: f32) -> f32 {
+    let step = s.to_f32() / q_max;
+    let q = if step > 0.0 {
+        (x / g / step).round()
+    } else {
+        0.0
+    };
+    // NaN saturates to 0 in `as`; the clamp keeps f16 rounding from overflowing.
+    q.clamp(-q_max, q_max)
+}
+
+/// Quantises `values` (blocks of `rank * 3`) with their own column scales (and, for
+/// [`Encoding::Mixed`], bit widths chosen as if the basis were orthonormal).
 pub fn quantize(values: &[f32], rank: usize, encoding: Encoding) -> QuantizedArray {
     let col = column_scales(&[values], rank);
     quantize_with(values, rank, encoding, &col)
 }
 
 /// Quantises `values` (blocks of `rank * 3`) with given column scales (see
-/// [`column_scales`]); non-finite values become 0, so check them before.
+/// [`column_scales`]); non-finite values become 0, so check them before. For
+/// [`Encoding::Mixed`] the bit widths are chosen from `values` alone, as if the basis were
+/// orthonormal; [`quantize_mixed`] takes them.
 pub fn quantize_with(
     values: &[f32],
     rank: usize,
@@ -158,35 +224,27 @@ pub fn quantize_with(
 ) -> QuantizedArray {
     let rank = rank.max(1);
     let Some(q_max) = encoding.max_code() else {
+        if encoding == Encoding::Mixed {
+            let widths = bit_widths(&[values], rank, col_scale, &[], MIXED_RMS_BUDGET);
+            return quantize_mixed(values, rank, col_scale, &widths);
+        }
         return QuantizedArray {
             encoding,
             rank,
             col_scale: Vec::new(),
+            bit_widths: Vec::new(),
             block_scale: Vec::new(),
             codes: Codes::F32(values.to_vec()),
         };
     };
     let g = |i: usize| col_scale.get(i / 3).copied().unwrap_or(1.0);
-    let mut block_scale = Vec::with_capacity(values.len().div_ceil(rank * 3));
+    let mut block_scales = Vec::with_capacity(values.len().div_ceil(rank * 3));
     let mut codes = Vec::with_capacity(values.len());
     for block in values.chunks(rank * 3) {
-        let s = block
-            .iter()
-            .enumerate()
-            .map(|(i, &x)| (x / g(i)).abs())
-            .filter(|y| y.is_finite())
-            .fold(0f32, f32::max);
-        let s16 = f16_at_least(s);
-        block_scale.push(s16);
-        let step = s16.to_f32() / q_max;
+        let s16 = block_scale(block, col_scale);
+        block_scales.push(s16);
         for (i, &x) in block.iter().enumerate() {
-            let q = if step > 0.0 {
-                (x / g(i) / step).round()
-            } else {
-                0.0
-            };
-            // NaN saturates to 0 in `as`; the clamp keeps f16 rounding from overflowing.
-            codes.push(q.clamp(-q_max, q_max));
+            codes.push(code_of(x, g(i), s16, q_max));
         }
     }
     let codes = match encoding {
@@ -197,9 +255,154 @@ pub fn quantize_with(
         encoding,
         rank,
         col_scale: col_scale.to_vec(),
-        block_scale,
+        bit_widths: Vec::new(),
+        block_scale: block_scales,
         codes,
     }
+}
+
+/// Quantises `values` (blocks of `rank * 3`) in the [`Encoding::Mixed`] layout with given
+/// column scales and per-rank bit widths (each one of 8, 6, 4, 2; others are taken as 8).
+pub fn quantize_mixed(
+    values: &[f32],
+    rank: usize,
+    col_scale: &[f32],
+    widths: &[u8],
+) -> QuantizedArray {
+    let rank = rank.max(1);
+    let widths: Vec<u8> = (0..rank)
+        .map(|k| {
+            widths
+                .get(k)
+                .copied()
+                .filter(|w| MIXED_WIDTHS.contains(w))
+                .unwrap_or(8)
+        })
+        .collect();
+    // The widths were just filtered to valid ones, so the layout always exists.
+    let layout = PackedLayout::new(&widths).unwrap_or_default();
+    let g = |i: usize| col_scale.get(i / 3).copied().unwrap_or(1.0);
+    let blocks = values.len().div_ceil(rank * 3);
+    let mut block_scales = Vec::with_capacity(blocks);
+    let mut bytes = Vec::with_capacity(blocks * layout.block_bytes);
+    let mut codes = vec![0i32; rank * 3];
+    for block in values.chunks(rank * 3) {
+        let s16 = block_scale(block, col_scale);
+        block_scales.push(s16);
+        codes.fill(0);
+        for (i, &x) in block.iter().enumerate() {
+            codes[i] = code_of(x, g(i), s16, width_max_code(widths[i / 3])) as i32;
+        }
+        layout.encode(&codes, &mut bytes);
+    }
+    QuantizedArray {
+        encoding: Encoding::Mixed,
+        rank,
+        col_scale: col_scale.to_vec(),
+        bit_widths: widths,
+        block_scale: block_scales,
+        codes: Codes::Packed(bytes),
+    }
+}
+
+/// Chooses the bit width of every rank for [`Encoding::Mixed`] (reverse water-filling): all
+/// ranks start at 8 bits; then, as long as the estimated RMS relative error of the values
+/// stays within `rms_budget`, the rank whose next narrower width (6, 4, 2) adds the least
+/// squared error per bit saved is narrowed. The error of each rank at each width is measured
+/// by quantising the `arrays` (all yarns of a table, sharing `col_scale`), weighted by the
+/// squared norm of the rank's row of `basis` (`[k][light]`; empty: an orthonormal basis), and
+/// compared with the energy of the values. When even 8 bits everywhere exceed the budget (ranks
+/// of equal magnitude), every rank keeps 8 bits: the `Block8` error at a slightly larger size.
+pub fn bit_widths(
+    arrays: &[&[f32]],
+    rank: usize,
+    col_scale: &[f32],
+    basis: &[f32],
+    rms_budget: f64,
+) -> Vec<u8> {
+    let rank = rank.max(1);
+    let n_light = basis.len() / rank;
+    let orthonormal = n_light == 0 || basis.len() != rank * n_light;
+    // Gram matrix of the basis rows: value energy is c^T G c per block and colour.
+    let gram: Vec<f64> = if orthonormal {
+        (0..rank * rank)
+            .map(|i| if i / rank == i % rank { 1.0 } else { 0.0 })
+            .collect()
+    } else {
+        let row = |k: usize| &basis[k * n_light..(k + 1) * n_light];
+        (0..rank * rank)
+            .map(|i| {
+                row(i / rank)
+                    .iter()
+                    .zip(row(i % rank))
+                    .map(|(&a, &b)| f64::from(a) * f64::from(b))
+                    .sum()
+            })
+            .collect()
+    };
+    let n_w = MIXED_WIDTHS.len();
+    // err[k][w]: squared coefficient error of rank k at width MIXED_WIDTHS[w].
+    let mut err = vec![0f64; rank * n_w];
+    let mut energy = 0f64;
+    let g = |k: usize| col_scale.get(k).copied().unwrap_or(1.0);
+    let mut c = vec![0f64; rank];
+    // The errors are an estimate: a regular sample of about `SAMPLE_BLOCKS` blocks measures
+    // them as well as all of them would (a table has ~10^5 blocks; every one costs four
+    // quantisations per value).
+    let blocks: usize = arrays.iter().map(|a| a.len().div_ceil(rank * 3)).sum();
+    let stride = (blocks / SAMPLE_BLOCKS).max(1);
+    for a in arrays {
+        for block in a.chunks(rank * 3).step_by(stride) {
+            let s16 = block_scale(block, col_scale);
+            for (i, &x) in block.iter().enumerate() {
+                let k = i / 3;
+                for (w, &width) in MIXED_WIDTHS.iter().enumerate() {
+                    let q_max = width_max_code(width);
+                    let back = code_of(x, g(k), s16, q_max) * (s16.to_f32() / q_max) * g(k);
+                    let e = f64::from(back) - f64::from(x);
+                    if e.is_finite() {
+                        err[k * n_w + w] += e * e;
+                    }
+                }
+            }
+            for col in 0..3 {
+                for (k, ck) in c.iter_mut().enumerate() {
+                    let x = block.get(k * 3 + col).copied().map_or(0.0, f64::from);
+                    *ck = if x.is_finite() { x } else { 0.0 };
+                }
+                for (k, &ck) in c.iter().enumerate() {
+                    let row = &gram[k * rank..(k + 1) * rank];
+                    energy += ck * row.iter().zip(&c).map(|(g, cj)| g * cj).sum::<f64>();
+                }
+            }
+        }
+    }
+    let diag = |k: usize| gram[k * rank + k];
+    let cost = |k: usize, w: usize| diag(k) * err[k * n_w + w];
+    let budget = rms_budget * rms_budget * energy;
+    let mut level = vec![0usize; rank];
+    let mut total: f64 = (0..rank).map(|k| cost(k, 0)).sum();
+    loop {
+        let mut best: Option<(f64, usize)> = None;
+        for (k, &l) in level.iter().enumerate() {
+            if l + 1 >= n_w {
+                continue;
+            }
+            let added = (cost(k, l + 1) - cost(k, l)).max(0.0);
+            if total + added > budget {
+                continue;
+            }
+            let saved = f64::from(MIXED_WIDTHS[l] - MIXED_WIDTHS[l + 1]);
+            let ratio = added / saved;
+            if best.is_none_or(|(r, _)| ratio < r) {
+                best = Some((ratio, k));
+            }
+        }
+        let Some((_, k)) = best else { break };
+        total += (cost(k, level[k] + 1) - cost(k, level[k])).max(0.0);
+        level[k] += 1;
+    }
+    level.iter().map(|&l| MIXED_WIDTHS[l]).collect()
 }
 
 /// The smallest f16 that is `>= s` (saturating at f16::MAX), so codes never overflow.
@@ -215,11 +418,9 @@ fn f16_at_least(s: f32) -> f16 {
 /// Reconstructs the values of a quantised array.
 pub fn dequantize(q: &QuantizedArray) -> Vec<f32> {
     let block = q.rank.max(1) * 3;
-    let value = |i: usize, code: f32| {
-        let g = q.col_scale.get((i % block) / 3).copied().unwrap_or(1.0);
-        let s = q.block_scale.get(i / block).map_or(0.0, |s| s.to_f32());
-        code * (s / q.encoding.max_code().unwrap_or(1.0)) * g
-    };
+    let g = |i: usize| q.col_scale.get((i % block) / 3).copied().unwrap_or(1.0);
+    let s = |i: usize| q.block_scale.get(i / block).map_or(0.0, |s| s.to_f32());
+    let value = |i: usize, code: f32| code * (s(i) / q.encoding.max_code().unwrap_or(1.0)) * g(i);
     match &q.codes {
         Codes::F32(c) => c.clone(),
         Codes::I8(c) => c
@@ -232,6 +433,23 @@ pub fn dequantize(q: &QuantizedArray) -> Vec<f32> {
             .enumerate()
             .map(|(i, &x)| value(i, f32::from(x)))
             .collect(),
+        Codes::Packed(c) => {
+            let layout = match PackedLayout::new(&q.bit_widths) {
+                Ok(l) if l.values == block && l.block_bytes > 0 => l,
+                _ => return Vec::new(),
+            };
+            let mut out = Vec::with_capacity(c.len() / layout.block_bytes * block);
+            let mut codes = vec![0f32; block];
+            for bytes in c.chunks_exact(layout.block_bytes) {
+                codes.fill(0.0);
+                layout.accumulate(bytes, 1.0, &mut codes);
+                let base = out.len();
+                out.extend(codes.iter().enumerate().map(|(j, &code)| {
+                    code * s(base + j) * layout.inv_q[j / 3] * g(base + j)
+                }));
+            }
+            out
+        }
     }
 }
 
@@ -342,6 +560,106 @@ mod tests {
         }
     }
 
+    /// The size ratio against f32 and the value error of `q`.
+    fn figures(coef: &[f32], basis: &[f32], rank: usize, q: &QuantizedArray) -> (f64, ValueError) {
+        let ratio = (coef.len() * 4) as f64 / q.stored_bytes() as f64;
+        (ratio, value_error(coef, &dequantize(q), basis, rank))
+    }
+
+    #[test]
+    fn mixed_meets_the_error_and_size_targets() {
+        for (rank, min_ratio) in [(4, 4.5), (16, 7.0), (64, 10.0)] {
+            let (coef, basis) = synthetic(400, rank);
+            let col = column_scales(&[&coef], rank);
+            let widths = bit_widths(&[&coef], rank, &col, &basis, MIXED_RMS_BUDGET);
+            let q = quantize_mixed(&coef, rank, &col, &widths);
+            let (ratio, err) = figures(&coef, &basis, rank, &q);
+            // The budget is an estimate from the coefficients: allow a little over it.
+            assert!(err.rms_rel <= 0.0075, "rank {rank}: {err:?} {widths:?}");
+            assert!(err.max_rel <= 0.1, "rank {rank}: {err:?}");
+            assert!(ratio >= min_ratio, "rank {rank}: {ratio} {widths:?}");
+            assert_eq!(widths[0], 8, "the leading rank keeps 8 bits");
+            // Without a basis (assumed orthonormal) the choice is close: this one is.
+            let q2 = quantize(&coef, rank, Encoding::Mixed);
+            let (ratio2, err2) = figures(&coef, &basis, rank, &q2);
+            assert!(
+                err2.rms_rel <= 0.01 && ratio2 >= min_ratio,
+                "{err2:?} {ratio2}"
+            );
+        }
+    }
+
+    #[test]
+    fn mixed_codes_are_within_half_a_step() {
+        let rank = 16;
+        let (coef, _) = synthetic(100, rank);
+        let col = column_scales(&[&coef], rank);
+        let widths = [8, 8, 6, 6, 4, 4, 4, 2, 2, 2, 2, 2, 4, 8, 2, 6];
+        let q = quantize_mixed(&coef, rank, &col, &widths);
+        assert_eq!(q.bit_widths, widths);
+        let back = dequantize(&q);
+        assert_eq!(back.len(), coef.len());
+        for (i, (&x, &y)) in coef.iter().zip(&back).enumerate() {
+            let (b, k) = (i / (rank * 3), (i % (rank * 3)) / 3);
+            let step = q.block_scale[b].to_f32() / width_max_code(widths[k]) * col[k];
+            assert!(
+                (x - y).abs() <= 0.5001 * step,
+                "value {i}: {x} vs {y}, step {step}"
+            );
+        }
+        // A width outside the set is stored as 8 bits.
+        let q = quantize_mixed(&coef, rank, &col, &[3; 16]);
+        assert_eq!(q.bit_widths, vec![8; 16]);
+    }
+
+    /// Ranks of equal magnitude leave no room for narrower codes: the choice falls back to
+    /// (nearly) 8 bits everywhere and the error stays that of block8, not worse.
+    #[test]
+    fn mixed_with_ranks_of_equal_magnitude_falls_back_to_8_bits() {
+        let rank = 16;
+        let (mut coef, basis) = synthetic(400, rank);
+        for (i, x) in coef.iter_mut().enumerate() {
+            let k = (i % (rank * 3)) / 3;
+            *x *= ((k + 1) * (k + 1)) as f32;
+        }
+        let col = column_scales(&[&coef], rank);
+        let widths = bit_widths(&[&coef], rank, &col, &basis, MIXED_RMS_BUDGET);
+        let (r8, e8) = figures(
+            &coef,
+            &basis,
+            rank,
+            &quantize(&coef, rank, Encoding::Block8),
+        );
+        let q = quantize_mixed(&coef, rank, &col, &widths);
+        let (ratio, err) = figures(&coef, &basis, rank, &q);
+        let eights = widths.iter().filter(|&&w| w == 8).count();
+        assert!(eights >= rank * 3 / 4, "{widths:?}");
+        assert!(
+            err.rms_rel <= MIXED_RMS_BUDGET * 1.05,
+            "{err:?} vs block8 {e8:?}"
+        );
+        assert!(ratio >= r8 * 0.99, "{ratio} vs {r8}");
+        // A budget below what 8 bits reach keeps every rank at 8 bits: block8's error.
+        let tight = bit_widths(&[&coef], rank, &col, &basis, e8.rms_rel * 0.5);
+        assert_eq!(tight, vec![8; rank]);
+        let (_, et) = figures(
+            &coef,
+            &basis,
+            rank,
+            &quantize_mixed(&coef, rank, &col, &tight),
+        );
+        assert!(
+            (et.rms_rel - e8.rms_rel).abs() <= 1e-6 * e8.rms_rel,
+            "{et:?} {e8:?}"
+        );
+        // All zeros: any width is exact, so the narrowest is chosen.
+        let zeros = vec![0f32; rank * 3 * 10];
+        assert_eq!(
+            bit_widths(&[&zeros], rank, &col, &basis, MIXED_RMS_BUDGET),
+            vec![2; rank]
+        );
+    }
+
     #[test]
     fn column_scaling_beats_one_scale_per_block() {
         let rank = 32;
@@ -370,7 +688,10 @@ mod tests {
     fn report_figures() {
         for rank in [4, 16, 64] {
             let (coef, basis) = synthetic(2000, rank);
-            for enc in [Encoding::Block8, Encoding::Block16] {
+            let col = column_scales(&[&coef], rank);
+            let widths = bit_widths(&[&coef], rank, &col, &basis, MIXED_RMS_BUDGET);
+            println!("K={rank} mixed widths {widths:?}");
+            for enc in [Encoding::Block8, Encoding::Block16, Encoding::Mixed] {
                 let q = quantize(&coef, rank, enc);
                 let flat = quantize_with(&coef, rank, enc, &vec![1.0; rank]);
                 let e = value_error(&coef, &dequantize(&q), &basis, rank);

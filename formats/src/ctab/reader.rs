@@ -21,6 +21,7 @@ use super::contents::{
 use super::error::CtabError;
 use super::grid::DirGrid;
 use super::layout::*;
+use super::packed::PackedLayout;
 use super::quantize::Encoding;
 
 #[cfg(target_endian = "big")]
@@ -78,6 +79,10 @@ struct TableIndex {
     encoding: Encoding,
     basis: Range<usize>,
     col_scale: Range<usize>,
+    /// The bit widths section (`mixed` only).
+    bit_widths: Range<usize>,
+    /// Where each code of a block lies (`mixed` only, else empty).
+    layout: PackedLayout,
     /// Per yarn: block scales and codes.
     yarns: Vec<(Range<usize>, Range<usize>)>,
 }
@@ -360,10 +365,20 @@ impl<'a> Ctab<'a> {
         self.f32s(&self.index.tables[table.slot()].basis)
     }
 
-    /// A table's per-rank column scales `g_k` (all 1 for [`Encoding::F32`]).
+    /// The bits per code of each rank of a [`Encoding::Mixed`] table (empty for the other
+    /// encodings).
+    pub fn bit_widths(&self, table: Table) -> &[u8] {
+        let t = &self.index.tables[table.slot()];
+        self.raw().get(t.bit_widths.clone()).unwrap_or(&[])
+    }
+
+    /// A table's per-rank factor from codes to coefficients, block scale aside: the column
+    /// scale `g_k` (all 1 for [`Encoding::F32`]), for [`Encoding::Mixed`] divided by the `Q` of
+    /// the rank's width (the other encodings divide by `Q` in [`Stored::scale`]).
     pub(crate) fn col_scale(&self, table: Table, k: usize) -> f32 {
         let t = &self.index.tables[table.slot()];
-        self.f32s(&t.col_scale).get(k).copied().unwrap_or(1.0)
+        let g = self.f32s(&t.col_scale).get(k).copied().unwrap_or(1.0);
+        g * t.layout.inv_q.get(k).copied().unwrap_or(1.0)
     }
 
     /// Block scales of one yarn of a table, as f16.
@@ -387,6 +402,7 @@ impl<'a> Ctab<'a> {
             Encoding::F32 => CodeSlice::F32(bytemuck::try_cast_slice(b).unwrap_or(&[])),
             Encoding::Block8 => CodeSlice::I8(bytemuck::cast_slice(b)),
             Encoding::Block16 => CodeSlice::I16(bytemuck::try_cast_slice(b).unwrap_or(&[])),
+            Encoding::Mixed => CodeSlice::Packed(b, &t.layout),
         }
     }
 
@@ -496,22 +512,37 @@ pub(crate) enum CodeSlice<'a> {
     F32(&'a [f32]),
     I8(&'a [i8]),
     I16(&'a [i16]),
+    /// `mixed` blocks of `layout.block_bytes` bytes.
+    Packed(&'a [u8], &'a PackedLayout),
 }
 
 impl CodeSlice<'_> {
+    /// Number of values (codes).
     pub(crate) fn len(&self) -> usize {
         match self {
             CodeSlice::F32(c) => c.len(),
             CodeSlice::I8(c) => c.len(),
             CodeSlice::I16(c) => c.len(),
+            CodeSlice::Packed(c, l) => c.len().checked_div(l.block_bytes).unwrap_or(0) * l.values,
         }
     }
 
+    /// Code `i` as a float, 0 past the end.
     pub(crate) fn at(&self, i: usize) -> f32 {
         match self {
             CodeSlice::F32(c) => c.get(i).copied().unwrap_or(0.0),
             CodeSlice::I8(c) => c.get(i).map_or(0.0, |&x| f32::from(x)),
             CodeSlice::I16(c) => c.get(i).map_or(0.0, |&x| f32::from(x)),
+            CodeSlice::Packed(c, l) => {
+                let (b, j) = (
+                    i.checked_div(l.values).unwrap_or(0),
+                    i.checked_rem(l.values).unwrap_or(0),
+                );
+                let block = c
+                    .get(b * l.block_bytes..(b + 1) * l.block_bytes)
+                    .unwrap_or(&[]);
+                l.code(block, j) as f32
+            }
         }
     }
 }
@@ -651,10 +682,11 @@ fn validate_structure(bytes: &[u8]) -> Result<((u16, u16), Vec<SectionInfo>), Ct
         });
     }
     let (major, minor) = (u16_at(bytes, 8), u16_at(bytes, 10));
-    if major != VERSION_MAJOR {
+    if !(OLDEST_MAJOR..=VERSION_MAJOR).contains(&major) {
         return Err(CtabError::UnsupportedVersion {
             major,
             minor,
+            oldest: OLDEST_MAJOR,
             supported: VERSION_MAJOR,
         });
     }
@@ -762,6 +794,7 @@ fn required_elem(kind: SectionKind) -> Option<ElemType> {
         SectionKind::RhoS | SectionKind::Geometry | SectionKind::Brdf => ElemType::F32,
         SectionKind::Table(_, TablePart::Basis | TablePart::ColScale) => ElemType::F32,
         SectionKind::Table(_, TablePart::BlockScale) => ElemType::F16,
+        SectionKind::Table(_, TablePart::BitWidths) => ElemType::U8,
         SectionKind::Table(_, TablePart::Codes) | SectionKind::Unknown(_) => return None,
     })
 }
@@ -970,8 +1003,8 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
     let brdf_n = product(id(SectionKind::Brdf, 0), "brdf", &[n_light, n_view, 3])?;
     let (brdf_s, _) = dir.f32s(id(SectionKind::Brdf, 0), brdf_n)?;
 
-    let tables =
-        [Table::L2, Table::L3].map(|t| validate_table(&mut dir, t, &yarns, n_light, n_view));
+    let tables = [Table::L2, Table::L3]
+        .map(|t| validate_table(&mut dir, t, version.0, &yarns, n_light, n_view));
     let [l2, l3] = tables;
     let tables = [l2?, l3?];
 
@@ -1003,6 +1036,7 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
 fn validate_table(
     dir: &mut Dir<'_>,
     table: Table,
+    major: u16,
     yarns: &[YarnIndex],
     n_light: usize,
     n_view: usize,
@@ -1018,7 +1052,11 @@ fn validate_table(
         ));
     }
     let encoding = Encoding::from_code(h.encoding)
-        .ok_or_else(|| out_of_range(hid, "encoding".into(), h.encoding, "must be 0, 1 or 2"))?;
+        .ok_or_else(|| out_of_range(hid, "encoding".into(), h.encoding, "must be 0, 1, 2 or 3"))?;
+    if encoding == Encoding::Mixed && major < 2 {
+        let expected = "must be 0, 1 or 2 in a version 1 file (3, mixed, needs version 2)";
+        return Err(out_of_range(hid, "encoding".into(), h.encoding, expected));
+    }
     if h.n_yarns as usize != yarns.len() {
         return Err(out_of_range(
             hid,
@@ -1043,6 +1081,20 @@ fn validate_table(
     } else {
         0..0
     };
+    let (bit_widths, layout) = if encoding == Encoding::Mixed {
+        let wid = id(SectionKind::Table(table, TablePart::BitWidths), 0);
+        let s = dir.take(wid)?;
+        Dir::expect_elem(&s, ElemType::U8)?;
+        Dir::expect_len(&s, rank, 1)?;
+        let widths = dir.bytes_of(&s);
+        let layout = PackedLayout::new(widths).map_err(|k| {
+            let expected = "must be 8, 6, 4 or 2";
+            out_of_range(wid, format!("rank {k} bit width"), widths[k], expected)
+        })?;
+        (Dir::range(&s), layout)
+    } else {
+        (0..0, PackedLayout::default())
+    };
     let mut per_yarn = Vec::with_capacity(yarns.len());
     for (i, y) in yarns.iter().enumerate() {
         let i32_ = i as u32;
@@ -1053,7 +1105,10 @@ fn validate_table(
             "blocks",
             &[y.raw.n_u as usize, y.raw.n_v as usize, n_view],
         )?;
-        let n_codes = product(codes_id, "codes", &[blocks, rank, 3])?;
+        let n_codes = match encoding {
+            Encoding::Mixed => product(codes_id, "codes", &[blocks, layout.block_bytes])?,
+            _ => product(codes_id, "codes", &[blocks, rank, 3])?,
+        };
         let scales = if encoding.is_block() {
             let s = dir.take(scale_id)?;
             Dir::expect_len(&s, blocks, 2)?;
@@ -1073,6 +1128,7 @@ fn validate_table(
             Encoding::F32 => (ElemType::F32, 4),
             Encoding::Block8 => (ElemType::I8, 1),
             Encoding::Block16 => (ElemType::I16, 2),
+            Encoding::Mixed => (ElemType::U8, 1),
         };
         Dir::expect_elem(&s, elem)?;
         Dir::expect_len(&s, n_codes, size)?;
@@ -1082,6 +1138,19 @@ fn validate_table(
                 dir.cast::<i16>(&s)?;
             }
             Encoding::Block8 => {}
+            Encoding::Mixed => {
+                // Every bit of a block is a code or padding that must be zero.
+                let codes = dir.bytes_of(&s);
+                for (b, block) in codes.chunks_exact(layout.block_bytes).enumerate() {
+                    if let Some((at, value)) = layout.bad_padding(block) {
+                        return Err(CtabError::NonZeroCodePadding {
+                            section: codes_id,
+                            offset: s.offset + (b * layout.block_bytes + at) as u64,
+                            value,
+                        });
+                    }
+                }
+            }
         }
         per_yarn.push((scales, Dir::range(&s)));
     }
@@ -1090,6 +1159,8 @@ fn validate_table(
         encoding,
         basis: Dir::range(&basis_s),
         col_scale,
+        bit_widths,
+        layout,
         yarns: per_yarn,
     })
 }

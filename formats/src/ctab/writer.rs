@@ -8,7 +8,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use super::contents::{CtabContents, LowRankTable, YarnDirection};
 use super::error::CtabError;
 use super::layout::*;
-use super::quantize::{Codes, column_scales, quantize_with};
+use super::quantize::{
+    Codes, Encoding, MIXED_RMS_BUDGET, bit_widths, column_scales, quantize_mixed, quantize_with,
+};
 use super::reader::Ctab;
 
 /// One section being assembled.
@@ -136,7 +138,15 @@ pub fn to_bytes(contents: &CtabContents) -> Result<Vec<u8>, CtabError> {
     for (table, t) in [(Table::L2, &c.l2), (Table::L3, &c.l3)] {
         table_sections(&mut out, table, t)?;
     }
-    let bytes = assemble(&out);
+    // The lowest version that can hold the file, so that older readers keep reading what
+    // they can: only the mixed encoding needs version 2.
+    let uses_mixed = [&c.l2, &c.l3].iter().any(|t| t.encoding == Encoding::Mixed);
+    let major = if uses_mixed {
+        VERSION_MAJOR
+    } else {
+        OLDEST_MAJOR
+    };
+    let bytes = assemble(&out, major);
     validate_written(&bytes)?;
     Ok(bytes)
 }
@@ -189,8 +199,19 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
             f32_bytes(&col),
         ));
     }
+    let widths = if t.encoding == Encoding::Mixed {
+        let w = bit_widths(&arrays, rank, &col, &t.basis, MIXED_RMS_BUDGET);
+        out.push(sec(kind(TablePart::BitWidths), 0, ElemType::U8, w.clone()));
+        w
+    } else {
+        Vec::new()
+    };
     for (y, coef) in t.coef.iter().enumerate() {
-        let q = quantize_with(coef, rank, t.encoding, &col);
+        let q = if t.encoding == Encoding::Mixed {
+            quantize_mixed(coef, rank, &col, &widths)
+        } else {
+            quantize_with(coef, rank, t.encoding, &col)
+        };
         if t.encoding.is_block() {
             let scales = bytemuck::cast_slice(&q.block_scale).to_vec();
             out.push(sec(
@@ -204,14 +225,16 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
             Codes::F32(v) => (ElemType::F32, f32_bytes(&v)),
             Codes::I8(v) => (ElemType::I8, bytemuck::cast_slice(&v).to_vec()),
             Codes::I16(v) => (ElemType::I16, bytemuck::cast_slice(&v).to_vec()),
+            Codes::Packed(v) => (ElemType::U8, v),
         };
         out.push(sec(kind(TablePart::Codes), count(y), elem, bytes));
     }
     Ok(())
 }
 
-/// Header, directory, and the sections at 64-byte boundaries with zero padding.
-fn assemble(sections: &[Out]) -> Vec<u8> {
+/// Header (stamped with `major`), directory, and the sections at 64-byte boundaries with zero
+/// padding.
+fn assemble(sections: &[Out], major: u16) -> Vec<u8> {
     let dir_end = (HEADER_LEN + sections.len() * ENTRY_LEN) as u64;
     let mut entries = Vec::with_capacity(sections.len());
     let mut end = dir_end;
@@ -231,7 +254,7 @@ fn assemble(sections: &[Out]) -> Vec<u8> {
     }
     let mut b = vec![0u8; end as usize];
     b[..8].copy_from_slice(&MAGIC);
-    b[8..10].copy_from_slice(&VERSION_MAJOR.to_le_bytes());
+    b[8..10].copy_from_slice(&major.to_le_bytes());
     b[10..12].copy_from_slice(&VERSION_MINOR.to_le_bytes());
     b[12..16].copy_from_slice(&(HEADER_LEN as u32).to_le_bytes());
     b[16..20].copy_from_slice(&count(sections.len()).to_le_bytes());
