@@ -125,11 +125,19 @@ impl Mesh {
     /// and right-handed, and the UV orientation sign at barycentrics `b` of triangle `t`.
     pub fn shading(&self, t: usize, b: Vec3) -> (Vec2, Frame, f32) {
         let idx = self.triangles[t].map(|k| k as usize);
-        let n =
-            (self.normals[idx[0]] * b.x + self.normals[idx[1]] * b.y + self.normals[idx[2]] * b.z)
-                .normalize_or(Vec3::Z);
-        let tan =
-            self.tangents[idx[0]] * b.x + self.tangents[idx[1]] * b.y + self.tangents[idx[2]] * b.z;
+        let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
+        // Where the corners agree (flat parts) the frame is theirs, bit for bit: interpolating
+        // equal vectors would round differently from point to point, and the per-thread
+        // cache of light weights keys on the frame's bits.
+        let flat = ns[0] == ns[1] && ns[0] == ns[2] && ts[0] == ts[1] && ts[0] == ts[2];
+        let (n, tan) = if flat {
+            (ns[0].normalize_or(Vec3::Z), ts[0])
+        } else {
+            (
+                (ns[0] * b.x + ns[1] * b.y + ns[2] * b.z).normalize_or(Vec3::Z),
+                ts[0] * b.x + ts[1] * b.y + ts[2] * b.z,
+            )
+        };
         let x = orthonormal_tangent(n, tan);
         let uv = self.uvs.as_ref().map_or(Vec2::ZERO, |u| {
             u[t][0] * b.x + u[t][1] * b.y + u[t][2] * b.z

@@ -53,3 +53,32 @@ fn the_cow_loads() {
     assert!(m.uvs.is_some());
     assert!(m.normals.iter().all(|n| (n.length() - 1.0).abs() < 1e-4));
 }
+
+/// A flat, rotated quad (figure 5's cloth) has one shading frame, bit for bit, wherever it is
+/// hit: the light weights' per-thread cache keys on the frame's bits, so points on it must
+/// not round differently.
+#[test]
+fn a_flat_quad_has_one_frame_bit_for_bit() {
+    let transform = TransformSpec {
+        rotate_deg: [0.0, 0.0, 20.0],
+        ..identity()
+    };
+    let m = Mesh::load(&ShapeSpec::Quad { size: [1.0, 1.0] }, &transform).unwrap();
+    let (_, f0, s0) = m.shading(0, glam::Vec3::new(1.0, 0.0, 0.0));
+    let bits = |v: glam::Vec3| v.to_array().map(f32::to_bits);
+    for t in 0..m.triangles.len() {
+        // Barycentrics as a hit reports them, `(1 - u - v, u, v)`, whose sum rounds.
+        for i in 0..1000 {
+            let u = (i as f32 * 0.618_034).fract() * 0.5;
+            let v = (i as f32 * 0.381_966 + 0.1).fract() * 0.5;
+            let b = [1.0 - u - v, u, v];
+            let (_, f, s) = m.shading(t, glam::Vec3::from(b));
+            assert_eq!(s, s0);
+            for (a, c) in [(f.x, f0.x), (f.y, f0.y), (f.z, f0.z)] {
+                assert_eq!(bits(a), bits(c), "triangle {t} at {b:?}");
+            }
+        }
+    }
+    // Rotated by 20 degrees about z, the frame's x is off the axes: rounding would show.
+    assert!(f0.x.y.abs() > 0.3);
+}
