@@ -444,9 +444,12 @@ pub fn dequantize(q: &QuantizedArray) -> Vec<f32> {
                 codes.fill(0.0);
                 layout.accumulate(bytes, 1.0, &mut codes);
                 let base = out.len();
-                out.extend(codes.iter().enumerate().map(|(j, &code)| {
-                    code * s(base + j) * layout.inv_q[j / 3] * g(base + j)
-                }));
+                out.extend(
+                    codes
+                        .iter()
+                        .enumerate()
+                        .map(|(j, &code)| code * s(base + j) * layout.inv_q[j / 3] * g(base + j)),
+                );
             }
             out
         }
