@@ -17,7 +17,7 @@ use rayon::prelude::*;
 
 use cloth_formats::DirGrid;
 
-use crate::grid::{projected_solid_angle, sample_in_bin};
+use crate::grid::{atan2_fast, projected_solid_angle, sample_in_bin};
 use crate::phase::Phase;
 
 /// The medium and boundary of a yarn type as F needs them.
@@ -279,8 +279,8 @@ impl Deposit<'_> {
         let rho = (p.x * p.x + p.z * p.z).sqrt().max(1e-30);
         let (sin, cos) = (p.x / rho, p.z / rho);
         let cos_t = (d.x * sin + d.z * cos).clamp(0.0, 1.0);
-        let phi = d.y.atan2(d.x * cos - d.z * sin);
-        let psi = p.x.atan2(p.z);
+        let phi = atan2_fast(d.y, d.x * cos - d.z * sin);
+        let psi = atan2_fast(p.x, p.z);
         let du = (psi / std::f32::consts::TAU * self.n_u as f32).round() as i64;
         let du = du.rem_euclid(self.n_u as i64) as usize;
         let dv = (p.y / self.dv).round() as i64 + (self.n_v / 2) as i64;
