@@ -446,10 +446,7 @@ impl Grid {
         t_end: f32,
     ) -> Option<GridHit> {
         let mut best: Option<GridHit> = None;
-        let d = Vec3A::from(dir);
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: only used when `WIDE`, which is set behind detection.
-        let d8 = WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) });
+        let ray = PacketRay::new::<WIDE>(dir, tmin);
         self.walk(
             o,
             dir,
@@ -457,15 +454,7 @@ impl Grid {
             t_end,
             #[inline(always)]
             |packet, index, origin, tmax, k| {
-                #[cfg(target_arch = "x86_64")]
-                let hit = match &d8 {
-                    // SAFETY: `d8` exists only behind detection.
-                    Some(d8) => unsafe { avx2::nearest(packet, origin, d8, *tmax) },
-                    None => packet.nearest_portable(origin, d, tmin, *tmax),
-                };
-                #[cfg(not(target_arch = "x86_64"))]
-                let hit = packet.nearest_portable(origin, d, tmin, *tmax);
-                if let Some((lane, t, u, v)) = hit {
+                if let Some((lane, t, u, v)) = ray.nearest(packet, origin, *tmax) {
                     *tmax = t;
                     best = Some((index * LANES as u32 + lane as u32, t, u, v, k));
                 }
@@ -475,7 +464,8 @@ impl Grid {
         best
     }
 
-    /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`.
+    /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`; stops at the first
+    /// hit found.
     #[inline(always)]
     pub(crate) fn occluded<const WIDE: bool>(
         &self,
@@ -485,24 +475,8 @@ impl Grid {
         t_start: f32,
         t_end: f32,
     ) -> bool {
-        self.closest_until::<WIDE>(o, dir, tmin, t_start, t_end)
-    }
-
-    /// Any hit, stopping at the first one found.
-    #[inline(always)]
-    fn closest_until<const WIDE: bool>(
-        &self,
-        o: Vec3,
-        dir: Vec3,
-        tmin: f32,
-        t_start: f32,
-        t_end: f32,
-    ) -> bool {
         let mut hit = false;
-        let d = Vec3A::from(dir);
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: only used when `WIDE`, which is set behind detection.
-        let d8 = WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) });
+        let ray = PacketRay::new::<WIDE>(dir, tmin);
         self.walk(
             o,
             dir,
@@ -510,19 +484,50 @@ impl Grid {
             t_end,
             #[inline(always)]
             |packet, _index, origin, tmax, _k| {
-                #[cfg(target_arch = "x86_64")]
-                let h = match &d8 {
-                    // SAFETY: `d8` exists only behind detection.
-                    Some(d8) => unsafe { avx2::nearest(packet, origin, d8, *tmax) },
-                    None => packet.nearest_portable(origin, d, tmin, *tmax),
-                };
-                #[cfg(not(target_arch = "x86_64"))]
-                let h = packet.nearest_portable(origin, d, tmin, *tmax);
-                hit = h.is_some();
+                hit = ray.nearest(packet, origin, *tmax).is_some();
                 hit
             },
         );
         hit
+    }
+}
+
+/// A ray's direction and `tmin` as the packet tests take them: over eight AVX2 lanes when
+/// `WIDE` (set only behind run-time detection), else for the portable test.
+struct PacketRay {
+    d: Vec3A,
+    tmin: f32,
+    #[cfg(target_arch = "x86_64")]
+    d8: Option<avx2::Dir8>,
+}
+
+impl PacketRay {
+    #[inline(always)]
+    fn new<const WIDE: bool>(dir: Vec3, tmin: f32) -> PacketRay {
+        let d = Vec3A::from(dir);
+        PacketRay {
+            d,
+            tmin,
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `WIDE` is set only behind AVX2 and FMA detection.
+            d8: WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) }),
+        }
+    }
+
+    /// The nearest hit of `packet` from `origin` with `t` in `[tmin, tmax)`: lane, t, u, v.
+    #[inline(always)]
+    fn nearest(
+        &self,
+        packet: &Packet8,
+        origin: Vec3A,
+        tmax: f32,
+    ) -> Option<(usize, f32, f32, f32)> {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(d8) = &self.d8 {
+            // SAFETY: `d8` exists only behind detection.
+            return unsafe { avx2::nearest(packet, origin, d8, tmax) };
+        }
+        packet.nearest_portable(origin, self.d, self.tmin, tmax)
     }
 }
 

@@ -330,6 +330,13 @@ fn blend<T: Copy>(
             }
         }
     }
+    weighted_sum(acc, weights)
+}
+
+/// `sum_k acc[k][c] * w[k][c]`: the summed corners' coefficients dotted with the light
+/// weights.
+#[inline]
+fn weighted_sum(acc: &[f32], weights: &[[f32; 3]]) -> [f32; 3] {
     let mut out = [0f32; 3];
     for (a, w) in acc.chunks_exact(3).zip(weights) {
         out[0] += a[0] * w[0];
@@ -359,13 +366,7 @@ fn blend_packed<const N: usize>(
             layout.accumulate(src, s, acc);
         }
     }
-    let mut out = [0f32; 3];
-    for (a, w) in acc.chunks_exact(3).zip(weights) {
-        out[0] += a[0] * w[0];
-        out[1] += a[1] * w[1];
-        out[2] += a[2] * w[2];
-    }
-    out
+    weighted_sum(acc, weights)
 }
 
 /// `sum_k code[k][c] * w[k][c]` for one block.
