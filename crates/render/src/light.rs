@@ -127,8 +127,9 @@ impl Sky {
 #[derive(Clone, Debug)]
 pub struct Preetham {
     sun: Vec3,
-    theta_s: f32,
     coef: [[f32; 5]; 3],
+    /// The zenith values over the Perez function at the zenith: `Y_z / F(0, theta_s)` and
+    /// the same for x and y (constant per sky, so computed once).
     zenith: [f32; 3],
     /// Multiplies luminance so that the horizontal irradiance is the one asked for.
     scale: f32,
@@ -173,11 +174,13 @@ impl Preetham {
         let y_z = t * t * (0.00275 * s3 - 0.00610 * s2 + 0.00317 * s)
             + t * (-0.04214 * s3 + 0.08970 * s2 - 0.04153 * s + 0.00516)
             + (0.15346 * s3 - 0.26756 * s2 + 0.06670 * s + 0.26688);
+        let zenith = [yz, xz, y_z];
         let mut p = Preetham {
             sun,
-            theta_s,
             coef,
-            zenith: [yz, xz, y_z],
+            zenith: std::array::from_fn(|i| {
+                zenith[i] / Preetham::perez(&coef[i], 1.0, theta_s, theta_s.cos())
+            }),
             scale: 1.0,
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
@@ -200,17 +203,19 @@ impl Preetham {
         p
     }
 
-    fn perez(c: &[f32; 5], cos_theta: f32, gamma: f32) -> f32 {
+    /// The Perez distribution at zenith angle `acos(cos_theta)` and angle `gamma` from the
+    /// sun (with its cosine, which the caller has).
+    fn perez(c: &[f32; 5], cos_theta: f32, gamma: f32, cos_gamma: f32) -> f32 {
         (1.0 + c[0] * (c[1] / cos_theta.max(0.01)).exp())
-            * (1.0 + c[2] * (c[3] * gamma).exp() + c[4] * gamma.cos().powi(2))
+            * (1.0 + c[2] * (c[3] * gamma).exp() + c[4] * cos_gamma * cos_gamma)
     }
 
     /// Luminance (unscaled) and chromaticity x, y towards `d`.
     fn xyy(&self, d: Vec3) -> [f32; 3] {
-        let gamma = d.dot(self.sun).clamp(-1.0, 1.0).acos();
+        let cos_gamma = d.dot(self.sun).clamp(-1.0, 1.0);
+        let gamma = cos_gamma.acos();
         std::array::from_fn(|i| {
-            self.zenith[i] * Preetham::perez(&self.coef[i], d.z, gamma)
-                / Preetham::perez(&self.coef[i], 1.0, self.theta_s)
+            self.zenith[i] * Preetham::perez(&self.coef[i], d.z, gamma, cos_gamma)
         })
     }
 
