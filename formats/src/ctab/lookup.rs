@@ -413,4 +413,42 @@ mod tests {
             }
         }
     }
+
+    /// Only the view corner is drawn: for every `xi`, `eval_sampled` stays continuous in the
+    /// surface position (a drawn surface cell would jump from one cell's value to its
+    /// neighbour's for some `xi` as `(u, v)` moves; that made close-ups three times as noisy).
+    #[test]
+    fn sampled_lookups_interpolate_the_surface() {
+        for path in ["small.ctab", "small-mixed.ctab"] {
+            let path = format!("{}/../testdata/golden/{path}", env!("CARGO_MANIFEST_DIR"));
+            let bytes = std::fs::read(path).unwrap();
+            let t = Ctab::from_bytes(&bytes).unwrap();
+            for table in Table::ALL {
+                let w = t.light_weights(table, 0.7, 2.0, [1.0, 0.5, 2.0]);
+                for yarn in 0..t.n_yarns() {
+                    let (vt, vp, du) = (0.5, 4.1, 1e-4);
+                    let mut scale = 0f32;
+                    let mut worst = 0f32;
+                    for j in 0..50 {
+                        let (u, v) = (j as f32 / 50.0, 0.37 * j as f32 / 50.0);
+                        for i in 0..200 {
+                            let xi = (i as f32 + 0.5) / 200.0;
+                            let a = t.eval_sampled(table, yarn, u, v, vt, vp, &w, xi);
+                            let b = t.eval_sampled(table, yarn, u + du, v, vt, vp, &w, xi);
+                            for c in 0..3 {
+                                scale = scale.max(a[c].abs());
+                                worst = worst.max((a[c] - b[c]).abs());
+                            }
+                        }
+                    }
+                    // Linear interpolation over a few cells moves the value by about
+                    // `du * n_u` of its range; a drawn cell would move it by the range.
+                    assert!(
+                        worst <= 0.01 * scale,
+                        "{table:?} yarn {yarn}: {worst} of {scale}"
+                    );
+                }
+            }
+        }
+    }
 }
