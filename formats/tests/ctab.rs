@@ -254,6 +254,25 @@ fn with_encoding(mut c: CtabContents, e: Encoding) -> CtabContents {
     c
 }
 
+/// `bytes` decoded: equal to `c` except for the quantised coefficients, which it returns
+/// for the caller to compare.
+fn decoded_exactly_but_coefficients(c: &CtabContents, bytes: &[u8]) -> CtabContents {
+    let back = Ctab::from_bytes(bytes).unwrap().contents();
+    let mut exact = back.clone();
+    exact.l2.coef = c.l2.coef.clone();
+    exact.l3.coef = c.l3.coef.clone();
+    assert_eq!(&exact, c);
+    back
+}
+
+/// Re-writing decoded contents gives a file that decodes to the same values.
+fn rewrites_its_decoded_contents(back: &CtabContents) {
+    let again = Ctab::from_bytes(&to_bytes(back).unwrap())
+        .unwrap()
+        .contents();
+    assert_eq!(again.brdf, back.brdf);
+}
+
 #[test]
 fn f32_round_trip_is_exact() {
     let c = with_encoding(small_contents(), Encoding::F32);
@@ -265,11 +284,7 @@ fn f32_round_trip_is_exact() {
 fn quantised_round_trip_is_exact_except_coefficients() {
     let c = small_contents();
     let bytes = small_bytes();
-    let back = Ctab::from_bytes(&bytes).unwrap().contents();
-    let mut exact = back.clone();
-    exact.l2.coef = c.l2.coef.clone();
-    exact.l3.coef = c.l3.coef.clone();
-    assert_eq!(exact, c);
+    let back = decoded_exactly_but_coefficients(&c, &bytes);
     for (t, tol) in [(&back.l2, c.l2.clone()), (&back.l3, c.l3.clone())].map(|(b, o)| {
         let tol = if o.encoding == Encoding::Block8 {
             1.5e-2
@@ -286,51 +301,48 @@ fn quantised_round_trip_is_exact_except_coefficients() {
             }
         }
     }
-    // Re-writing decoded contents gives a file that decodes to the same values within one step.
-    let again = Ctab::from_bytes(&to_bytes(&back).unwrap())
-        .unwrap()
-        .contents();
-    assert_eq!(again.brdf, back.brdf);
+    rewrites_its_decoded_contents(&back);
+}
+
+/// Reads the committed golden file at `path` (after writing `contents` there when
+/// `CTAB_BLESS` is set), checks its version and meta, and that the writer still produces it
+/// byte for byte.
+fn golden_reads_and_regenerates(
+    path: &Path,
+    contents: &CtabContents,
+    version: (u16, u16),
+) -> Vec<u8> {
+    let fresh = to_bytes(contents).expect("golden contents are valid");
+    if std::env::var_os("CTAB_BLESS").is_some() {
+        write_atomic(path, contents).unwrap();
+    }
+    let name = path.file_name().unwrap().to_string_lossy();
+    let golden = std::fs::read(path)
+        .unwrap_or_else(|e| panic!("testdata/golden/{name} (bless with CTAB_BLESS=1): {e}"));
+    let read = Ctab::from_bytes(&golden).expect("the committed golden file must stay readable");
+    assert_eq!(read.contents().meta, contents.meta);
+    assert_eq!(read.version(), version);
+    assert!(
+        golden == fresh,
+        "format changed: {name} differs from what the writer produces now; if intended, \
+         bless it with CTAB_BLESS=1 cargo test -p cloth-formats and bump the version if old \
+         readers cannot read the new file"
+    );
+    golden
 }
 
 #[test]
 fn golden_file_reads_and_regenerates_byte_for_byte() {
-    let fresh = small_bytes();
-    if std::env::var_os("CTAB_BLESS").is_some() {
-        write_atomic(&golden_path(), &small_contents()).unwrap();
-    }
-    let golden =
-        std::fs::read(golden_path()).expect("testdata/golden/small.ctab (bless with CTAB_BLESS=1)");
-    let read = Ctab::from_bytes(&golden).expect("the committed golden file must stay readable");
-    let c = read.contents();
-    assert_eq!(c.meta, small_contents().meta);
-    assert_eq!(read.version(), (1, 0));
-    assert!(
-        golden == fresh,
-        "format changed: small.ctab differs from what the writer produces now; if intended, \
-         bless it with CTAB_BLESS=1 cargo test -p cloth-formats and bump the version if old \
-         readers cannot read the new file"
-    );
+    let golden = golden_reads_and_regenerates(&golden_path(), &small_contents(), (1, 0));
+    let c = Ctab::from_bytes(&golden).unwrap().contents();
     let mapped = MappedCtab::open(&golden_path()).unwrap();
     assert_eq!(mapped.contents(), c);
 }
 
 #[test]
 fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
-    let fresh = mixed_bytes();
-    if std::env::var_os("CTAB_BLESS").is_some() {
-        write_atomic(&mixed_golden_path(), &mixed_contents()).unwrap();
-    }
-    let golden = std::fs::read(mixed_golden_path())
-        .expect("testdata/golden/small-mixed.ctab (bless with CTAB_BLESS=1)");
-    let read = Ctab::from_bytes(&golden).expect("the committed golden file must stay readable");
-    assert_eq!(read.version(), (2, 0));
-    assert_eq!(read.contents().meta, mixed_contents().meta);
-    assert!(
-        golden == fresh,
-        "format changed: small-mixed.ctab differs from what the writer produces now; if \
-         intended, bless it with CTAB_BLESS=1 cargo test -p cloth-formats"
-    );
+    let golden = golden_reads_and_regenerates(&mixed_golden_path(), &mixed_contents(), (2, 0));
+    let read = Ctab::from_bytes(&golden).unwrap();
     for table in Table::ALL {
         assert_eq!(read.encoding(table), Encoding::Mixed);
         let w = read.bit_widths(table);
@@ -361,11 +373,7 @@ fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
 fn mixed_round_trip_is_close_and_smaller() {
     let c = mixed_contents();
     let bytes = mixed_bytes();
-    let back = Ctab::from_bytes(&bytes).unwrap().contents();
-    let mut exact = back.clone();
-    exact.l2.coef = c.l2.coef.clone();
-    exact.l3.coef = c.l3.coef.clone();
-    assert_eq!(exact, c);
+    let back = decoded_exactly_but_coefficients(&c, &bytes);
     for (o, b) in [(&c.l2, &back.l2), (&c.l3, &back.l3)] {
         let k = o.rank as usize;
         let orig: Vec<f32> = o.coef.concat();
@@ -393,11 +401,7 @@ fn mixed_round_trip_is_close_and_smaller() {
         codes(&bytes),
         codes(&block8)
     );
-    // Re-writing decoded contents decodes to the same values within one step.
-    let again = Ctab::from_bytes(&to_bytes(&back).unwrap())
-        .unwrap()
-        .contents();
-    assert_eq!(again.brdf, back.brdf);
+    rewrites_its_decoded_contents(&back);
 }
 
 #[test]
