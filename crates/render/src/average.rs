@@ -17,11 +17,7 @@ pub fn cell_average(cloth: &Cloth, light: Vec3, view: Vec3, n: usize, seed: u64)
         dir: light.normalize(),
         irradiance: Vec3::ONE,
     };
-    let frame = Frame {
-        x: Vec3::X,
-        y: Vec3::Y,
-        z: Vec3::Z,
-    };
+    let frame = Frame::IDENTITY;
     let points = cloth_precompute::cell_samples(cloth.period(), n.max(1), seed);
     let sums: Vec<ClothRadiance> = points
         .par_chunks(64)

@@ -737,14 +737,7 @@ impl CellAverage {
             .map(|v| {
                 let w = Vec3::from(grid.direction(v)).normalize();
                 let w = if w.z < MIN_COS {
-                    view_in(
-                        &Frame {
-                            x: Vec3::X,
-                            y: Vec3::Y,
-                            z: Vec3::Z,
-                        },
-                        w,
-                    )
+                    view_in(&Frame::IDENTITY, w)
                 } else {
                     w
                 };

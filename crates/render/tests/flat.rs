@@ -50,11 +50,7 @@ fn image_mean_agrees_with_the_cell_average_and_the_baked_brdf() {
                 (j as f32 + 0.5) / n as f32 * period.y,
             );
             let place = SurfacePlace {
-                frame: Frame {
-                    x: Vec3::X,
-                    y: Vec3::Y,
-                    z: Vec3::Z,
-                },
+                frame: Frame::IDENTITY,
                 cell_point: p,
             };
             if let ClothHit::Yarn(r) = cloth.shade(&place, Vec3::from(view), Some(&s), || 1.0, None)
@@ -125,11 +121,7 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
             z,
         }
     };
-    let flat = Frame {
-        x: Vec3::X,
-        y: Vec3::Y,
-        z: Vec3::Z,
-    };
+    let flat = Frame::IDENTITY;
     let suns = [
         cloth_render::Sun {
             dir: Vec3::from(polar(40.0, 30.0)),

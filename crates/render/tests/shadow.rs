@@ -47,11 +47,7 @@ fn cloth_lets_the_sun_through_its_gaps() {
         (open.other.x - expected).abs() < 1e-5 * expected,
         "{open:?}"
     );
-    let flat = yarn_geometry::Frame {
-        x: Vec3::X,
-        y: Vec3::Y,
-        z: Vec3::Z,
-    };
+    let flat = yarn_geometry::Frame::IDENTITY;
     let gap = cloth.gap_fraction(&flat, Vec3::from(sun));
     assert!((0.01..0.99).contains(&gap), "gap fraction {gap}");
     let ratio = shaded.other.x / open.other.x;

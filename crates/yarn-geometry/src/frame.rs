@@ -16,6 +16,13 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The world axes: a flat piece of cloth in the x-y plane, facing +z.
+    pub const IDENTITY: Frame = Frame {
+        x: Vec3::X,
+        y: Vec3::Y,
+        z: Vec3::Z,
+    };
+
     /// The frame with normal `normal` and `y` as close to `tangent` as orthogonality allows.
     ///
     /// Neither needs to be unit length. If the tangent is parallel to the normal (never the
