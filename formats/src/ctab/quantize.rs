@@ -32,8 +32,9 @@ pub enum Encoding {
     /// 16-bit codes, per-rank column scale, f16 scale per block.
     Block16,
     /// A bit width per rank (8, 6, 4 or 2, chosen by the writer from the data), per-rank
-    /// column scale, f16 scale per block: the default, about 2x smaller than `Block8` at the
-    /// same error budget.
+    /// column scale, f16 scale per block: the default. Measured: the baked default table's
+    /// coefficients 1.3x (L2) and 1.5x (L3) smaller than in `Block8`, synthetic ones 1.4x
+    /// (K = 4) to 3.3x (K = 64), within a 0.7 % RMS budget.
     Mixed,
 }
 
