@@ -10,12 +10,12 @@ use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
 use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::PI;
 use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
 
 use crate::RenderError;
 use crate::light::{Sky, Sun};
-use crate::mesh::reference_frame;
+use crate::mesh::{cosine_about, reference_frame};
 
 /// Nodes per side of the octahedral grid of cloth normals in the sky cache.
 const OCT: usize = 17;
@@ -819,14 +819,6 @@ impl CellAverage {
             out
         })
     }
-}
-
-/// The unit vector of `u` (uniform in `[0, 1)^2`) distributed with density `cos / pi`
-/// about the unit `n`.
-fn cosine_about(n: Vec3, u: [f32; 2]) -> Vec3 {
-    let (r, phi) = (u[0].sqrt(), TAU * u[1]);
-    let (t, b) = reference_frame(n);
-    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u[0]).max(0.0).sqrt()).normalize()
 }
 
 /// Midpoints of an `m x m` grid over `[0, 1)^2`.

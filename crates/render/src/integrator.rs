@@ -1,6 +1,6 @@
 //! The integrator: what one camera ray brings back, split into the film's layers.
 
-use std::f32::consts::{PI, TAU};
+use std::f32::consts::PI;
 
 use bvh_tracing::{Ray, spawn_origin};
 use glam::Vec3;
@@ -8,7 +8,7 @@ use rand::Rng;
 
 use crate::cloth::{ClothHit, ClothRadiance};
 use crate::footprint::{RayDifferential, average_weight, footprint_cells};
-use crate::mesh::reference_frame;
+use crate::mesh::cosine_about;
 use crate::reference::Reference;
 use crate::reference_render::shade_reference;
 use crate::scene::{Lighting, Material, Scene};
@@ -122,13 +122,7 @@ pub(crate) fn radiance_with(
                 if !light.sky.is_black() {
                     // One cosine-distributed sky direction: albedo * L_sky estimates the
                     // reflected sky light.
-                    let (u1, u2): (f32, f32) = (rng.random(), rng.random());
-                    let (r, phi) = (u1.sqrt(), TAU * u2);
-                    let (tx, ty) = reference_frame(n);
-                    let d = (tx * (r * phi.cos())
-                        + ty * (r * phi.sin())
-                        + n * (1.0 - u1).max(0.0).sqrt())
-                    .normalize();
+                    let d = cosine_about(n, [rng.random(), rng.random()]);
                     if ng.dot(d) > 0.0 && d.z > 0.0 {
                         out.other += *albedo * light.sky.radiance(d) * visible(d);
                     }

@@ -197,6 +197,14 @@ pub fn reference_frame(n: Vec3) -> (Vec3, Vec3) {
     )
 }
 
+/// The unit vector of `u` (uniform in `[0, 1)^2`) distributed with density `cos / pi`
+/// about the unit `n`, in the frame of [`reference_frame`].
+pub(crate) fn cosine_about(n: Vec3, u: [f32; 2]) -> Vec3 {
+    let (r, phi) = (u[0].sqrt(), std::f32::consts::TAU * u[1]);
+    let (t, b) = reference_frame(n);
+    (t * (r * phi.cos()) + b * (r * phi.sin()) + n * (1.0 - u[0]).max(0.0).sqrt()).normalize()
+}
+
 /// Scale, then rotate about x, y, z (degrees), as [`TransformSpec`] says.
 fn matrix(t: &TransformSpec) -> Mat3 {
     let [rx, ry, rz] = t.rotate_deg.map(f32::to_radians);
