@@ -35,7 +35,9 @@ impl Film {
     /// The OpenEXR file: `R, G, B` (linear, 32-bit float) and the layers `L1.*, L2.*, L3.*,
     /// other.*` (16-bit half float: relative precision 2^-11, plenty for a breakdown), RLE in
     /// 64 x 64 tiles. Measured on a figure-5 image: 0.05 s and 19 MB, against 0.31-0.37 s and
-    /// 18 MB for ZIP with every channel f32 (the encoder's default).
+    /// 18 MB for ZIP with every channel f32 (the encoder's default). Tiles are stored in
+    /// increasing order: the encoder's fastest order (`Unspecified`) writes them as its
+    /// threads finish, so the same image gave different bytes from run to run.
     pub fn encode_exr(&self) -> Result<Vec<u8>, String> {
         use exr::prelude::*;
         let full = |name: &str, ci: usize| {
@@ -65,7 +67,10 @@ impl Film {
         let layer = Layer::new(
             (self.width as usize, self.height as usize),
             LayerAttributes::named("clothrender"),
-            Encoding::FAST_LOSSLESS,
+            Encoding {
+                line_order: LineOrder::Increasing,
+                ..Encoding::FAST_LOSSLESS
+            },
             AnyChannels::sort(SmallVec::from_vec(list)),
         );
         let mut buf = std::io::Cursor::new(Vec::new());

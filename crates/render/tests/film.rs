@@ -109,3 +109,32 @@ fn same_image_for_one_and_two_threads() {
     assert!(a.mean().x > 0.0);
     assert_eq!(a, b);
 }
+
+/// The same film encodes to the same EXR bytes every time (the encoder compresses tiles on
+/// several threads; their order in the file must not depend on which finishes first).
+#[test]
+fn exr_bytes_do_not_depend_on_the_encoders_threads() {
+    use cloth_render::{Film, Layers};
+    use glam::Vec3;
+    let (width, height) = (640, 640);
+    let pixels = (0..width * height)
+        .map(|i| {
+            let x = Vec3::new((i % 97) as f32, (i % 13) as f32, (i / width) as f32) * 0.01;
+            Layers {
+                l1: x,
+                l2: x * 0.5,
+                l3: x * 0.25,
+                other: Vec3::splat((i % 7) as f32),
+            }
+        })
+        .collect();
+    let film = Film {
+        width,
+        height,
+        pixels,
+    };
+    let first = film.encode_exr().unwrap();
+    for _ in 0..6 {
+        assert!(film.encode_exr().unwrap() == first);
+    }
+}
