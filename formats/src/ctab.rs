@@ -22,6 +22,7 @@ pub use contents::{
 pub use error::CtabError;
 pub use grid::{DirGrid, wrap_lerp};
 pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
+pub use lookup::Located;
 pub use packed::{MIXED_WIDTHS, width_max_code};
 pub use quantize::{
     Codes, Encoding, MIXED_RMS_BUDGET, QuantizedArray, ValueError, bit_widths, column_scales,

@@ -11,11 +11,11 @@ mod wif;
 
 pub use ctab::{
     BakeSettings, CellInfo, Codes, Ctab, CtabContents, CtabError, DirGrid, ElemType, Encoding,
-    Figures, LowRankTable, MIXED_RMS_BUDGET, MIXED_WIDTHS, MappedCtab, Meta, QuantizedArray,
-    SectionId, SectionInfo, SectionKind, SurfaceGrid, Table, TableFigures, TablePart, ValueError,
-    Yarn, YarnDirection, YarnOptics, YarnTypeView, YarnView, bit_widths, column_scales, dequantize,
-    quantize, quantize_mixed, quantize_with, reseal_checksums, to_bytes, value_error,
-    width_max_code, wrap_lerp, write_atomic,
+    Figures, Located, LowRankTable, MIXED_RMS_BUDGET, MIXED_WIDTHS, MappedCtab, Meta,
+    QuantizedArray, SectionId, SectionInfo, SectionKind, SurfaceGrid, Table, TableFigures,
+    TablePart, ValueError, Yarn, YarnDirection, YarnOptics, YarnTypeView, YarnView, bit_widths,
+    column_scales, dequantize, quantize, quantize_mixed, quantize_with, reseal_checksums, to_bytes,
+    value_error, width_max_code, wrap_lerp, write_atomic,
 };
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,

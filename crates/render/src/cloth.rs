@@ -369,6 +369,14 @@ impl Cloth {
         let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
         let (view_theta, view_phi) = sp.frame.polar(w);
         let t = self.table();
+        // The sampled lookups' blocks are located now and loaded while L1 is computed.
+        let located = xi.map(|[xi, ..]| {
+            Table::ALL.map(|tab| {
+                let at = t.locate_sampled(tab, yarn, sp.uv.x, sp.uv.y, view_theta, view_phi, xi);
+                t.prefetch(&at);
+                at
+            })
+        });
         let mut out = ClothRadiance::default();
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let mut small = [[0f32; 3]; 2 * SMALL_RANK];
@@ -415,10 +423,8 @@ impl Cloth {
         if self.light_weights(sun, f, sky, &ranks, &mut weights) {
             for (slot, tab) in Table::ALL.into_iter().enumerate() {
                 let (u, v) = (sp.uv.x, sp.uv.y);
-                let v = Vec3::from(match xi {
-                    Some([xi, ..]) => {
-                        t.eval_sampled(tab, yarn, u, v, view_theta, view_phi, weights[slot], xi)
-                    }
+                let v = Vec3::from(match &located {
+                    Some(at) => t.eval_at(&at[slot], weights[slot]),
                     None => t.eval(tab, yarn, u, v, view_theta, view_phi, weights[slot]),
                 });
                 match tab {

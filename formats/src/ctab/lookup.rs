@@ -120,6 +120,25 @@ impl Ctab<'_> {
         weights: &[[f32; 3]],
         xi: f32,
     ) -> [f32; 3] {
+        let at = self.locate_sampled(table, yarn, u, v, view_theta, view_phi, xi);
+        self.eval_at(&at, weights)
+    }
+
+    /// The blocks [`Ctab::eval_sampled`] reads for these arguments, to be evaluated by
+    /// [`Ctab::eval_at`]; [`Ctab::prefetch`] in between lets their reads from memory (a
+    /// lookup's main cost: the blocks lie far apart in a table larger than the caches)
+    /// overlap with other work.
+    #[allow(clippy::too_many_arguments)]
+    pub fn locate_sampled(
+        &self,
+        table: Table,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view_theta: f32,
+        view_phi: f32,
+        xi: f32,
+    ) -> Located {
         let view = self.view_grid().interp(view_theta, view_phi);
         let mut pick = view[3].0;
         let mut acc = 0.0;
@@ -130,7 +149,48 @@ impl Ctab<'_> {
                 break;
             }
         }
-        self.eval_views(table, yarn, u, v, &[(pick, 1.0)], weights)
+        self.locate(table, yarn, u, v, &[(pick, 1.0)])
+    }
+
+    /// The located blocks dotted with the light `weights`: what [`Ctab::eval`] (or
+    /// [`Ctab::eval_sampled`]) gives for the arguments they were located with.
+    pub fn eval_at(&self, at: &Located, weights: &[[f32; 3]]) -> [f32; 3] {
+        if at.n == 0 {
+            return [0.0; 3];
+        }
+        let stored = self.stored(at.table, at.yarn);
+        let mut corners = at.corners;
+        for c in &mut corners[..at.n] {
+            c.1 *= stored.scale(c.0);
+        }
+        self.blend_corners(at.table, &stored, &corners[..at.n], weights)
+    }
+
+    /// Asks the CPU to start loading the located blocks and their scales into its caches
+    /// (a hint: no effect on results, nothing on CPUs without it).
+    pub fn prefetch(&self, at: &Located) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+            let stored = self.stored(at.table, at.yarn);
+            let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
+            let scales = stored.scale_bytes();
+            let hint = |bytes: &[u8], i: usize| {
+                if let Some(b) = bytes.get(i).or(bytes.last()) {
+                    // SAFETY: prefetching does not access memory as far as the program can
+                    // tell; SSE is baseline on x86-64.
+                    unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(b).cast()) };
+                }
+            };
+            for &(e, _) in &at.corners[..at.n] {
+                // A block may straddle two cache lines.
+                hint(codes, e * block);
+                hint(codes, (e + 1) * block - 1);
+                hint(scales, 2 * e);
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = at;
     }
 
     /// `eval` over the given view corners (index, weight).
@@ -143,30 +203,38 @@ impl Ctab<'_> {
         view: &[(usize, f32)],
         weights: &[[f32; 3]],
     ) -> [f32; 3] {
+        self.eval_at(&self.locate(table, yarn, u, v, view), weights)
+    }
+
+    /// The blocks (and weights) of the 4 surface corners around `(u, v)` times the given
+    /// view corners.
+    fn locate(&self, table: Table, yarn: usize, u: f32, v: f32, view: &[(usize, f32)]) -> Located {
+        let mut at = Located {
+            table,
+            yarn,
+            corners: [(0, 0.0); 16],
+            n: 0,
+        };
         let Some(y) = self.yarn(yarn) else {
-            return [0.0; 3];
+            return at;
         };
         let n_view = self.view_grid().len();
         let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
         let (u0, u1, fu) = wrap_lerp(u, n_u);
         let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
-        let stored = self.stored(table, yarn);
-        let mut corners = [(0usize, 0f32); 16];
-        let mut n = 0;
         for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
             for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
                 let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
                 for &(vi, wd) in view.iter().take(4) {
                     let w = wu * wv * wd;
                     if w != 0.0 {
-                        let e = cell + vi;
-                        corners[n] = (e, w * stored.scale(e));
-                        n += 1;
+                        at.corners[at.n] = (cell + vi, w);
+                        at.n += 1;
                     }
                 }
             }
         }
-        self.blend_corners(table, &stored, &corners[..n], weights)
+        at
     }
 
     /// `sum over corners (block, weight times block scale)` of the block's codes dotted with
@@ -287,6 +355,17 @@ impl Ctab<'_> {
         }
         out
     }
+}
+
+/// The table blocks one lookup reads, with their interpolation weights: from
+/// [`Ctab::locate_sampled`], for [`Ctab::prefetch`] and [`Ctab::eval_at`].
+#[derive(Clone, Copy, Debug)]
+pub struct Located {
+    table: Table,
+    yarn: usize,
+    /// (block index, weight), block scales not yet applied.
+    corners: [(usize, f32); 16],
+    n: usize,
 }
 
 /// Blocks of up to this many values (rank 64) take the summed-corners path of

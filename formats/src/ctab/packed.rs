@@ -36,7 +36,15 @@ pub(crate) struct PackedLayout {
     pub(crate) values: usize,
     /// `1 / Q` of each rank's width.
     pub(crate) inv_q: Vec<f32>,
+    /// `2^(width - 8)` per value: what a code moved to the top of its byte (as the SIMD
+    /// decode leaves it) is multiplied by to be the code again, exactly.
+    top_scale: Vec<f32>,
+    /// Whether [`PackedLayout::accumulate`] takes the AVX2 decode (detected once here).
+    simd: bool,
 }
+
+/// Blocks of up to this many values (rank 64) take the SIMD decode.
+const SIMD_VALUES: usize = 192;
 
 impl PackedLayout {
     /// The layout for per-rank `widths`; `Err(rank)` names the first rank whose width is not
@@ -75,6 +83,11 @@ impl PackedLayout {
             block_bytes,
             values: widths.len() * 3,
             inv_q: widths.iter().map(|&w| 1.0 / width_max_code(w)).collect(),
+            top_scale: widths
+                .iter()
+                .flat_map(|&w| [(f32::from(w) - 8.0).exp2(); 3])
+                .collect(),
+            simd: simd_available() && widths.len() * 3 <= SIMD_VALUES,
         })
     }
 
@@ -130,9 +143,96 @@ impl PackedLayout {
     }
 
     /// Adds `s` times every code of `block` to `acc` (`values` long): the decoding loop of the
-    /// lookups, one specialised loop per width.
+    /// lookups. On x86-64 with AVX2 eight codes at a time (the same sums, bit for bit, as the
+    /// portable loop).
     #[inline]
     pub(crate) fn accumulate(&self, block: &[u8], s: f32, acc: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd && block.len() >= self.block_bytes && acc.len() >= self.values {
+            // SAFETY: AVX2 was detected in `new`; lengths were checked just above.
+            return unsafe { self.accumulate_avx2(block, s, acc) };
+        }
+        self.accumulate_portable(block, s, acc)
+    }
+
+    /// [`PackedLayout::accumulate`]: each run's codes unpacked eight at a time into bytes
+    /// (a code of `w` bits at the top of its byte, so that it reads as `code * 2^(8 - w)`),
+    /// then one vectorised pass multiplies them by `s * 2^(w - 8)`, a power-of-two rescaling
+    /// of `s` that keeps every product exactly `s * code`. Needs `block.len() >=
+    /// block_bytes`, `acc.len() >= values` and `values <= SIMD_VALUES`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn accumulate_avx2(&self, block: &[u8], s: f32, acc: &mut [f32]) {
+        use std::arch::x86_64::*;
+        let bb = self.block_bytes;
+        // 16-byte loads reach past the block's end: those read from a zero-padded copy of
+        // its last 16 bytes (`tail[i]` is byte `tail_from + i`). Stores of eight codes
+        // reach up to 7 values past the last; `top` has room.
+        let tail_from = bb.saturating_sub(16);
+        let mut tail = [0u8; 32];
+        if bb >= 16 {
+            // A fixed-size copy: two moves, where a variable one calls memcpy.
+            tail[..16].copy_from_slice(&block[bb - 16..bb]);
+        } else {
+            tail[..bb].copy_from_slice(&block[..bb]);
+        }
+        let load = |at: usize| {
+            // SAFETY: 16 bytes from `at` lie in `block` (checked), or, for `at` in
+            // `tail_from..bb`, in `tail` (32 bytes from `tail_from`).
+            unsafe {
+                if at + 16 <= bb {
+                    _mm_loadu_si128(block.as_ptr().add(at).cast())
+                } else {
+                    _mm_loadu_si128(tail.as_ptr().add(at - tail_from).cast())
+                }
+            }
+        };
+        let mut top = [0i8; SIMD_VALUES + 8];
+        let high_bytes = _mm_setr_epi8(1, 3, 5, 7, 9, 11, 13, 15, -1, -1, -1, -1, -1, -1, -1, -1);
+        for r in &self.runs {
+            let w = usize::from(r.width);
+            if w == 8 {
+                for g in 0..r.count.div_ceil(8) {
+                    let x = load(r.offset + 8 * g);
+                    // SAFETY: as below.
+                    unsafe { _mm_storel_epi64(top.as_mut_ptr().add(r.first + 8 * g).cast(), x) };
+                }
+                continue;
+            }
+            let k = UNPACK.iter().position(|u| u.width == r.width).unwrap_or(0);
+            let u = &UNPACK[k];
+            // SAFETY: both arrays are 16 bytes.
+            let (shuffle, mul) = unsafe {
+                (
+                    _mm_loadu_si128(u.shuffle.as_ptr().cast()),
+                    _mm_loadu_si128(u.mul.as_ptr().cast()),
+                )
+            };
+            let mask = _mm_set1_epi16(u.mask as i16);
+            for g in 0..r.count.div_ceil(8) {
+                // 8 codes of w bits are w whole bytes, so every group starts on a byte,
+                // inside the block. Lanes past the run's end decode garbage into values the
+                // next run (or nothing) overwrites.
+                let x = load(r.offset + g * w);
+                // Lane i (16 bits) = the two bytes holding code i; the multiply moves the
+                // code to the lane's top bits, the mask clears the neighbour below it.
+                let x = _mm_and_si128(_mm_mullo_epi16(_mm_shuffle_epi8(x, shuffle), mul), mask);
+                let x = _mm_shuffle_epi8(x, high_bytes);
+                // SAFETY: `r.first + 8 g + 8 <= values + 8 <= top.len()`.
+                unsafe { _mm_storel_epi64(top.as_mut_ptr().add(r.first + 8 * g).cast(), x) };
+            }
+        }
+        for ((a, &t), &m) in acc[..self.values]
+            .iter_mut()
+            .zip(&top[..self.values])
+            .zip(&self.top_scale)
+        {
+            *a += (s * m) * f32::from(t);
+        }
+    }
+
+    /// [`PackedLayout::accumulate`] without SIMD: one specialised loop per width.
+    pub(crate) fn accumulate_portable(&self, block: &[u8], s: f32, acc: &mut [f32]) {
         for r in &self.runs {
             let (Some(src), Some(dst)) = (
                 block.get(r.offset..r.offset + r.bytes),
@@ -193,6 +293,51 @@ impl PackedLayout {
     }
 }
 
+/// Whether this CPU takes [`PackedLayout::accumulate`]'s SIMD decode.
+fn simd_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The constants that unpack eight codes of one width below 8 (SIMD decode).
+struct Unpack {
+    width: u8,
+    /// Byte shuffle: 16-bit lane `i` takes the bytes `b, b + 1` with `b = i w / 8`.
+    shuffle: [u8; 16],
+    /// Lane `i` times `2^(16 - w - (i w mod 8))` puts code `i` in its top `w` bits.
+    mul: [u16; 8],
+    /// The top `w` bits of a lane.
+    mask: u16,
+}
+
+const fn unpack(width: u8) -> Unpack {
+    let w = width as usize;
+    let mut shuffle = [0u8; 16];
+    let mut mul = [0u16; 8];
+    let mut i = 0;
+    while i < 8 {
+        let b = (i * w / 8) as u8;
+        shuffle[2 * i] = b;
+        shuffle[2 * i + 1] = b + 1;
+        mul[i] = 1 << (16 - w - (i * w) % 8);
+        i += 1;
+    }
+    Unpack {
+        width,
+        shuffle,
+        mul,
+        mask: !((1u32 << (16 - w)) - 1) as u16,
+    }
+}
+
+const UNPACK: [Unpack; 3] = [unpack(6), unpack(4), unpack(2)];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -227,6 +372,52 @@ mod tests {
             l.accumulate(block, 2.0, &mut acc);
             let want: Vec<f32> = codes.iter().map(|&c| 2.0 * c as f32).collect();
             assert_eq!(acc, want, "{widths:?}");
+        }
+    }
+
+    /// The SIMD decode gives the portable loop's sums bit for bit, over widths in every
+    /// order, runs that end mid-group, and accumulators that already hold values.
+    #[test]
+    fn simd_and_portable_decodes_agree_bit_for_bit() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) as u32
+        };
+        for trial in 0..400 {
+            let ranks = 1 + next() as usize % 64;
+            let widths: Vec<u8> = (0..ranks)
+                .map(|_| MIXED_WIDTHS[next() as usize % 4])
+                .collect();
+            let l = PackedLayout::new(&widths).unwrap();
+            assert!(l.simd || !simd_available());
+            let codes: Vec<i32> = (0..l.values)
+                .map(|i| {
+                    let q = width_max_code(widths[i / 3]) as i32;
+                    next() as i32 % (q + 1) * if next() % 2 == 0 { 1 } else { -1 }
+                })
+                .collect();
+            let mut b = Vec::new();
+            l.encode(&codes, &mut b);
+            let s = 0.37 + trial as f32 * 1e-3;
+            let start: Vec<f32> = (0..l.values).map(|i| i as f32 * 0.25 - 3.0).collect();
+            let mut portable = start.clone();
+            l.accumulate_portable(&b, s, &mut portable);
+            let mut fast = start.clone();
+            l.accumulate(&b, s, &mut fast);
+            assert_eq!(
+                fast.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                portable.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                "{widths:?}"
+            );
+            let want: Vec<f32> = start
+                .iter()
+                .zip(&codes)
+                .map(|(a, &c)| a + s * c as f32)
+                .collect();
+            assert_eq!(portable, want, "{widths:?}");
         }
     }
 
