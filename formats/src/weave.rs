@@ -86,6 +86,10 @@ pub struct BakeConfig {
     pub bounces: u32,
     /// Phong reflection of inter-yarn light at the viewed point (false = the paper).
     pub indirect_reflection: bool,
+    /// Store the surface cells' node values whose bilinear interpolation keeps every cell's
+    /// mean (true), or the cell means themselves (false, as the paper interpolates them),
+    /// which the interpolation smooths once more.
+    pub histopolation: bool,
     /// Seed of every random choice of the bake.
     pub seed: u64,
     /// Upper bound for the table file, megabytes.
@@ -103,6 +107,7 @@ impl Default for BakeConfig {
             neighbour_radius: 3,
             bounces: 1,
             indirect_reflection: false,
+            histopolation: true,
             seed: 1,
             max_table_mb: 64,
         }
@@ -1125,6 +1130,7 @@ impl<'a> Builder<'a> {
             )? as u32,
             bounces: self.int(&b.bounces, "bake bounces", 1, 16, d.bounces.into())? as u32,
             indirect_reflection: b.indirect_reflection.unwrap_or(d.indirect_reflection),
+            histopolation: b.histopolation.unwrap_or(d.histopolation),
             seed: self.int(&b.seed, "bake seed", 0, i64::MAX, d.seed as i64)? as u64,
             max_table_mb: self.int(
                 &b.max_table_mb,

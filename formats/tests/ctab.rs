@@ -187,6 +187,7 @@ pub fn small_contents() -> CtabContents {
                 neighbour_radius: 1,
                 bounces: 1,
                 indirect_reflection: false,
+                histopolation: true,
             },
             figures: Figures {
                 f_energy_lost: Some(0.015625),

@@ -348,8 +348,14 @@ pub fn bake(
             })
             .collect()
     };
-    let (coef2, coef3) = (per_yarn(&c2), per_yarn(&c3));
+    let (mut coef2, mut coef3) = (per_yarn(&c2), per_yarn(&c3));
     drop((c2, c3));
+    if b.histopolation {
+        for (y, s) in surfaces.iter().enumerate() {
+            crate::surface::histopolate(&mut coef2[y], s.n_u, s.n_v, n_dir * k * 3);
+            crate::surface::histopolate(&mut coef3[y], s.n_u, s.n_v, n_dir * k * 3);
+        }
+    }
     let brdf = stages.run("cell-averaged BRDF", || {
         average_table(&scene, &basis, &coef2, &coef3, b.seed)
     });
@@ -409,6 +415,7 @@ pub fn bake(
                 neighbour_radius: b.neighbour_radius,
                 bounces: b.bounces,
                 indirect_reflection: b.indirect_reflection,
+                histopolation: b.histopolation,
             },
             figures: Figures {
                 f_energy_lost: Some(f_lost),
@@ -447,8 +454,9 @@ pub fn bake(
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered. Revision 2: cell areas, lit shares and
 /// F's exit areas fixed (L2 was 40-100% too bright). Revision 3: coefficients in the `mixed`
-/// encoding (a bit width per rank; file version 2).
-const BAKE_REVISION: u32 = 3;
+/// encoding (a bit width per rank; file version 2). Revision 4: histopolated surface values
+/// (`[bake] histopolation`, on by default).
+const BAKE_REVISION: u32 = 4;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

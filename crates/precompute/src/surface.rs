@@ -125,3 +125,133 @@ pub fn surface_grids(
         })
         .collect()
 }
+
+/// The inverse of the periodic `n x n` matrix with `6/8` on the diagonal and `1/8` beside
+/// it: what turns cell means into the node values whose linear interpolation between cell
+/// centres has those means.
+fn histopolation_inverse(n: usize) -> Vec<f64> {
+    let mut a = vec![0f64; n * n];
+    for i in 0..n {
+        a[i * n + i] += 0.75;
+        a[i * n + (i + 1) % n] += 0.125;
+        a[i * n + (i + n - 1) % n] += 0.125;
+    }
+    // Gauss-Jordan on [a | I] (diagonally dominant: no pivoting needed).
+    let mut inv = vec![0f64; n * n];
+    for i in 0..n {
+        inv[i * n + i] = 1.0;
+    }
+    for c in 0..n {
+        let p = a[c * n + c];
+        for j in 0..n {
+            a[c * n + j] /= p;
+            inv[c * n + j] /= p;
+        }
+        for r in 0..n {
+            if r != c {
+                let f = a[r * n + c];
+                if f != 0.0 {
+                    for j in 0..n {
+                        a[r * n + j] -= f * a[c * n + j];
+                        inv[r * n + j] -= f * inv[c * n + j];
+                    }
+                }
+            }
+        }
+    }
+    inv
+}
+
+/// Replaces a yarn's cell means (`n_u x n_v` cells, `stride` values each, u major) by node
+/// values whose bilinear interpolation between cell centres has the same mean over every
+/// cell, along u and along v (both periodic).
+pub fn histopolate(values: &mut [f32], n_u: usize, n_v: usize, stride: usize) {
+    let (iu, iv) = (histopolation_inverse(n_u), histopolation_inverse(n_v));
+    let at = |u: usize, v: usize, j: usize| (u * n_v + v) * stride + j;
+    let mut tmp = vec![0f64; n_u.max(n_v)];
+    for j in 0..stride {
+        for v in 0..n_v {
+            for (u, t) in tmp.iter_mut().enumerate().take(n_u) {
+                *t = (0..n_u)
+                    .map(|w| iu[u * n_u + w] * values[at(w, v, j)] as f64)
+                    .sum();
+            }
+            for u in 0..n_u {
+                values[at(u, v, j)] = tmp[u] as f32;
+            }
+        }
+        for u in 0..n_u {
+            for (v, t) in tmp.iter_mut().enumerate().take(n_v) {
+                *t = (0..n_v)
+                    .map(|w| iv[v * n_v + w] * values[at(u, w, j)] as f64)
+                    .sum();
+            }
+            for v in 0..n_v {
+                values[at(u, v, j)] = tmp[v] as f32;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cloth_formats::wrap_lerp;
+
+    /// The renderer's interpolation (bilinear between cell centres, both axes periodic) of
+    /// histopolated values has the original mean over every cell: integrated by the midpoint
+    /// rule, exact for the interpolant's linear pieces.
+    #[test]
+    fn interpolated_node_values_keep_every_cell_mean() {
+        for (n_u, n_v) in [(8, 4), (8, 8), (16, 8), (3, 1), (1, 2), (2, 5)] {
+            let stride = 2;
+            let means: Vec<f32> = (0..n_u * n_v * stride)
+                .map(|i| ((i * 37 + 11) % 23) as f32 / 23.0 + if i % 7 == 0 { 3.0 } else { 0.0 })
+                .collect();
+            let mut nodes = means.clone();
+            histopolate(&mut nodes, n_u, n_v, stride);
+            let m = 16;
+            for cu in 0..n_u {
+                for cv in 0..n_v {
+                    for j in 0..stride {
+                        let mut sum = 0f64;
+                        for a in 0..m {
+                            for b in 0..m {
+                                let u = (cu as f32 + (a as f32 + 0.5) / m as f32) / n_u as f32;
+                                let v = (cv as f32 + (b as f32 + 0.5) / m as f32) / n_v as f32;
+                                let (u0, u1, fu) = wrap_lerp(u, n_u as u32);
+                                let (v0, v1, fv) = wrap_lerp(v, n_v as u32);
+                                let at = |iu: u32, iv: u32| {
+                                    nodes[(iu as usize * n_v + iv as usize) * stride + j] as f64
+                                };
+                                let (fu, fv) = (fu as f64, fv as f64);
+                                sum += (1.0 - fu) * ((1.0 - fv) * at(u0, v0) + fv * at(u0, v1))
+                                    + fu * ((1.0 - fv) * at(u1, v0) + fv * at(u1, v1));
+                            }
+                        }
+                        let mean = sum / (m * m) as f64;
+                        let want = means[(cu * n_v + cv) * stride + j] as f64;
+                        assert!(
+                            (mean - want).abs() < 1e-4,
+                            "{n_u} x {n_v}, cell ({cu}, {cv}): {mean} vs {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Constant values stay as they are; a cell brighter than its neighbours gets a brighter
+    /// node (the interpolation's smoothing is undone, not added to).
+    #[test]
+    fn constants_stay_and_peaks_sharpen() {
+        let mut flat = vec![0.5f32; 8 * 4];
+        histopolate(&mut flat, 8, 4, 1);
+        assert!(flat.iter().all(|&x| (x - 0.5).abs() < 1e-6), "{flat:?}");
+        let mut peak = vec![0f32; 8];
+        peak[3] = 1.0;
+        histopolate(&mut peak, 8, 1, 1);
+        assert!(peak[3] > 1.2 && peak[2] < 0.0 && peak[4] < 0.0, "{peak:?}");
+        assert!((peak.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    }
+}

@@ -9,11 +9,13 @@
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
-//!     WEAVE.toml...
+//!     [--cell-means] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
-//! Tables are cached in `DIR` (default `target/validation`) by weave, albedo, variant and grid.
+//! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
+//! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
+//! albedo, variant, grid and surface values, and rebaked when baked by other code.
 //! The plot of baked against reference values (`support/plot.rs`) goes to `--png` (default
 //! `DIR/validation_GRID.png`); `--plot-only` draws it from a CSV written before, without
 //! baking or tracing anything.
@@ -68,6 +70,7 @@ struct Args {
     weaves: Vec<PathBuf>,
     png: Option<PathBuf>,
     plot_only: Option<PathBuf>,
+    cell_means: bool,
 }
 
 fn parse() -> Result<Args, String> {
@@ -79,6 +82,7 @@ fn parse() -> Result<Args, String> {
         weaves: Vec::new(),
         png: None,
         plot_only: None,
+        cell_means: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -95,6 +99,7 @@ fn parse() -> Result<Args, String> {
             "--out" => a.out = PathBuf::from(val()?),
             "--png" => a.png = Some(PathBuf::from(val()?)),
             "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
+            "--cell-means" => a.cell_means = true,
             _ => a.weaves.push(PathBuf::from(s)),
         }
     }
@@ -104,12 +109,13 @@ fn parse() -> Result<Args, String> {
     Ok(a)
 }
 
-fn configure(w: &mut ResolvedWeave, grid: &str, albedo: f32, bounces: u32, refl: bool) {
+fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl: bool) {
     for y in &mut w.yarn_types {
         y.albedo = [albedo; 3];
     }
     let b = &mut w.bake;
-    if grid == "small" {
+    b.histopolation = !args.cell_means;
+    if args.grid == "small" {
         b.theta_bins = 3;
         b.phi_bins = 8;
         b.u_cells = 8;
@@ -121,7 +127,9 @@ fn configure(w: &mut ResolvedWeave, grid: &str, albedo: f32, bounces: u32, refl:
 }
 
 fn baked(path: &Path, w: &ResolvedWeave) -> Result<Cloth, Box<dyn std::error::Error>> {
-    if !path.exists() {
+    let current = cloth_formats::MappedCtab::open(path)
+        .is_ok_and(|t| t.meta().generator == cloth_precompute::generator());
+    if !current {
         let t = Instant::now();
         let contents = cloth_precompute::bake(
             w,
@@ -169,11 +177,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut cloths = Vec::new();
             for (label, bounces, refl) in VARIANTS {
                 let mut w = spec.resolve();
-                configure(&mut w, &args.grid, albedo, bounces, refl);
+                configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
-                    "{name}_a{albedo}_{}_{}.ctab",
+                    "{name}_a{albedo}_{}_{}{}.ctab",
                     label.trim_start_matches('+'),
-                    args.grid
+                    args.grid,
+                    if args.cell_means { "_means" } else { "" }
                 ));
                 cloths.push(baked(&file, &w)?);
             }

@@ -423,10 +423,13 @@ impl Cloth {
         if self.light_weights(sun, f, sky, &ranks, &mut weights) {
             for (slot, tab) in Table::ALL.into_iter().enumerate() {
                 let (u, v) = (sp.uv.x, sp.uv.y);
+                // Radiance is not negative; the interpolated node values (histopolated, low
+                // rank, quantised) may dip below 0 beside a bright cell.
                 let v = Vec3::from(match &located {
                     Some(at) => t.eval_at(&at[slot], weights[slot]),
                     None => t.eval(tab, yarn, u, v, view_theta, view_phi, weights[slot]),
-                });
+                })
+                .max(Vec3::ZERO);
                 match tab {
                     Table::L2 => out.l2 = v,
                     Table::L3 => out.l3 = v,

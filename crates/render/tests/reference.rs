@@ -219,9 +219,9 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 
 /// Issue 7: three bounces within 3% of the reference at albedo 0.95.
 #[test]
-#[ignore = "measured (small grid 3x8): baked -9.7% of the reference at the first pair \
-            (s.e. 0.7%); every baked value is 3-6% low and bounces = 3 leaves about 6% \
-            of the high-albedo gap, see docs/VALIDATION.md"]
+#[ignore = "measured (small grid 3x8, histopolated surface values): baked -5.2% of the \
+            reference at the first pair, normal light and view (s.e. 0.7%; -9.7% with cell \
+            means); the median pair is within 3.8%, see docs/VALIDATION.md"]
 fn three_bounces_within_3_percent_at_albedo_0_95() {
     for (i, (rel, se)) in agreement(0.95, 3, true, &pairs()).into_iter().enumerate() {
         assert!(

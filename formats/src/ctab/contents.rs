@@ -167,6 +167,9 @@ pub struct BakeSettings {
     pub bounces: u32,
     /// Whether L3 includes the Phong reflection of inter-yarn light (beyond the paper).
     pub indirect_reflection: bool,
+    /// Whether the L2 and L3 values are histopolated node values (false: cell means, as in
+    /// files baked before the setting existed).
+    pub histopolation: bool,
 }
 
 /// Figures measured during the bake; absent ones were not measured.
