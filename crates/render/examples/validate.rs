@@ -9,10 +9,11 @@
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
-//!     [--cell-means] WEAVE.toml...
+//!     [--cell-means] [--max-rank K] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
+//! `--max-rank K` caps the tables' rank at K instead of the bake's default (32).
 //! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
 //! albedo, variant, grid and surface values, and rebaked when baked by other code.
@@ -71,6 +72,7 @@ struct Args {
     png: Option<PathBuf>,
     plot_only: Option<PathBuf>,
     cell_means: bool,
+    max_rank: Option<usize>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -83,6 +85,7 @@ fn parse() -> Result<Args, String> {
         png: None,
         plot_only: None,
         cell_means: false,
+        max_rank: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -100,6 +103,9 @@ fn parse() -> Result<Args, String> {
             "--png" => a.png = Some(PathBuf::from(val()?)),
             "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
             "--cell-means" => a.cell_means = true,
+            "--max-rank" => {
+                a.max_rank = Some(val()?.parse().map_err(|e| format!("--max-rank: {e}"))?)
+            }
             _ => a.weaves.push(PathBuf::from(s)),
         }
     }
@@ -126,16 +132,18 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     b.indirect_reflection = refl;
 }
 
-fn baked(path: &Path, w: &ResolvedWeave) -> Result<Cloth, Box<dyn std::error::Error>> {
+fn baked(
+    path: &Path,
+    w: &ResolvedWeave,
+    max_rank: Option<usize>,
+) -> Result<Cloth, Box<dyn std::error::Error>> {
     let current = cloth_formats::MappedCtab::open(path)
         .is_ok_and(|t| t.meta().generator == cloth_precompute::generator());
     if !current {
         let t = Instant::now();
-        let contents = cloth_precompute::bake(
-            w,
-            &cloth_precompute::BakeOptions::default(),
-            &cloth_precompute::Silent,
-        )?;
+        let mut opts = cloth_precompute::BakeOptions::default();
+        opts.max_rank = max_rank.unwrap_or(opts.max_rank);
+        let contents = cloth_precompute::bake(w, &opts, &cloth_precompute::Silent)?;
         cloth_formats::write_atomic(path, &contents)?;
         eprintln!(
             "baked {} in {:.1} s",
@@ -179,12 +187,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut w = spec.resolve();
                 configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
-                    "{name}_a{albedo}_{}_{}{}.ctab",
+                    "{name}_a{albedo}_{}_{}{}{}.ctab",
                     label.trim_start_matches('+'),
                     args.grid,
-                    if args.cell_means { "_means" } else { "" }
+                    if args.cell_means { "_means" } else { "" },
+                    args.max_rank.map_or(String::new(), |k| format!("_k{k}"))
                 ));
-                cloths.push(baked(&file, &w)?);
+                cloths.push(baked(&file, &w, args.max_rank)?);
             }
             let reference = Reference::from_cloth(&cloths[0]);
             for (i, &(tl, pl, tv, pv)) in PAIRS.iter().enumerate() {
