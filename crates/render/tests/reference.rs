@@ -22,12 +22,22 @@ fn tiny() -> Cloth {
 }
 
 /// The default plain weave (testdata/weaves/plain.toml) on a small grid, albedo `albedo`,
-/// baked once per configuration.
+/// baked once per configuration (histopolated surface values, the default).
 fn plain(albedo: f32, bounces: u32, indirect_reflection: bool) -> PathBuf {
+    plain_with(albedo, bounces, indirect_reflection, true)
+}
+
+/// [`plain`] with the surface values histopolated or left as cell means.
+fn plain_with(
+    albedo: f32,
+    bounces: u32,
+    indirect_reflection: bool,
+    histopolation: bool,
+) -> PathBuf {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     let dir = DIR.get_or_init(|| tempfile::tempdir().unwrap());
     let path = dir.path().join(format!(
-        "plain_{albedo}_{bounces}_{indirect_reflection}.ctab"
+        "plain_{albedo}_{bounces}_{indirect_reflection}_{histopolation}.ctab"
     ));
     if !path.exists() {
         let weave = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves/plain.toml");
@@ -43,6 +53,7 @@ fn plain(albedo: f32, bounces: u32, indirect_reflection: bool) -> PathBuf {
         w.bake.photons = 2000;
         w.bake.bounces = bounces;
         w.bake.indirect_reflection = indirect_reflection;
+        w.bake.histopolation = histopolation;
         let contents = cloth_precompute::bake(
             &w,
             &cloth_precompute::BakeOptions::default(),
@@ -183,7 +194,13 @@ fn surface_reflection_matches_the_baked_direct_light() {
 
 /// Baked (cell average of the renderer's shading) against the reference, relative error.
 fn agreement(albedo: f32, bounces: u32, refl: bool, pairs: &[(Vec3, Vec3)]) -> Vec<(f64, f64)> {
-    let cloth = Cloth::open(&plain(albedo, bounces, refl), [1.0, 1.0], 0.0).unwrap();
+    agreement_of(&plain(albedo, bounces, refl), pairs)
+}
+
+/// Relative error of the table at `path` against the reference, and the reference's
+/// relative standard error, per pair.
+fn agreement_of(path: &Path, pairs: &[(Vec3, Vec3)]) -> Vec<(f64, f64)> {
+    let cloth = Cloth::open(path, [1.0, 1.0], 0.0).unwrap();
     pairs
         .iter()
         .map(|&(l, v)| {
@@ -201,6 +218,25 @@ fn pairs() -> [(Vec3, Vec3); 3] {
         (dir(45.0, 0.0), dir(30.0, 180.0)),
         (dir(60.0, 90.0), dir(45.0, 0.0)),
     ]
+}
+
+/// Histopolated surface values bring the paper's model closer to the reference where the
+/// yarns' crests dominate, at normal light and view (docs/VALIDATION.md: interpolating the
+/// cell means smooths the brightest, most seen crests into the flanks; measured -5.1% with
+/// cell means, +2.3% histopolated, s.e. 0.6%). At grazing pairs the two differ less and
+/// either may be closer.
+#[test]
+fn histopolation_restores_the_crests_at_normal_light_and_view() {
+    let normal = [(dir(0.0, 0.0), dir(0.0, 0.0))];
+    let (means, se) = agreement_of(&plain_with(0.3, 1, false, false), &normal)[0];
+    let (nodes, _) = agreement_of(&plain(0.3, 1, false), &normal)[0];
+    assert!(
+        nodes > means && nodes.abs() + 3.0 * se < means.abs(),
+        "cell means {:+.1}%, histopolated {:+.1}% of the reference (s.e. {:.1}%)",
+        100.0 * means,
+        100.0 * nodes,
+        100.0 * se
+    );
 }
 
 /// Issue 7: the paper's model within 5% of the reference at albedo 0.3 (plus 3 standard

@@ -185,7 +185,7 @@ impl Ctab<'_> {
             for &(e, _) in &at.corners[..at.n] {
                 // A block may straddle two cache lines.
                 hint(codes, e * block);
-                hint(codes, (e + 1) * block - 1);
+                hint(codes, ((e + 1) * block).saturating_sub(1));
                 hint(scales, 2 * e);
             }
         }
