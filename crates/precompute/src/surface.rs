@@ -168,28 +168,30 @@ fn histopolation_inverse(n: usize) -> Vec<f64> {
 pub fn histopolate(values: &mut [f32], n_u: usize, n_v: usize, stride: usize) {
     let (iu, iv) = (histopolation_inverse(n_u), histopolation_inverse(n_v));
     let at = |u: usize, v: usize, j: usize| (u * n_v + v) * stride + j;
-    let mut tmp = vec![0f64; n_u.max(n_v)];
+    let mut line = Vec::with_capacity(n_u.max(n_v));
     for j in 0..stride {
         for v in 0..n_v {
-            for (u, t) in tmp.iter_mut().enumerate().take(n_u) {
-                *t = (0..n_u)
-                    .map(|w| iu[u * n_u + w] * values[at(w, v, j)] as f64)
-                    .sum();
-            }
-            for u in 0..n_u {
-                values[at(u, v, j)] = tmp[u] as f32;
-            }
+            solve_line(values, &iu, |u| at(u, v, j), &mut line);
         }
         for u in 0..n_u {
-            for (v, t) in tmp.iter_mut().enumerate().take(n_v) {
-                *t = (0..n_v)
-                    .map(|w| iv[v * n_v + w] * values[at(u, w, j)] as f64)
-                    .sum();
-            }
-            for v in 0..n_v {
-                values[at(u, v, j)] = tmp[v] as f32;
-            }
+            solve_line(values, &iv, |v| at(u, v, j), &mut line);
         }
+    }
+}
+
+/// Replaces the values at `index(0..n)` by the `n x n` matrix `inv` times them (`line` is
+/// scratch).
+fn solve_line(
+    values: &mut [f32],
+    inv: &[f64],
+    index: impl Fn(usize) -> usize,
+    line: &mut Vec<f64>,
+) {
+    let n = inv.len().isqrt();
+    line.clear();
+    line.extend((0..n).map(|i| f64::from(values[index(i)])));
+    for r in 0..n {
+        values[index(r)] = (0..n).map(|c| inv[r * n + c] * line[c]).sum::<f64>() as f32;
     }
 }
 
