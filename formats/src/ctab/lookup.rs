@@ -169,28 +169,13 @@ impl Ctab<'_> {
     /// Asks the CPU to start loading the located blocks and their scales into its caches
     /// (a hint: no effect on results, nothing on CPUs without it).
     pub fn prefetch(&self, at: &Located) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-            let stored = self.stored(at.table, at.yarn);
-            let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
-            let scales = stored.scale_bytes();
-            let hint = |bytes: &[u8], i: usize| {
-                if let Some(b) = bytes.get(i).or(bytes.last()) {
-                    // SAFETY: prefetching does not access memory as far as the program can
-                    // tell; SSE is baseline on x86-64.
-                    unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(b).cast()) };
-                }
-            };
-            for &(e, _) in &at.corners[..at.n] {
-                // A block may straddle two cache lines.
-                hint(codes, e * block);
-                hint(codes, ((e + 1) * block).saturating_sub(1));
-                hint(scales, 2 * e);
-            }
+        let stored = self.stored(at.table, at.yarn);
+        let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
+        let scales = stored.scale_bytes();
+        for &(e, _) in &at.corners[..at.n] {
+            prefetch_block(codes, e, block);
+            prefetch_byte(scales, 2 * e);
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = at;
     }
 
     /// `eval` over the given view corners (index, weight).
@@ -428,6 +413,29 @@ fn blend_packed<const N: usize>(
         }
     }
     weighted_sum(acc, weights)
+}
+
+/// Asks the CPU to start loading block `e` of `block` bytes (both cache lines it may
+/// straddle).
+#[inline]
+fn prefetch_block(codes: &[u8], e: usize, block: usize) {
+    prefetch_byte(codes, e * block);
+    prefetch_byte(codes, ((e + 1) * block).saturating_sub(1));
+}
+
+/// A prefetch hint for byte `i` of `bytes` (its last byte if `i` is past the end): no
+/// effect on results, nothing on CPUs without it.
+#[inline]
+fn prefetch_byte(bytes: &[u8], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(b) = bytes.get(i).or(bytes.last()) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: a prefetch does not access memory as far as the program can tell; SSE is
+        // baseline on x86-64.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(b).cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (bytes, i);
 }
 
 /// `sum_k code[k][c] * w[k][c]` for one block.
