@@ -96,7 +96,7 @@ fn benches(c: &mut Criterion) {
                         r.random(),
                         r.random_range(0.0..2.0),
                         r.random_range(0.0..1.4),
-                        r.random_range(0.0..6.28),
+                        r.random_range(0.0..std::f32::consts::TAU),
                         r.random(),
                     ],
                 )
