@@ -151,6 +151,23 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         "generator: {}  source hash: {:016x}",
         m.generator, m.source_hash
     );
+    let b = &m.settings;
+    let on = |x: bool| if x { "on" } else { "off" };
+    let _ = writeln!(
+        s,
+        "bake: {} photons, seed {}, neighbour radius {}, bounces {}, indirect reflection {}, \
+         surface values {}",
+        b.photons,
+        b.seed,
+        b.neighbour_radius,
+        b.bounces,
+        on(b.indirect_reflection),
+        if b.histopolation {
+            "histopolated"
+        } else {
+            "cell means"
+        }
+    );
     let _ = writeln!(
         s,
         "grids: light {} x {} (cell frame), view {} x {} (local frame)",

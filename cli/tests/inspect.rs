@@ -33,6 +33,8 @@ fn lists_the_golden_table() {
         "L3: rank 3, block16",
         "L3 codes (yarn 1)",
         "\"source_hash\": 81985529216486895",
+        "bake: 1000 photons, seed 7, neighbour radius 1, bounces 1, indirect reflection off, \
+         surface values histopolated",
     ] {
         assert!(text.contains(want), "missing {want:?} in\n{text}");
     }
