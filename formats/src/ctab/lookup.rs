@@ -99,7 +99,7 @@ impl Ctab<'_> {
         weights: &[[f32; 3]],
     ) -> [f32; 3] {
         let view = self.view_grid().interp(view_theta, view_phi);
-        self.eval_views(table, yarn, u, v, &view, weights)
+        self.eval_at(&self.locate(table, yarn, u, v, &view), weights)
     }
 
     /// [`Ctab::eval`] with the view direction's four grid corners replaced by one, picked
@@ -176,19 +176,6 @@ impl Ctab<'_> {
             prefetch_block(codes, e, block);
             prefetch_byte(scales, 2 * e);
         }
-    }
-
-    /// `eval` over the given view corners (index, weight).
-    fn eval_views(
-        &self,
-        table: Table,
-        yarn: usize,
-        u: f32,
-        v: f32,
-        view: &[(usize, f32)],
-        weights: &[[f32; 3]],
-    ) -> [f32; 3] {
-        self.eval_at(&self.locate(table, yarn, u, v, view), weights)
     }
 
     /// The blocks (and weights) of the 4 surface corners around `(u, v)` times the given
