@@ -39,7 +39,7 @@ pub struct Scene {
 
 /// The sun and sky of one image and the outputs it goes to.
 pub struct Lighting {
-    /// `HHMM` of the sun's time where the scene gives several.
+    /// `HHMM` of the sun's time, where the scene gives the sun by time.
     pub tag: Option<String>,
     pub sun: Option<Sun>,
     pub sky: Sky,
@@ -105,7 +105,7 @@ impl Scene {
     }
 
     /// The lighting of every image the scene asks for: one per sun time (outputs with
-    /// `{time}` replaced by `HHMM`), else one.
+    /// `{time}` replaced by its `HHMM`, also when there is one time), else one.
     pub fn lightings(&self) -> Result<Vec<Lighting>, RenderError> {
         let spec = &self.spec;
         let times: Vec<Option<cloth_formats::TimeOfDay>> =
@@ -113,7 +113,6 @@ impl Scene {
                 Some(SunPosition::Solar { times, .. }) => times.iter().copied().map(Some).collect(),
                 _ => vec![None],
             };
-        let several = times.len() > 1;
         times
             .into_iter()
             .map(|time| {
@@ -127,7 +126,7 @@ impl Scene {
                         message,
                     })?;
                 let sky = Sky::new(&spec.sky, sun.map(|s| s.dir));
-                let tag = time.filter(|_| several).map(|t| t.tag());
+                let tag = time.map(|t| t.tag());
                 let out = |p: &Option<PathBuf>| {
                     p.as_ref().map(|p| match &tag {
                         Some(tag) => PathBuf::from(p.to_string_lossy().replace("{time}", tag)),

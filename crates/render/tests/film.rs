@@ -138,3 +138,24 @@ fn exr_bytes_do_not_depend_on_the_encoders_threads() {
         assert!(film.encode_exr().unwrap() == first);
     }
 }
+
+/// `{time}` in an output path becomes the sun time's `HHMM` for one time as for several (a
+/// scene with one time wrote `out_{time}.png` literally); a sun given by direction leaves the
+/// path as written.
+#[test]
+fn output_paths_take_the_sun_time_also_for_one_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let by_direction = flat_scene(polar(0.0, 0.0), polar(30.0, 0.0), 8, 1, 1.0, 10.0)
+        .replace("out.png", "out_{time}.png");
+    let (head, _) = by_direction.split_once("[sun]").unwrap();
+    let sun = "[sun]\ndate = \"2005-06-21\"\ntime = \"07:30\"\ntimezone = 4.0\n\
+               latitude = 55.75\nlongitude = 37.62\nirradiance = 1.0\n";
+    let scene = load(dir.path(), &format!("{head}{sun}"));
+    let lights = scene.lightings().unwrap();
+    assert_eq!(lights.len(), 1);
+    assert_eq!(lights[0].png.as_deref(), Some(dir.path().join("out_0730.png").as_path()));
+    assert_eq!(lights[0].tag.as_deref(), Some("0730"));
+    let scene = load(dir.path(), &by_direction);
+    let lights = scene.lightings().unwrap();
+    assert_eq!(lights[0].png.as_deref(), Some(dir.path().join("out_{time}.png").as_path()));
+}
