@@ -286,15 +286,21 @@ impl Ctab<'_> {
                     let e = cell + vi;
                     let s = scale * w * stored.scale(e);
                     if let CodeSlice::Packed(c, l) = stored.codes {
+                        let Some(src) = c.get(e * l.block_bytes..(e + 1) * l.block_bytes) else {
+                            continue;
+                        };
+                        let flat = out.as_flattened_mut();
+                        if flat.len() >= l.values {
+                            // Straight into `out`: each value gets the one product it
+                            // would get through a zeroed buffer, so the sums are the same.
+                            l.accumulate(src, s, flat);
+                            continue;
+                        }
                         let mut acc = [0f32; MAX_BLOCK];
                         let acc = &mut acc[..l.values.min(MAX_BLOCK)];
-                        if let Some(src) = c.get(e * l.block_bytes..(e + 1) * l.block_bytes) {
-                            l.accumulate(src, s, acc);
-                        }
-                        for (o, a) in out.iter_mut().zip(acc.chunks_exact(3)) {
-                            for c in 0..3 {
-                                o[c] += a[c];
-                            }
+                        l.accumulate(src, s, acc);
+                        for (o, a) in flat.iter_mut().zip(acc.iter()) {
+                            *o += a;
                         }
                         continue;
                     }
