@@ -131,15 +131,7 @@ fn bench_tracing(c: &mut Criterion) {
         let mesh = tr.mesh().clone();
         g.bench_function(
             format!("periodic-tracer/{name}/{}-tris", mesh.triangles.len()),
-            |b| {
-                b.iter(|| {
-                    black_box(
-                        PeriodicTracer::new(mesh.clone())
-                            .unwrap()
-                            .extended_triangle_count(),
-                    )
-                })
-            },
+            |b| b.iter(|| black_box(PeriodicTracer::new(mesh.clone()).unwrap())),
         );
     }
     g.finish();

@@ -191,12 +191,6 @@ impl Bvh {
         self.occluded_ray(&r, tmax)
     }
 
-    /// True when traversals take the AVX2 8-wide nodes.
-    #[inline]
-    pub(crate) fn avx2(&self) -> bool {
-        self.avx2
-    }
-
     /// The same BVH on the portable 4-wide traversal (tests compare the two).
     #[cfg(test)]
     pub(crate) fn portable(mut self) -> Bvh {
@@ -205,6 +199,7 @@ impl Bvh {
     }
 
     /// Slots: triangles in packet order, including padding ([`Bvh::id`] tells which).
+    #[cfg(test)]
     #[inline]
     pub(crate) fn slot_count(&self) -> usize {
         self.ids.len()
@@ -293,6 +288,7 @@ impl Bvh {
     /// Calls `f(slot, t, front)` for every triangle crossing with `t` in `[r.tmin, tmax]`,
     /// in no particular order. Uses the edge-inclusive test of [`intersect_closed`], so a line
     /// through a shared edge or vertex is reported by every triangle there (never by none).
+    #[cfg(test)]
     #[inline]
     pub(crate) fn all_hits(&self, r: &TreeRay, tmax: f32, f: impl FnMut(u32, f32, bool)) {
         #[cfg(target_arch = "x86_64")]
@@ -303,12 +299,14 @@ impl Bvh {
         self.all_hits_on::<false>(r, tmax, f)
     }
 
+    #[cfg(test)]
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn all_hits_avx2(&self, r: &TreeRay, tmax: f32, f: impl FnMut(u32, f32, bool)) {
         self.all_hits_on::<true>(r, tmax, f)
     }
 
+    #[cfg(test)]
     #[inline(always)]
     fn all_hits_on<const WIDE: bool>(
         &self,
@@ -339,6 +337,7 @@ impl Bvh {
     }
 
     /// Caller's index of a slot ([`EMPTY`] for padding).
+    #[cfg(test)]
     #[inline]
     pub(crate) fn id(&self, slot: u32) -> u32 {
         self.ids[slot as usize]
@@ -384,7 +383,7 @@ pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32
 }
 
 /// True when the CPU runs AVX2 and FMA code (the 8-wide traversal).
-fn has_avx2() -> bool {
+pub(crate) fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
@@ -396,7 +395,7 @@ fn has_avx2() -> bool {
 }
 
 /// Widening of the edge-inclusive crossing test (see [`intersect_closed`]).
-const CLOSED_WIDEN: f32 = 1e-6;
+pub(crate) const CLOSED_WIDEN: f32 = 1e-6;
 
 /// `RtTriangle::intersect` with each barycentric test widened by `1e-6`: Möller-Trumbore is
 /// not watertight, and a line exactly through an edge or vertex can slip between all the

@@ -66,17 +66,18 @@ impl Packet8 {
         p
     }
 
-    /// Lanes `4 h .. 4 h + 4` tested against the ray `o + t d`, `t` in `[tmin, tmax]`:
-    /// `Packet::intersect`'s arithmetic. Returns `t`, `u`, `v` and the mask of hits.
+    /// Lanes `4 h .. 4 h + 4` tested against the ray `o + t d`, `t` in `[tmin, tmax]`, each
+    /// barycentric test widened by `widen`: `Packet::intersect`'s arithmetic. Returns `t`,
+    /// `u`, `v`, the mask of hits and the mask of lanes met from the front.
     #[inline(always)]
     fn intersect_half(
         &self,
         h: usize,
         o: Vec3A,
         d: Vec3A,
-        tmin: f32,
-        tmax: f32,
-    ) -> (Vec4, Vec4, Vec4, u32) {
+        [tmin, tmax]: [f32; 2],
+        widen: f32,
+    ) -> (Vec4, Vec4, Vec4, u32, u32) {
         let row = |i: usize| Vec4::from_slice(&self.v[i][4 * h..4 * h + 4]);
         let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
         let cx = row(0) - Vec4::splat(o.x);
@@ -92,13 +93,15 @@ impl Packet8 {
         let v = (rx * row(3) + ry * row(4) + rz * row(5)) * inv;
         let w = Vec4::ONE - u - v;
         let t = (nx * cx + ny * cy + nz * cz) * inv;
-        let ok = u.cmpge(Vec4::ZERO)
-            & v.cmpge(Vec4::ZERO)
-            & w.cmpge(Vec4::ZERO)
+        let lo = Vec4::splat(-widen);
+        let ok = u.cmpge(lo)
+            & v.cmpge(lo)
+            & w.cmpge(lo)
             & t.cmpge(Vec4::splat(tmin))
             & t.cmple(Vec4::splat(tmax))
             & det.cmpne(Vec4::ZERO);
-        (t, u, v, ok.bitmask())
+        // RtTriangle::ng is minus the winding normal: front when dot(ng, d) > 0.
+        (t, u, v, ok.bitmask(), det.cmpgt(Vec4::ZERO).bitmask())
     }
 
     /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
@@ -113,7 +116,7 @@ impl Packet8 {
         let mut best = None;
         let mut tmax = tmax;
         for h in 0..2 {
-            let (t, u, v, mut m) = self.intersect_half(h, o, d, tmin, tmax);
+            let (t, u, v, mut m, _) = self.intersect_half(h, o, d, [tmin, tmax], 0.0);
             let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
             while m != 0 {
                 let k = m.trailing_zeros() as usize;
@@ -125,6 +128,29 @@ impl Packet8 {
             }
         }
         best
+    }
+
+    /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
+    /// `(t per lane, mask of hits, mask of front sides)`.
+    #[inline(always)]
+    fn crossings_portable(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        [lo, hi]: [f32; 2],
+        widen: f32,
+    ) -> ([f32; LANES], u32, u32) {
+        let mut ts = [0.0; LANES];
+        let (mut mask, mut front) = (0, 0);
+        for h in 0..2 {
+            let (t, _, _, m, f) = self.intersect_half(h, o, d, [lo, hi], widen);
+            ts[4 * h..4 * h + 4].copy_from_slice(&t.to_array());
+            // `t == hi` belongs to the next voxel.
+            let below = t.cmplt(Vec4::splat(hi)).bitmask();
+            mask |= (m & below) << (4 * h);
+            front |= f << (4 * h);
+        }
+        (ts, mask, front)
     }
 }
 
@@ -159,19 +185,22 @@ mod avx2 {
     }
 
     /// `Packet8::intersect_half`'s arithmetic on all eight lanes (no fused operations, so
-    /// every lane rounds as obvhs' `RtTriangle::intersect` does); the nearest lane hit with
-    /// `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    /// every lane rounds as obvhs' `RtTriangle::intersect` does), barycentrics widened by
+    /// `widen`: `t`, `u`, `v`, the select mask of lanes hit with `t` in `[tmin, tmax)`, and
+    /// the determinant (front side where positive).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    pub(super) fn nearest(
+    fn lanes(
         p: &Packet8,
         o: glam::Vec3A,
-        r: &Dir8,
+        d: [__m256; 3],
+        tmin: __m256,
         tmax: f32,
-    ) -> Option<(usize, f32, f32, f32)> {
+        widen: f32,
+    ) -> [__m256; 5] {
         // SAFETY: each row is eight floats.
         let row = |i: usize| unsafe { _mm256_load_ps(p.v[i].as_ptr()) };
-        let [dx, dy, dz] = r.d;
+        let [dx, dy, dz] = d;
         let (sub, mul, add) = (_mm256_sub_ps, _mm256_mul_ps, _mm256_add_ps);
         let cx = sub(row(0), _mm256_set1_ps(o.x));
         let cy = sub(row(1), _mm256_set1_ps(o.y));
@@ -190,18 +219,31 @@ mod avx2 {
         let v = mul(dot(rx, ry, rz, 3), inv);
         let w = sub(sub(one, u), v);
         let t = mul(add(add(mul(nx, cx), mul(ny, cy)), mul(nz, cz)), inv);
-        let zero = _mm256_setzero_ps();
+        let lo = _mm256_set1_ps(-widen);
         let ge = |a: __m256, b: __m256| _mm256_cmp_ps::<_CMP_GE_OQ>(a, b);
         let ok = _mm256_and_ps(
-            _mm256_and_ps(_mm256_and_ps(ge(u, zero), ge(v, zero)), ge(w, zero)),
+            _mm256_and_ps(_mm256_and_ps(ge(u, lo), ge(v, lo)), ge(w, lo)),
             _mm256_and_ps(
                 _mm256_and_ps(
-                    ge(t, r.tmin),
+                    ge(t, tmin),
                     _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
                 ),
-                _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, zero),
+                _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, _mm256_setzero_ps()),
             ),
         );
+        [t, u, v, ok, det]
+    }
+
+    /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) fn nearest(
+        p: &Packet8,
+        o: glam::Vec3A,
+        r: &Dir8,
+        tmax: f32,
+    ) -> Option<(usize, f32, f32, f32)> {
+        let [t, u, v, ok, _] = lanes(p, o, r.d, r.tmin, tmax, 0.0);
         if _mm256_movemask_ps(ok) == 0 {
             return None;
         }
@@ -219,6 +261,29 @@ mod avx2 {
             _mm256_storeu_ps(a[2].as_mut_ptr(), v);
         }
         Some((lane, a[0][lane], a[1][lane], a[2][lane]))
+    }
+
+    /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
+    /// `(t per lane, mask of hits, mask of front sides)`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub(super) fn crossings(
+        p: &Packet8,
+        o: glam::Vec3A,
+        r: &Dir8,
+        [lo, hi]: [f32; 2],
+        widen: f32,
+    ) -> ([f32; 8], u32, u32) {
+        let [t, _, _, ok, det] = lanes(p, o, r.d, _mm256_set1_ps(lo), hi, widen);
+        let mask = _mm256_movemask_ps(ok) as u32;
+        let front =
+            _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(det, _mm256_setzero_ps())) as u32;
+        let mut ts = [0f32; 8];
+        if mask != 0 {
+            // SAFETY: `ts` holds eight floats.
+            unsafe { _mm256_storeu_ps(ts.as_mut_ptr(), t) };
+        }
+        (ts, mask, front)
     }
 }
 
@@ -337,9 +402,10 @@ impl Grid {
     }
 
     /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell)
-    /// through the voxels up to `t_end`, calling `test(packet, index, origin, tmax, k)` on
-    /// each voxel's packets with the ray's origin in copy `k`'s frame; `test` may lower
-    /// `tmax` (a hit) and returns true to stop at once.
+    /// through the voxels up to `t_end`, calling `test(packet, index, origin, tmax, k, span)`
+    /// on each voxel's packets with the ray's origin in copy `k`'s frame and the voxel's
+    /// stretch `span = [t_in, t_exit)` of the ray (the stretches of successive voxels meet
+    /// exactly); `test` may lower `tmax` (a hit) and returns true to stop at once.
     #[inline(always)]
     fn walk(
         &self,
@@ -347,7 +413,7 @@ impl Grid {
         dir: Vec3,
         t_start: f32,
         t_end: f32,
-        mut test: impl FnMut(&Packet8, u32, Vec3A, &mut f32, IVec2) -> bool,
+        mut test: impl FnMut(&Packet8, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
     ) {
         let n = self.n;
         let p0 = o + dir * t_start;
@@ -399,17 +465,20 @@ impl Grid {
         let mut vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
         // A ray crosses at most this many voxels inside the reach (guards against NaN).
         let max_steps = 64 * (n[0] + n[1] + n[2]) as usize;
+        let mut t_in = t_start;
         for _ in 0..max_steps {
             let t_exit = t_next[0].min(t_next[1]).min(t_next[2]);
             let (first, count) = self.voxels[vi];
             for p in first..first + count {
-                if test(&self.packets[p as usize], p, origin, &mut tmax, k) {
+                let packet = &self.packets[p as usize];
+                if test(packet, p, origin, &mut tmax, k, [t_in, t_exit]) {
                     return;
                 }
             }
             if tmax <= t_exit || t_exit >= t_end {
                 return;
             }
+            t_in = t_exit;
             // The axis of the nearest face, without branches.
             let a1 = t_next[1] < t_next[0];
             let a = if t_next[2] < t_next[a1 as usize] {
@@ -453,7 +522,7 @@ impl Grid {
             t_start,
             t_end,
             #[inline(always)]
-            |packet, index, origin, tmax, k| {
+            |packet, index, origin, tmax, k, _| {
                 if let Some((lane, t, u, v)) = ray.nearest(packet, origin, *tmax) {
                     *tmax = t;
                     best = Some((index * LANES as u32 + lane as u32, t, u, v, k));
@@ -483,12 +552,48 @@ impl Grid {
             t_start,
             t_end,
             #[inline(always)]
-            |packet, _index, origin, tmax, _k| {
+            |packet, _index, origin, tmax, _k, _| {
                 hit = ray.nearest(packet, origin, *tmax).is_some();
                 hit
             },
         );
         hit
+    }
+
+    /// Calls `f(lane, t, front)` for every crossing of `o + t dir` with `t` in
+    /// `[t_start, t_end)`, barycentrics widened by `widen` (edge-inclusive, so that a line
+    /// through an edge cannot slip between its triangles). A triangle lies in several
+    /// voxels; each voxel reports only the crossings on its own stretch of the ray, so each
+    /// is reported once, in voxel order (within a voxel, unordered).
+    #[inline(always)]
+    pub(crate) fn crossings<const WIDE: bool>(
+        &self,
+        o: Vec3,
+        dir: Vec3,
+        t_start: f32,
+        t_end: f32,
+        widen: f32,
+        mut f: impl FnMut(u32, f32, bool),
+    ) {
+        let ray = PacketRay::new::<WIDE>(dir, t_start);
+        self.walk(
+            o,
+            dir,
+            t_start,
+            t_end,
+            #[inline(always)]
+            |packet, index, origin, _tmax, _k, [t_in, t_exit]| {
+                let (t, mut mask, front) =
+                    ray.crossings(packet, origin, [t_in, t_exit.min(t_end)], widen);
+                while mask != 0 {
+                    let lane = mask.trailing_zeros();
+                    mask &= mask - 1;
+                    let at = index * LANES as u32 + lane;
+                    f(at, t[lane as usize], front & (1 << lane) != 0);
+                }
+                false
+            },
+        );
     }
 }
 
@@ -528,6 +633,24 @@ impl PacketRay {
             return unsafe { avx2::nearest(packet, origin, d8, tmax) };
         }
         packet.nearest_portable(origin, self.d, self.tmin, tmax)
+    }
+
+    /// Every lane of `packet` crossed from `origin` with `t` in `span = [lo, hi)`, widened by
+    /// `widen`: `(t per lane, mask of hits, mask of front sides)`.
+    #[inline(always)]
+    fn crossings(
+        &self,
+        packet: &Packet8,
+        origin: Vec3A,
+        span: [f32; 2],
+        widen: f32,
+    ) -> ([f32; LANES], u32, u32) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(d8) = &self.d8 {
+            // SAFETY: `d8` exists only behind detection.
+            return unsafe { avx2::crossings(packet, origin, d8, span, widen) };
+        }
+        packet.crossings_portable(origin, self.d, span, widen)
     }
 }
 

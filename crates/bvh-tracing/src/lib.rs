@@ -19,6 +19,8 @@
 //! assert!(l.iter().all(|&(_, len)| (len - 0.4).abs() < 0.02));
 //! ```
 
+#[cfg(test)]
+mod block;
 mod brute;
 mod bvh;
 mod cell;

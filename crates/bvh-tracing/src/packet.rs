@@ -32,6 +32,7 @@ pub(crate) struct Lanes {
     /// Bit `k`: lane `k` hits with `t` in `[tmin, tmax]`.
     pub mask: u32,
     /// Bit `k`: lane `k` is met from its winding's front side (`dot(n, dir) < 0`).
+    #[cfg(test)]
     pub front: u32,
 }
 
@@ -95,6 +96,7 @@ impl Packet {
             hit: ok,
             mask: ok.bitmask(),
             // RtTriangle::ng is minus the winding normal: front when dot(ng, d) > 0.
+            #[cfg(test)]
             front: det.cmpgt(Vec4::ZERO).bitmask(),
         }
     }

@@ -1,23 +1,16 @@
 //! Ray tracing in the exact infinite periodic tiling of a weave cell.
 //!
-//! Every triangle of every copy of the cell that reaches into the 3 x 3 block of cells around
-//! the cell goes into one BVH in the cell's frame. A ray walks in blocks: from the cell `c`
-//! holding its current point it traverses that BVH, origin shifted by `-c * period`, up to where
-//! it leaves the block `c + [-1, 1]^2`. On that stretch the ray lies in the block, and a triangle
-//! holding a hit point there reaches into it, so the traversal sees every triangle of the
-//! infinite tiling; the walk stops once the best hit lies before the block's exit. Each block
-//! moves the ray at least one period along x or y, so a ray needs at most `max_cells + 1`
-//! traversals and usually one.
+//! The tracer is a voxel grid over one cell ([`crate::grid`]): a ray steps through the voxels,
+//! wrapping into the next copy's frame at the cell's sides, so it meets every copy of every
+//! triangle with no block of copies and no tree. Closest hits, occlusion and the crossings of
+//! inside lengths all walk it. The tests hold it against a BVH over the 3 x 3 block of copies
+//! (`block.rs`) and against brute force over the block of copies within the reach.
 
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
+use crate::bvh::{CLOSED_WIDEN, gamma, has_avx2, hit_record};
 use crate::grid::{Grid, shifted};
-use crate::tree::{EMPTY, TreeRay};
-use crate::{Bvh, CellMesh, Hit, TraceError, bvh::gamma, bvh::hit_record};
-
-/// How many cells around the ray's current cell the BVH covers on each side: one traversal
-/// serves the ray until it leaves that block, so most rays need one.
-const BLOCK_MARGIN: i32 = 1;
+use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
 pub const DEFAULT_MAX_CELLS: u32 = 3;
@@ -48,17 +41,6 @@ pub struct PeriodicHit {
     pub n_geom: Vec3,
 }
 
-/// Per BVH slot: which cell triangle it is and from which neighbouring copy.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct SlotInfo {
-    /// Read by the BVH reference trace of the tests.
-    #[cfg_attr(not(test), allow(dead_code))]
-    pub prim: u32,
-    pub yarn: u32,
-    #[cfg_attr(not(test), allow(dead_code))]
-    pub copy: IVec2,
-}
-
 /// The part of a ray the tracer considers, in cell-frame terms.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Span {
@@ -79,10 +61,10 @@ pub(crate) struct Span {
 /// first, or where it leaves the slab `z_range` moving away from it.
 #[derive(Clone, Debug)]
 pub struct PeriodicTracer {
-    bvh: Bvh,
-    /// The voxel grid of closest hits and occlusion.
+    /// The voxel grid every query walks.
     grid: Grid,
-    slots: Vec<SlotInfo>,
+    /// AVX2 and FMA were detected: the grid's 8-wide packet test.
+    avx2: bool,
     pub(crate) mesh: CellMesh,
     z_lo: f32,
     z_hi: f32,
@@ -103,57 +85,13 @@ impl PeriodicTracer {
                 hi = hi.max(*v);
             }
         }
-        let eps = 1e-4 * w.max(h);
-        let mut tris = Vec::new();
-        let mut info = Vec::new();
-        if !mesh.triangles.is_empty() {
-            // Copies a, b whose geometry can reach into the block of cells
-            // [-m, m + 1]^2 (m = BLOCK_MARGIN), padded by eps.
-            let m = BLOCK_MARGIN as f32;
-            let (x0, x1) = (-m * w - eps, (m + 1.0) * w + eps);
-            let (y0, y1) = (-m * h - eps, (m + 1.0) * h + eps);
-            let a_lo = ((x0 - hi.x) / w).floor() as i32;
-            let a_hi = ((x1 - lo.x) / w).ceil() as i32;
-            let b_lo = ((y0 - hi.y) / h).floor() as i32;
-            let b_hi = ((y1 - lo.y) / h).ceil() as i32;
-            for b in b_lo..=b_hi {
-                for a in a_lo..=a_hi {
-                    let off = Vec3::new(a as f32 * w, b as f32 * h, 0.0);
-                    for (i, t) in mesh.triangles.iter().enumerate() {
-                        let s = [t[0] + off, t[1] + off, t[2] + off];
-                        let tlo = s[0].min(s[1]).min(s[2]);
-                        let thi = s[0].max(s[1]).max(s[2]);
-                        if tlo.x <= x1 && thi.x >= x0 && tlo.y <= y1 && thi.y >= y0 {
-                            tris.push(s);
-                            info.push(SlotInfo {
-                                prim: i as u32,
-                                yarn: mesh.yarn_of[i],
-                                copy: IVec2::new(a, b),
-                            });
-                        }
-                    }
-                }
-            }
-        }
-        let bvh = Bvh::build(&tris);
-        let slots = (0..bvh.slot_count() as u32)
-            .map(|s| match bvh.id(s) {
-                EMPTY => SlotInfo {
-                    prim: EMPTY,
-                    yarn: EMPTY,
-                    copy: IVec2::ZERO,
-                },
-                i => info[i as usize],
-            })
-            .collect();
         let pad = 1e-4 * (hi.z - lo.z).max(w.max(h)) + 1e-6;
         let scale = w.max(h).max(hi.z - lo.z);
         let (z_lo, z_hi) = (lo.z - pad, hi.z + pad);
         let grid = Grid::new(&mesh.triangles, [w, h], z_lo, z_hi);
         Ok(PeriodicTracer {
-            bvh,
             grid,
-            slots,
+            avx2: has_avx2(),
             mesh,
             z_lo,
             z_hi,
@@ -184,11 +122,6 @@ impl PeriodicTracer {
     /// The z range of the cloth's slab (the geometry's extent, slightly padded).
     pub fn z_range(&self) -> (f32, f32) {
         (self.z_lo, self.z_hi)
-    }
-
-    /// Triangles in the BVH: every copy's triangles reaching into the 3 x 3 block of cells.
-    pub fn extended_triangle_count(&self) -> usize {
-        self.slots.len()
     }
 
     /// The interval `[t_start, t_end]` of `origin + t dir` that tracing considers for the
@@ -240,55 +173,11 @@ impl PeriodicTracer {
         })
     }
 
-    /// Walks the span block by block, calling `f(cell, origin_in_cell_frame, t_in, t_out)`
-    /// in order until it returns false or the span ends. `cell` is the cell holding the ray at
-    /// `t_in` (relative to `span.c0`); on `[t_in, t_out]` the ray stays inside the block of
-    /// cells `cell + [-m, m]^2` that the BVH covers, so it sees every triangle there.
-    #[inline(always)]
-    pub(crate) fn walk(
-        &self,
-        span: &Span,
-        dir: Vec3,
-        mut f: impl FnMut(IVec2, Vec3, f32, f32) -> bool,
-    ) {
-        let p = self.mesh.period;
-        let o = span.o_rel;
-        let inv = Vec2::ONE / dir.truncate();
-        let m = BLOCK_MARGIN as f32;
-        let mut t_in = span.t_start;
-        // Each block moves the ray at least m periods along x or y; the reach bounds the
-        // count, this guards against NaN loops.
-        let max_steps = 2 * self.max_cells as usize + 4;
-        for _ in 0..max_steps {
-            let s = o + dir * t_in;
-            let c = floor2(s.truncate() / p);
-            // Exit of the block [c - m, c + m + 1] * period along each axis.
-            let lo = (c - m) * p;
-            let hi = (c + (m + 1.0)) * p;
-            let ox = o.truncate();
-            let exit_of = |k: usize| {
-                if inv[k].is_finite() {
-                    let b = if inv[k] > 0.0 { hi[k] } else { lo[k] };
-                    (b - ox[k]) * inv[k]
-                } else {
-                    f32::INFINITY
-                }
-            };
-            let t_out = exit_of(0).min(exit_of(1)).min(span.t_end).max(t_in);
-            let cell = IVec2::new(c.x as i32, c.y as i32);
-            let shift = (c * p).extend(0.0);
-            if !f(cell, o - shift, t_in, t_out) || t_out >= span.t_end {
-                return;
-            }
-            t_in = t_out;
-        }
-    }
-
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
     pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
         #[cfg(target_arch = "x86_64")]
-        if self.bvh.avx2() {
-            // SAFETY: the BVH detected AVX2 and FMA.
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `new`.
             return unsafe { self.trace_avx2(origin, dir, tmin) };
         }
         self.trace_grid::<false>(origin, dir, tmin)
@@ -320,38 +209,10 @@ impl PeriodicTracer {
         Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }
 
-    /// [`Self::trace`] by the BVH over the 3 x 3 block (the reference the grid is tested
-    /// against; `WIDE` takes the AVX2 8-wide nodes).
-    #[cfg(test)]
-    pub(crate) fn trace_bvh<const WIDE: bool>(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        tmin: f32,
-    ) -> Option<PeriodicHit> {
-        let span = self.span(origin, dir, tmin, f32::INFINITY)?;
-        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), tmin);
-        let mut tmax = span.t_end;
-        let mut best: Option<(u32, f32, f32, f32, IVec2)> = None;
-        self.walk(&span, dir, |cell, o, _t_in, t_out| {
-            ray.set_origin(o.into());
-            if let Some((slot, t, u, v)) = self.bvh.closest_slot_on::<WIDE>(&ray, tmax) {
-                tmax = t;
-                best = Some((slot, t, u, v, cell));
-            }
-            // Done once the best hit lies before this cell's exit.
-            tmax > t_out
-        });
-        let (slot, t, u, v, cell) = best?;
-        let h = self.bvh.hit_at(slot, dir, t, u, v);
-        let info = self.slots[slot as usize];
-        Some(self.periodic_hit(&span, &h, cell, info.prim, info.copy))
-    }
-
     /// The world-frame hit record of a hit `h` found in the frame `span.c0 + frame` on the
     /// copy `copy` of cell triangle `prim`.
     #[inline(always)]
-    fn periodic_hit(
+    pub(crate) fn periodic_hit(
         &self,
         span: &Span,
         h: &Hit,
@@ -383,8 +244,8 @@ impl PeriodicTracer {
     /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if self.bvh.avx2() {
-            // SAFETY: the BVH detected AVX2 and FMA.
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `new`.
             return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) };
         }
         self.occluded_grid::<false>(origin, dir, tmin, tmax)
@@ -412,23 +273,41 @@ impl PeriodicTracer {
             .occluded::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)
     }
 
-    /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end]`; a crossing
-    /// on a cell boundary may be reported twice (same yarn, same side).
-    pub(crate) fn for_each_crossing(
+    /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end)`, each
+    /// once (by the voxel grid; edge-inclusive, so a line through a shared edge crosses both
+    /// triangles).
+    pub(crate) fn for_each_crossing(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `new`.
+            return unsafe { self.crossings_avx2(span, dir, f) };
+        }
+        self.crossings_grid::<false>(span, dir, f)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn crossings_avx2(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
+        self.crossings_grid::<true>(span, dir, f)
+    }
+
+    /// [`Self::for_each_crossing`] by the voxel grid (`WIDE`: its AVX2 packet test).
+    #[inline(always)]
+    pub(crate) fn crossings_grid<const WIDE: bool>(
         &self,
         span: &Span,
         dir: Vec3,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), 0.0);
-        self.walk(span, dir, |_cell, o, t_in, t_out| {
-            ray.set_origin(o.into());
-            ray.set_tmin(t_in);
-            self.bvh.all_hits(&ray, t_out, |slot, t, front| {
-                f(self.slots[slot as usize].yarn, t, front)
+        let (o, (t0, t1)) = (span.o_rel, (span.t_start, span.t_end));
+        self.grid
+            .crossings::<WIDE>(o, dir, t0, t1, CLOSED_WIDEN, |lane, t, front| {
+                f(
+                    self.mesh.yarn_of[self.grid.lane(lane).prim as usize],
+                    t,
+                    front,
+                )
             });
-            true
-        });
     }
 
     /// Length scale of the cell, for tolerances.
@@ -440,7 +319,7 @@ impl PeriodicTracer {
 /// `v.floor()` without the libm call (x86_64's baseline has no rounding instruction): exact
 /// for every float, as floats of magnitude `>= 2^23` are integers.
 #[inline(always)]
-fn floor2(v: Vec2) -> Vec2 {
+pub(crate) fn floor2(v: Vec2) -> Vec2 {
     let f = |x: f32| {
         if x.abs() < 8_388_608.0 {
             let i = x as i32 as f32;
@@ -455,14 +334,17 @@ fn floor2(v: Vec2) -> Vec2 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::block::BlockBvh;
     use crate::synthetic;
+    use crate::tree::TreeRay;
     use glam::Vec2;
 
-    /// The voxel grid (portable and AVX2 packet tests) finds the hits the BVH walk (portable
-    /// 4-wide and AVX2 8-wide) finds: same triangle and copy, or the same `t` (a tie on a
-    /// shared edge), and `t` equal to rounding; occlusion agrees. Random rays from inside and
-    /// above the slab, horizontal and axis-parallel ones, in a woven and a twill cell, with
-    /// origins far from the cell.
+    /// The voxel grid (portable and AVX2 packet tests) finds the hits the block BVH walk
+    /// (portable 4-wide and AVX2 8-wide) finds: same triangle and copy, or the same `t` (a tie
+    /// on a shared edge), and `t` equal to rounding; occlusion agrees; the crossings of inside
+    /// lengths agree (each of the grid's once, the BVH's up to twice on a block boundary).
+    /// Random rays from inside and above the slab, horizontal and axis-parallel ones, in a
+    /// woven and a twill cell, with origins far from the cell.
     #[test]
     fn grid_agrees_with_bvh_on_every_path() {
         let tube = synthetic::TubeParams {
@@ -483,10 +365,12 @@ mod tests {
         };
         for mesh in cells {
             let tr = PeriodicTracer::new(mesh).unwrap();
-            let avx2 = tr.bvh.avx2();
+            let block = BlockBvh::new(&tr);
+            let avx2 = tr.avx2;
             let p = tr.mesh.period;
             let (zl, zh) = tr.z_range();
             let mut hits = 0;
+            let mut crossings = 0;
             for i in 0..3000 {
                 let far = if i % 5 == 0 {
                     Vec2::new(-7.0, 13.0)
@@ -511,10 +395,10 @@ mod tests {
                 if i % 7 == 0 {
                     d.z = -d.z.abs() - 0.1;
                 }
-                let want = tr.trace_bvh::<false>(o, d, 0.0);
+                let want = block.trace::<false>(o, d, 0.0);
                 let mut got = vec![tr.trace_grid::<false>(o, d, 0.0)];
                 if avx2 {
-                    got.push(tr.trace_bvh::<true>(o, d, 0.0));
+                    got.push(block.trace::<true>(o, d, 0.0));
                     got.push(tr.trace_grid::<true>(o, d, 0.0));
                 }
                 for g in got {
@@ -534,9 +418,9 @@ mod tests {
                 let occ = span.is_some_and(|s| {
                     let mut ray = TreeRay::new(Vec3A::ZERO, d.into(), 0.0);
                     let mut hit = false;
-                    tr.walk(&s, d, |_c, o, _a, _b| {
+                    block.walk(&s, d, |_c, o, _a, _b| {
                         ray.set_origin(o.into());
-                        hit = tr.bvh.occluded_ray_on::<false>(&ray, s.t_end);
+                        hit = block.bvh.occluded_ray_on::<false>(&ray, s.t_end);
                         !hit
                     });
                     hit
@@ -545,8 +429,34 @@ mod tests {
                 if avx2 {
                     assert_eq!(tr.occluded_grid::<true>(o, d, 0.0, tmax), occ, "{i}");
                 }
+                if let Some(s) = tr.span(o, d, 0.0, f32::INFINITY) {
+                    let want = block.crossings(&s, d);
+                    let mut got = vec![Vec::new()];
+                    tr.crossings_grid::<false>(&s, d, |y, t, f| got[0].push((y, t, f)));
+                    if avx2 {
+                        got.push(Vec::new());
+                        tr.crossings_grid::<true>(&s, d, |y, t, f| got[1].push((y, t, f)));
+                    }
+                    let same = |a: &(u32, f32, bool), b: &(u32, f32, bool)| {
+                        (a.0, a.2) == (b.0, b.2) && (a.1 - b.1).abs() <= 1e-5 * b.1.abs().max(1e-2)
+                    };
+                    for g in got {
+                        assert!(g.len() <= want.len(), "{i}: {g:?} vs {want:?}");
+                        for c in &g {
+                            assert!(
+                                want.iter().any(|w| same(c, w)),
+                                "{i}: {c:?} not in {want:?}"
+                            );
+                        }
+                        for w in &want {
+                            assert!(g.iter().any(|c| same(c, w)), "{i}: {w:?} not in {g:?}");
+                        }
+                        crossings += g.len();
+                    }
+                }
             }
             assert!(hits > 1500, "{hits}");
+            assert!(crossings > 10_000, "{crossings}");
         }
     }
 

@@ -98,6 +98,7 @@ impl TreeRay {
     }
 
     /// The same ray from another origin (the direction's work is kept).
+    #[cfg(test)]
     #[inline(always)]
     pub(crate) fn set_origin(&mut self, origin: Vec3A) {
         self.o = [
@@ -114,6 +115,7 @@ impl TreeRay {
     }
 
     /// Sets the start of the ray's range.
+    #[cfg(test)]
     #[inline(always)]
     pub(crate) fn set_tmin(&mut self, tmin: f32) {
         self.tmin = tmin;

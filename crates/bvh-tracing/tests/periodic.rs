@@ -237,11 +237,11 @@ fn yarn_geometry_cell_matches_brute_force() {
     random_rays(&tr, 6, 600);
 }
 
-/// The block walk (one traversal per 3 x 3 block of cells) against brute force where it
-/// matters: near-horizontal rays that cross several blocks, long reaches, axis-parallel
+/// The grid walk (wrapping into the next copy at every cell side) against brute force where
+/// it matters: near-horizontal rays that cross many cells, long reaches, axis-parallel
 /// directions, and start points far from the origin cell.
 #[test]
-fn block_walk_matches_brute_force_on_long_rays() {
+fn walk_matches_brute_force_on_long_rays() {
     for (tr, seed) in [(plain(), 21), (twill(), 22)] {
         for max_cells in [1, 3, 6] {
             let tr = tr.clone().with_max_cells(max_cells).unwrap();

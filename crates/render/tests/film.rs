@@ -153,9 +153,15 @@ fn output_paths_take_the_sun_time_also_for_one_time() {
     let scene = load(dir.path(), &format!("{head}{sun}"));
     let lights = scene.lightings().unwrap();
     assert_eq!(lights.len(), 1);
-    assert_eq!(lights[0].png.as_deref(), Some(dir.path().join("out_0730.png").as_path()));
+    assert_eq!(
+        lights[0].png.as_deref(),
+        Some(dir.path().join("out_0730.png").as_path())
+    );
     assert_eq!(lights[0].tag.as_deref(), Some("0730"));
     let scene = load(dir.path(), &by_direction);
     let lights = scene.lightings().unwrap();
-    assert_eq!(lights[0].png.as_deref(), Some(dir.path().join("out_{time}.png").as_path()));
+    assert_eq!(
+        lights[0].png.as_deref(),
+        Some(dir.path().join("out_{time}.png").as_path())
+    );
 }
