@@ -155,12 +155,17 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
     let on = |x: bool| if x { "on" } else { "off" };
     let _ = writeln!(
         s,
-        "bake: {} photons, seed {}, neighbour radius {}, bounces {}, indirect reflection {}, \
+        "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
          surface values {}",
         b.photons,
         b.seed,
         b.neighbour_radius,
         b.bounces,
+        if b.bounce_tail {
+            " + geometric tail"
+        } else {
+            ""
+        },
         on(b.indirect_reflection),
         if b.histopolation {
             "histopolated"

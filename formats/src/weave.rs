@@ -86,6 +86,9 @@ pub struct BakeConfig {
     pub bounces: u32,
     /// Phong reflection of inter-yarn light at the viewed point (false = the paper).
     pub indirect_reflection: bool,
+    /// After the last bounce, the rest of the series of bounces as the geometric
+    /// continuation of the last two (needs `bounces >= 2`; false = the series cut there).
+    pub bounce_tail: bool,
     /// Store the surface cells' node values whose bilinear interpolation keeps every cell's
     /// mean (true), or the cell means themselves (false, as the paper interpolates them),
     /// which the interpolation smooths once more.
@@ -107,6 +110,7 @@ impl Default for BakeConfig {
             neighbour_radius: 3,
             bounces: 1,
             indirect_reflection: false,
+            bounce_tail: false,
             histopolation: true,
             seed: 1,
             max_table_mb: 64,
@@ -1103,6 +1107,20 @@ impl<'a> Builder<'a> {
     fn bake(&self, b: &BakeToml) -> Result<BakeConfig, WeaveError> {
         let d = BakeConfig::default();
         let u32_max = i64::from(u32::MAX);
+        let bounces = self.int(&b.bounces, "bake bounces", 1, 16, d.bounces.into())? as u32;
+        let bounce_tail = b
+            .bounce_tail
+            .as_ref()
+            .map_or(d.bounce_tail, |t| *t.get_ref());
+        if bounce_tail && bounces < 2 {
+            return Err(WeaveError::Schema {
+                at: self.at_span(b.bounce_tail.as_ref().expect("set")),
+                message: format!(
+                    "`bounce_tail` continues the ratio of the last two bounces: it needs \
+                     `bounces` >= 2, got {bounces}"
+                ),
+            });
+        }
         Ok(BakeConfig {
             theta_bins: self.int(
                 &b.theta_bins,
@@ -1128,8 +1146,9 @@ impl<'a> Builder<'a> {
                 64,
                 d.neighbour_radius.into(),
             )? as u32,
-            bounces: self.int(&b.bounces, "bake bounces", 1, 16, d.bounces.into())? as u32,
+            bounces,
             indirect_reflection: b.indirect_reflection.unwrap_or(d.indirect_reflection),
+            bounce_tail,
             histopolation: b.histopolation.unwrap_or(d.histopolation),
             seed: self.int(&b.seed, "bake seed", 0, i64::MAX, d.seed as i64)? as u64,
             max_table_mb: self.int(

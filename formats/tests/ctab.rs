@@ -187,6 +187,7 @@ pub fn small_contents() -> CtabContents {
                 neighbour_radius: 1,
                 bounces: 1,
                 indirect_reflection: false,
+                bounce_tail: false,
                 histopolation: true,
             },
             figures: Figures {
@@ -276,9 +277,14 @@ fn rewrites_its_decoded_contents(back: &CtabContents) {
 
 #[test]
 fn f32_round_trip_is_exact() {
-    let c = with_encoding(small_contents(), Encoding::F32);
+    let mut c = with_encoding(small_contents(), Encoding::F32);
     let bytes = to_bytes(&c).unwrap();
     assert_eq!(Ctab::from_bytes(&bytes).unwrap().contents(), c);
+    // A setting written only when on (`bounce_tail`) reads back either way.
+    c.meta.settings.bounce_tail = true;
+    let tail = to_bytes(&c).unwrap();
+    assert_ne!(tail, bytes);
+    assert_eq!(Ctab::from_bytes(&tail).unwrap().contents(), c);
 }
 
 #[test]

@@ -316,6 +316,18 @@ fn bad_inputs_name_the_place() {
     );
     let (e, m) = bad("[[yarn]]", "[[yarn]]\nname = \"z\"\n[[yarn]]");
     assert!(matches!(e, WeaveError::UnusedYarn { .. }), "{m}");
+    // The tail continues the last two bounces: one bounce has no ratio.
+    let tail =
+        |bounces: u32| format!("ks = 0.2\n\n[bake]\nbounces = {bounces}\nbounce_tail = true");
+    let (e, m) = bad("ks = 0.2", &tail(1));
+    assert!(
+        matches!(e, WeaveError::Schema { .. })
+            && m.contains("test.toml:15:15:")
+            && m.contains("needs `bounces` >= 2, got 1"),
+        "{m}"
+    );
+    let ok = parse(&GOOD.replacen("ks = 0.2", &tail(3), 1)).unwrap();
+    assert!(ok.resolve().bake.bounce_tail);
 }
 
 #[test]

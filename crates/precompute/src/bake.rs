@@ -323,6 +323,7 @@ pub fn bake(
     let mode = Bounces {
         bounces: b.bounces,
         indirect_reflection: b.indirect_reflection,
+        tail: b.bounce_tail,
     };
     let (c3, l3_flops) = stages.run("L3 (between yarns)", || {
         transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
@@ -415,6 +416,7 @@ pub fn bake(
                 neighbour_radius: b.neighbour_radius,
                 bounces: b.bounces,
                 indirect_reflection: b.indirect_reflection,
+                bounce_tail: b.bounce_tail,
                 histopolation: b.histopolation,
             },
             figures: Figures {
@@ -529,6 +531,7 @@ mod tests {
             let mode = Bounces {
                 bounces,
                 indirect_reflection,
+                tail: false,
             };
             let (_, flops) =
                 transport::between_yarns(&scene, &rows, &sights, rank, incoming.clone(), mode);

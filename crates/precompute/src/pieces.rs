@@ -154,6 +154,7 @@ impl Pieces {
         let mode = Bounces {
             bounces: b.bounces,
             indirect_reflection: b.indirect_reflection,
+            tail: b.bounce_tail,
         };
         transport::between_yarns(
             &self.scene(),

@@ -490,12 +490,19 @@ impl Basis {
     }
 }
 
+/// The largest ratio of successive bounces the tail extrapolates with: light bouncing between
+/// yarns loses at least the Phong layer's and the media's absorption at every bounce, and
+/// an estimate near 1 would blow the tail up.
+const MAX_TAIL_RATIO: f64 = 0.95;
+
 /// Which light paths L3 takes (the paper's model is one bounce, no surface reflection of
 /// the gathered light).
 #[derive(Clone, Copy, Debug)]
 pub struct Bounces {
     pub bounces: u32,
     pub indirect_reflection: bool,
+    /// Add the bounces after the last as a geometric series (see [`between_yarns`]).
+    pub tail: bool,
 }
 
 /// `P[w][v]`: radiance the Phong layer reflects towards view bin `v` per unit radiance
@@ -648,6 +655,12 @@ fn gather(
 /// gathers, and what leaves the yarns after bounce `b` arrives at bounce `b + 1`. Also the
 /// floating-point operations of the GEMMs over directions, L3's dense kernel, so that its
 /// achieved rate can be set against the GEMM's own.
+///
+/// With `mode.tail`, the bounces after the last are added as the geometric series that
+/// continues the last two: bounce `b + 1` is the transport operator applied to bounce `b`,
+/// so the bounces approach its dominant eigenvector and shrink by a constant ratio `r`;
+/// `r` is the ratio of the last two bounces' norms (over every coefficient), and the rest
+/// of the series is the last bounce times `r / (1 - r)` (`r` capped at 0.95).
 pub fn between_yarns(
     scene: &Scene,
     rows: &Rows,
@@ -659,15 +672,33 @@ pub fn between_yarns(
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
     let mut flops = 0;
+    let mut last_norm = 0.0f64;
     for b in 0..mode.bounces.max(1) {
         let (out, f) = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
         flops += f;
         for (t, o) in total.iter_mut().zip(&out) {
             *t += o;
         }
+        let norm = out
+            .iter()
+            .map(|&x| f64::from(x).powi(2))
+            .sum::<f64>()
+            .sqrt();
         if b + 1 == mode.bounces.max(1) {
+            if mode.tail && b > 0 {
+                let r = if last_norm > 0.0 {
+                    (norm / last_norm).clamp(0.0, MAX_TAIL_RATIO)
+                } else {
+                    0.0
+                };
+                let k = (r / (1.0 - r)) as f32;
+                for (t, o) in total.iter_mut().zip(&out) {
+                    *t += k * o;
+                }
+            }
             break;
         }
+        last_norm = norm;
         // Light leaving after this bounce, seen from every (cell, direction).
         let mut next = vec![0.0f32; rank * rows.len];
         next.par_chunks_mut(rows.len)

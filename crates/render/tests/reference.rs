@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use cloth_formats::WeaveSpec;
+use cloth_formats::{BakeConfig, WeaveSpec};
 use cloth_precompute::Phong;
 use cloth_render::{
     Cloth, Reference, ReferenceOptics, cell_average, reference_brdf, reference_white_furnace,
@@ -34,11 +34,20 @@ fn plain_with(
     indirect_reflection: bool,
     histopolation: bool,
 ) -> PathBuf {
+    let name = format!("plain_{albedo}_{bounces}_{indirect_reflection}_{histopolation}");
+    baked_plain(&name, albedo, |b| {
+        b.bounces = bounces;
+        b.indirect_reflection = indirect_reflection;
+        b.histopolation = histopolation;
+    })
+}
+
+/// The default plain weave at albedo `albedo`, on the small grid (directions 3 x 8, surface
+/// 8 x 4 per crossing, 2 000 photons) changed by `edit`, baked once per `name`.
+fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> PathBuf {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     let dir = DIR.get_or_init(|| tempfile::tempdir().unwrap());
-    let path = dir.path().join(format!(
-        "plain_{albedo}_{bounces}_{indirect_reflection}_{histopolation}.ctab"
-    ));
+    let path = dir.path().join(format!("{name}.ctab"));
     if !path.exists() {
         let weave = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves/plain.toml");
         let text = std::fs::read_to_string(&weave).unwrap();
@@ -51,9 +60,7 @@ fn plain_with(
         w.bake.u_cells = 8;
         w.bake.v_cells_per_crossing = 4;
         w.bake.photons = 2000;
-        w.bake.bounces = bounces;
-        w.bake.indirect_reflection = indirect_reflection;
-        w.bake.histopolation = histopolation;
+        edit(&mut w.bake);
         let contents = cloth_precompute::bake(
             &w,
             &cloth_precompute::BakeOptions::default(),
@@ -253,13 +260,22 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
     }
 }
 
-/// Issue 7: three bounces within 3% of the reference at albedo 0.95.
+/// Issue 7: three bounces (with the geometric tail of the rest) within 3% of the reference
+/// at albedo 0.95, plus 3 standard errors, at three pairs (normal light and view among
+/// them). On the small grid the in-yarn light L2 is 4-5% low at this albedo whatever the
+/// bounces (docs/VALIDATION.md, "Layer by layer"), so this table is baked finer where that
+/// was measured to matter: surface 16 x 8 per crossing, 20 000 photons, directions 6 x 16
+/// (measured with 200 000 reference paths: -2.5%, -2.1%, +0.9%).
 #[test]
-#[ignore = "measured (small grid 3x8, histopolated surface values): baked -5.2% of the \
-            reference at the first pair, normal light and view (s.e. 0.7%; -9.7% with cell \
-            means); the median pair is within 3.8%, see docs/VALIDATION.md"]
-fn three_bounces_within_3_percent_at_albedo_0_95() {
-    for (i, (rel, se)) in agreement(0.95, 3, true, &pairs()).into_iter().enumerate() {
+fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
+    let table = baked_plain("plain_0.95_b3_tail_fine", 0.95, |b| {
+        b.bounces = 3;
+        b.indirect_reflection = true;
+        b.bounce_tail = true;
+        (b.u_cells, b.v_cells_per_crossing, b.photons) = (16, 8, 20_000);
+        (b.theta_bins, b.phi_bins) = (6, 16);
+    });
+    for (i, (rel, se)) in agreement_of(&table, &pairs()).into_iter().enumerate() {
         assert!(
             rel.abs() < 0.03 + 3.0 * se,
             "pair {i}: baked {:+.1}% of the reference (s.e. {:.1}%)",
@@ -267,4 +283,28 @@ fn three_bounces_within_3_percent_at_albedo_0_95() {
             100.0 * se
         );
     }
+}
+
+/// The tail continues the series of bounces: three bounces with it give within 40% of the
+/// gap between three bounces without it and eight bounces (the series near its limit), at
+/// albedo 0.95 where the bounces shrink slowest. Measured: the tail leaves about a quarter
+/// of the gap, overshooting (its ratio, from the norms over every cell, is a little larger
+/// than the one of the light seen).
+#[test]
+fn bounce_tail_closes_most_of_the_truncation() {
+    let l3 = |name: &str, bounces: u32, tail: bool| {
+        let table = baked_plain(name, 0.95, |b| {
+            (b.bounces, b.indirect_reflection, b.bounce_tail) = (bounces, true, tail);
+        });
+        let cloth = Cloth::open(&table, [1.0, 1.0], 0.0).unwrap();
+        cell_average(&cloth, dir(0.0, 0.0), dir(0.0, 0.0), 48, 5)
+            .l3
+            .x
+    };
+    let (cut, tail, long) = (l3("b3", 3, false), l3("b3t", 3, true), l3("b8", 8, false));
+    assert!(cut < long, "three bounces {cut}, eight {long}");
+    assert!(
+        (tail - long).abs() < 0.4 * (long - cut),
+        "three bounces {cut}, with the tail {tail}, eight {long}"
+    );
 }

@@ -167,6 +167,11 @@ pub struct BakeSettings {
     pub bounces: u32,
     /// Whether L3 includes the Phong reflection of inter-yarn light (beyond the paper).
     pub indirect_reflection: bool,
+    /// Whether L3 adds the geometric continuation of its bounces after the last (false in
+    /// files baked before the setting existed; written only when true, so that tables
+    /// baked without it keep their bytes).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub bounce_tail: bool,
     /// Whether the L2 and L3 values are histopolated node values (false: cell means, as in
     /// files baked before the setting existed).
     pub histopolation: bool,

@@ -84,6 +84,7 @@ pub(super) struct BakeToml {
     pub neighbour_radius: Option<Spanned<i64>>,
     pub bounces: Option<Spanned<i64>>,
     pub indirect_reflection: Option<bool>,
+    pub bounce_tail: Option<Spanned<bool>>,
     pub histopolation: Option<bool>,
     pub seed: Option<Spanned<i64>>,
     pub max_table_mb: Option<Spanned<i64>>,
