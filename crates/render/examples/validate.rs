@@ -9,11 +9,13 @@
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
-//!     [--cell-means] [--max-rank K] WEAVE.toml...
+//!     [--cell-means] [--max-rank K] [--tail] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
-//! `--max-rank K` caps the tables' rank at K instead of the bake's default (32).
+//! `--max-rank K` caps the tables' rank at K instead of the bake's default (32). `--tail`
+//! bakes the b2 and b3 variants with `bounce_tail = true` (the bounces after the last as a
+//! geometric series).
 //! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
 //! albedo, variant, grid and surface values, and rebaked when baked by other code.
@@ -73,6 +75,7 @@ struct Args {
     plot_only: Option<PathBuf>,
     cell_means: bool,
     max_rank: Option<usize>,
+    tail: bool,
 }
 
 fn parse() -> Result<Args, String> {
@@ -86,6 +89,7 @@ fn parse() -> Result<Args, String> {
         plot_only: None,
         cell_means: false,
         max_rank: None,
+        tail: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -103,6 +107,7 @@ fn parse() -> Result<Args, String> {
             "--png" => a.png = Some(PathBuf::from(val()?)),
             "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
             "--cell-means" => a.cell_means = true,
+            "--tail" => a.tail = true,
             "--max-rank" => {
                 a.max_rank = Some(val()?.parse().map_err(|e| format!("--max-rank: {e}"))?)
             }
@@ -121,6 +126,7 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     }
     let b = &mut w.bake;
     b.histopolation = !args.cell_means;
+    b.bounce_tail = args.tail && bounces >= 2;
     if args.grid == "small" {
         b.theta_bins = 3;
         b.phi_bins = 8;
@@ -187,10 +193,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut w = spec.resolve();
                 configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
-                    "{name}_a{albedo}_{}_{}{}{}.ctab",
+                    "{name}_a{albedo}_{}_{}{}{}{}.ctab",
                     label.trim_start_matches('+'),
                     args.grid,
                     if args.cell_means { "_means" } else { "" },
+                    if w.bake.bounce_tail { "_tail" } else { "" },
                     args.max_rank.map_or(String::new(), |k| format!("_k{k}"))
                 ));
                 cloths.push(baked(&file, &w, args.max_rank)?);
