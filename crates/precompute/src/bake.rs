@@ -457,8 +457,10 @@ pub fn bake(
 /// by an older bake are rebaked rather than rendered. Revision 2: cell areas, lit shares and
 /// F's exit areas fixed (L2 was 40-100% too bright). Revision 3: coefficients in the `mixed`
 /// encoding (a bit width per rank; file version 2). Revision 4: histopolated surface values
-/// (`[bake] histopolation`, on by default).
-const BAKE_REVISION: u32 = 4;
+/// (`[bake] histopolation`, on by default). Revision 5: F's radiance on a crimped yarn
+/// scaled by `sqrt(A_F / A)` at the exit and a matching, energy-conserving factor at the
+/// entry (was `A_F / A` at the exit: F's flux per cell).
+const BAKE_REVISION: u32 = 5;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

@@ -67,10 +67,23 @@ pub struct FoldedScatter {
     n_v: usize,
     n_dir: usize,
     data: Vec<f32>,
-    /// Per surface cell, the factor that turns F's radiance into the cell's radiance: F
-    /// carries flux between cylinder cells of one area, but the cells of a crimped yarn are
-    /// larger on the outside of a bend and smaller inside. The flux F sends to a cell leaves
-    /// through the cell's own area, so that the yarn conserves energy.
+    /// Per entry cell and incident bin (`[cell * n_dir + inc]`), per colour: the factor on
+    /// F's radiance of the light entering there (see `exit_scale`).
+    entry_scale: Vec<[f32; 3]>,
+    /// Per exit cell, the other factor on F's radiance. F is traced in a straight cylinder
+    /// whose cells all have one area `A_F`; a crimped yarn's cells are larger on the outside
+    /// of a bend and smaller inside (at the plain weave's crests by up to 1.6x). Light that
+    /// leaves near where it entered has the radiance F gives for the irradiance there, which
+    /// is F's radiance times `A_F / A_cell`; light that spread far (high albedo) reaches the
+    /// larger outer cells over their larger area. Keeping F's flux per exit cell
+    /// (`A_F / A_exit`) left the outside of the crests 3-5% dark at albedo 0.95, keeping F's
+    /// radiance (factor 1) 3-6% bright (docs/VALIDATION.md, "Crimped yarns"). The kernel
+    /// used is symmetric in entry and exit, as light transport is: `sqrt(A_F / A_exit)`
+    /// here and, in `entry_scale`, the factor that makes the flux leaving through the
+    /// cells' own areas equal to the flux F lets out (`sum over offsets of E A_F / sum of E
+    /// sqrt(A_F A_exit)`, `E` the flux F sends to each offset), about `sqrt(A_F / A_entry)`.
+    /// Both limits hold: light leaving its entry cell gets `A_F / A_cell`, and a straight
+    /// yarn gets 1.
     pub(crate) exit_scale: Vec<f32>,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     pub(crate) significant: Vec<(usize, usize)>,
@@ -105,35 +118,77 @@ impl FoldedScatter {
         let proj: Vec<f32> = (0..n_dir)
             .map(|d| crate::grid::projected_solid_angle(&grid, d))
             .collect();
-        let mut energy = vec![0.0f64; n_u * n_v];
+        // Per incident bin and offset, the flux per colour F sends there (per unit area).
+        let cells = n_u * n_v;
+        let mut flux = vec![[0.0f64; 3]; n_dir * cells];
+        for (at, e) in flux.iter_mut().enumerate() {
+            for (rgb, p) in data[at * m..(at + 1) * m].chunks_exact(3).zip(&proj) {
+                for c in 0..3 {
+                    e[c] += f64::from(rgb[c] * p);
+                }
+            }
+        }
+        let mut energy = vec![0.0f64; cells];
         for inc in 0..n_dir {
-            for off in 0..n_u * n_v {
-                let at = (inc * n_u * n_v + off) * m;
-                let e: f32 = data[at..at + m]
-                    .chunks_exact(3)
-                    .zip(&proj)
-                    .map(|(rgb, p)| (rgb[0] + rgb[1] + rgb[2]) * p)
-                    .sum();
-                energy[off] += (e * proj[inc]) as f64;
+            for off in 0..cells {
+                let e = flux[inc * cells + off];
+                energy[off] += (e[0] + e[1] + e[2]) * f64::from(proj[inc]);
             }
         }
         let total: f64 = energy.iter().sum();
-        let significant = (0..n_u * n_v)
+        let significant = (0..cells)
             .filter(|&o| energy[o] > 1e-5 * total)
             .map(|o| (o / n_v, o % n_v))
             .collect();
+        let a_f = f64::from(f.cell_area());
+        let exit_scale: Vec<f32> = surface
+            .areas
+            .iter()
+            .map(|&a| {
+                if a > 0.0 {
+                    (f.cell_area() / a).sqrt()
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let mut entry_scale = vec![[1.0f32; 3]; cells * n_dir];
+        for cell in 0..cells {
+            let (iu, iv) = (cell / n_v, cell % n_v);
+            for inc in 0..n_dir {
+                let (mut num, mut den) = ([0.0f64; 3], [0.0f64; 3]);
+                for off in 0..cells {
+                    let exit = ((iu + off / n_v) % n_u) * n_v + (iv + off % n_v) % n_v;
+                    let area = f64::from(surface.areas[exit]);
+                    let kept = area * f64::from(exit_scale[exit]);
+                    for c in 0..3 {
+                        num[c] += flux[inc * cells + off][c] * a_f;
+                        den[c] += flux[inc * cells + off][c] * kept;
+                    }
+                }
+                entry_scale[cell * n_dir + inc] = std::array::from_fn(|c| {
+                    if den[c] > 0.0 {
+                        (num[c] / den[c]) as f32
+                    } else {
+                        1.0
+                    }
+                });
+            }
+        }
         FoldedScatter {
             n_u,
             n_v,
             n_dir,
             data,
-            exit_scale: surface
-                .areas
-                .iter()
-                .map(|&a| if a > 0.0 { f.cell_area() / a } else { 0.0 })
-                .collect(),
+            entry_scale,
+            exit_scale,
             significant,
         }
+    }
+
+    /// The factor per colour on F's radiance for light entering `cell` over bin `inc`.
+    pub(crate) fn entry_scale(&self, cell: usize, inc: usize) -> [f32; 3] {
+        self.entry_scale[cell * self.n_dir + inc]
     }
 
     pub(crate) fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
@@ -162,9 +217,12 @@ pub struct Scene<'a> {
     pub radii: &'a [f32],
 }
 
-fn axpy(w: f32, x: &[f32], y: &mut [f32]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += w * x;
+/// `y += w x` for interleaved RGB triples, a weight per colour.
+fn axpy3(w: [f32; 3], x: &[f32], y: &mut [f32]) {
+    for (y, x) in y.chunks_exact_mut(3).zip(x.chunks_exact(3)) {
+        for c in 0..3 {
+            y[c] += w[c] * x[c];
+        }
     }
 }
 
@@ -194,14 +252,14 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                     let (theta, phi) = polar(local);
                     let (iu_c, iv_c) = (c / s.n_v, c % s.n_v);
                     for (b, wb) in scene.dir_grid.interp(theta, phi) {
-                        let w = w0 * wb;
-                        if w == 0.0 {
+                        if w0 * wb == 0.0 {
                             continue;
                         }
+                        let w = f.entry_scale(c, b).map(|e| w0 * wb * e);
                         for pv in 0..s.len() {
                             let du = (pv / s.n_v + s.n_u - iu_c) % s.n_u;
                             let dv = (pv % s.n_v + s.n_v - iv_c) % s.n_v;
-                            axpy(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                            axpy3(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
                         }
                     }
                 }
@@ -583,8 +641,11 @@ fn gather(
                         let v = incoming[k * rows.len + rows.at(y, cell, w) + c];
                         let cos = grid.direction(w)[2];
                         raw[(k * cells + cell) * n_dir + w] = v;
-                        x[(k * cells + cell) * n_dir + w] =
-                            v * proj[w] * s.areas[cell] * (1.0 - rho_at(&optics.rho_s, cos));
+                        x[(k * cells + cell) * n_dir + w] = v
+                            * proj[w]
+                            * s.areas[cell]
+                            * (1.0 - rho_at(&optics.rho_s, cos))
+                            * f.entry_scale(cell, w)[c];
                     }
                 }
             }

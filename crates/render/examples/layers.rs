@@ -11,11 +11,8 @@
 
 use std::path::PathBuf;
 
-use cloth_render::{Cloth, Reference, ReferenceLight, cell_average};
-use glam::{Vec2, Vec3};
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64Mcg;
-use rayon::prelude::*;
+use cloth_render::{Cloth, Reference, cell_average};
+use glam::Vec3;
 
 fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
     let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
@@ -56,61 +53,35 @@ fn main() -> Result<()> {
     let table = table.ok_or("usage: layers TABLE.ctab [--paths N] [--pair ...]")?;
     let cloth = Cloth::open(&table, [1.0, 1.0], 0.0)?;
     let reference = Reference::from_cloth(&cloth);
-    let period = cloth.period();
     println!("| light | view | layer | baked | reference | s.e. | baked / ref - 1 |");
     println!("|---|---|---|---|---|---|---|");
     for (l, v, deg) in pairs {
-        let light = ReferenceLight {
-            sun: Some((l, Vec3::ONE)),
-            sky: None,
-        };
-        // Per batch of paths: sums and sums of squares per layer (red channel).
-        let batches = 256u64;
-        let per = paths.div_ceil(batches);
-        let sums: Vec<[[f64; 2]; 4]> = (0..batches)
-            .into_par_iter()
-            .map(|b| {
-                let mut rng = Pcg64Mcg::seed_from_u64(0x1a7e_u64 ^ b.wrapping_mul(0x9E37));
-                let mut s = [[0f64; 2]; 4];
-                for _ in 0..per {
-                    let p = period * Vec2::new(rng.random(), rng.random());
-                    let r = reference
-                        .radiance_at(p, v, &light, &mut rng)
-                        .unwrap_or_default();
-                    let x = [r[0].x, r[1].x, r[2].x, r[0].x + r[1].x + r[2].x];
-                    for k in 0..4 {
-                        let x = x[k] as f64;
-                        s[k][0] += x;
-                        s[k][1] += x * x;
-                    }
-                }
-                s
-            })
-            .collect();
-        let n = (per * batches) as f64;
-        let baked = cell_average(&cloth, l, v, 96, 3);
-        let b = [
-            baked.l1.x,
-            baked.l2.x,
-            baked.l3.x,
-            baked.l1.x + baked.l2.x + baked.l3.x,
+        let r = reference.brdf_layers(l, v, paths, 0x1a7e);
+        let b = cell_average(&cloth, l, v, 96, 3);
+        let baked = [b.l1.x, b.l2.x, b.l3.x];
+        let total = |x: [f64; 3]| x[0] + x[1] + x[2];
+        let mean = r.map(|e| e.mean[0]);
+        // The layers' errors are not independent; the total's is at most their sum.
+        let se = r.map(|e| e.std_err[0]);
+        let rows = [
+            ("L1", f64::from(baked[0]), mean[0], se[0]),
+            ("L2", f64::from(baked[1]), mean[1], se[1]),
+            ("L3", f64::from(baked[2]), mean[2], se[2]),
+            (
+                "total",
+                f64::from(baked[0] + baked[1] + baked[2]),
+                total(mean),
+                total(se),
+            ),
         ];
-        for (k, name) in ["L1", "L2", "L3", "total"].iter().enumerate() {
-            let (s, s2) = sums
-                .iter()
-                .fold((0.0, 0.0), |a, x| (a.0 + x[k][0], a.1 + x[k][1]));
-            let mean = s / n;
-            let se = ((s2 / n - mean * mean).max(0.0) / n).sqrt();
+        for (name, b, m, e) in rows {
             println!(
-                "| ({}, {}) | ({}, {}) | {name} | {:.5} | {:.5} | {:.5} | {:+.1}% |",
+                "| ({}, {}) | ({}, {}) | {name} | {b:.5} | {m:.5} | {e:.5} | {:+.1}% |",
                 deg[0],
                 deg[1],
                 deg[2],
                 deg[3],
-                b[k],
-                mean,
-                se,
-                100.0 * (b[k] as f64 / mean - 1.0)
+                100.0 * (b / m - 1.0)
             );
         }
     }

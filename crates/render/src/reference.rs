@@ -359,6 +359,28 @@ impl<'a> Reference<'a> {
         t.estimate(0, paths)
     }
 
+    /// [`Reference::brdf`] split by where the light comes from, as [`Reference::radiance_at`]
+    /// splits it: `[L1, L2, L3]` (light reflected by the first surface seen, scattered in
+    /// that yarn, met a second surface), each with its standard error; they add up to `brdf`'s
+    /// estimate for the same paths and seed.
+    pub fn brdf_layers(
+        &self,
+        light: Vec3,
+        view: Vec3,
+        paths: u64,
+        seed: u64,
+    ) -> [ReferenceEstimate; 3] {
+        let (l, v) = (light.normalize(), view.normalize());
+        if l.z <= 0.0 || v.z <= 0.0 {
+            return std::array::from_fn(|_| ReferenceEstimate {
+                paths,
+                ..Default::default()
+            });
+        }
+        let t = run::<3>(paths, seed, |rng| self.camera_layers(rng, l, v));
+        [0, 1, 2].map(|k| t.estimate(k, paths))
+    }
+
     /// The directional-hemispherical reflectance towards the front for light towards
     /// `light`, from camera paths with cosine-distributed view directions:
     /// `pi / cos(theta_l) * E[brdf(light, v)]`. Equal in expectation to
@@ -539,13 +561,18 @@ impl<'a> Reference<'a> {
     /// The radiance one camera path brings back from the cell point it starts at, seen
     /// towards `v` under the sun towards `l`.
     fn camera_path(&self, rng: &mut Pcg64Mcg, l: Vec3, v: Vec3) -> Vec3 {
+        let [a, b, c] = self.camera_layers(rng, l, v);
+        a + b + c
+    }
+
+    /// [`Reference::camera_path`] by layer.
+    fn camera_layers(&self, rng: &mut Pcg64Mcg, l: Vec3, v: Vec3) -> [Vec3; 3] {
         let o = self.start(rng, v);
         let light = ReferenceLight {
             sun: Some((l, Vec3::ONE)),
             sky: None,
         };
-        let [a, b, c] = self.camera_path_from(rng, o, v, &light).unwrap_or_default();
-        a + b + c
+        self.camera_path_from(rng, o, v, &light).unwrap_or_default()
     }
 
     /// The radiance leaving the micro-geometry at cell point `point` (the plane z = 0 of the

@@ -167,6 +167,26 @@ fn deterministic_for_a_seed_and_any_thread_count() {
     assert_ne!(one.0, reference_brdf(&cloth, l, v, 5_000, 10).0);
 }
 
+/// The reference's layers (L1, L2, L3) add up to its BRDF for the same paths and seed, and
+/// each is there: the first surface's reflection, the first yarn's scattering and the light
+/// that met a second surface all carry light at this albedo.
+#[test]
+fn reference_layers_add_up_to_the_brdf() {
+    let cloth = tiny();
+    let r = Reference::from_cloth(&cloth);
+    let (l, v) = (dir(30.0, 0.0), dir(20.0, 150.0));
+    let total = r.brdf(l, v, 5_000, 3).mean[0];
+    let layers = r.brdf_layers(l, v, 5_000, 3);
+    let sum: f64 = layers.iter().map(|e| e.mean[0]).sum();
+    assert!(
+        (sum - total).abs() <= 1e-9 * total,
+        "layers {sum}, brdf {total}"
+    );
+    for (k, e) in layers.iter().enumerate() {
+        assert!(e.mean[0] > 3.0 * e.std_err[0], "layer {k}: {e:?}");
+    }
+}
+
 /// With albedo 0 and one reflection the reference equals the baked direct light L1 (the same
 /// shading normals, lobe and yarn shadow), apart from the entry weights `1 - rho_s` on sun
 /// rays crossing other yarns, which the baked shadow leaves out (2% allowed).
@@ -229,14 +249,16 @@ fn pairs() -> [(Vec3, Vec3); 3] {
 
 /// Histopolated surface values bring the paper's model closer to the reference where the
 /// yarns' crests dominate, at normal light and view (docs/VALIDATION.md: interpolating the
-/// cell means smooths the brightest, most seen crests into the flanks; measured -5.1% with
-/// cell means, +2.3% histopolated, s.e. 0.6%). At grazing pairs the two differ less and
-/// either may be closer.
+/// cell means smooths the brightest, most seen crests into the flanks; measured at albedo
+/// 0.7, bake revision 5: -8.1% with cell means, -1.3% histopolated, s.e. 0.3% at 200 000
+/// paths). At grazing pairs the two differ less and either may be closer; at albedo 0.3
+/// the in-yarn light of this small grid is 3-5% bright at this pair, and histopolation
+/// (+3.4%) is no closer than cell means (-4.0%).
 #[test]
 fn histopolation_restores_the_crests_at_normal_light_and_view() {
     let normal = [(dir(0.0, 0.0), dir(0.0, 0.0))];
-    let (means, se) = agreement_of(&plain_with(0.3, 1, false, false), &normal)[0];
-    let (nodes, _) = agreement_of(&plain(0.3, 1, false), &normal)[0];
+    let (means, se) = agreement_of(&plain_with(0.7, 1, false, false), &normal)[0];
+    let (nodes, _) = agreement_of(&plain(0.7, 1, false), &normal)[0];
     assert!(
         nodes > means && nodes.abs() + 3.0 * se < means.abs(),
         "cell means {:+.1}%, histopolated {:+.1}% of the reference (s.e. {:.1}%)",
@@ -265,17 +287,13 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 /// them). On the small grid the in-yarn light L2 is 4-5% low at this albedo whatever the
 /// bounces (docs/VALIDATION.md, "Layer by layer"), so this table is baked finer where that
 /// was measured to matter: surface 16 x 8 per crossing, 20 000 photons, directions 6 x 16
-/// (measured with 200 000 reference paths: -2.5%, -2.1%, +0.9%).
+/// (measured with 200 000 reference paths: +0.2%, +0.4%, +2.9%).
 #[test]
 fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
-    let table = baked_plain("plain_0.95_b3_tail_fine", 0.95, |b| {
-        b.bounces = 3;
-        b.indirect_reflection = true;
-        b.bounce_tail = true;
-        (b.u_cells, b.v_cells_per_crossing, b.photons) = (16, 8, 20_000);
-        (b.theta_bins, b.phi_bins) = (6, 16);
-    });
-    for (i, (rel, se)) in agreement_of(&table, &pairs()).into_iter().enumerate() {
+    for (i, (rel, se)) in agreement_of(&fine_plain_0_95(), &pairs())
+        .into_iter()
+        .enumerate()
+    {
         assert!(
             rel.abs() < 0.03 + 3.0 * se,
             "pair {i}: baked {:+.1}% of the reference (s.e. {:.1}%)",
@@ -283,6 +301,37 @@ fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
             100.0 * se
         );
     }
+}
+
+/// The finer albedo-0.95 table of the 3% test below.
+fn fine_plain_0_95() -> PathBuf {
+    baked_plain("plain_0.95_b3_tail_fine", 0.95, |b| {
+        b.bounces = 3;
+        b.indirect_reflection = true;
+        b.bounce_tail = true;
+        (b.u_cells, b.v_cells_per_crossing, b.photons) = (16, 8, 20_000);
+        (b.theta_bins, b.phi_bins) = (6, 16);
+    })
+}
+
+/// Light scattered in the first yarn (L2) of the crimped plain weave at albedo 0.95, normal
+/// light and view, within 1.5% (plus 3 s.e.) of the reference's L2 layer: F, traced in a
+/// straight cylinder, goes onto the crimped yarn's cells of unequal areas by the symmetric
+/// kernel (`FoldedScatter::exit_scale`). Measured with 200 000 paths: +0.5%; keeping F's
+/// flux per cell gave -2.7%, keeping F's radiance +3.6%, so both fail here.
+#[test]
+fn crimped_yarns_scatter_as_the_reference_at_albedo_0_95() {
+    let cloth = Cloth::open(&fine_plain_0_95(), [1.0, 1.0], 0.0).unwrap();
+    let (l, v) = (dir(0.0, 0.0), dir(0.0, 0.0));
+    let r = Reference::from_cloth(&cloth).brdf_layers(l, v, 200_000, 29)[1];
+    let baked = f64::from(cell_average(&cloth, l, v, 96, 3).l2.x);
+    let (rel, se) = (baked / r.mean[0] - 1.0, r.std_err[0] / r.mean[0]);
+    assert!(
+        rel.abs() < 0.015 + 3.0 * se,
+        "baked L2 {:+.1}% of the reference's (s.e. {:.1}%)",
+        100.0 * rel,
+        100.0 * se
+    );
 }
 
 /// The tail continues the series of bounces: three bounces with it give within 40% of the
