@@ -122,3 +122,43 @@ fn bad_input_exits_2_naming_file_and_problem() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("absent.ctab"));
 }
+
+/// A small weave baked with the bounce tail says so in `inspect`; the same weave with one
+/// bounce (no ratio to continue) is refused with exit code 2, naming the place, and writes
+/// no table.
+#[test]
+fn the_bounce_tail_is_listed_and_needs_two_bounces() {
+    let dir = tempfile::tempdir().unwrap();
+    let weave = |bounces: u32| {
+        format!(
+            "[weave]\npreset = \"plain\"\n\n[[yarn]]\nradius = 0.3\nsides = 6\n\
+             samples_per_crossing = 4\n\n[bake]\ntheta_bins = 2\nphi_bins = 4\nu_cells = 4\n\
+             v_cells_per_crossing = 2\nphotons = 200\nneighbour_radius = 1\n\
+             bounces = {bounces}\nbounce_tail = true\n"
+        )
+    };
+    let bake = |name: &str, bounces: u32| {
+        let toml = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&toml, weave(bounces)).unwrap();
+        let out = dir.path().join(format!("{name}.ctab"));
+        let o = Command::new(env!("CARGO_BIN_EXE_clothbake"))
+            .arg(&toml)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        (o, out)
+    };
+    let (o, table) = bake("tail", 2);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(inspect(&[table.to_str().unwrap()]).stdout).unwrap();
+    assert!(text.contains("bounces 2 + geometric tail"), "{text}");
+    let (o, table) = bake("one", 1);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("one.toml:17:15:") && err.contains("needs `bounces` >= 2"),
+        "{err}"
+    );
+    assert!(!table.exists());
+}
