@@ -87,6 +87,9 @@ pub struct FoldedScatter {
     pub(crate) exit_scale: Vec<f32>,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     pub(crate) significant: Vec<(usize, usize)>,
+    /// Offsets `(du, dv)` that F sends any light to, for L2: along a long yarn most lie
+    /// outside F's window.
+    pub(crate) reached: Vec<(usize, usize)>,
 }
 
 impl FoldedScatter {
@@ -140,6 +143,10 @@ impl FoldedScatter {
             .filter(|&o| energy[o] > 1e-5 * total)
             .map(|o| (o / n_v, o % n_v))
             .collect();
+        let reached_any = (0..cells)
+            .filter(|&o| (0..n_dir).any(|inc| flux[inc * cells + o] != [0.0; 3]))
+            .map(|o| (o / n_v, o % n_v))
+            .collect();
         let a_f = f64::from(f.cell_area());
         let exit_scale: Vec<f32> = surface
             .areas
@@ -152,29 +159,46 @@ impl FoldedScatter {
                 }
             })
             .collect();
+        // Per incident bin, the offsets F sends any light to (F's window along the yarn
+        // leaves most of a long yarn's offsets empty) and the flux F lets out.
+        let reached: Vec<Vec<(usize, [f64; 3])>> = (0..n_dir)
+            .map(|inc| {
+                (0..cells)
+                    .map(|off| (off, flux[inc * cells + off]))
+                    .filter(|(_, e)| e.iter().any(|&x| x != 0.0))
+                    .collect()
+            })
+            .collect();
+        let kept: Vec<f64> = surface
+            .areas
+            .iter()
+            .zip(&exit_scale)
+            .map(|(&a, &s)| f64::from(a) * f64::from(s))
+            .collect();
         let mut entry_scale = vec![[1.0f32; 3]; cells * n_dir];
-        for cell in 0..cells {
-            let (iu, iv) = (cell / n_v, cell % n_v);
-            for inc in 0..n_dir {
-                let (mut num, mut den) = ([0.0f64; 3], [0.0f64; 3]);
-                for off in 0..cells {
-                    let exit = ((iu + off / n_v) % n_u) * n_v + (iv + off % n_v) % n_v;
-                    let area = f64::from(surface.areas[exit]);
-                    let kept = area * f64::from(exit_scale[exit]);
-                    for c in 0..3 {
-                        num[c] += flux[inc * cells + off][c] * a_f;
-                        den[c] += flux[inc * cells + off][c] * kept;
+        entry_scale
+            .par_chunks_mut(n_dir)
+            .enumerate()
+            .for_each(|(cell, row)| {
+                let (iu, iv) = (cell / n_v, cell % n_v);
+                for (inc, scale) in row.iter_mut().enumerate() {
+                    let (mut num, mut den) = ([0.0f64; 3], [0.0f64; 3]);
+                    for &(off, e) in &reached[inc] {
+                        let exit = ((iu + off / n_v) % n_u) * n_v + (iv + off % n_v) % n_v;
+                        for c in 0..3 {
+                            num[c] += e[c] * a_f;
+                            den[c] += e[c] * kept[exit];
+                        }
                     }
+                    *scale = std::array::from_fn(|c| {
+                        if den[c] > 0.0 {
+                            (num[c] / den[c]) as f32
+                        } else {
+                            1.0
+                        }
+                    });
                 }
-                entry_scale[cell * n_dir + inc] = std::array::from_fn(|c| {
-                    if den[c] > 0.0 {
-                        (num[c] / den[c]) as f32
-                    } else {
-                        1.0
-                    }
-                });
-            }
-        }
+            });
         FoldedScatter {
             n_u,
             n_v,
@@ -183,6 +207,7 @@ impl FoldedScatter {
             entry_scale,
             exit_scale,
             significant,
+            reached: reached_any,
         }
     }
 
@@ -217,12 +242,10 @@ pub struct Scene<'a> {
     pub radii: &'a [f32],
 }
 
-/// `y += w x` for interleaved RGB triples, a weight per colour.
-fn axpy3(w: [f32; 3], x: &[f32], y: &mut [f32]) {
-    for (y, x) in y.chunks_exact_mut(3).zip(x.chunks_exact(3)) {
-        for c in 0..3 {
-            y[c] += w[c] * x[c];
-        }
+/// `y += w x`, element by element.
+fn axpy(w: &[f32], x: &[f32], y: &mut [f32]) {
+    for ((y, x), w) in y.iter_mut().zip(x).zip(w) {
+        *y += w * x;
     }
 }
 
@@ -242,6 +265,7 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                 let rho = &scene.optics[s.yarn_type].rho_s;
                 let m = rows.n_dir * 3;
                 let dst = &mut row[rows.offsets[y]..rows.offsets[y] + s.len() * m];
+                let mut w = vec![0.0f32; m];
                 for c in 0..s.len() {
                     let local = s.centres[c].frame.to_local(light);
                     let lit = scene.masks.lit(y, c, l);
@@ -255,11 +279,14 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                         if w0 * wb == 0.0 {
                             continue;
                         }
-                        let w = f.entry_scale(c, b).map(|e| w0 * wb * e);
-                        for pv in 0..s.len() {
-                            let du = (pv / s.n_v + s.n_u - iu_c) % s.n_u;
-                            let dv = (pv % s.n_v + s.n_v - iv_c) % s.n_v;
-                            axpy3(w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                        // The weight per colour, repeated over the exit directions.
+                        let e = f.entry_scale(c, b);
+                        for (k, x) in w.iter_mut().enumerate() {
+                            *x = w0 * wb * e[k % 3];
+                        }
+                        for &(du, dv) in &f.reached {
+                            let pv = ((iu_c + du) % s.n_u) * s.n_v + (iv_c + dv) % s.n_v;
+                            axpy(&w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
                         }
                     }
                 }
