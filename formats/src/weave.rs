@@ -1112,9 +1112,13 @@ impl<'a> Builder<'a> {
             .bounce_tail
             .as_ref()
             .map_or(d.bounce_tail, |t| *t.get_ref());
-        if bounce_tail && bounces < 2 {
+        if let Some(tail) = b
+            .bounce_tail
+            .as_ref()
+            .filter(|t| *t.get_ref() && bounces < 2)
+        {
             return Err(WeaveError::Schema {
-                at: self.at_span(b.bounce_tail.as_ref().expect("set")),
+                at: self.at_span(tail),
                 message: format!(
                     "`bounce_tail` continues the ratio of the last two bounces: it needs \
                      `bounces` >= 2, got {bounces}"
