@@ -72,7 +72,7 @@ pub struct FoldedScatter {
     entry_scale: Vec<[f32; 3]>,
     /// Per exit cell, the other factor on F's radiance. F is traced in a straight cylinder
     /// whose cells all have one area `A_F`; a crimped yarn's cells are larger on the outside
-    /// of a bend and smaller inside (at the plain weave's crests by up to 1.6x). Light that
+    /// of a bend and smaller inside (the default plain weave's from 0.58 to 1.38 `A_F`). Light that
     /// leaves near where it entered has the radiance F gives for the irradiance there, which
     /// is F's radiance times `A_F / A_cell`; light that spread far (high albedo) reaches the
     /// larger outer cells over their larger area. Keeping F's flux per exit cell
@@ -87,8 +87,8 @@ pub struct FoldedScatter {
     pub(crate) exit_scale: Vec<f32>,
     /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     pub(crate) significant: Vec<(usize, usize)>,
-    /// Offsets `(du, dv)` that F sends any light to, for L2: along a long yarn most lie
-    /// outside F's window.
+    /// Offsets `(du, dv)` that F sends any light to, for L2: F's photons reach only part of
+    /// a long yarn (the overshot draft's: 498-700 of 960 cells, 572 of 1 920).
     pub(crate) reached: Vec<(usize, usize)>,
 }
 
@@ -143,7 +143,7 @@ impl FoldedScatter {
             .filter(|&o| energy[o] > 1e-5 * total)
             .map(|o| (o / n_v, o % n_v))
             .collect();
-        let reached_any = (0..cells)
+        let reached_any: Vec<(usize, usize)> = (0..cells)
             .filter(|&o| (0..n_dir).any(|inc| flux[inc * cells + o] != [0.0; 3]))
             .map(|o| (o / n_v, o % n_v))
             .collect();
