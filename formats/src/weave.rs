@@ -1108,23 +1108,19 @@ impl<'a> Builder<'a> {
         let d = BakeConfig::default();
         let u32_max = i64::from(u32::MAX);
         let bounces = self.int(&b.bounces, "bake bounces", 1, 16, d.bounces.into())? as u32;
-        let bounce_tail = b
-            .bounce_tail
-            .as_ref()
-            .map_or(d.bounce_tail, |t| *t.get_ref());
-        if let Some(tail) = b
-            .bounce_tail
-            .as_ref()
-            .filter(|t| *t.get_ref() && bounces < 2)
-        {
-            return Err(WeaveError::Schema {
-                at: self.at_span(tail),
-                message: format!(
-                    "`bounce_tail` continues the ratio of the last two bounces: it needs \
-                     `bounces` >= 2, got {bounces}"
-                ),
-            });
-        }
+        let bounce_tail = match &b.bounce_tail {
+            Some(tail) if *tail.get_ref() && bounces < 2 => {
+                return Err(WeaveError::Schema {
+                    at: self.at_span(tail),
+                    message: format!(
+                        "`bounce_tail` continues the ratio of the last two bounces: it needs \
+                         `bounces` >= 2, got {bounces}"
+                    ),
+                });
+            }
+            Some(tail) => *tail.get_ref(),
+            None => d.bounce_tail,
+        };
         Ok(BakeConfig {
             theta_bins: self.int(
                 &b.theta_bins,

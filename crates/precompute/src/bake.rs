@@ -352,10 +352,12 @@ pub fn bake(
     let (mut coef2, mut coef3) = (per_yarn(&c2), per_yarn(&c3));
     drop((c2, c3));
     if b.histopolation {
-        for (y, s) in surfaces.iter().enumerate() {
-            crate::surface::histopolate(&mut coef2[y], s.n_u, s.n_v, n_dir * k * 3);
-            crate::surface::histopolate(&mut coef3[y], s.n_u, s.n_v, n_dir * k * 3);
-        }
+        stages.run("histopolation", || {
+            for (y, s) in surfaces.iter().enumerate() {
+                crate::surface::histopolate(&mut coef2[y], s.n_u, s.n_v, n_dir * k * 3);
+                crate::surface::histopolate(&mut coef3[y], s.n_u, s.n_v, n_dir * k * 3);
+            }
+        });
     }
     let brdf = stages.run("cell-averaged BRDF", || {
         average_table(&scene, &basis, &coef2, &coef3, b.seed)

@@ -162,36 +162,86 @@ fn histopolation_inverse(n: usize) -> Vec<f64> {
     inv
 }
 
+/// How far the inverse's rows reach: its entries fall by a factor 0.17 per cell (the root
+/// `2 sqrt 2 - 3` of `z^2 + 6 z + 1`), below 1e-12 of the diagonal after 16 cells, so a node
+/// value depends on the 16 cell means on either side of it and no further.
+const REACH: usize = 16;
+
 /// Replaces a yarn's cell means (`n_u x n_v` cells, `stride` values each, u major) by node
 /// values whose bilinear interpolation between cell centres has the same mean over every
 /// cell, along u and along v (both periodic).
 pub fn histopolate(values: &mut [f32], n_u: usize, n_v: usize, stride: usize) {
-    let (iu, iv) = (histopolation_inverse(n_u), histopolation_inverse(n_v));
-    let at = |u: usize, v: usize, j: usize| (u * n_v + v) * stride + j;
-    let mut line = Vec::with_capacity(n_u.max(n_v));
-    for j in 0..stride {
-        for v in 0..n_v {
-            solve_line(values, &iu, |u| at(u, v, j), &mut line);
-        }
-        for u in 0..n_u {
-            solve_line(values, &iv, |v| at(u, v, j), &mut line);
-        }
+    let (ru, rv) = (inverse_row(n_u), inverse_row(n_v));
+    // A cell's `stride` values lie together: every line is solved for all of them at once.
+    let mut line = Vec::new();
+    for v in 0..n_v {
+        solve_line(
+            values,
+            &ru,
+            n_u,
+            |u| (u * n_v + v) * stride,
+            stride,
+            &mut line,
+        );
+    }
+    for u in 0..n_u {
+        solve_line(
+            values,
+            &rv,
+            n_v,
+            |v| (u * n_v + v) * stride,
+            stride,
+            &mut line,
+        );
     }
 }
 
-/// Replaces the values at `index(0..n)` by the `n x n` matrix `inv` times them (`line` is
-/// scratch).
+/// The first row of [`histopolation_inverse`] for a line of `n` cells, `g[k]` the weight of
+/// the mean `k` cells away (circularly; the matrix is symmetric and circulant, so every row
+/// is this one turned). Beyond `2 REACH + 1` cells the row of that size stands for it.
+fn inverse_row(n: usize) -> Vec<f64> {
+    let m = n.min(2 * REACH + 1);
+    histopolation_inverse(m)[..m].to_vec()
+}
+
+/// Replaces the line of `n` cells, cell `i`'s `stride` values at `start(i)..`, by the
+/// inverse (first row `row`) times it: over the whole line when it is short, else over the
+/// `REACH` cells on either side (`line` is scratch).
 fn solve_line(
     values: &mut [f32],
-    inv: &[f64],
-    index: impl Fn(usize) -> usize,
+    row: &[f64],
+    n: usize,
+    start: impl Fn(usize) -> usize,
+    stride: usize,
     line: &mut Vec<f64>,
 ) {
-    let n = inv.len().isqrt();
     line.clear();
-    line.extend((0..n).map(|i| f64::from(values[index(i)])));
+    for i in 0..n {
+        line.extend(
+            values[start(i)..start(i) + stride]
+                .iter()
+                .map(|&x| f64::from(x)),
+        );
+    }
+    let m = row.len();
+    let mut acc = vec![0f64; stride];
     for r in 0..n {
-        values[index(r)] = (0..n).map(|c| inv[r * n + c] * line[c]).sum::<f64>() as f32;
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        let mut add = |w: f64, c: usize| {
+            for (a, &x) in acc.iter_mut().zip(&line[c * stride..(c + 1) * stride]) {
+                *a += w * x;
+            }
+        };
+        if n == m {
+            (0..n).for_each(|c| add(row[(c + n - r) % n], c));
+        } else {
+            // Cells r - REACH ..= r + REACH; the row is symmetric, the weight of the cell
+            // d away is row[d].
+            (0..m).for_each(|k| add(row[k.abs_diff(REACH)], (r + n + k - REACH) % n));
+        }
+        for (o, &a) in values[start(r)..start(r) + stride].iter_mut().zip(&acc) {
+            *o = a as f32;
+        }
     }
 }
 
@@ -205,7 +255,7 @@ mod tests {
     /// rule, exact for the interpolant's linear pieces.
     #[test]
     fn interpolated_node_values_keep_every_cell_mean() {
-        for (n_u, n_v) in [(8, 4), (8, 8), (16, 8), (3, 1), (1, 2), (2, 5)] {
+        for (n_u, n_v) in [(8, 4), (8, 8), (16, 8), (3, 1), (1, 2), (2, 5), (4, 40)] {
             let stride = 2;
             let means: Vec<f32> = (0..n_u * n_v * stride)
                 .map(|i| ((i * 37 + 11) % 23) as f32 / 23.0 + if i % 7 == 0 { 3.0 } else { 0.0 })
