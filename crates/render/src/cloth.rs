@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
-use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
+use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
 use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
@@ -48,12 +48,15 @@ pub(crate) fn sun_in_frame(
     visible: impl FnOnce() -> f32,
 ) -> Option<(Vec3, Vec3)> {
     let sun = sun.filter(|s| s.is_up())?;
-    let l = f.to_local(sun.dir);
-    if l.z <= 0.0 {
-        return None;
-    }
+    let l = sun_direction_in(sun, f)?;
     let vis = visible();
     (vis > 0.0).then(|| (l, sun.irradiance * vis))
+}
+
+/// The direction towards the sun in the cloth frame `f`, if it is in front of the cloth.
+fn sun_direction_in(sun: &Sun, f: &Frame) -> Option<Vec3> {
+    let l = f.to_local(sun.dir);
+    (l.z > 0.0).then_some(l)
 }
 
 /// Identities of cloths and sky caches, so that a per-thread cache never mistakes a new
@@ -80,6 +83,109 @@ struct WeightCache {
     sky: [Vec<[f32; 3]>; 2],
     /// Room for one-off weights per unit irradiance, not kept.
     scratch: [Vec<f32>; 2],
+    /// Table blocks dotted with the weights above.
+    relit: Relit,
+}
+
+/// Slots of a thread's [`Relit`] memo (40 bytes each).
+const RELIT_SLOTS: usize = 1 << 16;
+
+/// Table blocks already dotted with the light weights, per thread. A block's L2 or L3 under
+/// a light is its K coefficients dotted with the light's K weights; while the sun's direction
+/// in the cloth frame and the sky's weights stay the same (on every point of a flat piece
+/// of cloth), each block needs that only once, not at every lookup. Direct-mapped: a slot
+/// holds the block of its tag under the light of its generation; another key starts a new
+/// generation, which empties every slot at once. A slot's values are the same function of
+/// the block and the weights whether they were just computed or found, so results do not
+/// depend on what a thread shaded before.
+#[derive(Default)]
+struct Relit {
+    key: Option<LightKey>,
+    generation: u32,
+    slots: Vec<RelitSlot>,
+}
+
+/// The light a [`Relit`] generation holds: the cloth, the sun's direction in the cloth frame,
+/// and the sky cache with the cloth frame.
+type LightKey = (u64, Option<[u32; 3]>, Option<(u64, [u32; 9])>);
+
+/// One block under one light: its value per unit sun irradiance and under the sky.
+#[derive(Clone, Copy, Default)]
+struct RelitSlot {
+    /// `block << 24 | yarn << 1 | table`.
+    tag: u64,
+    /// 0: empty.
+    generation: u32,
+    sun: [f32; 3],
+    sky: [f32; 3],
+}
+
+impl Relit {
+    /// Starts a new generation unless `key` is the current one's.
+    fn set_key(&mut self, key: LightKey) {
+        if self.key == Some(key) && !self.slots.is_empty() {
+            return;
+        }
+        self.key = Some(key);
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 || self.slots.is_empty() {
+            self.slots.clear();
+            self.slots.resize(RELIT_SLOTS, RelitSlot::default());
+            self.generation = 1;
+        }
+    }
+
+    /// The tag of `block` of the located table and yarn.
+    #[inline]
+    fn tag(at: &Located, block: usize) -> u64 {
+        (block as u64) << 24 | (at.yarn() as u64) << 1 | at.table().slot() as u64
+    }
+
+    /// Asks the CPU to load the slots of the located blocks (a hint: no effect on results).
+    #[inline]
+    fn prefetch(&self, located: &[Located; 2]) {
+        #[cfg(target_arch = "x86_64")]
+        for at in located {
+            for &(block, _) in at.corners() {
+                if let Some(r) = self.slots.get(Relit::index(Relit::tag(at, block))) {
+                    use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+                    // SAFETY: a prefetch does not access memory as far as the program can
+                    // tell; SSE is baseline on x86-64.
+                    unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(r).cast()) };
+                }
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = located;
+    }
+
+    /// The slot of `tag` (a multiplicative hash).
+    #[inline]
+    fn index(tag: u64) -> usize {
+        (tag.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - RELIT_SLOTS.trailing_zeros())) as usize
+    }
+
+    /// The values of the block `tag` under the current generation's light: from its slot,
+    /// or from `compute`, then kept in the slot (evicting what was there).
+    #[inline]
+    fn get(
+        &mut self,
+        tag: u64,
+        compute: impl FnOnce() -> ([f32; 3], [f32; 3]),
+    ) -> ([f32; 3], [f32; 3]) {
+        let generation = self.generation;
+        let r = &mut self.slots[Relit::index(tag)];
+        if r.generation != generation || r.tag != tag {
+            let (sun, sky) = compute();
+            *r = RelitSlot {
+                tag,
+                generation,
+                sun,
+                sky,
+            };
+        }
+        (r.sun, r.sky)
+    }
 }
 
 thread_local! {
@@ -369,19 +475,17 @@ impl Cloth {
         let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
         let (view_theta, view_phi) = sp.frame.polar(w);
         let t = self.table();
-        // The sampled lookups' blocks are located now and loaded while L1 is computed.
-        let located = xi.map(|[xi, ..]| {
-            Table::ALL.map(|tab| {
-                let at = t.locate_sampled(tab, yarn, sp.uv.x, sp.uv.y, view_theta, view_phi, xi);
-                t.prefetch(&at);
-                at
-            })
+        // The blocks are located now and their memo slots loaded while L1 is computed.
+        let (u, v) = (sp.uv.x, sp.uv.y);
+        let located = Table::ALL.map(|tab| match xi {
+            Some([xi, ..]) => t.locate_sampled(tab, yarn, u, v, view_theta, view_phi, xi),
+            None => t.locate_at(tab, yarn, u, v, view_theta, view_phi),
         });
+        WEIGHTS.with_borrow(|cache| cache.relit.prefetch(&located));
         let mut out = ClothRadiance::default();
-        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
-        let mut small = [[0f32; 3]; 2 * SMALL_RANK];
-        let mut large = Vec::new();
-        let mut weights = weight_buffers(&ranks, &mut small, &mut large);
+        let sun_dir = sun
+            .filter(|s| s.is_up())
+            .and_then(|s| sun_direction_in(s, f));
         let sun = sun_in_frame(sun, f, sun_visible);
         let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
         if let Some(phong) = self.phong.get(ty) {
@@ -420,23 +524,96 @@ impl Cloth {
                 };
             }
         }
-        if self.light_weights(sun, f, sky, &ranks, &mut weights) {
-            for (slot, tab) in Table::ALL.into_iter().enumerate() {
-                let (u, v) = (sp.uv.x, sp.uv.y);
-                // Radiance is not negative; the interpolated node values (histopolated, low
-                // rank, quantised) may dip below 0 beside a bright cell.
-                let v = Vec3::from(match &located {
-                    Some(at) => t.eval_at(&at[slot], weights[slot]),
-                    None => t.eval(tab, yarn, u, v, view_theta, view_phi, weights[slot]),
-                })
-                .max(Vec3::ZERO);
-                match tab {
-                    Table::L2 => out.l2 = v,
-                    Table::L3 => out.l3 = v,
-                }
-            }
+        if sun.is_some() || sky.is_some() {
+            let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
+            // Radiance is not negative; the interpolated node values (histopolated, low
+            // rank, quantised) may dip below 0 beside a bright cell.
+            [out.l2, out.l3] = self
+                .relit(&located, sun_dir, e, f, sky)
+                .map(|v| v.max(Vec3::ZERO));
         }
         ClothHit::Yarn(out)
+    }
+
+    /// L2 and L3 at the located blocks under the sun towards `l` (cloth frame `f`) with
+    /// irradiance `e` (zero when hidden) and the sky: per corner, its block under the sun per
+    /// unit irradiance and under the sky, through the thread's [`Relit`] memo.
+    fn relit(
+        &self,
+        located: &[Located; 2],
+        sun: Option<Vec3>,
+        e: Vec3,
+        f: &Frame,
+        sky: Option<&SkyWeights>,
+    ) -> [Vec3; 2] {
+        let t = self.table();
+        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        WEIGHTS.with_borrow_mut(|cache| {
+            if let Some(l) = sun {
+                let key = Some((self.id, bits(l)));
+                if cache.sun_key != key {
+                    self.sun_weights(l, &ranks, &mut cache.sun);
+                    cache.sun_key = key;
+                }
+            }
+            let sky_key = sky.map(|sky| (sky.id, frame_bits(f)));
+            if let Some(sky) = sky {
+                let key = Some((self.id, sky.id, frame_bits(f)));
+                if cache.sky_key != key {
+                    for (slot, w) in cache.sky.iter_mut().enumerate() {
+                        w.clear();
+                        w.resize(ranks[slot], [0.0; 3]);
+                    }
+                    let [a, b] = &mut cache.sky;
+                    sky.add(f, &ranks, &mut [a.as_mut_slice(), b.as_mut_slice()]);
+                    cache.sky_key = key;
+                }
+            }
+            let WeightCache {
+                sun: sun_w,
+                sky: sky_w,
+                relit,
+                ..
+            } = cache;
+            relit.set_key((self.id, sun.map(bits), sky_key));
+            located.each_ref().map(|at| {
+                let slot = at.table().slot();
+                let k = ranks[slot];
+                let mut sum = Vec3::ZERO;
+                for &(block, w) in at.corners() {
+                    let tag = Relit::tag(at, block);
+                    let (on_sun, on_sky) = relit.get(tag, || {
+                        let mut small = [[0f32; 3]; SMALL_RANK];
+                        let mut large = Vec::new();
+                        let coef: &mut [[f32; 3]] = if k <= SMALL_RANK {
+                            &mut small[..k]
+                        } else {
+                            large.resize(k, [0.0; 3]);
+                            &mut large
+                        };
+                        t.add_block(at.table(), at.yarn(), block, 1.0, coef);
+                        let (mut on_sun, mut on_sky) = ([0f32; 3], [0f32; 3]);
+                        if sun.is_some() {
+                            for (q, &b) in coef.iter().zip(&sun_w[slot]) {
+                                for c in 0..3 {
+                                    on_sun[c] += q[c] * b;
+                                }
+                            }
+                        }
+                        if sky.is_some() {
+                            for (q, w) in coef.iter().zip(&sky_w[slot]) {
+                                for c in 0..3 {
+                                    on_sky[c] += q[c] * w[c];
+                                }
+                            }
+                        }
+                        (on_sun, on_sky)
+                    });
+                    sum += w * (e * Vec3::from(on_sun) + Vec3::from(on_sky));
+                }
+                sum
+            })
+        })
     }
 
     /// Adds to `weights` the table weights of the sun `(l, e)` (towards `l` in the frame `f`,
@@ -898,5 +1075,44 @@ mod tests {
             (f.z - Vec3::Z).length() < 1e-6 && (f.x - Vec3::X).length() < 1e-6,
             "{f:?}"
         );
+    }
+
+    /// The memo computes a block once per light, keeps one block per slot (two blocks of
+    /// one slot evict each other, neither is ever given the other's values), and forgets
+    /// everything when the light changes.
+    #[test]
+    fn relit_memo_keeps_one_block_per_slot_and_one_light() {
+        let mut m = Relit::default();
+        let key = |x: u32| (1, Some([x, 0, 0]), None);
+        m.set_key(key(1));
+        let a = 7u64 << 24;
+        let b = (1..)
+            .map(|k| a + (k << 24))
+            .find(|&b| Relit::index(b) == Relit::index(a));
+        let b = b.unwrap();
+        let c = (1..)
+            .map(|k| a + (k << 24))
+            .find(|&c| Relit::index(c) != Relit::index(a));
+        let c = c.unwrap();
+        let mut calls = 0;
+        let mut get = |m: &mut Relit, tag: u64, v: f32| {
+            m.get(tag, || {
+                calls += 1;
+                ([v; 3], [-v; 3])
+            })
+            .0[0]
+        };
+        assert_eq!(get(&mut m, a, 1.0), 1.0);
+        assert_eq!(get(&mut m, a, 9.0), 1.0, "a is kept");
+        assert_eq!(get(&mut m, c, 3.0), 3.0);
+        assert_eq!(get(&mut m, b, 2.0), 2.0, "b shares a's slot");
+        assert_eq!(get(&mut m, c, 9.0), 3.0, "c has a slot of its own");
+        assert_eq!(get(&mut m, a, 4.0), 4.0, "b evicted a");
+        m.set_key(key(1));
+        assert_eq!(get(&mut m, a, 9.0), 4.0, "the same light keeps the slots");
+        m.set_key(key(2));
+        assert_eq!(get(&mut m, a, 5.0), 5.0, "another light forgets them");
+        assert_eq!(get(&mut m, c, 6.0), 6.0);
+        assert_eq!(calls, 6);
     }
 }

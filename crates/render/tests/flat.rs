@@ -1,3 +1,4 @@
+use cloth_formats::Table;
 use cloth_render::{ClothHit, Material, SurfacePlace, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;
@@ -159,4 +160,73 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
     for i in [0, 1, 0, 2, 1, 2, 2, 0] {
         assert_eq!(shade(&cases[i]), fresh[i], "case {i}");
     }
+}
+
+/// The renderer's L2 and L3 under the sun (each table block dotted with the light weights
+/// once per thread and light, then interpolated) equal the table's own lookup,
+/// [`cloth_formats::Ctab::eval`] with [`cloth_formats::Ctab::light_weights`], at the yarn
+/// point the view ray meets, traced here on its own: 64 cell points, shaded twice (the second
+/// pass finds every block already dotted), to 1e-4 relative.
+#[test]
+fn shaded_tables_equal_the_table_lookup() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(
+        dir.path(),
+        &flat_scene(polar(35.0, 120.0), polar(50.0, 300.0), 8, 1, 1.0, 100.0),
+    );
+    let Material::Cloth(cloth) = &scene.materials[0] else {
+        panic!()
+    };
+    let t = cloth.table();
+    let sun = cloth_render::Sun {
+        dir: Vec3::from(polar(50.0, 300.0)),
+        irradiance: Vec3::new(1.0, 0.5, 0.2),
+    };
+    let (tl, pl) = (50f32.to_radians(), 300f32.to_radians());
+    let weights = Table::ALL.map(|tab| t.light_weights(tab, tl, pl, sun.irradiance.into()));
+    let w = Vec3::from(polar(35.0, 120.0));
+    let z_hi = cloth.tracer().z_range().1;
+    let period = cloth.period();
+    let mut compared = 0;
+    for pass in 0..2 {
+        for k in 0..64 {
+            let p = Vec2::new((k % 8) as f32 + 0.5, (k / 8) as f32 + 0.5) / 8.0 * period;
+            let place = SurfacePlace {
+                frame: Frame::IDENTITY,
+                cell_point: p,
+            };
+            let ClothHit::Yarn(r) = cloth.shade(&place, w, Some(&sun), || 1.0, None) else {
+                continue;
+            };
+            let start = p.extend(0.0) + w * (z_hi / w.z);
+            let o = Vec3::new(
+                start.x.rem_euclid(period.x),
+                start.y.rem_euclid(period.y),
+                start.z,
+            );
+            let hit = cloth.tracer().trace(o, -w, 0.0).unwrap();
+            let y = &cloth.cell().yarns[hit.yarn as usize];
+            let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
+            let (vt, vp) = sp.frame.polar(w);
+            for (tab, got) in Table::ALL.into_iter().zip([r.l2, r.l3]) {
+                let want = Vec3::from(t.eval(
+                    tab,
+                    hit.yarn as usize,
+                    sp.uv.x,
+                    sp.uv.y,
+                    vt,
+                    vp,
+                    &weights[tab.slot()],
+                ))
+                .max(Vec3::ZERO);
+                let err = (got - want).abs().max_element();
+                assert!(
+                    err <= 1e-4 * want.max_element() + 1e-7,
+                    "pass {pass}, point {k}, {tab:?}: shaded {got}, table {want}"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 64, "only {compared} lookups on yarns");
 }

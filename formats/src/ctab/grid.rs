@@ -118,7 +118,11 @@ fn finite(x: f32) -> f32 {
 pub fn wrap_lerp(t: f32, n: u32) -> (u32, u32, f32) {
     let n = n.max(1);
     let t = if t.is_finite() { t } else { 0.0 };
-    let x = (t.rem_euclid(1.0) * n as f32 - 0.5).rem_euclid(n as f32);
+    // `rem_euclid` without its `fmod` calls, bit for bit: `t - floor(t)` is exact for
+    // `t >= 0` and rounds `t - trunc(t) + 1` once for `t < 0`, as `rem_euclid(1.0)` does;
+    // the position then lies in `[-0.5, n - 0.5)`, where `rem_euclid(n)` adds `n` below 0.
+    let y = (t - t.floor()) * n as f32 - 0.5;
+    let x = if y < 0.0 { y + n as f32 } else { y };
     let i0 = (x as u32).min(n - 1);
     let f = (x - i0 as f32).clamp(0.0, 1.0);
     let i1 = if i0 + 1 == n { 0 } else { i0 + 1 };
@@ -128,6 +132,55 @@ pub fn wrap_lerp(t: f32, n: u32) -> (u32, u32, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The fmod-free wrap gives `rem_euclid`'s cells and weights bit for bit: edge values
+    /// (signed zeros, tiny, near whole periods, huge) and a million spread ones.
+    #[test]
+    fn wrap_lerp_is_rem_euclid_bit_for_bit() {
+        fn by_rem_euclid(t: f32, n: u32) -> (u32, u32, f32) {
+            let n = n.max(1);
+            let t = if t.is_finite() { t } else { 0.0 };
+            let x = (t.rem_euclid(1.0) * n as f32 - 0.5).rem_euclid(n as f32);
+            let i0 = (x as u32).min(n - 1);
+            let f = (x - i0 as f32).clamp(0.0, 1.0);
+            let i1 = if i0 + 1 == n { 0 } else { i0 + 1 };
+            (i0, i1, f)
+        }
+        let mut ts = vec![
+            0.0,
+            -0.0,
+            1e-30,
+            -1e-30,
+            1e-9,
+            -1e-9,
+            1.0,
+            -1.0,
+            3e7,
+            -3e7,
+            f32::NAN,
+        ];
+        for k in -40..40 {
+            let w = k as f32 / 8.0;
+            ts.extend([w, w.next_up(), w.next_down()]);
+        }
+        let mut x = 0x2545_f491_u32;
+        for _ in 0..1_000_000 {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            ts.push((x as f32 / u32::MAX as f32 - 0.5) * 7.0);
+        }
+        for n in [1, 2, 3, 8, 36, 96] {
+            for &t in &ts {
+                let (a, b) = (wrap_lerp(t, n), by_rem_euclid(t, n));
+                assert_eq!(
+                    (a.0, a.1, a.2.to_bits()),
+                    (b.0, b.1, b.2.to_bits()),
+                    "t {t}, n {n}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn centres_fall_in_their_own_bins() {

@@ -98,8 +98,25 @@ impl Ctab<'_> {
         view_phi: f32,
         weights: &[[f32; 3]],
     ) -> [f32; 3] {
+        self.eval_at(
+            &self.locate_at(table, yarn, u, v, view_theta, view_phi),
+            weights,
+        )
+    }
+
+    /// The blocks (up to 16) and weights [`Ctab::eval`] reads for these arguments, to be
+    /// evaluated by [`Ctab::eval_at`].
+    pub fn locate_at(
+        &self,
+        table: Table,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view_theta: f32,
+        view_phi: f32,
+    ) -> Located {
         let view = self.view_grid().interp(view_theta, view_phi);
-        self.eval_at(&self.locate(table, yarn, u, v, &view), weights)
+        self.locate(table, yarn, u, v, &view)
     }
 
     /// [`Ctab::eval`] with the view direction's four grid corners replaced by one, picked
@@ -125,9 +142,7 @@ impl Ctab<'_> {
     }
 
     /// The blocks [`Ctab::eval_sampled`] reads for these arguments, to be evaluated by
-    /// [`Ctab::eval_at`]; [`Ctab::prefetch`] in between lets their reads from memory (a
-    /// lookup's main cost: the blocks lie far apart in a table larger than the caches)
-    /// overlap with other work.
+    /// [`Ctab::eval_at`] (or block by block, [`Located::corners`]).
     #[allow(clippy::too_many_arguments)]
     pub fn locate_sampled(
         &self,
@@ -164,18 +179,6 @@ impl Ctab<'_> {
             c.1 *= stored.scale(c.0);
         }
         self.blend_corners(at.table, &stored, &corners[..at.n], weights)
-    }
-
-    /// Asks the CPU to start loading the located blocks and their scales into its caches
-    /// (a hint: no effect on results, nothing on CPUs without it).
-    pub fn prefetch(&self, at: &Located) {
-        let stored = self.stored(at.table, at.yarn);
-        let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
-        let scales = stored.scale_bytes();
-        for &(e, _) in &at.corners[..at.n] {
-            prefetch_block(codes, e, block);
-            prefetch_byte(scales, 2 * e);
-        }
     }
 
     /// The blocks (and weights) of the 4 surface corners around `(u, v)` times the given
@@ -273,44 +276,65 @@ impl Ctab<'_> {
         let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
         let (u0, u1, fu) = wrap_lerp(u, n_u);
         let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
-        let block = self.rank(table) * 3;
         let stored = self.stored(table, yarn);
         for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
             for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
                 let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
                 for &(vi, wd) in &view {
                     let w = wu * wv * wd;
-                    if w == 0.0 {
-                        continue;
-                    }
-                    let e = cell + vi;
-                    let s = scale * w * stored.scale(e);
-                    if let CodeSlice::Packed(c, l) = stored.codes {
-                        let Some(src) = c.get(e * l.block_bytes..(e + 1) * l.block_bytes) else {
-                            continue;
-                        };
-                        let flat = out.as_flattened_mut();
-                        if flat.len() >= l.values {
-                            // Straight into `out`: each value gets the one product it
-                            // would get through a zeroed buffer, so the sums are the same.
-                            l.accumulate(src, s, flat);
-                            continue;
-                        }
-                        let mut acc = [0f32; MAX_BLOCK];
-                        let acc = &mut acc[..l.values.min(MAX_BLOCK)];
-                        l.accumulate(src, s, acc);
-                        for (o, a) in flat.iter_mut().zip(acc.iter()) {
-                            *o += a;
-                        }
-                        continue;
-                    }
-                    let range = e * block..(e + 1) * block;
-                    for (i, o) in out.iter_mut().take(block / 3).enumerate() {
-                        for (c, oc) in o.iter_mut().enumerate() {
-                            *oc += s * stored.codes.at(range.start + 3 * i + c);
-                        }
+                    if w != 0.0 {
+                        self.add_stored(&stored, table, cell + vi, scale * w, out);
                     }
                 }
+            }
+        }
+    }
+
+    /// Adds `scale` times the K dequantised coefficient triples of block `e` of `table` and
+    /// `yarn` (a block of [`Located::corners`]) to `out` (its first K entries). A block past
+    /// the last adds nothing.
+    pub fn add_block(&self, table: Table, yarn: usize, e: usize, scale: f32, out: &mut [[f32; 3]]) {
+        self.add_stored(&self.stored(table, yarn), table, e, scale, out);
+    }
+
+    /// [`Ctab::add_block`] from the yarn's stored codes.
+    #[inline]
+    fn add_stored(
+        &self,
+        stored: &Stored<'_>,
+        table: Table,
+        e: usize,
+        scale: f32,
+        out: &mut [[f32; 3]],
+    ) {
+        let s = scale * stored.scale(e);
+        if let CodeSlice::Packed(c, l) = stored.codes {
+            let Some(src) = c.get(e * l.block_bytes..(e + 1) * l.block_bytes) else {
+                return;
+            };
+            let flat = out.as_flattened_mut();
+            if flat.len() >= l.values {
+                // Straight into `out`: each value gets the one product it would get
+                // through a zeroed buffer, so the sums are the same.
+                l.accumulate(src, s, flat);
+                return;
+            }
+            let mut acc = [0f32; MAX_BLOCK];
+            let acc = &mut acc[..l.values.min(MAX_BLOCK)];
+            l.accumulate(src, s, acc);
+            for (o, a) in flat.iter_mut().zip(acc.iter()) {
+                *o += a;
+            }
+            return;
+        }
+        let block = self.rank(table) * 3;
+        let start = e * block;
+        if stored.codes.len() < start + block {
+            return;
+        }
+        for (i, o) in out.iter_mut().take(block / 3).enumerate() {
+            for (c, oc) in o.iter_mut().enumerate() {
+                *oc += s * stored.codes.at(start + 3 * i + c);
             }
         }
     }
@@ -336,7 +360,7 @@ impl Ctab<'_> {
 }
 
 /// The table blocks one lookup reads, with their interpolation weights: from
-/// [`Ctab::locate_sampled`], for [`Ctab::prefetch`] and [`Ctab::eval_at`].
+/// [`Ctab::locate_sampled`] or [`Ctab::locate_at`], for [`Ctab::eval_at`].
 #[derive(Clone, Copy, Debug)]
 pub struct Located {
     table: Table,
@@ -344,6 +368,24 @@ pub struct Located {
     /// (block index, weight), block scales not yet applied.
     corners: [(usize, f32); 16],
     n: usize,
+}
+
+impl Located {
+    /// The table the blocks are in.
+    pub fn table(&self) -> Table {
+        self.table
+    }
+
+    /// The yarn the blocks are of.
+    pub fn yarn(&self) -> usize {
+        self.yarn
+    }
+
+    /// `(block, weight)` per corner: [`Ctab::eval_at`] is the sum of the weights times the
+    /// blocks' coefficients ([`Ctab::add_block`]) dotted with the light weights.
+    pub fn corners(&self) -> &[(usize, f32)] {
+        &self.corners[..self.n]
+    }
 }
 
 /// Blocks of up to this many values (rank 64) take the summed-corners path of
@@ -406,29 +448,6 @@ fn blend_packed<const N: usize>(
         }
     }
     weighted_sum(acc, weights)
-}
-
-/// Asks the CPU to start loading block `e` of `block` bytes (both cache lines it may
-/// straddle).
-#[inline]
-fn prefetch_block(codes: &[u8], e: usize, block: usize) {
-    prefetch_byte(codes, e * block);
-    prefetch_byte(codes, ((e + 1) * block).saturating_sub(1));
-}
-
-/// A prefetch hint for byte `i` of `bytes` (its last byte if `i` is past the end): no
-/// effect on results, nothing on CPUs without it.
-#[inline]
-fn prefetch_byte(bytes: &[u8], i: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(b) = bytes.get(i).or(bytes.last()) {
-        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
-        // SAFETY: a prefetch does not access memory as far as the program can tell; SSE is
-        // baseline on x86-64.
-        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(b).cast()) };
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (bytes, i);
 }
 
 /// `sum_k code[k][c] * w[k][c]` for one block.
