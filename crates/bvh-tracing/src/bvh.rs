@@ -180,15 +180,50 @@ impl Bvh {
 
     /// The nearest hit with `t` in `[tmin, tmax)`, if any.
     pub fn closest(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
-        let (slot, t, u, v) = self.closest_slot(&r, tmax)?;
-        Some(self.hit_at(slot, ray.dir, t, u, v))
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `build`.
+            return unsafe { self.closest_avx2(ray, tmin, tmax) };
+        }
+        self.closest_on::<false>(ray, tmin, tmax)
     }
 
     /// True when anything is hit with `t` in `[tmin, tmax)`: shadow rays.
     pub fn occluded(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected in `build`.
+            return unsafe { self.occluded_avx2(ray, tmin, tmax) };
+        }
+        self.occluded_on::<false>(ray, tmin, tmax)
+    }
+
+    // The whole query, the ray's set-up and the hit record included, is compiled for AVX2:
+    // a scene of few triangles (a quad of cloth on a table) spends as much there as in the
+    // walk itself.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn closest_avx2(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
+        self.closest_on::<true>(ray, tmin, tmax)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn occluded_avx2(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        self.occluded_on::<true>(ray, tmin, tmax)
+    }
+
+    #[inline(always)]
+    fn closest_on<const WIDE: bool>(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
         let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
-        self.occluded_ray(&r, tmax)
+        let (slot, t, u, v) = self.closest_slot_on::<WIDE>(&r, tmax)?;
+        Some(self.hit_at(slot, ray.dir, t, u, v))
+    }
+
+    #[inline(always)]
+    fn occluded_on<const WIDE: bool>(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
+        self.occluded_ray_on::<WIDE>(&r, tmax)
     }
 
     /// The same BVH on the portable 4-wide traversal (tests compare the two).
@@ -207,22 +242,6 @@ impl Bvh {
 
     /// Nearest hit with `t` in `[r.tmin, tmax)`: slot, `t` and the weights `u`, `v` of
     /// vertices 1 and 2.
-    #[inline]
-    pub(crate) fn closest_slot(&self, r: &TreeRay, tmax: f32) -> Option<(u32, f32, f32, f32)> {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: AVX2 and FMA were detected in `build`.
-            return unsafe { self.closest_slot_avx2(r, tmax) };
-        }
-        self.closest_slot_on::<false>(r, tmax)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn closest_slot_avx2(&self, r: &TreeRay, tmax: f32) -> Option<(u32, f32, f32, f32)> {
-        self.closest_slot_on::<true>(r, tmax)
-    }
-
     #[inline(always)]
     pub(crate) fn closest_slot_on<const WIDE: bool>(
         &self,
@@ -251,22 +270,6 @@ impl Bvh {
     }
 
     /// True when anything is hit with `t` in `[r.tmin, tmax)`.
-    #[inline]
-    pub(crate) fn occluded_ray(&self, r: &TreeRay, tmax: f32) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: AVX2 and FMA were detected in `build`.
-            return unsafe { self.occluded_ray_avx2(r, tmax) };
-        }
-        self.occluded_ray_on::<false>(r, tmax)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn occluded_ray_avx2(&self, r: &TreeRay, tmax: f32) -> bool {
-        self.occluded_ray_on::<true>(r, tmax)
-    }
-
     #[inline(always)]
     pub(crate) fn occluded_ray_on<const WIDE: bool>(&self, r: &TreeRay, tmax: f32) -> bool {
         let packets = &self.packets[..];
