@@ -27,6 +27,7 @@ pub fn cell_average(cloth: &Cloth, light: Vec3, view: Vec3, n: usize, seed: u64)
                 let place = SurfacePlace {
                     frame,
                     cell_point: Vec2::new(p.x, p.y),
+                    flat: true,
                 };
                 if let ClothHit::Yarn(r) =
                     cloth.shade(&place, view.normalize(), Some(&sun), || 1.0, None)

@@ -83,6 +83,9 @@ struct WeightCache {
     sky: [Vec<[f32; 3]>; 2],
     /// Room for one-off weights per unit irradiance, not kept.
     scratch: [Vec<f32>; 2],
+    /// `sun` repeated for each colour (for [`dot3`]), and the sun key it is of.
+    sun3: [Vec<[f32; 3]>; 2],
+    sun3_key: Option<(u64, [u32; 3])>,
     /// Table blocks dotted with the weights above.
     relit: Relit,
 }
@@ -97,7 +100,10 @@ const RELIT_SLOTS: usize = 1 << 16;
 /// holds the block of its tag under the light of its generation; another key starts a new
 /// generation, which empties every slot at once. A slot's values are the same function of
 /// the block and the weights whether they were just computed or found, so results do not
-/// depend on what a thread shaded before.
+/// depend on what a thread shaded before. Only flat places ([`SurfacePlace::flat`]) use it:
+/// on curved cloth every point has a frame, so a light, of its own, and the lookup blends
+/// the corners' coefficients before one dot product ([`Ctab::eval_at`]), as cheap as it gets
+/// without reuse.
 #[derive(Default)]
 struct Relit {
     key: Option<LightKey>,
@@ -123,14 +129,16 @@ struct RelitSlot {
 impl Relit {
     /// Starts a new generation unless `key` is the current one's.
     fn set_key(&mut self, key: LightKey) {
-        if self.key == Some(key) && !self.slots.is_empty() {
+        if self.slots.is_empty() {
+            self.slots.resize(RELIT_SLOTS, RelitSlot::default());
+        }
+        if self.key == Some(key) {
             return;
         }
         self.key = Some(key);
         self.generation = self.generation.wrapping_add(1);
-        if self.generation == 0 || self.slots.is_empty() {
-            self.slots.clear();
-            self.slots.resize(RELIT_SLOTS, RelitSlot::default());
+        if self.generation == 0 {
+            self.slots.iter_mut().for_each(|r| r.generation = 0);
             self.generation = 1;
         }
     }
@@ -174,7 +182,9 @@ impl Relit {
         compute: impl FnOnce() -> ([f32; 3], [f32; 3]),
     ) -> ([f32; 3], [f32; 3]) {
         let generation = self.generation;
-        let r = &mut self.slots[Relit::index(tag)];
+        let Some(r) = self.slots.get_mut(Relit::index(tag)) else {
+            return compute();
+        };
         if r.generation != generation || r.tag != tag {
             let (sun, sky) = compute();
             *r = RelitSlot {
@@ -266,6 +276,10 @@ pub struct SurfacePlace {
     pub frame: Frame,
     /// The point in the cell, `[0, W) x [0, H)`.
     pub cell_point: Vec2,
+    /// The frame is the same at the points around (a flat triangle's): the light in the
+    /// cloth frame repeats from point to point, and the table blocks dotted with it are
+    /// kept per thread instead of decoded at every lookup.
+    pub flat: bool,
 }
 
 impl Cloth {
@@ -408,6 +422,7 @@ impl Cloth {
         SurfacePlace {
             frame,
             cell_point: Vec2::new(q.x.rem_euclid(1.0) * p.x, q.y.rem_euclid(1.0) * p.y),
+            flat: false,
         }
     }
 
@@ -475,13 +490,18 @@ impl Cloth {
         let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
         let (view_theta, view_phi) = sp.frame.polar(w);
         let t = self.table();
-        // The blocks are located now and their memo slots loaded while L1 is computed.
+        // The blocks are located now and loaded (their memo slots, on flat cloth) while L1
+        // is computed.
         let (u, v) = (sp.uv.x, sp.uv.y);
         let located = Table::ALL.map(|tab| match xi {
             Some([xi, ..]) => t.locate_sampled(tab, yarn, u, v, view_theta, view_phi, xi),
             None => t.locate_at(tab, yarn, u, v, view_theta, view_phi),
         });
-        WEIGHTS.with_borrow(|cache| cache.relit.prefetch(&located));
+        if place.flat {
+            WEIGHTS.with_borrow(|cache| cache.relit.prefetch(&located));
+        } else {
+            located.iter().for_each(|at| t.prefetch(at));
+        }
         let mut out = ClothRadiance::default();
         let sun_dir = sun
             .filter(|s| s.is_up())
@@ -524,13 +544,23 @@ impl Cloth {
                 };
             }
         }
-        if sun.is_some() || sky.is_some() {
+        // Radiance is not negative; the interpolated node values (histopolated, low rank,
+        // quantised) may dip below 0 beside a bright cell.
+        if place.flat && (sun.is_some() || sky.is_some()) {
             let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
-            // Radiance is not negative; the interpolated node values (histopolated, low
-            // rank, quantised) may dip below 0 beside a bright cell.
             [out.l2, out.l3] = self
                 .relit(&located, sun_dir, e, f, sky)
                 .map(|v| v.max(Vec3::ZERO));
+        } else {
+            let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+            let mut small = [[0f32; 3]; 2 * SMALL_RANK];
+            let mut large = Vec::new();
+            let mut weights = weight_buffers(&ranks, &mut small, &mut large);
+            if self.light_weights(sun, f, sky, &ranks, &mut weights) {
+                [out.l2, out.l3] = [0, 1].map(|slot| {
+                    Vec3::from(t.eval_at(&located[slot], weights[slot])).max(Vec3::ZERO)
+                });
+            }
         }
         ClothHit::Yarn(out)
     }
@@ -571,10 +601,20 @@ impl Cloth {
             }
             let WeightCache {
                 sun: sun_w,
+                sun_key,
+                sun3,
+                sun3_key,
                 sky: sky_w,
                 relit,
                 ..
             } = cache;
+            if sun.is_some() && sun3_key != sun_key {
+                for (w3, w) in sun3.iter_mut().zip(sun_w.iter()) {
+                    w3.clear();
+                    w3.extend(w.iter().map(|&b| [b; 3]));
+                }
+                *sun3_key = *sun_key;
+            }
             relit.set_key((self.id, sun.map(bits), sky_key));
             located.each_ref().map(|at| {
                 let slot = at.table().slot();
@@ -592,22 +632,12 @@ impl Cloth {
                             &mut large
                         };
                         t.add_block(at.table(), at.yarn(), block, 1.0, coef);
-                        let (mut on_sun, mut on_sky) = ([0f32; 3], [0f32; 3]);
-                        if sun.is_some() {
-                            for (q, &b) in coef.iter().zip(&sun_w[slot]) {
-                                for c in 0..3 {
-                                    on_sun[c] += q[c] * b;
-                                }
-                            }
-                        }
-                        if sky.is_some() {
-                            for (q, w) in coef.iter().zip(&sky_w[slot]) {
-                                for c in 0..3 {
-                                    on_sky[c] += q[c] * w[c];
-                                }
-                            }
-                        }
-                        (on_sun, on_sky)
+                        let on =
+                            |w: &[[f32; 3]], lit: bool| if lit { dot3(coef, w) } else { [0.0; 3] };
+                        (
+                            on(&sun3[slot], sun.is_some()),
+                            on(&sky_w[slot], sky.is_some()),
+                        )
                     });
                     sum += w * (e * Vec3::from(on_sun) + Vec3::from(on_sky));
                 }
@@ -881,6 +911,29 @@ impl SkyWeights {
     }
 }
 
+/// `sum_k a[k][c] * b[k][c]` per colour `c`, eight triples at a time (so that it vectorises).
+#[inline]
+fn dot3(a: &[[f32; 3]], b: &[[f32; 3]]) -> [f32; 3] {
+    let n = a.len().min(b.len());
+    let (a, b) = (a[..n].as_flattened(), b[..n].as_flattened());
+    let mut acc = [0f32; 24];
+    let (ca, cb) = (a.chunks_exact(24), b.chunks_exact(24));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for j in 0..24 {
+            acc[j] += x[j] * y[j];
+        }
+    }
+    for (j, (x, y)) in ra.iter().zip(rb).enumerate() {
+        acc[j] += x * y;
+    }
+    let mut out = [0f32; 3];
+    for (j, v) in acc.iter().enumerate() {
+        out[j % 3] += v;
+    }
+    out
+}
+
 /// The view direction towards `wo` (world) in the cloth frame `f`, raised to at least
 /// [`MIN_COS`] above the cloth plane.
 pub(crate) fn view_in(f: &Frame, wo: Vec3) -> Vec3 {
@@ -1077,6 +1130,32 @@ mod tests {
         );
     }
 
+    /// `dot3` is the per-colour dot product for every length, whole chunks of eight triples
+    /// or not, and for inputs of unequal length takes the shorter.
+    #[test]
+    fn dot3_is_the_per_colour_dot_product() {
+        for k in [0, 1, 5, 8, 9, 16, 32, 33, 70] {
+            let a: Vec<[f32; 3]> = (0..k)
+                .map(|i| [i as f32 * 0.5 - 3.0, 1.0 / (i + 1) as f32, (i % 7) as f32])
+                .collect();
+            let b: Vec<[f32; 3]> = (0..k + 2)
+                .map(|i| [(i % 5) as f32 - 2.0, 0.25 * i as f32, 1.5])
+                .collect();
+            let got = dot3(&a, &b);
+            for c in 0..3 {
+                let want: f64 = (0..k)
+                    .map(|i| f64::from(a[i][c]) * f64::from(b[i][c]))
+                    .sum();
+                let scale: f64 = (0..k).map(|i| f64::from((a[i][c] * b[i][c]).abs())).sum();
+                assert!(
+                    (f64::from(got[c]) - want).abs() <= 1e-6 * scale + 1e-30,
+                    "k {k}, colour {c}: {} against {want}",
+                    got[c]
+                );
+            }
+        }
+    }
+
     /// The memo computes a block once per light, keeps one block per slot (two blocks of
     /// one slot evict each other, neither is ever given the other's values), and forgets
     /// everything when the light changes.
@@ -1084,7 +1163,6 @@ mod tests {
     fn relit_memo_keeps_one_block_per_slot_and_one_light() {
         let mut m = Relit::default();
         let key = |x: u32| (1, Some([x, 0, 0]), None);
-        m.set_key(key(1));
         let a = 7u64 << 24;
         let b = (1..)
             .map(|k| a + (k << 24))
@@ -1102,6 +1180,7 @@ mod tests {
             })
             .0[0]
         };
+        m.set_key(key(1));
         assert_eq!(get(&mut m, a, 1.0), 1.0);
         assert_eq!(get(&mut m, a, 9.0), 1.0, "a is kept");
         assert_eq!(get(&mut m, c, 3.0), 3.0);

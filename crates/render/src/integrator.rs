@@ -6,7 +6,7 @@ use bvh_tracing::{Ray, spawn_origin};
 use glam::Vec3;
 use rand::Rng;
 
-use crate::cloth::{ClothHit, ClothRadiance};
+use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
 use crate::footprint::{RayDifferential, average_weight, footprint_cells};
 use crate::mesh::cosine_about;
 use crate::reference::Reference;
@@ -130,7 +130,10 @@ pub(crate) fn radiance_with(
                 return out;
             }
             Material::Cloth(cloth) => {
-                let place = cloth.place(uv, frame, sign, wo);
+                let place = SurfacePlace {
+                    flat: mesh.is_flat(t),
+                    ..cloth.place(uv, frame, sign, wo)
+                };
                 let sun_vis = || sun.map_or(0.0, |s| visible(s.dir));
                 let to_average = footprint.map_or(0.0, |d| {
                     average_weight(footprint_cells(

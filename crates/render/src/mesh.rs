@@ -121,6 +121,14 @@ impl Mesh {
         self.triangles[t].map(|k| self.positions[k as usize])
     }
 
+    /// True when the corners of triangle `t` agree on normal and tangent: then
+    /// [`Mesh::shading`] gives the same frame, bit for bit, at every point of it.
+    pub fn is_flat(&self, t: usize) -> bool {
+        let idx = self.triangles[t].map(|k| k as usize);
+        let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
+        ns[0] == ns[1] && ns[0] == ns[2] && ts[0] == ts[1] && ts[0] == ts[2]
+    }
+
     /// Texture coordinates, the cloth frame `(x = dP/ds, y, z = normal)` made orthonormal
     /// and right-handed, and the UV orientation sign at barycentrics `b` of triangle `t`.
     pub fn shading(&self, t: usize, b: Vec3) -> (Vec2, Frame, f32) {
@@ -129,8 +137,7 @@ impl Mesh {
         // Where the corners agree (flat parts) the frame is theirs, bit for bit: interpolating
         // equal vectors would round differently from point to point, and the per-thread
         // cache of light weights keys on the frame's bits.
-        let flat = ns[0] == ns[1] && ns[0] == ns[2] && ts[0] == ts[1] && ts[0] == ts[2];
-        let (n, tan) = if flat {
+        let (n, tan) = if self.is_flat(t) {
             (ns[0].normalize_or(Vec3::Z), ts[0])
         } else {
             (

@@ -53,6 +53,7 @@ fn image_mean_agrees_with_the_cell_average_and_the_baked_brdf() {
             let place = SurfacePlace {
                 frame: Frame::IDENTITY,
                 cell_point: p,
+                flat: true,
             };
             if let ClothHit::Yarn(r) = cloth.shade(&place, Vec3::from(view), Some(&s), || 1.0, None)
             {
@@ -97,7 +98,8 @@ fn light_from_behind_gives_no_cloth_radiance() {
 }
 
 /// Shading a point gives the same bits whatever the thread shaded before (the renderer
-/// caches the sun's and the sky's light weights of the last frame per thread): each of
+/// caches the sun's and the sky's light weights of the last frame per thread, and on flat
+/// cloth the table blocks dotted with them): each of
 /// three (frame, sun) cases shaded on a fresh thread equals the same case shaded in a
 /// sequence that switches frame, sun and sky between calls.
 #[test]
@@ -138,6 +140,7 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
         let place = SurfacePlace {
             frame,
             cell_point: Vec2::new(0.37, 0.81) * cloth.period(),
+            flat: true,
         };
         let wo = frame.to_world(Vec3::from(polar(20.0, 100.0)));
         match cloth.shade(
@@ -165,8 +168,9 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
 /// The renderer's L2 and L3 under the sun (each table block dotted with the light weights
 /// once per thread and light, then interpolated) equal the table's own lookup,
 /// [`cloth_formats::Ctab::eval`] with [`cloth_formats::Ctab::light_weights`], at the yarn
-/// point the view ray meets, traced here on its own: 64 cell points, shaded twice (the second
-/// pass finds every block already dotted), to 1e-4 relative.
+/// point the view ray meets, traced here on its own: 64 cell points, shaded twice as flat
+/// cloth (the second pass finds every block already dotted) and once as curved cloth (the
+/// corners blended first), to 1e-4 relative.
 #[test]
 fn shaded_tables_equal_the_table_lookup() {
     let dir = tempfile::tempdir().unwrap();
@@ -188,12 +192,13 @@ fn shaded_tables_equal_the_table_lookup() {
     let z_hi = cloth.tracer().z_range().1;
     let period = cloth.period();
     let mut compared = 0;
-    for pass in 0..2 {
+    for pass in 0..3 {
         for k in 0..64 {
             let p = Vec2::new((k % 8) as f32 + 0.5, (k / 8) as f32 + 0.5) / 8.0 * period;
             let place = SurfacePlace {
                 frame: Frame::IDENTITY,
                 cell_point: p,
+                flat: pass < 2,
             };
             let ClothHit::Yarn(r) = cloth.shade(&place, w, Some(&sun), || 1.0, None) else {
                 continue;

@@ -39,6 +39,10 @@ fn the_dress_loads_with_uvs_and_tangent_frames() {
         );
         assert!((f.x.cross(f.y) - f.z).length() < 1e-4);
     }
+    // Smoothed normals: its triangles are curved, so the renderer takes no reuse across
+    // points for granted there (`Mesh::is_flat`).
+    let flat = (0..m.triangles.len()).filter(|&t| m.is_flat(t)).count();
+    assert!(flat < m.triangles.len() / 10, "{flat} flat triangles");
 }
 
 /// Spot the cow: UVs, no normals (computed).
@@ -81,4 +85,5 @@ fn a_flat_quad_has_one_frame_bit_for_bit() {
     }
     // Rotated by 20 degrees about z, the frame's x is off the axes: rounding would show.
     assert!(f0.x.y.abs() > 0.3);
+    assert!((0..m.triangles.len()).all(|t| m.is_flat(t)));
 }

@@ -142,7 +142,9 @@ impl Ctab<'_> {
     }
 
     /// The blocks [`Ctab::eval_sampled`] reads for these arguments, to be evaluated by
-    /// [`Ctab::eval_at`] (or block by block, [`Located::corners`]).
+    /// [`Ctab::eval_at`] (or block by block, [`Located::corners`]); [`Ctab::prefetch`] in
+    /// between lets their reads from memory (a lookup's main cost: the blocks lie far apart
+    /// in a table larger than the caches) overlap with other work.
     #[allow(clippy::too_many_arguments)]
     pub fn locate_sampled(
         &self,
@@ -179,6 +181,18 @@ impl Ctab<'_> {
             c.1 *= stored.scale(c.0);
         }
         self.blend_corners(at.table, &stored, &corners[..at.n], weights)
+    }
+
+    /// Asks the CPU to start loading the located blocks and their scales into its caches
+    /// (a hint: no effect on results, nothing on CPUs without it).
+    pub fn prefetch(&self, at: &Located) {
+        let stored = self.stored(at.table, at.yarn);
+        let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
+        let scales = stored.scale_bytes();
+        for &(e, _) in &at.corners[..at.n] {
+            prefetch_block(codes, e, block);
+            prefetch_byte(scales, 2 * e);
+        }
     }
 
     /// The blocks (and weights) of the 4 surface corners around `(u, v)` times the given
@@ -360,7 +374,8 @@ impl Ctab<'_> {
 }
 
 /// The table blocks one lookup reads, with their interpolation weights: from
-/// [`Ctab::locate_sampled`] or [`Ctab::locate_at`], for [`Ctab::eval_at`].
+/// [`Ctab::locate_sampled`] or [`Ctab::locate_at`], for [`Ctab::prefetch`] and
+/// [`Ctab::eval_at`].
 #[derive(Clone, Copy, Debug)]
 pub struct Located {
     table: Table,
@@ -448,6 +463,29 @@ fn blend_packed<const N: usize>(
         }
     }
     weighted_sum(acc, weights)
+}
+
+/// Asks the CPU to start loading block `e` of `block` bytes (both cache lines it may
+/// straddle).
+#[inline]
+fn prefetch_block(codes: &[u8], e: usize, block: usize) {
+    prefetch_byte(codes, e * block);
+    prefetch_byte(codes, ((e + 1) * block).saturating_sub(1));
+}
+
+/// A prefetch hint for byte `i` of `bytes` (its last byte if `i` is past the end): no
+/// effect on results, nothing on CPUs without it.
+#[inline]
+fn prefetch_byte(bytes: &[u8], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(b) = bytes.get(i).or(bytes.last()) {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        // SAFETY: a prefetch does not access memory as far as the program can tell; SSE is
+        // baseline on x86-64.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(b).cast()) };
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (bytes, i);
 }
 
 /// `sum_k code[k][c] * w[k][c]` for one block.

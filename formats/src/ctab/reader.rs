@@ -496,6 +496,11 @@ pub(crate) struct Stored<'a> {
 }
 
 impl Stored<'_> {
+    /// The block scales' bytes (two per block).
+    pub(crate) fn scale_bytes(&self) -> &[u8] {
+        bytemuck::cast_slice(self.scales)
+    }
+
     /// `s_block / Q` of block `e` (1 for f32 codes, 0 past the last block).
     #[inline]
     pub(crate) fn scale(&self, e: usize) -> f32 {
@@ -517,6 +522,16 @@ pub(crate) enum CodeSlice<'a> {
 }
 
 impl CodeSlice<'_> {
+    /// The codes' bytes and the bytes per block of `values` codes.
+    pub(crate) fn bytes(&self, values: usize) -> (&[u8], usize) {
+        match *self {
+            CodeSlice::F32(c) => (bytemuck::cast_slice(c), 4 * values),
+            CodeSlice::I8(c) => (bytemuck::cast_slice(c), values),
+            CodeSlice::I16(c) => (bytemuck::cast_slice(c), 2 * values),
+            CodeSlice::Packed(c, l) => (c, l.block_bytes),
+        }
+    }
+
     /// Number of values (codes).
     pub(crate) fn len(&self) -> usize {
         match self {
