@@ -2,6 +2,7 @@
 //! (uniform or Preetham's clear-sky model for the same sun).
 
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
+use std::sync::Arc;
 
 use cloth_formats::{SkySpec, SunPosition, SunSpec, TimeOfDay};
 use glam::Vec3;
@@ -133,6 +134,32 @@ pub struct Preetham {
     zenith: [f32; 3],
     /// Multiplies luminance so that the horizontal irradiance is the one asked for.
     scale: f32,
+    /// [`Preetham::exact`] at the nodes of the upper hemisphere's octahedral map,
+    /// `SKY_NODES` per side (see [`hemi_square`]), interpolated bilinearly by
+    /// [`Preetham::radiance`]: the model costs six `exp` and an `acos` per direction, and a
+    /// render asks for it at every sky sample and, building the cloth's sky weights, at
+    /// every light bin of 4 624 frames.
+    table: Arc<[Vec3]>,
+}
+
+/// Nodes per side of [`Preetham`]'s table (about 0.5 degrees apart at the zenith).
+const SKY_NODES: usize = 257;
+
+/// The upper hemisphere (`z >= 0`) onto the square `[-1, 1]^2`: the octahedral map, whose
+/// diamond `|x| + |y| <= 1` holds the hemisphere with the horizon on its edge. No
+/// trigonometry, nearly even resolution, and its creases (the axes) run along grid lines.
+fn hemi_square(d: Vec3) -> (f32, f32) {
+    let s = d.x.abs() + d.y.abs() + d.z.max(0.0);
+    if s > 0.0 {
+        (d.x / s, d.y / s)
+    } else {
+        (0.0, 0.0)
+    }
+}
+
+/// The direction at `(a, b)` of [`hemi_square`]'s square (outside the diamond, the horizon).
+fn square_hemi(a: f32, b: f32) -> Vec3 {
+    Vec3::new(a, b, (1.0 - a.abs() - b.abs()).max(0.0)).normalize()
 }
 
 impl Preetham {
@@ -182,6 +209,7 @@ impl Preetham {
                 zenith[i] / Preetham::perez(&coef[i], 1.0, theta_s, theta_s.cos())
             }),
             scale: 1.0,
+            table: Arc::from([]),
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
         let (nt, np) = (64, 128);
@@ -200,6 +228,13 @@ impl Preetham {
         } else {
             0.0
         };
+        let step = 2.0 / (SKY_NODES - 1) as f32;
+        p.table = (0..SKY_NODES * SKY_NODES)
+            .map(|k| {
+                let (i, j) = (k / SKY_NODES, k % SKY_NODES);
+                p.exact(square_hemi(i as f32 * step - 1.0, j as f32 * step - 1.0))
+            })
+            .collect();
         p
     }
 
@@ -219,8 +254,30 @@ impl Preetham {
         })
     }
 
-    /// Linear sRGB radiance towards `d` (upper hemisphere).
+    /// Linear sRGB radiance towards `d` (upper hemisphere), from the table: within 0.2% of
+    /// [`Preetham::exact`], 0.5% near the sun and the horizon (test
+    /// `the_sky_table_is_the_model`).
     pub fn radiance(&self, d: Vec3) -> Vec3 {
+        let (a, b) = hemi_square(d);
+        let last = (SKY_NODES - 1) as f32;
+        let (fa, fb) = ((a + 1.0) * 0.5 * last, (b + 1.0) * 0.5 * last);
+        let (i, j) = (
+            (fa as usize).min(SKY_NODES - 2),
+            (fb as usize).min(SKY_NODES - 2),
+        );
+        let (ta, tb) = (fa - i as f32, fb - j as f32);
+        let at = |i: usize, j: usize| {
+            self.table
+                .get(i * SKY_NODES + j)
+                .copied()
+                .unwrap_or(Vec3::ZERO)
+        };
+        (at(i, j) * (1.0 - tb) + at(i, j + 1) * tb) * (1.0 - ta)
+            + (at(i + 1, j) * (1.0 - tb) + at(i + 1, j + 1) * tb) * ta
+    }
+
+    /// Linear sRGB radiance towards `d` (upper hemisphere), from the model itself.
+    pub fn exact(&self, d: Vec3) -> Vec3 {
         let [lum, x, y] = self.xyy(d);
         let lum = lum * self.scale;
         let y = y.max(1e-4);
@@ -259,6 +316,48 @@ mod tests {
         assert!(near.y > 2.0 * away.y, "{near} {away}");
         // A clear sky is blue away from the sun.
         assert!(away.z > away.x, "{away}");
+    }
+
+    /// The table gives the model to 0.2% (measured 0.07-0.12%) of the brighter of the two
+    /// values, or of 1% of the zenith's, over 20 000 directions, low sun and high, clear
+    /// and hazy; to 0.5% (measured 0.2-0.3%) within 3 degrees of the sun (the circumsolar
+    /// peak's kink) and 5 degrees of the horizon (the horizon's steep brightening); the map
+    /// and its inverse agree.
+    #[test]
+    fn the_sky_table_is_the_model() {
+        let mut x = 0x9e37_79b9_u32;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x as f32 / u32::MAX as f32
+        };
+        for (sun, t) in [
+            (Vec3::new(0.0, 0.6, 0.8), 3.0),
+            (Vec3::new(0.7, -0.2, 0.1).normalize(), 2.0),
+            (Vec3::new(-0.3, 0.1, 0.95).normalize(), 6.0),
+        ] {
+            let p = Preetham::new(sun, t, 0.2);
+            let floor = 0.01 * p.exact(Vec3::Z).max_element();
+            let (mut worst, mut worst_near) = (0.0f32, 0.0f32);
+            for _ in 0..20_000 {
+                let z = next();
+                let phi = next() * TAU;
+                let r = (1.0 - z * z).sqrt();
+                let d = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+                let (a, b) = hemi_square(d);
+                assert!((square_hemi(a, b) - d).length() < 1e-5, "{d}");
+                let (got, want) = (p.radiance(d), p.exact(d));
+                let rel = (got - want).abs().max_element() / want.max_element().max(floor);
+                if d.dot(p.sun) > 3f32.to_radians().cos() || d.z < 5f32.to_radians().sin() {
+                    worst_near = worst_near.max(rel);
+                } else {
+                    worst = worst.max(rel);
+                }
+            }
+            assert!(worst < 2e-3, "sun {sun}, turbidity {t}: {worst}");
+            assert!(worst_near < 5e-3, "sun {sun}, turbidity {t}: {worst_near}");
+        }
     }
 
     #[test]
