@@ -118,7 +118,7 @@ type LightKey = (u64, Option<[u32; 3]>, Option<(u64, [u32; 9])>);
 /// One block under one light: its value per unit sun irradiance and under the sky.
 #[derive(Clone, Copy, Default)]
 struct RelitSlot {
-    /// `block << 24 | yarn << 1 | table`.
+    /// `block << 24 | yarn << 1 | table` (blocks below 2^40 per yarn, yarns below 2^23).
     tag: u64,
     /// 0: empty.
     generation: u32,
@@ -579,26 +579,8 @@ impl Cloth {
         let t = self.table();
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         WEIGHTS.with_borrow_mut(|cache| {
-            if let Some(l) = sun {
-                let key = Some((self.id, bits(l)));
-                if cache.sun_key != key {
-                    self.sun_weights(l, &ranks, &mut cache.sun);
-                    cache.sun_key = key;
-                }
-            }
+            self.cache_weights(cache, sun, f, sky, &ranks);
             let sky_key = sky.map(|sky| (sky.id, frame_bits(f)));
-            if let Some(sky) = sky {
-                let key = Some((self.id, sky.id, frame_bits(f)));
-                if cache.sky_key != key {
-                    for (slot, w) in cache.sky.iter_mut().enumerate() {
-                        w.clear();
-                        w.resize(ranks[slot], [0.0; 3]);
-                    }
-                    let [a, b] = &mut cache.sky;
-                    sky.add(f, &ranks, &mut [a.as_mut_slice(), b.as_mut_slice()]);
-                    cache.sky_key = key;
-                }
-            }
             let WeightCache {
                 sun: sun_w,
                 sun_key,
@@ -646,6 +628,37 @@ impl Cloth {
         })
     }
 
+    /// Brings `cache`'s weights of the sun towards `l` (per unit irradiance) and of the sky
+    /// seen in the cloth frame `f` up to date, recomputing only what changed.
+    fn cache_weights(
+        &self,
+        cache: &mut WeightCache,
+        sun: Option<Vec3>,
+        f: &Frame,
+        sky: Option<&SkyWeights>,
+        ranks: &[usize; 2],
+    ) {
+        if let Some(l) = sun {
+            let key = Some((self.id, bits(l)));
+            if cache.sun_key != key {
+                self.sun_weights(l, ranks, &mut cache.sun);
+                cache.sun_key = key;
+            }
+        }
+        if let Some(sky) = sky {
+            let key = Some((self.id, sky.id, frame_bits(f)));
+            if cache.sky_key != key {
+                for (slot, w) in cache.sky.iter_mut().enumerate() {
+                    w.clear();
+                    w.resize(ranks[slot], [0.0; 3]);
+                }
+                let [a, b] = &mut cache.sky;
+                sky.add(f, ranks, &mut [a.as_mut_slice(), b.as_mut_slice()]);
+                cache.sky_key = key;
+            }
+        }
+    }
+
     /// Adds to `weights` the table weights of the sun `(l, e)` (towards `l` in the frame `f`,
     /// z > 0, irradiance `e`) and of the sky seen in the cloth frame `f`, through the
     /// thread's [`WeightCache`]. Whether there was any light.
@@ -661,12 +674,8 @@ impl Cloth {
             return false;
         }
         WEIGHTS.with_borrow_mut(|cache| {
-            if let Some((l, e)) = sun {
-                let key = Some((self.id, bits(l)));
-                if cache.sun_key != key {
-                    self.sun_weights(l, ranks, &mut cache.sun);
-                    cache.sun_key = key;
-                }
+            self.cache_weights(cache, sun.map(|(l, _)| l), f, sky, ranks);
+            if let Some((_, e)) = sun {
                 for (out, unit) in weights.iter_mut().zip(&cache.sun) {
                     for (acc, &b) in out.iter_mut().zip(unit) {
                         for c in 0..3 {
@@ -675,17 +684,7 @@ impl Cloth {
                     }
                 }
             }
-            if let Some(sky) = sky {
-                let key = Some((self.id, sky.id, frame_bits(f)));
-                if cache.sky_key != key {
-                    for (slot, w) in cache.sky.iter_mut().enumerate() {
-                        w.clear();
-                        w.resize(ranks[slot], [0.0; 3]);
-                    }
-                    let [a, b] = &mut cache.sky;
-                    sky.add(f, ranks, &mut [a.as_mut_slice(), b.as_mut_slice()]);
-                    cache.sky_key = key;
-                }
+            if sky.is_some() {
                 for (out, cached) in weights.iter_mut().zip(&cache.sky) {
                     for (acc, v) in out.iter_mut().zip(cached) {
                         for c in 0..3 {
