@@ -39,13 +39,6 @@ fn unit_dir(r: &mut impl Rng) -> Vec3 {
     }
 }
 
-/// A per-ray query over a batch of rays: the sum of its values.
-fn each<'a>(
-    q: impl Fn(Vec3, Vec3) -> f32 + Sync + 'a,
-) -> Box<dyn Fn(&[(Vec3, Vec3)]) -> f32 + Sync + 'a> {
-    Box::new(move |rays| rays.iter().map(|(o, d)| q(*o, *d)).sum())
-}
-
 fn main() {
     let rounds: usize = std::env::args()
         .nth(1)
@@ -95,47 +88,29 @@ fn main() {
     type Query<'a> = (
         &'a str,
         &'a [(Vec3, Vec3)],
-        Box<dyn Fn(&[(Vec3, Vec3)]) -> f32 + Sync + 'a>,
+        Box<dyn Fn(Vec3, Vec3) -> f32 + Sync + 'a>,
     );
-    let closest = |o, d| tr.trace(o, d, 0.0).map_or(0.0, |h| h.t);
-    let occluded = |o, d| tr.occluded(o, d, 0.0, f32::INFINITY) as u32 as f32;
-    let depth = |o, d| tr.optical_depth(o, d, f32::INFINITY, &tau);
-    // `trace_batch` over chunks of 64 rays (the hit records stay in L1).
-    let batch = |rays: &[(Vec3, Vec3)]| {
-        let mut out = [None; 64];
-        let mut s = 0.0;
-        for c in rays.chunks(64) {
-            let out = &mut out[..c.len()];
-            tr.trace_batch(c, 0.0, out);
-            s += out.iter().map(|h| h.map_or(0.0, |h| h.t)).sum::<f32>();
-        }
-        s
-    };
-    macro_rules! lanes {
-        ($l:literal) => {
-            |rays: &[(Vec3, Vec3)]| {
-                let mut out = [None; 64];
-                let mut s = 0.0;
-                for c in rays.chunks(64) {
-                    let out = &mut out[..c.len()];
-                    tr.trace_batch_lanes::<$l>(c, 0.0, out);
-                    s += out.iter().map(|h| h.map_or(0.0, |h| h.t)).sum::<f32>();
-                }
-                s
-            }
-        };
-    }
     let queries: Vec<Query> = vec![
-        ("closest L1, random", &random, Box::new(lanes!(1))),
-        ("closest L2, random", &random, Box::new(lanes!(2))),
-        ("closest L3, random", &random, Box::new(lanes!(3))),
-        ("closest L8, random", &random, Box::new(lanes!(8))),
-        ("closest, random", &random, each(closest)),
-        ("closest, coherent", &coherent, each(closest)),
-        ("closest batch, random", &random, Box::new(batch)),
-        ("closest batch, coherent", &coherent, Box::new(batch)),
-        ("occluded, random", &random, each(occluded)),
-        ("optical depth, random", &random[..n / 8], each(depth)),
+        (
+            "closest, random",
+            &random,
+            Box::new(|o, d| tr.trace(o, d, 0.0).map_or(0.0, |h| h.t)),
+        ),
+        (
+            "closest, coherent",
+            &coherent,
+            Box::new(|o, d| tr.trace(o, d, 0.0).map_or(0.0, |h| h.t)),
+        ),
+        (
+            "occluded, random",
+            &random,
+            Box::new(|o, d| tr.occluded(o, d, 0.0, f32::INFINITY) as u32 as f32),
+        ),
+        (
+            "optical depth, random",
+            &random[..n / 8],
+            Box::new(|o, d| tr.optical_depth(o, d, f32::INFINITY, &tau)),
+        ),
     ];
     println!("{} rays per batch, best of {rounds}", n);
     for (name, rays, q) in queries.iter().filter(|q| q.0.contains(filter.as_str())) {
@@ -144,7 +119,7 @@ fn main() {
         let mut best_two = f64::INFINITY;
         for _ in 0..rounds {
             let (c0, w0) = (thread_cpu_ns(), Instant::now());
-            let s: f32 = q(rays);
+            let s: f32 = rays.iter().map(|(o, d)| q(*o, *d)).sum();
             black_box(s);
             best_wall = best_wall.min(w0.elapsed().as_secs_f64());
             best_cpu = best_cpu.min((thread_cpu_ns() - c0) as f64 * 1e-9);
@@ -152,14 +127,14 @@ fn main() {
             let w0 = Instant::now();
             std::thread::scope(|sc| {
                 for half in rays.chunks(rays.len() / 2) {
-                    sc.spawn(|| black_box(q(half)));
+                    sc.spawn(|| black_box(half.iter().map(|(o, d)| q(*o, *d)).sum::<f32>()));
                 }
             });
             best_two = best_two.min(w0.elapsed().as_secs_f64());
         }
         let m = rays.len() as f64 * 1e-6;
         println!(
-            "{name:26} {:6.2} M rays per CPU-s   {:6.2} M/s wall 1 thread   {:6.2} M/s wall 2 threads",
+            "{name:24} {:6.2} M rays per CPU-s   {:6.2} M/s wall 1 thread   {:6.2} M/s wall 2 threads",
             m / best_cpu,
             m / best_wall,
             m / best_two

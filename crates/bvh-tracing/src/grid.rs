@@ -395,22 +395,6 @@ impl Grid {
         }
     }
 
-    /// The offset of copy `k` of the cell.
-    #[inline(always)]
-    fn shift(&self, k: IVec2) -> Vec3A {
-        Vec3A::new(
-            k.x as f32 * self.period[0],
-            k.y as f32 * self.period[1],
-            0.0,
-        )
-    }
-
-    /// The index of voxel `idx` (in range) in `voxels`.
-    #[inline(always)]
-    fn voxel(&self, idx: [i32; 3]) -> usize {
-        (idx[0] + idx[1] * self.n[0] + idx[2] * (self.n[0] * self.n[1])) as usize
-    }
-
     /// Which triangle of which copy a hit lane is.
     #[inline(always)]
     pub(crate) fn lane(&self, lane: u32) -> GridRef {
@@ -431,26 +415,92 @@ impl Grid {
         t_end: f32,
         mut test: impl FnMut(&Packet8, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
     ) {
-        let mut w = Walk::new(self, o, dir, t_start, t_end);
-        for _ in 0..self.max_steps() {
-            let t_exit = w.t_exit();
-            let (first, count) = self.voxels[w.vi];
+        let n = self.n;
+        let p0 = o + dir * t_start;
+        let stride = [1, n[0], n[0] * n[1]];
+        let mut g = [0i32; 3];
+        let mut idx = [0i32; 3];
+        let mut step = [0i32; 3];
+        let mut t_next = [f32::INFINITY; 3];
+        let mut sinv = [0f32; 3];
+        let mut cinv = [0f32; 3];
+        let mut face = [0f32; 3];
+        let mut stepf = [0f32; 3];
+        let mut k = IVec2::ZERO;
+        for a in 0..3 {
+            let cell = floor1((p0[a] - self.base[a]) / self.size[a]) as i32;
+            g[a] = if a == 2 {
+                cell.clamp(0, n[2] - 1)
+            } else {
+                cell
+            };
+            idx[a] = g[a];
+            if a < 2 && !(0..n[a]).contains(&g[a]) {
+                k[a] = g[a].div_euclid(n[a]);
+                idx[a] = g[a] - k[a] * n[a];
+            }
+            step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
+            stepf[a] = step[a] as f32;
+            let up = (dir[a] > 0.0) as i32 as f32;
+            let inv = 1.0 / dir[a];
+            // Distance to the next face, `(face * size + base - o) / d`, as
+            // `face * sinv + cinv`: two operations per step on the loop's critical path.
+            sinv[a] = self.size[a] * inv;
+            cinv[a] = (self.base[a] - o[a]) * inv;
+            face[a] = g[a] as f32 + up;
+            if step[a] != 0 {
+                t_next[a] = face[a] * sinv[a] + cinv[a];
+            }
+        }
+        let shift = |k: IVec2| {
+            Vec3A::new(
+                k.x as f32 * self.period[0],
+                k.y as f32 * self.period[1],
+                0.0,
+            )
+        };
+        let o3 = Vec3A::from(o);
+        let mut origin = o3 - shift(k);
+        let mut tmax = t_end;
+        let mut vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
+        // A ray crosses at most this many voxels inside the reach (guards against NaN).
+        let max_steps = 64 * (n[0] + n[1] + n[2]) as usize;
+        let mut t_in = t_start;
+        for _ in 0..max_steps {
+            let t_exit = t_next[0].min(t_next[1]).min(t_next[2]);
+            let (first, count) = self.voxels[vi];
             for p in first..first + count {
                 let packet = &self.packets[p as usize];
-                if test(packet, p, w.origin, &mut w.tmax, w.k, [w.t_in, t_exit]) {
+                if test(packet, p, origin, &mut tmax, k, [t_in, t_exit]) {
                     return;
                 }
             }
-            if !w.advance(self, t_exit) {
+            if tmax <= t_exit || t_exit >= t_end {
                 return;
             }
+            t_in = t_exit;
+            // The axis of the nearest face, without branches.
+            let a1 = t_next[1] < t_next[0];
+            let a = if t_next[2] < t_next[a1 as usize] {
+                2
+            } else {
+                a1 as usize
+            };
+            idx[a] += step[a];
+            face[a] += stepf[a];
+            t_next[a] = face[a] * sinv[a] + cinv[a];
+            if idx[a] < 0 || idx[a] >= n[a] {
+                if a == 2 {
+                    // Out of the slab: the reach ends here (up to rounding).
+                    return;
+                }
+                // Into the next copy of the cell.
+                idx[a] -= step[a] * n[a];
+                k[a] += step[a];
+                origin = o3 - shift(k);
+            }
+            vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
         }
-    }
-
-    /// A ray crosses at most this many voxels inside the reach (guards against NaN).
-    #[inline(always)]
-    fn max_steps(&self) -> u32 {
-        64 * (self.n[0] + self.n[1] + self.n[2]) as u32
     }
 
     /// The nearest hit of `o + t dir` with `t` in `[tmin, t_end)` (see [`Grid::walk`]);
@@ -464,80 +514,23 @@ impl Grid {
         t_start: f32,
         t_end: f32,
     ) -> Option<GridHit> {
-        let mut c = self.closest_start::<WIDE>(o, dir, tmin, t_start, t_end);
-        while self.closest_step(&mut c) {}
-        c.best
-    }
-
-    /// A closest-hit walk of `o + t dir` standing at its first voxel, to be advanced by
-    /// [`Grid::closest_step`] (several in turn overlap their latency chains).
-    #[inline(always)]
-    pub(crate) fn closest_start<const WIDE: bool>(
-        &self,
-        o: Vec3,
-        dir: Vec3,
-        tmin: f32,
-        t_start: f32,
-        t_end: f32,
-    ) -> ClosestWalk {
-        ClosestWalk {
-            walk: Walk::new(self, o, dir, t_start, t_end),
-            ray: PacketRay::new::<WIDE>(dir, tmin),
-            best: None,
-            steps_left: self.max_steps(),
-        }
-    }
-
-    /// [`Grid::closest_step`] with the walk's end found without a branch.
-    #[inline(always)]
-    pub(crate) fn closest_step_flat(&self, c: &mut ClosestWalk) -> bool {
-        let w = &mut c.walk;
-        let t_exit = w.t_exit();
-        let (first, count) = self.voxels[w.vi];
-        for p in first..first + count {
-            let packet = &self.packets[p as usize];
-            if let Some((lane, t, u, v)) = c.ray.nearest(packet, w.origin, w.tmax) {
-                w.tmax = t;
-                c.best = Some((p * LANES as u32 + lane as u32, t, u, v, w.k));
-            }
-        }
-        c.steps_left -= 1;
-        w.advance_flat(self, t_exit) & (c.steps_left > 0)
-    }
-
-    /// [`Grid::closest_start`] into `c`, field by field.
-    #[inline(always)]
-    pub(crate) fn closest_restart<const WIDE: bool>(
-        &self,
-        c: &mut ClosestWalk,
-        o: Vec3,
-        dir: Vec3,
-        tmin: f32,
-        t_start: f32,
-        t_end: f32,
-    ) {
-        c.walk = Walk::new(self, o, dir, t_start, t_end);
-        c.ray = PacketRay::new::<WIDE>(dir, tmin);
-        c.best = None;
-        c.steps_left = self.max_steps();
-    }
-
-    /// Tests the walk's current voxel and moves to the next; false when the walk is over
-    /// (its nearest hit is then `c.best`). The arithmetic of [`Grid::walk`].
-    #[inline(always)]
-    pub(crate) fn closest_step(&self, c: &mut ClosestWalk) -> bool {
-        let w = &mut c.walk;
-        let t_exit = w.t_exit();
-        let (first, count) = self.voxels[w.vi];
-        for p in first..first + count {
-            let packet = &self.packets[p as usize];
-            if let Some((lane, t, u, v)) = c.ray.nearest(packet, w.origin, w.tmax) {
-                w.tmax = t;
-                c.best = Some((p * LANES as u32 + lane as u32, t, u, v, w.k));
-            }
-        }
-        c.steps_left -= 1;
-        w.advance(self, t_exit) && c.steps_left > 0
+        let mut best: Option<GridHit> = None;
+        let ray = PacketRay::new::<WIDE>(dir, tmin);
+        self.walk(
+            o,
+            dir,
+            t_start,
+            t_end,
+            #[inline(always)]
+            |packet, index, origin, tmax, k, _| {
+                if let Some((lane, t, u, v)) = ray.nearest(packet, origin, *tmax) {
+                    *tmax = t;
+                    best = Some((index * LANES as u32 + lane as u32, t, u, v, k));
+                }
+                false
+            },
+        );
+        best
     }
 
     /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`; stops at the first
@@ -602,167 +595,6 @@ impl Grid {
             },
         );
     }
-}
-
-/// One ray's DDA through the voxels, advanced a voxel at a time ([`Grid::walk`] runs one to
-/// its end; [`Grid::closest_step`] lets a caller interleave several).
-#[derive(Clone, Copy)]
-struct Walk {
-    idx: [i32; 3],
-    step: [i32; 3],
-    stepf: [f32; 3],
-    /// The ray parameter of the next face per axis, `face * sinv + cinv`.
-    t_next: [f32; 3],
-    sinv: [f32; 3],
-    cinv: [f32; 3],
-    face: [f32; 3],
-    /// The copy of the frame the ray is in, and its origin in that frame.
-    k: IVec2,
-    o3: Vec3A,
-    origin: Vec3A,
-    /// The nearest hit so far (or `t_end`).
-    tmax: f32,
-    t_end: f32,
-    /// Where the ray enters the current voxel `vi`.
-    t_in: f32,
-    vi: usize,
-}
-
-impl Walk {
-    #[inline(always)]
-    fn new(grid: &Grid, o: Vec3, dir: Vec3, t_start: f32, t_end: f32) -> Walk {
-        let n = grid.n;
-        let p0 = o + dir * t_start;
-        let mut g = [0i32; 3];
-        let mut idx = [0i32; 3];
-        let mut step = [0i32; 3];
-        let mut t_next = [f32::INFINITY; 3];
-        let mut sinv = [0f32; 3];
-        let mut cinv = [0f32; 3];
-        let mut face = [0f32; 3];
-        let mut stepf = [0f32; 3];
-        let mut k = IVec2::ZERO;
-        for a in 0..3 {
-            let cell = floor1((p0[a] - grid.base[a]) / grid.size[a]) as i32;
-            g[a] = if a == 2 {
-                cell.clamp(0, n[2] - 1)
-            } else {
-                cell
-            };
-            idx[a] = g[a];
-            if a < 2 && !(0..n[a]).contains(&g[a]) {
-                k[a] = g[a].div_euclid(n[a]);
-                idx[a] = g[a] - k[a] * n[a];
-            }
-            step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
-            stepf[a] = step[a] as f32;
-            let up = (dir[a] > 0.0) as i32 as f32;
-            let inv = 1.0 / dir[a];
-            // Distance to the next face, `(face * size + base - o) / d`, as
-            // `face * sinv + cinv`: two operations per step on the loop's critical path.
-            sinv[a] = grid.size[a] * inv;
-            cinv[a] = (grid.base[a] - o[a]) * inv;
-            face[a] = g[a] as f32 + up;
-            if step[a] != 0 {
-                t_next[a] = face[a] * sinv[a] + cinv[a];
-            }
-        }
-        let o3 = Vec3A::from(o);
-        Walk {
-            idx,
-            step,
-            stepf,
-            t_next,
-            sinv,
-            cinv,
-            face,
-            k,
-            o3,
-            origin: o3 - grid.shift(k),
-            tmax: t_end,
-            t_end,
-            t_in: t_start,
-            vi: grid.voxel(idx),
-        }
-    }
-
-    /// Where the ray leaves the current voxel.
-    #[inline(always)]
-    fn t_exit(&self) -> f32 {
-        self.t_next[0].min(self.t_next[1]).min(self.t_next[2])
-    }
-
-    /// Moves past `t_exit` into the next voxel; false when the walk is over (the nearest hit
-    /// lies before the exit, or the ray leaves the reach or the slab).
-    #[inline(always)]
-    fn advance(&mut self, grid: &Grid, t_exit: f32) -> bool {
-        if self.tmax <= t_exit || t_exit >= self.t_end {
-            return false;
-        }
-        self.t_in = t_exit;
-        let t_next = &mut self.t_next;
-        // The axis of the nearest face, without branches.
-        let a1 = t_next[1] < t_next[0];
-        let a = if t_next[2] < t_next[a1 as usize] {
-            2
-        } else {
-            a1 as usize
-        };
-        self.idx[a] += self.step[a];
-        self.face[a] += self.stepf[a];
-        t_next[a] = self.face[a] * self.sinv[a] + self.cinv[a];
-        if self.idx[a] < 0 || self.idx[a] >= grid.n[a] {
-            if a == 2 {
-                // Out of the slab: the reach ends here (up to rounding).
-                return false;
-            }
-            // Into the next copy of the cell.
-            self.idx[a] -= self.step[a] * grid.n[a];
-            self.k[a] += self.step[a];
-            self.origin = self.o3 - grid.shift(self.k);
-        }
-        self.vi = grid.voxel(self.idx);
-        true
-    }
-}
-
-impl Walk {
-    /// [`Walk::advance`] without branches: the same state for a walk that goes on; a walk
-    /// that is over (false) is left in a state not to be stepped again.
-    #[inline(always)]
-    fn advance_flat(&mut self, grid: &Grid, t_exit: f32) -> bool {
-        let stop = (self.tmax <= t_exit) | (t_exit >= self.t_end);
-        self.t_in = t_exit;
-        let t_next = &mut self.t_next;
-        let a1 = t_next[1] < t_next[0];
-        let a = if t_next[2] < t_next[a1 as usize] {
-            2
-        } else {
-            a1 as usize
-        };
-        let i = self.idx[a] + self.step[a];
-        self.face[a] += self.stepf[a];
-        t_next[a] = self.face[a] * self.sinv[a] + self.cinv[a];
-        let n = grid.n[a];
-        // Out of the cell: -1 below, +1 above (the next copy in x, y; the end in z).
-        let out = (i >= n) as i32 - (i < 0) as i32;
-        self.idx[a] = i - out * n;
-        let kx = [1, 0, 0][a] * out;
-        let ky = [0, 1, 0][a] * out;
-        self.k += IVec2::new(kx, ky);
-        self.origin = self.o3 - grid.shift(self.k);
-        self.vi = grid.voxel(self.idx);
-        !stop & ((a != 2) | (out == 0))
-    }
-}
-
-/// A closest-hit walk in flight (see [`Grid::closest_start`]).
-pub(crate) struct ClosestWalk {
-    walk: Walk,
-    ray: PacketRay,
-    /// The nearest hit so far.
-    pub best: Option<GridHit>,
-    steps_left: u32,
 }
 
 /// A ray's direction and `tmin` as the packet tests take them: over eight AVX2 lanes when

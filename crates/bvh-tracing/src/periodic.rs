@@ -9,15 +9,11 @@
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
 use crate::bvh::{CLOSED_WIDEN, gamma, has_avx2, hit_record};
-use crate::grid::{ClosestWalk, Grid, GridHit, shifted};
+use crate::grid::{Grid, shifted};
 use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
 pub const DEFAULT_MAX_CELLS: u32 = 3;
-
-/// Walks [`PeriodicTracer::trace_batch`] keeps in flight: enough independent chains to
-/// fill the core's out-of-order window.
-pub const BATCH_LANES: usize = 4;
 
 /// What a ray hit in the tiling.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,13 +52,6 @@ pub(crate) struct Span {
     pub t_end: f32,
     /// True when `t_end` comes from leaving the slab (or `tmax`), not from `max_cells`.
     pub ends_in_slab_exit: bool,
-}
-
-/// A ray of a batch in flight: its index, span and walk.
-struct Slot {
-    ray: usize,
-    span: Span,
-    walk: ClosestWalk,
 }
 
 /// Traces rays in the infinite tiling of one cell, cut `max_cells` cells from the start.
@@ -209,183 +198,15 @@ impl PeriodicTracer {
         tmin: f32,
     ) -> Option<PeriodicHit> {
         let span = self.span(origin, dir, tmin, f32::INFINITY)?;
-        let hit = self
-            .grid
-            .closest::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
-        Some(self.grid_hit(&span, dir, hit))
-    }
-
-    /// The hit record of the grid's nearest hit `hit` of a ray of direction `dir`.
-    #[inline(always)]
-    fn grid_hit(&self, span: &Span, dir: Vec3, (lane, t, u, v, k): GridHit) -> PeriodicHit {
+        let (lane, t, u, v, k) =
+            self.grid
+                .closest::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
         let r = self.grid.lane(lane);
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
         let h = hit_record(verts.map(Vec3A::from), r.prim, dir, t, u, v);
         let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
-        self.periodic_hit(span, &h, k, r.prim, copy)
-    }
-
-    /// [`Self::trace`] of every ray `(origin, dir)` of `rays` into `out` (`out[i]` for
-    /// `rays[i]`; the same bits as `trace`). One ray's walk is a chain of dependent steps
-    /// that leaves the core mostly idle; this keeps [`BATCH_LANES`] walks in flight and
-    /// advances them in turn, one voxel each, so the CPU overlaps their chains.
-    ///
-    /// # Panics
-    ///
-    /// When `out` is not as long as `rays`.
-    pub fn trace_batch(&self, rays: &[(Vec3, Vec3)], tmin: f32, out: &mut [Option<PeriodicHit>]) {
-        assert_eq!(rays.len(), out.len(), "one output per ray");
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: AVX2 and FMA were detected in `new`.
-            return unsafe { self.trace_batch_avx2(rays, tmin, out) };
-        }
-        self.trace_batch_grid::<false, BATCH_LANES, true>(rays, tmin, out)
-    }
-
-    #[doc(hidden)]
-    pub fn trace_batch_lanes<const L: usize>(
-        &self,
-        rays: &[(Vec3, Vec3)],
-        tmin: f32,
-        out: &mut [Option<PeriodicHit>],
-    ) {
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn go<const L: usize>(
-            t: &PeriodicTracer,
-            rays: &[(Vec3, Vec3)],
-            tmin: f32,
-            out: &mut [Option<PeriodicHit>],
-        ) {
-            t.trace_batch_grid::<true, L, false>(rays, tmin, out)
-        }
-        unsafe { go::<L>(self, rays, tmin, out) }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn trace_batch_avx2(&self, rays: &[(Vec3, Vec3)], tmin: f32, out: &mut [Option<PeriodicHit>]) {
-        self.trace_batch_grid::<true, BATCH_LANES, true>(rays, tmin, out)
-    }
-
-    /// [`Self::trace_batch`] with `L` walks in flight (`WIDE`: the AVX2 packet test); a
-    /// walk that ends hands its slot to the next ray of the batch.
-    #[inline(always)]
-    pub(crate) fn trace_batch_grid<const WIDE: bool, const L: usize, const FLAT: bool>(
-        &self,
-        rays: &[(Vec3, Vec3)],
-        tmin: f32,
-        out: &mut [Option<PeriodicHit>],
-    ) {
-        assert_eq!(rays.len(), out.len(), "one output per ray");
-        let mut next = 0;
-        let mut slots: [Option<Slot>; L] =
-            std::array::from_fn(|_| self.next_walk::<WIDE>(rays, tmin, out, &mut next));
-        // While every slot is busy: step them all, then one branch for the walks that ended.
-        'full: while FLAT && slots.iter().all(|s| s.is_some()) {
-            let mut go = [true; L];
-            for (g, s) in go.iter_mut().zip(slots.iter_mut()) {
-                *g = self.grid.closest_step_flat(&mut s.as_mut().unwrap().walk);
-            }
-            if go.iter().all(|&g| g) {
-                continue;
-            }
-            for (g, slot) in go.iter().zip(slots.iter_mut()) {
-                if !g {
-                    let s = slot.as_ref().unwrap();
-                    out[s.ray] = s
-                        .walk
-                        .best
-                        .map(|h| self.grid_hit(&s.span, rays[s.ray].1, h));
-                    *slot = self.next_walk::<WIDE>(rays, tmin, out, &mut next);
-                    if slot.is_none() {
-                        continue 'full;
-                    }
-                }
-            }
-        }
-        // The last few walks.
-        let mut live = slots.iter().filter(|s| s.is_some()).count();
-        while live > 0 {
-            for slot in slots.iter_mut() {
-                let Some(s) = slot else { continue };
-                if self.grid.closest_step(&mut s.walk) {
-                    continue;
-                }
-                out[s.ray] = s
-                    .walk
-                    .best
-                    .map(|h| self.grid_hit(&s.span, rays[s.ray].1, h));
-                if !self.restart::<WIDE>(s, rays, tmin, out, &mut next) {
-                    *slot = None;
-                    live -= 1;
-                }
-            }
-        }
-    }
-
-    /// [`Self::next_walk`] written into `s` (no copy of the walk); false when none is left.
-    #[inline(always)]
-    fn restart<const WIDE: bool>(
-        &self,
-        s: &mut Slot,
-        rays: &[(Vec3, Vec3)],
-        tmin: f32,
-        out: &mut [Option<PeriodicHit>],
-        next: &mut usize,
-    ) -> bool {
-        while let Some(&(origin, dir)) = rays.get(*next) {
-            let ray = *next;
-            *next += 1;
-            match self.span(origin, dir, tmin, f32::INFINITY) {
-                Some(span) => {
-                    s.ray = ray;
-                    s.span = span;
-                    self.grid.closest_restart::<WIDE>(
-                        &mut s.walk,
-                        span.o_rel,
-                        dir,
-                        tmin,
-                        span.t_start,
-                        span.t_end,
-                    );
-                    return true;
-                }
-                None => out[ray] = None,
-            }
-        }
-        false
-    }
-
-    /// The walk of the first ray from `rays[*next]` on that reaches the slab, `next` moved
-    /// past it; the rays skipped have no hit.
-    #[inline(always)]
-    fn next_walk<const WIDE: bool>(
-        &self,
-        rays: &[(Vec3, Vec3)],
-        tmin: f32,
-        out: &mut [Option<PeriodicHit>],
-        next: &mut usize,
-    ) -> Option<Slot> {
-        while let Some(&(origin, dir)) = rays.get(*next) {
-            let ray = *next;
-            *next += 1;
-            match self.span(origin, dir, tmin, f32::INFINITY) {
-                Some(span) => {
-                    let walk = self.grid.closest_start::<WIDE>(
-                        span.o_rel,
-                        dir,
-                        tmin,
-                        span.t_start,
-                        span.t_end,
-                    );
-                    return Some(Slot { ray, span, walk });
-                }
-                None => out[ray] = None,
-            }
-        }
-        None
+        Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }
 
     /// The world-frame hit record of a hit `h` found in the frame `span.c0 + frame` on the
@@ -636,106 +457,6 @@ mod tests {
             }
             assert!(hits > 1500, "{hits}");
             assert!(crossings > 10_000, "{crossings}");
-        }
-    }
-
-    /// `trace_batch` gives the bits `trace` gives, on the portable and AVX2 paths, for
-    /// every lane count and batch length (rays inside yarns, missing, horizontal,
-    /// axis-parallel, zero and NaN directions).
-    #[test]
-    fn batch_matches_single_bit_for_bit() {
-        let tube = synthetic::TubeParams {
-            radius: 0.2,
-            sides: 8,
-            segments: 12,
-        };
-        let cells = [
-            synthetic::woven(&synthetic::plain_matrix(), Vec2::new(1.0, 1.0), 0.25, tube),
-            synthetic::woven(&synthetic::twill_matrix(), Vec2::new(2.0, 1.6), 0.25, tube),
-        ];
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut f = move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
-        for mesh in cells {
-            let tr = PeriodicTracer::new(mesh).unwrap();
-            let p = tr.mesh.period;
-            let (zl, zh) = tr.z_range();
-            let rays: Vec<(Vec3, Vec3)> = (0..3000)
-                .map(|i| {
-                    let z = match i % 7 {
-                        0 => zh + 0.3,
-                        1 => zl - 0.3,
-                        _ => zl + (zh - zl) * f(),
-                    };
-                    let o = (Vec2::new(f(), f()) * p).extend(z);
-                    let mut d = Vec3::new(f(), f(), f()) * 2.0 - 1.0;
-                    match i % 17 {
-                        0 => d.z = 0.0,
-                        1 => d = Vec3::X,
-                        2 => d = Vec3::NEG_Y,
-                        3 => d = Vec3::NEG_Z,
-                        4 => d = Vec3::ZERO,
-                        5 => d = Vec3::new(f32::NAN, 0.0, -1.0),
-                        6 => d = Vec3::new(1.0, 1e-7, 0.0),
-                        _ => {}
-                    }
-                    (o, d)
-                })
-                .collect();
-            let mut paths = vec![false];
-            if tr.avx2 {
-                paths.push(true);
-            }
-            for wide in paths {
-                let want: Vec<_> = rays
-                    .iter()
-                    .map(|&(o, d)| {
-                        if wide {
-                            tr.trace_grid::<true>(o, d, 0.0)
-                        } else {
-                            tr.trace_grid::<false>(o, d, 0.0)
-                        }
-                    })
-                    .collect();
-                assert!(want.iter().filter(|h| h.is_some()).count() > 1000);
-                for len in [0, 1, 2, 3, 5, 63, 64, 3000] {
-                    let mut check = |name: &str, got: &[Option<PeriodicHit>]| {
-                        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
-                            let same = match (g, w) {
-                                (None, None) => true,
-                                (Some(a), Some(b)) => format!("{a:?}") == format!("{b:?}"),
-                                _ => false,
-                            };
-                            assert!(same, "{name} {len} {k}: {g:?} vs {w:?}");
-                        }
-                    };
-                    let r = &rays[..len];
-                    macro_rules! run {
-                        ($l:literal, $flat:literal) => {{
-                            let mut got = vec![None; len];
-                            if wide {
-                                tr.trace_batch_grid::<true, $l, $flat>(r, 0.0, &mut got);
-                            } else {
-                                tr.trace_batch_grid::<false, $l, $flat>(r, 0.0, &mut got);
-                            }
-                            check(concat!($l, " ", $flat), &got);
-                        }};
-                    }
-                    run!(1, false);
-                    run!(2, false);
-                    run!(3, false);
-                    run!(4, true);
-                    run!(8, false);
-                    run!(8, true);
-                    let mut got = vec![None; len];
-                    tr.trace_batch(r, 0.0, &mut got);
-                    check("public", &got);
-                }
-            }
         }
     }
 
