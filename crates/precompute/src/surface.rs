@@ -174,25 +174,12 @@ pub fn histopolate(values: &mut [f32], n_u: usize, n_v: usize, stride: usize) {
     let (ru, rv) = (inverse_row(n_u), inverse_row(n_v));
     // A cell's `stride` values lie together: every line is solved for all of them at once.
     let mut line = Vec::new();
+    let at = |u: usize, v: usize| (u * n_v + v) * stride;
     for v in 0..n_v {
-        solve_line(
-            values,
-            &ru,
-            n_u,
-            |u| (u * n_v + v) * stride,
-            stride,
-            &mut line,
-        );
+        solve_line(values, &ru, n_u, |u| at(u, v), stride, &mut line);
     }
     for u in 0..n_u {
-        solve_line(
-            values,
-            &rv,
-            n_v,
-            |v| (u * n_v + v) * stride,
-            stride,
-            &mut line,
-        );
+        solve_line(values, &rv, n_v, |v| at(u, v), stride, &mut line);
     }
 }
 

@@ -47,16 +47,20 @@ pub(crate) fn sun_in_frame(
     f: &Frame,
     visible: impl FnOnce() -> f32,
 ) -> Option<(Vec3, Vec3)> {
-    let sun = sun.filter(|s| s.is_up())?;
-    let l = sun_direction_in(sun, f)?;
-    let vis = visible();
-    (vis > 0.0).then(|| (l, sun.irradiance * vis))
+    sun_direction_in(sun, f).and_then(|seen| sun_lit(seen, visible))
 }
 
-/// The direction towards the sun in the cloth frame `f`, if it is in front of the cloth.
-fn sun_direction_in(sun: &Sun, f: &Frame) -> Option<Vec3> {
+/// The sun and its direction in the cloth frame `f`, if it is up and in front of the cloth.
+fn sun_direction_in<'a>(sun: Option<&'a Sun>, f: &Frame) -> Option<(&'a Sun, Vec3)> {
+    let sun = sun.filter(|s| s.is_up())?;
     let l = f.to_local(sun.dir);
-    (l.z > 0.0).then_some(l)
+    (l.z > 0.0).then_some((sun, l))
+}
+
+/// [`sun_in_frame`] from the sun's direction in the frame.
+fn sun_lit((sun, l): (&Sun, Vec3), visible: impl FnOnce() -> f32) -> Option<(Vec3, Vec3)> {
+    let vis = visible();
+    (vis > 0.0).then(|| (l, sun.irradiance * vis))
 }
 
 /// Identities of cloths and sky caches, so that a per-thread cache never mistakes a new
@@ -75,17 +79,15 @@ fn next_id() -> u64 {
 struct WeightCache {
     /// (cloth, sun direction in the cloth frame) of `sun`.
     sun_key: Option<(u64, [u32; 3])>,
-    /// Per table, the sun's weights per unit irradiance, one per rank.
-    sun: [Vec<f32>; 2],
+    /// Per table, the sun's weights per unit irradiance, one per rank, the same for each
+    /// colour (so that they dot with coefficient triples as the sky's do).
+    sun: [Vec<[f32; 3]>; 2],
     /// (cloth, sky cache, cloth frame) of `sky`.
     sky_key: Option<(u64, u64, [u32; 9])>,
     /// Per table, the sky's weights per rank and colour.
     sky: [Vec<[f32; 3]>; 2],
     /// Room for one-off weights per unit irradiance, not kept.
-    scratch: [Vec<f32>; 2],
-    /// `sun` repeated for each colour (for [`dot3`]), and the sun key it is of.
-    sun3: [Vec<[f32; 3]>; 2],
-    sun3_key: Option<(u64, [u32; 3])>,
+    scratch: [Vec<[f32; 3]>; 2],
     /// Table blocks dotted with the weights above.
     relit: Relit,
 }
@@ -503,10 +505,9 @@ impl Cloth {
             located.iter().for_each(|at| t.prefetch(at));
         }
         let mut out = ClothRadiance::default();
-        let sun_dir = sun
-            .filter(|s| s.is_up())
-            .and_then(|s| sun_direction_in(s, f));
-        let sun = sun_in_frame(sun, f, sun_visible);
+        // The sun's direction keys the block memo even where the scene hides it.
+        let sun_dir = sun_direction_in(sun, f);
+        let sun = sun_dir.and_then(|seen| sun_lit(seen, sun_visible));
         let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
         if let Some(phong) = self.phong.get(ty) {
             let n = sp.frame.z;
@@ -549,7 +550,7 @@ impl Cloth {
         if place.flat && (sun.is_some() || sky.is_some()) {
             let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
             [out.l2, out.l3] = self
-                .relit(&located, sun_dir, e, f, sky)
+                .relit(&located, sun_dir.map(|(_, l)| l), e, f, sky)
                 .map(|v| v.max(Vec3::ZERO));
         } else {
             let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
@@ -583,20 +584,10 @@ impl Cloth {
             let sky_key = sky.map(|sky| (sky.id, frame_bits(f)));
             let WeightCache {
                 sun: sun_w,
-                sun_key,
-                sun3,
-                sun3_key,
                 sky: sky_w,
                 relit,
                 ..
             } = cache;
-            if sun.is_some() && sun3_key != sun_key {
-                for (w3, w) in sun3.iter_mut().zip(sun_w.iter()) {
-                    w3.clear();
-                    w3.extend(w.iter().map(|&b| [b; 3]));
-                }
-                *sun3_key = *sun_key;
-            }
             relit.set_key((self.id, sun.map(bits), sky_key));
             located.each_ref().map(|at| {
                 let slot = at.table().slot();
@@ -617,7 +608,7 @@ impl Cloth {
                         let on =
                             |w: &[[f32; 3]], lit: bool| if lit { dot3(coef, w) } else { [0.0; 3] };
                         (
-                            on(&sun3[slot], sun.is_some()),
+                            on(&sun_w[slot], sun.is_some()),
                             on(&sky_w[slot], sky.is_some()),
                         )
                     });
@@ -677,9 +668,9 @@ impl Cloth {
             self.cache_weights(cache, sun.map(|(l, _)| l), f, sky, ranks);
             if let Some((_, e)) = sun {
                 for (out, unit) in weights.iter_mut().zip(&cache.sun) {
-                    for (acc, &b) in out.iter_mut().zip(unit) {
+                    for (acc, b) in out.iter_mut().zip(unit) {
                         for c in 0..3 {
-                            acc[c] += b * e[c];
+                            acc[c] += b[c] * e[c];
                         }
                     }
                 }
@@ -698,8 +689,8 @@ impl Cloth {
     }
 
     /// The table weights of a sun towards `l` (cell frame, z > 0) per unit irradiance, into
-    /// `out` (one per rank and table).
-    fn sun_weights(&self, l: Vec3, ranks: &[usize; 2], out: &mut [Vec<f32>; 2]) {
+    /// `out` (one per rank and table, the same for each colour).
+    fn sun_weights(&self, l: Vec3, ranks: &[usize; 2], out: &mut [Vec<[f32; 3]>; 2]) {
         let theta = l.z.clamp(-1.0, 1.0).acos();
         let phi = l.y.atan2(l.x);
         let bins = self.table().light_grid().interp_light(theta, phi);
@@ -707,13 +698,13 @@ impl Cloth {
             let bw = &self.bin_weights[slot];
             let w = &mut out[slot];
             w.clear();
-            w.resize(k, 0.0);
+            w.resize(k, [0.0; 3]);
             for &(bin, wc) in &bins {
                 if wc == 0.0 {
                     continue;
                 }
                 for (acc, &b) in w.iter_mut().zip(&bw[bin * k..(bin + 1) * k]) {
-                    *acc += wc * b;
+                    *acc = acc.map(|a| a + wc * b);
                 }
             }
         }
@@ -776,9 +767,7 @@ impl Cloth {
                 WEIGHTS.with_borrow_mut(|cache| {
                     self.sun_weights(l, &ranks, &mut cache.scratch);
                     for (out, w) in unit.iter_mut().zip(&cache.scratch) {
-                        for (acc, &b) in out.iter_mut().zip(w) {
-                            *acc = [b; 3];
-                        }
+                        out.iter_mut().zip(w).for_each(|(acc, b)| *acc = *b);
                     }
                 });
                 let [l2, l3] = self.average.eval(&views, &ranks, &unit);

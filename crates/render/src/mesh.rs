@@ -124,20 +124,24 @@ impl Mesh {
     /// True when the corners of triangle `t` agree on normal and tangent: then
     /// [`Mesh::shading`] gives the same frame, bit for bit, at every point of it.
     pub fn is_flat(&self, t: usize) -> bool {
+        let (ns, ts) = self.corner_frames(t);
+        agree(&ns) && agree(&ts)
+    }
+
+    /// The normals and tangents at triangle `t`'s corners.
+    fn corner_frames(&self, t: usize) -> ([Vec3; 3], [Vec3; 3]) {
         let idx = self.triangles[t].map(|k| k as usize);
-        let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
-        ns[0] == ns[1] && ns[0] == ns[2] && ts[0] == ts[1] && ts[0] == ts[2]
+        (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]))
     }
 
     /// Texture coordinates, the cloth frame `(x = dP/ds, y, z = normal)` made orthonormal
     /// and right-handed, and the UV orientation sign at barycentrics `b` of triangle `t`.
     pub fn shading(&self, t: usize, b: Vec3) -> (Vec2, Frame, f32) {
-        let idx = self.triangles[t].map(|k| k as usize);
-        let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
+        let (ns, ts) = self.corner_frames(t);
         // Where the corners agree (flat parts) the frame is theirs, bit for bit: interpolating
         // equal vectors would round differently from point to point, and the per-thread
         // cache of light weights keys on the frame's bits.
-        let (n, tan) = if self.is_flat(t) {
+        let (n, tan) = if agree(&ns) && agree(&ts) {
             (ns[0].normalize_or(Vec3::Z), ts[0])
         } else {
             (
@@ -159,6 +163,11 @@ impl Mesh {
             self.uv_sign[t],
         )
     }
+}
+
+/// The three corners' vectors are equal.
+fn agree(v: &[Vec3; 3]) -> bool {
+    v[0] == v[1] && v[0] == v[2]
 }
 
 impl Mesh {

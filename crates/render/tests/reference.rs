@@ -303,7 +303,7 @@ fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
     }
 }
 
-/// The finer albedo-0.95 table of the 3% test below.
+/// The finer albedo-0.95 table of the 3% test above and the crimped-yarn test below.
 fn fine_plain_0_95() -> PathBuf {
     baked_plain("plain_0.95_b3_tail_fine", 0.95, |b| {
         b.bounces = 3;
