@@ -127,6 +127,12 @@ impl std::fmt::Debug for Bvh {
     }
 }
 
+/// Meshes of at most this many packets (those of at most a leaf's triangles, which the tree
+/// keeps in one leaf) are tested whole, without the tree: a quad of cloth on a table is one
+/// packet, and one node test, the ray's set-up for it and the walk's bookkeeping cost more
+/// than the packet itself.
+const FEW_PACKETS: usize = 2;
+
 /// Padding of leaf bounds: `intersect_closed` accepts points up to ~1e-6 of an edge outside
 /// the triangle, and the slab test rounds; an exact box would cull those crossings.
 fn padded_bounds(t: &[Vec3A; 3]) -> (Vec3A, Vec3A) {
@@ -215,15 +221,55 @@ impl Bvh {
 
     #[inline(always)]
     fn closest_on<const WIDE: bool>(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<Hit> {
-        let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
-        let (slot, t, u, v) = self.closest_slot_on::<WIDE>(&r, tmax)?;
+        let (slot, t, u, v) = if self.packets.len() <= FEW_PACKETS {
+            let r = TreeRay::for_packets(ray.origin.into(), ray.dir.into(), tmin);
+            let mut tmax = tmax;
+            let mut best = None;
+            self.nearest_in(&r, 0..self.packets.len(), &mut tmax, &mut best);
+            best
+        } else {
+            let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
+            self.closest_slot_on::<WIDE>(&r, tmax)
+        }?;
         Some(self.hit_at(slot, ray.dir, t, u, v))
     }
 
     #[inline(always)]
     fn occluded_on<const WIDE: bool>(&self, ray: &Ray, tmin: f32, tmax: f32) -> bool {
+        if self.packets.len() <= FEW_PACKETS {
+            let r = TreeRay::for_packets(ray.origin.into(), ray.dir.into(), tmin);
+            return self.any_in(&r, 0..self.packets.len(), tmax);
+        }
         let r = TreeRay::new(ray.origin.into(), ray.dir.into(), tmin);
         self.occluded_ray_on::<WIDE>(&r, tmax)
+    }
+
+    /// Tests `packets`, narrowing `tmax` and recording in `best` each nearer hit.
+    #[inline(always)]
+    fn nearest_in(
+        &self,
+        r: &TreeRay,
+        packets: std::ops::Range<usize>,
+        tmax: &mut f32,
+        best: &mut Option<(u32, f32, f32, f32)>,
+    ) {
+        let first = packets.start;
+        for (p, packet) in self.packets[packets].iter().enumerate() {
+            let lanes = packet.intersect(r, *tmax, 0.0);
+            if let Some((k, t)) = lanes.nearest(*tmax) {
+                *tmax = t;
+                let slot = ((first + p) * LANES + k) as u32;
+                *best = Some((slot, t, lanes.u.to_array()[k], lanes.v.to_array()[k]));
+            }
+        }
+    }
+
+    /// True when a triangle of `packets` is hit with `t` in `[r.tmin, tmax)`.
+    #[inline(always)]
+    fn any_in(&self, r: &TreeRay, packets: std::ops::Range<usize>, tmax: f32) -> bool {
+        self.packets[packets]
+            .iter()
+            .any(|p| p.intersect(r, tmax, 0.0).nearest(tmax).is_some())
     }
 
     /// The same BVH on the portable 4-wide traversal (tests compare the two).
@@ -248,21 +294,13 @@ impl Bvh {
         r: &TreeRay,
         tmax: f32,
     ) -> Option<(u32, f32, f32, f32)> {
-        let packets = &self.packets[..];
-        let mut best: Option<(u32, f32, f32, f32)> = None;
+        let mut best = None;
         self.tree.walk_on::<WIDE>(
             r,
             tmax,
             #[inline(always)]
             |first, count, tmax| {
-                for (p, packet) in packets[first..first + count].iter().enumerate() {
-                    let lanes = packet.intersect(r, *tmax, 0.0);
-                    if let Some((k, t)) = lanes.nearest(*tmax) {
-                        *tmax = t;
-                        let slot = ((first + p) * LANES + k) as u32;
-                        best = Some((slot, t, lanes.u.to_array()[k], lanes.v.to_array()[k]));
-                    }
-                }
+                self.nearest_in(r, first..first + count, tmax, &mut best);
                 true
             },
         );
@@ -272,16 +310,13 @@ impl Bvh {
     /// True when anything is hit with `t` in `[r.tmin, tmax)`.
     #[inline(always)]
     pub(crate) fn occluded_ray_on<const WIDE: bool>(&self, r: &TreeRay, tmax: f32) -> bool {
-        let packets = &self.packets[..];
         let mut hit = false;
         self.tree.walk_on::<WIDE>(
             r,
             tmax,
             #[inline(always)]
             |first, count, _| {
-                hit = packets[first..first + count]
-                    .iter()
-                    .any(|p| p.intersect(r, tmax, 0.0).nearest(tmax).is_some());
+                hit = self.any_in(r, first..first + count, tmax);
                 !hit
             },
         );
@@ -622,6 +657,22 @@ mod tests {
     /// slivers and long triangles, for random and axis-parallel rays.
     #[test]
     fn tree_agrees_with_testing_every_triangle() {
+        assert!(!agrees_with_testing_every_triangle(3000, 0.1));
+    }
+
+    /// Meshes of a few packets are tested whole, without the tree.
+    #[test]
+    fn few_triangles_agree_with_testing_every_triangle() {
+        for n in [1, 2, 4, 5, 7] {
+            assert!(agrees_with_testing_every_triangle(n, 1.5), "{n} triangles");
+        }
+    }
+
+    /// `n` random triangles (every tenth of size 1.5, the others of size `small`; some
+    /// degenerate or duplicated) against 3 000 rays (along axes, at triangles, at random),
+    /// closest hit, occlusion and all hits, each against a test of every triangle.
+    /// Returns whether the mesh was tested whole.
+    fn agrees_with_testing_every_triangle(n: usize, small: f32) -> bool {
         let mut seed = 0x1234_5678_9abc_def1u64;
         let mut f = move || {
             seed = seed
@@ -630,15 +681,15 @@ mod tests {
             (seed >> 40) as f32 / (1u64 << 24) as f32
         };
         let mut tris = Vec::new();
-        for k in 0..3000 {
+        for k in 0..n {
             let c = vec3(f(), f(), f()) * 4.0 - 2.0;
-            let s = if k % 10 == 0 { 1.5 } else { 0.1 };
+            let s = if k % 10 == 0 { 1.5 } else { small };
             let mut t = [
                 c,
                 c + (vec3(f(), f(), f()) - 0.5) * s,
                 c + (vec3(f(), f(), f()) - 0.5) * s,
             ];
-            if k % 97 == 0 {
+            if k % 97 == 96 {
                 t[2] = t[1]; // degenerate
             }
             tris.push(t);
@@ -647,6 +698,7 @@ mod tests {
             }
         }
         let both = [Bvh::build(&tris), Bvh::build(&tris).portable()];
+        let mut hits = 0;
         let rt: Vec<RtTriangle> = tris
             .iter()
             .map(|t| RtTriangle::new(t[0].into(), t[1].into(), t[2].into()))
@@ -662,6 +714,11 @@ mod tests {
             let origin = vec3(f(), f(), f()) * 6.0 - 3.0;
             let dir = if i % 4 == 0 {
                 axes[i / 4 % axes.len()]
+            } else if i % 4 == 1 {
+                // At a point of (or just beside) a triangle.
+                let [a, b, c] = tris[i / 4 % tris.len()];
+                let (u, v) = (f() * 1.1 - 0.05, f() * 1.1 - 0.05);
+                a + (b - a) * u + (c - a) * v * (1.0 - u) - origin
             } else {
                 vec3(f(), f(), f()) - 0.5
             };
@@ -682,7 +739,8 @@ mod tests {
                 match (got, brute) {
                     (None, None) => {}
                     (Some(h), Some((k, t))) => {
-                        assert!(h.prim == k || h.t == t, "{i}: {h:?} vs {k} {t}")
+                        assert!(h.prim == k || h.t == t, "{i}: {h:?} vs {k} {t}");
+                        hits += 1;
                     }
                     (a, b) => panic!("{i}: tree {a:?} brute {b:?}"),
                 }
@@ -703,5 +761,9 @@ mod tests {
                 assert_eq!(all, want, "{i}");
             }
         }
+        assert!(hits > 100, "{n} triangles: only {hits} hits");
+        let few = both[0].packets.len() <= FEW_PACKETS;
+        assert_eq!(few, tris.len() <= 8, "{} triangles", tris.len());
+        few
     }
 }

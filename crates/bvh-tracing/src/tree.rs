@@ -97,6 +97,23 @@ impl TreeRay {
         }
     }
 
+    /// The ray for packet tests only ([`Packet::intersect`](crate::packet::Packet)): its
+    /// reciprocal direction is not computed, so it must never walk a tree.
+    #[inline(always)]
+    pub(crate) fn for_packets(origin: Vec3A, dir: Vec3A, tmin: f32) -> TreeRay {
+        TreeRay {
+            o: [
+                Vec4::splat(origin.x),
+                Vec4::splat(origin.y),
+                Vec4::splat(origin.z),
+            ],
+            d: [Vec4::splat(dir.x), Vec4::splat(dir.y), Vec4::splat(dir.z)],
+            inv: [Vec4::NAN; 3],
+            neg: [false; 3],
+            tmin,
+        }
+    }
+
     /// The same ray from another origin (the direction's work is kept).
     #[cfg(test)]
     #[inline(always)]
@@ -436,7 +453,8 @@ fn build_binary(bounds: &[(Vec3A, Vec3A)]) -> (Vec<Node2>, Vec<u32>) {
             first: first as u32,
             count: count as u32,
         };
-        if count == 1 {
+        // A mesh of at most a leaf's triangles is one leaf, which `Bvh` tests whole.
+        if count == 1 || (depth == 0 && count <= MAX_LEAF) {
             nodes[ni] = leaf;
             continue;
         }

@@ -495,10 +495,11 @@ impl Cloth {
         // The blocks are located now and loaded (their memo slots, on flat cloth) while L1
         // is computed.
         let (u, v) = (sp.uv.x, sp.uv.y);
-        let located = Table::ALL.map(|tab| match xi {
-            Some([xi, ..]) => t.locate_sampled(tab, yarn, u, v, view_theta, view_phi, xi),
-            None => t.locate_at(tab, yarn, u, v, view_theta, view_phi),
-        });
+        let l2 = match xi {
+            Some([xi, ..]) => t.locate_sampled(Table::L2, yarn, u, v, view_theta, view_phi, xi),
+            None => t.locate_at(Table::L2, yarn, u, v, view_theta, view_phi),
+        };
+        let located = [l2, l2.in_table(Table::L3)];
         if place.flat {
             WEIGHTS.with_borrow(|cache| cache.relit.prefetch(&located));
         } else {

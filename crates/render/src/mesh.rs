@@ -26,6 +26,9 @@ pub struct Mesh {
     /// Per triangle: +1 where `(dP/ds, dP/dt, n)` is right-handed, -1 where the UVs are
     /// mirrored.
     pub uv_sign: Vec<f32>,
+    /// Per triangle whose corners agree on normal and tangent, its shading frame (the same
+    /// at every point of it), found once: flat cloth is shaded at every sample.
+    flat: Vec<Option<Frame>>,
 }
 
 /// OBJ statements passed on to tobj; everything else (`seam`, `stitch`, `mtllib`, ...) is
@@ -106,6 +109,14 @@ impl Mesh {
             *n = n.normalize_or(Vec3::Z);
             *t = orthonormal_tangent(*n, *t);
         }
+        let flat = triangles
+            .iter()
+            .map(|t| {
+                let idx = t.map(|k| k as usize);
+                let (ns, ts) = (idx.map(|i| normals[i]), idx.map(|i| tangents[i]));
+                (agree(&ns) && agree(&ts)).then(|| frame(ns[0].normalize_or(Vec3::Z), ts[0]))
+            })
+            .collect();
         Mesh {
             positions,
             normals,
@@ -113,6 +124,7 @@ impl Mesh {
             triangles,
             uvs,
             uv_sign,
+            flat,
         }
     }
 
@@ -124,44 +136,37 @@ impl Mesh {
     /// True when the corners of triangle `t` agree on normal and tangent: then
     /// [`Mesh::shading`] gives the same frame, bit for bit, at every point of it.
     pub fn is_flat(&self, t: usize) -> bool {
-        let (ns, ts) = self.corner_frames(t);
-        agree(&ns) && agree(&ts)
-    }
-
-    /// The normals and tangents at triangle `t`'s corners.
-    fn corner_frames(&self, t: usize) -> ([Vec3; 3], [Vec3; 3]) {
-        let idx = self.triangles[t].map(|k| k as usize);
-        (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]))
+        self.flat[t].is_some()
     }
 
     /// Texture coordinates, the cloth frame `(x = dP/ds, y, z = normal)` made orthonormal
     /// and right-handed, and the UV orientation sign at barycentrics `b` of triangle `t`.
     pub fn shading(&self, t: usize, b: Vec3) -> (Vec2, Frame, f32) {
-        let (ns, ts) = self.corner_frames(t);
         // Where the corners agree (flat parts) the frame is theirs, bit for bit: interpolating
         // equal vectors would round differently from point to point, and the per-thread
-        // cache of light weights keys on the frame's bits.
-        let (n, tan) = if agree(&ns) && agree(&ts) {
-            (ns[0].normalize_or(Vec3::Z), ts[0])
-        } else {
-            (
+        // caches of light weights key on the frame's bits.
+        let frame = self.flat[t].unwrap_or_else(|| {
+            let idx = self.triangles[t].map(|k| k as usize);
+            let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
+            frame(
                 (ns[0] * b.x + ns[1] * b.y + ns[2] * b.z).normalize_or(Vec3::Z),
                 ts[0] * b.x + ts[1] * b.y + ts[2] * b.z,
             )
-        };
-        let x = orthonormal_tangent(n, tan);
+        });
         let uv = self.uvs.as_ref().map_or(Vec2::ZERO, |u| {
             u[t][0] * b.x + u[t][1] * b.y + u[t][2] * b.z
         });
-        (
-            uv,
-            Frame {
-                x,
-                y: n.cross(x),
-                z: n,
-            },
-            self.uv_sign[t],
-        )
+        (uv, frame, self.uv_sign[t])
+    }
+}
+
+/// The frame of unit normal `n` and tangent `tan` (made orthogonal to `n`).
+fn frame(n: Vec3, tan: Vec3) -> Frame {
+    let x = orthonormal_tangent(n, tan);
+    Frame {
+        x,
+        y: n.cross(x),
+        z: n,
     }
 }
 

@@ -391,6 +391,13 @@ impl Located {
         self.table
     }
 
+    /// The same blocks in `table`: a yarn's tables share its surface and view grids, so one
+    /// lookup's blocks have the same indices and weights in each.
+    pub fn in_table(mut self, table: Table) -> Located {
+        self.table = table;
+        self
+    }
+
     /// The yarn the blocks are of.
     pub fn yarn(&self) -> usize {
         self.yarn
