@@ -20,7 +20,7 @@
 use std::time::Instant;
 
 use cloth_formats::SceneSpec;
-use cloth_render::{Film, Lighting, Scene, render, render_reference};
+use cloth_render::{Film, LAYER_NAMES, Lighting, Scene, render, render_reference};
 
 struct Args {
     scene: String,
@@ -124,6 +124,34 @@ fn measure(name: &str, s: u32, go: &dyn Fn(u32) -> Film) -> Noise {
         "{name}: relative noise of one pixel at 1 spp {:.1}%, {:.0} spp for 1% per pixel",
         100.0 * n.pixel_rel_var1.sqrt(),
         n.pixel_rel_var1 / 1e-4
+    );
+    // Where the noise is: each layer's own variance of the image mean, as a share of the
+    // total's (the shares need not add to 100%: layers of one sample covary).
+    let layer = |f: &Film, k: usize| -> Vec<f64> {
+        f.pixels
+            .iter()
+            .map(|px| {
+                let c = [px.l1, px.l2, px.l3, px.other][k];
+                (c.x as f64 + c.y as f64 + c.z as f64) / 3.0
+            })
+            .collect()
+    };
+    let shares: Vec<String> = LAYER_NAMES
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let (a, b2) = (layer(&f1, k), layer(&f2, k));
+            let d2: f64 = a
+                .iter()
+                .zip(&b2)
+                .map(|(&a, &b2)| (a - (2.0 * b2 - a)).powi(2) / 2.0)
+                .sum();
+            format!("{name} {:.0}%", 100.0 * s as f64 * d2 / p / p / var1)
+        })
+        .collect();
+    eprintln!(
+        "{name}: variance of the mean by layer: {}",
+        shares.join(", ")
     );
     n
 }

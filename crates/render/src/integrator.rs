@@ -120,12 +120,19 @@ pub(crate) fn radiance_with(
                     }
                 }
                 if !light.sky.is_black() {
-                    // One cosine-distributed sky direction: albedo * L_sky estimates the
-                    // reflected sky light.
+                    // The whole sky's reflection is known (`cosine_mean`); one
+                    // cosine-distributed direction estimates the part the scene hides,
+                    // L_sky (1 - V), so an open surface has no sky noise at all.
                     let d = cosine_about(n, [rng.random(), rng.random()]);
-                    if ng.dot(d) > 0.0 && d.z > 0.0 {
-                        out.other += *albedo * light.sky.radiance(d) * visible(d);
-                    }
+                    let l = light.sky.radiance(d);
+                    let hidden = if l == Vec3::ZERO {
+                        0.0
+                    } else if ng.dot(d) > 0.0 {
+                        1.0 - visible(d)
+                    } else {
+                        1.0
+                    };
+                    out.other += *albedo * (light.sky.cosine_mean(n) - l * hidden);
                 }
                 return out;
             }

@@ -112,6 +112,20 @@ impl Sky {
         }
     }
 
+    /// The mean of the sky's radiance over directions distributed with density `cos / pi`
+    /// about the unit normal `n`: what a white Lambertian surface facing `n` reflects of the
+    /// whole sky, nothing hidden. Diffuse surfaces take it as known and sample only what the
+    /// scene hides. Exact for a uniform sky; for Preetham's, from a table over normals
+    /// (within 0.2% of the model's integral, test `the_sky_cosine_table_is_the_integral`).
+    pub fn cosine_mean(&self, n: Vec3) -> Vec3 {
+        match self {
+            Sky::None => Vec3::ZERO,
+            // The sky's share of a surface's view: (1 + cos(tilt)) / 2.
+            Sky::Uniform(l) => *l * (0.5 * (1.0 + n.z.clamp(-1.0, 1.0))),
+            Sky::Preetham(p) => p.cosine_mean(n),
+        }
+    }
+
     /// Whether the sky gives no light at all.
     pub fn is_black(&self) -> bool {
         match self {
@@ -140,6 +154,50 @@ pub struct Preetham {
     /// render asks for it at every sky sample and, building the cloth's sky weights, at
     /// every light bin of 4 624 frames.
     table: Arc<[Vec3]>,
+    /// [`Sky::cosine_mean`] at [`NORMAL_NODES`]^2 normals on [`sphere_square`]'s map.
+    cosine: Arc<[Vec3]>,
+}
+
+/// Nodes per side of [`Preetham`]'s table of [`Sky::cosine_mean`] over normals (about 3
+/// degrees apart; at 6 degrees, interpolation errs by up to 0.4%).
+const NORMAL_NODES: usize = 65;
+
+/// The unit sphere onto the square `[-1, 1]^2`: the octahedral map (the upper hemisphere on
+/// the diamond `|x| + |y| <= 1`, the lower one folded out onto the corners).
+fn sphere_square(n: Vec3) -> (f32, f32) {
+    let s = n.x.abs() + n.y.abs() + n.z.abs();
+    if s <= 0.0 {
+        return (0.0, 0.0);
+    }
+    let (x, y) = (n.x / s, n.y / s);
+    if n.z >= 0.0 {
+        (x, y)
+    } else {
+        ((1.0 - y.abs()).copysign(x), (1.0 - x.abs()).copysign(y))
+    }
+}
+
+/// The unit vector at `(a, b)` of [`sphere_square`]'s square.
+fn square_sphere(a: f32, b: f32) -> Vec3 {
+    let z = 1.0 - a.abs() - b.abs();
+    let (x, y) = if z >= 0.0 {
+        (a, b)
+    } else {
+        ((1.0 - b.abs()).copysign(a), (1.0 - a.abs()).copysign(b))
+    };
+    Vec3::new(x, y, z).normalize()
+}
+
+/// Bilinear interpolation at `(a, b)` in `[-1, 1]^2` of `table`'s `nodes x nodes` values
+/// (row `i` at `a = -1 + 2 i / (nodes - 1)`).
+fn bilinear(table: &[Vec3], nodes: usize, (a, b): (f32, f32)) -> Vec3 {
+    let last = (nodes - 1) as f32;
+    let (fa, fb) = ((a + 1.0) * 0.5 * last, (b + 1.0) * 0.5 * last);
+    let (i, j) = ((fa as usize).min(nodes - 2), (fb as usize).min(nodes - 2));
+    let (ta, tb) = (fa - i as f32, fb - j as f32);
+    let at = |i: usize, j: usize| table.get(i * nodes + j).copied().unwrap_or(Vec3::ZERO);
+    (at(i, j) * (1.0 - tb) + at(i, j + 1) * tb) * (1.0 - ta)
+        + (at(i + 1, j) * (1.0 - tb) + at(i + 1, j + 1) * tb) * ta
 }
 
 /// Nodes per side of [`Preetham`]'s table (about 0.5 degrees apart at the zenith).
@@ -210,6 +268,7 @@ impl Preetham {
             }),
             scale: 1.0,
             table: Arc::from([]),
+            cosine: Arc::from([]),
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
         let (nt, np) = (64, 128);
@@ -235,7 +294,42 @@ impl Preetham {
                 p.exact(square_hemi(i as f32 * step - 1.0, j as f32 * step - 1.0))
             })
             .collect();
+        p.cosine = p.cosine_nodes();
         p
+    }
+
+    /// [`Sky::cosine_mean`] at the nodes of its table: midpoint quadrature of the model over
+    /// the hemisphere (in zenith angle and azimuth, 2.8 degrees apart), each direction
+    /// weighted by its cosine to the normal where positive.
+    fn cosine_nodes(&self) -> Arc<[Vec3]> {
+        use rayon::prelude::*;
+        let (nt, np) = (32, 128);
+        let (dt, dp) = (FRAC_PI_2 / nt as f32, TAU / np as f32);
+        let dirs: Vec<(Vec3, Vec3)> = (0..nt * np)
+            .map(|k| {
+                let (th, ph) = ((k / np) as f32 + 0.5, (k % np) as f32 + 0.5);
+                let (th, ph) = (th * dt, ph * dp);
+                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                (d, self.exact(d) * (th.sin() * dt * dp / PI))
+            })
+            .collect();
+        let step = 2.0 / (NORMAL_NODES - 1) as f32;
+        (0..NORMAL_NODES * NORMAL_NODES)
+            .into_par_iter()
+            .map(|k| {
+                let (i, j) = (k / NORMAL_NODES, k % NORMAL_NODES);
+                let n = square_sphere(i as f32 * step - 1.0, j as f32 * step - 1.0);
+                dirs.iter()
+                    .map(|&(d, l)| l * d.dot(n).max(0.0))
+                    .sum::<Vec3>()
+            })
+            .collect::<Vec<Vec3>>()
+            .into()
+    }
+
+    /// [`Sky::cosine_mean`] from the table.
+    fn cosine_mean(&self, n: Vec3) -> Vec3 {
+        bilinear(&self.cosine, NORMAL_NODES, sphere_square(n))
     }
 
     /// The Perez distribution at zenith angle `acos(cos_theta)` and angle `gamma` from the
@@ -258,22 +352,7 @@ impl Preetham {
     /// [`Preetham::exact`], 0.5% near the sun and the horizon (test
     /// `the_sky_table_is_the_model`).
     pub fn radiance(&self, d: Vec3) -> Vec3 {
-        let (a, b) = hemi_square(d);
-        let last = (SKY_NODES - 1) as f32;
-        let (fa, fb) = ((a + 1.0) * 0.5 * last, (b + 1.0) * 0.5 * last);
-        let (i, j) = (
-            (fa as usize).min(SKY_NODES - 2),
-            (fb as usize).min(SKY_NODES - 2),
-        );
-        let (ta, tb) = (fa - i as f32, fb - j as f32);
-        let at = |i: usize, j: usize| {
-            self.table
-                .get(i * SKY_NODES + j)
-                .copied()
-                .unwrap_or(Vec3::ZERO)
-        };
-        (at(i, j) * (1.0 - tb) + at(i, j + 1) * tb) * (1.0 - ta)
-            + (at(i + 1, j) * (1.0 - tb) + at(i + 1, j + 1) * tb) * ta
+        bilinear(&self.table, SKY_NODES, hemi_square(d))
     }
 
     /// Linear sRGB radiance towards `d` (upper hemisphere), from the model itself.
@@ -358,6 +437,70 @@ mod tests {
             assert!(worst < 2e-3, "sun {sun}, turbidity {t}: {worst}");
             assert!(worst_near < 5e-3, "sun {sun}, turbidity {t}: {worst_near}");
         }
+    }
+
+    /// [`Sky::cosine_mean`] against the mean of the model over 65 536 stratified
+    /// cosine-distributed directions about each of 40 normals (up, down, sideways, towards
+    /// the sun and at random): within 0.2% of the upward value (measured 0.04-0.10%), for
+    /// three suns; the sphere map and its inverse agree.
+    #[test]
+    fn the_sky_cosine_table_is_the_integral() {
+        let mut x = 0x2545_f491_u32;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x as f32 / u32::MAX as f32
+        };
+        let m = 256;
+        for (sun, t) in [
+            (Vec3::new(0.0, 0.6, 0.8), 3.0),
+            (Vec3::new(0.7, -0.2, 0.1).normalize(), 2.0),
+            (Vec3::new(-0.3, 0.1, 0.95).normalize(), 6.0),
+        ] {
+            let sky = Sky::Preetham(Preetham::new(sun, t, 0.2));
+            let Sky::Preetham(p) = &sky else {
+                unreachable!()
+            };
+            let mut normals = vec![Vec3::Z, Vec3::NEG_Z, Vec3::X, Vec3::NEG_Y, p.sun];
+            while normals.len() < 40 {
+                let z = next() * 2.0 - 1.0;
+                let phi = next() * TAU;
+                let r = (1.0 - z * z).sqrt();
+                normals.push(Vec3::new(r * phi.cos(), r * phi.sin(), z));
+            }
+            let up = sky.cosine_mean(Vec3::Z).max_element();
+            let mut worst = 0.0f32;
+            for n in normals {
+                let (a, b) = sphere_square(n);
+                assert!((square_sphere(a, b) - n).length() < 1e-5, "{n}");
+                let mut want = Vec3::ZERO;
+                for k in 0..m * m {
+                    let u = [
+                        ((k / m) as f32 + 0.5) / m as f32,
+                        ((k % m) as f32 + 0.5) / m as f32,
+                    ];
+                    let d = crate::mesh::cosine_about(n, u);
+                    if d.z > 0.0 {
+                        want += p.exact(d);
+                    }
+                }
+                want /= (m * m) as f32;
+                let rel = (sky.cosine_mean(n) - want).abs().max_element() / up;
+                worst = worst.max(rel);
+            }
+            assert!(worst < 2e-3, "sun {sun}, turbidity {t}: {worst}");
+        }
+    }
+
+    /// A uniform sky's cosine mean is its radiance times the sky's share of the view.
+    #[test]
+    fn a_uniform_sky_fills_the_upper_view() {
+        let sky = Sky::Uniform(Vec3::new(0.2, 0.3, 0.4));
+        assert_eq!(sky.cosine_mean(Vec3::Z), Vec3::new(0.2, 0.3, 0.4));
+        assert_eq!(sky.cosine_mean(Vec3::NEG_Z), Vec3::ZERO);
+        let side = sky.cosine_mean(Vec3::X);
+        assert!((side - Vec3::new(0.1, 0.15, 0.2)).abs().max_element() < 1e-7);
     }
 
     #[test]

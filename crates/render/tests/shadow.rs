@@ -56,3 +56,83 @@ fn cloth_lets_the_sun_through_its_gaps() {
         "through the cloth {ratio}, gap fraction {gap}"
     );
 }
+
+/// A diffuse surface takes the whole sky as known and samples only what the scene hides
+/// (`Sky::cosine_mean`): in the open its sky light has no noise at all, and under a
+/// floating cloth the mean of many samples is the sky seen through the cloth's gaps,
+/// integrated independently over 65 536 directions with the cloth's gap fractions.
+#[test]
+fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (albedo, sky) = (0.5, 0.2);
+    let body = format!(
+        "[materials.table]\ntype = \"diffuse\"\nalbedo = [{albedo}, {albedo}, {albedo}]\n\n\
+         [camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 30\n\
+         width = 4\nheight = 4\nsamples = 1\n\n\
+         [output]\npng = \"out.png\"\n\n\
+         [[mesh]]\nquad = [8, 8]\nmaterial = \"cloth\"\ntranslate = [0, 0, 0.5]\n\n\
+         [[mesh]]\nquad = [60, 60]\nmaterial = \"table\"\n\n\
+         [sky]\nmodel = \"uniform\"\nradiance = [{sky}, {sky}, {sky}]\n"
+    );
+    let scene = load(dir.path(), &scene_text(&body, 20.0));
+    let light = &scene.lightings().unwrap()[0];
+    let Material::Cloth(cloth) = &scene.materials[0] else {
+        panic!()
+    };
+    let mut rng = Pcg32::seed_from_u64(7);
+    for _ in 0..1000 {
+        let open = radiance(
+            &scene,
+            light,
+            Vec3::new(20.0, 0.0, 5.0),
+            Vec3::NEG_Z,
+            &mut rng,
+        );
+        assert_eq!(open.other, Vec3::splat(albedo * sky), "{open:?}");
+    }
+    // Under the cloth's centre, reached from the side below the cloth.
+    let n = 40_000;
+    let (mut sum, mut sq) = (0.0f64, 0.0f64);
+    for _ in 0..n {
+        let x = radiance(
+            &scene,
+            light,
+            Vec3::new(10.0, 0.0, 0.25),
+            Vec3::new(-10.0, 0.0, -0.25).normalize(),
+            &mut rng,
+        )
+        .other
+        .x as f64;
+        sum += x;
+        sq += x * x;
+    }
+    let mean = sum / n as f64;
+    let se = ((sq / n as f64 - mean * mean) / n as f64).sqrt();
+    // The cloth covers the sky above 7 degrees of elevation (a half-width of 4 at 0.5).
+    let flat = yarn_geometry::Frame::IDENTITY;
+    let m = 256;
+    let mut seen = 0.0f64;
+    for i in 0..m {
+        for j in 0..m {
+            let (u, v) = ((i as f32 + 0.5) / m as f32, (j as f32 + 0.5) / m as f32);
+            let (r, phi) = (u.sqrt(), std::f32::consts::TAU * v);
+            let d = Vec3::new(r * phi.cos(), r * phi.sin(), (1.0 - u).sqrt());
+            let at = d * (0.5 / d.z);
+            let covered = at.x.abs() < 4.0 && at.y.abs() < 4.0;
+            seen += if covered {
+                cloth.gap_fraction(&flat, d) as f64
+            } else {
+                1.0
+            };
+        }
+    }
+    let want = (albedo * sky) as f64 * seen / (m * m) as f64;
+    assert!(
+        (mean - want).abs() < 4.0 * se + 2e-3 * want,
+        "under the cloth {mean} +- {se}, through its gaps {want}"
+    );
+    assert!(
+        want < 0.5 * (albedo * sky) as f64,
+        "the cloth hides the sky: {want}"
+    );
+}
