@@ -198,11 +198,17 @@ pub struct RenderSpec {
     /// Whether cloth blends into its cell-averaged BRDF where a pixel covers many weave
     /// cells (no moire, fast convergence far away); on by default.
     pub footprint: bool,
+    /// Seed of the image's random numbers (default 0): the same scene and seed give the
+    /// same image; another seed gives independent noise.
+    pub seed: u64,
 }
 
 impl Default for RenderSpec {
     fn default() -> RenderSpec {
-        RenderSpec { footprint: true }
+        RenderSpec {
+            footprint: true,
+            seed: 0,
+        }
     }
 }
 
@@ -238,6 +244,7 @@ struct SceneToml {
 #[serde(deny_unknown_fields)]
 struct RenderToml {
     footprint: Option<bool>,
+    seed: Option<u64>,
 }
 
 #[derive(Deserialize)]
@@ -437,6 +444,7 @@ impl SceneSpec {
                     .as_ref()
                     .and_then(|r| r.footprint)
                     .unwrap_or(true),
+                seed: raw.render.as_ref().and_then(|r| r.seed).unwrap_or(0),
             },
         })
     }
@@ -987,6 +995,14 @@ model = "preetham"
         );
         let e = parse(&format!("{GOOD}\n[render]\nblur = 1\n")).unwrap_err();
         assert!(e.to_string().contains("unknown field `blur`"), "{e}");
+    }
+
+    #[test]
+    fn the_seed_is_zero_unless_given() {
+        assert_eq!(parse(GOOD).unwrap().render.seed, 0);
+        let seeded = parse(&format!("{GOOD}\n[render]\nseed = 42\n")).unwrap();
+        assert_eq!(seeded.render.seed, 42);
+        assert!(parse(&format!("{GOOD}\n[render]\nseed = -1\n")).is_err());
     }
 
     #[test]

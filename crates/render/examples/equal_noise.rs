@@ -1,21 +1,21 @@
 //! The time each renderer needs to reach equal noise: 1% relative standard error of the
 //! image mean (docs/PERFORMANCE.md, "Equal noise: reference against baked").
 //!
-//! For each renderer, two renders of the same scene, with `s` and `2s` samples per pixel:
-//! the pixel's samples are seeded by pixel and sample index, so the second image's first
-//! `s` samples are the first image, and `A = F_s`, `B = 2 F_2s - F_s` are two independent
-//! `s`-sample images. The variance of a one-sample image mean is then
-//! `s * mean_p((A_p - B_p)^2 / 2) / P` (pixels are independent), the samples per pixel for
-//! 1% relative error `N = var_1 / (0.01 * mean)^2`, and the time to reach it `N` times the
-//! time of one sample pass (from the `2s` render).
+//! For each renderer, two renders of the same scene with `s` samples per pixel and seeds 1
+//! and 2 (`[render] seed`): two independent images `A`, `B`. The variance of the `s`-sample
+//! image mean is `mean_p((A_p - B_p)^2 / 2) / P` (pixels are independent); times `s`, it is
+//! the variance per sample pass at this sample count (the samples of a pixel are stratified,
+//! so it falls faster than `1/s` and is quoted at the `s` it was measured at). The passes
+//! for 1% relative error are `N = s var_s / (0.01 * mean)^2`, and the time to reach it `N`
+//! times the time of one pass.
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example equal_noise -- \
 //!     [SCENE.toml] [--size WxH] [--image K] [--samples S] [--ref-samples S]
 //! ```
 //!
-//! Default: testdata/scenes/figure5.toml at 320 x 180, its second image (11:00), 4 samples
-//! baked and 1 path traced.
+//! Default: testdata/scenes/figure5.toml at 320 x 180, its second image (11:00), 16 samples
+//! for both renderers.
 
 use std::time::Instant;
 
@@ -35,8 +35,8 @@ fn parse() -> Result<Args, String> {
         scene: "testdata/scenes/figure5.toml".into(),
         size: (320, 180),
         image: 1,
-        samples: 4,
-        ref_samples: 1,
+        samples: 16,
+        ref_samples: 16,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -88,21 +88,22 @@ fn grey(f: &Film) -> Vec<f64> {
         .collect()
 }
 
-fn measure(name: &str, s: u32, go: &dyn Fn(u32) -> Film) -> Noise {
-    let f1 = go(s);
+fn measure(name: &str, s: u32, scene: &mut Scene, go: &dyn Fn(&Scene, u32) -> Film) -> Noise {
     let t = Instant::now();
-    let f2 = go(2 * s);
+    scene.spec.render.seed = 1;
+    let f1 = go(scene, s);
+    scene.spec.render.seed = 2;
+    let f2 = go(scene, s);
     let secs = t.elapsed().as_secs_f64();
-    let (a, b2) = (grey(&f1), grey(&f2));
+    let (a, b) = (grey(&f1), grey(&f2));
     let p = a.len() as f64;
     let mut d2 = 0.0;
     let mut sum = 0.0;
     let mut sq = 0.0;
-    for (&a, &b2) in a.iter().zip(&b2) {
-        let b = 2.0 * b2 - a;
+    for (&a, &b) in a.iter().zip(&b) {
         d2 += (a - b).powi(2) / 2.0;
-        sum += b2;
-        sq += b2 * b2;
+        sum += (a + b) / 2.0;
+        sq += (a * a + b * b) / 2.0;
     }
     let mean = sum / p;
     let var1 = s as f64 * d2 / p / p;
@@ -114,14 +115,13 @@ fn measure(name: &str, s: u32, go: &dyn Fn(u32) -> Film) -> Noise {
         pixel_rel_var1: s as f64 * d2 / sq,
     };
     eprintln!(
-        "{name}: mean {mean:.5}, {} spp in {secs:.2} s ({pass:.3} s per pass), relative s.e. \
-         of the mean at 1 spp {:.3}%, {:.3} spp for 1%",
-        2 * s,
+        "{name}: mean {mean:.5}, 2 x {s} spp in {secs:.2} s ({pass:.3} s per pass), relative \
+         s.e. of the mean per pass {:.3}%, {:.3} passes for 1%",
         100.0 * var1.sqrt() / mean,
         n.samples_for(0.01)
     );
     eprintln!(
-        "{name}: relative noise of one pixel at 1 spp {:.1}%, {:.0} spp for 1% per pixel",
+        "{name}: relative noise of one pixel per pass {:.1}%, {:.0} passes for 1% per pixel",
         100.0 * n.pixel_rel_var1.sqrt(),
         n.pixel_rel_var1 / 1e-4
     );
@@ -140,12 +140,8 @@ fn measure(name: &str, s: u32, go: &dyn Fn(u32) -> Film) -> Noise {
         .iter()
         .enumerate()
         .map(|(k, name)| {
-            let (a, b2) = (layer(&f1, k), layer(&f2, k));
-            let d2: f64 = a
-                .iter()
-                .zip(&b2)
-                .map(|(&a, &b2)| (a - (2.0 * b2 - a)).powi(2) / 2.0)
-                .sum();
+            let (a, b) = (layer(&f1, k), layer(&f2, k));
+            let d2: f64 = a.iter().zip(&b).map(|(&a, &b)| (a - b).powi(2) / 2.0).sum();
             format!("{name} {:.0}%", 100.0 * s as f64 * d2 / p / p / var1)
         })
         .collect();
@@ -160,7 +156,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = parse()?;
     let mut spec = SceneSpec::load(args.scene.as_ref())?;
     (spec.camera.width, spec.camera.height) = args.size;
-    let scene = Scene::load(spec, &cloth_precompute::Silent)?;
+    let mut scene = Scene::load(spec, &cloth_precompute::Silent)?;
     let lights = scene.lightings()?;
     let light: &Lighting = lights
         .get(args.image)
@@ -174,18 +170,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         light.tag.as_deref().unwrap_or("-"),
         rayon::current_num_threads()
     );
-    let baked = measure("baked", args.samples, &|s| {
-        render(&scene, light, s, &|_, _| {})
+    let baked = measure("baked", args.samples, &mut scene, &|scene, s| {
+        render(scene, light, s, &|_, _| {})
     });
-    let reference = measure("reference", args.ref_samples, &|s| {
-        render_reference(&scene, light, s, &|_, _| {})
+    let reference = measure("reference", args.ref_samples, &mut scene, &|scene, s| {
+        render_reference(scene, light, s, &|_, _| {})
     });
     let (tb, tr) = (
         baked.samples_for(0.01) * baked.pass,
         reference.samples_for(0.01) * reference.pass,
     );
     println!(
-        "| renderer | image mean | s per pass | rel. s.e. at 1 spp | spp for 1% | time for 1% |"
+        "| renderer | image mean | s per pass | rel. s.e. per pass | passes for 1% | time for 1% |"
     );
     println!("|---|---|---|---|---|---|");
     for (name, n, t) in [("baked", &baked, tb), ("reference", &reference, tr)] {

@@ -32,6 +32,7 @@ mod mesh;
 mod reference;
 mod reference_render;
 mod render;
+mod sampler;
 mod scene;
 mod table;
 

@@ -1,15 +1,16 @@
-//! Rendering an image: tiles in parallel (rayon), every sample seeded from its pixel and
-//! index so that the image does not depend on the thread count.
+//! Rendering an image: tiles in parallel (rayon), every sample seeded from its pixel, its
+//! index and the image's seed so that the image does not depend on the thread count; the
+//! samples of a pixel stratified over it ([`crate::sampler`]).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rand::Rng;
 use rand::SeedableRng;
 use rand_pcg::Pcg32;
 use rayon::prelude::*;
 
 use crate::film::Film;
 use crate::integrator::{ClothShading, Layers, radiance_with};
+use crate::sampler::pixel_offset;
 use crate::scene::{Lighting, Scene};
 
 /// Side of the square tiles that threads take.
@@ -41,6 +42,7 @@ pub(crate) fn render_with(
     let done = AtomicUsize::new(0);
     let samples = samples.max(1);
     let footprint = scene.spec.render.footprint;
+    let image_seed = scene.spec.render.seed;
     let tiles: Vec<(u32, u32, Vec<Layers>)> = (0..tx * ty)
         .into_par_iter()
         .map(|i| {
@@ -50,9 +52,12 @@ pub(crate) fn render_with(
             for y in y0..y1 {
                 for x in x0..x1 {
                     let mut acc = Layers::default();
+                    let pixel = y as u64 * w as u64 + x as u64;
+                    // The pixel's scramble, apart from its samples' random streams.
+                    let key = seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F;
                     for s in 0..samples {
-                        let mut rng = Pcg32::seed_from_u64(seed(y as u64 * w as u64 + x as u64, s));
-                        let (jx, jy): (f32, f32) = (rng.random(), rng.random());
+                        let mut rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
+                        let (jx, jy) = pixel_offset(key, s);
                         let (px, py) = (x as f32 + jx, y as f32 + jy);
                         let (o, d) = cam.ray(px, py);
                         let diff = footprint.then(|| cam.differential(px, py));
@@ -89,9 +94,12 @@ pub(crate) fn render_with(
     }
 }
 
-/// A well-mixed seed from pixel index and sample index (splitmix64 of both).
-fn seed(pixel: u64, sample: u32) -> u64 {
-    let mut z = pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (u64::from(sample) << 32 | 0x5851_F42D);
+/// A well-mixed seed from pixel index, sample index and the image's seed (splitmix64 of
+/// them).
+fn seed(pixel: u64, sample: u32, image: u64) -> u64 {
+    let mut z = pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (u64::from(sample) << 32 | 0x5851_F42D)
+        ^ image.wrapping_mul(0xD6E8_FEB8_6659_FD93);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
