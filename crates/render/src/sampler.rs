@@ -69,7 +69,7 @@ mod tests {
                     .collect();
                 for kx in 0..=4 {
                     let (nx, ny) = (1u32 << kx, 1u32 << (4 - kx));
-                    let mut seen = vec![false; 16];
+                    let mut seen = [false; 16];
                     for &(x, y) in &pts {
                         assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
                         let cell = (x * nx as f32) as u32 * ny + (y * ny as f32) as u32;
