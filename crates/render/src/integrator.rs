@@ -124,15 +124,18 @@ pub(crate) fn radiance_with(
                     // cosine-distributed direction estimates the part the scene hides,
                     // L_sky (1 - V), so an open surface has no sky noise at all.
                     let d = cosine_about(n, [rng.random(), rng.random()]);
-                    let l = light.sky.radiance(d);
-                    let hidden = if l == Vec3::ZERO {
+                    let hidden = if d.z <= 0.0 {
                         0.0
                     } else if ng.dot(d) > 0.0 {
                         1.0 - visible(d)
                     } else {
                         1.0
                     };
-                    out.other += *albedo * (light.sky.cosine_mean(n) - l * hidden);
+                    let mut sky = light.sky.cosine_mean(n);
+                    if hidden > 0.0 {
+                        sky -= light.sky.radiance(d) * hidden;
+                    }
+                    out.other += *albedo * sky;
                 }
                 return out;
             }
