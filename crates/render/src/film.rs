@@ -117,14 +117,14 @@ impl Film {
                 message,
             })
         };
-        // Both encoded (side by side) before either is written: a failed encode leaves no
-        // file behind.
-        let (png, exr) = rayon::join(
-            || png.map(|p| Ok::<_, FilmError>((p, enc(p, self.encode_png(exposure))?))),
-            || exr.map(|p| Ok((p, enc(p, self.encode_exr())?))),
-        );
-        let files = [png.transpose()?, exr.transpose()?];
-        for (p, bytes) in files.into_iter().flatten() {
+        let mut files = Vec::new();
+        if let Some(p) = png {
+            files.push((p, enc(p, self.encode_png(exposure))?));
+        }
+        if let Some(p) = exr {
+            files.push((p, enc(p, self.encode_exr())?));
+        }
+        for (p, bytes) in files {
             write_atomic(p, &bytes)?;
         }
         Ok(())

@@ -111,9 +111,8 @@ impl Mesh {
         }
         let flat = triangles
             .iter()
-            .map(|t| {
-                let idx = t.map(|k| k as usize);
-                let (ns, ts) = (idx.map(|i| normals[i]), idx.map(|i| tangents[i]));
+            .map(|&t| {
+                let (ns, ts) = corners(&normals, &tangents, t);
                 (agree(&ns) && agree(&ts)).then(|| frame(ns[0].normalize_or(Vec3::Z), ts[0]))
             })
             .collect();
@@ -146,8 +145,7 @@ impl Mesh {
         // equal vectors would round differently from point to point, and the per-thread
         // caches of light weights key on the frame's bits.
         let frame = self.flat[t].unwrap_or_else(|| {
-            let idx = self.triangles[t].map(|k| k as usize);
-            let (ns, ts) = (idx.map(|i| self.normals[i]), idx.map(|i| self.tangents[i]));
+            let (ns, ts) = corners(&self.normals, &self.tangents, self.triangles[t]);
             frame(
                 (ns[0] * b.x + ns[1] * b.y + ns[2] * b.z).normalize_or(Vec3::Z),
                 ts[0] * b.x + ts[1] * b.y + ts[2] * b.z,
@@ -168,6 +166,12 @@ fn frame(n: Vec3, tan: Vec3) -> Frame {
         y: n.cross(x),
         z: n,
     }
+}
+
+/// The normals and tangents at a triangle's corners.
+fn corners(normals: &[Vec3], tangents: &[Vec3], t: [u32; 3]) -> ([Vec3; 3], [Vec3; 3]) {
+    let idx = t.map(|k| k as usize);
+    (idx.map(|i| normals[i]), idx.map(|i| tangents[i]))
 }
 
 /// The three corners' vectors are equal.

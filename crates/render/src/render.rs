@@ -13,7 +13,7 @@ use crate::integrator::{ClothShading, Layers, radiance_with};
 use crate::sampler::pixel_offset;
 use crate::scene::{Lighting, Scene};
 
-/// Side of the square tiles that threads take.
+/// Side of the square tiles pixels are rendered in (threads take bands of them).
 const TILE: u32 = 16;
 
 /// Renders `lighting` of `scene` with `samples` per pixel; `progress(done, total)` is
@@ -37,56 +37,50 @@ pub(crate) fn render_with(
 ) -> Film {
     let cam = &scene.camera;
     let (w, h) = (cam.width, cam.height);
-    let (tx, ty) = (w.div_ceil(TILE), h.div_ceil(TILE));
-    let total = (tx * ty) as usize;
+    let total = (w.div_ceil(TILE) * h.div_ceil(TILE)) as usize;
     let done = AtomicUsize::new(0);
     let samples = samples.max(1);
     let footprint = scene.spec.render.footprint;
     let image_seed = scene.spec.render.seed;
-    let tiles: Vec<(u32, u32, Vec<Layers>)> = (0..tx * ty)
-        .into_par_iter()
-        .map(|i| {
-            let (x0, y0) = ((i % tx) * TILE, (i / tx) * TILE);
-            let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
-            let mut px = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    let mut acc = Layers::default();
-                    let pixel = y as u64 * w as u64 + x as u64;
-                    // The pixel's scramble, apart from its samples' random streams.
-                    let key = seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F;
-                    for s in 0..samples {
-                        let mut rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
-                        let (jx, jy) = pixel_offset(key, s);
-                        let (px, py) = (x as f32 + jx, y as f32 + jy);
-                        let (o, d) = cam.ray(px, py);
-                        let diff = footprint.then(|| cam.differential(px, py));
-                        acc.add(&radiance_with(
-                            scene,
-                            lighting,
-                            o,
-                            d,
-                            &mut rng,
-                            shading,
-                            diff.as_ref(),
-                        ));
-                    }
-                    acc.scale(1.0 / samples as f32);
-                    px.push(acc);
-                }
-            }
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-            (x0, y0, px)
-        })
-        .collect();
+    // Bands of tile rows, written in place: no second copy of the image, and every pixel's
+    // value is its own (seeded by pixel and sample), so the split does not change it.
     let mut pixels = vec![Layers::default(); (w * h) as usize];
-    for (x0, y0, px) in tiles {
-        let tw = (x0 + TILE).min(w) - x0;
-        for (k, p) in px.into_iter().enumerate() {
-            let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
-            pixels[(y * w + x) as usize] = p;
-        }
-    }
+    pixels
+        .par_chunks_mut((w * TILE) as usize)
+        .enumerate()
+        .for_each(|(band, rows)| {
+            let y0 = band as u32 * TILE;
+            for x0 in (0..w).step_by(TILE as usize) {
+                let x1 = (x0 + TILE).min(w);
+                for (dy, row) in rows.chunks_mut(w as usize).enumerate() {
+                    let y = y0 + dy as u32;
+                    for x in x0..x1 {
+                        let pixel = y as u64 * w as u64 + x as u64;
+                        // The pixel's scramble, apart from its samples' random streams.
+                        let key = seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F;
+                        let acc = &mut row[x as usize];
+                        for s in 0..samples {
+                            let mut rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
+                            let (jx, jy) = pixel_offset(key, s);
+                            let (px, py) = (x as f32 + jx, y as f32 + jy);
+                            let (o, d) = cam.ray(px, py);
+                            let diff = footprint.then(|| cam.differential(px, py));
+                            acc.add(&radiance_with(
+                                scene,
+                                lighting,
+                                o,
+                                d,
+                                &mut rng,
+                                shading,
+                                diff.as_ref(),
+                            ));
+                        }
+                        acc.scale(1.0 / samples as f32);
+                    }
+                }
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            }
+        });
     Film {
         width: w,
         height: h,
