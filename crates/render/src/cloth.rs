@@ -515,7 +515,11 @@ impl Cloth {
             let shadow =
                 |l: Vec3| yarn_shadow(&self.tracer, hit.p, n, l, 1e-4 * y.radius, &self.taus);
             if let Some((l, e)) = sun {
-                out.l1 = e * direct(phong, n, l, w, shadow(l));
+                // The yarn shadow is traced only where it can matter: the point faces the sun
+                // and reflects it towards the view.
+                if n.dot(l) > 0.0 && phong.eval(n, l, w) != 0.0 {
+                    out.l1 = e * direct(phong, n, l, w, shadow(l));
+                }
             }
             if let Some(sky) = sky {
                 // Cosine-weighted about the yarn normal: the estimate is L pi f G.
