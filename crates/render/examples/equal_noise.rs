@@ -66,12 +66,12 @@ fn parse() -> Result<Args, String> {
 struct Noise {
     /// Image mean (grey: mean of the channels).
     mean: f64,
-    /// Variance of the image mean of a one-sample image.
+    /// `s` times the variance of the `s`-sample image mean: per sample pass, at `s`.
     var1: f64,
     /// Seconds per sample pass over the image.
     pass: f64,
-    /// Mean over the pixels of a one-sample pixel's variance, over the mean squared pixel:
-    /// the squared relative noise of a single pixel at one sample.
+    /// Mean over the pixels of a pixel's variance per pass (as `var1`), over the mean
+    /// squared pixel: the squared relative noise of a single pixel per pass.
     pixel_rel_var1: f64,
 }
 

@@ -162,6 +162,18 @@ pub struct Preetham {
 /// degrees apart; at 6 degrees, interpolation errs by up to 0.4%).
 const NORMAL_NODES: usize = 65;
 
+/// The midpoints of an `nt x np` grid in zenith angle and azimuth over the upper hemisphere,
+/// each with its solid angle.
+fn hemisphere_midpoints(nt: usize, np: usize) -> impl Iterator<Item = (Vec3, f32)> {
+    let (dt, dp) = (FRAC_PI_2 / nt as f32, TAU / np as f32);
+    (0..nt * np).map(move |k| {
+        let th = ((k / np) as f32 + 0.5) * dt;
+        let ph = ((k % np) as f32 + 0.5) * dp;
+        let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+        (d, th.sin() * dt * dp)
+    })
+}
+
 /// The unit sphere onto the square `[-1, 1]^2`: the octahedral map (the upper hemisphere on
 /// the diamond `|x| + |y| <= 1`, the lower one folded out onto the corners).
 fn sphere_square(n: Vec3) -> (f32, f32) {
@@ -271,17 +283,9 @@ impl Preetham {
             cosine: Arc::from([]),
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
-        let (nt, np) = (64, 128);
-        let mut e = 0.0f64;
-        for i in 0..nt {
-            let th = (i as f32 + 0.5) / nt as f32 * FRAC_PI_2;
-            for j in 0..np {
-                let ph = (j as f32 + 0.5) / np as f32 * TAU;
-                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
-                e += (p.xyy(d)[0] * th.cos() * th.sin()) as f64;
-            }
-        }
-        let e = e * (FRAC_PI_2 / nt as f32 * TAU / np as f32) as f64;
+        let e: f64 = hemisphere_midpoints(64, 128)
+            .map(|(d, w)| (p.xyy(d)[0] * d.z * w) as f64)
+            .sum();
         p.scale = if e > 0.0 {
             (irradiance as f64 / e) as f32
         } else {
@@ -303,15 +307,8 @@ impl Preetham {
     /// weighted by its cosine to the normal where positive.
     fn cosine_nodes(&self) -> Arc<[Vec3]> {
         use rayon::prelude::*;
-        let (nt, np) = (32, 128);
-        let (dt, dp) = (FRAC_PI_2 / nt as f32, TAU / np as f32);
-        let dirs: Vec<(Vec3, Vec3)> = (0..nt * np)
-            .map(|k| {
-                let (th, ph) = ((k / np) as f32 + 0.5, (k % np) as f32 + 0.5);
-                let (th, ph) = (th * dt, ph * dp);
-                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
-                (d, self.exact(d) * (th.sin() * dt * dp / PI))
-            })
+        let dirs: Vec<(Vec3, Vec3)> = hemisphere_midpoints(32, 128)
+            .map(|(d, w)| (d, self.exact(d) * (w / PI)))
             .collect();
         let step = 2.0 / (NORMAL_NODES - 1) as f32;
         (0..NORMAL_NODES * NORMAL_NODES)
@@ -378,17 +375,10 @@ mod tests {
     fn preetham_sky_has_the_irradiance_asked_for_and_is_brightest_near_the_sun() {
         let sun = Vec3::new(0.0, 0.6, 0.8);
         let p = Preetham::new(sun, 3.0, 0.2);
-        let (nt, np) = (48, 96);
-        let mut e = 0.0;
-        for i in 0..nt {
-            let th = (i as f32 + 0.5) / nt as f32 * FRAC_PI_2;
-            for j in 0..np {
-                let ph = (j as f32 + 0.5) / np as f32 * TAU;
-                let d = Vec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
-                e += p.xyy(d)[0] * p.scale * th.cos() * th.sin();
-            }
-        }
-        e *= FRAC_PI_2 / nt as f32 * TAU / np as f32;
+        // Another grid than the scale's own (64 x 128).
+        let e: f32 = hemisphere_midpoints(48, 96)
+            .map(|(d, w)| p.xyy(d)[0] * p.scale * d.z * w)
+            .sum();
         assert!((e - 0.2).abs() < 0.01, "{e}");
         let near = p.radiance((sun + Vec3::new(0.05, 0.0, 0.0)).normalize());
         let away = p.radiance(Vec3::new(0.0, -0.6, 0.8));

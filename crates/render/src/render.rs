@@ -1,6 +1,6 @@
-//! Rendering an image: tiles in parallel (rayon), every sample seeded from its pixel, its
-//! index and the image's seed so that the image does not depend on the thread count; the
-//! samples of a pixel stratified over it ([`crate::sampler`]).
+//! Rendering an image: bands of tiles in parallel (rayon), every sample seeded from its
+//! pixel, its index and the image's seed so that the image does not depend on the thread
+//! count; the samples of a pixel stratified over it ([`crate::sampler`]).
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
