@@ -85,15 +85,9 @@ impl TreeRay {
         };
         let i = [inv(dir.x), inv(dir.y), inv(dir.z)];
         TreeRay {
-            o: [
-                Vec4::splat(origin.x),
-                Vec4::splat(origin.y),
-                Vec4::splat(origin.z),
-            ],
-            d: [Vec4::splat(dir.x), Vec4::splat(dir.y), Vec4::splat(dir.z)],
             inv: [Vec4::splat(i[0]), Vec4::splat(i[1]), Vec4::splat(i[2])],
             neg: [i[0] < 0.0, i[1] < 0.0, i[2] < 0.0],
-            tmin,
+            ..TreeRay::for_packets(origin, dir, tmin)
         }
     }
 

@@ -371,6 +371,26 @@ impl Preetham {
 mod tests {
     use super::*;
 
+    /// Uniform numbers in `[0, 1]` from a xorshift32 seeded with `x` (non-zero).
+    fn xorshift(mut x: u32) -> impl FnMut() -> f32 {
+        move || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x as f32 / u32::MAX as f32
+        }
+    }
+
+    /// Suns and turbidities the sky's tables are checked under: high and clear, low and
+    /// clear, high and hazy.
+    fn suns() -> [(Vec3, f32); 3] {
+        [
+            (Vec3::new(0.0, 0.6, 0.8), 3.0),
+            (Vec3::new(0.7, -0.2, 0.1).normalize(), 2.0),
+            (Vec3::new(-0.3, 0.1, 0.95).normalize(), 6.0),
+        ]
+    }
+
     #[test]
     fn preetham_sky_has_the_irradiance_asked_for_and_is_brightest_near_the_sun() {
         let sun = Vec3::new(0.0, 0.6, 0.8);
@@ -394,18 +414,8 @@ mod tests {
     /// and its inverse agree.
     #[test]
     fn the_sky_table_is_the_model() {
-        let mut x = 0x9e37_79b9_u32;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x as f32 / u32::MAX as f32
-        };
-        for (sun, t) in [
-            (Vec3::new(0.0, 0.6, 0.8), 3.0),
-            (Vec3::new(0.7, -0.2, 0.1).normalize(), 2.0),
-            (Vec3::new(-0.3, 0.1, 0.95).normalize(), 6.0),
-        ] {
+        let mut next = xorshift(0x9e37_79b9);
+        for (sun, t) in suns() {
             let p = Preetham::new(sun, t, 0.2);
             let floor = 0.01 * p.exact(Vec3::Z).max_element();
             let (mut worst, mut worst_near) = (0.0f32, 0.0f32);
@@ -435,19 +445,9 @@ mod tests {
     /// three suns; the sphere map and its inverse agree.
     #[test]
     fn the_sky_cosine_table_is_the_integral() {
-        let mut x = 0x2545_f491_u32;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 17;
-            x ^= x << 5;
-            x as f32 / u32::MAX as f32
-        };
+        let mut next = xorshift(0x2545_f491);
         let m = 256;
-        for (sun, t) in [
-            (Vec3::new(0.0, 0.6, 0.8), 3.0),
-            (Vec3::new(0.7, -0.2, 0.1).normalize(), 2.0),
-            (Vec3::new(-0.3, 0.1, 0.95).normalize(), 6.0),
-        ] {
+        for (sun, t) in suns() {
             let sky = Sky::Preetham(Preetham::new(sun, t, 0.2));
             let Sky::Preetham(p) = &sky else {
                 unreachable!()

@@ -5,6 +5,20 @@ use rand_pcg::Pcg32;
 
 use crate::support::{load, polar, scene_text};
 
+/// An 8 x 8 piece of the test cloth floating 0.5 above a large diffuse table of `albedo`,
+/// under `light` (scene.toml text).
+fn cloth_over_table(albedo: f32, light: &str) -> String {
+    let body = format!(
+        "[materials.table]\ntype = \"diffuse\"\nalbedo = [{albedo}, {albedo}, {albedo}]\n\n\
+         [camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 30\n\
+         width = 4\nheight = 4\nsamples = 1\n\n\
+         [output]\npng = \"out.png\"\n\n\
+         [[mesh]]\nquad = [8, 8]\nmaterial = \"cloth\"\ntranslate = [0, 0, 0.5]\n\n\
+         [[mesh]]\nquad = [60, 60]\nmaterial = \"table\"\n\n{light}"
+    );
+    scene_text(&body, 20.0)
+}
+
 /// Cloth shadows what lies below it only where its yarns are: a diffuse table under a
 /// floating piece of cloth receives the sun times the cloth's gap fraction for the sun's
 /// direction, and the full sun where no cloth is in the way.
@@ -12,16 +26,8 @@ use crate::support::{load, polar, scene_text};
 fn cloth_lets_the_sun_through_its_gaps() {
     let dir = tempfile::tempdir().unwrap();
     let sun = polar(30.0, 0.0);
-    let body = format!(
-        "[materials.table]\ntype = \"diffuse\"\nalbedo = [0.5, 0.5, 0.5]\n\n\
-         [camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 30\n\
-         width = 4\nheight = 4\nsamples = 1\n\n\
-         [output]\npng = \"out.png\"\n\n\
-         [[mesh]]\nquad = [8, 8]\nmaterial = \"cloth\"\ntranslate = [0, 0, 0.5]\n\n\
-         [[mesh]]\nquad = [60, 60]\nmaterial = \"table\"\n\n\
-         [sun]\ndirection = {sun:?}\nirradiance = 2.0\n"
-    );
-    let scene = load(dir.path(), &scene_text(&body, 20.0));
+    let light = format!("[sun]\ndirection = {sun:?}\nirradiance = 2.0\n");
+    let scene = load(dir.path(), &cloth_over_table(0.5, &light));
     let light = &scene.lightings().unwrap()[0];
     let Material::Cloth(cloth) = &scene.materials[0] else {
         panic!()
@@ -65,16 +71,8 @@ fn cloth_lets_the_sun_through_its_gaps() {
 fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
     let dir = tempfile::tempdir().unwrap();
     let (albedo, sky) = (0.5, 0.2);
-    let body = format!(
-        "[materials.table]\ntype = \"diffuse\"\nalbedo = [{albedo}, {albedo}, {albedo}]\n\n\
-         [camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\nup = [0, 1, 0]\nfov_y = 30\n\
-         width = 4\nheight = 4\nsamples = 1\n\n\
-         [output]\npng = \"out.png\"\n\n\
-         [[mesh]]\nquad = [8, 8]\nmaterial = \"cloth\"\ntranslate = [0, 0, 0.5]\n\n\
-         [[mesh]]\nquad = [60, 60]\nmaterial = \"table\"\n\n\
-         [sky]\nmodel = \"uniform\"\nradiance = [{sky}, {sky}, {sky}]\n"
-    );
-    let scene = load(dir.path(), &scene_text(&body, 20.0));
+    let light = format!("[sky]\nmodel = \"uniform\"\nradiance = [{sky}, {sky}, {sky}]\n");
+    let scene = load(dir.path(), &cloth_over_table(albedo, &light));
     let light = &scene.lightings().unwrap()[0];
     let Material::Cloth(cloth) = &scene.materials[0] else {
         panic!()
