@@ -1,4 +1,4 @@
-use cloth_render::{Material, radiance};
+use cloth_render::{Layers, Lighting, Material, Scene, radiance};
 use glam::Vec3;
 use rand::SeedableRng;
 use rand_pcg::Pcg32;
@@ -19,6 +19,23 @@ fn cloth_over_table(albedo: f32, light: &str) -> String {
     scene_text(&body, 20.0)
 }
 
+/// What the table's point under the cloth's centre sends towards the side (a ray from the
+/// side, below the cloth).
+fn under_the_cloth(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> Layers {
+    radiance(
+        scene,
+        light,
+        Vec3::new(10.0, 0.0, 0.25),
+        Vec3::new(-10.0, 0.0, -0.25).normalize(),
+        rng,
+    )
+}
+
+/// What an open point of the table, far from the cloth, sends straight up.
+fn in_the_open(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> Layers {
+    radiance(scene, light, Vec3::new(20.0, 0.0, 5.0), Vec3::NEG_Z, rng)
+}
+
 /// Cloth shadows what lies below it only where its yarns are: a diffuse table under a
 /// floating piece of cloth receives the sun times the cloth's gap fraction for the sun's
 /// direction, and the full sun where no cloth is in the way.
@@ -34,20 +51,8 @@ fn cloth_lets_the_sun_through_its_gaps() {
     };
     let mut rng = Pcg32::seed_from_u64(1);
     // Under the cloth (reached from the side, below the cloth) and in the open.
-    let shaded = radiance(
-        &scene,
-        light,
-        Vec3::new(10.0, 0.0, 0.25),
-        Vec3::new(-10.0, 0.0, -0.25).normalize(),
-        &mut rng,
-    );
-    let open = radiance(
-        &scene,
-        light,
-        Vec3::new(20.0, 0.0, 5.0),
-        Vec3::NEG_Z,
-        &mut rng,
-    );
+    let shaded = under_the_cloth(&scene, light, &mut rng);
+    let open = in_the_open(&scene, light, &mut rng);
     let expected = 0.5 / std::f32::consts::PI * 2.0 * Vec3::from(sun).z;
     assert!(
         (open.other.x - expected).abs() < 1e-5 * expected,
@@ -79,28 +84,14 @@ fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
     };
     let mut rng = Pcg32::seed_from_u64(7);
     for _ in 0..1000 {
-        let open = radiance(
-            &scene,
-            light,
-            Vec3::new(20.0, 0.0, 5.0),
-            Vec3::NEG_Z,
-            &mut rng,
-        );
+        let open = in_the_open(&scene, light, &mut rng);
         assert_eq!(open.other, Vec3::splat(albedo * sky), "{open:?}");
     }
     // Under the cloth's centre, reached from the side below the cloth.
     let n = 40_000;
     let (mut sum, mut sq) = (0.0f64, 0.0f64);
     for _ in 0..n {
-        let x = radiance(
-            &scene,
-            light,
-            Vec3::new(10.0, 0.0, 0.25),
-            Vec3::new(-10.0, 0.0, -0.25).normalize(),
-            &mut rng,
-        )
-        .other
-        .x as f64;
+        let x = under_the_cloth(&scene, light, &mut rng).other.x as f64;
         sum += x;
         sq += x * x;
     }
