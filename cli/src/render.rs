@@ -23,8 +23,16 @@ impl Progress for BakeStages {
 
 /// Renders `scene`, with `samples` overriding the camera's samples per pixel; `reference`:
 /// cloth by the brute-force path tracer of its micro-geometry instead of the tables.
-pub fn run(scene: &Path, samples: Option<u32>, reference: bool) -> anyhow::Result<()> {
-    let spec = SceneSpec::load(scene)?;
+pub fn run(
+    scene: &Path,
+    samples: Option<u32>,
+    seed: Option<u64>,
+    reference: bool,
+) -> anyhow::Result<()> {
+    let mut spec = SceneSpec::load(scene)?;
+    if let Some(seed) = seed {
+        spec.render.seed = seed;
+    }
     for (name, m) in &spec.materials {
         if let MaterialSpec::Cloth { source, .. } = m
             && needs_bake(source)?

@@ -84,6 +84,30 @@ fn a_tiny_scene_writes_png_and_exr() {
     }
 }
 
+/// `--seed N` is the scene's `[render] seed = N`: the same EXR bytes; another seed, another
+/// image.
+#[test]
+fn the_seed_flag_sets_the_scenes_seed() {
+    let exr = |extra: &str, args: &[&str]| {
+        let dir = tempfile::tempdir().unwrap();
+        let s = scene(dir.path(), &golden(), "quad = [1, 1]", "cloth", extra);
+        let out = Command::new(env!("CARGO_BIN_EXE_clothrender"))
+            .arg(&s)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read(dir.path().join("out.exr")).unwrap()
+    };
+    let flagged = exr("", &["--seed", "5"]);
+    assert_eq!(flagged, exr("[render]\nseed = 5\n", &[]));
+    assert_ne!(flagged, exr("", &[]));
+}
+
 /// Runs a bad scene: exit code 2, the message names `names`, no image.
 fn refused(dir: &Path, scene: &Path, names: &str) {
     let out = render(scene);

@@ -15,6 +15,10 @@ struct Cli {
     /// Samples per pixel (default: the scene camera's `samples`).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=65536))]
     samples: Option<u32>,
+    /// Seed of the image's random numbers (default: the scene's `[render] seed`, else 0):
+    /// another seed gives independent noise, the same seed the same bytes.
+    #[arg(long)]
+    seed: Option<u64>,
     /// Path trace the cloth's explicit micro-geometry at every cloth hit (the brute-force
     /// reference of the tables; far slower). EXR layers: L1 light reflected by the first
     /// yarn surface seen (also the sky's), L2 light scattered in that yarn, L3 the rest.
@@ -26,6 +30,6 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     cloth_cli::finish(
         "clothrender",
-        cloth_cli::render::run(&cli.scene, cli.samples, cli.reference),
+        cloth_cli::render::run(&cli.scene, cli.samples, cli.seed, cli.reference),
     )
 }
