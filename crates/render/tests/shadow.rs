@@ -69,23 +69,27 @@ fn cloth_lets_the_sun_through_its_gaps() {
 }
 
 /// A diffuse surface takes the whole sky as known and samples only what the scene hides
-/// (`Sky::cosine_mean`): in the open its sky light has no noise at all, and under a
-/// floating cloth the mean of many samples is the sky seen through the cloth's gaps,
-/// integrated independently over 65 536 directions with the cloth's gap fractions.
+/// (`Sky::cosine_mean`): under Preetham's sky, whose radiance varies over the hemisphere (one
+/// sampled direction alone would be noisy), an open point's sky light is the same at every
+/// sample; under a floating cloth the mean of many samples is the sky seen through the
+/// cloth's gaps, integrated independently over 65 536 directions with the sky's radiance
+/// and the cloth's gap fractions.
 #[test]
 fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
     let dir = tempfile::tempdir().unwrap();
-    let (albedo, sky) = (0.5, 0.2);
-    let light = format!("[sky]\nmodel = \"uniform\"\nradiance = [{sky}, {sky}, {sky}]\n");
-    let scene = load(dir.path(), &cloth_over_table(albedo, &light));
+    let albedo = 0.5;
+    let light = "[sun]\ndirection = [0.4, -0.3, 0.6]\nirradiance = 0.0\n\n\
+                 [sky]\nmodel = \"preetham\"\nturbidity = 3.0\nirradiance = 0.2\n";
+    let scene = load(dir.path(), &cloth_over_table(albedo, light));
     let light = &scene.lightings().unwrap()[0];
     let Material::Cloth(cloth) = &scene.materials[0] else {
         panic!()
     };
+    let whole = albedo * light.sky.cosine_mean(Vec3::Z);
     let mut rng = Pcg32::seed_from_u64(7);
     for _ in 0..1000 {
         let open = in_the_open(&scene, light, &mut rng);
-        assert_eq!(open.other, Vec3::splat(albedo * sky), "{open:?}");
+        assert_eq!(open.other, whole, "{open:?}");
     }
     // Under the cloth's centre, reached from the side below the cloth.
     let n = 40_000;
@@ -100,7 +104,7 @@ fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
     // The cloth covers the sky above 7 degrees of elevation (a half-width of 4 at 0.5).
     let flat = yarn_geometry::Frame::IDENTITY;
     let m = 256;
-    let mut seen = 0.0f64;
+    let (mut seen, mut sampled) = (0.0f64, Vec::new());
     for i in 0..m {
         for j in 0..m {
             let (u, v) = ((i as f32 + 0.5) / m as f32, (j as f32 + 0.5) / m as f32);
@@ -108,20 +112,28 @@ fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
             let d = Vec3::new(r * phi.cos(), r * phi.sin(), (1.0 - u).sqrt());
             let at = d * (0.5 / d.z);
             let covered = at.x.abs() < 4.0 && at.y.abs() < 4.0;
-            seen += if covered {
-                cloth.gap_fraction(&flat, d) as f64
+            let through = if covered {
+                cloth.gap_fraction(&flat, d)
             } else {
                 1.0
             };
+            let l = light.sky.radiance(d).x;
+            seen += (albedo * l * through) as f64;
+            sampled.push(albedo * l);
         }
     }
-    let want = (albedo * sky) as f64 * seen / (m * m) as f64;
+    let want = seen / (m * m) as f64;
     assert!(
         (mean - want).abs() < 4.0 * se + 2e-3 * want,
         "under the cloth {mean} +- {se}, through its gaps {want}"
     );
     assert!(
-        want < 0.5 * (albedo * sky) as f64,
+        want < 0.5 * whole.x as f64,
         "the cloth hides the sky: {want}"
     );
+    // One sampled direction alone varies: the open point's exactness is the estimator's.
+    let (lo, hi) = sampled
+        .iter()
+        .fold((f32::MAX, 0.0f32), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(hi > 2.0 * lo, "the sky's radiance spans {lo}..{hi}");
 }
