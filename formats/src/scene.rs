@@ -438,16 +438,18 @@ impl SceneSpec {
             meshes,
             sun,
             sky,
-            render: RenderSpec {
-                footprint: raw
-                    .render
-                    .as_ref()
-                    .and_then(|r| r.footprint)
-                    .unwrap_or(true),
-                seed: raw.render.as_ref().and_then(|r| r.seed).unwrap_or(0),
-            },
+            render: render_spec(raw.render.as_ref()),
         })
     }
+}
+
+/// `[render]`, each key missing from it at its default.
+fn render_spec(r: Option<&RenderToml>) -> RenderSpec {
+    let d = RenderSpec::default();
+    r.map_or(d.clone(), |r| RenderSpec {
+        footprint: r.footprint.unwrap_or(d.footprint),
+        seed: r.seed.unwrap_or(d.seed),
+    })
 }
 
 fn camera(cx: &Ctx, c: &Spanned<CameraToml>) -> Result<CameraSpec, SceneError> {

@@ -26,6 +26,6 @@ pub use bake::{
 pub use brdf::cell_samples;
 pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};
 pub use mask::yarn_shadow;
-pub use optics::{Phong, direct, rho_at};
+pub use optics::{Phong, direct, direct_shadowed, rho_at};
 pub use phase::Phase;
 pub use scatter::{Medium, ScatterSettings, ScatterTable};

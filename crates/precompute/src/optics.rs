@@ -99,12 +99,47 @@ pub fn rho_at(table: &[f32], cos_theta: f32) -> f32 {
 /// Direct light L1 per unit irradiance (ALGORITHM.md section 9): `G * max(0, l.n) * f(l, v)`,
 /// with the yarn shadow `G` already traced.
 pub fn direct(phong: &Phong, n: Vec3, l: Vec3, v: Vec3, g: f32) -> f32 {
-    g * n.dot(l).max(0.0) * phong.eval(n, l, v)
+    direct_shadowed(phong, n, l, v, || g)
+}
+
+/// [`direct`] with the yarn shadow traced by `g` only where the rest is not zero (the point
+/// faces the light and reflects it towards `v`): the renderer traces it through the cloth
+/// at every sample.
+pub fn direct_shadowed(phong: &Phong, n: Vec3, l: Vec3, v: Vec3, g: impl FnOnce() -> f32) -> f32 {
+    let (cos, f) = (n.dot(l).max(0.0), phong.eval(n, l, v));
+    if cos == 0.0 || f == 0.0 {
+        return 0.0;
+    }
+    g() * cos * f
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The shadow is asked for exactly where the point faces the light and the viewer, and
+    /// the result is `G * cos * f` there, zero elsewhere.
+    #[test]
+    fn direct_light_traces_the_shadow_only_where_it_matters() {
+        let phong = Phong {
+            kd: 0.5,
+            ks: 0.3,
+            exponent: 20.0,
+        };
+        let (n, up) = (Vec3::Z, Vec3::new(0.3, 0.1, 0.9).normalize());
+        let down = Vec3::new(0.3, 0.1, -0.9).normalize();
+        for (l, v, lit) in [(up, up, true), (down, up, false), (up, down, false)] {
+            let mut traced = false;
+            let got = direct_shadowed(&phong, n, l, v, || {
+                traced = true;
+                0.25
+            });
+            assert_eq!(traced, lit, "l {l}, v {v}");
+            let want = 0.25 * n.dot(l).max(0.0) * phong.eval(n, l, v);
+            assert_eq!(got, want, "l {l}, v {v}");
+            assert_eq!(direct(&phong, n, l, v, 0.25), want);
+        }
+    }
 
     /// A Lambertian layer reflects exactly kd at every angle; the normalised lobe reflects at
     /// most its albedo, so kd + ks <= 1 never reflects more than arrives.

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
-use cloth_precompute::{Phong, direct, yarn_shadow};
+use cloth_precompute::{Phong, direct_shadowed, yarn_shadow};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -515,11 +515,7 @@ impl Cloth {
             let shadow =
                 |l: Vec3| yarn_shadow(&self.tracer, hit.p, n, l, 1e-4 * y.radius, &self.taus);
             if let Some((l, e)) = sun {
-                // The yarn shadow is traced only where it can matter: the point faces the sun
-                // and reflects it towards the view.
-                if n.dot(l) > 0.0 && phong.eval(n, l, w) != 0.0 {
-                    out.l1 = e * direct(phong, n, l, w, shadow(l));
-                }
+                out.l1 = e * direct_shadowed(phong, n, l, w, || shadow(l));
             }
             if let Some(sky) = sky {
                 // Cosine-weighted about the yarn normal: the estimate is L pi f G.

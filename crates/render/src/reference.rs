@@ -167,10 +167,9 @@ impl<const N: usize> Tally<N> {
 /// The generator of path `index`: independent streams per path, so any split into tasks
 /// gives the same paths.
 fn path_rng(seed: u64, index: u64) -> Pcg64Mcg {
-    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    Pcg64Mcg::seed_from_u64(z ^ (z >> 31))
+    Pcg64Mcg::seed_from_u64(crate::sampler::splitmix64(
+        seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+    ))
 }
 
 /// Runs `n` paths in fixed chunks on rayon and sums them in chunk order.

@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::film::Film;
 use crate::integrator::{ClothShading, Layers, radiance_with};
-use crate::sampler::pixel_offset;
+use crate::sampler::{pixel_offset, splitmix64};
 use crate::scene::{Lighting, Scene};
 
 /// Side of the square tiles pixels are rendered in (threads take bands of them).
@@ -91,10 +91,9 @@ pub(crate) fn render_with(
 /// A well-mixed seed from pixel index, sample index and the image's seed (splitmix64 of
 /// them).
 fn seed(pixel: u64, sample: u32, image: u64) -> u64 {
-    let mut z = pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (u64::from(sample) << 32 | 0x5851_F42D)
-        ^ image.wrapping_mul(0xD6E8_FEB8_6659_FD93);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    splitmix64(
+        pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            ^ (u64::from(sample) << 32 | 0x5851_F42D)
+            ^ image.wrapping_mul(0xD6E8_FEB8_6659_FD93),
+    )
 }

@@ -35,12 +35,17 @@ fn owen(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
-/// A 32-bit hash of `key` (the finaliser of splitmix64).
-fn mix(key: u64) -> u32 {
-    let mut z = key.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+/// The finaliser of splitmix64: a well-mixed 64-bit hash of `z`. The crate's seeds (pixels'
+/// samples, reference paths) all come through it.
+pub(crate) fn splitmix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    (z ^ (z >> 31)) as u32
+    z ^ (z >> 31)
+}
+
+/// A 32-bit hash of `key`.
+fn mix(key: u64) -> u32 {
+    splitmix64(key.wrapping_mul(0x9E37_79B9_7F4A_7C15)) as u32
 }
 
 /// The offset in `[0, 1)^2` of sample `sample` in the pixel whose scramble is `pixel_key`

@@ -1,9 +1,9 @@
 use cloth_formats::Table;
-use cloth_render::{ClothHit, Material, SurfacePlace, render};
+use cloth_render::{ClothHit, SurfacePlace, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;
 
-use crate::support::{flat_scene, load, polar};
+use crate::support::{first_cloth, flat_scene, load, polar};
 
 /// `(theta, phi)` in radians.
 type Polar = (f32, f32);
@@ -37,9 +37,7 @@ fn image_mean_agrees_with_the_cell_average_and_the_baked_brdf() {
     let film = render(&scene, light, 4, &|_, _| {});
     let mean = film.mean();
 
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let period = cloth.period();
     let n = 96;
     let mut direct = Vec3::ZERO;
@@ -109,9 +107,7 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
         dir.path(),
         &flat_scene(polar(20.0, 0.0), polar(40.0, 30.0), 8, 1, 1.0, 100.0),
     );
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let sky = cloth
         .sky_weights(&cloth_render::Sky::Uniform(Vec3::new(0.2, 0.3, 0.4)), None)
         .unwrap();
@@ -178,9 +174,7 @@ fn shaded_tables_equal_the_table_lookup() {
         dir.path(),
         &flat_scene(polar(35.0, 120.0), polar(50.0, 300.0), 8, 1, 1.0, 100.0),
     );
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let t = cloth.table();
     let sun = cloth_render::Sun {
         dir: Vec3::from(polar(50.0, 300.0)),

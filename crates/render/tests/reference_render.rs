@@ -1,10 +1,10 @@
 //! `render_reference`: the image of a flat cloth path traced through its micro-geometry
 //! against the reference's own cell-averaged reflectance, and its thread-count independence.
 
-use cloth_render::{Film, Material, Reference, Scene, render_reference};
+use cloth_render::{Film, Reference, Scene, render_reference};
 use glam::Vec3;
 
-use crate::support::{flat_scene, load, polar};
+use crate::support::{first_cloth, flat_scene, load, polar};
 
 fn film(scene: &Scene, threads: usize) -> Film {
     let light = &scene.lightings().unwrap()[0];
@@ -49,9 +49,7 @@ fn flat_cloth_image_mean_is_the_reference_brdf_times_the_irradiance() {
         "the image depends on the thread count"
     );
     let (m, se) = image_mean(&one);
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let r = Reference::from_cloth(cloth).brdf(Vec3::from(sun), Vec3::from(view), 40_000, 3);
     eprintln!(
         "image mean {m:?} +- {se:?}, 2 x reference {:?} +- {:?}",

@@ -1,9 +1,9 @@
-use cloth_render::{Layers, Lighting, Material, Scene, radiance};
+use cloth_render::{Layers, Lighting, Scene, radiance};
 use glam::Vec3;
 use rand::SeedableRng;
 use rand_pcg::Pcg32;
 
-use crate::support::{load, polar, scene_text};
+use crate::support::{first_cloth, load, polar, scene_text};
 
 /// An 8 x 8 piece of the test cloth floating 0.5 above a large diffuse table of `albedo`,
 /// under `light` (scene.toml text).
@@ -46,9 +46,7 @@ fn cloth_lets_the_sun_through_its_gaps() {
     let light = format!("[sun]\ndirection = {sun:?}\nirradiance = 2.0\n");
     let scene = load(dir.path(), &cloth_over_table(0.5, &light));
     let light = &scene.lightings().unwrap()[0];
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let mut rng = Pcg32::seed_from_u64(1);
     // Under the cloth (reached from the side, below the cloth) and in the open.
     let shaded = under_the_cloth(&scene, light, &mut rng);
@@ -82,9 +80,7 @@ fn diffuse_sky_light_is_exact_in_the_open_and_unbiased_under_cloth() {
                  [sky]\nmodel = \"preetham\"\nturbidity = 3.0\nirradiance = 0.2\n";
     let scene = load(dir.path(), &cloth_over_table(albedo, light));
     let light = &scene.lightings().unwrap()[0];
-    let Material::Cloth(cloth) = &scene.materials[0] else {
-        panic!()
-    };
+    let cloth = first_cloth(&scene);
     let whole = albedo * light.sky.cosine_mean(Vec3::Z);
     let mut rng = Pcg32::seed_from_u64(7);
     for _ in 0..1000 {

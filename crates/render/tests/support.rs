@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use cloth_formats::SceneSpec;
-use cloth_render::Scene;
+use cloth_render::{Cloth, Material, Scene};
 
 /// A plain weave with a coarse grid: bakes in a few seconds.
 pub const TINY_WEAVE: &str = r#"
@@ -60,6 +60,14 @@ pub fn scene_text(body: &str, tiles: f32) -> String {
         "[materials.cloth]\ntype = \"cloth\"\ntable = {:?}\ntiles = [{tiles}, {tiles}]\n\n{body}",
         table().display().to_string()
     )
+}
+
+/// The scene's first material, the cloth of [`scene_text`].
+pub fn first_cloth(scene: &Scene) -> &Cloth {
+    match &scene.materials[0] {
+        Material::Cloth(cloth) => cloth,
+        _ => panic!("the first material is not cloth"),
+    }
 }
 
 /// Parses and loads `text` as `dir/scene.toml`.
