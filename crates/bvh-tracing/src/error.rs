@@ -42,4 +42,7 @@ pub enum TraceError {
     /// `max_cells` must be at least 1.
     #[error("tracer: max_cells must be >= 1, got {0}")]
     BadMaxCells(u32),
+    /// The CPU cannot run the packet test asked for.
+    #[error("tracer: this CPU cannot run the {0} packet test")]
+    UnsupportedPacketTest(String),
 }

@@ -23,8 +23,44 @@ const VOXELS_PER_TRIANGLE: f32 = 1.0;
 /// Registration padding, relative to the voxel size: covers the walk's rounding at voxel
 /// faces and the triangle test's rounding near edges.
 const PAD: f32 = 1e-3;
-/// Triangles per packet.
-const LANES: usize = 8;
+/// Triangles per packet: one AVX-512 test, two AVX2 tests of eight or four portable tests
+/// of four (a voxel's tests stop at its last triangle, so the narrower ones skip the
+/// padding).
+pub(crate) const LANES: usize = 16;
+
+/// Which packet test a walk runs, picked once per tracer by run-time detection. Every level
+/// does the same arithmetic in the same order (no fused operations), so all three find
+/// bit-identical hits.
+pub(crate) mod isa {
+    /// Four lanes on `glam::Vec4`.
+    pub(crate) const PORTABLE: u8 = 0;
+    /// Eight lanes on 256-bit registers.
+    pub(crate) const AVX2: u8 = 1;
+    /// Sixteen lanes on 512-bit registers, compares into mask registers.
+    pub(crate) const AVX512: u8 = 2;
+
+    /// Lanes one test of `isa` covers.
+    pub(crate) const fn width(isa: u8) -> usize {
+        match isa {
+            AVX512 => 16,
+            AVX2 => 8,
+            _ => 4,
+        }
+    }
+
+    /// The widest level this CPU runs.
+    pub(crate) fn detect() -> u8 {
+        #[cfg(target_arch = "x86_64")]
+        if crate::bvh::has_avx2() {
+            return if std::arch::is_x86_feature_detected!("avx512f") {
+                AVX512
+            } else {
+                AVX2
+            };
+        }
+        PORTABLE
+    }
+}
 
 /// Which cell triangle a packet lane holds, and from which copy of the cell (the lane holds
 /// the triangle shifted by `copy * period`). `prim == u32::MAX` for padding.
@@ -36,18 +72,18 @@ pub(crate) struct GridRef {
     pub copy: [i16; 2],
 }
 
-/// Eight triangles in obvhs' `RtTriangle` layout (`v0`, `e1 = v0 - v1`, `e2 = v2 - v0`,
+/// Sixteen triangles in obvhs' `RtTriangle` layout (`v0`, `e1 = v0 - v1`, `e2 = v2 - v0`,
 /// `ng = e1 x e2`), each component over the lanes: rows `v0 x y z, e1 x y z, e2 x y z,
-/// ng x y z`. Padding lanes have NaN vertices and never hit.
+/// ng x y z`, a row a cache line. Padding lanes have NaN vertices and never hit.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Packet8 {
+struct Packet {
     v: [[f32; LANES]; 12],
 }
 
-impl Packet8 {
-    fn new(tris: &[[Vec3; 3]]) -> Packet8 {
-        let mut p = Packet8 {
+impl Packet {
+    fn new(tris: &[[Vec3; 3]]) -> Packet {
+        let mut p = Packet {
             v: [[0.0; LANES]; 12],
         };
         p.v[..3].iter_mut().for_each(|r| *r = [f32::NAN; LANES]);
@@ -66,19 +102,19 @@ impl Packet8 {
         p
     }
 
-    /// Lanes `4 h .. 4 h + 4` tested against the ray `o + t d`, `t` in `[tmin, tmax]`, each
+    /// Lanes `off .. off + 4` tested against the ray `o + t d`, `t` in `[tmin, tmax)`, each
     /// barycentric test widened by `widen`: `Packet::intersect`'s arithmetic. Returns `t`,
     /// `u`, `v`, the mask of hits and the mask of lanes met from the front.
     #[inline(always)]
-    fn intersect_half(
+    fn intersect4(
         &self,
-        h: usize,
+        off: usize,
         o: Vec3A,
         d: Vec3A,
         [tmin, tmax]: [f32; 2],
         widen: f32,
     ) -> (Vec4, Vec4, Vec4, u32, u32) {
-        let row = |i: usize| Vec4::from_slice(&self.v[i][4 * h..4 * h + 4]);
+        let row = |i: usize| Vec4::from_slice(&self.v[i][off..off + 4]);
         let (dx, dy, dz) = (Vec4::splat(d.x), Vec4::splat(d.y), Vec4::splat(d.z));
         let cx = row(0) - Vec4::splat(o.x);
         let cy = row(1) - Vec4::splat(o.y);
@@ -98,109 +134,86 @@ impl Packet8 {
             & v.cmpge(lo)
             & w.cmpge(lo)
             & t.cmpge(Vec4::splat(tmin))
-            & t.cmple(Vec4::splat(tmax))
+            & t.cmplt(Vec4::splat(tmax))
             & det.cmpne(Vec4::ZERO);
         // RtTriangle::ng is minus the winding normal: front when dot(ng, d) > 0.
         (t, u, v, ok.bitmask(), det.cmpgt(Vec4::ZERO).bitmask())
     }
 
-    /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    /// The nearest of lanes `off .. off + 4` hit with `t` in `[tmin, tmax)`: `(lane, t, u,
+    /// v)`, the lane counted from the packet's first.
     #[inline(always)]
-    fn nearest_portable(
+    fn nearest4(
         &self,
+        off: usize,
         o: Vec3A,
         d: Vec3A,
         tmin: f32,
         tmax: f32,
     ) -> Option<(usize, f32, f32, f32)> {
+        let (t, u, v, mut m, _) = self.intersect4(off, o, d, [tmin, tmax], 0.0);
+        let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
         let mut best = None;
         let mut tmax = tmax;
-        for h in 0..2 {
-            let (t, u, v, mut m, _) = self.intersect_half(h, o, d, [tmin, tmax], 0.0);
-            let (t, u, v) = (t.to_array(), u.to_array(), v.to_array());
-            while m != 0 {
-                let k = m.trailing_zeros() as usize;
-                m &= m - 1;
-                if t[k] < tmax {
-                    tmax = t[k];
-                    best = Some((4 * h + k, t[k], u[k], v[k]));
-                }
+        while m != 0 {
+            let k = m.trailing_zeros() as usize;
+            m &= m - 1;
+            if t[k] < tmax {
+                tmax = t[k];
+                best = Some((off + k, t[k], u[k], v[k]));
             }
         }
         best
     }
 
-    /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
-    /// `(t per lane, mask of hits, mask of front sides)`.
+    /// Every one of lanes `off .. off + 4` crossed with `t` in `[lo, hi)`, edge-inclusive
+    /// (widened by `widen`): `(t per lane, mask of hits, mask of front sides)`, bit `k` for
+    /// lane `off + k`.
     #[inline(always)]
-    fn crossings_portable(
+    fn crossings4(
         &self,
+        off: usize,
         o: Vec3A,
         d: Vec3A,
-        [lo, hi]: [f32; 2],
+        span: [f32; 2],
         widen: f32,
     ) -> ([f32; LANES], u32, u32) {
         let mut ts = [0.0; LANES];
-        let (mut mask, mut front) = (0, 0);
-        for h in 0..2 {
-            let (t, _, _, m, f) = self.intersect_half(h, o, d, [lo, hi], widen);
-            ts[4 * h..4 * h + 4].copy_from_slice(&t.to_array());
-            // `t == hi` belongs to the next voxel.
-            let below = t.cmplt(Vec4::splat(hi)).bitmask();
-            mask |= (m & below) << (4 * h);
-            front |= f << (4 * h);
-        }
-        (ts, mask, front)
+        let (t, _, _, m, f) = self.intersect4(off, o, d, span, widen);
+        ts[..4].copy_from_slice(&t.to_array());
+        (ts, m, f)
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    //! The packet test on 256-bit lanes.
+    //! The packet test on eight 256-bit lanes.
 
     use std::arch::x86_64::*;
 
-    use super::Packet8;
+    use super::Packet;
 
-    /// The ray's direction and `tmin` over eight lanes.
-    #[derive(Clone, Copy)]
-    pub(super) struct Dir8 {
-        d: [__m256; 3],
-        tmin: __m256,
-    }
-
-    impl Dir8 {
-        #[target_feature(enable = "avx2,fma")]
-        #[inline]
-        pub(super) fn new(d: glam::Vec3A, tmin: f32) -> Dir8 {
-            Dir8 {
-                d: [
-                    _mm256_set1_ps(d.x),
-                    _mm256_set1_ps(d.y),
-                    _mm256_set1_ps(d.z),
-                ],
-                tmin: _mm256_set1_ps(tmin),
-            }
-        }
-    }
-
-    /// `Packet8::intersect_half`'s arithmetic on all eight lanes (no fused operations, so
-    /// every lane rounds as obvhs' `RtTriangle::intersect` does), barycentrics widened by
-    /// `widen`: `t`, `u`, `v`, the select mask of lanes hit with `t` in `[tmin, tmax)`, and
-    /// the determinant (front side where positive).
+    /// `Packet::intersect4`'s arithmetic on lanes `off .. off + 8` (`off` 0 or 8; no fused
+    /// operations, so every lane rounds as obvhs' `RtTriangle::intersect` does),
+    /// barycentrics widened by `widen`: `t`, `u`, `v`, the select mask of lanes hit with `t`
+    /// in `[tmin, tmax)`, and the determinant (front side where positive).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     fn lanes(
-        p: &Packet8,
+        p: &Packet,
+        off: usize,
         o: glam::Vec3A,
-        d: [__m256; 3],
-        tmin: __m256,
-        tmax: f32,
+        d: glam::Vec3A,
+        [tmin, tmax]: [f32; 2],
         widen: f32,
     ) -> [__m256; 5] {
-        // SAFETY: each row is eight floats.
-        let row = |i: usize| unsafe { _mm256_load_ps(p.v[i].as_ptr()) };
-        let [dx, dy, dz] = d;
+        // SAFETY: `off + 8 <= 16`, and rows and `off` are 32-byte aligned.
+        let row = |i: usize| unsafe { _mm256_load_ps(p.v[i].as_ptr().add(off)) };
+        let (dx, dy, dz) = (
+            _mm256_set1_ps(d.x),
+            _mm256_set1_ps(d.y),
+            _mm256_set1_ps(d.z),
+        );
         let (sub, mul, add) = (_mm256_sub_ps, _mm256_mul_ps, _mm256_add_ps);
         let cx = sub(row(0), _mm256_set1_ps(o.x));
         let cy = sub(row(1), _mm256_set1_ps(o.y));
@@ -225,7 +238,7 @@ mod avx2 {
             _mm256_and_ps(_mm256_and_ps(ge(u, lo), ge(v, lo)), ge(w, lo)),
             _mm256_and_ps(
                 _mm256_and_ps(
-                    ge(t, tmin),
+                    ge(t, _mm256_set1_ps(tmin)),
                     _mm256_cmp_ps::<_CMP_LT_OQ>(t, _mm256_set1_ps(tmax)),
                 ),
                 _mm256_cmp_ps::<_CMP_NEQ_UQ>(det, _mm256_setzero_ps()),
@@ -234,16 +247,19 @@ mod avx2 {
         [t, u, v, ok, det]
     }
 
-    /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    /// The nearest of lanes `off .. off + 8` hit with `t` in `[tmin, tmax)`: `(lane, t, u,
+    /// v)`, the lane counted from the packet's first.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub(super) fn nearest(
-        p: &Packet8,
+        p: &Packet,
+        off: usize,
         o: glam::Vec3A,
-        r: &Dir8,
+        d: glam::Vec3A,
+        tmin: f32,
         tmax: f32,
     ) -> Option<(usize, f32, f32, f32)> {
-        let [t, u, v, ok, _] = lanes(p, o, r.d, r.tmin, tmax, 0.0);
+        let [t, u, v, ok, _] = lanes(p, off, o, d, [tmin, tmax], 0.0);
         if _mm256_movemask_ps(ok) == 0 {
             return None;
         }
@@ -260,35 +276,137 @@ mod avx2 {
             _mm256_storeu_ps(a[1].as_mut_ptr(), u);
             _mm256_storeu_ps(a[2].as_mut_ptr(), v);
         }
-        Some((lane, a[0][lane], a[1][lane], a[2][lane]))
+        Some((off + lane, a[0][lane], a[1][lane], a[2][lane]))
     }
 
-    /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
-    /// `(t per lane, mask of hits, mask of front sides)`.
+    /// Every one of lanes `off .. off + 8` crossed with `t` in `[lo, hi)`, edge-inclusive
+    /// (widened by `widen`): `(t per lane, mask of hits, mask of front sides)`, bit `k` for
+    /// lane `off + k`.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     pub(super) fn crossings(
-        p: &Packet8,
+        p: &Packet,
+        off: usize,
         o: glam::Vec3A,
-        r: &Dir8,
-        [lo, hi]: [f32; 2],
+        d: glam::Vec3A,
+        span: [f32; 2],
         widen: f32,
-    ) -> ([f32; 8], u32, u32) {
-        let [t, _, _, ok, det] = lanes(p, o, r.d, _mm256_set1_ps(lo), hi, widen);
+    ) -> ([f32; 16], u32, u32) {
+        let [t, _, _, ok, det] = lanes(p, off, o, d, span, widen);
         let mask = _mm256_movemask_ps(ok) as u32;
         let front =
             _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(det, _mm256_setzero_ps())) as u32;
-        let mut ts = [0f32; 8];
+        let mut ts = [0f32; 16];
         if mask != 0 {
-            // SAFETY: `ts` holds eight floats.
+            // SAFETY: `ts` holds sixteen floats.
             unsafe { _mm256_storeu_ps(ts.as_mut_ptr(), t) };
         }
         (ts, mask, front)
     }
 }
 
-/// The grid: voxel `(ix, iy, iz)` at `(iz * ny + iy) * nx + ix` holds packets
-/// `first .. first + count`, at least one (empty voxels share packet 0, which never hits).
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    //! The packet test on sixteen 512-bit lanes, compares into mask registers.
+
+    use std::arch::x86_64::*;
+
+    use super::Packet;
+
+    /// `Packet::intersect4`'s arithmetic on all sixteen lanes (no fused operations, in the
+    /// same order), barycentrics widened by `widen`: `t`, `u`, `v`, the mask of lanes hit
+    /// with `t` in `[tmin, tmax)`, and the mask of front sides.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    fn lanes(
+        p: &Packet,
+        o: glam::Vec3A,
+        d: glam::Vec3A,
+        [tmin, tmax]: [f32; 2],
+        widen: f32,
+    ) -> (__m512, __m512, __m512, u16, u16) {
+        // SAFETY: each row is sixteen floats, 64-byte aligned.
+        let row = |i: usize| unsafe { _mm512_load_ps(p.v[i].as_ptr()) };
+        let (dx, dy, dz) = (
+            _mm512_set1_ps(d.x),
+            _mm512_set1_ps(d.y),
+            _mm512_set1_ps(d.z),
+        );
+        let (sub, mul, add) = (_mm512_sub_ps, _mm512_mul_ps, _mm512_add_ps);
+        let cx = sub(row(0), _mm512_set1_ps(o.x));
+        let cy = sub(row(1), _mm512_set1_ps(o.y));
+        let cz = sub(row(2), _mm512_set1_ps(o.z));
+        let rx = sub(mul(dy, cz), mul(dz, cy));
+        let ry = sub(mul(dz, cx), mul(dx, cz));
+        let rz = sub(mul(dx, cy), mul(dy, cx));
+        let (nx, ny, nz) = (row(9), row(10), row(11));
+        let det = add(add(mul(nx, dx), mul(ny, dy)), mul(nz, dz));
+        let one = _mm512_set1_ps(1.0);
+        let inv = _mm512_div_ps(one, det);
+        let dot = |a: __m512, b: __m512, c: __m512, i: usize| {
+            add(add(mul(a, row(i)), mul(b, row(i + 1))), mul(c, row(i + 2)))
+        };
+        let u = mul(dot(rx, ry, rz, 6), inv);
+        let v = mul(dot(rx, ry, rz, 3), inv);
+        let w = sub(sub(one, u), v);
+        let t = mul(add(add(mul(nx, cx), mul(ny, cy)), mul(nz, cz)), inv);
+        let lo = _mm512_set1_ps(-widen);
+        let zero = _mm512_setzero_ps();
+        let ok = _mm512_cmp_ps_mask::<_CMP_NEQ_UQ>(det, zero);
+        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, u, lo);
+        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, v, lo);
+        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, w, lo);
+        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, t, _mm512_set1_ps(tmin));
+        let ok = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(ok, t, _mm512_set1_ps(tmax));
+        (t, u, v, ok, _mm512_cmp_ps_mask::<_CMP_GT_OQ>(det, zero))
+    }
+
+    /// The nearest lane hit with `t` in `[tmin, tmax)`: `(lane, t, u, v)`.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    pub(super) fn nearest(
+        p: &Packet,
+        o: glam::Vec3A,
+        d: glam::Vec3A,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<(usize, f32, f32, f32)> {
+        let (t, u, v, ok, _) = lanes(p, o, d, [tmin, tmax], 0.0);
+        if ok == 0 {
+            return None;
+        }
+        let ts = _mm512_mask_blend_ps(ok, _mm512_set1_ps(f32::INFINITY), t);
+        let m = _mm512_reduce_min_ps(ts);
+        let lane = _mm512_mask_cmp_ps_mask::<_CMP_EQ_OQ>(ok, ts, _mm512_set1_ps(m)).trailing_zeros()
+            as usize;
+        let at = _mm512_set1_epi32(lane as i32);
+        let pick = |x: __m512| _mm512_cvtss_f32(_mm512_permutexvar_ps(at, x));
+        Some((lane, m, pick(u), pick(v)))
+    }
+
+    /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
+    /// `(t per lane, mask of hits, mask of front sides)`.
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    #[inline]
+    pub(super) fn crossings(
+        p: &Packet,
+        o: glam::Vec3A,
+        d: glam::Vec3A,
+        span: [f32; 2],
+        widen: f32,
+    ) -> ([f32; 16], u32, u32) {
+        let (t, _, _, ok, front) = lanes(p, o, d, span, widen);
+        let mut ts = [0f32; 16];
+        if ok != 0 {
+            // SAFETY: `ts` holds sixteen floats.
+            unsafe { _mm512_storeu_ps(ts.as_mut_ptr(), t) };
+        }
+        (ts, ok as u32, front as u32)
+    }
+}
+
+/// The grid: voxel `(ix, iy, iz)` at `(iz * ny + iy) * nx + ix` holds `lanes` triangles
+/// from packet `first` on, the last packet padded (an empty voxel tests nothing).
 #[derive(Clone, Debug)]
 pub(crate) struct Grid {
     n: [i32; 3],
@@ -297,8 +415,9 @@ pub(crate) struct Grid {
     /// Low corner of voxel (0, 0, 0): `(0, 0, z_lo)`.
     base: [f32; 3],
     period: [f32; 2],
+    /// `(first, lanes)` per voxel.
     voxels: Vec<(u32, u32)>,
-    packets: Vec<Packet8>,
+    packets: Vec<Packet>,
     /// Per packet lane.
     refs: Vec<GridRef>,
 }
@@ -364,25 +483,20 @@ impl Grid {
             prim: u32::MAX,
             copy: [0; 2],
         };
-        // Packet 0: the empty voxels' packet.
-        let mut packets = vec![Packet8::new(&[])];
-        let mut refs = vec![blank; LANES];
+        let mut packets = Vec::new();
+        let mut refs = Vec::new();
         let mut voxels = Vec::with_capacity(count);
         for list in &lists {
-            if list.is_empty() {
-                voxels.push((0, 1));
-                continue;
-            }
             let first = packets.len() as u32;
             for chunk in list.chunks(LANES) {
                 let tris: Vec<[Vec3; 3]> = chunk
                     .iter()
                     .map(|r| shifted(&triangles[r.prim as usize], r.copy, period))
                     .collect();
-                packets.push(Packet8::new(&tris));
+                packets.push(Packet::new(&tris));
                 refs.extend((0..LANES).map(|k| chunk.get(k).copied().unwrap_or(blank)));
             }
-            voxels.push((first, packets.len() as u32 - first));
+            voxels.push((first, list.len() as u32));
         }
         Grid {
             n,
@@ -402,18 +516,20 @@ impl Grid {
     }
 
     /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell)
-    /// through the voxels up to `t_end`, calling `test(packet, index, origin, tmax, k, span)`
-    /// on each voxel's packets with the ray's origin in copy `k`'s frame and the voxel's
-    /// stretch `span = [t_in, t_exit)` of the ray (the stretches of successive voxels meet
-    /// exactly); `test` may lower `tmax` (a hit) and returns true to stop at once.
+    /// through the voxels up to `t_end`, calling `test(packet, off, base, origin, tmax, k,
+    /// span)` on each voxel's triangles, `isa::width(ISA)` lanes from lane `off` of a packet
+    /// at a time (`base`: the packet's first lane in the lane table), with the ray's origin in
+    /// copy `k`'s frame and the voxel's stretch `span = [t_in, t_exit)` of the ray (the
+    /// stretches of successive voxels meet exactly); `test` may lower `tmax` (a hit) and
+    /// returns true to stop at once.
     #[inline(always)]
-    fn walk(
+    fn walk<const ISA: u8>(
         &self,
         o: Vec3,
         dir: Vec3,
         t_start: f32,
         t_end: f32,
-        mut test: impl FnMut(&Packet8, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
+        mut test: impl FnMut(&Packet, usize, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
     ) {
         let n = self.n;
         let p0 = o + dir * t_start;
@@ -468,12 +584,23 @@ impl Grid {
         let mut t_in = t_start;
         for _ in 0..max_steps {
             let t_exit = t_next[0].min(t_next[1]).min(t_next[2]);
-            let (first, count) = self.voxels[vi];
-            for p in first..first + count {
-                let packet = &self.packets[p as usize];
-                if test(packet, p, origin, &mut tmax, k, [t_in, t_exit]) {
+            let (first, lanes) = self.voxels[vi];
+            let mut at = 0;
+            while at < lanes as usize {
+                let (p, off) = (first as usize + at / LANES, at % LANES);
+                let base = (p * LANES) as u32;
+                if test(
+                    &self.packets[p],
+                    off,
+                    base,
+                    origin,
+                    &mut tmax,
+                    k,
+                    [t_in, t_exit],
+                ) {
                     return;
                 }
+                at += isa::width(ISA);
             }
             if tmax <= t_exit || t_exit >= t_end {
                 return;
@@ -503,10 +630,10 @@ impl Grid {
         }
     }
 
-    /// The nearest hit of `o + t dir` with `t` in `[tmin, t_end)` (see [`Grid::walk`]);
-    /// `WIDE` takes the AVX2 packet test (the caller has checked the CPU).
+    /// The nearest hit of `o + t dir` with `t` in `[tmin, t_end)` (see [`Grid::walk`]) by
+    /// `ISA`'s packet test (the caller has checked the CPU).
     #[inline(always)]
-    pub(crate) fn closest<const WIDE: bool>(
+    pub(crate) fn closest<const ISA: u8>(
         &self,
         o: Vec3,
         dir: Vec3,
@@ -515,17 +642,17 @@ impl Grid {
         t_end: f32,
     ) -> Option<GridHit> {
         let mut best: Option<GridHit> = None;
-        let ray = PacketRay::new::<WIDE>(dir, tmin);
-        self.walk(
+        let ray = PacketRay::new(dir, tmin);
+        self.walk::<ISA>(
             o,
             dir,
             t_start,
             t_end,
             #[inline(always)]
-            |packet, index, origin, tmax, k, _| {
-                if let Some((lane, t, u, v)) = ray.nearest(packet, origin, *tmax) {
+            |packet, off, base, origin, tmax, k, _| {
+                if let Some((lane, t, u, v)) = ray.nearest::<ISA>(packet, off, origin, *tmax) {
                     *tmax = t;
-                    best = Some((index * LANES as u32 + lane as u32, t, u, v, k));
+                    best = Some((base + lane as u32, t, u, v, k));
                 }
                 false
             },
@@ -536,7 +663,7 @@ impl Grid {
     /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`; stops at the first
     /// hit found.
     #[inline(always)]
-    pub(crate) fn occluded<const WIDE: bool>(
+    pub(crate) fn occluded<const ISA: u8>(
         &self,
         o: Vec3,
         dir: Vec3,
@@ -545,15 +672,15 @@ impl Grid {
         t_end: f32,
     ) -> bool {
         let mut hit = false;
-        let ray = PacketRay::new::<WIDE>(dir, tmin);
-        self.walk(
+        let ray = PacketRay::new(dir, tmin);
+        self.walk::<ISA>(
             o,
             dir,
             t_start,
             t_end,
             #[inline(always)]
-            |packet, _index, origin, tmax, _k, _| {
-                hit = ray.nearest(packet, origin, *tmax).is_some();
+            |packet, off, _base, origin, tmax, _k, _| {
+                hit = ray.nearest::<ISA>(packet, off, origin, *tmax).is_some();
                 hit
             },
         );
@@ -566,7 +693,7 @@ impl Grid {
     /// voxels; each voxel reports only the crossings on its own stretch of the ray, so each
     /// is reported once, in voxel order (within a voxel, unordered).
     #[inline(always)]
-    pub(crate) fn crossings<const WIDE: bool>(
+    pub(crate) fn crossings<const ISA: u8>(
         &self,
         o: Vec3,
         dir: Vec3,
@@ -575,21 +702,21 @@ impl Grid {
         widen: f32,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        let ray = PacketRay::new::<WIDE>(dir, t_start);
-        self.walk(
+        let ray = PacketRay::new(dir, t_start);
+        self.walk::<ISA>(
             o,
             dir,
             t_start,
             t_end,
             #[inline(always)]
-            |packet, index, origin, _tmax, _k, [t_in, t_exit]| {
+            |packet, off, base, origin, _tmax, _k, [t_in, t_exit]| {
                 let (t, mut mask, front) =
-                    ray.crossings(packet, origin, [t_in, t_exit.min(t_end)], widen);
+                    ray.crossings::<ISA>(packet, off, origin, [t_in, t_exit.min(t_end)], widen);
                 while mask != 0 {
-                    let lane = mask.trailing_zeros();
+                    let bit = mask.trailing_zeros();
                     mask &= mask - 1;
-                    let at = index * LANES as u32 + lane;
-                    f(at, t[lane as usize], front & (1 << lane) != 0);
+                    let at = base + off as u32 + bit;
+                    f(at, t[bit as usize], front & (1 << bit) != 0);
                 }
                 false
             },
@@ -597,60 +724,71 @@ impl Grid {
     }
 }
 
-/// A ray's direction and `tmin` as the packet tests take them: over eight AVX2 lanes when
-/// `WIDE` (set only behind run-time detection), else for the portable test.
+/// A ray's direction and `tmin` as the packet tests take them.
 struct PacketRay {
     d: Vec3A,
     tmin: f32,
-    #[cfg(target_arch = "x86_64")]
-    d8: Option<avx2::Dir8>,
 }
 
 impl PacketRay {
     #[inline(always)]
-    fn new<const WIDE: bool>(dir: Vec3, tmin: f32) -> PacketRay {
-        let d = Vec3A::from(dir);
+    fn new(dir: Vec3, tmin: f32) -> PacketRay {
         PacketRay {
-            d,
+            d: Vec3A::from(dir),
             tmin,
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `WIDE` is set only behind AVX2 and FMA detection.
-            d8: WIDE.then(|| unsafe { avx2::Dir8::new(d, tmin) }),
         }
     }
 
-    /// The nearest hit of `packet` from `origin` with `t` in `[tmin, tmax)`: lane, t, u, v.
+    /// The nearest of `isa::width(ISA)` lanes of `packet` from lane `off` on, hit from
+    /// `origin` with `t` in `[tmin, tmax)`: lane (in the packet), t, u, v.
     #[inline(always)]
-    fn nearest(
+    fn nearest<const ISA: u8>(
         &self,
-        packet: &Packet8,
+        packet: &Packet,
+        off: usize,
         origin: Vec3A,
         tmax: f32,
     ) -> Option<(usize, f32, f32, f32)> {
         #[cfg(target_arch = "x86_64")]
-        if let Some(d8) = &self.d8 {
-            // SAFETY: `d8` exists only behind detection.
-            return unsafe { avx2::nearest(packet, origin, d8, tmax) };
+        match ISA {
+            // SAFETY: `ISA` is set only behind run-time detection.
+            isa::AVX512 => {
+                return unsafe { avx512::nearest(packet, origin, self.d, self.tmin, tmax) };
+            }
+            // SAFETY: as above.
+            isa::AVX2 => {
+                return unsafe { avx2::nearest(packet, off, origin, self.d, self.tmin, tmax) };
+            }
+            _ => {}
         }
-        packet.nearest_portable(origin, self.d, self.tmin, tmax)
+        packet.nearest4(off, origin, self.d, self.tmin, tmax)
     }
 
-    /// Every lane of `packet` crossed from `origin` with `t` in `span = [lo, hi)`, widened by
-    /// `widen`: `(t per lane, mask of hits, mask of front sides)`.
+    /// Every one of `isa::width(ISA)` lanes of `packet` from lane `off` on crossed from
+    /// `origin` with `t` in `span = [lo, hi)`, widened by `widen`: `(t per lane, mask of
+    /// hits, mask of front sides)`, bit `k` for lane `off + k`.
     #[inline(always)]
-    fn crossings(
+    fn crossings<const ISA: u8>(
         &self,
-        packet: &Packet8,
+        packet: &Packet,
+        off: usize,
         origin: Vec3A,
         span: [f32; 2],
         widen: f32,
     ) -> ([f32; LANES], u32, u32) {
         #[cfg(target_arch = "x86_64")]
-        if let Some(d8) = &self.d8 {
-            // SAFETY: `d8` exists only behind detection.
-            return unsafe { avx2::crossings(packet, origin, d8, span, widen) };
+        match ISA {
+            // SAFETY: `ISA` is set only behind run-time detection.
+            isa::AVX512 => {
+                return unsafe { avx512::crossings(packet, origin, self.d, span, widen) };
+            }
+            // SAFETY: as above.
+            isa::AVX2 => {
+                return unsafe { avx2::crossings(packet, off, origin, self.d, span, widen) };
+            }
+            _ => {}
         }
-        packet.crossings_portable(origin, self.d, span, widen)
+        packet.crossings4(off, origin, self.d, span, widen)
     }
 }
 

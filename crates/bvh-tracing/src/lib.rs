@@ -39,4 +39,4 @@ pub use brute::{BruteForce, BruteHit};
 pub use bvh::{Bvh, Hit, Ray, spawn_origin};
 pub use error::TraceError;
 pub use mesh::CellMesh;
-pub use periodic::{DEFAULT_MAX_CELLS, PeriodicHit, PeriodicTracer};
+pub use periodic::{DEFAULT_MAX_CELLS, PacketTest, PeriodicHit, PeriodicTracer};

@@ -8,12 +8,35 @@
 
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
-use crate::bvh::{CLOSED_WIDEN, gamma, has_avx2, hit_record};
-use crate::grid::{Grid, shifted};
+use crate::bvh::{CLOSED_WIDEN, gamma, hit_record};
+use crate::grid::{Grid, isa, shifted};
 use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
 pub const DEFAULT_MAX_CELLS: u32 = 3;
+
+/// Which triangle test a [`PeriodicTracer`] runs on a voxel's triangles. All find
+/// bit-identical hits; they differ in speed only. A tracer takes the widest the CPU has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum PacketTest {
+    /// Four triangles at a time, on any CPU.
+    Portable = isa::PORTABLE,
+    /// Eight at a time on AVX2 and FMA.
+    Avx2 = isa::AVX2,
+    /// Sixteen at a time on AVX-512F.
+    Avx512 = isa::AVX512,
+}
+
+impl PacketTest {
+    /// Every test this CPU runs, narrowest first.
+    pub fn available() -> Vec<PacketTest> {
+        [PacketTest::Portable, PacketTest::Avx2, PacketTest::Avx512]
+            .into_iter()
+            .filter(|&t| t as u8 <= isa::detect())
+            .collect()
+    }
+}
 
 /// What a ray hit in the tiling.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,8 +86,8 @@ pub(crate) struct Span {
 pub struct PeriodicTracer {
     /// The voxel grid every query walks.
     grid: Grid,
-    /// AVX2 and FMA were detected: the grid's 8-wide packet test.
-    avx2: bool,
+    /// The widest packet test this CPU runs (`grid::isa`).
+    pub(crate) isa: u8,
     pub(crate) mesh: CellMesh,
     z_lo: f32,
     z_hi: f32,
@@ -91,7 +114,7 @@ impl PeriodicTracer {
         let grid = Grid::new(&mesh.triangles, [w, h], z_lo, z_hi);
         Ok(PeriodicTracer {
             grid,
-            avx2: has_avx2(),
+            isa: isa::detect(),
             mesh,
             z_lo,
             z_hi,
@@ -107,6 +130,25 @@ impl PeriodicTracer {
         }
         self.max_cells = max_cells;
         Ok(self)
+    }
+
+    /// Runs `test` instead of the widest packet test (to compare them); an error when this
+    /// CPU lacks it.
+    pub fn with_packet_test(mut self, test: PacketTest) -> Result<PeriodicTracer, TraceError> {
+        if test as u8 > isa::detect() {
+            return Err(TraceError::UnsupportedPacketTest(format!("{test:?}")));
+        }
+        self.isa = test as u8;
+        Ok(self)
+    }
+
+    /// The packet test this tracer runs.
+    pub fn packet_test(&self) -> PacketTest {
+        match self.isa {
+            isa::AVX512 => PacketTest::Avx512,
+            isa::AVX2 => PacketTest::Avx2,
+            _ => PacketTest::Portable,
+        }
     }
 
     /// The reach of a ray, in cells.
@@ -176,22 +218,31 @@ impl PeriodicTracer {
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
     pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
+        match self.isa {
+            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
+            isa::AVX512 => return unsafe { self.trace_avx512(origin, dir, tmin) },
             // SAFETY: AVX2 and FMA were detected in `new`.
-            return unsafe { self.trace_avx2(origin, dir, tmin) };
+            isa::AVX2 => return unsafe { self.trace_avx2(origin, dir, tmin) },
+            _ => {}
         }
-        self.trace_grid::<false>(origin, dir, tmin)
+        self.trace_grid::<{ isa::PORTABLE }>(origin, dir, tmin)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn trace_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
-        self.trace_grid::<true>(origin, dir, tmin)
+        self.trace_grid::<{ isa::AVX2 }>(origin, dir, tmin)
     }
 
-    /// [`Self::trace`] by the voxel grid (`WIDE`: its AVX2 packet test).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn trace_avx512(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
+        self.trace_grid::<{ isa::AVX512 }>(origin, dir, tmin)
+    }
+
+    /// [`Self::trace`] by the voxel grid with `ISA`'s packet test.
     #[inline(always)]
-    pub(crate) fn trace_grid<const WIDE: bool>(
+    pub(crate) fn trace_grid<const ISA: u8>(
         &self,
         origin: Vec3,
         dir: Vec3,
@@ -200,7 +251,7 @@ impl PeriodicTracer {
         let span = self.span(origin, dir, tmin, f32::INFINITY)?;
         let (lane, t, u, v, k) =
             self.grid
-                .closest::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
+                .closest::<ISA>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
         let r = self.grid.lane(lane);
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
@@ -244,22 +295,31 @@ impl PeriodicTracer {
     /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
+        match self.isa {
+            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
+            isa::AVX512 => return unsafe { self.occluded_avx512(origin, dir, tmin, tmax) },
             // SAFETY: AVX2 and FMA were detected in `new`.
-            return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) };
+            isa::AVX2 => return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) },
+            _ => {}
         }
-        self.occluded_grid::<false>(origin, dir, tmin, tmax)
+        self.occluded_grid::<{ isa::PORTABLE }>(origin, dir, tmin, tmax)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn occluded_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
-        self.occluded_grid::<true>(origin, dir, tmin, tmax)
+        self.occluded_grid::<{ isa::AVX2 }>(origin, dir, tmin, tmax)
     }
 
-    /// [`Self::occluded`] by the voxel grid (`WIDE`: its AVX2 packet test).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn occluded_avx512(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
+        self.occluded_grid::<{ isa::AVX512 }>(origin, dir, tmin, tmax)
+    }
+
+    /// [`Self::occluded`] by the voxel grid with `ISA`'s packet test.
     #[inline(always)]
-    pub(crate) fn occluded_grid<const WIDE: bool>(
+    pub(crate) fn occluded_grid<const ISA: u8>(
         &self,
         origin: Vec3,
         dir: Vec3,
@@ -270,7 +330,7 @@ impl PeriodicTracer {
             return false;
         };
         self.grid
-            .occluded::<WIDE>(span.o_rel, dir, tmin, span.t_start, span.t_end)
+            .occluded::<ISA>(span.o_rel, dir, tmin, span.t_start, span.t_end)
     }
 
     /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end)`, each
@@ -278,22 +338,31 @@ impl PeriodicTracer {
     /// triangles).
     pub(crate) fn for_each_crossing(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
+        match self.isa {
+            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
+            isa::AVX512 => return unsafe { self.crossings_avx512(span, dir, f) },
             // SAFETY: AVX2 and FMA were detected in `new`.
-            return unsafe { self.crossings_avx2(span, dir, f) };
+            isa::AVX2 => return unsafe { self.crossings_avx2(span, dir, f) },
+            _ => {}
         }
-        self.crossings_grid::<false>(span, dir, f)
+        self.crossings_grid::<{ isa::PORTABLE }>(span, dir, f)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     fn crossings_avx2(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
-        self.crossings_grid::<true>(span, dir, f)
+        self.crossings_grid::<{ isa::AVX2 }>(span, dir, f)
     }
 
-    /// [`Self::for_each_crossing`] by the voxel grid (`WIDE`: its AVX2 packet test).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    fn crossings_avx512(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
+        self.crossings_grid::<{ isa::AVX512 }>(span, dir, f)
+    }
+
+    /// [`Self::for_each_crossing`] by the voxel grid with `ISA`'s packet test.
     #[inline(always)]
-    pub(crate) fn crossings_grid<const WIDE: bool>(
+    pub(crate) fn crossings_grid<const ISA: u8>(
         &self,
         span: &Span,
         dir: Vec3,
@@ -301,7 +370,7 @@ impl PeriodicTracer {
     ) {
         let (o, (t0, t1)) = (span.o_rel, (span.t_start, span.t_end));
         self.grid
-            .crossings::<WIDE>(o, dir, t0, t1, CLOSED_WIDEN, |lane, t, front| {
+            .crossings::<ISA>(o, dir, t0, t1, CLOSED_WIDEN, |lane, t, front| {
                 f(
                     self.mesh.yarn_of[self.grid.lane(lane).prim as usize],
                     t,
@@ -339,10 +408,11 @@ mod tests {
     use crate::tree::TreeRay;
     use glam::Vec2;
 
-    /// The voxel grid (portable and AVX2 packet tests) finds the hits the block BVH walk
-    /// (portable 4-wide and AVX2 8-wide) finds: same triangle and copy, or the same `t` (a tie
-    /// on a shared edge), and `t` equal to rounding; occlusion agrees; the crossings of inside
-    /// lengths agree (each of the grid's once, the BVH's up to twice on a block boundary).
+    /// The voxel grid (every packet test this CPU runs: portable, AVX2, AVX-512) finds the
+    /// hits the block BVH walk (portable 4-wide and AVX2 8-wide) finds: same triangle and
+    /// copy, or the same `t` (a tie on a shared edge), and `t` equal to rounding; occlusion
+    /// agrees; the crossings of inside lengths agree (each of the grid's once, the BVH's up to
+    /// twice on a block boundary). The grid's packet tests agree with each other bit for bit.
     /// Random rays from inside and above the slab, horizontal and axis-parallel ones, in a
     /// woven and a twill cell, with origins far from the cell.
     #[test]
@@ -366,7 +436,11 @@ mod tests {
         for mesh in cells {
             let tr = PeriodicTracer::new(mesh).unwrap();
             let block = BlockBvh::new(&tr);
-            let avx2 = tr.avx2;
+            let levels: Vec<u8> = PacketTest::available()
+                .into_iter()
+                .map(|t| t as u8)
+                .collect();
+            let avx2 = tr.isa >= isa::AVX2;
             let p = tr.mesh.period;
             let (zl, zh) = tr.z_range();
             let mut hits = 0;
@@ -396,10 +470,18 @@ mod tests {
                     d.z = -d.z.abs() - 0.1;
                 }
                 let want = block.trace::<false>(o, d, 0.0);
-                let mut got = vec![tr.trace_grid::<false>(o, d, 0.0)];
+                let grid: Vec<_> = levels
+                    .iter()
+                    .map(|&level| match level {
+                        isa::AVX512 => tr.trace_grid::<{ isa::AVX512 }>(o, d, 0.0),
+                        isa::AVX2 => tr.trace_grid::<{ isa::AVX2 }>(o, d, 0.0),
+                        _ => tr.trace_grid::<{ isa::PORTABLE }>(o, d, 0.0),
+                    })
+                    .collect();
+                assert!(grid.iter().all(|g| *g == grid[0]), "{i}: {grid:?}");
+                let mut got = vec![grid[0]];
                 if avx2 {
                     got.push(block.trace::<true>(o, d, 0.0));
-                    got.push(tr.trace_grid::<true>(o, d, 0.0));
                 }
                 for g in got {
                     match (g, want) {
@@ -425,18 +507,32 @@ mod tests {
                     });
                     hit
                 });
-                assert_eq!(tr.occluded_grid::<false>(o, d, 0.0, tmax), occ, "{i}");
-                if avx2 {
-                    assert_eq!(tr.occluded_grid::<true>(o, d, 0.0, tmax), occ, "{i}");
+                for &l in &levels {
+                    let got = match l {
+                        isa::AVX512 => tr.occluded_grid::<{ isa::AVX512 }>(o, d, 0.0, tmax),
+                        isa::AVX2 => tr.occluded_grid::<{ isa::AVX2 }>(o, d, 0.0, tmax),
+                        _ => tr.occluded_grid::<{ isa::PORTABLE }>(o, d, 0.0, tmax),
+                    };
+                    assert_eq!(got, occ, "{i}, level {l}");
                 }
                 if let Some(s) = tr.span(o, d, 0.0, f32::INFINITY) {
                     let want = block.crossings(&s, d);
-                    let mut got = vec![Vec::new()];
-                    tr.crossings_grid::<false>(&s, d, |y, t, f| got[0].push((y, t, f)));
-                    if avx2 {
-                        got.push(Vec::new());
-                        tr.crossings_grid::<true>(&s, d, |y, t, f| got[1].push((y, t, f)));
-                    }
+                    let got: Vec<Vec<(u32, f32, bool)>> = levels
+                        .iter()
+                        .map(|&l| {
+                            let mut g = Vec::new();
+                            let mut push = |y, t, f| g.push((y, t, f));
+                            match l {
+                                isa::AVX512 => {
+                                    tr.crossings_grid::<{ isa::AVX512 }>(&s, d, &mut push)
+                                }
+                                isa::AVX2 => tr.crossings_grid::<{ isa::AVX2 }>(&s, d, &mut push),
+                                _ => tr.crossings_grid::<{ isa::PORTABLE }>(&s, d, &mut push),
+                            }
+                            g
+                        })
+                        .collect();
+                    assert!(got.iter().all(|g| *g == got[0]), "{i}: {got:?}");
                     let same = |a: &(u32, f32, bool), b: &(u32, f32, bool)| {
                         (a.0, a.2) == (b.0, b.2) && (a.1 - b.1).abs() <= 1e-5 * b.1.abs().max(1e-2)
                     };

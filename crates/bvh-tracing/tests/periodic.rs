@@ -1,6 +1,6 @@
 //! Periodic tracing against brute force over an explicit block of copies.
 
-use bvh_tracing::{BruteForce, PeriodicTracer, spawn_origin};
+use bvh_tracing::{BruteForce, PacketTest, PeriodicTracer, spawn_origin};
 use glam::{IVec2, Vec3};
 use rand::Rng;
 
@@ -70,9 +70,17 @@ fn random_rays(tr: &PeriodicTracer, seed: u64, n: usize) {
     assert!(ties * 500 <= n, "{ties} ties in {n}");
 }
 
+/// With every packet test this CPU runs (the tracer picks the widest; the others are the
+/// fallbacks of other CPUs).
 #[test]
 fn plain_matches_brute_force() {
-    random_rays(&plain(), 1, 1500);
+    let tests = PacketTest::available();
+    assert_eq!(plain().packet_test(), *tests.last().unwrap());
+    for t in tests {
+        let tr = plain().with_packet_test(t).unwrap();
+        assert_eq!(tr.packet_test(), t);
+        random_rays(&tr, 1, 1500);
+    }
 }
 
 #[test]

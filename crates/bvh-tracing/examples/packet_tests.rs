@@ -1,0 +1,108 @@
+//! The packet tests side by side: the same rays through one tracer per [`PacketTest`],
+//! alternated batch by batch in one process, so that the machine's drift falls on all alike.
+//!
+//! `cargo run --release -p bvh-tracing --example packet_tests [rounds]`
+//!
+//! Each figure is the best of `rounds` (default 400) batches of 4 096 random rays (512 for
+//! the optical depth) in the plain cell that `trace_rate` traces, on one thread.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use bvh_tracing::{PacketTest, PeriodicTracer};
+use glam::{Vec2, Vec3};
+use rand::Rng;
+use rand_pcg::Pcg64Mcg;
+use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+
+fn unit_dir(r: &mut impl Rng) -> Vec3 {
+    loop {
+        let v = Vec3::new(
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+        );
+        let l = v.length_squared();
+        if l > 1e-4 && l <= 1.0 {
+            return v / l.sqrt();
+        }
+    }
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(400);
+    let shape = YarnShape {
+        radius: 0.3,
+        sides: 12,
+        segment: Segment::PerCrossing(6),
+    };
+    let cell = Cell::build(&CellParams::uniform(
+        vec![vec![1, 0], vec![0, 1]],
+        1.0,
+        shape,
+    ))
+    .expect("valid cell");
+    let tests = PacketTest::available();
+    let tracers: Vec<PeriodicTracer> = tests
+        .iter()
+        .map(|&t| {
+            PeriodicTracer::new((&cell).into())
+                .and_then(|tr| tr.with_packet_test(t))
+                .expect("valid mesh, available test")
+        })
+        .collect();
+    let p: Vec2 = tracers[0].mesh().period;
+    let (zl, zh) = tracers[0].z_range();
+    let mut r = Pcg64Mcg::new(0x5eed_c107_4bac_e001);
+    let rays: Vec<(Vec3, Vec3)> = (0..4096)
+        .map(|_| {
+            let o = Vec3::new(
+                r.random_range(0.0..p.x),
+                r.random_range(0.0..p.y),
+                r.random_range(zl..zh),
+            );
+            (o, unit_dir(&mut r))
+        })
+        .collect();
+    let tau = [1.0f32, 1.0];
+    type Query = fn(&PeriodicTracer, Vec3, Vec3, &[f32]) -> f32;
+    let queries: [(&str, usize, Query); 3] = [
+        ("closest", 4096, |tr, o, d, _| {
+            tr.trace(o, d, 0.0).map_or(0.0, |h| h.t)
+        }),
+        ("occluded", 4096, |tr, o, d, _| {
+            tr.occluded(o, d, 0.0, f32::INFINITY) as u32 as f32
+        }),
+        ("optical depth", 512, |tr, o, d, tau| {
+            tr.optical_depth(o, d, f32::INFINITY, tau)
+        }),
+    ];
+    println!("M random rays per second, one thread, best of {rounds} batches");
+    println!(
+        "{:14} {}",
+        "",
+        tests
+            .iter()
+            .map(|t| format!("{:>9}", format!("{t:?}")))
+            .collect::<String>()
+    );
+    for (name, n, q) in queries {
+        let mut best = vec![f64::INFINITY; tracers.len()];
+        for _ in 0..rounds {
+            for (b, tr) in best.iter_mut().zip(&tracers) {
+                let t0 = Instant::now();
+                let s: f32 = rays[..n].iter().map(|(o, d)| q(tr, *o, *d, &tau)).sum();
+                black_box(s);
+                *b = b.min(t0.elapsed().as_secs_f64());
+            }
+        }
+        let rates: String = best
+            .iter()
+            .map(|b| format!("{:9.2}", n as f64 / b * 1e-6))
+            .collect();
+        println!("{name:14} {rates}");
+    }
+}
