@@ -4,6 +4,7 @@
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
@@ -246,7 +247,8 @@ pub struct Cloth {
     z_top: f32,
     /// Per table, `n_light x K` light weights of each light-grid bin centre.
     bin_weights: [Vec<f32>; 2],
-    /// Gap fractions and mean coefficients for the cell-averaged shading.
+    /// Gap fractions and (once a pixel needs them) mean coefficients for the cell-averaged
+    /// shading.
     average: CellAverage,
 }
 
@@ -360,7 +362,7 @@ impl Cloth {
                 })
                 .collect()
         });
-        let average = CellAverage::compute(t, &cell, &tracer, z_top);
+        let average = CellAverage::new(t, &cell, &tracer, z_top);
         let (s, c) = rotation_deg.to_radians().sin_cos();
         Ok(Cloth {
             path: path.to_path_buf(),
@@ -733,6 +735,9 @@ impl Cloth {
         let (view_theta, view_phi) = polar(w);
         let views = t.view_grid().interp(view_theta, view_phi);
         let gap: f32 = views.iter().map(|&(v, wv)| wv * self.average.gap[v]).sum();
+        let coef = self.average.coef.get_or_init(|| {
+            CellAverage::trace(t, &self.cell, &self.tracer, self.z_top, true).1
+        });
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let mut small = [[0f32; 3]; 2 * SMALL_RANK];
         let mut large = Vec::new();
@@ -744,12 +749,12 @@ impl Cloth {
             let (lt, lp) = polar(l);
             total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
             self.light_weights(sun, f, None, &ranks, &mut weights);
-            self.average.eval(&views, &ranks, &weights)
+            self.average.eval(coef, &views, &ranks, &weights)
         } else {
             [Vec3::ZERO; 2]
         };
         if self.light_weights(None, f, sky, &ranks, &mut weights) || sun.is_some() {
-            let [l2, l3] = self.average.eval(&views, &ranks, &weights);
+            let [l2, l3] = self.average.eval(coef, &views, &ranks, &weights);
             out.l2 = l2;
             out.l3 = l3;
             out.l1 = (total - sun_part[0] - sun_part[1]).max(Vec3::ZERO);
@@ -771,7 +776,7 @@ impl Cloth {
                         out.iter_mut().zip(w).for_each(|(acc, b)| *acc = *b);
                     }
                 });
-                let [l2, l3] = self.average.eval(&views, &ranks, &unit);
+                let [l2, l3] = self.average.eval(coef, &views, &ranks, &unit);
                 out.l1 += radiance * (PI / l.z) * (total - l2 - l3).max(Vec3::ZERO);
             }
         }
@@ -948,15 +953,34 @@ const AVERAGE_RAYS: usize = 16;
 /// the cell means (gaps counting 0) of the L2 and L3 coefficients, so that the sky and the
 /// L2/L3 layers go through the same light weights as [`Cloth::shade`].
 struct CellAverage {
+    /// Needed by every shadow ray through the cloth.
     gap: Vec<f32>,
-    /// Per table, `n_view x K` coefficient means per colour.
-    coef: [Vec<[f32; 3]>; 2],
+    /// Per table, `n_view x K` coefficient means per colour: only where a pixel covers many
+    /// cells, so found on first use (the table lookups are most of the cost: about 1.5 G
+    /// instructions for the plain weave, which scenes whose cloth is never that far away
+    /// need not pay).
+    coef: OnceLock<[Vec<[f32; 3]>; 2]>,
     ranks: [usize; 2],
 }
 
 impl CellAverage {
-    /// Traces `AVERAGE_RAYS^2` stratified view rays per view direction through the cell.
-    fn compute(t: &Ctab<'static>, cell: &Cell, tracer: &PeriodicTracer, z_top: f32) -> CellAverage {
+    fn new(t: &Ctab<'static>, cell: &Cell, tracer: &PeriodicTracer, z_top: f32) -> CellAverage {
+        CellAverage {
+            gap: CellAverage::trace(t, cell, tracer, z_top, false).0,
+            coef: OnceLock::new(),
+            ranks: Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK)),
+        }
+    }
+
+    /// Traces `AVERAGE_RAYS^2` stratified view rays per view direction through the cell:
+    /// the gap fractions and, with `coef`, the coefficient means (else empty).
+    fn trace(
+        t: &Ctab<'static>,
+        cell: &Cell,
+        tracer: &PeriodicTracer,
+        z_top: f32,
+        coef: bool,
+    ) -> (Vec<f32>, [Vec<[f32; 3]>; 2]) {
         let grid = t.view_grid();
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let period = cell.period;
@@ -975,7 +999,7 @@ impl CellAverage {
                     0x5EED ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),
                 );
                 let mut gaps = 0usize;
-                let mut sums = ranks.map(|k| vec![[0f32; 3]; k]);
+                let mut sums = ranks.map(|k| vec![[0f32; 3]; if coef { k } else { 0 }]);
                 for p in &points {
                     let start = p.extend(0.0) + w * (z_top / w.z);
                     let origin = Vec3::new(
@@ -987,7 +1011,7 @@ impl CellAverage {
                         gaps += 1;
                         continue;
                     };
-                    if !hit.front {
+                    if !hit.front || !coef {
                         continue;
                     }
                     let yarn = hit.yarn as usize;
@@ -1024,11 +1048,18 @@ impl CellAverage {
                 .flat_map(|p| p.1[slot].iter().copied())
                 .collect()
         });
-        CellAverage { gap, coef, ranks }
+        (gap, coef)
     }
 
-    /// Cell-mean L2 and L3 under `weights`, interpolated over the view corners `views`.
-    fn eval(&self, views: &[(usize, f32); 4], ranks: &[usize; 2], weights: &Weights) -> [Vec3; 2] {
+    /// Cell-mean L2 and L3 of `coef` (this average's, from [`CellAverage::trace`]) under
+    /// `weights`, interpolated over the view corners `views`.
+    fn eval(
+        &self,
+        coef: &[Vec<[f32; 3]>; 2],
+        views: &[(usize, f32); 4],
+        ranks: &[usize; 2],
+        weights: &Weights,
+    ) -> [Vec3; 2] {
         [0, 1].map(|slot| {
             let k = ranks[slot].min(self.ranks[slot]);
             let stride = self.ranks[slot];
@@ -1037,7 +1068,7 @@ impl CellAverage {
                 if wv == 0.0 {
                     continue;
                 }
-                let row = &self.coef[slot][v * stride..v * stride + k];
+                let row = &coef[slot][v * stride..v * stride + k];
                 let mut acc = Vec3::ZERO;
                 for (c, w) in row.iter().zip(&weights[slot][..k]) {
                     acc += Vec3::from(*c) * Vec3::from(*w);
