@@ -18,8 +18,9 @@
 
 use glam::{IVec2, Vec3, Vec3A, Vec4};
 
-/// Voxels per triangle of the cell (sets the voxel size).
-const VOXELS_PER_TRIANGLE: f32 = 1.0;
+/// Voxels per triangle of the cell (sets the voxel size): a quarter, so that a voxel holds
+/// about one packet of sixteen (docs/PERFORMANCE.md, "packets of sixteen").
+const VOXELS_PER_TRIANGLE: f32 = 0.25;
 /// Registration padding, relative to the voxel size: covers the walk's rounding at voxel
 /// faces and the triangle test's rounding near edges.
 const PAD: f32 = 1e-3;
