@@ -413,6 +413,8 @@ pub(crate) struct Grid {
     n: [i32; 3],
     /// Voxel size per axis.
     size: [f32; 3],
+    /// Its reciprocal.
+    inv_size: [f32; 3],
     /// Low corner of voxel (0, 0, 0): `(0, 0, z_lo)`.
     base: [f32; 3],
     period: [f32; 2],
@@ -502,6 +504,7 @@ impl Grid {
         Grid {
             n,
             size,
+            inv_size: size.map(|s| 1.0 / s),
             base,
             period,
             voxels,
@@ -544,8 +547,10 @@ impl Grid {
         let mut face = [0f32; 3];
         let mut stepf = [0f32; 3];
         let mut k = IVec2::ZERO;
+        // One division for the three axes (a zero component gives an infinity, unused).
+        let inv_dir = Vec3A::ONE / Vec3A::from(dir);
         for a in 0..3 {
-            let cell = floor1((p0[a] - self.base[a]) / self.size[a]) as i32;
+            let cell = floor1((p0[a] - self.base[a]) * self.inv_size[a]) as i32;
             g[a] = if a == 2 {
                 cell.clamp(0, n[2] - 1)
             } else {
@@ -559,7 +564,7 @@ impl Grid {
             step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
             stepf[a] = step[a] as f32;
             let up = (dir[a] > 0.0) as i32 as f32;
-            let inv = 1.0 / dir[a];
+            let inv = inv_dir[a];
             // Distance to the next face, `(face * size + base - o) / d`, as
             // `face * sinv + cinv`: two operations per step on the loop's critical path.
             sinv[a] = self.size[a] * inv;

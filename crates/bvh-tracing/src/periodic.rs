@@ -93,6 +93,8 @@ pub struct PeriodicTracer {
     z_hi: f32,
     max_cells: u32,
     scale: f32,
+    /// `1 / period`, per axis.
+    inv_period: Vec2,
 }
 
 impl PeriodicTracer {
@@ -120,6 +122,7 @@ impl PeriodicTracer {
             z_hi,
             max_cells: DEFAULT_MAX_CELLS,
             scale,
+            inv_period: Vec2::ONE / Vec2::new(w, h),
         })
     }
 
@@ -180,17 +183,19 @@ impl PeriodicTracer {
             return None;
         }
         let (mut t0, mut t1) = (tmin, tmax);
+        // One division for the three axes (a zero component gives an infinity).
+        let inv = Vec3::from(Vec3A::ONE / Vec3A::from(dir));
         if dir.z != 0.0 {
-            let a = (self.z_lo - origin.z) / dir.z;
-            let b = (self.z_hi - origin.z) / dir.z;
+            let a = (self.z_lo - origin.z) * inv.z;
+            let b = (self.z_hi - origin.z) * inv.z;
             t0 = t0.max(a.min(b));
             t1 = t1.min(a.max(b));
         } else if origin.z < self.z_lo || origin.z > self.z_hi {
             return None;
         }
         let ends_in_slab_exit;
-        let reach_x = self.max_cells as f32 * self.mesh.period.x / dir.x.abs();
-        let reach_y = self.max_cells as f32 * self.mesh.period.y / dir.y.abs();
+        let reach_x = self.max_cells as f32 * self.mesh.period.x * inv.x.abs();
+        let reach_y = self.max_cells as f32 * self.mesh.period.y * inv.y.abs();
         let reach = t0 + reach_x.min(reach_y);
         if reach < t1 {
             t1 = reach;
@@ -203,7 +208,7 @@ impl PeriodicTracer {
         }
         let start = origin + dir * t0;
         let p = self.mesh.period;
-        let c0 = floor2(start.truncate() / p);
+        let c0 = floor2(start.truncate() * self.inv_period);
         let c0 = IVec2::new(c0.x as i32, c0.y as i32);
         let o_rel = origin - (c0.as_vec2() * p).extend(0.0);
         Some(Span {
