@@ -3,8 +3,8 @@
 
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
@@ -735,9 +735,10 @@ impl Cloth {
         let (view_theta, view_phi) = polar(w);
         let views = t.view_grid().interp(view_theta, view_phi);
         let gap: f32 = views.iter().map(|&(v, wv)| wv * self.average.gap[v]).sum();
-        let coef = self.average.coef.get_or_init(|| {
-            CellAverage::trace(t, &self.cell, &self.tracer, self.z_top, true).1
-        });
+        let coef = self
+            .average
+            .coef
+            .get_or_init(|| CellAverage::trace(t, &self.cell, &self.tracer, self.z_top, true).1);
         let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let mut small = [[0f32; 3]; 2 * SMALL_RANK];
         let mut large = Vec::new();
