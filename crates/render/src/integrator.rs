@@ -11,6 +11,7 @@ use crate::footprint::{RayDifferential, average_weight, footprint_cells};
 use crate::mesh::cosine_about;
 use crate::reference::Reference;
 use crate::reference_render::shade_reference;
+use crate::sampler::{Dims, Unstratified};
 use crate::scene::{Lighting, Material, Scene};
 
 /// The reference of material `m` when cloth is path traced.
@@ -74,17 +75,27 @@ pub fn radiance(
     dir: Vec3,
     rng: &mut impl Rng,
 ) -> Layers {
-    radiance_with(scene, light, origin, dir, rng, &ClothShading::Baked, None)
+    let mut rng = Unstratified(rng);
+    radiance_with(
+        scene,
+        light,
+        origin,
+        dir,
+        &mut rng,
+        &ClothShading::Baked,
+        None,
+    )
 }
 
 /// [`radiance`] with cloth resolved by `shading`; with the camera ray's `footprint`, baked
-/// cloth blends into its cell average where the pixel covers many weave cells.
+/// cloth blends into its cell average where the pixel covers many weave cells. Two numbers
+/// used together (a direction, the sky's share and direction) are drawn as a [`Dims::pair`].
 pub(crate) fn radiance_with(
     scene: &Scene,
     light: &Lighting,
     origin: Vec3,
     dir: Vec3,
-    rng: &mut impl Rng,
+    rng: &mut impl Dims,
     shading: &ClothShading,
     footprint: Option<&RayDifferential>,
 ) -> Layers {
@@ -123,7 +134,7 @@ pub(crate) fn radiance_with(
                     // The whole sky's reflection is known (`cosine_mean`); one
                     // cosine-distributed direction estimates the part the scene hides,
                     // L_sky (1 - V), so an open surface has no sky noise at all.
-                    let d = cosine_about(n, [rng.random(), rng.random()]);
+                    let d = cosine_about(n, rng.pair());
                     let hidden = if d.z <= 0.0 {
                         0.0
                     } else if ng.dot(d) > 0.0 {
@@ -168,7 +179,7 @@ pub(crate) fn radiance_with(
                             sun.as_ref(),
                             sun_vis,
                             light.sky_weights[material].as_ref(),
-                            [rng.random(), rng.random()],
+                            rng.pair(),
                         );
                         out.add(&Layers {
                             l1: r.l1,
@@ -182,14 +193,18 @@ pub(crate) fn radiance_with(
                             ClothHit::Yarn(ClothRadiance::default())
                         }
                     }
-                    None => cloth.shade_sampled(
-                        &place,
-                        wo,
-                        sun.as_ref(),
-                        sun_vis,
-                        light.sky_weights[material].as_ref(),
-                        [rng.random(), rng.random(), rng.random()],
-                    ),
+                    None => {
+                        // The sky's share and direction together, then the view node.
+                        let [a, b] = rng.pair();
+                        cloth.shade_sampled(
+                            &place,
+                            wo,
+                            sun.as_ref(),
+                            sun_vis,
+                            light.sky_weights[material].as_ref(),
+                            [rng.random(), a, b],
+                        )
+                    }
                 };
                 match shaded {
                     ClothHit::Yarn(r) => {

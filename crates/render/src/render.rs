@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::film::Film;
 use crate::integrator::{ClothShading, Layers, radiance_with};
-use crate::sampler::{pixel_offset, splitmix64};
+use crate::sampler::{PixelSample, PixelScramble, splitmix64};
 use crate::scene::{Lighting, Scene};
 
 /// Side of the square tiles pixels are rendered in (threads take bands of them).
@@ -57,11 +57,13 @@ pub(crate) fn render_with(
                     for x in x0..x1 {
                         let pixel = y as u64 * w as u64 + x as u64;
                         // The pixel's scramble, apart from its samples' random streams.
-                        let key = seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F;
+                        let scramble =
+                            PixelScramble::new(seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F);
                         let acc = &mut row[x as usize];
                         for s in 0..samples {
-                            let mut rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
-                            let (jx, jy) = pixel_offset(key, s);
+                            let rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
+                            let mut rng = PixelSample::new(&scramble, s, rng);
+                            let (jx, jy) = scramble.offset(s);
                             let (px, py) = (x as f32 + jx, y as f32 + jy);
                             let (o, d) = cam.ray(px, py);
                             let diff = footprint.then(|| cam.differential(px, py));
