@@ -14,8 +14,8 @@
 //!     [SCENE.toml] [--size WxH] [--image K] [--samples S] [--ref-samples S]
 //! ```
 //!
-//! Default: testdata/scenes/figure5.toml at 320 x 180, its second image (11:00), 16 samples
-//! for both renderers.
+//! Default: testdata/scenes/figure5.toml at its own size (1280 x 720), its second image
+//! (11:00), 16 samples for both renderers.
 
 use std::time::Instant;
 
@@ -24,7 +24,8 @@ use cloth_render::{Film, LAYER_NAMES, Lighting, Scene, render, render_reference}
 
 struct Args {
     scene: String,
-    size: (u32, u32),
+    /// The image size; the scene's own without it.
+    size: Option<(u32, u32)>,
     image: usize,
     samples: u32,
     ref_samples: u32,
@@ -33,7 +34,7 @@ struct Args {
 fn parse() -> Result<Args, String> {
     let mut a = Args {
         scene: "testdata/scenes/figure5.toml".into(),
-        size: (320, 180),
+        size: None,
         image: 1,
         samples: 16,
         ref_samples: 16,
@@ -48,10 +49,10 @@ fn parse() -> Result<Args, String> {
                 let (w, h) = v
                     .split_once('x')
                     .ok_or(format!("--size {v}: expected WxH"))?;
-                a.size = (
+                a.size = Some((
                     w.parse().map_err(|e| format!("--size: {e}"))?,
                     h.parse().map_err(|e| format!("--size: {e}"))?,
-                );
+                ));
             }
             "--image" => a.image = num(val()?)? as usize,
             "--samples" => a.samples = num(val()?)?.max(1),
@@ -155,7 +156,10 @@ fn measure(name: &str, s: u32, scene: &mut Scene, go: &dyn Fn(&Scene, u32) -> Fi
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args = parse()?;
     let mut spec = SceneSpec::load(args.scene.as_ref())?;
-    (spec.camera.width, spec.camera.height) = args.size;
+    if let Some(size) = args.size {
+        (spec.camera.width, spec.camera.height) = size;
+    }
+    let size = (spec.camera.width, spec.camera.height);
     let mut scene = Scene::load(spec, &cloth_precompute::Silent)?;
     let lights = scene.lightings()?;
     let light: &Lighting = lights
@@ -164,8 +168,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     eprintln!(
         "{} at {} x {}, image {} ({}), {} threads",
         args.scene,
-        args.size.0,
-        args.size.1,
+        size.0,
+        size.1,
         args.image,
         light.tag.as_deref().unwrap_or("-"),
         rayon::current_num_threads()
