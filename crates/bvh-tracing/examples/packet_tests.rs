@@ -10,41 +10,16 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use bvh_tracing::{PacketTest, PeriodicTracer};
-use glam::{Vec2, Vec3};
-use rand::Rng;
-use rand_pcg::Pcg64Mcg;
-use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+use glam::Vec3;
 
-fn unit_dir(r: &mut impl Rng) -> Vec3 {
-    loop {
-        let v = Vec3::new(
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-        );
-        let l = v.length_squared();
-        if l > 1e-4 && l <= 1.0 {
-            return v / l.sqrt();
-        }
-    }
-}
+mod support;
 
 fn main() {
     let rounds: usize = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(400);
-    let shape = YarnShape {
-        radius: 0.3,
-        sides: 12,
-        segment: Segment::PerCrossing(6),
-    };
-    let cell = Cell::build(&CellParams::uniform(
-        vec![vec![1, 0], vec![0, 1]],
-        1.0,
-        shape,
-    ))
-    .expect("valid cell");
+    let cell = support::plain_cell();
     let tests = PacketTest::available();
     let tracers: Vec<PeriodicTracer> = tests
         .iter()
@@ -54,19 +29,7 @@ fn main() {
                 .expect("valid mesh, available test")
         })
         .collect();
-    let p: Vec2 = tracers[0].mesh().period;
-    let (zl, zh) = tracers[0].z_range();
-    let mut r = Pcg64Mcg::new(0x5eed_c107_4bac_e001);
-    let rays: Vec<(Vec3, Vec3)> = (0..4096)
-        .map(|_| {
-            let o = Vec3::new(
-                r.random_range(0.0..p.x),
-                r.random_range(0.0..p.y),
-                r.random_range(zl..zh),
-            );
-            (o, unit_dir(&mut r))
-        })
-        .collect();
+    let rays = support::random_rays(&tracers[0], 4096);
     let tau = [1.0f32, 1.0];
     type Query = fn(&PeriodicTracer, Vec3, Vec3, &[f32]) -> f32;
     let queries: [(&str, usize, Query); 3] = [

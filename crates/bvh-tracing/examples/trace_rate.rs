@@ -12,9 +12,8 @@ use std::time::Instant;
 
 use bvh_tracing::PeriodicTracer;
 use glam::{Vec2, Vec3};
-use rand::Rng;
-use rand_pcg::Pcg64Mcg;
-use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+
+mod support;
 
 /// Nanoseconds this thread has run on a CPU.
 fn thread_cpu_ns() -> u64 {
@@ -25,52 +24,18 @@ fn thread_cpu_ns() -> u64 {
         .unwrap_or(0)
 }
 
-fn unit_dir(r: &mut impl Rng) -> Vec3 {
-    loop {
-        let v = Vec3::new(
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-        );
-        let l = v.length_squared();
-        if l > 1e-4 && l <= 1.0 {
-            return v / l.sqrt();
-        }
-    }
-}
-
 fn main() {
     let rounds: usize = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(7);
     let filter = std::env::args().nth(2).unwrap_or_default();
-    let shape = YarnShape {
-        radius: 0.3,
-        sides: 12,
-        segment: Segment::PerCrossing(6),
-    };
-    let cell = Cell::build(&CellParams::uniform(
-        vec![vec![1, 0], vec![0, 1]],
-        1.0,
-        shape,
-    ))
-    .expect("valid cell");
+    let cell = support::plain_cell();
     let tr = PeriodicTracer::new((&cell).into()).expect("valid mesh");
     let p: Vec2 = tr.mesh().period;
-    let (zl, zh) = tr.z_range();
+    let zh = tr.z_range().1;
     let n = 65_536;
-    let mut r = Pcg64Mcg::new(0x5eed_c107_4bac_e001);
-    let random: Vec<(Vec3, Vec3)> = (0..n)
-        .map(|_| {
-            let o = Vec3::new(
-                r.random_range(0.0..p.x),
-                r.random_range(0.0..p.y),
-                r.random_range(zl..zh),
-            );
-            (o, unit_dir(&mut r))
-        })
-        .collect();
+    let random = support::random_rays(&tr, n);
     let side = (n as f64).sqrt() as usize;
     let d = Vec3::new(0.3, 0.2, -1.0).normalize();
     let coherent: Vec<(Vec3, Vec3)> = (0..side * side)
