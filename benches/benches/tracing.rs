@@ -4,37 +4,11 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use bvh_tracing::{BruteForce, PeriodicTracer, synthetic};
-use cloth_benches::{coherent_rays, random_rays};
+use bvh_tracing::{BruteForce, PeriodicTracer};
+use cloth_benches::{cells, coherent_rays, random_rays};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
-use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
-
-/// The cells benchmarked: yarn-geometry's plain weave and 2/2 twill (R = 0.3 mm, 1 mm
-/// spacing, 12-gon, 6 segments per crossing), as the bake builds them.
-fn cells() -> Vec<(&'static str, PeriodicTracer)> {
-    let shape = YarnShape {
-        radius: 0.3,
-        sides: 12,
-        segment: Segment::PerCrossing(6),
-    };
-    let plain = vec![vec![1, 0], vec![0, 1]];
-    let twill = synthetic::twill_matrix()
-        .into_iter()
-        .map(|r| r.into_iter().map(u8::from).collect())
-        .collect();
-    [("plain", plain), ("twill", twill)]
-        .into_iter()
-        .map(|(name, m)| {
-            let cell = Cell::build(&CellParams::uniform(m, 1.0, shape)).expect("valid cell");
-            (
-                name,
-                PeriodicTracer::new((&cell).into()).expect("valid mesh"),
-            )
-        })
-        .collect()
-}
 
 type Rays = Vec<(Vec3, Vec3)>;
 

@@ -1,8 +1,10 @@
 //! Shared support for the criterion benchmarks: fixed-seed inputs built once.
 
+use bvh_tracing::{PeriodicTracer, synthetic};
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
+use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
 
 /// The one seed of every benchmark input, so runs compare like with like.
 pub const SEED: u64 = 0x5eed_c107_4bac_e001;
@@ -10,6 +12,31 @@ pub const SEED: u64 = 0x5eed_c107_4bac_e001;
 /// A fixed-seed RNG; `stream` separates inputs that must not share draws.
 pub fn rng(stream: u64) -> Pcg64Mcg {
     Pcg64Mcg::seed_from_u64(SEED ^ stream.wrapping_mul(0x9e37_79b9_7f4a_7c15))
+}
+
+/// The cells benchmarked: yarn-geometry's plain weave and 2/2 twill (R = 0.3 mm, 1 mm
+/// spacing, 12-gon, 6 segments per crossing), as the bake builds them.
+pub fn cells() -> Vec<(&'static str, PeriodicTracer)> {
+    let shape = YarnShape {
+        radius: 0.3,
+        sides: 12,
+        segment: Segment::PerCrossing(6),
+    };
+    let plain = vec![vec![1, 0], vec![0, 1]];
+    let twill = synthetic::twill_matrix()
+        .into_iter()
+        .map(|r| r.into_iter().map(u8::from).collect())
+        .collect();
+    [("plain", plain), ("twill", twill)]
+        .into_iter()
+        .map(|(name, m)| {
+            let cell = Cell::build(&CellParams::uniform(m, 1.0, shape)).expect("valid cell");
+            (
+                name,
+                PeriodicTracer::new((&cell).into()).expect("valid mesh"),
+            )
+        })
+        .collect()
 }
 
 /// A uniformly random unit vector.

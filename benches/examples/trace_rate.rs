@@ -1,7 +1,7 @@
 //! Load-insensitive tracing rates: rays per second of the thread's own CPU time (from
 //! `/proc/thread-self/schedstat`), plain weave cell as the benchmark builds it.
 //!
-//! `cargo run --release -p bvh-tracing --example trace_rate [rounds] [query name filter]`
+//! `cargo run --release -p cloth-benches --example trace_rate [rounds] [query name filter]`
 //!
 //! The machine is shared: wall-clock rates swing with other work, while on-CPU time of the
 //! tracing thread only moves with cache and frequency effects. Each figure is the best of
@@ -12,8 +12,6 @@ use std::time::Instant;
 
 use bvh_tracing::PeriodicTracer;
 use glam::{Vec2, Vec3};
-
-mod support;
 
 /// Nanoseconds this thread has run on a CPU.
 fn thread_cpu_ns() -> u64 {
@@ -30,12 +28,11 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(7);
     let filter = std::env::args().nth(2).unwrap_or_default();
-    let cell = support::plain_cell();
-    let tr = PeriodicTracer::new((&cell).into()).expect("valid mesh");
+    let tr: PeriodicTracer = cloth_benches::cells().swap_remove(0).1;
     let p: Vec2 = tr.mesh().period;
     let zh = tr.z_range().1;
     let n = 65_536;
-    let random = support::random_rays(&tr, n);
+    let random = cloth_benches::random_rays(n, p, tr.z_range(), 1);
     let side = (n as f64).sqrt() as usize;
     let d = Vec3::new(0.3, 0.2, -1.0).normalize();
     let coherent: Vec<(Vec3, Vec3)> = (0..side * side)

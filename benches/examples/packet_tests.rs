@@ -1,10 +1,10 @@
 //! The packet tests side by side: the same rays through one tracer per [`PacketTest`],
 //! alternated batch by batch in one process, so that the machine's drift falls on all alike.
 //!
-//! `cargo run --release -p bvh-tracing --example packet_tests [rounds]`
+//! `cargo run --release -p cloth-benches --example packet_tests [rounds]`
 //!
 //! Each figure is the best of `rounds` (default 400) batches of 4 096 random rays (512 for
-//! the optical depth) in the plain cell that `trace_rate` traces, on one thread.
+//! the optical depth) in the benchmarks' plain cell (`cloth_benches::cells`), on one thread.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -12,24 +12,18 @@ use std::time::Instant;
 use bvh_tracing::{PacketTest, PeriodicTracer};
 use glam::Vec3;
 
-mod support;
-
 fn main() {
     let rounds: usize = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(400);
-    let cell = support::plain_cell();
+    let plain = cloth_benches::cells().swap_remove(0).1;
     let tests = PacketTest::available();
     let tracers: Vec<PeriodicTracer> = tests
         .iter()
-        .map(|&t| {
-            PeriodicTracer::new((&cell).into())
-                .and_then(|tr| tr.with_packet_test(t))
-                .expect("valid mesh, available test")
-        })
+        .map(|&t| plain.clone().with_packet_test(t).expect("available test"))
         .collect();
-    let rays = support::random_rays(&tracers[0], 4096);
+    let rays = cloth_benches::random_rays(4096, tracers[0].mesh().period, tracers[0].z_range(), 1);
     let tau = [1.0f32, 1.0];
     type Query = fn(&PeriodicTracer, Vec3, Vec3, &[f32]) -> f32;
     let queries: [(&str, usize, Query); 3] = [
