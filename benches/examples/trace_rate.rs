@@ -30,22 +30,9 @@ fn main() {
     let filter = std::env::args().nth(2).unwrap_or_default();
     let tr: PeriodicTracer = cloth_benches::cells().swap_remove(0).1;
     let p: Vec2 = tr.mesh().period;
-    let zh = tr.z_range().1;
     let n = 65_536;
     let random = cloth_benches::random_rays(n, p, tr.z_range(), 1);
-    let side = (n as f64).sqrt() as usize;
-    let d = Vec3::new(0.3, 0.2, -1.0).normalize();
-    let coherent: Vec<(Vec3, Vec3)> = (0..side * side)
-        .map(|k| {
-            let (i, j) = (k % side, k / side);
-            let o = Vec3::new(
-                (i as f32 + 0.5) / side as f32 * p.x,
-                (j as f32 + 0.5) / side as f32 * p.y,
-                zh + p.x,
-            );
-            (o, d)
-        })
-        .collect();
+    let coherent = cloth_benches::coherent_rays((n as f64).sqrt() as usize, p, tr.z_range().1);
     let tau = [1.0f32, 1.0];
     type Query<'a> = (
         &'a str,
