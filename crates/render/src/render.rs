@@ -4,8 +4,6 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use rand::SeedableRng;
-use rand_pcg::Pcg32;
 use rayon::prelude::*;
 
 use crate::film::Film;
@@ -61,8 +59,8 @@ pub(crate) fn render_with(
                             PixelScramble::new(seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F);
                         let acc = &mut row[x as usize];
                         for s in 0..samples {
-                            let rng = Pcg32::seed_from_u64(seed(pixel, s, image_seed));
-                            let mut rng = PixelSample::new(&scramble, s, rng);
+                            let mut rng =
+                                PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
                             let (jx, jy) = scramble.offset(s);
                             let (px, py) = (x as f32 + jx, y as f32 + jy);
                             let (o, d) = cam.ray(px, py);

@@ -8,7 +8,7 @@
 //! of the table, which sky direction) are stratified over the pixel's samples the same way,
 //! one shuffled and scrambled Sobol' pair per two of them ([`PixelSample`]).
 
-use rand::{Rng, RngCore};
+use rand::{Rng, RngCore, SeedableRng};
 use rand_pcg::Pcg32;
 
 /// The Sobol' sequence's second dimension (primitive polynomial `x + 1`), bit-reversed, by
@@ -145,19 +145,29 @@ pub(crate) struct PixelSample<'a> {
     drawn: u32,
     /// The second number of the current pair.
     held: u32,
-    rng: Pcg32,
+    /// The seed of the pseudo-random stream, seeded on first use: most baked samples never
+    /// draw past the stratified numbers.
+    seed: u64,
+    rng: Option<Pcg32>,
 }
 
 impl<'a> PixelSample<'a> {
-    /// Sample `sample` of the pixel scrambled by `scramble`, continuing in `rng`.
-    pub(crate) fn new(scramble: &'a PixelScramble, sample: u32, rng: Pcg32) -> Self {
+    /// Sample `sample` of the pixel scrambled by `scramble`, continuing in the stream
+    /// `Pcg32::seed_from_u64(seed)`.
+    pub(crate) fn new(scramble: &'a PixelScramble, sample: u32, seed: u64) -> Self {
         Self {
             scramble,
             sample,
             drawn: 0,
             held: 0,
-            rng,
+            seed,
+            rng: None,
         }
+    }
+
+    fn stream(&mut self) -> &mut Pcg32 {
+        let seed = self.seed;
+        self.rng.get_or_insert_with(|| Pcg32::seed_from_u64(seed))
     }
 }
 
@@ -166,7 +176,7 @@ impl RngCore for PixelSample<'_> {
         let d = self.drawn;
         self.drawn = d.saturating_add(1);
         if d >= STRATIFIED {
-            self.rng.next_u32()
+            self.stream().next_u32()
         } else if d.is_multiple_of(2) {
             let [x, y] = self.scramble.pair((d / 2) as usize, self.sample);
             self.held = y;
@@ -177,11 +187,11 @@ impl RngCore for PixelSample<'_> {
     }
 
     fn next_u64(&mut self) -> u64 {
-        self.rng.next_u64()
+        self.stream().next_u64()
     }
 
     fn fill_bytes(&mut self, dst: &mut [u8]) {
-        self.rng.fill_bytes(dst)
+        self.stream().fill_bytes(dst)
     }
 }
 
@@ -227,8 +237,6 @@ impl<R: RngCore + ?Sized> Dims for Unstratified<'_, R> {
 
 #[cfg(test)]
 mod tests {
-    use rand::SeedableRng;
-
     use super::*;
 
     /// Whether the 16 points fill the 16 elementary strata of area 1/16 (16 x 1, 8 x 2,
@@ -259,7 +267,7 @@ mod tests {
     ) -> Vec<(f32, f32)> {
         let scramble = PixelScramble::new(pixel);
         (first..first + 16)
-            .map(|s| draw(&mut PixelSample::new(&scramble, s, Pcg32::seed_from_u64(9))))
+            .map(|s| draw(&mut PixelSample::new(&scramble, s, 9)))
             .collect()
     }
 
@@ -343,7 +351,7 @@ mod tests {
         let pixels = || (0..40_000u64).map(|p| p.wrapping_mul(0x2545_F491));
         let numbers = |pixel: u64, sample: u32| -> ((f32, f32), [f32; 9]) {
             let scramble = PixelScramble::new(pixel);
-            let mut r = PixelSample::new(&scramble, sample, Pcg32::seed_from_u64(pixel));
+            let mut r = PixelSample::new(&scramble, sample, pixel);
             (scramble.offset(sample), std::array::from_fn(|_| r.random()))
         };
         for sample in [0u32, 5] {
