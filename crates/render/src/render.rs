@@ -33,13 +33,10 @@ pub(crate) fn render_with(
     progress: &(dyn Fn(usize, usize) + Sync),
     shading: &ClothShading,
 ) -> Film {
-    let cam = &scene.camera;
-    let (w, h) = (cam.width, cam.height);
+    let (w, h) = (scene.camera.width, scene.camera.height);
     let total = (w.div_ceil(TILE) * h.div_ceil(TILE)) as usize;
     let done = AtomicUsize::new(0);
     let samples = samples.max(1);
-    let footprint = scene.spec.render.footprint;
-    let image_seed = scene.spec.render.seed;
     // Bands of tile rows, written in place: no second copy of the image, and every pixel's
     // value is its own (seeded by pixel and sample), so the split does not change it.
     let mut pixels = vec![Layers::default(); (w * h) as usize];
@@ -49,33 +46,10 @@ pub(crate) fn render_with(
         .for_each(|(band, rows)| {
             let y0 = band as u32 * TILE;
             for x0 in (0..w).step_by(TILE as usize) {
-                let x1 = (x0 + TILE).min(w);
                 for (dy, row) in rows.chunks_mut(w as usize).enumerate() {
-                    let y = y0 + dy as u32;
-                    for x in x0..x1 {
-                        let pixel = y as u64 * w as u64 + x as u64;
-                        // The pixel's scramble, apart from its samples' random streams.
-                        let scramble =
-                            PixelScramble::new(seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F);
-                        let acc = &mut row[x as usize];
-                        for s in 0..samples {
-                            let mut rng =
-                                PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
-                            let (jx, jy) = scramble.offset(s);
-                            let (px, py) = (x as f32 + jx, y as f32 + jy);
-                            let (o, d) = cam.ray(px, py);
-                            let diff = footprint.then(|| cam.differential(px, py));
-                            acc.add(&radiance_with(
-                                scene,
-                                lighting,
-                                o,
-                                d,
-                                &mut rng,
-                                shading,
-                                diff.as_ref(),
-                            ));
-                        }
-                        acc.scale(1.0 / samples as f32);
+                    for x in x0..(x0 + TILE).min(w) {
+                        row[x as usize] =
+                            pixel(scene, lighting, shading, samples, x, y0 + dy as u32);
                     }
                 }
                 progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
@@ -86,6 +60,46 @@ pub(crate) fn render_with(
         height: h,
         pixels,
     }
+}
+
+/// Pixel `(x, y)`: the mean of its `samples` camera samples, stratified over it and seeded
+/// by pixel, sample and the image's seed.
+fn pixel(
+    scene: &Scene,
+    lighting: &Lighting,
+    shading: &ClothShading,
+    samples: u32,
+    x: u32,
+    y: u32,
+) -> Layers {
+    let cam = &scene.camera;
+    let image_seed = scene.spec.render.seed;
+    let pixel = y as u64 * cam.width as u64 + x as u64;
+    // The pixel's scramble, apart from its samples' random streams.
+    let scramble = PixelScramble::new(seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F);
+    let mut acc = Layers::default();
+    for s in 0..samples {
+        let mut rng = PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
+        let (jx, jy) = scramble.offset(s);
+        let (px, py) = (x as f32 + jx, y as f32 + jy);
+        let (o, d) = cam.ray(px, py);
+        let diff = scene
+            .spec
+            .render
+            .footprint
+            .then(|| cam.differential(px, py));
+        acc.add(&radiance_with(
+            scene,
+            lighting,
+            o,
+            d,
+            &mut rng,
+            shading,
+            diff.as_ref(),
+        ));
+    }
+    acc.scale(1.0 / samples as f32);
+    acc
 }
 
 /// A well-mixed seed from pixel index, sample index and the image's seed (splitmix64 of
