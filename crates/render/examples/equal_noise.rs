@@ -117,7 +117,7 @@ fn measure(name: &str, s: u32, scene: &mut Scene, go: &dyn Fn(&Scene, u32) -> Fi
     };
     eprintln!(
         "{name}: mean {mean:.5}, 2 x {s} spp in {secs:.2} s ({pass:.3} s per pass), relative \
-         s.e. of the mean per pass {:.3}%, {:.3} passes for 1%",
+         s.e. of the mean per pass {:.5}%, {:.3} passes for 1%",
         100.0 * var1.sqrt() / mean,
         n.samples_for(0.01)
     );

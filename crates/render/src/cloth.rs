@@ -410,23 +410,40 @@ impl Cloth {
     /// the viewer). Seen from behind, the frame is turned over (the back shows the front's
     /// weave mirrored).
     pub fn place(&self, uv: Vec2, mesh: Frame, sign: f32, wo: Vec3) -> SurfacePlace {
-        let flip = if mesh.z.dot(wo) < 0.0 { -1.0 } else { 1.0 };
-        let y = mesh.y * flip;
+        let flip = Cloth::side(&mesh, wo);
         let q = Vec2::new(uv.x * self.tiles.x, uv.y * self.tiles.y * sign * flip);
         let (c, s) = self.rot;
         let q = Vec2::new(c * q.x + s * q.y, -s * q.x + c * q.y);
-        let x_axis = mesh.x * c + y * s;
-        let y_axis = y * c - mesh.x * s;
-        let frame = Frame {
-            x: x_axis,
-            y: y_axis,
-            z: mesh.z * flip,
-        };
+        // `x - floor(x)`: exactly `rem_euclid(1.0)`, without its `fmod`.
+        let fract = |x: f32| x - x.floor();
         let p = self.cell.period;
         SurfacePlace {
-            frame,
-            cell_point: Vec2::new(q.x.rem_euclid(1.0) * p.x, q.y.rem_euclid(1.0) * p.y),
+            frame: self.frame(&mesh, flip),
+            cell_point: Vec2::new(fract(q.x) * p.x, fract(q.y) * p.y),
             flat: false,
+        }
+    }
+
+    /// The cloth frame of [`Cloth::place`] alone: all that the light through the cloth's gaps
+    /// needs ([`Cloth::gap_fraction`]).
+    pub fn frame_towards(&self, mesh: Frame, wo: Vec3) -> Frame {
+        self.frame(&mesh, Cloth::side(&mesh, wo))
+    }
+
+    /// 1 where `wo` sees the mesh frame's front, -1 behind.
+    fn side(mesh: &Frame, wo: Vec3) -> f32 {
+        if mesh.z.dot(wo) < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// The mesh frame turned over by `flip` (from [`Cloth::side`]) and rotated by the weave's
+    /// rotation.
+    fn frame(&self, mesh: &Frame, flip: f32) -> Frame {
+        let y = mesh.y * flip;
+        let (c, s) = self.rot;
+        Frame {
+            x: mesh.x * c + y * s,
+            y: y * c - mesh.x * s,
+            z: mesh.z * flip,
         }
     }
 

@@ -84,14 +84,18 @@ impl Film {
     /// 8-bit sRGB PNG: radiance times `exposure`, tone-mapped by `1 - exp(-x)`.
     pub fn encode_png(&self, exposure: f32) -> Result<Vec<u8>, String> {
         use image::ImageEncoder;
-        let bytes: Vec<u8> = self
-            .pixels
-            .iter()
-            .flat_map(|p| {
+        use rayon::prelude::*;
+        // In parallel: an exp and a pow per channel are most of the encoding's time.
+        let mut bytes = vec![0u8; 3 * self.pixels.len()];
+        bytes
+            .par_chunks_mut(3)
+            .zip(self.pixels.par_iter())
+            .for_each(|(out, p)| {
                 let c = p.total() * exposure;
-                [c.x, c.y, c.z].map(|x| (srgb(1.0 - (-x.max(0.0)).exp()) * 255.0 + 0.5) as u8)
-            })
-            .collect();
+                for (o, x) in out.iter_mut().zip([c.x, c.y, c.z]) {
+                    *o = (srgb(1.0 - (-x.max(0.0)).exp()) * 255.0 + 0.5) as u8;
+                }
+            });
         let mut out = Vec::new();
         image::codecs::png::PngEncoder::new(&mut out)
             .write_image(
@@ -117,15 +121,16 @@ impl Film {
                 message,
             })
         };
-        let mut files = Vec::new();
-        if let Some(p) = png {
-            files.push((p, enc(p, self.encode_png(exposure))?));
-        }
-        if let Some(p) = exr {
-            files.push((p, enc(p, self.encode_exr())?));
-        }
+        // The two encoders run side by side (the PNG's alone is serial).
+        let (png_bytes, exr_bytes) = rayon::join(
+            || png.map(|p| enc(p, self.encode_png(exposure))),
+            || exr.map(|p| enc(p, self.encode_exr())),
+        );
+        let files = [(png, png_bytes.transpose()?), (exr, exr_bytes.transpose()?)];
         for (p, bytes) in files {
-            write_atomic(p, &bytes)?;
+            if let (Some(p), Some(bytes)) = (p, bytes) {
+                write_atomic(p, &bytes)?;
+            }
         }
         Ok(())
     }

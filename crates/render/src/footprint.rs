@@ -3,8 +3,11 @@
 //! pixel that covers many cells would otherwise alias the weave (moire) and need many
 //! samples to converge.
 
+use std::cell::Cell;
+
 use glam::{Vec2, Vec3};
 
+use crate::camera::Camera;
 use crate::mesh::Mesh;
 
 /// The rays (origin, unit direction) through the image positions one pixel to the right of
@@ -46,6 +49,52 @@ pub fn footprint_cells(
         side = side.max((duv * tiles).length());
     }
     side
+}
+
+/// A pixel's footprints, found once per triangle: its samples meet a triangle within a
+/// pixel of each other, where the footprint changes by a fraction of a pixel's own share,
+/// far below what the blend ([`average_weight`]) resolves. So the first sample to meet a
+/// triangle measures it and the pixel's next samples on it reuse the value; a pixel's
+/// samples are shaded in order by one thread, so the image stays the same for any thread
+/// count.
+pub(crate) struct PixelFootprint<'a> {
+    camera: &'a Camera,
+    /// The scene triangle the pixel last measured, and its footprint in cells.
+    last: Cell<Option<(u32, f32)>>,
+}
+
+impl<'a> PixelFootprint<'a> {
+    pub(crate) fn new(camera: &'a Camera) -> Self {
+        Self {
+            camera,
+            last: Cell::new(None),
+        }
+    }
+
+    /// [`footprint_cells`] at `p` of scene triangle `prim` (triangle `tri` of `mesh`, normal
+    /// `n`) for the camera sample at image position `at`, or the pixel's earlier value on
+    /// `prim`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn cells(
+        &self,
+        at: (f32, f32),
+        prim: u32,
+        p: Vec3,
+        n: Vec3,
+        mesh: &Mesh,
+        tri: usize,
+        tiles: Vec2,
+    ) -> f32 {
+        if let Some((last, cells)) = self.last.get()
+            && last == prim
+        {
+            return cells;
+        }
+        let diff = self.camera.differential(at.0, at.1);
+        let cells = footprint_cells(&diff, p, n, mesh, tri, tiles);
+        self.last.set(Some((prim, cells)));
+        cells
+    }
 }
 
 /// How much of a hit with a footprint of `cells` goes to the cell average: 0 up to

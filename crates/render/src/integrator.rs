@@ -7,7 +7,8 @@ use glam::Vec3;
 use rand::Rng;
 
 use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
-use crate::footprint::{RayDifferential, average_weight, footprint_cells};
+use crate::footprint::{PixelFootprint, average_weight};
+use crate::light::Sky;
 use crate::mesh::cosine_about;
 use crate::reference::Reference;
 use crate::reference_render::shade_reference;
@@ -87,9 +88,10 @@ pub fn radiance(
     )
 }
 
-/// [`radiance`] with cloth resolved by `shading`; with the camera ray's `footprint`, baked
-/// cloth blends into its cell average where the pixel covers many weave cells. Two numbers
-/// used together (a direction, the sky's share and direction) are drawn as a [`Dims::pair`].
+/// [`radiance`] with cloth resolved by `shading`; with the pixel's `footprint` and the
+/// camera sample's image position, baked cloth blends into its cell average where the pixel
+/// covers many weave cells. Two numbers used together (a direction, the sky's share and
+/// direction) are drawn as a [`Dims::pair`].
 pub(crate) fn radiance_with(
     scene: &Scene,
     light: &Lighting,
@@ -97,7 +99,7 @@ pub(crate) fn radiance_with(
     dir: Vec3,
     rng: &mut impl Dims,
     shading: &ClothShading,
-    footprint: Option<&RayDifferential>,
+    footprint: Option<(&PixelFootprint, (f32, f32))>,
 ) -> Layers {
     let mut out = Layers::default();
     let mut o = origin;
@@ -131,22 +133,11 @@ pub(crate) fn radiance_with(
                     }
                 }
                 if !light.sky.is_black() {
-                    // The whole sky's reflection is known (`cosine_mean`); one
-                    // cosine-distributed direction estimates the part the scene hides,
-                    // L_sky (1 - V), so an open surface has no sky noise at all.
-                    let d = cosine_about(n, rng.pair());
-                    let hidden = if d.z <= 0.0 {
-                        0.0
-                    } else if ng.dot(d) > 0.0 {
-                        1.0 - visible(d)
-                    } else {
-                        1.0
-                    };
-                    let mut sky = light.sky.cosine_mean(n);
-                    if hidden > 0.0 {
-                        sky -= light.sky.radiance(d) * hidden;
-                    }
-                    out.other += *albedo * sky;
+                    // The whole sky's reflection is known (`cosine_mean`); one direction
+                    // estimates the part the scene hides, so an open surface has no sky
+                    // noise at all.
+                    let hidden = hidden_sky(&light.sky, n, ng, rng.pair(), visible);
+                    out.other += *albedo * (light.sky.cosine_mean(n) - hidden);
                 }
                 return out;
             }
@@ -156,21 +147,25 @@ pub(crate) fn radiance_with(
                     ..cloth.place(uv, frame, sign, wo)
                 };
                 let sun_vis = || sun.map_or(0.0, |s| visible(s.dir));
-                let to_average = footprint.map_or(0.0, |d| {
-                    average_weight(footprint_cells(
-                        d,
+                let reference = shading_reference(shading, material);
+                // Only baked cloth blends into its cell average.
+                let average = match (reference, footprint) {
+                    (None, Some((pixel, at))) => average_weight(pixel.cells(
+                        at,
+                        hit.prim,
                         hit.p,
                         hit.n_geom,
                         mesh,
                         t,
                         cloth.tiles(),
-                    ))
-                });
-                let shaded = match shading_reference(shading, material) {
+                    )),
+                    _ => 0.0,
+                };
+                let shaded = match reference {
                     Some(r) => {
                         shade_reference(r, &place, wo, sun.as_ref(), sun_vis, &light.sky, rng)
                     }
-                    None if to_average > 0.0 && rng.random::<f32>() < to_average => {
+                    None if average > 0.0 && rng.random::<f32>() < average => {
                         // The cell's mean, and the ray goes on through a gap with the cell's
                         // gap fraction (what lies behind then adds its share).
                         let (r, gap) = cloth.shade_average(
@@ -221,6 +216,56 @@ pub(crate) fn radiance_with(
     out
 }
 
+/// The share of samples that draw the hidden sky's direction from the sky's own
+/// distribution ([`SkySampler`]) rather than the cosine: the sampler follows the sky
+/// closely, and the cosine keeps the mix safe where it does not (a tilted surface that
+/// sees the horizon).
+const SKY_SAMPLED: f32 = 0.75;
+
+/// An estimate, from one direction drawn with `u`, of what the scene hides of the sky's
+/// cosine mean about the shading normal `n` (geometric normal `ng`, both on the viewer's
+/// side): the integral of `L_sky (1 - V) cos / pi`, with the visibility `V` from `visible`.
+/// Directions come from the sky's sampler or the cosine, combined by the balance heuristic
+/// (one-sample multiple importance sampling); a uniform sky takes the cosine alone, whose
+/// estimate is then `L_sky (1 - V)`.
+fn hidden_sky(
+    sky: &Sky,
+    n: Vec3,
+    ng: Vec3,
+    [u0, u1]: [f32; 2],
+    visible: impl FnOnce(Vec3) -> f32,
+) -> Vec3 {
+    let sampler = sky.sampler();
+    let share = if sampler.is_some() { SKY_SAMPLED } else { 0.0 };
+    let d = match sampler {
+        Some(s) if u0 < share => match s.sample([u0 / share, u1]) {
+            Some(d) => d,
+            None => return Vec3::ZERO,
+        },
+        _ => cosine_about(n, [(u0 - share) / (1.0 - share), u1]),
+    };
+    let cos = n.dot(d);
+    if d.z <= 0.0 || cos <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let hidden = if ng.dot(d) > 0.0 {
+        1.0 - visible(d)
+    } else {
+        1.0
+    };
+    if hidden <= 0.0 {
+        return Vec3::ZERO;
+    }
+    let radiance = sky.radiance(d);
+    match sampler {
+        None => radiance * hidden,
+        Some(s) => {
+            let pdf = share * s.pdf(d) + (1.0 - share) * cos / PI;
+            radiance * (hidden * cos / PI / pdf)
+        }
+    }
+}
+
 /// The fraction of light travelling from `from` along `l` (towards the light) that leaves
 /// the scene: 0 behind an opaque surface; through cloth, the product of the gap fractions
 /// of the cloths it crosses (the share of lines in that direction that pass between the
@@ -241,9 +286,8 @@ pub(crate) fn transmittance(scene: &Scene, from: Vec3, l: Vec3) -> f32 {
         let Material::Cloth(cloth) = &scene.materials[scene.mesh_material[m]] else {
             return 0.0;
         };
-        let (uv, frame, sign) = scene.meshes[m].shading(t, hit.bary);
-        let place = cloth.place(uv, frame, sign, l);
-        through *= cloth.gap_fraction(&place.frame, l);
+        let (_, frame, _) = scene.meshes[m].shading(t, hit.bary);
+        through *= cloth.gap_fraction(&cloth.frame_towards(frame, l), l);
         if through == 0.0 {
             return 0.0;
         }

@@ -43,7 +43,7 @@ pub use error::{FilmError, RenderError, strip_path};
 pub use film::{Film, LAYER_NAMES, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{Layers, radiance};
-pub use light::{Preetham, Sky, Sun, direction_from_angles, sun_at};
+pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
 pub use reference::{
     Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight, ReferenceOptics,

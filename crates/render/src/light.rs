@@ -126,6 +126,15 @@ impl Sky {
         }
     }
 
+    /// Directions drawn in proportion to the sky's radiance times their height: `None`
+    /// where cosine-distributed directions already follow it (a uniform sky, no sky).
+    pub fn sampler(&self) -> Option<&SkySampler> {
+        match self {
+            Sky::Preetham(p) if p.scale > 0.0 => Some(&p.sampler),
+            _ => None,
+        }
+    }
+
     /// Whether the sky gives no light at all.
     pub fn is_black(&self) -> bool {
         match self {
@@ -156,6 +165,7 @@ pub struct Preetham {
     table: Arc<[Vec3]>,
     /// [`Sky::cosine_mean`] at [`NORMAL_NODES`]^2 normals on [`sphere_square`]'s map.
     cosine: Arc<[Vec3]>,
+    sampler: Arc<SkySampler>,
 }
 
 /// Nodes per side of [`Preetham`]'s table of [`Sky::cosine_mean`] over normals (about 3
@@ -214,6 +224,136 @@ fn bilinear(table: &[Vec3], nodes: usize, (a, b): (f32, f32)) -> Vec3 {
 
 /// Nodes per side of [`Preetham`]'s table (about 0.5 degrees apart at the zenith).
 const SKY_NODES: usize = 257;
+
+/// Cells per side of [`SkySampler`]'s grid (about 3 degrees at the zenith: the circumsolar
+/// brightening spreads over tens of degrees).
+const SAMPLE_CELLS: usize = 64;
+const _: () = assert!(SAMPLE_CELLS.is_power_of_two());
+
+/// Draws directions of the upper hemisphere with a density close to the sky's radiance
+/// times the cosine to the zenith: piecewise constant over a grid on [`hemi_square`]'s
+/// map, each cell weighted by its centre's value. A low sun's circumsolar sky holds much of
+/// its light in a small solid angle, which cosine-distributed directions rarely hit: the
+/// renderer mixes the two (multiple importance sampling) for what the scene hides of the
+/// sky from diffuse surfaces.
+#[derive(Clone, Debug)]
+pub struct SkySampler {
+    /// Cumulative probabilities of the rows, from 0 to 1.
+    rows: Cumulative,
+    /// Per row, the cumulative probabilities of its cells within it.
+    cells: Vec<Cumulative>,
+    /// Per cell, its probability over the square's area (density in `(a, b)`).
+    density: Vec<f32>,
+}
+
+/// Cumulative probabilities of [`SAMPLE_CELLS`] intervals, from 0.
+type Cumulative = [f32; SAMPLE_CELLS + 1];
+
+/// Cumulative sums of the `SAMPLE_CELLS` weights `w` from 0, normalised to end at exactly 1
+/// (all 0 where the weights are).
+fn cumulative(w: &[f64]) -> Cumulative {
+    let total: f64 = w.iter().sum();
+    let mut acc = 0.0;
+    let mut out = [0.0; SAMPLE_CELLS + 1];
+    for (o, &x) in out[1..].iter_mut().zip(w) {
+        acc += x;
+        *o = if total > 0.0 {
+            (acc / total) as f32
+        } else {
+            0.0
+        };
+    }
+    if total > 0.0 {
+        out[SAMPLE_CELLS] = 1.0;
+    }
+    out
+}
+
+/// Index `i` of the interval `[c[i], c[i + 1])` of cumulative `c` (`SAMPLE_CELLS + 1` values
+/// from 0 to 1) holding `u` in `[0, 1)`, and where in it `u` lies (in `[0, 1)`): the last `i`
+/// with `c[i] <= u`, by a fixed number of halvings (no unpredictable branches).
+fn invert(c: &Cumulative, u: f32) -> (usize, f32) {
+    let mut i = 0;
+    let mut half = SAMPLE_CELLS / 2;
+    while half > 0 {
+        // `i + half` stays below SAMPLE_CELLS: the mask only spares the bounds check.
+        if c[(i + half) & (SAMPLE_CELLS - 1)] <= u {
+            i += half;
+        }
+        half /= 2;
+    }
+    let w = c[i + 1] - c[i];
+    let f = if w > 0.0 { (u - c[i]) / w } else { 0.5 };
+    (i, f.clamp(0.0, 1.0 - f32::EPSILON))
+}
+
+impl SkySampler {
+    /// The sampler for sky radiance `luminance(d)` (any positive measure of it).
+    pub fn new(luminance: impl Fn(Vec3) -> f32) -> SkySampler {
+        let n = SAMPLE_CELLS;
+        let step = 2.0 / n as f32;
+        // A cell's weight: radiance x cosine x the map's solid angle per area, 1 / |q|^3 at
+        // q = (a, b, 1 - |a| - |b|), all at its centre; 0 outside the diamond.
+        let weight = |i: usize, j: usize| -> f64 {
+            let (a, b) = (
+                -1.0 + (i as f32 + 0.5) * step,
+                -1.0 + (j as f32 + 0.5) * step,
+            );
+            let z = 1.0 - a.abs() - b.abs();
+            if z <= 0.0 {
+                return 0.0;
+            }
+            let q = Vec3::new(a, b, z);
+            let d = q.normalize();
+            (luminance(d).max(0.0) * d.z / q.length().powi(3)) as f64
+        };
+        let w: Vec<f64> = (0..n * n).map(|k| weight(k / n, k % n)).collect();
+        let row_sums: Vec<f64> = w.chunks(n).map(|r| r.iter().sum()).collect();
+        let total: f64 = row_sums.iter().sum();
+        let cells = w.chunks(n).map(cumulative).collect();
+        let area = f64::from(step * step);
+        SkySampler {
+            rows: cumulative(&row_sums),
+            cells,
+            density: w
+                .iter()
+                .map(|&x| {
+                    if total > 0.0 {
+                        (x / total / area) as f32
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// The direction for `u` (uniform in `[0, 1)^2`), `None` where the point falls outside
+    /// the hemisphere's diamond (a cell astride the horizon).
+    pub fn sample(&self, [u0, u1]: [f32; 2]) -> Option<Vec3> {
+        let n = SAMPLE_CELLS;
+        let step = 2.0 / n as f32;
+        let (i, fa) = invert(&self.rows, u0);
+        let (j, fb) = invert(&self.cells[i], u1);
+        let (a, b) = (-1.0 + (i as f32 + fa) * step, -1.0 + (j as f32 + fb) * step);
+        let z = 1.0 - a.abs() - b.abs();
+        (z > 0.0).then(|| Vec3::new(a, b, z).normalize())
+    }
+
+    /// The density over solid angle with which [`SkySampler::sample`] gives the unit
+    /// direction `d`.
+    pub fn pdf(&self, d: Vec3) -> f32 {
+        if d.z <= 0.0 || self.density.is_empty() {
+            return 0.0;
+        }
+        let n = SAMPLE_CELLS;
+        let (a, b) = hemi_square(d);
+        let cell = |x: f32| (((x + 1.0) * 0.5 * n as f32) as usize).min(n - 1);
+        // |q| = 1 / (|x| + |y| + z) for the unit d.
+        let s = d.x.abs() + d.y.abs() + d.z;
+        self.density[cell(a) * n + cell(b)] / (s * s * s)
+    }
+}
 
 /// The upper hemisphere (`z >= 0`) onto the square `[-1, 1]^2`: the octahedral map, whose
 /// diamond `|x| + |y| <= 1` holds the hemisphere with the horizon on its edge. No
@@ -281,6 +421,7 @@ impl Preetham {
             scale: 1.0,
             table: Arc::from([]),
             cosine: Arc::from([]),
+            sampler: Arc::new(SkySampler::new(|_| 0.0)),
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
         let e: f64 = hemisphere_midpoints(64, 128)
@@ -299,6 +440,7 @@ impl Preetham {
             })
             .collect();
         p.cosine = p.cosine_nodes();
+        p.sampler = Arc::new(SkySampler::new(|d| p.radiance(d).element_sum()));
         p
     }
 
@@ -481,6 +623,47 @@ mod tests {
             }
             assert!(worst < 2e-3, "sun {sun}, turbidity {t}: {worst}");
         }
+    }
+
+    /// The sky sampler's directions follow its density: over 512 x 512 stratified points,
+    /// the mean of `L cos / (pi pdf)` is the sky's cosine mean about the zenith (within
+    /// 0.5%; the cells astride the horizon, which the sampler leaves out, hold almost no
+    /// light there), every direction drawn has a positive density, and directions near the
+    /// sun are drawn at least 1.5 times as often as by the cosine.
+    #[test]
+    fn the_sky_sampler_draws_by_its_density() {
+        for (sun, t) in suns() {
+            let sky = Sky::Preetham(Preetham::new(sun, t, 0.2));
+            let s = sky.sampler().expect("Preetham's sky has a sampler");
+            let m = 512;
+            let mut sum = Vec3::ZERO;
+            let (mut near, mut near_cosine) = (0usize, 0usize);
+            for k in 0..m * m {
+                let u = [
+                    ((k / m) as f32 + 0.5) / m as f32,
+                    ((k % m) as f32 + 0.5) / m as f32,
+                ];
+                let Some(d) = s.sample(u) else { continue };
+                let pdf = s.pdf(d);
+                assert!(pdf > 0.0, "sun {sun}: density {pdf} at a drawn {d}");
+                sum += sky.radiance(d) * (d.z / PI / pdf);
+                let c = crate::mesh::cosine_about(Vec3::Z, u);
+                near += usize::from(d.dot(sun.normalize()) > 0.98);
+                near_cosine += usize::from(c.dot(sun.normalize()) > 0.98);
+            }
+            let got = sum / (m * m) as f32;
+            let want = sky.cosine_mean(Vec3::Z);
+            let rel = (got - want).abs().max_element() / want.max_element();
+            assert!(rel < 5e-3, "sun {sun}, turbidity {t}: {got} against {want}");
+            // Within 11.5 degrees of the sun.
+            // Measured: 2.0x (hazy) to 6.7x (low sun).
+            assert!(
+                2 * near > 3 * near_cosine,
+                "sun {sun}: {near} draws near the sun, {near_cosine} by the cosine"
+            );
+        }
+        // Cosine-distributed directions already follow a uniform sky.
+        assert!(Sky::Uniform(Vec3::ONE).sampler().is_none());
     }
 
     /// A uniform sky's cosine mean is its radiance times the sky's share of the view.

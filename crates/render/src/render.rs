@@ -7,6 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use crate::film::Film;
+use crate::footprint::PixelFootprint;
 use crate::integrator::{ClothShading, Layers, radiance_with};
 use crate::sampler::{PixelSample, PixelScramble, splitmix64};
 use crate::scene::{Lighting, Scene};
@@ -77,17 +78,17 @@ fn pixel(
     let pixel = y as u64 * cam.width as u64 + x as u64;
     // The pixel's scramble, apart from its samples' random streams.
     let scramble = PixelScramble::new(seed(pixel, 0, image_seed) ^ 0xA076_1D64_78BD_642F);
+    let footprint = scene
+        .spec
+        .render
+        .footprint
+        .then(|| PixelFootprint::new(cam));
     let mut acc = Layers::default();
     for s in 0..samples {
         let mut rng = PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
         let (jx, jy) = scramble.offset(s);
         let (px, py) = (x as f32 + jx, y as f32 + jy);
         let (o, d) = cam.ray(px, py);
-        let diff = scene
-            .spec
-            .render
-            .footprint
-            .then(|| cam.differential(px, py));
         acc.add(&radiance_with(
             scene,
             lighting,
@@ -95,7 +96,7 @@ fn pixel(
             d,
             &mut rng,
             shading,
-            diff.as_ref(),
+            footprint.as_ref().map(|f| (f, (px, py))),
         ));
     }
     acc.scale(1.0 / samples as f32);
