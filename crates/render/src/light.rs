@@ -228,7 +228,6 @@ const SKY_NODES: usize = 257;
 /// Cells per side of [`SkySampler`]'s grid (about 3 degrees at the zenith: the circumsolar
 /// brightening spreads over tens of degrees).
 const SAMPLE_CELLS: usize = 64;
-const _: () = assert!(SAMPLE_CELLS.is_power_of_two());
 
 /// Draws directions of the upper hemisphere with a density close to the sky's radiance
 /// times the cosine to the zenith: piecewise constant over a grid on [`hemi_square`]'s
@@ -246,45 +245,70 @@ pub struct SkySampler {
     density: Vec<f32>,
 }
 
-/// Cumulative probabilities of [`SAMPLE_CELLS`] intervals, from 0.
-type Cumulative = [f32; SAMPLE_CELLS + 1];
+/// Bins of a [`Cumulative`]'s guide over `[0, 1)`.
+const GUIDE_BINS: usize = 256;
 
-/// Cumulative sums of the `SAMPLE_CELLS` weights `w` from 0, normalised to end at exactly 1
-/// (all 0 where the weights are).
-fn cumulative(w: &[f64]) -> Cumulative {
-    let total: f64 = w.iter().sum();
-    let mut acc = 0.0;
-    let mut out = [0.0; SAMPLE_CELLS + 1];
-    for (o, &x) in out[1..].iter_mut().zip(w) {
-        acc += x;
-        *o = if total > 0.0 {
-            (acc / total) as f32
-        } else {
-            0.0
-        };
-    }
-    if total > 0.0 {
-        out[SAMPLE_CELLS] = 1.0;
-    }
-    out
+/// Cumulative probabilities of [`SAMPLE_CELLS`] intervals, from 0, with a guide: for each of
+/// [`GUIDE_BINS`] equal bins of `[0, 1)`, the interval its lower end falls in. Inverting
+/// starts there and seldom moves on: a binary search is a chain of dependent loads, which
+/// cost more than the rest of a draw.
+#[derive(Clone, Debug)]
+struct Cumulative {
+    c: [f32; SAMPLE_CELLS + 1],
+    /// `1 / (c[i + 1] - c[i])`, 0 for empty intervals (never drawn).
+    inv_width: [f32; SAMPLE_CELLS],
+    guide: [u8; GUIDE_BINS],
 }
 
-/// Index `i` of the interval `[c[i], c[i + 1])` of cumulative `c` (`SAMPLE_CELLS + 1` values
-/// from 0 to 1) holding `u` in `[0, 1)`, and where in it `u` lies (in `[0, 1)`): the last `i`
-/// with `c[i] <= u`, by a fixed number of halvings (no unpredictable branches).
-fn invert(c: &Cumulative, u: f32) -> (usize, f32) {
-    let mut i = 0;
-    let mut half = SAMPLE_CELLS / 2;
-    while half > 0 {
-        // `i + half` stays below SAMPLE_CELLS: the mask only spares the bounds check.
-        if c[(i + half) & (SAMPLE_CELLS - 1)] <= u {
-            i += half;
+impl Cumulative {
+    /// The cumulative sums of the `SAMPLE_CELLS` weights `w` from 0, normalised to end at
+    /// exactly 1 (all 0 where the weights are).
+    fn new(w: &[f64]) -> Cumulative {
+        let total: f64 = w.iter().sum();
+        let mut acc = 0.0;
+        let mut c = [0.0; SAMPLE_CELLS + 1];
+        for (o, &x) in c[1..].iter_mut().zip(w) {
+            acc += x;
+            *o = if total > 0.0 {
+                (acc / total) as f32
+            } else {
+                0.0
+            };
         }
-        half /= 2;
+        if total > 0.0 {
+            c[SAMPLE_CELLS] = 1.0;
+        }
+        let mut out = Cumulative {
+            c,
+            inv_width: std::array::from_fn(|i| {
+                let w = c[i + 1] - c[i];
+                if w > 0.0 { 1.0 / w } else { 0.0 }
+            }),
+            guide: [0; GUIDE_BINS],
+        };
+        for k in 0..GUIDE_BINS {
+            out.guide[k] = out.last_at_most(k as f32 / GUIDE_BINS as f32, 0) as u8;
+        }
+        out
     }
-    let w = c[i + 1] - c[i];
-    let f = if w > 0.0 { (u - c[i]) / w } else { 0.5 };
-    (i, f.clamp(0.0, 1.0 - f32::EPSILON))
+
+    /// The last `i` below `SAMPLE_CELLS` from `from` on with `c[i] <= u`, for `c[from] <= u`.
+    fn last_at_most(&self, u: f32, from: usize) -> usize {
+        let mut i = from;
+        while i + 1 < SAMPLE_CELLS && self.c[i + 1] <= u {
+            i += 1;
+        }
+        i
+    }
+
+    /// Index `i` of the interval `[c[i], c[i + 1])` holding `u` in `[0, 1)`, and where in it
+    /// `u` lies (in `[0, 1)`).
+    fn invert(&self, u: f32) -> (usize, f32) {
+        let bin = ((u * GUIDE_BINS as f32) as usize).min(GUIDE_BINS - 1);
+        let i = self.last_at_most(u, usize::from(self.guide[bin]));
+        let f = (u - self.c[i]) * self.inv_width[i];
+        (i, f.clamp(0.0, 1.0 - f32::EPSILON))
+    }
 }
 
 impl SkySampler {
@@ -310,10 +334,10 @@ impl SkySampler {
         let w: Vec<f64> = (0..n * n).map(|k| weight(k / n, k % n)).collect();
         let row_sums: Vec<f64> = w.chunks(n).map(|r| r.iter().sum()).collect();
         let total: f64 = row_sums.iter().sum();
-        let cells = w.chunks(n).map(cumulative).collect();
+        let cells = w.chunks(n).map(Cumulative::new).collect();
         let area = f64::from(step * step);
         SkySampler {
-            rows: cumulative(&row_sums),
+            rows: Cumulative::new(&row_sums),
             cells,
             density: w
                 .iter()
@@ -333,8 +357,8 @@ impl SkySampler {
     pub fn sample(&self, [u0, u1]: [f32; 2]) -> Option<Vec3> {
         let n = SAMPLE_CELLS;
         let step = 2.0 / n as f32;
-        let (i, fa) = invert(&self.rows, u0);
-        let (j, fb) = invert(&self.cells[i], u1);
+        let (i, fa) = self.rows.invert(u0);
+        let (j, fb) = self.cells[i].invert(u1);
         let (a, b) = (-1.0 + (i as f32 + fa) * step, -1.0 + (j as f32 + fb) * step);
         let z = 1.0 - a.abs() - b.abs();
         (z > 0.0).then(|| Vec3::new(a, b, z).normalize())
