@@ -450,7 +450,7 @@ impl Cloth {
     /// Traces the view ray towards `wo` (world, towards the viewer) through the micro-geometry
     /// at `place` and shades the yarn point it meets: the sun's L1 with the yarn shadow and
     /// the scene visibility `sun_visible` (asked only when needed), the sky's L1 with the
-    /// yarn shadow over [`SKY_STRATA`]^2 cosine-weighted directions, L2 and L3 from the
+    /// yarn shadow over `SKY_STRATA`^2 cosine-weighted directions, L2 and L3 from the
     /// tables for the sun and the sky (`sky` from [`Cloth::sky_weights`]). Light from behind
     /// the cloth adds nothing (the table's light grid is the front hemisphere); sky light is
     /// not shadowed by the scene (nor is it in the tables' frame weights, or the reference).

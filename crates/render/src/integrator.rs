@@ -217,7 +217,7 @@ pub(crate) fn radiance_with(
 }
 
 /// The share of samples that draw the hidden sky's direction from the sky's own
-/// distribution ([`SkySampler`]) rather than the cosine: the sampler follows the sky
+/// distribution ([`crate::SkySampler`]) rather than the cosine: the sampler follows the sky
 /// closely, and the cosine keeps the mix safe where it does not (a tilted surface that
 /// sees the horizon).
 const SKY_SAMPLED: f32 = 0.75;

@@ -230,7 +230,7 @@ const SKY_NODES: usize = 257;
 const SAMPLE_CELLS: usize = 64;
 
 /// Draws directions of the upper hemisphere with a density close to the sky's radiance
-/// times the cosine to the zenith: piecewise constant over a grid on [`hemi_square`]'s
+/// times the cosine to the zenith: piecewise constant over a grid on the octahedral
 /// map, each cell weighted by its centre's value. A low sun's circumsolar sky holds much of
 /// its light in a small solid angle, which cosine-distributed directions rarely hit: the
 /// renderer mixes the two (multiple importance sampling) for what the scene hides of the
