@@ -71,27 +71,21 @@ impl<'a> PixelFootprint<'a> {
         }
     }
 
-    /// [`footprint_cells`] at `p` of scene triangle `prim` (triangle `tri` of `mesh`, normal
-    /// `n`) for the camera sample at image position `at`, or the pixel's earlier value on
-    /// `prim`.
-    #[allow(clippy::too_many_arguments)]
+    /// The footprint in cells of the camera sample at image position `at` on scene triangle
+    /// `prim`: the pixel's earlier value there, or `measure` of the sample's ray
+    /// differential (with [`footprint_cells`]).
     pub(crate) fn cells(
         &self,
         at: (f32, f32),
         prim: u32,
-        p: Vec3,
-        n: Vec3,
-        mesh: &Mesh,
-        tri: usize,
-        tiles: Vec2,
+        measure: impl FnOnce(&RayDifferential) -> f32,
     ) -> f32 {
         if let Some((last, cells)) = self.last.get()
             && last == prim
         {
             return cells;
         }
-        let diff = self.camera.differential(at.0, at.1);
-        let cells = footprint_cells(&diff, p, n, mesh, tri, tiles);
+        let cells = measure(&self.camera.differential(at.0, at.1));
         self.last.set(Some((prim, cells)));
         cells
     }

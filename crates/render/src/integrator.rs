@@ -7,7 +7,7 @@ use glam::Vec3;
 use rand::Rng;
 
 use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
-use crate::footprint::{PixelFootprint, average_weight};
+use crate::footprint::{PixelFootprint, average_weight, footprint_cells};
 use crate::light::Sky;
 use crate::mesh::cosine_about;
 use crate::reference::Reference;
@@ -150,15 +150,9 @@ pub(crate) fn radiance_with(
                 let reference = shading_reference(shading, material);
                 // Only baked cloth blends into its cell average.
                 let average = match (reference, footprint) {
-                    (None, Some((pixel, at))) => average_weight(pixel.cells(
-                        at,
-                        hit.prim,
-                        hit.p,
-                        hit.n_geom,
-                        mesh,
-                        t,
-                        cloth.tiles(),
-                    )),
+                    (None, Some((pixel, at))) => average_weight(pixel.cells(at, hit.prim, |d| {
+                        footprint_cells(d, hit.p, hit.n_geom, mesh, t, cloth.tiles())
+                    })),
                     _ => 0.0,
                 };
                 let shaded = match reference {

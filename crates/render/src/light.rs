@@ -367,7 +367,7 @@ impl SkySampler {
     /// The density over solid angle with which [`SkySampler::sample`] gives the unit
     /// direction `d`.
     pub fn pdf(&self, d: Vec3) -> f32 {
-        if d.z <= 0.0 || self.density.is_empty() {
+        if d.z <= 0.0 {
             return 0.0;
         }
         let n = SAMPLE_CELLS;
@@ -679,8 +679,7 @@ mod tests {
             let want = sky.cosine_mean(Vec3::Z);
             let rel = (got - want).abs().max_element() / want.max_element();
             assert!(rel < 5e-3, "sun {sun}, turbidity {t}: {got} against {want}");
-            // Within 11.5 degrees of the sun.
-            // Measured: 2.0x (hazy) to 6.7x (low sun).
+            // Within 11.5 degrees of the sun; measured 2.0x (hazy) to 6.7x (low sun).
             assert!(
                 2 * near > 3 * near_cosine,
                 "sun {sun}: {near} draws near the sun, {near_cosine} by the cosine"
@@ -688,6 +687,34 @@ mod tests {
         }
         // Cosine-distributed directions already follow a uniform sky.
         assert!(Sky::Uniform(Vec3::ONE).sampler().is_none());
+    }
+
+    /// Inverting a cumulative table through its guide gives the interval a search over all
+    /// of it gives (the last `i` with `c[i] <= u`), empty intervals included, and the place
+    /// in it.
+    #[test]
+    fn the_guide_finds_the_interval_a_search_finds() {
+        let mut next = xorshift(0x1234_5678);
+        for round in 0..50 {
+            // Every third weight zero in some rounds: empty intervals to skip.
+            let w: Vec<f64> = (0..SAMPLE_CELLS)
+                .map(|i| {
+                    if round % 2 == 0 && i % 3 == 0 {
+                        0.0
+                    } else {
+                        f64::from(next()).powi(4)
+                    }
+                })
+                .collect();
+            let c = Cumulative::new(&w);
+            for _ in 0..2000 {
+                let u = (next() * 0.999_999).min(1.0 - f32::EPSILON);
+                let want = (0..SAMPLE_CELLS).rev().find(|&i| c.c[i] <= u).unwrap();
+                let (i, f) = c.invert(u);
+                assert_eq!(i, want, "round {round}, u {u}");
+                assert!(c.c[i + 1] > u && (0.0..1.0).contains(&f), "u {u}: {i} {f}");
+            }
+        }
     }
 
     /// A uniform sky's cosine mean is its radiance times the sky's share of the view.
