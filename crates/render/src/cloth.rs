@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
-use cloth_precompute::{Phong, direct_shadowed, yarn_shadow};
+use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -467,9 +467,11 @@ impl Cloth {
 
     /// [`Cloth::shade`] with the tables read at one of the view direction's four grid
     /// corners, picked by `xi[0]` (uniform in `[0, 1)`) with probability equal to its weight
-    /// ([`Ctab::eval_sampled`]), and the sky's L1 from one cosine-weighted direction
-    /// (`xi[1..]`): the same mean over `xi` at a quarter of the table reads and one shadow
-    /// ray, for the renderer's many samples per pixel.
+    /// ([`Ctab::eval_sampled`]), the sky's L1 from one cosine-weighted direction
+    /// (`xi[1..3]`), and the sun's yarn shadow traced, where the sun's L1 is small beside
+    /// the point's L2 + L3, only when `xi[3]` falls below the probability
+    /// [`shadow_probability`] gives: the same mean over `xi` at a quarter of the table reads
+    /// and at most two shadow rays, for the renderer's many samples per pixel.
     pub fn shade_sampled(
         &self,
         place: &SurfacePlace,
@@ -477,7 +479,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: [f32; 3],
+        xi: [f32; 4],
     ) -> ClothHit {
         self.shade_with(place, wo, sun, sun_visible, sky, Some(xi))
     }
@@ -489,7 +491,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: Option<[f32; 3]>,
+        xi: Option<[f32; 4]>,
     ) -> ClothHit {
         let f = &place.frame;
         let w = view_in(f, wo);
@@ -511,8 +513,8 @@ impl Cloth {
         let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
         let (view_theta, view_phi) = sp.frame.polar(w);
         let t = self.table();
-        // The blocks are located now and loaded (their memo slots, on flat cloth) while L1
-        // is computed.
+        // The blocks are located now, and their loads (their memo slots, on flat cloth)
+        // start while the view's frame and the sun are worked out.
         let (u, v) = (sp.uv.x, sp.uv.y);
         let l2 = match xi {
             Some([xi, ..]) => t.locate_sampled(Table::L2, yarn, u, v, view_theta, view_phi, xi),
@@ -528,13 +530,41 @@ impl Cloth {
         // The sun's direction keys the block memo even where the scene hides it.
         let sun_dir = sun_direction_in(sun, f);
         let sun = sun_dir.and_then(|seen| sun_lit(seen, sun_visible));
+        // Radiance is not negative; the interpolated node values (histopolated, low rank,
+        // quantised) may dip below 0 beside a bright cell.
+        if place.flat && (sun.is_some() || sky.is_some()) {
+            let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
+            [out.l2, out.l3] = self
+                .relit(&located, sun_dir.map(|(_, l)| l), e, f, sky)
+                .map(|v| v.max(Vec3::ZERO));
+        } else {
+            let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+            let mut small = [[0f32; 3]; 2 * SMALL_RANK];
+            let mut large = Vec::new();
+            let mut weights = weight_buffers(&ranks, &mut small, &mut large);
+            if self.light_weights(sun, f, sky, &ranks, &mut weights) {
+                [out.l2, out.l3] = [0, 1].map(|slot| {
+                    Vec3::from(t.eval_at(&located[slot], weights[slot])).max(Vec3::ZERO)
+                });
+            }
+        }
         let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
         if let Some(phong) = self.phong.get(ty) {
             let n = sp.frame.z;
             let shadow =
                 |l: Vec3| yarn_shadow(&self.tracer, hit.p, n, l, 1e-4 * y.radius, &self.taus);
             if let Some((l, e)) = sun {
-                out.l1 = e * direct_shadowed(phong, n, l, w, || shadow(l));
+                let unshadowed = e * direct(phong, n, l, w, 1.0);
+                if unshadowed != Vec3::ZERO {
+                    let p = match xi {
+                        Some(_) => shadow_probability(unshadowed, out.l2 + out.l3),
+                        None => 1.0,
+                    };
+                    // Russian roulette: traced with probability p and weighted 1 / p.
+                    if xi.is_none_or(|[.., r]| r < p) {
+                        out.l1 = unshadowed * (shadow(l) / p);
+                    }
+                }
             }
             if let Some(sky) = sky {
                 // Cosine-weighted about the yarn normal: the estimate is L pi f G.
@@ -554,7 +584,7 @@ impl Cloth {
                     // Only a share of the samples, the sky's share of the light, pays for
                     // this shadow ray: the estimate is unbiased, its noise small beside the
                     // sun's.
-                    Some([_, a, b]) if a < sky.direct_share => {
+                    Some([_, a, b, _]) if a < sky.direct_share => {
                         one([a / sky.direct_share, b]) / sky.direct_share
                     }
                     Some(_) => Vec3::ZERO,
@@ -563,24 +593,6 @@ impl Cloth {
                             / (SKY_STRATA * SKY_STRATA) as f32
                     }
                 };
-            }
-        }
-        // Radiance is not negative; the interpolated node values (histopolated, low rank,
-        // quantised) may dip below 0 beside a bright cell.
-        if place.flat && (sun.is_some() || sky.is_some()) {
-            let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
-            [out.l2, out.l3] = self
-                .relit(&located, sun_dir.map(|(_, l)| l), e, f, sky)
-                .map(|v| v.max(Vec3::ZERO));
-        } else {
-            let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
-            let mut small = [[0f32; 3]; 2 * SMALL_RANK];
-            let mut large = Vec::new();
-            let mut weights = weight_buffers(&ranks, &mut small, &mut large);
-            if self.light_weights(sun, f, sky, &ranks, &mut weights) {
-                [out.l2, out.l3] = [0, 1].map(|slot| {
-                    Vec3::from(t.eval_at(&located[slot], weights[slot])).max(Vec3::ZERO)
-                });
             }
         }
         ClothHit::Yarn(out)
@@ -923,6 +935,25 @@ impl SkyWeights {
     }
 }
 
+/// The sun's L1 below this share of a point's L2 + L3 traces its yarn shadow only sometimes
+/// ([`shadow_probability`]).
+const SHADOW_ROULETTE: f32 = 0.05;
+
+/// The probability with which a sample traces the sun's yarn shadow at a point whose
+/// unshadowed L1 is `l1` and whose L2 + L3 is `rest`: 1 where L1 is at least
+/// [`SHADOW_ROULETTE`] of `rest` (or `rest` is 0), else in proportion to L1. A traced shadow
+/// is weighted by the inverse, so the mean is unchanged; the weighted value is at most
+/// `SHADOW_ROULETTE * rest`, so it adds at most that share of the point's own value as
+/// noise, while most points, lit from the side away from the Phong lobe, skip the ray.
+fn shadow_probability(l1: Vec3, rest: Vec3) -> f32 {
+    let (l1, rest) = (l1.element_sum(), rest.element_sum());
+    if rest > 0.0 {
+        (l1 / (SHADOW_ROULETTE * rest)).min(1.0)
+    } else {
+        1.0
+    }
+}
+
 /// `sum_k a[k][c] * b[k][c]` per colour `c`, eight triples at a time (so that it vectorises).
 #[inline]
 fn dot3(a: &[[f32; 3]], b: &[[f32; 3]]) -> [f32; 3] {
@@ -1166,6 +1197,24 @@ mod tests {
             (f.z - Vec3::Z).length() < 1e-6 && (f.x - Vec3::X).length() < 1e-6,
             "{f:?}"
         );
+    }
+
+    /// The sun's shadow is always traced where its L1 matters (at least SHADOW_ROULETTE of
+    /// L2 + L3, or nothing else lights the point), else with a probability that keeps the
+    /// weighted L1 at exactly SHADOW_ROULETTE of L2 + L3: bounded, never a firefly.
+    #[test]
+    fn the_shadow_roulette_keeps_what_matters_and_bounds_the_rest() {
+        let rest = Vec3::new(0.2, 0.3, 0.1);
+        assert_eq!(shadow_probability(rest, rest), 1.0);
+        assert_eq!(shadow_probability(rest * SHADOW_ROULETTE, rest), 1.0);
+        assert_eq!(shadow_probability(Vec3::splat(1e-6), Vec3::ZERO), 1.0);
+        for k in 1..100 {
+            let l1 = rest * (SHADOW_ROULETTE * k as f32 / 100.0);
+            let p = shadow_probability(l1, rest);
+            assert!((p - k as f32 / 100.0).abs() < 1e-5, "{k}: {p}");
+            let weighted = (l1 / p).element_sum();
+            assert!((weighted - SHADOW_ROULETTE * rest.element_sum()).abs() < 1e-6);
+        }
     }
 
     /// `dot3` is the per-colour dot product for every length, whole chunks of eight triples

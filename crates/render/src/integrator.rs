@@ -183,7 +183,8 @@ pub(crate) fn radiance_with(
                         }
                     }
                     None => {
-                        // The sky's share and direction together, then the view node.
+                        // The sky's share and direction together, then the view node and
+                        // the sun's shadow roulette.
                         let [a, b] = rng.pair();
                         cloth.shade_sampled(
                             &place,
@@ -191,7 +192,7 @@ pub(crate) fn radiance_with(
                             sun.as_ref(),
                             sun_vis,
                             light.sky_weights[material].as_ref(),
-                            [rng.random(), a, b],
+                            [rng.random(), a, b, rng.random()],
                         )
                     }
                 };
