@@ -2,7 +2,8 @@
 //! image mean (docs/PERFORMANCE.md, "Equal noise: reference against baked").
 //!
 //! For each renderer, two renders of the same scene with `s` samples per pixel and seeds 1
-//! and 2 (`[render] seed`): two independent images `A`, `B`. The variance of the `s`-sample
+//! and 2 (`[render] seed`), alternating with the other renderer's: two independent images
+//! `A`, `B`. The variance of the `s`-sample
 //! image mean is `mean_p((A_p - B_p)^2 / 2) / P` (pixels are independent); times `s`, it is
 //! the variance per sample pass at this sample count (the samples of a pixel are stratified,
 //! so it falls faster than `1/s` and is quoted at the `s` it was measured at). The passes
@@ -89,14 +90,18 @@ fn grey(f: &Film) -> Vec<f64> {
         .collect()
 }
 
-fn measure(name: &str, s: u32, scene: &mut Scene, go: &dyn Fn(&Scene, u32) -> Film) -> Noise {
+/// Renders `scene` with seed `seed` through `go`, and the seconds it took.
+fn timed(scene: &mut Scene, seed: u64, go: impl Fn(&Scene) -> Film) -> (Film, f64) {
+    scene.spec.render.seed = seed;
     let t = Instant::now();
-    scene.spec.render.seed = 1;
-    let f1 = go(scene, s);
-    scene.spec.render.seed = 2;
-    let f2 = go(scene, s);
-    let secs = t.elapsed().as_secs_f64();
-    let (a, b) = (grey(&f1), grey(&f2));
+    let film = go(scene);
+    (film, t.elapsed().as_secs_f64())
+}
+
+/// The noise of renders `f1` and `f2` (seeds 1 and 2, `s` spp each), which took `secs`
+/// together.
+fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
+    let (a, b) = (grey(f1), grey(f2));
     let p = a.len() as f64;
     let mut d2 = 0.0;
     let mut sum = 0.0;
@@ -141,7 +146,7 @@ fn measure(name: &str, s: u32, scene: &mut Scene, go: &dyn Fn(&Scene, u32) -> Fi
         .iter()
         .enumerate()
         .map(|(k, name)| {
-            let (a, b) = (layer(&f1, k), layer(&f2, k));
+            let (a, b) = (layer(f1, k), layer(f2, k));
             let d2: f64 = a.iter().zip(&b).map(|(&a, &b)| (a - b).powi(2) / 2.0).sum();
             format!("{name} {:.0}%", 100.0 * s as f64 * d2 / p / p / var1)
         })
@@ -174,12 +179,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         light.tag.as_deref().unwrap_or("-"),
         rayon::current_num_threads()
     );
-    let baked = measure("baked", args.samples, &mut scene, &|scene, s| {
-        render(scene, light, s, &|_, _| {})
-    });
-    let reference = measure("reference", args.ref_samples, &mut scene, &|scene, s| {
-        render_reference(scene, light, s, &|_, _| {})
-    });
+    // The renders alternate, so that the machine's speed, which drifts over a minute,
+    // weighs on both renderers alike.
+    let (s, rs) = (args.samples, args.ref_samples);
+    let baked_go = |scene: &Scene| render(scene, light, s, &|_, _| {});
+    let ref_go = |scene: &Scene| render_reference(scene, light, rs, &|_, _| {});
+    let (b1, tb1) = timed(&mut scene, 1, baked_go);
+    let (r1, tr1) = timed(&mut scene, 1, ref_go);
+    let (b2, tb2) = timed(&mut scene, 2, baked_go);
+    let (r2, tr2) = timed(&mut scene, 2, ref_go);
+    let baked = measure("baked", s, &b1, &b2, tb1 + tb2);
+    let reference = measure("reference", rs, &r1, &r2, tr1 + tr2);
     let (tb, tr) = (
         baked.samples_for(0.01) * baked.pass,
         reference.samples_for(0.01) * reference.pass,

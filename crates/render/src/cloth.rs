@@ -567,29 +567,41 @@ impl Cloth {
                 }
             }
             if let Some(sky) = sky {
-                // Cosine-weighted about the yarn normal: the estimate is L pi f G.
-                let one = |u: [f32; 2]| {
+                // Cosine-weighted about the yarn normal: the estimate is L pi f G. The
+                // direction and its value without the yarn shadow G.
+                let unshadowed = |u: [f32; 2]| {
                     let l = cosine_about(n, u);
                     if l.z <= 0.0 {
-                        return Vec3::ZERO;
+                        return None;
                     }
                     let brdf = phong.eval(n, l, w);
                     let radiance = sky.sky.radiance(f.to_world(l));
-                    if brdf == 0.0 || radiance == Vec3::ZERO {
-                        return Vec3::ZERO;
-                    }
-                    radiance * (PI * brdf * shadow(l))
+                    (brdf != 0.0 && radiance != Vec3::ZERO).then(|| (l, radiance * (PI * brdf)))
                 };
                 out.l1 += match xi {
                     // Only a share of the samples, the sky's share of the light, pays for
-                    // this shadow ray: the estimate is unbiased, its noise small beside the
-                    // sun's.
-                    Some([_, a, b, _]) if a < sky.direct_share => {
-                        one([a / sky.direct_share, b]) / sky.direct_share
+                    // this shadow ray (the estimate is unbiased, its noise small beside the
+                    // sun's), and of those the sun's roulette number picks as for the sun.
+                    Some([_, a, b, r]) if a < sky.direct_share => {
+                        match unshadowed([a / sky.direct_share, b]) {
+                            Some((l, v)) => {
+                                let v = v / sky.direct_share;
+                                let p = shadow_probability(v, out.l2 + out.l3);
+                                if r < p {
+                                    v * (shadow(l) / p)
+                                } else {
+                                    Vec3::ZERO
+                                }
+                            }
+                            None => Vec3::ZERO,
+                        }
                     }
                     Some(_) => Vec3::ZERO,
                     None => {
-                        stratified(SKY_STRATA).map(one).sum::<Vec3>()
+                        stratified(SKY_STRATA)
+                            .filter_map(unshadowed)
+                            .map(|(l, v)| v * shadow(l))
+                            .sum::<Vec3>()
                             / (SKY_STRATA * SKY_STRATA) as f32
                     }
                 };
