@@ -470,7 +470,7 @@ impl Cloth {
     /// ([`Ctab::eval_sampled`]), the sky's L1 from one cosine-weighted direction
     /// (`xi[1..3]`), and the sun's yarn shadow traced, where the sun's L1 is small beside
     /// the point's L2 + L3, only when `xi[3]` falls below the probability
-    /// [`shadow_probability`] gives: the same mean over `xi` at a quarter of the table reads
+    /// `shadow_probability` gives: the same mean over `xi` at a quarter of the table reads
     /// and at most two shadow rays, for the renderer's many samples per pixel.
     pub fn shade_sampled(
         &self,
