@@ -3,12 +3,11 @@
 //!
 //! For each renderer, two renders of the same scene with `s` samples per pixel and seeds 1
 //! and 2 (`[render] seed`), alternating with the other renderer's: two independent images
-//! `A`, `B`. The variance of the `s`-sample
-//! image mean is `mean_p((A_p - B_p)^2 / 2) / P` (pixels are independent); times `s`, it is
-//! the variance per sample pass at this sample count (the samples of a pixel are stratified,
-//! so it falls faster than `1/s` and is quoted at the `s` it was measured at). The passes
-//! for 1% relative error are `N = s var_s / (0.01 * mean)^2`, and the time to reach it `N`
-//! times the time of one pass.
+//! `A`, `B`. The variance of the `s`-sample image mean is `mean_p((A_p - B_p)^2 / 2) / P`
+//! (pixels are independent); times `s`, it is the variance per sample pass at this sample
+//! count (the samples of a pixel are stratified, so it falls faster than `1/s` and is quoted
+//! at the `s` it was measured at). The passes for 1% relative error are
+//! `N = s var_s / (0.01 * mean)^2`, and the time to reach it `N` times the time of one pass.
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example equal_noise -- \

@@ -553,18 +553,22 @@ impl Cloth {
             let n = sp.frame.z;
             let shadow =
                 |l: Vec3| yarn_shadow(&self.tracer, hit.p, n, l, 1e-4 * y.radius, &self.taus);
-            if let Some((l, e)) = sun {
-                let unshadowed = e * direct(phong, n, l, w, 1.0);
-                if unshadowed != Vec3::ZERO {
-                    let p = match xi {
-                        Some(_) => shadow_probability(unshadowed, out.l2 + out.l3),
-                        None => 1.0,
-                    };
-                    // Russian roulette: traced with probability p and weighted 1 / p.
-                    if xi.is_none_or(|[.., r]| r < p) {
-                        out.l1 = unshadowed * (shadow(l) / p);
-                    }
+            // `v` (light towards `l` before the yarn shadow) times the shadow; with a roulette
+            // number `r`, traced with the probability `shadow_probability` gives and weighted
+            // by its inverse (Russian roulette).
+            let shadowed = |v: Vec3, l: Vec3, r: Option<f32>| {
+                if v == Vec3::ZERO {
+                    return Vec3::ZERO;
                 }
+                let p = r.map_or(1.0, |_| shadow_probability(v, out.l2 + out.l3));
+                if r.is_none_or(|r| r < p) {
+                    v * (shadow(l) / p)
+                } else {
+                    Vec3::ZERO
+                }
+            };
+            if let Some((l, e)) = sun {
+                out.l1 = shadowed(e * direct(phong, n, l, w, 1.0), l, xi.map(|x| x[3]));
             }
             if let Some(sky) = sky {
                 // Cosine-weighted about the yarn normal: the estimate is L pi f G. The
@@ -583,24 +587,15 @@ impl Cloth {
                     // this shadow ray (the estimate is unbiased, its noise small beside the
                     // sun's), and of those the sun's roulette number picks as for the sun.
                     Some([_, a, b, r]) if a < sky.direct_share => {
-                        match unshadowed([a / sky.direct_share, b]) {
-                            Some((l, v)) => {
-                                let v = v / sky.direct_share;
-                                let p = shadow_probability(v, out.l2 + out.l3);
-                                if r < p {
-                                    v * (shadow(l) / p)
-                                } else {
-                                    Vec3::ZERO
-                                }
-                            }
-                            None => Vec3::ZERO,
-                        }
+                        unshadowed([a / sky.direct_share, b]).map_or(Vec3::ZERO, |(l, v)| {
+                            shadowed(v / sky.direct_share, l, Some(r))
+                        })
                     }
                     Some(_) => Vec3::ZERO,
                     None => {
                         stratified(SKY_STRATA)
                             .filter_map(unshadowed)
-                            .map(|(l, v)| v * shadow(l))
+                            .map(|(l, v)| shadowed(v, l, None))
                             .sum::<Vec3>()
                             / (SKY_STRATA * SKY_STRATA) as f32
                     }

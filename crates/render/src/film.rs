@@ -123,14 +123,12 @@ impl Film {
         };
         // The two encoders run side by side (the PNG's alone is serial).
         let (png_bytes, exr_bytes) = rayon::join(
-            || png.map(|p| enc(p, self.encode_png(exposure))),
-            || exr.map(|p| enc(p, self.encode_exr())),
+            || png.map(|p| enc(p, self.encode_png(exposure))).transpose(),
+            || exr.map(|p| enc(p, self.encode_exr())).transpose(),
         );
-        let files = [(png, png_bytes.transpose()?), (exr, exr_bytes.transpose()?)];
+        let files = png.zip(png_bytes?).into_iter().chain(exr.zip(exr_bytes?));
         for (p, bytes) in files {
-            if let (Some(p), Some(bytes)) = (p, bytes) {
-                write_atomic(p, &bytes)?;
-            }
+            write_atomic(p, &bytes)?;
         }
         Ok(())
     }
