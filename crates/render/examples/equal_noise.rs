@@ -9,9 +9,18 @@
 //! at the `s` it was measured at). The passes for 1% relative error are
 //! `N = s var_s / (0.01 * mean)^2`, and the time to reach it `N` times the time of one pass.
 //!
+//! Because the baked renderer's noise falls faster than `1/s` (its samples are stratified
+//! over sub-pixel yarn texture), the ratio depends on the noise level it is taken at. With
+//! `--pixel-noise P`, the baked renderer's sample count is raised along 4, 6, 8, 12, 16, 24,
+//! ... until one pixel's relative noise (root mean pixel variance over root mean squared
+//! pixel) is at most `P`% (two seeds at each count); its time to the noise it reached is
+//! then the time of that render, measured, and the reference's the passes it needs for the
+//! same noise, extrapolated from `--ref-samples` (its variance falls as `1/s`: its walks are
+//! not stratified past their first steps).
+//!
 //! ```text
 //! cargo run --release -p cloth-render --example equal_noise -- \
-//!     [SCENE.toml] [--size WxH] [--image K] [--samples S] [--ref-samples S]
+//!     [SCENE.toml] [--size WxH] [--image K] [--samples S] [--ref-samples S] [--pixel-noise P]
 //! ```
 //!
 //! Default: testdata/scenes/figure5.toml at its own size (1280 x 720), its second image
@@ -29,6 +38,9 @@ struct Args {
     image: usize,
     samples: u32,
     ref_samples: u32,
+    /// The per-pixel relative noise (percent) the baked renderer's sample count is raised
+    /// to.
+    pixel_noise: Option<f64>,
 }
 
 fn parse() -> Result<Args, String> {
@@ -38,6 +50,7 @@ fn parse() -> Result<Args, String> {
         image: 1,
         samples: 16,
         ref_samples: 16,
+        pixel_noise: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -57,6 +70,14 @@ fn parse() -> Result<Args, String> {
             "--image" => a.image = num(val()?)? as usize,
             "--samples" => a.samples = num(val()?)?.max(1),
             "--ref-samples" => a.ref_samples = num(val()?)?.max(1),
+            "--pixel-noise" => {
+                let v = val()?;
+                let p: f64 = v.parse().map_err(|e| format!("--pixel-noise {v}: {e}"))?;
+                if p.is_nan() || p <= 0.0 {
+                    return Err(format!("--pixel-noise {v}: expected a percentage above 0"));
+                }
+                a.pixel_noise = Some(p);
+            }
             _ => a.scene = s,
         }
     }
@@ -80,7 +101,15 @@ impl Noise {
     fn samples_for(&self, rse: f64) -> f64 {
         self.var1 / (rse * self.mean).powi(2)
     }
+
+    /// One pixel's relative noise at the `s` samples the renders had.
+    fn pixel_noise(&self, s: u32) -> f64 {
+        (self.pixel_rel_var1 / s as f64).sqrt()
+    }
 }
+
+/// The baked renderer's sample counts tried for `--pixel-noise`.
+const LADDER: [u32; 14] = [4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384];
 
 fn grey(f: &Film) -> Vec<f64> {
     f.rgb()
@@ -99,7 +128,7 @@ fn timed(scene: &mut Scene, seed: u64, go: impl Fn(&Scene) -> Film) -> (Film, f6
 
 /// The noise of renders `f1` and `f2` (seeds 1 and 2, `s` spp each), which took `secs`
 /// together.
-fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
+fn noise(s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
     let (a, b) = (grey(f1), grey(f2));
     let p = a.len() as f64;
     let mut d2 = 0.0;
@@ -110,15 +139,19 @@ fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
         sum += (a + b) / 2.0;
         sq += (a * a + b * b) / 2.0;
     }
-    let mean = sum / p;
-    let var1 = s as f64 * d2 / p / p;
-    let pass = secs / (2 * s) as f64;
-    let n = Noise {
-        mean,
-        var1,
-        pass,
+    Noise {
+        mean: sum / p,
+        var1: s as f64 * d2 / p / p,
+        pass: secs / (2 * s) as f64,
         pixel_rel_var1: s as f64 * d2 / sq,
-    };
+    }
+}
+
+/// [`noise`], printed with each layer's share of the variance of the image mean.
+fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
+    let n = noise(s, f1, f2, secs);
+    let (mean, var1, pass) = (n.mean, n.var1, n.pass);
+    let p = f1.pixels.len() as f64;
     eprintln!(
         "{name}: mean {mean:.5}, 2 x {s} spp in {secs:.2} s ({pass:.3} s per pass), relative \
          s.e. of the mean per pass {:.5}%, {:.3} passes for 1%",
@@ -126,9 +159,11 @@ fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
         n.samples_for(0.01)
     );
     eprintln!(
-        "{name}: relative noise of one pixel per pass {:.1}%, {:.0} passes for 1% per pixel",
+        "{name}: relative noise of one pixel per pass {:.1}%, {:.0} passes for 1% per pixel \
+         ({:.2}% at these {s} spp)",
         100.0 * n.pixel_rel_var1.sqrt(),
-        n.pixel_rel_var1 / 1e-4
+        n.pixel_rel_var1 / 1e-4,
+        100.0 * (n.pixel_rel_var1 / s as f64).sqrt()
     );
     // Where the noise is: each layer's own variance of the image mean, as a share of the
     // total's (the shares need not add to 100%: layers of one sample covary).
@@ -180,7 +215,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     // The renders alternate, so that the machine's speed, which drifts over a minute,
     // weighs on both renderers alike.
-    let (s, rs) = (args.samples, args.ref_samples);
+    let rs = args.ref_samples;
+    let s = match args.pixel_noise {
+        None => args.samples,
+        Some(target) => {
+            let mut found = None;
+            for &s in &LADDER {
+                let go = |scene: &Scene| render(scene, light, s, &|_, _| {});
+                let (f1, t1) = timed(&mut scene, 1, go);
+                let (f2, t2) = timed(&mut scene, 2, go);
+                let at = 100.0 * noise(s, &f1, &f2, t1 + t2).pixel_noise(s);
+                eprintln!("baked at {s} spp: one pixel's relative noise {at:.3}%");
+                if at <= target {
+                    found = Some(s);
+                    break;
+                }
+            }
+            found.ok_or(format!(
+                "the baked renderer did not reach {target}% per pixel by {} spp",
+                LADDER[LADDER.len() - 1]
+            ))?
+        }
+    };
     let baked_go = |scene: &Scene| render(scene, light, s, &|_, _| {});
     let ref_go = |scene: &Scene| render_reference(scene, light, rs, &|_, _| {});
     let (b1, tb1) = timed(&mut scene, 1, baked_go);
@@ -219,6 +275,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         per_pixel(&reference),
         per_pixel(&reference) / per_pixel(&baked)
     );
+    if let Some(target) = args.pixel_noise {
+        // Equal noise: the noise the baked image reached at `s` samples (at most the
+        // target), in the time of that render, measured; the reference's time to the same
+        // noise, extrapolated.
+        let reached = baked.pixel_noise(s);
+        let ref_passes = reference.pixel_rel_var1 / reached.powi(2);
+        let (tb, tr) = (s as f64 * baked.pass, ref_passes * reference.pass);
+        println!(
+            "at equal noise, {:.3}% per pixel (the first baked count to reach {target}%): \
+             baked {s} spp in {tb:.1} s, reference {ref_passes:.0} spp in {tr:.0} s, ratio \
+             {:.1}x",
+            100.0 * reached,
+            tr / tb
+        );
+    }
     println!(
         "image means differ by {:+.1}% (reference - baked)",
         100.0 * (reference.mean - baked.mean) / baked.mean
