@@ -163,7 +163,7 @@ fn measure(name: &str, s: u32, f1: &Film, f2: &Film, secs: f64) -> Noise {
          ({:.2}% at these {s} spp)",
         100.0 * n.pixel_rel_var1.sqrt(),
         n.pixel_rel_var1 / 1e-4,
-        100.0 * (n.pixel_rel_var1 / s as f64).sqrt()
+        100.0 * n.pixel_noise(s)
     );
     // Where the noise is: each layer's own variance of the image mean, as a share of the
     // total's (the shares need not add to 100%: layers of one sample covary).
