@@ -126,6 +126,10 @@ pub(crate) fn radiance_with(
                     frame.z * side,
                     hit.n_geom * if hit.n_geom.dot(wo) < 0.0 { -1.0 } else { 1.0 },
                 );
+                // Both shadow rays leave on the viewer's side (`ng`), so they share one
+                // origin: `spawn_origin` looks at the direction's side alone.
+                let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, ng);
+                let visible = |l: Vec3| transmittance(scene, from, l);
                 if let Some(s) = sun {
                     let c = n.dot(s.dir);
                     if c > 0.0 && ng.dot(s.dir) > 0.0 {
