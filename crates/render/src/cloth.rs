@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
 use cloth_precompute::{Phong, direct, yarn_shadow};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec3A};
 use rayon::prelude::*;
 use std::f32::consts::PI;
 use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
@@ -850,25 +850,25 @@ impl Cloth {
             .into_par_iter()
             .map(|i| {
                 let frame = node_frame(i);
-                let e: Vec<Vec3> = dirs
+                let e: Vec<Vec3A> = dirs
                     .iter()
-                    .map(|&(d, o)| sky.radiance(frame.to_world(d)) * o)
+                    .map(|&(d, o)| (sky.radiance(frame.to_world(d)) * o).into())
                     .collect();
                 [0, 1].map(|slot| {
                     let k = ranks[slot];
                     let bw = &self.bin_weights[slot];
-                    let mut w = vec![[0f32; 3]; k];
-                    for (l, el) in e.iter().enumerate() {
-                        if *el == Vec3::ZERO {
+                    // The three colours on SIMD lanes, each the same multiply and add in
+                    // the same order as one at a time.
+                    let mut w = vec![Vec3A::ZERO; k];
+                    for (l, &el) in e.iter().enumerate() {
+                        if el == Vec3A::ZERO {
                             continue;
                         }
                         for (acc, &b) in w.iter_mut().zip(&bw[l * k..(l + 1) * k]) {
-                            for c in 0..3 {
-                                acc[c] += b * el[c];
-                            }
+                            *acc += el * b;
                         }
                     }
-                    w
+                    w.into_iter().map(|v| v.to_array()).collect()
                 })
             })
             .collect();
