@@ -13,10 +13,11 @@
 //! over sub-pixel yarn texture), the ratio depends on the noise level it is taken at. With
 //! `--pixel-noise P`, the baked renderer's sample count is raised along 4, 6, 8, 12, 16, 24,
 //! ... until one pixel's relative noise (root mean pixel variance over root mean squared
-//! pixel) is at most `P`% (two seeds at each count); its time to the noise it reached is
-//! then the time of that render, measured, and the reference's the passes it needs for the
-//! same noise, extrapolated from `--ref-samples` (its variance falls as `1/s`: its walks are
-//! not stratified past their first steps).
+//! pixel) is at most `P`% (two seeds at each count), then bisected down to the count that
+//! reaches it with the count below missing; its time to the noise it reached is the time of
+//! that render, measured, and the reference's the passes it needs for the same noise,
+//! extrapolated from `--ref-samples` (its variance falls as `1/s`: its walks are not
+//! stratified past their first steps).
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example equal_noise -- \
@@ -219,22 +220,39 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let s = match args.pixel_noise {
         None => args.samples,
         Some(target) => {
-            let mut found = None;
-            for &s in &LADDER {
+            // One pixel's relative noise (percent) of the baked renderer at `s` samples.
+            let at = |scene: &mut Scene, s: u32| {
                 let go = |scene: &Scene| render(scene, light, s, &|_, _| {});
-                let (f1, t1) = timed(&mut scene, 1, go);
-                let (f2, t2) = timed(&mut scene, 2, go);
+                let (f1, t1) = timed(scene, 1, go);
+                let (f2, t2) = timed(scene, 2, go);
                 let at = 100.0 * noise(s, &f1, &f2, t1 + t2).pixel_noise(s);
                 eprintln!("baked at {s} spp: one pixel's relative noise {at:.3}%");
-                if at <= target {
-                    found = Some(s);
+                at
+            };
+            // The ladder brackets the count; bisection then narrows the bracket to the
+            // count that reaches the target with the one below it missing.
+            let mut missed = 0;
+            let mut reached = None;
+            for &s in &LADDER {
+                if at(&mut scene, s) <= target {
+                    reached = Some(s);
                     break;
                 }
+                missed = s;
             }
-            found.ok_or(format!(
+            let mut reached = reached.ok_or(format!(
                 "the baked renderer did not reach {target}% per pixel by {} spp",
                 LADDER[LADDER.len() - 1]
-            ))?
+            ))?;
+            while reached - missed > 1 {
+                let mid = (missed + reached) / 2;
+                if at(&mut scene, mid) <= target {
+                    reached = mid;
+                } else {
+                    missed = mid;
+                }
+            }
+            reached
         }
     };
     let baked_go = |scene: &Scene| render(scene, light, s, &|_, _| {});
@@ -283,7 +301,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let ref_passes = reference.pixel_rel_var1 / reached.powi(2);
         let (tb, tr) = (s as f64 * baked.pass, ref_passes * reference.pass);
         println!(
-            "at equal noise, {:.3}% per pixel (the first baked count to reach {target}%): \
+            "at equal noise, {:.3}% per pixel (the least baked count to reach {target}%): \
              baked {s} spp in {tb:.1} s, reference {ref_passes:.0} spp in {tr:.0} s, ratio \
              {:.1}x",
             100.0 * reached,
