@@ -214,8 +214,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         light.tag.as_deref().unwrap_or("-"),
         rayon::current_num_threads()
     );
-    // The renders alternate, so that the machine's speed, which drifts over a minute,
-    // weighs on both renderers alike.
     let rs = args.ref_samples;
     let s = match args.pixel_noise {
         None => args.samples,
@@ -255,6 +253,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             reached
         }
     };
+    // The renders alternate, so that the machine's speed, which drifts over a minute,
+    // weighs on both renderers alike.
     let baked_go = |scene: &Scene| render(scene, light, s, &|_, _| {});
     let ref_go = |scene: &Scene| render_reference(scene, light, rs, &|_, _| {});
     let (b1, tb1) = timed(&mut scene, 1, baked_go);
