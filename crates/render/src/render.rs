@@ -86,7 +86,7 @@ fn pixel(
     let mut acc = Layers::default();
     for s in 0..samples {
         let mut rng = PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
-        let (jx, jy) = scramble.offset(s);
+        let (jx, jy) = scramble.offset(s, samples);
         let (px, py) = (x as f32 + jx, y as f32 + jy);
         let (o, d) = cam.ray(px, py);
         acc.add(&radiance_with(

@@ -1,12 +1,18 @@
-//! Where in its pixel each camera sample goes, and the random numbers it draws after: the
-//! two-dimensional Sobol' sequence, Owen-scrambled per pixel by hashing (Burley 2020,
-//! "Practical Hash-based Owen Scrambling"). The first `2^k` samples of a pixel fall one in
-//! each of its elementary strata of area `2^-k` (4 x 4 squares, 16 x 1 columns, ... for 16
-//! samples), so yarn edges and gaps within a pixel are integrated far more evenly than by
-//! independent jitter; and each sample alone is uniform over the pixel, so every estimate
-//! stays unbiased. A sample's first few random numbers after its position (which view node
-//! of the table, which sky direction) are stratified over the pixel's samples the same way,
-//! one shuffled and scrambled Sobol' pair per two of them ([`PixelSample`]).
+//! Where in its pixel each camera sample goes, and the random numbers it draws after.
+//!
+//! A pixel's `n` sample positions are a Hammersley set, randomised per pixel by hashing: the
+//! sample takes one of `n` equal columns, in an order shuffled per pixel, at a uniform
+//! jitter within it, and as its height the van der Corput point of its column,
+//! Owen-scrambled (Burley 2020, "Practical Hash-based Owen Scrambling"). For `n = 2^k` the
+//! positions fall one in each elementary stratum of area `2^-k` (4 x 4 squares, 16 x 1
+//! columns, ... for 16 samples); for any `n`, one in each column and spread over the heights
+//! as the van der Corput sequence is. So yarn edges and gaps within a pixel are integrated
+//! far more evenly than by independent jitter, at every sample count, not only at powers of
+//! two as the first `n` points of one Sobol' sequence would; and each sample alone is
+//! uniform over the pixel, so every estimate stays unbiased. A sample's first few random
+//! numbers after its position (which view node of the table, which sky direction) are
+//! stratified over the pixel's samples too, one shuffled and scrambled Sobol' pair per two
+//! of them ([`PixelSample`]).
 
 use rand::{Rng, RngCore, SeedableRng};
 use rand_pcg::Pcg32;
@@ -69,6 +75,41 @@ fn owen(x: u32, seed: u32) -> u32 {
     laine_karras(x.reverse_bits(), seed).reverse_bits()
 }
 
+/// A bijection of `[0, n)` picked by `seed` (Kensler 2013, "Correlated Multi-Jittered
+/// Sampling": a hash on the next power of two, walked until it lands below `n`).
+fn permute(mut i: u32, n: u32, seed: u32) -> u32 {
+    let mut w = n.max(1) - 1;
+    w |= w >> 1;
+    w |= w >> 2;
+    w |= w >> 4;
+    w |= w >> 8;
+    w |= w >> 16;
+    loop {
+        i ^= seed;
+        i = i.wrapping_mul(0xe170_893d);
+        i ^= seed >> 16;
+        i ^= (i & w) >> 4;
+        i ^= seed >> 8;
+        i = i.wrapping_mul(0x0929_eb3f);
+        i ^= seed >> 23;
+        i ^= (i & w) >> 1;
+        i = i.wrapping_mul(1 | seed >> 27);
+        i = i.wrapping_mul(0x6935_fa69);
+        i ^= (i & w) >> 11;
+        i = i.wrapping_mul(0x74dc_b303);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0x9e50_1cc3);
+        i ^= (i & w) >> 2;
+        i = i.wrapping_mul(0xc860_a3df);
+        i &= w;
+        i ^= i >> 5;
+        if i < n {
+            break;
+        }
+    }
+    (i + seed) % n
+}
+
 /// The finaliser of splitmix64: a well-mixed 64-bit hash of `z`. The crate's seeds (pixels'
 /// samples, reference paths) all come through it.
 pub(crate) fn splitmix64(mut z: u64) -> u64 {
@@ -91,14 +132,19 @@ fn unit(v: u32) -> f32 {
 /// and the image's seed): of the samples' positions, and per stratified pair of
 /// [`PixelSample`], a shuffle of the sample index and a scramble of each coordinate.
 pub(crate) struct PixelScramble {
-    position: [u32; 2],
+    /// Of the positions: the columns' order, their jitters and the heights' scramble.
+    position: [u32; 3],
     pairs: [[u32; 3]; (STRATIFIED / 2) as usize],
 }
 
 impl PixelScramble {
     pub(crate) fn new(pixel_key: u64) -> Self {
         Self {
-            position: [mix(pixel_key), mix(pixel_key ^ 0x5bd1_e995)],
+            position: [
+                mix(pixel_key),
+                mix(pixel_key ^ 0x5bd1_e995),
+                mix(pixel_key ^ 0x27d4_eb2f_1656_67c5),
+            ],
             pairs: std::array::from_fn(|k| {
                 let seed = |salt: u64| mix(pixel_key ^ (k as u64 + 1).wrapping_mul(salt));
                 [
@@ -110,10 +156,17 @@ impl PixelScramble {
         }
     }
 
-    /// The offset in `[0, 1)^2` of sample `sample` in the pixel.
-    pub(crate) fn offset(&self, sample: u32) -> (f32, f32) {
-        let [x, y] = scrambled_sobol2(sample, self.position);
-        (unit(x), unit(y))
+    /// The offset in `[0, 1)^2` of sample `sample` (below `count`) of the pixel's `count`:
+    /// column `i` of `count`, `i` the sample shuffled, jittered within it, at the
+    /// Owen-scrambled van der Corput height of `i`.
+    pub(crate) fn offset(&self, sample: u32, count: u32) -> (f32, f32) {
+        debug_assert!(sample < count);
+        let [order, jitter, height] = self.position;
+        let count = count.max(1);
+        let i = permute(sample % count, count, order);
+        let x = (i as f32 + unit(mix(u64::from(jitter) << 32 | u64::from(i)))) / count as f32;
+        let y = unit(laine_karras(i, height).reverse_bits());
+        (x.min(1.0 - f32::EPSILON / 2.0), y)
     }
 
     /// The `k`-th stratified pair of sample `sample`, as 32-bit fractions. The nested
@@ -239,12 +292,14 @@ impl<R: RngCore + ?Sized> Dims for Unstratified<'_, R> {
 mod tests {
     use super::*;
 
-    /// Whether the 16 points fill the 16 elementary strata of area 1/16 (16 x 1, 8 x 2,
-    /// 4 x 4, 2 x 8, 1 x 16 boxes) of the unit square, one each.
+    /// Whether the `2^k` points fill the `2^k` elementary strata of area `2^-k` (`2^k x 1`,
+    /// ..., `1 x 2^k` boxes) of the unit square, one each.
     fn fill_strata(pts: &[(f32, f32)]) -> Result<(), String> {
-        for kx in 0..=4 {
-            let (nx, ny) = (1u32 << kx, 1u32 << (4 - kx));
-            let mut seen = [false; 16];
+        let k = pts.len().trailing_zeros();
+        assert_eq!(pts.len(), 1 << k);
+        for kx in 0..=k {
+            let (nx, ny) = (1u32 << kx, 1u32 << (k - kx));
+            let mut seen = vec![false; pts.len()];
             for &(x, y) in pts {
                 if !((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y)) {
                     return Err(format!("({x}, {y}) outside the square"));
@@ -271,19 +326,22 @@ mod tests {
             .collect()
     }
 
-    /// A pixel's 16 samples lie one in each elementary stratum of area 1/16, in every
-    /// pixel, and so do samples 16..32: their positions and each of their four stratified
-    /// pairs of random numbers; a pair drawn after one single number skips to the next
+    /// A pixel's 16 or 32 samples lie one in each elementary stratum of area 1/16 or 1/32,
+    /// in every pixel. So do the four stratified pairs of random numbers of samples 0..16
+    /// and of samples 16..32, and a pair drawn after one single number skips to the next
     /// pair.
     #[test]
     fn a_pixels_samples_fill_their_strata() {
         for pixel in 0..200u64 {
-            for first in [0u32, 16] {
-                let scramble = PixelScramble::new(pixel);
-                let at = (first..first + 16)
-                    .map(|s| scramble.offset(s))
+            let scramble = PixelScramble::new(pixel);
+            for count in [16u32, 32] {
+                let at = (0..count)
+                    .map(|s| scramble.offset(s, count))
                     .collect::<Vec<_>>();
-                fill_strata(&at).unwrap_or_else(|e| panic!("pixel {pixel}, position: {e}"));
+                fill_strata(&at)
+                    .unwrap_or_else(|e| panic!("pixel {pixel}, {count} positions: {e}"));
+            }
+            for first in [0u32, 16] {
                 for k in 0..4 {
                     let pts = points(pixel, first, |r| {
                         (0..k).for_each(|_| {
@@ -329,6 +387,40 @@ mod tests {
         }
     }
 
+    /// At any sample count, a pixel's positions lie one in each of its equal columns, their
+    /// heights one in each of the `2^k` equal rows below the count (the van der Corput
+    /// points), and the shuffle of the columns is a bijection.
+    #[test]
+    fn positions_fill_columns_and_rows_at_any_count() {
+        for pixel in 0..50u64 {
+            let scramble = PixelScramble::new(pixel);
+            for count in [1u32, 3, 5, 12, 17, 22, 24, 48, 100] {
+                let mut columns = vec![0u32; count as usize];
+                let rows = 1u32 << (31 - count.leading_zeros());
+                let mut in_row = vec![0u32; rows as usize];
+                for s in 0..count {
+                    let (x, y) = scramble.offset(s, count);
+                    assert!((0.0..1.0).contains(&x) && (0.0..1.0).contains(&y));
+                    columns[(x * count as f32) as usize] += 1;
+                    in_row[(y * rows as f32) as usize] += 1;
+                }
+                assert!(
+                    columns.iter().all(|&c| c == 1),
+                    "pixel {pixel}, {count}: {columns:?}"
+                );
+                assert!(
+                    in_row.iter().all(|&c| c >= 1),
+                    "pixel {pixel}, {count}: {in_row:?}"
+                );
+                let mut image: Vec<u32> = (0..count)
+                    .map(|s| permute(s, count, pixel as u32))
+                    .collect();
+                image.sort_unstable();
+                assert_eq!(image, (0..count).collect::<Vec<_>>());
+            }
+        }
+    }
+
     /// Chi-square of 40 000 points over 10 x 10 bins (99 degrees of freedom; its 99.9% point
     /// is 149).
     fn chi_square(pts: impl Iterator<Item = (f32, f32)>) -> f64 {
@@ -343,7 +435,7 @@ mod tests {
     }
 
     /// Each sample alone is uniform over the pixel, over 40 000 pixels (sample 0's and
-    /// sample 5's positions fill 10 x 10 bins evenly), and its numbers are independent of
+    /// sample 5's positions among 22 fill 10 x 10 bins evenly), and its numbers are independent of
     /// each other: its position against its first pair, its first number against its
     /// third, its second against its eighth and against the first pseudo-random one.
     #[test]
@@ -352,7 +444,10 @@ mod tests {
         let numbers = |pixel: u64, sample: u32| -> ((f32, f32), [f32; 9]) {
             let scramble = PixelScramble::new(pixel);
             let mut r = PixelSample::new(&scramble, sample, pixel);
-            (scramble.offset(sample), std::array::from_fn(|_| r.random()))
+            (
+                scramble.offset(sample, 22),
+                std::array::from_fn(|_| r.random()),
+            )
         };
         for sample in [0u32, 5] {
             let chi2 = chi_square(pixels().map(|p| numbers(p, sample).0));
@@ -365,7 +460,7 @@ mod tests {
                 assert!(chi2 < 149.0, "sample {sample}, numbers {a} and {b}: {chi2}");
             }
         }
-        let scramble = |p| PixelScramble::new(p).offset(0);
+        let scramble = |p| PixelScramble::new(p).offset(0, 16);
         assert_ne!(scramble(1), scramble(2));
     }
 }
