@@ -116,8 +116,6 @@ pub(crate) fn radiance_with(
         let mesh = &scene.meshes[m];
         let (uv, frame, sign) = mesh.shading(t, hit.bary);
         let wo = -dir;
-        let visible =
-            |l: Vec3| transmittance(scene, spawn_origin(hit.p, hit.p_error, hit.n_geom, l), l);
         let material = scene.mesh_material[m];
         match &scene.materials[material] {
             Material::Diffuse(albedo) => {
@@ -150,7 +148,12 @@ pub(crate) fn radiance_with(
                     flat: mesh.is_flat(t),
                     ..cloth.place(uv, frame, sign, wo)
                 };
-                let sun_vis = || sun.map_or(0.0, |s| visible(s.dir));
+                let sun_vis = || {
+                    sun.map_or(0.0, |s| {
+                        let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, s.dir);
+                        transmittance(scene, from, s.dir)
+                    })
+                };
                 let reference = shading_reference(shading, material);
                 // Only baked cloth blends into its cell average.
                 let average = match (reference, footprint) {

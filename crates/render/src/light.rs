@@ -360,8 +360,7 @@ impl SkySampler {
         let (i, fa) = self.rows.invert(u0);
         let (j, fb) = self.cells[i].invert(u1);
         let (a, b) = (-1.0 + (i as f32 + fa) * step, -1.0 + (j as f32 + fb) * step);
-        let z = 1.0 - a.abs() - b.abs();
-        (z > 0.0).then(|| Vec3::new(a, b, z).normalize())
+        (1.0 - a.abs() - b.abs() > 0.0).then(|| square_hemi(a, b))
     }
 
     /// The density over solid angle with which [`SkySampler::sample`] gives the unit

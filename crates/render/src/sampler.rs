@@ -54,9 +54,15 @@ fn scrambled_sobol2(index: u32, seeds: [u32; 2]) -> [u32; 2] {
     let b = index.to_le_bytes();
     let y = t[0][b[0] as usize] ^ t[1][b[1] as usize] ^ t[2][b[2] as usize] ^ t[3][b[3] as usize];
     [
-        laine_karras(index, seeds[0]).reverse_bits(),
-        laine_karras(y, seeds[1]).reverse_bits(),
+        scrambled_reversed(index, seeds[0]),
+        scrambled_reversed(y, seeds[1]),
     ]
+}
+
+/// The fraction whose bits, from the most significant, are `reversed`'s from the least,
+/// Owen-scrambled by `seed`: for an index, its Owen-scrambled van der Corput point.
+fn scrambled_reversed(reversed: u32, seed: u32) -> u32 {
+    laine_karras(reversed, seed).reverse_bits()
 }
 
 /// Laine and Karras' hash: each bit flipped by a function of the seed and the lower bits
@@ -165,7 +171,7 @@ impl PixelScramble {
         let count = count.max(1);
         let i = permute(sample % count, count, order);
         let x = (i as f32 + unit(mix(u64::from(jitter) << 32 | u64::from(i)))) / count as f32;
-        let y = unit(laine_karras(i, height).reverse_bits());
+        let y = unit(scrambled_reversed(i, height));
         (x.min(1.0 - f32::EPSILON / 2.0), y)
     }
 
@@ -388,8 +394,8 @@ mod tests {
     }
 
     /// At any sample count, a pixel's positions lie one in each of its equal columns, their
-    /// heights one in each of the `2^k` equal rows below the count (the van der Corput
-    /// points), and the shuffle of the columns is a bijection.
+    /// heights at least one in each of the `2^k` equal rows below the count (the van der
+    /// Corput points), and the shuffle of the columns is a bijection.
     #[test]
     fn positions_fill_columns_and_rows_at_any_count() {
         for pixel in 0..50u64 {
