@@ -9,7 +9,7 @@
 
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
-use crate::periodic::{Span, floor2};
+use crate::periodic::Span;
 use crate::tree::{EMPTY, TreeRay};
 use crate::{Bvh, PeriodicHit, PeriodicTracer};
 
@@ -107,7 +107,7 @@ impl<'a> BlockBvh<'a> {
         let max_steps = 2 * self.tracer.max_cells() as usize + 4;
         for _ in 0..max_steps {
             let s = o + dir * t_in;
-            let c = floor2(s.truncate() / p);
+            let c = (s.truncate() / p).floor();
             // Exit of the block [c - m, c + m + 1] * period along each axis.
             let lo = (c - m) * p;
             let hi = (c + (m + 1.0)) * p;

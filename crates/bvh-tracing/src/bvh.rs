@@ -400,6 +400,26 @@ impl Bvh {
 /// `dir` with weights `u`, `v` of vertices 1 and 2.
 #[inline(always)]
 pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
+    hit_record_with(verts, prim, dir, t, u, v, unit_normal(verts))
+}
+
+/// The unit normal `(v1 - v0) x (v2 - v0)` normalised (zero for a degenerate triangle).
+#[inline(always)]
+pub(crate) fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
+    (v1 - v0).cross(v2 - v0).normalize_or_zero()
+}
+
+/// [`hit_record`] given the triangle's [`unit_normal`].
+#[inline(always)]
+pub(crate) fn hit_record_with(
+    verts: [Vec3A; 3],
+    prim: u32,
+    dir: Vec3,
+    t: f32,
+    u: f32,
+    v: f32,
+    n_geom: Vec3A,
+) -> Hit {
     let [v0, v1, v2] = verts;
     let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
     let s = b1 + b2;
@@ -408,7 +428,6 @@ pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32
     let p = v0 * b0 + v1 * b1 + v2 * b2;
     let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
     let n = (v1 - v0).cross(v2 - v0);
-    let n_geom = n.normalize_or_zero();
     Hit {
         prim,
         t,

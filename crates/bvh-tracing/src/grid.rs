@@ -1,22 +1,28 @@
 //! A periodic voxel grid over one cell, for closest hits and occlusion in the tiling.
 //!
 //! The cell's box `[0, W) x [0, H) x [z_lo, z_hi]` is cut into voxels; each voxel holds, in
-//! packets of eight, every triangle of every copy of the cell that touches it (padded). A ray
-//! steps through the voxels in order (3D DDA), the x, y voxel indices wrapping at the cell's
-//! edge, which moves the ray's origin one period into the next copy's frame: the grid is the
-//! exact infinite tiling, with no block of copies and no tree. The voxels are small next to a
-//! yarn (a few triangles each) and rays in a cloth hit within a few voxels, so a ray costs a
-//! few steps, each one packet test. The step is branch-free (the axis is picked by comparisons
-//! turned into an index, an empty voxel tests a shared packet that never hits), so the CPU
-//! runs the next steps speculatively while a packet test is in flight; the only unpredictable
-//! branch is the rare hit.
+//! packets of sixteen, every triangle of every copy of the cell that touches it (padded). A
+//! ray steps through the voxels in order (3D DDA), the x, y voxel indices wrapping at the
+//! cell's edge, which moves the ray's origin one period into the next copy's frame: the grid
+//! is the exact infinite tiling, with no block of copies and no tree. The voxels are small
+//! next to a yarn (a few triangles each) and rays in a cloth hit within a few voxels, so a ray
+//! costs a few steps, each one or two packet tests.
+//!
+//! A ray's cost is mostly latency, not arithmetic: its set-up, its steps and the tests of its
+//! last voxel form one chain that ends in the mispredicted branch where the walk stops, and
+//! the next ray starts after it. So the set-up works on the three axes at once, does not wait
+//! for the division by the direction when the ray starts inside the slab, and the step keeps
+//! the chain from one face distance to the next to a compare and a select (the axis is picked
+//! on SIMD lanes; the next distance is computed beside the choice). An empty voxel tests
+//! nothing.
 //!
 //! A triangle lies in several voxels, so a hit found in a voxel may lie beyond it; the walk
 //! keeps the nearest hit over all tested triangles and stops at the first voxel whose exit lies
 //! past it. Every hit point lies in (or, by the padding, within rounding of) a voxel the walk
 //! visits before stopping, so none is missed.
 
-use glam::{IVec2, Vec3, Vec3A, Vec4};
+use crate::bvh::unit_normal;
+use glam::{BVec3A, IVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
 
 /// Voxels per triangle of the cell (sets the voxel size): a quarter, so that a voxel holds
 /// about one packet of sixteen (docs/PERFORMANCE.md, "packets of sixteen").
@@ -71,6 +77,9 @@ pub(crate) struct GridRef {
     pub prim: u32,
     /// The copy, x and y.
     pub copy: [i16; 2],
+    /// The shifted triangle's unit normal as [`crate::bvh::hit_record`] computes it, kept
+    /// so that a hit record skips the square root and division on its latency chain.
+    pub normal: Vec3,
 }
 
 /// Sixteen triangles in obvhs' `RtTriangle` layout (`v0`, `e1 = v0 - v1`, `e2 = v2 - v0`,
@@ -265,19 +274,27 @@ mod avx2 {
             return None;
         }
         let ts = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, ok);
-        let m = _mm256_min_ps(ts, _mm256_permute2f128_ps::<1>(ts, ts));
+        let m = min8(ts);
+        let lane = _mm256_movemask_ps(_mm256_and_ps(
+            ok,
+            _mm256_cmp_ps::<_CMP_EQ_OQ>(ts, _mm256_set1_ps(m)),
+        ))
+        .trailing_zeros();
+        // The lane by a permute, not a store and reload (a narrow load from a wide store
+        // is not forwarded).
+        let at = _mm256_set1_epi32(lane as i32);
+        let pick = |x: __m256| _mm256_cvtss_f32(_mm256_permutevar8x32_ps(x, at));
+        Some((off + lane as usize, m, pick(u), pick(v)))
+    }
+
+    /// The least of eight lanes.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn min8(x: __m256) -> f32 {
+        let m = _mm256_min_ps(x, _mm256_permute2f128_ps::<1>(x, x));
         let m = _mm256_min_ps(m, _mm256_shuffle_ps::<0b01_00_11_10>(m, m));
         let m = _mm256_min_ps(m, _mm256_shuffle_ps::<0b10_11_00_01>(m, m));
-        let lane = _mm256_movemask_ps(_mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_EQ_OQ>(ts, m)))
-            .trailing_zeros() as usize;
-        let mut a = [[0f32; 8]; 3];
-        // SAFETY: each array holds eight floats.
-        unsafe {
-            _mm256_storeu_ps(a[0].as_mut_ptr(), t);
-            _mm256_storeu_ps(a[1].as_mut_ptr(), u);
-            _mm256_storeu_ps(a[2].as_mut_ptr(), v);
-        }
-        Some((off + lane, a[0][lane], a[1][lane], a[2][lane]))
+        _mm256_cvtss_f32(m)
     }
 
     /// Every one of lanes `off .. off + 8` crossed with `t` in `[lo, hi)`, edge-inclusive
@@ -412,12 +429,13 @@ mod avx512 {
 pub(crate) struct Grid {
     n: [i32; 3],
     /// Voxel size per axis.
-    size: [f32; 3],
+    size: Vec3A,
     /// Its reciprocal.
-    inv_size: [f32; 3],
+    inv_size: Vec3A,
     /// Low corner of voxel (0, 0, 0): `(0, 0, z_lo)`.
-    base: [f32; 3],
-    period: [f32; 2],
+    base: Vec3A,
+    /// The cell's period, `(W, H, 0)`.
+    period: Vec3A,
     /// `(first, lanes)` per voxel.
     voxels: Vec<(u32, u32)>,
     packets: Vec<Packet>,
@@ -457,6 +475,7 @@ impl Grid {
                     let r = GridRef {
                         prim: prim as u32,
                         copy: [a as i16, b as i16],
+                        normal: Vec3::ZERO,
                     };
                     let s = shifted(t, r.copy, period);
                     let (slo, shi) = (s[0].min(s[1]).min(s[2]), s[0].max(s[1]).max(s[2]));
@@ -485,6 +504,7 @@ impl Grid {
         let blank = GridRef {
             prim: u32::MAX,
             copy: [0; 2],
+            normal: Vec3::ZERO,
         };
         let mut packets = Vec::new();
         let mut refs = Vec::new();
@@ -497,16 +517,22 @@ impl Grid {
                     .map(|r| shifted(&triangles[r.prim as usize], r.copy, period))
                     .collect();
                 packets.push(Packet::new(&tris));
-                refs.extend((0..LANES).map(|k| chunk.get(k).copied().unwrap_or(blank)));
+                refs.extend((0..LANES).map(|k| match chunk.get(k) {
+                    Some(&r) => GridRef {
+                        normal: unit_normal(tris[k].map(Vec3A::from)).into(),
+                        ..r
+                    },
+                    None => blank,
+                }));
             }
             voxels.push((first, list.len() as u32));
         }
         Grid {
             n,
-            size,
-            inv_size: size.map(|s| 1.0 / s),
-            base,
-            period,
+            size: size.into(),
+            inv_size: Vec3A::from(size.map(|s| 1.0 / s)),
+            base: base.into(),
+            period: Vec3A::new(period[0], period[1], 0.0),
             voxels,
             packets,
             refs,
@@ -536,60 +562,50 @@ impl Grid {
         mut test: impl FnMut(&Packet, usize, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
     ) {
         let n = self.n;
-        let p0 = o + dir * t_start;
-        let stride = [1, n[0], n[0] * n[1]];
-        let mut g = [0i32; 3];
-        let mut idx = [0i32; 3];
-        let mut step = [0i32; 3];
-        let mut t_next = [f32::INFINITY; 3];
-        let mut sinv = [0f32; 3];
-        let mut cinv = [0f32; 3];
-        let mut face = [0f32; 3];
-        let mut stepf = [0f32; 3];
-        let mut k = IVec2::ZERO;
+        let (o3, d3) = (Vec3A::from(o), Vec3A::from(dir));
+        // The three axes at once on SIMD lanes: the set-up is most of a short walk's cost.
         // One division for the three axes (a zero component gives an infinity, unused).
-        let inv_dir = Vec3A::ONE / Vec3A::from(dir);
-        for a in 0..3 {
-            let cell = floor1((p0[a] - self.base[a]) * self.inv_size[a]) as i32;
-            g[a] = if a == 2 {
-                cell.clamp(0, n[2] - 1)
-            } else {
-                cell
-            };
-            idx[a] = g[a];
-            if a < 2 && !(0..n[a]).contains(&g[a]) {
+        let inv_dir = Vec3A::ONE / d3;
+        let p0 = o3 + d3 * t_start;
+        // `floor` stays exact at any magnitude; the clamp keeps the integer conversion exact
+        // (the span is finite, so only rounding moves the start point off the cell).
+        let cell = floor3::<ISA>((p0 - self.base) * self.inv_size)
+            .clamp(Vec3A::splat(-1e7), Vec3A::splat(1e7));
+        let mut g = [cell.x as i32, cell.y as i32, cell.z as i32];
+        g[2] = g[2].clamp(0, n[2] - 1);
+        let mut idx = g;
+        let mut k = IVec2::ZERO;
+        for a in 0..2 {
+            if !(0..n[a]).contains(&g[a]) {
                 k[a] = g[a].div_euclid(n[a]);
                 idx[a] = g[a] - k[a] * n[a];
             }
-            step[a] = (dir[a] > 0.0) as i32 - (dir[a] < 0.0) as i32;
-            stepf[a] = step[a] as f32;
-            let up = (dir[a] > 0.0) as i32 as f32;
-            let inv = inv_dir[a];
-            // Distance to the next face, `(face * size + base - o) / d`, as
-            // `face * sinv + cinv`: two operations per step on the loop's critical path.
-            sinv[a] = self.size[a] * inv;
-            cinv[a] = (self.base[a] - o[a]) * inv;
-            face[a] = g[a] as f32 + up;
-            if step[a] != 0 {
-                t_next[a] = face[a] * sinv[a] + cinv[a];
-            }
         }
-        let shift = |k: IVec2| {
-            Vec3A::new(
-                k.x as f32 * self.period[0],
-                k.y as f32 * self.period[1],
-                0.0,
-            )
-        };
-        let o3 = Vec3A::from(o);
+        let up = d3.cmpgt(Vec3A::ZERO);
+        let down = d3.cmplt(Vec3A::ZERO);
+        let step = [0, 1, 2].map(|a| up.test(a) as i32 - down.test(a) as i32);
+        let stepf = Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO)
+            - Vec3A::select(down, Vec3A::ONE, Vec3A::ZERO);
+        // Distance to the next face, `(face * size + base - o) / d`, as `face * sinv + cinv`:
+        // two operations per step on the loop's critical path.
+        let sinv = self.size * inv_dir;
+        let cinv = (self.base - o3) * inv_dir;
+        let mut face = Vec3A::new(g[0] as f32, g[1] as f32, g[2] as f32)
+            + Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO);
+        let mut t_next = Vec3A::select(up | down, face * sinv + cinv, Vec3A::INFINITY);
+        let shift = |k: IVec2| Vec3A::new(k.x as f32, k.y as f32, 0.0) * self.period;
         let mut origin = o3 - shift(k);
         let mut tmax = t_end;
-        let mut vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
+        let stride = [1, n[0], n[0] * n[1]];
+        let index = |idx: [i32; 3]| (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
+        let mut vi = index(idx);
+        // A step along axis `a` moves `stride[a]` voxels in the array.
+        let dvi = [0, 1, 2].map(|a| step[a] * stride[a]);
         // A ray crosses at most this many voxels inside the reach (guards against NaN).
         let max_steps = 64 * (n[0] + n[1] + n[2]) as usize;
         let mut t_in = t_start;
+        let mut t_exit = t_next.min_element();
         for _ in 0..max_steps {
-            let t_exit = t_next[0].min(t_next[1]).min(t_next[2]);
             let (first, lanes) = self.voxels[vi];
             let mut at = 0;
             while at < lanes as usize {
@@ -612,17 +628,17 @@ impl Grid {
                 return;
             }
             t_in = t_exit;
-            // The axis of the nearest face, without branches.
-            let a1 = t_next[1] < t_next[0];
-            let a = if t_next[2] < t_next[a1 as usize] {
-                2
-            } else {
-                a1 as usize
-            };
+            // Step to the nearest face. The face distances are the loop's one chain from
+            // step to step, kept short: the next distance is computed beside the choice.
+            let on = first_min(t_next);
+            let ahead = face + stepf;
+            t_next = Vec3A::select(on, ahead * sinv + cinv, t_next);
+            face = Vec3A::select(on, ahead, face);
+            t_exit = t_next.min_element();
+            let a = (on.bitmask().trailing_zeros() as usize).min(2);
             idx[a] += step[a];
-            face[a] += stepf[a];
-            t_next[a] = face[a] * sinv[a] + cinv[a];
-            if idx[a] < 0 || idx[a] >= n[a] {
+            vi = (vi as i32 + dvi[a]) as usize;
+            if idx[a] as u32 >= n[a] as u32 {
                 if a == 2 {
                     // Out of the slab: the reach ends here (up to rounding).
                     return;
@@ -631,8 +647,8 @@ impl Grid {
                 idx[a] -= step[a] * n[a];
                 k[a] += step[a];
                 origin = o3 - shift(k);
+                vi = index(idx);
             }
-            vi = (idx[0] + idx[1] * stride[1] + idx[2] * stride[2]) as usize;
         }
     }
 
@@ -798,24 +814,36 @@ impl PacketRay {
     }
 }
 
+/// `v.floor()`, by SSE4.1's rounding instruction on the SIMD levels (AVX2 implies SSE4.1):
+/// glam's SSE2 emulation is five dependent operations on a ray's set-up chain.
+#[inline(always)]
+pub(crate) fn floor3<const ISA: u8>(v: Vec3A) -> Vec3A {
+    #[cfg(target_arch = "x86_64")]
+    if ISA != isa::PORTABLE {
+        // SAFETY: `ISA` is set only behind run-time detection of AVX2.
+        return Vec3A::from(unsafe { std::arch::x86_64::_mm_floor_ps(v.into()) });
+    }
+    v.floor()
+}
+
+/// The lane of `t`'s least component, the first on a tie (x before y before z), as a mask.
+#[inline(always)]
+fn first_min(t: Vec3A) -> BVec3A {
+    const XY: BVec3A = BVec3A::new(true, true, false);
+    const X: BVec3A = BVec3A::new(true, false, false);
+    let (r1, r2) = (t.yzx(), t.zxy());
+    // x: tx <= ty and tx <= tz; y: ty <= tz and ty < tx; z: tz < tx and tz < ty.
+    let c1 = (t.cmple(r1) & XY) | (t.cmplt(r1) & !XY);
+    let c2 = (t.cmple(r2) & X) | (t.cmplt(r2) & !X);
+    c1 & c2
+}
+
 /// Cell triangle `t` shifted by `copy * period` (the one rounding every user of the copy
 /// shares, so hit records are rebuilt from exactly the vertices tested).
 #[inline(always)]
 pub(crate) fn shifted(t: &[Vec3; 3], copy: [i16; 2], period: [f32; 2]) -> [Vec3; 3] {
     let off = Vec3::new(copy[0] as f32 * period[0], copy[1] as f32 * period[1], 0.0);
     [t[0] + off, t[1] + off, t[2] + off]
-}
-
-/// `x.floor()` without the libm call (x86_64's baseline has no rounding instruction): exact
-/// for every float, as floats of magnitude `>= 2^23` are integers.
-#[inline(always)]
-pub(crate) fn floor1(x: f32) -> f32 {
-    if x.abs() < 8_388_608.0 {
-        let i = x as i32 as f32;
-        if i > x { i - 1.0 } else { i }
-    } else {
-        x
-    }
 }
 
 /// Triangle-box overlap by the separating axis theorem (Akenine-Möller): the box's three axes,

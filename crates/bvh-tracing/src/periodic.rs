@@ -6,10 +6,10 @@
 //! inside lengths all walk it. The tests hold it against a BVH over the 3 x 3 block of copies
 //! (`block.rs`) and against brute force over the block of copies within the reach.
 
-use glam::{IVec2, Vec2, Vec3, Vec3A};
+use glam::{IVec2, Vec3, Vec3A};
 
-use crate::bvh::{CLOSED_WIDEN, gamma, hit_record};
-use crate::grid::{Grid, isa, shifted};
+use crate::bvh::{CLOSED_WIDEN, gamma, hit_record_with};
+use crate::grid::{Grid, floor3, isa, shifted};
 use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
@@ -93,8 +93,8 @@ pub struct PeriodicTracer {
     z_hi: f32,
     max_cells: u32,
     scale: f32,
-    /// `1 / period`, per axis.
-    inv_period: Vec2,
+    /// `(1 / W, 1 / H, 0)`.
+    inv_period: Vec3A,
 }
 
 impl PeriodicTracer {
@@ -122,7 +122,7 @@ impl PeriodicTracer {
             z_hi,
             max_cells: DEFAULT_MAX_CELLS,
             scale,
-            inv_period: Vec2::ONE / Vec2::new(w, h),
+            inv_period: Vec3A::new(1.0 / w, 1.0 / h, 0.0),
         })
     }
 
@@ -179,19 +179,36 @@ impl PeriodicTracer {
 
     #[inline(always)]
     pub(crate) fn span(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<Span> {
-        if !(origin.is_finite() && dir.is_finite()) || dir == Vec3::ZERO {
+        self.span_by::<{ isa::PORTABLE }>(origin, dir, tmin, tmax)
+    }
+
+    /// [`Self::span`] with `ISA`'s instructions (the same result on every level).
+    #[inline(always)]
+    pub(crate) fn span_by<const ISA: u8>(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        tmin: f32,
+        tmax: f32,
+    ) -> Option<Span> {
+        let (o, d) = (Vec3A::from(origin), Vec3A::from(dir));
+        if !(o.is_finite() && d.is_finite()) || d == Vec3A::ZERO {
             return None;
         }
-        let (mut t0, mut t1) = (tmin, tmax);
         // One division for the three axes (a zero component gives an infinity).
-        let inv = Vec3::from(Vec3A::ONE / Vec3A::from(dir));
+        let inv = Vec3A::ONE / d;
+        // A ray that starts inside the slab starts at `tmin`, which is known without the
+        // division: the walk's first voxel does not wait for it (the branch is predicted).
+        let t0 = if tmin >= 0.0 && origin.z >= self.z_lo && origin.z <= self.z_hi {
+            tmin
+        } else {
+            self.slab_entry(origin.z, inv.z, tmin)?
+        };
+        let mut t1 = tmax;
         if dir.z != 0.0 {
             let a = (self.z_lo - origin.z) * inv.z;
             let b = (self.z_hi - origin.z) * inv.z;
-            t0 = t0.max(a.min(b));
             t1 = t1.min(a.max(b));
-        } else if origin.z < self.z_lo || origin.z > self.z_hi {
-            return None;
         }
         let ends_in_slab_exit;
         let reach_x = self.max_cells as f32 * self.mesh.period.x * inv.x.abs();
@@ -206,18 +223,32 @@ impl PeriodicTracer {
         if t0.is_nan() || t1.is_nan() || t0 > t1 || !t0.is_finite() {
             return None;
         }
-        let start = origin + dir * t0;
-        let p = self.mesh.period;
-        let c0 = floor2(start.truncate() * self.inv_period);
-        let c0 = IVec2::new(c0.x as i32, c0.y as i32);
-        let o_rel = origin - (c0.as_vec2() * p).extend(0.0);
+        // The start point's cell on SIMD lanes (z's lane is `floor(0) = 0`).
+        let c = floor3::<ISA>((o + d * t0) * self.inv_period);
+        let o_rel = o - c * Vec3A::from(self.mesh.period.extend(0.0));
         Some(Span {
-            c0,
-            o_rel,
+            c0: IVec2::new(c.x as i32, c.y as i32),
+            o_rel: o_rel.into(),
             t_start: t0,
             t_end: t1,
             ends_in_slab_exit,
         })
+    }
+
+    /// Where a ray from `z` (outside the slab, or with `tmin < 0`) enters the slab, not before
+    /// `tmin`; `None` when it never does.
+    #[cold]
+    #[inline(never)]
+    fn slab_entry(&self, z: f32, inv_z: f32, tmin: f32) -> Option<f32> {
+        if inv_z.is_finite() {
+            let a = (self.z_lo - z) * inv_z;
+            let b = (self.z_hi - z) * inv_z;
+            Some(tmin.max(a.min(b)))
+        } else if z < self.z_lo || z > self.z_hi {
+            None
+        } else {
+            Some(tmin)
+        }
     }
 
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
@@ -253,14 +284,15 @@ impl PeriodicTracer {
         dir: Vec3,
         tmin: f32,
     ) -> Option<PeriodicHit> {
-        let span = self.span(origin, dir, tmin, f32::INFINITY)?;
+        let span = self.span_by::<ISA>(origin, dir, tmin, f32::INFINITY)?;
         let (lane, t, u, v, k) =
             self.grid
                 .closest::<ISA>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
         let r = self.grid.lane(lane);
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
-        let h = hit_record(verts.map(Vec3A::from), r.prim, dir, t, u, v);
+        let verts = verts.map(Vec3A::from);
+        let h = hit_record_with(verts, r.prim, dir, t, u, v, r.normal.into());
         let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
         Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }
@@ -331,7 +363,7 @@ impl PeriodicTracer {
         tmin: f32,
         tmax: f32,
     ) -> bool {
-        let Some(span) = self.span(origin, dir, tmin, tmax) else {
+        let Some(span) = self.span_by::<ISA>(origin, dir, tmin, tmax) else {
             return false;
         };
         self.grid
@@ -388,21 +420,6 @@ impl PeriodicTracer {
     pub(crate) fn scale(&self) -> f32 {
         self.scale
     }
-}
-
-/// `v.floor()` without the libm call (x86_64's baseline has no rounding instruction): exact
-/// for every float, as floats of magnitude `>= 2^23` are integers.
-#[inline(always)]
-pub(crate) fn floor2(v: Vec2) -> Vec2 {
-    let f = |x: f32| {
-        if x.abs() < 8_388_608.0 {
-            let i = x as i32 as f32;
-            if i > x { i - 1.0 } else { i }
-        } else {
-            x
-        }
-    };
-    Vec2::new(f(v.x), f(v.y))
 }
 
 #[cfg(test)]
@@ -561,8 +578,9 @@ mod tests {
         }
     }
 
+    /// `floor3` is `f32::floor` on every packet level, at every magnitude.
     #[test]
-    fn floor2_is_floor() {
+    fn floor3_is_floor() {
         let xs = [
             0.0,
             -0.0,
@@ -585,8 +603,12 @@ mod tests {
         ];
         for &x in &xs {
             for &y in &xs {
-                let v = Vec2::new(x, y);
-                assert_eq!(floor2(v), v.floor(), "{v}");
+                let v = Vec3A::new(x, y, -x);
+                let want = Vec3A::new(x.floor(), y.floor(), (-x).floor());
+                assert_eq!(floor3::<{ isa::PORTABLE }>(v), want, "{v}");
+                if isa::detect() >= isa::AVX2 {
+                    assert_eq!(floor3::<{ isa::AVX2 }>(v), want, "{v}");
+                }
             }
         }
     }
