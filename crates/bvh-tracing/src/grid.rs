@@ -569,10 +569,11 @@ impl Grid {
         let p0 = o3 + d3 * t_start;
         // `floor` stays exact at any magnitude; the clamp keeps the integer conversion exact
         // (the span is finite, so only rounding moves the start point off the cell).
+        // (z clamped into the slab: the start point may lie on its faces).
+        let top = (n[2] - 1) as f32;
         let cell = floor3::<ISA>((p0 - self.base) * self.inv_size)
-            .clamp(Vec3A::splat(-1e7), Vec3A::splat(1e7));
-        let mut g = [cell.x as i32, cell.y as i32, cell.z as i32];
-        g[2] = g[2].clamp(0, n[2] - 1);
+            .clamp(Vec3A::new(-1e7, -1e7, 0.0), Vec3A::new(1e7, 1e7, top));
+        let g = to_i32x3(cell);
         let mut idx = g;
         let mut k = IVec2::ZERO;
         for a in 0..2 {
@@ -581,18 +582,19 @@ impl Grid {
                 idx[a] = g[a] - k[a] * n[a];
             }
         }
-        let up = d3.cmpgt(Vec3A::ZERO);
-        let down = d3.cmplt(Vec3A::ZERO);
-        let step = [0, 1, 2].map(|a| up.test(a) as i32 - down.test(a) as i32);
-        let stepf = Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO)
-            - Vec3A::select(down, Vec3A::ONE, Vec3A::ZERO);
+        let up = Vec3A::select(d3.cmpgt(Vec3A::ZERO), Vec3A::ONE, Vec3A::ZERO);
+        let stepf = up - Vec3A::select(d3.cmplt(Vec3A::ZERO), Vec3A::ONE, Vec3A::ZERO);
+        let step = to_i32x3(stepf);
         // Distance to the next face, `(face * size + base - o) / d`, as `face * sinv + cinv`:
         // two operations per step on the loop's critical path.
         let sinv = self.size * inv_dir;
         let cinv = (self.base - o3) * inv_dir;
-        let mut face = Vec3A::new(g[0] as f32, g[1] as f32, g[2] as f32)
-            + Vec3A::select(up, Vec3A::ONE, Vec3A::ZERO);
-        let mut t_next = Vec3A::select(up | down, face * sinv + cinv, Vec3A::INFINITY);
+        let mut face = cell + up;
+        let mut t_next = Vec3A::select(
+            stepf.cmpne(Vec3A::ZERO),
+            face * sinv + cinv,
+            Vec3A::INFINITY,
+        );
         let shift = |k: IVec2| Vec3A::new(k.x as f32, k.y as f32, 0.0) * self.period;
         let mut origin = o3 - shift(k);
         let mut tmax = t_end;
@@ -607,22 +609,19 @@ impl Grid {
         let mut t_exit = t_next.min_element();
         for _ in 0..max_steps {
             let (first, lanes) = self.voxels[vi];
-            let mut at = 0;
-            while at < lanes as usize {
-                let (p, off) = (first as usize + at / LANES, at % LANES);
-                let base = (p * LANES) as u32;
-                if test(
-                    &self.packets[p],
-                    off,
-                    base,
-                    origin,
-                    &mut tmax,
-                    k,
-                    [t_in, t_exit],
-                ) {
-                    return;
+            let (first, lanes) = (first as usize, lanes as usize);
+            // One bounds check per voxel; each packet's tests stop at the voxel's last lane.
+            let packets = &self.packets[first..first + lanes.div_ceil(LANES)];
+            for (j, packet) in packets.iter().enumerate() {
+                let base = ((first + j) * LANES) as u32;
+                let end = (lanes - j * LANES).min(LANES);
+                let mut off = 0;
+                while off < end {
+                    if test(packet, off, base, origin, &mut tmax, k, [t_in, t_exit]) {
+                        return;
+                    }
+                    off += isa::width(ISA);
                 }
-                at += isa::width(ISA);
             }
             if tmax <= t_exit || t_exit >= t_end {
                 return;
@@ -824,6 +823,26 @@ pub(crate) fn floor3<const ISA: u8>(v: Vec3A) -> Vec3A {
         return Vec3A::from(unsafe { std::arch::x86_64::_mm_floor_ps(v.into()) });
     }
     v.floor()
+}
+
+/// The lanes of `v`, integers in `i32`'s range, as integers: one conversion for the three.
+#[inline(always)]
+fn to_i32x3(v: Vec3A) -> [i32; 3] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64.
+        unsafe {
+            let i = _mm_cvttps_epi32(v.into());
+            [
+                _mm_cvtsi128_si32(i),
+                _mm_cvtsi128_si32(_mm_shuffle_epi32::<1>(i)),
+                _mm_cvtsi128_si32(_mm_shuffle_epi32::<2>(i)),
+            ]
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    [v.x as i32, v.y as i32, v.z as i32]
 }
 
 /// The lane of `t`'s least component, the first on a tie (x before y before z), as a mask.

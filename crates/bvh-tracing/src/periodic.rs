@@ -93,6 +93,8 @@ pub struct PeriodicTracer {
     z_hi: f32,
     max_cells: u32,
     scale: f32,
+    /// `(W, H, 0)`.
+    period: Vec3A,
     /// `(1 / W, 1 / H, 0)`.
     inv_period: Vec3A,
 }
@@ -122,6 +124,7 @@ impl PeriodicTracer {
             z_hi,
             max_cells: DEFAULT_MAX_CELLS,
             scale,
+            period: Vec3A::new(w, h, 0.0),
             inv_period: Vec3A::new(1.0 / w, 1.0 / h, 0.0),
         })
     }
@@ -225,7 +228,7 @@ impl PeriodicTracer {
         }
         // The start point's cell on SIMD lanes (z's lane is `floor(0) = 0`).
         let c = floor3::<ISA>((o + d * t0) * self.inv_period);
-        let o_rel = o - c * Vec3A::from(self.mesh.period.extend(0.0));
+        let o_rel = o - c * self.period;
         Some(Span {
             c0: IVec2::new(c.x as i32, c.y as i32),
             o_rel: o_rel.into(),
