@@ -77,9 +77,6 @@ pub(crate) struct GridRef {
     pub prim: u32,
     /// The copy, x and y.
     pub copy: [i16; 2],
-    /// The shifted triangle's unit normal as [`crate::bvh::hit_record`] computes it, kept
-    /// so that a hit record skips the square root and division on its latency chain.
-    pub normal: Vec3,
 }
 
 /// Sixteen triangles in obvhs' `RtTriangle` layout (`v0`, `e1 = v0 - v1`, `e2 = v2 - v0`,
@@ -441,6 +438,10 @@ pub(crate) struct Grid {
     packets: Vec<Packet>,
     /// Per packet lane.
     refs: Vec<GridRef>,
+    /// Per packet lane, the shifted triangle's unit normal as [`crate::bvh::hit_record`]
+    /// computes it: a hit record skips the square root and division on its latency chain
+    /// (apart from `refs`, which the crossings of inside lengths read and keep small).
+    normals: Vec<Vec3>,
 }
 
 /// The nearest hit a grid walk found: lane (into the lane table), `t`, the weights of
@@ -475,7 +476,6 @@ impl Grid {
                     let r = GridRef {
                         prim: prim as u32,
                         copy: [a as i16, b as i16],
-                        normal: Vec3::ZERO,
                     };
                     let s = shifted(t, r.copy, period);
                     let (slo, shi) = (s[0].min(s[1]).min(s[2]), s[0].max(s[1]).max(s[2]));
@@ -504,10 +504,10 @@ impl Grid {
         let blank = GridRef {
             prim: u32::MAX,
             copy: [0; 2],
-            normal: Vec3::ZERO,
         };
         let mut packets = Vec::new();
         let mut refs = Vec::new();
+        let mut normals = Vec::new();
         let mut voxels = Vec::with_capacity(count);
         for list in &lists {
             let first = packets.len() as u32;
@@ -517,12 +517,10 @@ impl Grid {
                     .map(|r| shifted(&triangles[r.prim as usize], r.copy, period))
                     .collect();
                 packets.push(Packet::new(&tris));
-                refs.extend((0..LANES).map(|k| match chunk.get(k) {
-                    Some(&r) => GridRef {
-                        normal: unit_normal(tris[k].map(Vec3A::from)).into(),
-                        ..r
-                    },
-                    None => blank,
+                refs.extend((0..LANES).map(|k| chunk.get(k).copied().unwrap_or(blank)));
+                normals.extend((0..LANES).map(|k| {
+                    tris.get(k)
+                        .map_or(Vec3::ZERO, |t| unit_normal(t.map(Vec3A::from)).into())
                 }));
             }
             voxels.push((first, list.len() as u32));
@@ -536,6 +534,7 @@ impl Grid {
             voxels,
             packets,
             refs,
+            normals,
         }
     }
 
@@ -543,6 +542,12 @@ impl Grid {
     #[inline(always)]
     pub(crate) fn lane(&self, lane: u32) -> GridRef {
         self.refs[lane as usize]
+    }
+
+    /// The unit normal of a hit lane's triangle.
+    #[inline(always)]
+    pub(crate) fn normal(&self, lane: u32) -> Vec3 {
+        self.normals[lane as usize]
     }
 
     /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell)

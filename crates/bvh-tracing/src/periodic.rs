@@ -295,7 +295,8 @@ impl PeriodicTracer {
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
         let verts = verts.map(Vec3A::from);
-        let h = hit_record_with(verts, r.prim, dir, t, u, v, r.normal.into());
+        let n_geom = self.grid.normal(lane).into();
+        let h = hit_record_with(verts, r.prim, dir, t, u, v, n_geom);
         let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
         Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }
