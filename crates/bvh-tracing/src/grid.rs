@@ -568,13 +568,13 @@ impl Grid {
     ) {
         let n = self.n;
         let (o3, d3) = (Vec3A::from(o), Vec3A::from(dir));
-        // The three axes at once on SIMD lanes: the set-up is most of a short walk's cost.
+        // The three axes at once on SIMD lanes: the set-up is a good part of a short walk.
         // One division for the three axes (a zero component gives an infinity, unused).
         let inv_dir = Vec3A::ONE / d3;
         let p0 = o3 + d3 * t_start;
         // `floor` stays exact at any magnitude; the clamp keeps the integer conversion exact
-        // (the span is finite, so only rounding moves the start point off the cell).
-        // (z clamped into the slab: the start point may lie on its faces).
+        // (the span is finite, so only rounding moves the start point off the cell) and z in
+        // the slab (the start point may lie on its faces).
         let top = (n[2] - 1) as f32;
         let cell = floor3::<ISA>((p0 - self.base) * self.inv_size)
             .clamp(Vec3A::new(-1e7, -1e7, 0.0), Vec3A::new(1e7, 1e7, top));
