@@ -595,9 +595,13 @@ impl Grid {
         let sinv = self.size * inv_dir;
         let cinv = (self.base - o3) * inv_dir;
         let mut face = cell + up;
+        // An axis the ray does not move along never steps. Nor does one whose component is
+        // too small to invert (subnormal): its distance comes out NaN (infinity minus
+        // infinity) or infinite.
+        let t_first = face * sinv + cinv;
         let mut t_next = Vec3A::select(
-            stepf.cmpne(Vec3A::ZERO),
-            face * sinv + cinv,
+            stepf.cmpne(Vec3A::ZERO) & t_first.cmpgt(Vec3A::NEG_INFINITY),
+            t_first,
             Vec3A::INFINITY,
         );
         let shift = |k: IVec2| Vec3A::new(k.x as f32, k.y as f32, 0.0) * self.period;

@@ -290,3 +290,42 @@ fn walk_matches_brute_force_on_long_rays() {
         }
     }
 }
+
+/// Direction components too small to invert (subnormal: `1 / d` is infinite while `d` is
+/// not zero) walk as if they were zero: against brute force, for closest hits and occlusion,
+/// with one or two such components.
+#[test]
+fn subnormal_direction_components_walk_as_zero() {
+    let tr = plain();
+    let bf = BruteForce::new(&tr);
+    let mut r = rng(23);
+    let p = tr.mesh().period;
+    let (zl, zh) = tr.z_range();
+    let mut hits = 0;
+    for k in 0..600 {
+        let o = Vec3::new(
+            r.random_range(0.0..p.x),
+            r.random_range(0.0..p.y),
+            r.random_range(zl..zh),
+        );
+        let tiny = if k % 2 == 0 { 1e-40 } else { -1e-40 };
+        let mut d = Vec3::new(
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+        );
+        d[k % 3] = tiny;
+        if k % 5 == 0 {
+            d[(k + 1) % 3] = -tiny;
+        }
+        assert!((1.0 / d[k % 3]).is_infinite() && d[k % 3] != 0.0);
+        hits += tr.trace(o, d, 0.0).is_some() as usize;
+        agree(&tr, o, d, 0.0);
+        assert_eq!(
+            tr.occluded(o, d, 0.0, 0.5),
+            bf.occluded(o, d, 0.0, 0.5),
+            "o {o} d {d}"
+        );
+    }
+    assert!(hits > 300, "{hits}");
+}
