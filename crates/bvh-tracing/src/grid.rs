@@ -544,13 +544,20 @@ impl Grid {
         self.refs[lane as usize]
     }
 
+    /// The cell's period, `(W, H, 0)`.
+    #[inline(always)]
+    pub(crate) fn period(&self) -> Vec3A {
+        self.period
+    }
+
     /// The unit normal of a hit lane's triangle.
     #[inline(always)]
     pub(crate) fn normal(&self, lane: u32) -> Vec3 {
         self.normals[lane as usize]
     }
 
-    /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell)
+    /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell;
+    /// `inv_dir = 1 / dir`, a zero component giving an infinity)
     /// through the voxels up to `t_end`, calling `test(packet, off, base, origin, tmax, k,
     /// span)` on each voxel's triangles, `isa::width(ISA)` lanes from lane `off` of a packet
     /// at a time (`base`: the packet's first lane in the lane table), with the ray's origin in
@@ -562,6 +569,7 @@ impl Grid {
         &self,
         o: Vec3,
         dir: Vec3,
+        inv_dir: Vec3A,
         t_start: f32,
         t_end: f32,
         mut test: impl FnMut(&Packet, usize, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
@@ -569,8 +577,6 @@ impl Grid {
         let n = self.n;
         let (o3, d3) = (Vec3A::from(o), Vec3A::from(dir));
         // The three axes at once on SIMD lanes: the set-up is a good part of a short walk.
-        // One division for the three axes (a zero component gives an infinity, unused).
-        let inv_dir = Vec3A::ONE / d3;
         let p0 = o3 + d3 * t_start;
         // `floor` stays exact at any magnitude; the clamp keeps the integer conversion exact
         // (the span is finite, so only rounding moves the start point off the cell) and z in
@@ -667,6 +673,7 @@ impl Grid {
         &self,
         o: Vec3,
         dir: Vec3,
+        inv_dir: Vec3A,
         tmin: f32,
         t_start: f32,
         t_end: f32,
@@ -676,6 +683,7 @@ impl Grid {
         self.walk::<ISA>(
             o,
             dir,
+            inv_dir,
             t_start,
             t_end,
             #[inline(always)]
@@ -697,6 +705,7 @@ impl Grid {
         &self,
         o: Vec3,
         dir: Vec3,
+        inv_dir: Vec3A,
         tmin: f32,
         t_start: f32,
         t_end: f32,
@@ -706,6 +715,7 @@ impl Grid {
         self.walk::<ISA>(
             o,
             dir,
+            inv_dir,
             t_start,
             t_end,
             #[inline(always)]
@@ -727,8 +737,8 @@ impl Grid {
         &self,
         o: Vec3,
         dir: Vec3,
-        t_start: f32,
-        t_end: f32,
+        inv_dir: Vec3A,
+        [t_start, t_end]: [f32; 2],
         widen: f32,
         mut f: impl FnMut(u32, f32, bool),
     ) {
@@ -736,6 +746,7 @@ impl Grid {
         self.walk::<ISA>(
             o,
             dir,
+            inv_dir,
             t_start,
             t_end,
             #[inline(always)]

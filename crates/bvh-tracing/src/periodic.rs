@@ -75,6 +75,8 @@ pub(crate) struct Span {
     pub t_end: f32,
     /// True when `t_end` comes from leaving the slab (or `tmax`), not from `max_cells`.
     pub ends_in_slab_exit: bool,
+    /// `1 / dir` (a zero component gives an infinity), for the walk.
+    pub inv_dir: Vec3A,
 }
 
 /// Traces rays in the infinite tiling of one cell, cut `max_cells` cells from the start.
@@ -93,8 +95,6 @@ pub struct PeriodicTracer {
     z_hi: f32,
     max_cells: u32,
     scale: f32,
-    /// `(W, H, 0)`.
-    period: Vec3A,
     /// `(1 / W, 1 / H, 0)`.
     inv_period: Vec3A,
 }
@@ -124,7 +124,6 @@ impl PeriodicTracer {
             z_hi,
             max_cells: DEFAULT_MAX_CELLS,
             scale,
-            period: Vec3A::new(w, h, 0.0),
             inv_period: Vec3A::new(1.0 / w, 1.0 / h, 0.0),
         })
     }
@@ -228,13 +227,14 @@ impl PeriodicTracer {
         }
         // The start point's cell on SIMD lanes (z's lane is `floor(0) = 0`).
         let c = floor3::<ISA>((o + d * t0) * self.inv_period);
-        let o_rel = o - c * self.period;
+        let o_rel = o - c * self.grid.period();
         Some(Span {
             c0: IVec2::new(c.x as i32, c.y as i32),
             o_rel: o_rel.into(),
             t_start: t0,
             t_end: t1,
             ends_in_slab_exit,
+            inv_dir: inv,
         })
     }
 
@@ -288,9 +288,14 @@ impl PeriodicTracer {
         tmin: f32,
     ) -> Option<PeriodicHit> {
         let span = self.span_by::<ISA>(origin, dir, tmin, f32::INFINITY)?;
-        let (lane, t, u, v, k) =
-            self.grid
-                .closest::<ISA>(span.o_rel, dir, tmin, span.t_start, span.t_end)?;
+        let (lane, t, u, v, k) = self.grid.closest::<ISA>(
+            span.o_rel,
+            dir,
+            span.inv_dir,
+            tmin,
+            span.t_start,
+            span.t_end,
+        )?;
         let r = self.grid.lane(lane);
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
@@ -370,8 +375,14 @@ impl PeriodicTracer {
         let Some(span) = self.span_by::<ISA>(origin, dir, tmin, tmax) else {
             return false;
         };
-        self.grid
-            .occluded::<ISA>(span.o_rel, dir, tmin, span.t_start, span.t_end)
+        self.grid.occluded::<ISA>(
+            span.o_rel,
+            dir,
+            span.inv_dir,
+            tmin,
+            span.t_start,
+            span.t_end,
+        )
     }
 
     /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end)`, each
@@ -409,15 +420,20 @@ impl PeriodicTracer {
         dir: Vec3,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        let (o, (t0, t1)) = (span.o_rel, (span.t_start, span.t_end));
-        self.grid
-            .crossings::<ISA>(o, dir, t0, t1, CLOSED_WIDEN, |lane, t, front| {
+        self.grid.crossings::<ISA>(
+            span.o_rel,
+            dir,
+            span.inv_dir,
+            [span.t_start, span.t_end],
+            CLOSED_WIDEN,
+            |lane, t, front| {
                 f(
                     self.mesh.yarn_of[self.grid.lane(lane).prim as usize],
                     t,
                     front,
                 )
-            });
+            },
+        );
     }
 
     /// Length scale of the cell, for tolerances.

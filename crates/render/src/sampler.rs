@@ -78,7 +78,7 @@ fn laine_karras(mut x: u32, seed: u32) -> u32 {
 
 /// Owen scrambling of the fraction `x` (bits from the most significant) under `seed`.
 fn owen(x: u32, seed: u32) -> u32 {
-    laine_karras(x.reverse_bits(), seed).reverse_bits()
+    scrambled_reversed(x.reverse_bits(), seed)
 }
 
 /// A bijection of `[0, n)` picked by `seed` (Kensler 2013, "Correlated Multi-Jittered
