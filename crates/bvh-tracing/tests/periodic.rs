@@ -329,3 +329,69 @@ fn subnormal_direction_components_walk_as_zero() {
     }
     assert!(hits > 300, "{hits}");
 }
+
+/// Rays at the extremes of what a caller may pass agree with brute force, closest hits and
+/// occlusion: directions scaled by 1e-30 to 1e30 (not unit), origins a thousand and thirty
+/// thousand cells away, `tmin` inside the ray and negative, rays from below and far above
+/// the slab, along the axes, and from the grid's faces and the cell's corners.
+#[test]
+fn extreme_scales_and_positions_match_brute_force() {
+    let tr = plain();
+    let bf = BruteForce::new(&tr);
+    let mut r = rng(99);
+    let p = tr.mesh().period;
+    let (zl, zh) = tr.z_range();
+    let mut hits = [0usize; 16];
+    let mut ties = 0;
+    for k in 0..150 {
+        let o = Vec3::new(
+            r.random_range(0.0..p.x),
+            r.random_range(0.0..p.y),
+            r.random_range(zl..zh),
+        );
+        let d = unit_dir(&mut r);
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let (up, down) = (
+            d.with_z(d.z.abs().max(0.05)),
+            d.with_z(-d.z.abs().max(0.05)),
+        );
+        let cases = [
+            (o, d * 1e-30, 0.0),
+            (o, d * 1e-18, 0.0),
+            (o, d * 1e18, 0.0),
+            (o, d * 1e30, 0.0),
+            (o + Vec3::new(1e3 * p.x, -1e3 * p.y, 0.0), d, 0.0),
+            (o + Vec3::new(3e4 * p.x, 0.0, 0.0), d, 0.0),
+            (o, d, 0.2),
+            (o, d, -0.5),
+            (o.with_z(zl - 1.0), up, 0.0),
+            (o.with_z(zh + 1e4), down, 0.0),
+            (o.with_x(0.0), d, 0.0),
+            (Vec3::new(p.x, p.y, o.z), d, 0.0),
+            (o, Vec3::X * sign, 0.0),
+            (o, Vec3::Z * sign, 0.0),
+            (o.with_z(zh), down, 0.0),
+            (o.with_z(zh), up, 0.0),
+        ];
+        for (i, (o, d, tmin)) in cases.into_iter().enumerate() {
+            ties += agree(&tr, o, d, tmin);
+            hits[i] += tr.trace(o, d, tmin).is_some() as usize;
+            for tmax in [0.1, 0.7, 3.0, f32::INFINITY] {
+                assert_eq!(
+                    tr.occluded(o, d, tmin, tmax),
+                    bf.occluded(o, d, tmin, tmax),
+                    "case {i}: o {o} d {d} tmin {tmin} tmax {tmax}"
+                );
+            }
+        }
+    }
+    // Every case but the ray leaving the slab's top face hits often enough to test anything.
+    for (i, &h) in hits.iter().enumerate() {
+        assert!(i == 15 || h > 30, "case {i}: {h} hits of 150");
+    }
+    assert_eq!(
+        hits[15], 0,
+        "a ray leaving the slab's top face hits nothing"
+    );
+    assert!(ties <= 5, "{ties} ties");
+}
