@@ -46,13 +46,63 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     if bad_input { 2 } else { 1 }
 }
 
+/// The error chain as one line, `context: cause: cause`, each cause once: a library error
+/// that already writes its source into its own message (`"{path}: {source}"`) is not
+/// followed by that source again.
+pub fn message(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    let mut parent = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if !parent.contains(&text) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&text);
+        }
+        parent = text;
+    }
+    out
+}
+
 /// Prints the error chain once on stderr and turns a result into the process exit code.
 pub fn finish(program: &str, result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("{program}: error: {err:#}");
+            eprintln!("{program}: error: {}", message(&err));
             ExitCode::from(exit_code(&err))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A source a library error already quotes is not repeated; one it does not quote is
+    /// kept, as is every context.
+    #[test]
+    fn message_names_each_cause_once() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        #[derive(Debug)]
+        struct Quoting(std::io::Error);
+        impl std::fmt::Display for Quoting {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "a.ctab: cannot read: {}", self.0)
+            }
+        }
+        impl std::error::Error for Quoting {
+            fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+                Some(&self.0)
+            }
+        }
+        let quoted = anyhow::Error::new(Quoting(io())).context("loading the scene");
+        assert_eq!(
+            message(&quoted),
+            "loading the scene: a.ctab: cannot read: no such file"
+        );
+        let plain = anyhow::Error::new(io()).context("a.ctab");
+        assert_eq!(message(&plain), "a.ctab: no such file");
     }
 }

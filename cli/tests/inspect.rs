@@ -116,11 +116,14 @@ fn bad_input_exits_2_naming_file_and_problem() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{name}: {err}");
         assert!(err.contains(name) && err.contains(want), "{name}: {err}");
+        assert_eq!(err.matches(want).count(), 1, "{name}: said twice: {err}");
         assert!(out.stdout.is_empty(), "{name}: partial output");
     }
     let out = inspect(&[dir.path().join("absent.ctab").to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("absent.ctab"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("absent.ctab"), "{err}");
+    assert_eq!(err.matches("os error 2").count(), 1, "said twice: {err}");
 }
 
 /// A small weave baked with the bounce tail says so in `inspect`; the same weave with one
