@@ -90,3 +90,23 @@ fn white_furnace_with_indirect_reflection() {
     w.bake.indirect_reflection = true;
     furnace(&w);
 }
+
+/// Every example weave of `testdata/weaves` bakes as it is: its table and working memory
+/// fit the limits it sets (or the defaults), so `clothbake FILE` does not refuse it.
+#[test]
+fn example_weaves_fit_their_limits() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") {
+            continue;
+        }
+        let w = WeaveSpec::load(&p).unwrap().resolve();
+        if let Err(e) = cloth_precompute::check(&w, &BakeOptions::default()) {
+            panic!("{}: {e}", p.display());
+        }
+        n += 1;
+    }
+    assert!(n >= 8, "{n} example weaves");
+}
