@@ -241,6 +241,72 @@ fn matrix(t: &TransformSpec) -> Mat3 {
 
 type ObjParts = (Vec<Vec3>, Vec<[u32; 3]>, Option<Vec<[Vec2; 3]>>);
 
+/// The vertices and texture coordinates an OBJ file has declared so far, to check each
+/// statement where it stands: tobj's own errors do not say on which line.
+#[derive(Default)]
+struct ObjCounts {
+    v: usize,
+    vt: usize,
+}
+
+impl ObjCounts {
+    /// Checks one kept statement (`v`, `vt`, `f`, `g`, `o`, `s`) and counts what it declares.
+    fn check(&mut self, line: &str) -> Result<(), String> {
+        let mut words = line.split_whitespace();
+        let key = words.next().unwrap_or_default();
+        let numbers = |need: usize, what: &str| -> Result<(), String> {
+            let got: Vec<&str> = words.clone().collect();
+            if got.len() < need {
+                return Err(format!(
+                    "`{key}` needs {need} numbers ({what}), got {}",
+                    got.len()
+                ));
+            }
+            match got.iter().find(|w| w.parse::<f32>().is_err()) {
+                Some(w) => Err(format!("`{key}`: `{w}` is not a number")),
+                None => Ok(()),
+            }
+        };
+        match key {
+            "v" => {
+                numbers(3, "x y z")?;
+                self.v += 1;
+            }
+            "vt" => {
+                numbers(2, "u v")?;
+                self.vt += 1;
+            }
+            "f" => {
+                let corners: Vec<&str> = words.collect();
+                if corners.len() < 3 {
+                    return Err(format!("a face needs 3 corners, got {}", corners.len()));
+                }
+                for c in corners {
+                    let mut parts = c.split('/');
+                    let index = |part: Option<&str>, count: usize, what: &str| match part {
+                        None | Some("") => Ok(()),
+                        Some(p) => match p.parse::<i64>() {
+                            Ok(k) if k >= 1 && k as usize <= count => Ok(()),
+                            Ok(k) if k < 0 && k.unsigned_abs() as usize <= count => Ok(()),
+                            Ok(k) => Err(format!(
+                                "corner `{c}` refers to {what} {k}, but {count} are declared above it"
+                            )),
+                            Err(_) => Err(format!("corner `{c}`: `{p}` is not an index")),
+                        },
+                    };
+                    match parts.next() {
+                        Some(p) if !p.is_empty() => index(Some(p), self.v, "vertex")?,
+                        _ => return Err(format!("corner `{c}` has no vertex index")),
+                    }
+                    index(parts.next(), self.vt, "texture coordinate")?;
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
 /// Positions, triangles and corner UVs of an OBJ file (all groups merged). UVs are `None`
 /// unless every face has them.
 fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
@@ -254,13 +320,17 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
     })?;
     let text = String::from_utf8_lossy(&bytes);
     let mut kept = String::with_capacity(text.len());
-    for line in text.lines() {
+    let mut counts = ObjCounts::default();
+    for (n, line) in text.lines().enumerate() {
         let line = line.trim_end_matches('\r');
         if line
             .split_whitespace()
             .next()
             .is_some_and(|k| KEPT.contains(&k))
         {
+            counts
+                .check(line)
+                .map_err(|e| bad(format!("line {}: {e}", n + 1)))?;
             kept.push_str(line);
             kept.push('\n');
         }

@@ -90,3 +90,56 @@ fn an_unreadable_table_is_named() {
     assert!(matches!(r, RenderError::Table { .. }), "{r}");
     assert!(r.to_string().contains("junk.ctab"), "{r}");
 }
+
+/// A malformed OBJ is refused with its file and line and what was wrong there.
+#[test]
+fn a_malformed_obj_is_refused_with_its_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "# a comment\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n";
+    let cases = [
+        (
+            "f 1/1 2/2 4/3\n",
+            "line 8: corner `4/3` refers to vertex 4, but 3 are declared",
+        ),
+        (
+            "f 1/1 2/2 -4/3\n",
+            "line 8: corner `-4/3` refers to vertex -4",
+        ),
+        ("f 0/1 2/2 3/3\n", "line 8: corner `0/1` refers to vertex 0"),
+        (
+            "f 1/1 2/2 3/9\n",
+            "line 8: corner `3/9` refers to texture coordinate 9, but 3",
+        ),
+        ("f 1/1 2/2\n", "line 8: a face needs 3 corners, got 2"),
+        (
+            "f 1/1 2/2 x/3\n",
+            "line 8: corner `x/3`: `x` is not an index",
+        ),
+        (
+            "v 1 2\nf 1 2 3\n",
+            "line 8: `v` needs 3 numbers (x y z), got 2",
+        ),
+        ("v 1 2 zz\n", "line 8: `v`: `zz` is not a number"),
+        ("vt 0.5\n", "line 8: `vt` needs 2 numbers (u v), got 1"),
+    ];
+    for (i, (tail, want)) in cases.iter().enumerate() {
+        let name = format!("bad{i}.obj");
+        std::fs::write(dir.path().join(&name), format!("{head}{tail}")).unwrap();
+        let text = good().replace("quad = [8, 8]", &format!("obj = \"{name}\""));
+        let Err(e) = load(dir.path(), &text) else {
+            panic!("{name} accepted")
+        };
+        let r = e.downcast_ref::<RenderError>().unwrap();
+        assert!(matches!(r, RenderError::BadMesh { .. }), "{name}: {r}");
+        let msg = r.to_string();
+        assert!(msg.contains(&name) && msg.contains(want), "{name}: {msg}");
+    }
+    // The same head with a good face, relative indices included, loads.
+    std::fs::write(
+        dir.path().join("good.obj"),
+        format!("{head}f 1/1 -2/-2 3/3\n"),
+    )
+    .unwrap();
+    let text = good().replace("quad = [8, 8]", "obj = \"good.obj\"");
+    assert!(load(dir.path(), &text).is_ok());
+}
