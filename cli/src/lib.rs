@@ -46,23 +46,20 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
     if bad_input { 2 } else { 1 }
 }
 
-/// The error chain as one line, `context: cause: cause`, each cause once: a library error
-/// that already writes its source into its own message (`"{path}: {source}"`) is not
-/// followed by that source again.
+/// The error chain as one line, `context: cause: cause`, each thing said once: a cause that
+/// its context already quotes (`"{path}: {source}"`, then the source) is left out, and a
+/// context that its cause repeats (`path`, then `"{path}: {error}"`) gives way to the cause.
 pub fn message(err: &anyhow::Error) -> String {
-    let mut out = String::new();
-    let mut parent = String::new();
+    let mut parts: Vec<String> = Vec::new();
     for cause in err.chain() {
         let text = cause.to_string();
-        if !parent.contains(&text) {
-            if !out.is_empty() {
-                out.push_str(": ");
-            }
-            out.push_str(&text);
+        match parts.last_mut() {
+            Some(last) if last.contains(&text) => {}
+            Some(last) if text.contains(last.as_str()) => *last = text,
+            _ => parts.push(text),
         }
-        parent = text;
     }
-    out
+    parts.join(": ")
 }
 
 /// Prints the error chain once on stderr and turns a result into the process exit code.
@@ -80,8 +77,8 @@ pub fn finish(program: &str, result: anyhow::Result<()>) -> ExitCode {
 mod tests {
     use super::*;
 
-    /// A source a library error already quotes is not repeated; one it does not quote is
-    /// kept, as is every context.
+    /// A source its context already quotes is not repeated, nor a context its source
+    /// repeats; a source that nothing quotes is kept after its context.
     #[test]
     fn message_names_each_cause_once() {
         let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
@@ -104,5 +101,7 @@ mod tests {
         );
         let plain = anyhow::Error::new(io()).context("a.ctab");
         assert_eq!(message(&plain), "a.ctab: no such file");
+        let repeated = anyhow::Error::new(Quoting(io())).context("a.ctab");
+        assert_eq!(message(&repeated), "a.ctab: cannot read: no such file");
     }
 }

@@ -165,3 +165,38 @@ fn the_bounce_tail_is_listed_and_needs_two_bounces() {
     );
     assert!(!table.exists());
 }
+
+/// A table that cannot be written (its path a directory, or in a missing one) exits with 2,
+/// naming the path once with what failed, and leaves nothing behind.
+#[test]
+fn an_unwritable_output_is_named_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let toml = dir.path().join("tiny.toml");
+    std::fs::write(
+        &toml,
+        "[weave]\npreset = \"plain\"\n\n[[yarn]]\nradius = 0.3\nsides = 6\n\
+         samples_per_crossing = 4\n\n[bake]\ntheta_bins = 2\nphi_bins = 4\nu_cells = 4\n\
+         v_cells_per_crossing = 2\nphotons = 200\nneighbour_radius = 1\n",
+    )
+    .unwrap();
+    let taken = dir.path().join("taken.ctab");
+    std::fs::create_dir(&taken).unwrap();
+    let missing = dir.path().join("missing").join("x.ctab");
+    for out in [&taken, &missing] {
+        let o = Command::new(env!("CARGO_BIN_EXE_clothbake"))
+            .arg(&toml)
+            .arg("-o")
+            .arg(out)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        let name = out.to_str().unwrap();
+        assert_eq!(err.matches(name).count(), 1, "{err}");
+        assert!(err.contains(&format!("{name}: cannot write: ")), "{err}");
+    }
+    assert!(taken.is_dir() && std::fs::read_dir(&taken).unwrap().next().is_none());
+    assert!(!missing.parent().unwrap().exists());
+    let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(left.len(), 2, "temporary files left: {left:?}");
+}

@@ -8,10 +8,12 @@ use super::layout::SectionId;
 #[derive(Debug, thiserror::Error)]
 pub enum CtabError {
     /// Reading or writing the file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: cannot {action}: {source}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
+        /// `"read"` or `"write"`.
+        action: &'static str,
         /// The cause.
         source: std::io::Error,
     },

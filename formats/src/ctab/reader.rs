@@ -183,6 +183,7 @@ impl MappedCtab {
     pub fn open(path: &Path) -> Result<MappedCtab, CtabError> {
         let io = |source| CtabError::Io {
             path: path.to_path_buf(),
+            action: "read",
             source,
         };
         let in_file = |e| CtabError::InFile {

@@ -333,6 +333,7 @@ pub fn write_atomic(path: &Path, contents: &CtabContents) -> Result<u64, CtabErr
     let bytes = to_bytes(contents)?;
     let io = |source| CtabError::Io {
         path: path.to_path_buf(),
+        action: "write",
         source,
     };
     let name = path.file_name().ok_or_else(|| {
