@@ -64,3 +64,14 @@ pub fn unit_dir(r: &mut impl Rng) -> Vec3 {
         }
     }
 }
+
+/// A uniformly random point of the tracer's slab over its cell, `[0, W) x [0, H) x
+/// [z_lo, z_hi)`.
+pub fn in_slab(tr: &PeriodicTracer, r: &mut impl Rng) -> Vec3 {
+    let (p, (zl, zh)) = (tr.mesh().period, tr.z_range());
+    Vec3::new(
+        r.random_range(0.0..p.x),
+        r.random_range(0.0..p.y),
+        r.random_range(zl..zh),
+    )
+}

@@ -159,15 +159,9 @@ fn origin_inside_a_yarn_counts_from_zero() {
 fn lengths_match_brute_force_intervals() {
     for tr in [plain(), twill(), two_flat(8)] {
         let mut r = rng(12);
-        let p = tr.mesh().period;
-        let (zl, zh) = tr.z_range();
         let tau = [1.5, 0.25];
         for k in 0..400 {
-            let o = Vec3::new(
-                r.random_range(0.0..p.x),
-                r.random_range(0.0..p.y),
-                r.random_range(zl..zh),
-            );
+            let o = in_slab(&tr, &mut r);
             let d = unit_dir(&mut r);
             let t_max = if k % 3 == 0 {
                 r.random_range(0.0..1.0)

@@ -256,18 +256,13 @@ fn walk_matches_brute_force_on_long_rays() {
             let bf = BruteForce::new(&tr);
             let mut r = rng(seed + max_cells as u64);
             let p = tr.mesh().period;
-            let (zl, zh) = tr.z_range();
             for k in 0..400 {
                 let far = Vec3::new(
                     r.random_range(-20..20) as f32,
                     r.random_range(-20..20) as f32,
                     0.0,
                 );
-                let o = Vec3::new(
-                    r.random_range(0.0..p.x),
-                    r.random_range(0.0..p.y),
-                    r.random_range(zl..zh),
-                ) + far * p.extend(0.0);
+                let o = in_slab(&tr, &mut r) + far * p.extend(0.0);
                 let a: f32 = r.random_range(0.0..std::f32::consts::TAU);
                 let dz = match k % 4 {
                     0 => 0.0,
@@ -299,15 +294,9 @@ fn subnormal_direction_components_walk_as_zero() {
     let tr = plain();
     let bf = BruteForce::new(&tr);
     let mut r = rng(23);
-    let p = tr.mesh().period;
-    let (zl, zh) = tr.z_range();
     let mut hits = 0;
     for k in 0..600 {
-        let o = Vec3::new(
-            r.random_range(0.0..p.x),
-            r.random_range(0.0..p.y),
-            r.random_range(zl..zh),
-        );
+        let o = in_slab(&tr, &mut r);
         let tiny = if k % 2 == 0 { 1e-40 } else { -1e-40 };
         let mut d = Vec3::new(
             r.random_range(-1.0..1.0),
@@ -344,11 +333,7 @@ fn extreme_scales_and_positions_match_brute_force() {
     let mut hits = [0usize; 16];
     let mut ties = 0;
     for k in 0..150 {
-        let o = Vec3::new(
-            r.random_range(0.0..p.x),
-            r.random_range(0.0..p.y),
-            r.random_range(zl..zh),
-        );
+        let o = in_slab(&tr, &mut r);
         let d = unit_dir(&mut r);
         let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
         let (up, down) = (
