@@ -2,6 +2,7 @@
 mod brdf_reference;
 mod draft;
 mod export_obj;
+mod help;
 mod inspect;
 mod render;
 mod render_reference;

@@ -7,7 +7,7 @@ use clap::{Parser, Subcommand};
 
 /// Bake the light transport of a woven cell into a `.ctab` table file.
 #[derive(Parser, Debug)]
-#[command(version, about, args_conflicts_with_subcommands = true)]
+#[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -8,7 +8,7 @@ use clap::Parser;
 /// Render a scene.toml of meshes covered with baked cloth into PNG and EXR images.
 /// Threads: set RAYON_NUM_THREADS (the image does not depend on it).
 #[derive(Parser, Debug)]
-#[command(version, about)]
+#[command(version)]
 struct Cli {
     /// The scene.toml to render.
     scene: PathBuf,
