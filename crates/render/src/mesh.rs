@@ -254,8 +254,9 @@ impl ObjCounts {
     fn check(&mut self, line: &str) -> Result<(), String> {
         let mut words = line.split_whitespace();
         let key = words.next().unwrap_or_default();
+        // The first `need` words must be numbers; what follows (`w`, colours) is tobj's.
         let numbers = |need: usize, what: &str| -> Result<(), String> {
-            let got: Vec<&str> = words.clone().collect();
+            let got: Vec<&str> = words.clone().take(need).collect();
             if got.len() < need {
                 return Err(format!(
                     "`{key}` needs {need} numbers ({what}), got {}",
