@@ -375,3 +375,79 @@ fn a_missing_file_names_it() {
         "{err}"
     );
 }
+
+/// Damaged drafts never panic: every real draft, cut short, with lines dropped, repeated or
+/// swapped, and with bytes changed (digits, separators, section brackets, high bytes), is
+/// either read or refused with an error naming the file, and anything read has a drawdown
+/// of its own declared size.
+#[test]
+fn damaged_drafts_are_read_or_refused() {
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut next = move |n: usize| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % n.max(1) as u64) as usize
+    };
+    let (mut read, mut refused) = (0, 0);
+    for e in std::fs::read_dir(wif_dir()).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().is_none_or(|x| x != "wif") {
+            continue;
+        }
+        let bytes = std::fs::read(&path).unwrap();
+        for round in 0..150 {
+            let mut b = bytes.clone();
+            match round % 5 {
+                0 => b.truncate(next(b.len())),
+                1 | 2 => {
+                    let mut lines: Vec<Vec<u8>> =
+                        b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect();
+                    for _ in 0..1 + next(4) {
+                        let (i, j) = (next(lines.len()), next(lines.len()));
+                        match next(3) {
+                            0 => {
+                                lines.remove(i);
+                            }
+                            1 => {
+                                let l = lines[i].clone();
+                                lines.insert(j, l);
+                            }
+                            _ => lines.swap(i, j),
+                        }
+                        if lines.is_empty() {
+                            break;
+                        }
+                    }
+                    b = lines.join(&b'\n');
+                }
+                _ => {
+                    const SUBST: &[u8] = b"0123456789-=,;[] \r\n\xff\xc3Aa";
+                    for _ in 0..1 + next(8) {
+                        if b.is_empty() {
+                            break;
+                        }
+                        let i = next(b.len());
+                        b[i] = SUBST[next(SUBST.len())];
+                    }
+                }
+            }
+            match Draft::parse_bytes(&b, &path) {
+                Ok(d) => {
+                    assert_eq!(d.matrix.len(), d.picks, "{}", path.display());
+                    assert!(d.matrix.iter().all(|r| r.len() == d.ends));
+                    read += 1;
+                }
+                Err(e) => {
+                    let name = path.file_name().unwrap().to_string_lossy();
+                    assert!(e.to_string().contains(name.as_ref()), "{e}");
+                    refused += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        read > 100 && refused > 100,
+        "read {read}, refused {refused}"
+    );
+}

@@ -324,17 +324,26 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
     let mut counts = ObjCounts::default();
     for (n, line) in text.lines().enumerate() {
         let line = line.trim_end_matches('\r');
-        if line
-            .split_whitespace()
-            .next()
-            .is_some_and(|k| KEPT.contains(&k))
-        {
-            counts
-                .check(line)
-                .map_err(|e| bad(format!("line {}: {e}", n + 1)))?;
-            kept.push_str(line);
-            kept.push('\n');
+        let mut words = line.split_whitespace();
+        let Some(key) = words.next().filter(|k| KEPT.contains(k)) else {
+            continue;
+        };
+        counts
+            .check(line)
+            .map_err(|e| bad(format!("line {}: {e}", n + 1)))?;
+        // Vertices and texture coordinates go on with the numbers the mesh uses: tobj
+        // refuses a file where only some vertices carry a colour (or a `w`).
+        match key {
+            "v" | "vt" => {
+                kept.push_str(key);
+                for w in words.take(if key == "v" { 3 } else { 2 }) {
+                    kept.push(' ');
+                    kept.push_str(w);
+                }
+            }
+            _ => kept.push_str(line),
         }
+        kept.push('\n');
     }
     let opts = tobj::LoadOptions {
         triangulate: true,

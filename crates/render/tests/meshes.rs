@@ -87,3 +87,82 @@ fn a_flat_quad_has_one_frame_bit_for_bit() {
     assert!(f0.x.y.abs() > 0.3);
     assert!((0..m.triangles.len()).all(|t| m.is_flat(t)));
 }
+
+/// Damaged OBJ files never panic: a small mesh of every statement the loader reads (and some
+/// it drops), cut short, with lines dropped, repeated or swapped, and bytes changed, either
+/// loads with indices inside its vertices or is refused naming the file. The mesh itself,
+/// with a `w` on one vertex and a colour on another, loads (tobj alone refuses it).
+#[test]
+fn damaged_objs_load_or_are_refused() {
+    let text = "# a cube's three faces\r\nmtllib x.mtl\r\no cube\r\nv 0 0 0\r\nv 1 0 0\r\n\
+                v 1 1 0\r\nv 0 1 0\r\nv 0 0 1 1.0\r\nv 1 0 1 0.5 0.5 0.5\r\nvt 0 0\r\nvt 1 0\r\n\
+                vt 1 1\r\nvt 0 1 0\r\nvn 0 0 1\r\ng bottom\r\ns 1\r\nf 1/1/1 2/2/1 3/3/1 4/4/1\r\n\
+                g side\r\nf -6/1 -5/2 6/3 5/4\r\nseam 1 2\r\nf 1//1 4//1 5//1\r\n";
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("cube.obj");
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move |n: usize| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % n.max(1) as u64) as usize
+    };
+    std::fs::write(&path, text).unwrap();
+    if let Err(e) = Mesh::load(&ShapeSpec::Obj(path.clone()), &identity()) {
+        panic!("the undamaged mesh: {e}");
+    }
+    let (mut loaded, mut refused) = (0, 0);
+    for round in 0..600 {
+        let mut b = text.as_bytes().to_vec();
+        match round % 4 {
+            0 => b.truncate(next(b.len())),
+            1 => {
+                let mut lines: Vec<Vec<u8>> =
+                    b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect();
+                for _ in 0..1 + next(3) {
+                    let (i, j) = (next(lines.len()), next(lines.len()));
+                    match next(3) {
+                        0 => {
+                            lines.remove(i);
+                        }
+                        1 => {
+                            let l = lines[i].clone();
+                            lines.insert(j, l);
+                        }
+                        _ => lines.swap(i, j),
+                    }
+                    if lines.is_empty() {
+                        break;
+                    }
+                }
+                b = lines.join(&b'\n');
+            }
+            _ => {
+                const SUBST: &[u8] = b"0123456789-/. \r\nvtf#\xff";
+                for _ in 0..1 + next(6) {
+                    if b.is_empty() {
+                        break;
+                    }
+                    let i = next(b.len());
+                    b[i] = SUBST[next(SUBST.len())];
+                }
+            }
+        }
+        std::fs::write(&path, &b).unwrap();
+        match Mesh::load(&ShapeSpec::Obj(path.clone()), &identity()) {
+            Ok(m) => {
+                let n = m.positions.len() as u32;
+                assert!(m.triangles.iter().flatten().all(|&k| k < n));
+                loaded += 1;
+            }
+            Err(e) => {
+                assert!(e.to_string().contains("cube.obj"), "{e}");
+                refused += 1;
+            }
+        }
+    }
+    assert!(
+        loaded > 50 && refused > 50,
+        "loaded {loaded}, refused {refused}"
+    );
+}
