@@ -110,3 +110,88 @@ fn example_weaves_fit_their_limits() {
     }
     assert!(n >= 8, "{n} example weaves");
 }
+
+/// Example weaves with their numbers changed to extremes (zero, negative, tiny, huge,
+/// non-finite) never panic: each is refused with an error naming the file, or it builds a
+/// cell and passes or fails the size check, with the yarn geometry finite.
+#[test]
+fn weaves_with_extreme_numbers_are_refused_or_build() {
+    const VALUES: [&str; 11] = [
+        "0", "-1", "1e-30", "1e30", "nan", "inf", "-0.5", "0.5", "3", "1000", "65537",
+    ];
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves");
+    let mut seed = 0xd1b5_4a32_d192_ed03u64;
+    let mut next = move |n: usize| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed % n.max(1) as u64) as usize
+    };
+    let (mut built, mut refused) = (0, 0);
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_none_or(|x| x != "toml") || p.to_string_lossy().contains("wif") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        // The byte ranges of the numbers after `=` or in lists.
+        let numbers: Vec<(usize, usize)> = text
+            .lines()
+            .scan(0, |at, l| {
+                let start = *at;
+                *at += l.len() + 1;
+                Some((start, l))
+            })
+            .filter(|(_, l)| !l.trim_start().starts_with('#'))
+            .flat_map(|(start, l)| {
+                let code = l.split('#').next().unwrap();
+                let mut out = Vec::new();
+                let mut i = 0;
+                let b = code.as_bytes();
+                while i < b.len() {
+                    if b[i].is_ascii_digit() && (i == 0 || b" =[,".contains(&b[i - 1])) {
+                        let j = (i..b.len())
+                            .find(|&j| !(b[j].is_ascii_digit() || b[j] == b'.'))
+                            .unwrap_or(b.len());
+                        out.push((start + i, start + j));
+                        i = j;
+                    } else {
+                        i += 1;
+                    }
+                }
+                out
+            })
+            .collect();
+        for _ in 0..40 {
+            let (a, b) = numbers[next(numbers.len())];
+            let v = VALUES[next(VALUES.len())];
+            let damaged = format!("{}{v}{}", &text[..a], &text[b..]);
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            let spec = match WeaveSpec::from_toml_str(&damaged, &p) {
+                Ok(s) => s,
+                Err(e) => {
+                    assert!(e.to_string().contains(&name), "{e}");
+                    refused += 1;
+                    continue;
+                }
+            };
+            let w = spec.resolve();
+            match yarn_geometry::Cell::build(&yarn_geometry::CellParams::from(&w)) {
+                Ok(cell) => {
+                    let mesh: bvh_tracing::CellMesh = (&cell).into();
+                    assert!(
+                        mesh.triangles.iter().flatten().all(|v| v.is_finite()),
+                        "{v}"
+                    );
+                    let _ = cloth_precompute::check(&w, &BakeOptions::default());
+                    built += 1;
+                }
+                Err(_) => refused += 1,
+            }
+        }
+    }
+    assert!(
+        built > 20 && refused > 20,
+        "built {built}, refused {refused}"
+    );
+}
