@@ -1,5 +1,6 @@
 //! Integration tests of this crate.
 mod brdf_reference;
+mod damaged;
 mod draft;
 mod export_obj;
 mod help;
