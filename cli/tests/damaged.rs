@@ -1,10 +1,11 @@
-//! Damaged input never panics: the real WIF drafts, a small mesh and the example weaves, cut
+//! Damaged input never panics: the real WIF drafts, a small mesh, the example weaves and
+//! scenes, cut
 //! short, with lines dropped, repeated or swapped, bytes changed or numbers set to extremes,
 //! are read (and what is read is consistent) or refused with an error naming the file.
 
 use std::path::{Path, PathBuf};
 
-use cloth_formats::{Draft, ShapeSpec, TransformSpec, WeaveSpec};
+use cloth_formats::{Draft, SceneSpec, ShapeSpec, TransformSpec, WeaveSpec};
 use cloth_render::Mesh;
 
 fn testdata(dir: &str) -> PathBuf {
@@ -214,5 +215,40 @@ fn weaves_with_extreme_numbers_are_refused_or_build() {
     assert!(
         built > 20 && refused > 20,
         "built {built}, refused {refused}"
+    );
+}
+
+/// The example scenes with a number set to an extreme, 40 each: refused naming the file, or
+/// a camera of finite placement and of sizes the renderer takes.
+#[test]
+fn scenes_with_extreme_numbers_are_refused_or_valid() {
+    let mut damage = Damage(0x8cb9_2ba7_2f3d_8dd7);
+    let (mut valid, mut refused) = (0, 0);
+    for path in files("scenes", "toml") {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        for _ in 0..40 {
+            match SceneSpec::from_toml_str(&damage.number(&text), &path) {
+                Ok(s) => {
+                    let c = &s.camera;
+                    let placed = [c.position, c.look_at, c.up];
+                    assert!(
+                        placed.iter().flatten().all(|x| x.is_finite()),
+                        "{name}: {c:?}"
+                    );
+                    assert!((1..=16384).contains(&c.width) && (1..=16384).contains(&c.height));
+                    assert!(c.samples >= 1, "{name}: {c:?}");
+                    valid += 1;
+                }
+                Err(e) => {
+                    assert!(e.to_string().contains(&name), "{e}");
+                    refused += 1;
+                }
+            }
+        }
+    }
+    assert!(
+        valid > 20 && refused > 20,
+        "valid {valid}, refused {refused}"
     );
 }
