@@ -22,6 +22,7 @@
 //! visits before stopping, so none is missed.
 
 use crate::bvh::unit_normal;
+use crate::periodic::Span;
 use glam::{BVec3A, IVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
 
 /// Voxels per triangle of the cell (sets the voxel size): a quarter, so that a voxel holds
@@ -556,9 +557,9 @@ impl Grid {
         self.normals[lane as usize]
     }
 
-    /// Walks `o + t dir` (origin in the cell frame, the start point `t_start` near the cell;
-    /// `inv_dir = 1 / dir`, a zero component giving an infinity)
-    /// through the voxels up to `t_end`, calling `test(packet, off, base, origin, tmax, k,
+    /// Walks the span's ray `span.o_rel + t dir` (origin in the cell frame, the start point
+    /// `span.t_start` near the cell) through the voxels up to `span.t_end`, dividing by the
+    /// direction no more (`span.inv_dir`), calling `test(packet, off, base, origin, tmax, k,
     /// span)` on each voxel's triangles, `isa::width(ISA)` lanes from lane `off` of a packet
     /// at a time (`base`: the packet's first lane in the lane table), with the ray's origin in
     /// copy `k`'s frame and the voxel's stretch `span = [t_in, t_exit)` of the ray (the
@@ -567,15 +568,13 @@ impl Grid {
     #[inline(always)]
     fn walk<const ISA: u8>(
         &self,
-        o: Vec3,
+        span: &Span,
         dir: Vec3,
-        inv_dir: Vec3A,
-        t_start: f32,
-        t_end: f32,
         mut test: impl FnMut(&Packet, usize, u32, Vec3A, &mut f32, IVec2, [f32; 2]) -> bool,
     ) {
+        let (t_start, t_end, inv_dir) = (span.t_start, span.t_end, span.inv_dir);
         let n = self.n;
-        let (o3, d3) = (Vec3A::from(o), Vec3A::from(dir));
+        let (o3, d3) = (Vec3A::from(span.o_rel), Vec3A::from(dir));
         // The three axes at once on SIMD lanes: the set-up is a good part of a short walk.
         let p0 = o3 + d3 * t_start;
         // `floor` stays exact at any magnitude; the clamp keeps the integer conversion exact
@@ -666,26 +665,20 @@ impl Grid {
         }
     }
 
-    /// The nearest hit of `o + t dir` with `t` in `[tmin, t_end)` (see [`Grid::walk`]) by
-    /// `ISA`'s packet test (the caller has checked the CPU).
+    /// The nearest hit of the span's ray with `t` in `[tmin, span.t_end)` (see
+    /// [`Grid::walk`]) by `ISA`'s packet test (the caller has checked the CPU).
     #[inline(always)]
     pub(crate) fn closest<const ISA: u8>(
         &self,
-        o: Vec3,
+        span: &Span,
         dir: Vec3,
-        inv_dir: Vec3A,
         tmin: f32,
-        t_start: f32,
-        t_end: f32,
     ) -> Option<GridHit> {
         let mut best: Option<GridHit> = None;
         let ray = PacketRay::new(dir, tmin);
         self.walk::<ISA>(
-            o,
+            span,
             dir,
-            inv_dir,
-            t_start,
-            t_end,
             #[inline(always)]
             |packet, off, base, origin, tmax, k, _| {
                 if let Some((lane, t, u, v)) = ray.nearest::<ISA>(packet, off, origin, *tmax) {
@@ -698,26 +691,15 @@ impl Grid {
         best
     }
 
-    /// True when `o + t dir` hits anything with `t` in `[tmin, t_end)`; stops at the first
-    /// hit found.
+    /// True when the span's ray hits anything with `t` in `[tmin, span.t_end)`; stops at the
+    /// first hit found.
     #[inline(always)]
-    pub(crate) fn occluded<const ISA: u8>(
-        &self,
-        o: Vec3,
-        dir: Vec3,
-        inv_dir: Vec3A,
-        tmin: f32,
-        t_start: f32,
-        t_end: f32,
-    ) -> bool {
+    pub(crate) fn occluded<const ISA: u8>(&self, span: &Span, dir: Vec3, tmin: f32) -> bool {
         let mut hit = false;
         let ray = PacketRay::new(dir, tmin);
         self.walk::<ISA>(
-            o,
+            span,
             dir,
-            inv_dir,
-            t_start,
-            t_end,
             #[inline(always)]
             |packet, off, _base, origin, tmax, _k, _| {
                 hit = ray.nearest::<ISA>(packet, off, origin, *tmax).is_some();
@@ -727,28 +709,24 @@ impl Grid {
         hit
     }
 
-    /// Calls `f(lane, t, front)` for every crossing of `o + t dir` with `t` in
-    /// `[t_start, t_end)`, barycentrics widened by `widen` (edge-inclusive, so that a line
+    /// Calls `f(lane, t, front)` for every crossing of the span's ray with `t` in
+    /// `[span.t_start, span.t_end)`, barycentrics widened by `widen` (edge-inclusive, so that a line
     /// through an edge cannot slip between its triangles). A triangle lies in several
     /// voxels; each voxel reports only the crossings on its own stretch of the ray, so each
     /// is reported once, in voxel order (within a voxel, unordered).
     #[inline(always)]
     pub(crate) fn crossings<const ISA: u8>(
         &self,
-        o: Vec3,
+        span: &Span,
         dir: Vec3,
-        inv_dir: Vec3A,
-        [t_start, t_end]: [f32; 2],
         widen: f32,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        let ray = PacketRay::new(dir, t_start);
+        let t_end = span.t_end;
+        let ray = PacketRay::new(dir, span.t_start);
         self.walk::<ISA>(
-            o,
+            span,
             dir,
-            inv_dir,
-            t_start,
-            t_end,
             #[inline(always)]
             |packet, off, base, origin, _tmax, _k, [t_in, t_exit]| {
                 let (t, mut mask, front) =

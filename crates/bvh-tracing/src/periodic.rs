@@ -288,14 +288,7 @@ impl PeriodicTracer {
         tmin: f32,
     ) -> Option<PeriodicHit> {
         let span = self.span_by::<ISA>(origin, dir, tmin, f32::INFINITY)?;
-        let (lane, t, u, v, k) = self.grid.closest::<ISA>(
-            span.o_rel,
-            dir,
-            span.inv_dir,
-            tmin,
-            span.t_start,
-            span.t_end,
-        )?;
+        let (lane, t, u, v, k) = self.grid.closest::<ISA>(&span, dir, tmin)?;
         let r = self.grid.lane(lane);
         let p = self.mesh.period;
         let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
@@ -375,14 +368,7 @@ impl PeriodicTracer {
         let Some(span) = self.span_by::<ISA>(origin, dir, tmin, tmax) else {
             return false;
         };
-        self.grid.occluded::<ISA>(
-            span.o_rel,
-            dir,
-            span.inv_dir,
-            tmin,
-            span.t_start,
-            span.t_end,
-        )
+        self.grid.occluded::<ISA>(&span, dir, tmin)
     }
 
     /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end)`, each
@@ -420,20 +406,14 @@ impl PeriodicTracer {
         dir: Vec3,
         mut f: impl FnMut(u32, f32, bool),
     ) {
-        self.grid.crossings::<ISA>(
-            span.o_rel,
-            dir,
-            span.inv_dir,
-            [span.t_start, span.t_end],
-            CLOSED_WIDEN,
-            |lane, t, front| {
+        self.grid
+            .crossings::<ISA>(span, dir, CLOSED_WIDEN, |lane, t, front| {
                 f(
                     self.mesh.yarn_of[self.grid.lane(lane).prim as usize],
                     t,
                     front,
                 )
-            },
-        );
+            });
     }
 
     /// Length scale of the cell, for tolerances.
