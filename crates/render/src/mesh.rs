@@ -250,13 +250,17 @@ struct ObjCounts {
 }
 
 impl ObjCounts {
-    /// Checks one kept statement (`v`, `vt`, `f`, `g`, `o`, `s`) and counts what it declares.
-    fn check(&mut self, line: &str) -> Result<(), String> {
+    /// Checks one line and appends what tobj is to read of it to `kept`: the statements of
+    /// [`KEPT`], vertices and texture coordinates with only the numbers the mesh uses (tobj
+    /// refuses a file where only some vertices carry a colour or a `w`), nothing of others.
+    fn pass(&mut self, line: &str, kept: &mut String) -> Result<(), String> {
         let mut words = line.split_whitespace();
-        let key = words.next().unwrap_or_default();
-        // The first `need` words must be numbers; what follows (`w`, colours) is tobj's.
-        let numbers = |need: usize, what: &str| -> Result<(), String> {
-            let got: Vec<&str> = words.clone().take(need).collect();
+        let Some(key) = words.next().filter(|k| KEPT.contains(k)) else {
+            return Ok(());
+        };
+        // The first `need` words, which must be numbers; what follows is left out.
+        let mut numbers = |need: usize, what: &str| -> Result<Vec<&str>, String> {
+            let got: Vec<&str> = words.by_ref().take(need).collect();
             if got.len() < need {
                 return Err(format!(
                     "`{key}` needs {need} numbers ({what}), got {}",
@@ -265,17 +269,23 @@ impl ObjCounts {
             }
             match got.iter().find(|w| w.parse::<f32>().is_err()) {
                 Some(w) => Err(format!("`{key}`: `{w}` is not a number")),
-                None => Ok(()),
+                None => Ok(got),
             }
         };
         match key {
-            "v" => {
-                numbers(3, "x y z")?;
-                self.v += 1;
-            }
-            "vt" => {
-                numbers(2, "u v")?;
-                self.vt += 1;
+            "v" | "vt" => {
+                let got = if key == "v" {
+                    self.v += 1;
+                    numbers(3, "x y z")?
+                } else {
+                    self.vt += 1;
+                    numbers(2, "u v")?
+                };
+                kept.push_str(key);
+                for w in got {
+                    kept.push(' ');
+                    kept.push_str(w);
+                }
             }
             "f" => {
                 let corners: Vec<&str> = words.collect();
@@ -301,9 +311,11 @@ impl ObjCounts {
                     }
                     index(parts.next(), self.vt, "texture coordinate")?;
                 }
+                kept.push_str(line);
             }
-            _ => {}
+            _ => kept.push_str(line),
         }
+        kept.push('\n');
         Ok(())
     }
 }
@@ -323,27 +335,9 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
     let mut kept = String::with_capacity(text.len());
     let mut counts = ObjCounts::default();
     for (n, line) in text.lines().enumerate() {
-        let line = line.trim_end_matches('\r');
-        let mut words = line.split_whitespace();
-        let Some(key) = words.next().filter(|k| KEPT.contains(k)) else {
-            continue;
-        };
         counts
-            .check(line)
+            .pass(line.trim_end_matches('\r'), &mut kept)
             .map_err(|e| bad(format!("line {}: {e}", n + 1)))?;
-        // Vertices and texture coordinates go on with the numbers the mesh uses: tobj
-        // refuses a file where only some vertices carry a colour (or a `w`).
-        match key {
-            "v" | "vt" => {
-                kept.push_str(key);
-                for w in words.take(if key == "v" { 3 } else { 2 }) {
-                    kept.push(' ');
-                    kept.push_str(w);
-                }
-            }
-            _ => kept.push_str(line),
-        }
-        kept.push('\n');
     }
     let opts = tobj::LoadOptions {
         triangulate: true,
