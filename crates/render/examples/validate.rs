@@ -4,7 +4,8 @@
 //! cell-averaged reflectance with its standard error, and the baked tables' cell average
 //! (`cell_average`) for the paper's model (bounces 1, no indirect reflection), with indirect
 //! reflection, and with bounces 2 and 3 (indirect reflection on). Prints a Markdown table and
-//! writes a CSV.
+//! writes a CSV, then the summary tables of docs/VALIDATION.md (per weave and albedo, each
+//! model's median error and range, with and without the pair at 85 degrees).
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
@@ -20,8 +21,8 @@
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
 //! albedo, variant, grid and surface values, and rebaked when baked by other code.
 //! The plot of baked against reference values (`support/plot.rs`) goes to `--png` (default
-//! `DIR/validation_GRID.png`); `--plot-only` draws it from a CSV written before, without
-//! baking or tracing anything.
+//! `DIR/validation_GRID.png`); `--plot-only` draws it and prints the summary from a CSV
+//! written before, without baking or tracing anything.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -246,6 +247,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// The plot of the rows of `csv` into `png`.
 fn draw(csv: &Path, png: &Path) -> Result<(), Box<dyn std::error::Error>> {
     let rows = plot::read_csv(csv)?;
+    summary(&rows);
     let skipped = plot::plot(&rows, png)?;
     eprintln!(
         "wrote {} ({} rows x {} models{})",
@@ -259,4 +261,78 @@ fn draw(csv: &Path, png: &Path) -> Result<(), Box<dyn std::error::Error>> {
         }
     );
     Ok(())
+}
+
+/// The tables of docs/VALIDATION.md from the rows: per weave and albedo, each model's median
+/// |error| against the reference (its signed median and range), then the same without the
+/// pair of light and view both at 85 degrees (the light grid's last bin).
+fn summary(rows: &[plot::Row]) {
+    let median = |mut x: Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        let n = x.len();
+        if n % 2 == 1 {
+            x[n / 2]
+        } else {
+            0.5 * (x[n / 2 - 1] + x[n / 2])
+        }
+    };
+    let mut groups: Vec<(&str, f64)> = Vec::new();
+    for r in rows {
+        if !groups.contains(&(r.weave.as_str(), r.albedo)) {
+            groups.push((r.weave.as_str(), r.albedo));
+        }
+    }
+    let errors = |w: &str, a: f64, m: usize, grazing: bool| -> Vec<f64> {
+        rows.iter()
+            .filter(|r| r.weave == w && r.albedo == a)
+            .filter(|r| grazing || !(r.pair[0] == 85.0 && r.pair[2] == 85.0))
+            .map(|r| 100.0 * (r.baked[m] / r.reference - 1.0))
+            .collect()
+    };
+    let abs_median = |e: &[f64]| median(e.iter().map(|x| x.abs()).collect());
+    println!();
+    println!(
+        "| weave | albedo | paper: median \\|err\\| (median err, min..max) | +refl | b2 | b3 | largest ref. s.e. |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    for &(w, a) in &groups {
+        let cells: Vec<String> = (0..4)
+            .map(|m| {
+                let e = errors(w, a, m, true);
+                let (lo, hi) = e
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(l, h), &x| (l.min(x), h.max(x)));
+                format!(
+                    "{:.1}% ({:+.1}%, {lo:+.1}..{hi:+.1})",
+                    abs_median(&e),
+                    median(e.clone())
+                )
+            })
+            .collect();
+        let se = rows
+            .iter()
+            .filter(|r| r.weave == w && r.albedo == a)
+            .map(|r| 100.0 * r.std_err / r.reference)
+            .fold(0.0, f64::max);
+        println!("| {w} | {a} | {} | {se:.1}% |", cells.join(" | "));
+    }
+    println!();
+    println!("Without light and view both at 85 degrees:");
+    println!();
+    println!("| weave | albedo | paper | +refl | b2 | b3 |");
+    println!("|---|---|---|---|---|---|");
+    for &(w, a) in &groups {
+        let cells: Vec<String> = (0..4)
+            .map(|m| {
+                let e = errors(w, a, m, false);
+                let max = e.iter().fold(0.0f64, |h, x| h.max(x.abs()));
+                format!(
+                    "{:.1}% ({:+.1}%, max {max:.1}%)",
+                    abs_median(&e),
+                    median(e.clone())
+                )
+            })
+            .collect();
+        println!("| {w} | {a} | {} |", cells.join(" | "));
+    }
 }

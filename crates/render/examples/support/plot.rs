@@ -9,7 +9,10 @@ use image::{Rgb, RgbImage};
 
 /// One line of the validation CSV.
 pub struct Row {
+    pub weave: String,
     pub albedo: f64,
+    /// Light theta, phi and view theta, phi, degrees.
+    pub pair: [f64; 4],
     pub reference: f64,
     pub std_err: f64,
     /// The baked models, in [`MODELS`] order.
@@ -57,7 +60,9 @@ pub fn read_csv(path: &Path) -> Result<Vec<Row>, String> {
             ));
         }
         rows.push(Row {
+            weave: f[0].trim().to_string(),
             albedo: num(1)?,
+            pair: [num(2)?, num(3)?, num(4)?, num(5)?],
             reference: num(6)?,
             std_err: num(7)?,
             baked: [num(8)?, num(9)?, num(10)?, num(11)?],
