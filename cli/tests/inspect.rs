@@ -126,20 +126,18 @@ fn bad_input_exits_2_naming_file_and_problem() {
     assert_eq!(err.matches("os error 2").count(), 1, "said twice: {err}");
 }
 
+/// A plain weave on tiny grids: a bake of a fraction of a second.
+const TINY: &str = "[weave]\npreset = \"plain\"\n\n[[yarn]]\nradius = 0.3\nsides = 6\n\
+                    samples_per_crossing = 4\n\n[bake]\ntheta_bins = 2\nphi_bins = 4\n\
+                    u_cells = 4\nv_cells_per_crossing = 2\nphotons = 200\nneighbour_radius = 1\n";
+
 /// A small weave baked with the bounce tail says so in `inspect`; the same weave with one
 /// bounce (no ratio to continue) is refused with exit code 2, naming the place, and writes
 /// no table.
 #[test]
 fn the_bounce_tail_is_listed_and_needs_two_bounces() {
     let dir = tempfile::tempdir().unwrap();
-    let weave = |bounces: u32| {
-        format!(
-            "[weave]\npreset = \"plain\"\n\n[[yarn]]\nradius = 0.3\nsides = 6\n\
-             samples_per_crossing = 4\n\n[bake]\ntheta_bins = 2\nphi_bins = 4\nu_cells = 4\n\
-             v_cells_per_crossing = 2\nphotons = 200\nneighbour_radius = 1\n\
-             bounces = {bounces}\nbounce_tail = true\n"
-        )
-    };
+    let weave = |bounces: u32| format!("{TINY}bounces = {bounces}\nbounce_tail = true\n");
     let bake = |name: &str, bounces: u32| {
         let toml = dir.path().join(format!("{name}.toml"));
         std::fs::write(&toml, weave(bounces)).unwrap();
@@ -172,13 +170,7 @@ fn the_bounce_tail_is_listed_and_needs_two_bounces() {
 fn an_unwritable_output_is_named_once() {
     let dir = tempfile::tempdir().unwrap();
     let toml = dir.path().join("tiny.toml");
-    std::fs::write(
-        &toml,
-        "[weave]\npreset = \"plain\"\n\n[[yarn]]\nradius = 0.3\nsides = 6\n\
-         samples_per_crossing = 4\n\n[bake]\ntheta_bins = 2\nphi_bins = 4\nu_cells = 4\n\
-         v_cells_per_crossing = 2\nphotons = 200\nneighbour_radius = 1\n",
-    )
-    .unwrap();
+    std::fs::write(&toml, TINY).unwrap();
     let taken = dir.path().join("taken.ctab");
     std::fs::create_dir(&taken).unwrap();
     let missing = dir.path().join("missing").join("x.ctab");
