@@ -5,24 +5,29 @@
 //! (`cell_average`) for the paper's model (bounces 1, no indirect reflection), with indirect
 //! reflection, and with bounces 2 and 3 (indirect reflection on). Prints a Markdown table and
 //! writes a CSV, then the summary tables of docs/VALIDATION.md (per weave and albedo, each
-//! model's median error and range, with and without the pair at 85 degrees).
+//! model's median error and range, with and without the pair at 85 degrees; for the
+//! backscatter set, the error of each pair by angle).
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
-//!     [--cell-means] [--max-rank K] [--tail] WEAVE.toml...
+//!     [--cell-means] [--max-rank K] [--tail] [--pairs standard|backscatter] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
 //! `--max-rank K` caps the tables' rank at K instead of the bake's default (32). `--tail`
 //! bakes the b2 and b3 variants with `bounce_tail = true` (the bounces after the last as a
 //! geometric series).
+//! `--pairs backscatter` replaces the 14 pairs by the view at the light itself, at 0 to 88
+//! degrees from the normal in three azimuths (the configuration where the light and the view
+//! share one small local angle on the yarns; see docs/VALIDATION.md, "grazing backscatter").
 //! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
 //! albedo, variant, grid and surface values, and rebaked when baked by other code.
-//! The plot of baked against reference values (`support/plot.rs`) goes to `--png` (default
-//! `DIR/validation_GRID.png`); `--plot-only` draws it and prints the summary from a CSV
-//! written before, without baking or tracing anything.
+//! The CSV is `DIR/validation_GRID.csv` (`validation_GRID_backscatter.csv` for that set), the
+//! plot of baked against reference values (`support/plot.rs`) goes to `--png` (default: the
+//! CSV's name with `.png`); `--plot-only` draws it and prints the summary from a CSV written
+//! before, without baking or tracing anything.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -53,6 +58,14 @@ const PAIRS: [(f32, f32, f32, f32); 14] = [
     (85.0, 0.0, 85.0, 180.0),
 ];
 
+/// View at the light: theta 0 to 88 degrees, azimuths 0 (across the warp), 45 and 90.
+fn backscatter_pairs() -> Vec<(f32, f32, f32, f32)> {
+    [0.0f32, 30.0, 60.0, 75.0, 80.0, 85.0, 88.0]
+        .iter()
+        .flat_map(|&t| [0.0f32, 45.0, 90.0].map(|p| (t, p, t, p)))
+        .collect()
+}
+
 /// (label, bounces, indirect_reflection).
 const VARIANTS: [(&str, u32, bool); 4] = [
     ("paper", 1, false),
@@ -77,6 +90,9 @@ struct Args {
     cell_means: bool,
     max_rank: Option<usize>,
     tail: bool,
+    pairs: Vec<(f32, f32, f32, f32)>,
+    /// "" for the 14 pairs, "_backscatter" for the other set (in the output file names).
+    pairs_tag: &'static str,
 }
 
 fn parse() -> Result<Args, String> {
@@ -91,6 +107,8 @@ fn parse() -> Result<Args, String> {
         cell_means: false,
         max_rank: None,
         tail: false,
+        pairs: PAIRS.to_vec(),
+        pairs_tag: "",
     };
     let mut it = std::env::args().skip(1);
     while let Some(s) = it.next() {
@@ -109,6 +127,15 @@ fn parse() -> Result<Args, String> {
             "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
             "--cell-means" => a.cell_means = true,
             "--tail" => a.tail = true,
+            "--pairs" => {
+                (a.pairs, a.pairs_tag) = match val()?.as_str() {
+                    "standard" => (PAIRS.to_vec(), ""),
+                    "backscatter" => (backscatter_pairs(), "_backscatter"),
+                    other => {
+                        return Err(format!("--pairs: {other:?} is not standard or backscatter"));
+                    }
+                }
+            }
             "--max-rank" => {
                 a.max_rank = Some(val()?.parse().map_err(|e| format!("--max-rank: {e}"))?)
             }
@@ -171,7 +198,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return draw(csv, &png);
     }
     std::fs::create_dir_all(&args.out)?;
-    let csv_path = args.out.join(format!("validation_{}.csv", args.grid));
+    let csv_path = args
+        .out
+        .join(format!("validation_{}{}.csv", args.grid, args.pairs_tag));
     let mut csv = std::fs::File::create(&csv_path)?;
     writeln!(
         csv,
@@ -204,7 +233,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 cloths.push(baked(&file, &w, args.max_rank)?);
             }
             let reference = Reference::from_cloth(&cloths[0]);
-            for (i, &(tl, pl, tv, pv)) in PAIRS.iter().enumerate() {
+            for (i, &(tl, pl, tv, pv)) in args.pairs.iter().enumerate() {
                 let (l, v) = (dir(tl, pl), dir(tv, pv));
                 let t = Instant::now();
                 let r = reference.brdf(l, v, args.paths, 1000 + i as u64);
@@ -240,7 +269,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let png = args
         .png
         .clone()
-        .unwrap_or_else(|| args.out.join(format!("validation_{}.png", args.grid)));
+        .unwrap_or_else(|| csv_path.with_extension("png"));
     draw(&csv_path, &png)
 }
 
@@ -265,7 +294,8 @@ fn draw(csv: &Path, png: &Path) -> Result<(), Box<dyn std::error::Error>> {
 
 /// The tables of docs/VALIDATION.md from the rows: per weave and albedo, each model's median
 /// |error| against the reference (its signed median and range), then the same without the
-/// pair of light and view both at 85 degrees (the light grid's last bin).
+/// pair of light and view both at 85 degrees (the light grid's last bin); for the backscatter
+/// set, also each pair's error by angle from the normal and azimuth.
 fn summary(rows: &[plot::Row]) {
     let median = |mut x: Vec<f64>| {
         x.sort_by(f64::total_cmp);
@@ -334,5 +364,39 @@ fn summary(rows: &[plot::Row]) {
             })
             .collect();
         println!("| {w} | {a} | {} |", cells.join(" | "));
+    }
+    // The backscatter set (view at the light): the errors by angle from the normal.
+    if rows.iter().all(|r| r.pair[..2] == r.pair[2..]) {
+        let sorted = |f: fn(&plot::Row) -> f64| {
+            let mut v: Vec<f64> = rows.iter().map(f).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        let (thetas, phis) = (sorted(|r| r.pair[0]), sorted(|r| r.pair[1]));
+        println!();
+        println!("View at the light: signed error of the paper's model (of b2) by angle:");
+        println!();
+        let head: Vec<String> = thetas.iter().map(|t| format!("{t}°")).collect();
+        println!("| weave | albedo | φ | {} |", head.join(" | "));
+        println!("|---|---|---|{}", "---|".repeat(thetas.len()));
+        for &(w, a) in &groups {
+            for &phi in &phis {
+                let cells: Vec<String> = thetas
+                    .iter()
+                    .map(|&t| {
+                        rows.iter()
+                            .find(|r| {
+                                r.weave == w && r.albedo == a && r.pair[0] == t && r.pair[1] == phi
+                            })
+                            .map_or(String::new(), |r| {
+                                let e = |m: usize| 100.0 * (r.baked[m] / r.reference - 1.0);
+                                format!("{:+.0}% ({:+.0}%)", e(0), e(2))
+                            })
+                    })
+                    .collect();
+                println!("| {w} | {a} | {phi}° | {} |", cells.join(" | "));
+            }
+        }
     }
 }
