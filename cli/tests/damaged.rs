@@ -25,6 +25,37 @@ fn files(dir: &str, ext: &str) -> Vec<PathBuf> {
     out
 }
 
+/// What the damaged inputs came to: read (and checked) or refused.
+#[derive(Default)]
+struct Tally {
+    read: usize,
+    refused: usize,
+}
+
+impl Tally {
+    /// The value read, or `None` after counting a refusal, whose message must name `file`.
+    fn read<T, E: std::fmt::Display>(&mut self, r: Result<T, E>, file: &str) -> Option<T> {
+        match r {
+            Ok(v) => Some(v),
+            Err(e) => {
+                assert!(e.to_string().contains(file), "{e}");
+                self.refused += 1;
+                None
+            }
+        }
+    }
+
+    /// Both ways came up more than `n` times: the damage reached the checks and the errors.
+    fn both_over(&self, n: usize) {
+        assert!(
+            self.read > n && self.refused > n,
+            "read {}, refused {}",
+            self.read,
+            self.refused
+        );
+    }
+}
+
 /// Seeded damage: a xorshift generator and the ways a file gets broken.
 struct Damage(u64);
 
@@ -110,29 +141,20 @@ impl Damage {
 #[test]
 fn damaged_drafts_are_read_or_refused() {
     let mut damage = Damage(0x2545_f491_4f6c_dd1d);
-    let (mut read, mut refused) = (0, 0);
+    let mut tally = Tally::default();
     for path in files("wif", "wif") {
         let bytes = std::fs::read(&path).unwrap();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for round in 0..150 {
             let b = damage.bytes(round, &bytes, b"0123456789-=,;[] \r\n\xff\xc3Aa");
-            match Draft::parse_bytes(&b, &path) {
-                Ok(d) => {
-                    assert_eq!(d.matrix.len(), d.picks, "{}", path.display());
-                    assert!(d.matrix.iter().all(|r| r.len() == d.ends));
-                    read += 1;
-                }
-                Err(e) => {
-                    let name = path.file_name().unwrap().to_string_lossy();
-                    assert!(e.to_string().contains(name.as_ref()), "{e}");
-                    refused += 1;
-                }
+            if let Some(d) = tally.read(Draft::parse_bytes(&b, &path), &name) {
+                assert_eq!(d.matrix.len(), d.picks, "{name}");
+                assert!(d.matrix.iter().all(|r| r.len() == d.ends));
+                tally.read += 1;
             }
         }
     }
-    assert!(
-        read > 100 && refused > 100,
-        "read {read}, refused {refused}"
-    );
+    tally.both_over(100);
 }
 
 /// A small mesh of every statement the loader reads (and some it drops), damaged 600 ways:
@@ -159,24 +181,16 @@ fn damaged_objs_load_or_are_refused() {
         panic!("the undamaged mesh: {e}");
     }
     let mut damage = Damage(0x9e37_79b9_7f4a_7c15);
-    let (mut loaded, mut refused) = (0, 0);
+    let mut tally = Tally::default();
     for round in 0..600 {
-        match load(&damage.bytes(round, text.as_bytes(), b"0123456789-/. \r\nvtf#\xff")) {
-            Ok(m) => {
-                let n = m.positions.len() as u32;
-                assert!(m.triangles.iter().flatten().all(|&k| k < n));
-                loaded += 1;
-            }
-            Err(e) => {
-                assert!(e.to_string().contains("cube.obj"), "{e}");
-                refused += 1;
-            }
+        let damaged = damage.bytes(round, text.as_bytes(), b"0123456789-/. \r\nvtf#\xff");
+        if let Some(m) = tally.read(load(&damaged), "cube.obj") {
+            let n = m.positions.len() as u32;
+            assert!(m.triangles.iter().flatten().all(|&k| k < n));
+            tally.read += 1;
         }
     }
-    assert!(
-        loaded > 50 && refused > 50,
-        "loaded {loaded}, refused {refused}"
-    );
+    tally.both_over(50);
 }
 
 /// The example weaves (not the drafts) with a number set to an extreme, 40 each: refused
@@ -184,7 +198,7 @@ fn damaged_objs_load_or_are_refused() {
 #[test]
 fn weaves_with_extreme_numbers_are_refused_or_build() {
     let mut damage = Damage(0xd1b5_4a32_d192_ed03);
-    let (mut built, mut refused) = (0, 0);
+    let mut tally = Tally::default();
     for path in files("weaves", "toml") {
         let text = std::fs::read_to_string(&path).unwrap();
         if text.contains("wif =") {
@@ -192,30 +206,22 @@ fn weaves_with_extreme_numbers_are_refused_or_build() {
         }
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for _ in 0..40 {
-            let damaged = damage.number(&text);
-            let w = match WeaveSpec::from_toml_str(&damaged, &path) {
-                Ok(spec) => spec.resolve(),
-                Err(e) => {
-                    assert!(e.to_string().contains(&name), "{e}");
-                    refused += 1;
-                    continue;
-                }
+            let parsed = WeaveSpec::from_toml_str(&damage.number(&text), &path);
+            let Some(w) = tally.read(parsed, &name).map(|spec| spec.resolve()) else {
+                continue;
             };
             match yarn_geometry::Cell::build(&yarn_geometry::CellParams::from(&w)) {
                 Ok(cell) => {
                     let mesh: bvh_tracing::CellMesh = (&cell).into();
                     assert!(mesh.triangles.iter().flatten().all(|v| v.is_finite()));
                     let _ = cloth_precompute::check(&w, &cloth_precompute::BakeOptions::default());
-                    built += 1;
+                    tally.read += 1;
                 }
-                Err(_) => refused += 1,
+                Err(_) => tally.refused += 1,
             }
         }
     }
-    assert!(
-        built > 20 && refused > 20,
-        "built {built}, refused {refused}"
-    );
+    tally.both_over(20);
 }
 
 /// The example scenes with a number set to an extreme, 40 each: refused naming the file, or
@@ -223,32 +229,24 @@ fn weaves_with_extreme_numbers_are_refused_or_build() {
 #[test]
 fn scenes_with_extreme_numbers_are_refused_or_valid() {
     let mut damage = Damage(0x8cb9_2ba7_2f3d_8dd7);
-    let (mut valid, mut refused) = (0, 0);
+    let mut tally = Tally::default();
     for path in files("scenes", "toml") {
         let text = std::fs::read_to_string(&path).unwrap();
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for _ in 0..40 {
-            match SceneSpec::from_toml_str(&damage.number(&text), &path) {
-                Ok(s) => {
-                    let c = &s.camera;
-                    let placed = [c.position, c.look_at, c.up];
-                    assert!(
-                        placed.iter().flatten().all(|x| x.is_finite()),
-                        "{name}: {c:?}"
-                    );
-                    assert!((1..=16384).contains(&c.width) && (1..=16384).contains(&c.height));
-                    assert!(c.samples >= 1, "{name}: {c:?}");
-                    valid += 1;
-                }
-                Err(e) => {
-                    assert!(e.to_string().contains(&name), "{e}");
-                    refused += 1;
-                }
+            let parsed = SceneSpec::from_toml_str(&damage.number(&text), &path);
+            if let Some(s) = tally.read(parsed, &name) {
+                let c = &s.camera;
+                let placed = [c.position, c.look_at, c.up];
+                assert!(
+                    placed.iter().flatten().all(|x| x.is_finite()),
+                    "{name}: {c:?}"
+                );
+                assert!((1..=16384).contains(&c.width) && (1..=16384).contains(&c.height));
+                assert!(c.samples >= 1, "{name}: {c:?}");
+                tally.read += 1;
             }
         }
     }
-    assert!(
-        valid > 20 && refused > 20,
-        "valid {valid}, refused {refused}"
-    );
+    tally.both_over(20);
 }

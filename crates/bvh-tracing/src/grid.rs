@@ -710,8 +710,8 @@ impl Grid {
     }
 
     /// Calls `f(lane, t, front)` for every crossing of the span's ray with `t` in
-    /// `[span.t_start, span.t_end)`, barycentrics widened by `widen` (edge-inclusive, so that a line
-    /// through an edge cannot slip between its triangles). A triangle lies in several
+    /// `[span.t_start, span.t_end)`, barycentrics widened by `widen` (edge-inclusive, so that
+    /// a line through an edge cannot slip between its triangles). A triangle lies in several
     /// voxels; each voxel reports only the crossings on its own stretch of the ray, so each
     /// is reported once, in voxel order (within a voxel, unordered).
     #[inline(always)]

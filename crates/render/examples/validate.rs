@@ -292,6 +292,11 @@ fn draw(csv: &Path, png: &Path) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// The rows of one weave and albedo.
+fn group<'a>(rows: &'a [plot::Row], w: &'a str, a: f64) -> impl Iterator<Item = &'a plot::Row> {
+    rows.iter().filter(move |r| r.weave == w && r.albedo == a)
+}
+
 /// The tables of docs/VALIDATION.md from the rows: per weave and albedo, each model's median
 /// |error| against the reference (its signed median and range), then the same without the
 /// pair of light and view both at 85 degrees (the light grid's last bin); for the backscatter
@@ -313,10 +318,9 @@ fn summary(rows: &[plot::Row]) {
         }
     }
     let errors = |w: &str, a: f64, m: usize, grazing: bool| -> Vec<f64> {
-        rows.iter()
-            .filter(|r| r.weave == w && r.albedo == a)
+        group(rows, w, a)
             .filter(|r| grazing || !(r.pair[0] == 85.0 && r.pair[2] == 85.0))
-            .map(|r| 100.0 * (r.baked[m] / r.reference - 1.0))
+            .map(|r| r.error(m))
             .collect()
     };
     let abs_median = |e: &[f64]| median(e.iter().map(|x| x.abs()).collect());
@@ -339,9 +343,7 @@ fn summary(rows: &[plot::Row]) {
                 )
             })
             .collect();
-        let se = rows
-            .iter()
-            .filter(|r| r.weave == w && r.albedo == a)
+        let se = group(rows, w, a)
             .map(|r| 100.0 * r.std_err / r.reference)
             .fold(0.0, f64::max);
         println!("| {w} | {a} | {} | {se:.1}% |", cells.join(" | "));
@@ -385,13 +387,10 @@ fn summary(rows: &[plot::Row]) {
                 let cells: Vec<String> = thetas
                     .iter()
                     .map(|&t| {
-                        rows.iter()
-                            .find(|r| {
-                                r.weave == w && r.albedo == a && r.pair[0] == t && r.pair[1] == phi
-                            })
+                        group(rows, w, a)
+                            .find(|r| r.pair[0] == t && r.pair[1] == phi)
                             .map_or(String::new(), |r| {
-                                let e = |m: usize| 100.0 * (r.baked[m] / r.reference - 1.0);
-                                format!("{:+.0}% ({:+.0}%)", e(0), e(2))
+                                format!("{:+.0}% ({:+.0}%)", r.error(0), r.error(2))
                             })
                     })
                     .collect();

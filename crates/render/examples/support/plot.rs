@@ -19,6 +19,13 @@ pub struct Row {
     pub baked: [f64; 4],
 }
 
+impl Row {
+    /// Baked model `m`'s signed error against the reference, in percent.
+    pub fn error(&self, m: usize) -> f64 {
+        100.0 * (self.baked[m] / self.reference - 1.0)
+    }
+}
+
 /// Model names (CSV columns after the reference's) and their colours.
 pub const MODELS: [(&str, [u8; 3]); 4] = [
     ("paper", [214, 39, 40]),
