@@ -14,15 +14,20 @@ fn testdata(dir: &str) -> PathBuf {
         .join(dir)
 }
 
-/// Files of `dir` with extension `ext`.
-fn files(dir: &str, ext: &str) -> Vec<PathBuf> {
+/// Files of `dir` with extension `ext`, with their names (what an error must quote).
+fn files(dir: &str, ext: &str) -> Vec<(PathBuf, String)> {
     let mut out: Vec<PathBuf> = std::fs::read_dir(testdata(dir))
         .unwrap()
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == ext))
         .collect();
     out.sort();
-    out
+    out.into_iter()
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (p, name)
+        })
+        .collect()
 }
 
 /// What the damaged inputs came to: read (and checked) or refused.
@@ -142,9 +147,8 @@ impl Damage {
 fn damaged_drafts_are_read_or_refused() {
     let mut damage = Damage(0x2545_f491_4f6c_dd1d);
     let mut tally = Tally::default();
-    for path in files("wif", "wif") {
+    for (path, name) in files("wif", "wif") {
         let bytes = std::fs::read(&path).unwrap();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for round in 0..150 {
             let b = damage.bytes(round, &bytes, b"0123456789-=,;[] \r\n\xff\xc3Aa");
             if let Some(d) = tally.read(Draft::parse_bytes(&b, &path), &name) {
@@ -199,12 +203,11 @@ fn damaged_objs_load_or_are_refused() {
 fn weaves_with_extreme_numbers_are_refused_or_build() {
     let mut damage = Damage(0xd1b5_4a32_d192_ed03);
     let mut tally = Tally::default();
-    for path in files("weaves", "toml") {
+    for (path, name) in files("weaves", "toml") {
         let text = std::fs::read_to_string(&path).unwrap();
         if text.contains("wif =") {
             continue;
         }
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for _ in 0..40 {
             let parsed = WeaveSpec::from_toml_str(&damage.number(&text), &path);
             let Some(w) = tally.read(parsed, &name).map(|spec| spec.resolve()) else {
@@ -230,9 +233,8 @@ fn weaves_with_extreme_numbers_are_refused_or_build() {
 fn scenes_with_extreme_numbers_are_refused_or_valid() {
     let mut damage = Damage(0x8cb9_2ba7_2f3d_8dd7);
     let mut tally = Tally::default();
-    for path in files("scenes", "toml") {
+    for (path, name) in files("scenes", "toml") {
         let text = std::fs::read_to_string(&path).unwrap();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
         for _ in 0..40 {
             let parsed = SceneSpec::from_toml_str(&damage.number(&text), &path);
             if let Some(s) = tally.read(parsed, &name) {
