@@ -53,6 +53,7 @@ fn scatter(c: &mut Criterion) {
         photons: 2000,
         splits: 8,
         seed: 1,
+        single_apart: false,
     };
     let mut g = c.benchmark_group("bake");
     g.sample_size(10);

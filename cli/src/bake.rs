@@ -57,15 +57,28 @@ impl Progress for Bars {
 }
 
 /// Bakes `weave` into `output`, printing stages and a summary on stderr.
-pub fn run(weave: &Path, output: Option<&Path>, max_size_mb: Option<u64>) -> anyhow::Result<()> {
+/// `max_rank` (default: the bake's), `exact_first_order` and `balanced_basis` as in
+/// [`BakeOptions`].
+pub fn run(
+    weave: &Path,
+    output: Option<&Path>,
+    max_size_mb: Option<u64>,
+    max_rank: Option<usize>,
+    exact_first_order: bool,
+    balanced_basis: bool,
+) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
     let resolved = spec.resolve();
     let out = output
         .map(Path::to_path_buf)
         .unwrap_or_else(|| default_output(weave));
+    let defaults = BakeOptions::default();
     let opts = BakeOptions {
         max_table_mb: max_size_mb,
-        ..BakeOptions::default()
+        max_rank: max_rank.unwrap_or(defaults.max_rank),
+        exact_first_order,
+        balanced_basis,
+        ..defaults
     };
     let estimate = cloth_precompute::check(&resolved, &opts)
         .with_context(|| format!("{}", weave.display()))?;

@@ -156,7 +156,7 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
     let _ = writeln!(
         s,
         "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
-         surface values {}",
+         surface values {}{}{}",
         b.photons,
         b.seed,
         b.neighbour_radius,
@@ -171,6 +171,16 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
             "histopolated"
         } else {
             "cell means"
+        },
+        if b.exact_first_order {
+            ", L2's first order exact"
+        } else {
+            ""
+        },
+        if b.balanced_basis {
+            ", basis balanced over lights"
+        } else {
+            ""
         }
     );
     let _ = writeln!(

@@ -1,4 +1,5 @@
 //! Integration tests of this crate.
+mod bake;
 mod brdf_reference;
 mod damaged;
 mod draft;

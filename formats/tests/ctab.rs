@@ -188,6 +188,8 @@ pub fn small_contents() -> CtabContents {
                 bounces: 1,
                 indirect_reflection: false,
                 bounce_tail: false,
+                exact_first_order: false,
+                balanced_basis: false,
                 histopolation: true,
             },
             figures: Figures {

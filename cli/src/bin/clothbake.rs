@@ -20,6 +20,21 @@ struct Cli {
     /// max_table_mb).
     #[arg(long, value_name = "MB")]
     max_size: Option<u64>,
+    /// Keep at most this many basis functions over light directions (default 32). The
+    /// table grows in proportion; a low sun seen from near its own direction needs more
+    /// (docs/VALIDATION.md, "The light basis' rank").
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u16).range(1..=256))]
+    max_rank: Option<u16>,
+    /// Compute L2's first order of scattering exactly on the cell's own tubes instead of
+    /// from F's direction bins (slower; what it changes is measured in docs/VALIDATION.md,
+    /// "where the grazing backscatter is lost").
+    #[arg(long)]
+    exact_first_order: bool,
+    /// Fit the tables' basis over light directions with every light weighted alike, so that
+    /// the same rank holds a low sun as well as a high one (docs/VALIDATION.md, "where the
+    /// grazing backscatter is lost").
+    #[arg(long)]
+    balanced_basis: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -117,7 +132,14 @@ fn main() -> ExitCode {
             tiles,
         }) => cloth_cli::export_obj::run(&weave, &output, tiles),
         None => match &cli.weave {
-            Some(weave) => cloth_cli::bake::run(weave, cli.output.as_deref(), cli.max_size),
+            Some(weave) => cloth_cli::bake::run(
+                weave,
+                cli.output.as_deref(),
+                cli.max_size,
+                cli.max_rank.map(usize::from),
+                cli.exact_first_order,
+                cli.balanced_basis,
+            ),
             None => Err(cloth_cli::UsageError(
                 "nothing to do: give a weave.toml to bake (see clothbake --help)".into(),
             )

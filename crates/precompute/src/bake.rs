@@ -16,8 +16,9 @@ use crate::mask::ShadowMasks;
 use crate::optics::Phong;
 use crate::phase::Phase;
 use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::single::add_single_scattering;
 use crate::surface::surface_grids;
-use crate::transport::{self, Basis, Bounces, FoldedScatter, Rows, Scene, SurfaceOptics};
+use crate::transport::{self, Basis, Bounces, FoldedScatter, Orders, Rows, Scene, SurfaceOptics};
 
 /// Ways a bake is refused before it starts.
 #[derive(Debug, thiserror::Error)]
@@ -55,6 +56,14 @@ pub struct BakeOptions {
     pub max_memory: u64,
     /// Override of the weave's `max_table_mb`.
     pub max_table_mb: Option<u64>,
+    /// L2's first order computed exactly on the cell's tubes (`single.rs`) instead of from
+    /// F's bins with the other orders, as the paper does. Off by default: on the plain
+    /// weave it corrects the normal pair but darkens the view at the light at 60-75 degrees
+    /// (docs/VALIDATION.md, "where the grazing backscatter is lost").
+    pub exact_first_order: bool,
+    /// Fit the basis over light directions with every light's column scaled to the same
+    /// norm ([`Basis::fit`]'s `balance`): the same rank holds grazing lights better.
+    pub balanced_basis: bool,
 }
 
 impl Default for BakeOptions {
@@ -66,6 +75,8 @@ impl Default for BakeOptions {
             encoding: Encoding::Mixed,
             max_memory: 16 << 30,
             max_table_mb: None,
+            exact_first_order: false,
+            balanced_basis: false,
         }
     }
 }
@@ -115,10 +126,12 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     // the BRDF.
     let table_bytes =
         2 * (rows * rank * code + rows / 3 * 2 + rank * n_dir * 4) + n_dir * n_dir * 12;
-    // L2 and L_in per light (f32), their coefficients, F per yarn class.
+    // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
+    // once-scattered part apart).
+    let f_copies = 1 + u64::from(opts.exact_first_order);
     let memory_bytes = 2 * rows * n_dir * 4
         + 4 * rows * rank * 4
-        + 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
+        + f_copies * 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
     let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
     let estimate_mb = table_bytes as f64 / 1e6;
     if estimate_mb > limit_mb as f64 {
@@ -223,6 +236,16 @@ pub fn bake(
         })
         .collect();
 
+    let media: Vec<Medium> = types
+        .iter()
+        .map(|t| Medium {
+            radius: t.radius,
+            tau: t.tau,
+            albedo: t.albedo,
+            phase: Phase { g: t.g },
+        })
+        .collect();
+
     // F once per yarn class: a yarn type with one surface cell length.
     let mut classes: Vec<(usize, usize, u32)> = Vec::new();
     let class_of: Vec<usize> = surfaces
@@ -243,12 +266,6 @@ pub fn bake(
                 let dv = f32::from_bits(dv_bits);
                 let reach = 8.0 / t.tau + 2.0 * t.radius;
                 let half_v = ((reach / dv).ceil() as usize).clamp(n_v, 4 * n_v);
-                let medium = Medium {
-                    radius: t.radius,
-                    tau: t.tau,
-                    albedo: t.albedo,
-                    phase: Phase { g: t.g },
-                };
                 let settings = ScatterSettings {
                     n_u: b.u_cells as usize,
                     dv,
@@ -256,8 +273,9 @@ pub fn bake(
                     photons: b.photons.min(u32::MAX as u64) as u32,
                     splits: opts.splits,
                     seed: b.seed ^ (ty as u64).wrapping_mul(0xA24B_AED4_963E_E407),
+                    single_apart: opts.exact_first_order,
                 };
-                ScatterTable::compute(&medium, grid, &settings)
+                ScatterTable::compute(&media[ty], grid, &settings)
             })
             .collect()
     });
@@ -288,14 +306,25 @@ pub fn bake(
         folded: folded.iter().collect(),
         optics: &optics,
         masks: &masks,
+        media: &media,
         light_grid: grid,
         dir_grid: grid,
         radii: &radii,
     };
     let rows = Rows::new(&surfaces, n_dir);
-    let l2 = stages.run("L2 (in-yarn scattering)", || {
-        transport::in_yarn(&scene, &rows)
-    });
+    let l2 = if opts.exact_first_order {
+        let mut l2 = stages.run("L2, orders 2+ (in-yarn scattering)", || {
+            transport::in_yarn(&scene, &rows, Orders::Multiple)
+        });
+        stages.run("L2, first order (exact)", || {
+            add_single_scattering(&scene, &rows, b.seed, &mut l2)
+        });
+        l2
+    } else {
+        stages.run("L2 (in-yarn scattering)", || {
+            transport::in_yarn(&scene, &rows, Orders::All)
+        })
+    };
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&scene));
     let arriving = stages.run("light arriving from other yarns", || {
         transport::arriving(&scene, &rows, &sights, &l2)
@@ -309,6 +338,7 @@ pub fn bake(
             rows.len,
             opts.rank_tolerance,
             opts.max_rank,
+            opts.balanced_basis,
         )
     });
     let (c2, c_in) = stages.run("projection", || {
@@ -317,8 +347,8 @@ pub fn bake(
             basis.project(&arriving, rows.len),
         )
     });
-    let l2_trunc = Basis::truncation_error(&l2, &c2, &weights);
-    let in_trunc = Basis::truncation_error(&arriving, &c_in, &weights);
+    let l2_trunc = basis.truncation_error(&l2, &c2, &weights);
+    let in_trunc = basis.truncation_error(&arriving, &c_in, &weights);
     drop((l2, arriving));
     let mode = Bounces {
         bounces: b.bounces,
@@ -419,6 +449,8 @@ pub fn bake(
                 bounces: b.bounces,
                 indirect_reflection: b.indirect_reflection,
                 bounce_tail: b.bounce_tail,
+                exact_first_order: opts.exact_first_order,
+                balanced_basis: opts.balanced_basis,
                 histopolation: b.histopolation,
             },
             figures: Figures {
@@ -566,7 +598,7 @@ mod tests {
         let p = Pieces::new(small("", 4, 2), 4);
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
-        let l2 = transport::in_yarn(&scene, &rows);
+        let l2 = transport::in_yarn(&scene, &rows, Orders::All);
         let sights = transport::trace_sights(&scene);
         let arriving = transport::arriving(&scene, &rows, &sights, &l2);
         let (mut blind, mut seen_lit) = (0, 0);
@@ -605,7 +637,7 @@ mod tests {
         );
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
-        let l2 = transport::in_yarn(&scene, &rows);
+        let l2 = transport::in_yarn(&scene, &rows, Orders::All);
         let proj: Vec<f32> = (0..p.grid.len())
             .map(|d| crate::grid::projected_solid_angle(&p.grid, d))
             .collect();

@@ -17,6 +17,7 @@ mod phase;
 #[doc(hidden)]
 pub mod pieces;
 mod scatter;
+mod single;
 mod surface;
 mod transport;
 

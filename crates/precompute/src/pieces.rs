@@ -13,7 +13,9 @@ use crate::optics::Phong;
 use crate::phase::Phase;
 use crate::scatter::{Medium, ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
-use crate::transport::{self, Basis, Bounces, FoldedScatter, Rows, Scene, Sight, SurfaceOptics};
+use crate::transport::{
+    self, Basis, Bounces, FoldedScatter, Orders, Rows, Scene, Sight, SurfaceOptics,
+};
 
 /// Everything up to the shadow masks, for the first yarn type of a weave.
 pub struct Pieces {
@@ -23,6 +25,7 @@ pub struct Pieces {
     pub grid: DirGrid,
     pub surfaces: Vec<YarnSurface>,
     pub f: ScatterTable,
+    pub media: Vec<Medium>,
     pub folded: Vec<FoldedScatter>,
     pub optics: Vec<SurfaceOptics>,
     pub lights: Vec<Vec3>,
@@ -63,6 +66,7 @@ impl Pieces {
             photons: b.photons.min(u32::MAX as u64) as u32,
             splits: 4,
             seed: b.seed,
+            single_apart: true,
         };
         let f = ScatterTable::compute(&medium, grid, &settings);
         let folded = surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
@@ -87,6 +91,7 @@ impl Pieces {
             grid,
             surfaces,
             f,
+            media: vec![medium],
             folded,
             optics,
             lights,
@@ -103,6 +108,7 @@ impl Pieces {
             folded: self.folded.iter().collect(),
             optics: &self.optics,
             masks: &self.masks,
+            media: &self.media,
             light_grid: self.grid,
             dir_grid: self.grid,
             radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
@@ -124,7 +130,11 @@ impl Pieces {
 
     /// L2 per light, `[light][row]` (the L2 stage).
     pub fn l2(&self) -> Vec<f32> {
-        transport::in_yarn(&self.scene(), &Rows::new(&self.surfaces, self.grid.len()))
+        transport::in_yarn(
+            &self.scene(),
+            &Rows::new(&self.surfaces, self.grid.len()),
+            Orders::All,
+        )
     }
 
     /// Everything L3 needs, computed as the bake does (sights, arriving light, basis of at
@@ -132,12 +142,20 @@ impl Pieces {
     pub fn l3_input(&self, max_rank: usize) -> L3Input {
         let scene = self.scene();
         let rows = Rows::new(&self.surfaces, self.grid.len());
-        let l2 = transport::in_yarn(&scene, &rows);
+        let l2 = transport::in_yarn(&scene, &rows, Orders::All);
         let sights = transport::trace_sights(&scene);
         let arriving = transport::arriving(&scene, &rows, &sights, &l2);
         let weights = rows.flux_weights(&self.grid);
         let n = self.grid.len();
-        let basis = Basis::fit(&[&l2, &arriving], &weights, n, rows.len, 0.01, max_rank);
+        let basis = Basis::fit(
+            &[&l2, &arriving],
+            &weights,
+            n,
+            rows.len,
+            0.01,
+            max_rank,
+            false,
+        );
         let arriving = basis.project(&arriving, rows.len);
         L3Input {
             rows,

@@ -45,6 +45,9 @@ pub struct ScatterSettings {
     /// Next-flight estimates per collision.
     pub splits: u32,
     pub seed: u64,
+    /// Also keep the once-scattered part apart ([`ScatterTable::exits_single`]), for L2
+    /// whose first order is computed exactly.
+    pub single_apart: bool,
 }
 
 /// F as a dense table `[incident][du][dv][exit][colour]`, outgoing radiance per unit
@@ -57,6 +60,10 @@ pub struct ScatterTable {
     pub dv: f32,
     pub radius: f32,
     data: Vec<f32>,
+    /// The part of `data` scattered exactly once, same layout, when asked for
+    /// (`single_apart`; else empty): the bake may compute that order of the direct light
+    /// exactly on the cell's own tubes (`single.rs`) and take it out of F there.
+    single: Vec<f32>,
     /// Per incidence bin: the fraction of entering flux per colour that leaves the yarn after
     /// scattering at least once.
     pub exit_fraction: Vec<[f32; 3]>,
@@ -84,6 +91,21 @@ impl ScatterTable {
         let m = self.grid.len() * 3;
         let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
         &self.data[base..base + m]
+    }
+
+    /// Whether the once-scattered part is kept apart.
+    pub fn has_single(&self) -> bool {
+        !self.single.is_empty()
+    }
+
+    /// The once-scattered part of [`exits`](ScatterTable::exits), same indices.
+    ///
+    /// # Panics
+    /// If it was not kept apart ([`ScatterSettings::single_apart`]).
+    pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        let m = self.grid.len() * 3;
+        let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
+        &self.single[base..base + m]
     }
 
     /// Area of one surface cell on the cylinder.
@@ -125,6 +147,11 @@ impl ScatterTable {
             .par_iter()
             .map(|&inc| (inc, trace_incidence(medium, &grid, settings, n_v, inc)))
             .collect();
+        let single_len = if settings.single_apart {
+            n_dir * slice
+        } else {
+            0
+        };
         let mut table = ScatterTable {
             grid,
             n_u: settings.n_u,
@@ -132,12 +159,16 @@ impl ScatterTable {
             dv: settings.dv,
             radius: medium.radius,
             data: vec![0.0; n_dir * slice],
+            single: vec![0.0; single_len],
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
             transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
         for (inc, r) in results {
             table.data[inc * slice..(inc + 1) * slice].copy_from_slice(&r.data);
+            if settings.single_apart {
+                table.single[inc * slice..(inc + 1) * slice].copy_from_slice(&r.single);
+            }
             table.exit_fraction[inc] = r.exit;
             table.lost_fraction[inc] = r.lost;
             table.transmitted_fraction[inc] = r.transmitted;
@@ -156,6 +187,7 @@ impl ScatterTable {
         let n_dir = self.grid.len();
         let (n_u, n_v) = (self.n_u, self.n_v);
         let slice = self.slice_len();
+        let has_single = self.has_single();
         let mirror_x = |d: usize| {
             let (t, p) = (d / n_phi, d % n_phi);
             t * n_phi + (n_phi / 2 + n_phi - 1 - p) % n_phi
@@ -181,6 +213,9 @@ impl ScatterTable {
                             let to = dst * slice + ((du2 * n_v + dv2) * n_dir + e2) * 3;
                             for c in 0..3 {
                                 self.data[to + c] = self.data[from + c];
+                                if has_single {
+                                    self.single[to + c] = self.single[from + c];
+                                }
                             }
                         }
                     }
@@ -257,6 +292,8 @@ fn keep_inside(mut p: Vec3, r: f32) -> Vec3 {
 
 struct Deposit<'a> {
     data: &'a mut [f32],
+    /// What scattered once, also in `data` (empty: not kept).
+    single: &'a mut [f32],
     grid: &'a DirGrid,
     n_u: usize,
     n_v: usize,
@@ -269,8 +306,9 @@ struct Deposit<'a> {
 }
 
 impl Deposit<'_> {
-    /// Records flux `w` leaving the boundary point `p` in propagation direction `d`.
-    fn add(&mut self, p: Vec3, d: Vec3, w: [f32; 3]) {
+    /// Records flux `w` leaving the boundary point `p` in propagation direction `d`, after one
+    /// scattering when `once`.
+    fn add(&mut self, p: Vec3, d: Vec3, w: [f32; 3], once: bool) {
         for c in 0..3 {
             self.exit[c] += w[c] as f64;
         }
@@ -302,12 +340,18 @@ impl Deposit<'_> {
         for c in 0..3 {
             self.data[base + c] += w[c];
         }
+        if once && !self.single.is_empty() {
+            for c in 0..3 {
+                self.single[base + c] += w[c];
+            }
+        }
     }
 }
 
 /// F of one incidence bin and its flux budget.
 struct Incidence {
     data: Vec<f32>,
+    single: Vec<f32>,
     exit: [f32; 3],
     lost: [f32; 3],
     transmitted: [f32; 3],
@@ -322,6 +366,7 @@ fn trace_incidence(
 ) -> Incidence {
     let mut transmitted = [0.0f64; 3];
     let mut data = vec![0.0f32; s.n_u * n_v * grid.len() * 3];
+    let mut single = vec![0.0f32; if s.single_apart { data.len() } else { 0 }];
     // Common random numbers: every incidence bin replays the same random sequence, so
     // neighbouring bins trace nearly the same paths and F's Monte Carlo error varies smoothly
     // with the incident direction instead of independently from bin to bin. Tables built by
@@ -330,6 +375,7 @@ fn trace_incidence(
     let mut rng = Pcg64Mcg::seed_from_u64(s.seed);
     let mut dep = Deposit {
         data: &mut data,
+        single: &mut single,
         grid,
         n_u: s.n_u,
         n_v,
@@ -367,6 +413,7 @@ fn trace_incidence(
             continue;
         }
         let mut splits = Vec::with_capacity(s.splits.max(1) as usize);
+        let mut once = true;
         loop {
             // Next-flight estimates of the uncollided exit after this collision, in
             // `splits` phase-sampled directions.
@@ -377,11 +424,12 @@ fn trace_incidence(
                 let l = chord(p, ds, r);
                 let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
                 if l.is_finite() {
-                    dep.add(p + ds * l, ds, w.map(|x| x * tr * split_w));
+                    dep.add(p + ds * l, ds, w.map(|x| x * tr * split_w), once);
                 }
                 collided += 1.0 - tr;
                 splits.push((ds, l, collided));
             }
+            once = false;
             if collided <= 0.0 {
                 break;
             }
@@ -421,16 +469,19 @@ fn trace_incidence(
     let proj: Vec<f32> = (0..grid.len())
         .map(|d| projected_solid_angle(grid, d))
         .collect();
-    for cell in data.chunks_exact_mut(grid.len() * 3) {
-        for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
-            let k = 1.0 / (area * proj[e]);
-            for v in rgb {
-                *v *= k;
+    for values in [&mut data, &mut single] {
+        for cell in values.chunks_exact_mut(grid.len() * 3) {
+            for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
+                let k = 1.0 / (area * proj[e]);
+                for v in rgb {
+                    *v *= k;
+                }
             }
         }
     }
     Incidence {
         data,
+        single,
         exit,
         lost,
         transmitted: transmitted.map(|v| v as f32),

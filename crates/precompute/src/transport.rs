@@ -18,7 +18,7 @@ use yarn_geometry::Cell;
 
 use crate::mask::ShadowMasks;
 use crate::optics::{Phong, direct, rho_at};
-use crate::scatter::ScatterTable;
+use crate::scatter::{Medium, ScatterTable};
 use crate::surface::YarnSurface;
 
 /// Where each yarn's rows start: row `(yarn, cell, dir, c)` is
@@ -67,6 +67,9 @@ pub struct FoldedScatter {
     n_v: usize,
     n_dir: usize,
     data: Vec<f32>,
+    /// The once-scattered part of `data` (see [`ScatterTable::exits_single`]), empty when
+    /// F did not keep it.
+    single: Vec<f32>,
     /// Per entry cell and incident bin (`[cell * n_dir + inc]`), per colour: the factor on
     /// F's radiance of the light entering there (see `exit_scale`).
     entry_scale: Vec<[f32; 3]>,
@@ -98,6 +101,7 @@ impl FoldedScatter {
         assert_eq!(f.n_u, n_u, "F and the surface grid must agree on u cells");
         let m = n_dir * 3;
         let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
+        let mut single = vec![0.0f32; if f.has_single() { data.len() } else { 0 }];
         let half = (f.n_v / 2) as i64;
         for inc in 0..n_dir {
             for du in 0..n_u {
@@ -108,10 +112,15 @@ impl FoldedScatter {
                 };
                 for j in 0..f.n_v {
                     let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
-                    let src = f.exits(inc, du, j);
                     let at = ((inc * n_u + du_tube) * n_v + dv) * m;
-                    for (d, s) in data[at..at + m].iter_mut().zip(src) {
+                    for (d, s) in data[at..at + m].iter_mut().zip(f.exits(inc, du, j)) {
                         *d += s;
+                    }
+                    if f.has_single() {
+                        let once = f.exits_single(inc, du, j);
+                        for (d, s) in single[at..at + m].iter_mut().zip(once) {
+                            *d += s;
+                        }
                     }
                 }
             }
@@ -204,6 +213,7 @@ impl FoldedScatter {
             n_v,
             n_dir,
             data,
+            single,
             entry_scale,
             exit_scale,
             significant,
@@ -221,6 +231,31 @@ impl FoldedScatter {
         let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
         &self.data[at..at + m]
     }
+
+    /// Whether F's first order was kept apart.
+    pub(crate) fn has_single(&self) -> bool {
+        !self.single.is_empty()
+    }
+
+    /// The once-scattered part of [`slice`](FoldedScatter::slice).
+    pub(crate) fn slice_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        let m = self.n_dir * 3;
+        let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
+        &self.single[at..at + m]
+    }
+}
+
+/// Which orders of scattering [`in_yarn`] takes from F.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Orders {
+    /// All of them: L2 as the paper has it.
+    All,
+    /// Two and more, for L2 whose first order is computed exactly (`single.rs`); F must
+    /// have kept its first order apart.
+    Multiple,
+    /// The first alone (the tests compare it with the exact one).
+    #[cfg(test)]
+    Single,
 }
 
 /// Per yarn type, what the transport needs of its surface.
@@ -237,6 +272,8 @@ pub struct Scene<'a> {
     pub folded: Vec<&'a FoldedScatter>,
     pub optics: &'a [SurfaceOptics],
     pub masks: &'a ShadowMasks,
+    /// Per yarn type, its medium (for the exact first order of L2).
+    pub media: &'a [Medium],
     pub light_grid: DirGrid,
     pub dir_grid: DirGrid,
     pub radii: &'a [f32],
@@ -249,8 +286,19 @@ fn axpy(w: &[f32], x: &[f32], y: &mut [f32]) {
     }
 }
 
-/// L2 per light: row-major `[light][row]`, per unit irradiance.
-pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
+/// `y += w (x - s)`, element by element.
+fn axpy_less(w: &[f32], x: &[f32], s: &[f32], y: &mut [f32]) {
+    for (((y, x), s), w) in y.iter_mut().zip(x).zip(s).zip(w) {
+        *y += w * (x - s);
+    }
+}
+
+/// L2 per light from F's `orders`: row-major `[light][row]`, per unit irradiance.
+pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
+    assert!(
+        orders == Orders::All || scene.folded.iter().all(|f| f.has_single()),
+        "F's first order must be kept apart (ScatterSettings::single_apart) for {orders:?}"
+    );
     let n_light = scene.light_grid.len();
     let mut out = vec![0.0f32; n_light * rows.len];
     let lights: Vec<Vec3> = (0..n_light)
@@ -286,7 +334,16 @@ pub fn in_yarn(scene: &Scene, rows: &Rows) -> Vec<f32> {
                         }
                         for &(du, dv) in &f.reached {
                             let pv = ((iu_c + du) % s.n_u) * s.n_v + (iv_c + dv) % s.n_v;
-                            axpy(&w, f.slice(b, du, dv), &mut dst[pv * m..(pv + 1) * m]);
+                            let y = &mut dst[pv * m..(pv + 1) * m];
+                            match orders {
+                                Orders::All => axpy(&w, f.slice(b, du, dv), y),
+                                #[cfg(test)]
+                                Orders::Single => axpy(&w, f.slice_single(b, du, dv), y),
+                                Orders::Multiple => {
+                                    let once = f.slice_single(b, du, dv);
+                                    axpy_less(&w, f.slice(b, du, dv), once, y)
+                                }
+                            }
                         }
                     }
                 }
@@ -414,12 +471,17 @@ pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &
 /// the thread count.
 const CHUNK: usize = 8192;
 
-/// A low-rank basis over light directions: `basis[k][light]`, orthonormal rows, ordered by
-/// falling energy, and the energy fraction that the kept rank leaves out.
+/// A low-rank basis over light directions: `basis[k][light]`, ordered by falling energy
+/// (orthonormal rows unless the lights are balanced, see [`Basis::fit`]).
 pub struct Basis {
     pub rank: usize,
     pub n_light: usize,
     pub basis: Vec<f32>,
+    /// `[k][light]`: what [`Basis::project`] takes coefficients with (`basis` itself unless
+    /// the lights are balanced).
+    analysis: Vec<f32>,
+    /// Per light, the factor on its column in the fit (1 unless balanced).
+    scale: Vec<f64>,
 }
 
 impl Basis {
@@ -427,6 +489,16 @@ impl Basis {
     /// len`): the eigenvectors of the summed Gram matrix, truncated at the smallest rank
     /// whose left-out energy is below `tolerance^2` of the total (relative RMS error
     /// `tolerance`), at most `max_rank`.
+    ///
+    /// With `balance`, each light's column enters the fit scaled to the mean column norm,
+    /// so that the truncation's relative error is spread evenly over the lights instead of
+    /// falling on those with little energy: a grazing light, whose L2 is a thin lit strip
+    /// on each crest, holds little of the table's energy but much of its rank, and lost a
+    /// third of its backscatter at rank 32 (docs/VALIDATION.md, "where the grazing
+    /// backscatter is lost"). The basis is then `V / s` and the projection `V s` (`s` the
+    /// scales, `V` orthonormal): the reconstruction is still the projection, in the scaled
+    /// norm.
+    #[allow(clippy::too_many_arguments)]
     pub fn fit(
         mats: &[&[f32]],
         row_weight: &[f32],
@@ -434,6 +506,7 @@ impl Basis {
         len: usize,
         tolerance: f64,
         max_rank: usize,
+        balance: bool,
     ) -> Basis {
         let chunks: Vec<(usize, usize)> = mats
             .iter()
@@ -477,6 +550,24 @@ impl Basis {
                 }
             }
         }
+        let scale: Vec<f64> = if balance {
+            let mean = (0..n_light).map(|l| gram[(l, l)]).sum::<f64>() / n_light as f64;
+            (0..n_light)
+                .map(|l| match gram[(l, l)] {
+                    n if n > 0.0 => (mean / n).sqrt(),
+                    _ => 1.0,
+                })
+                .collect()
+        } else {
+            vec![1.0; n_light]
+        };
+        if balance {
+            for j in 0..n_light {
+                for i in 0..n_light {
+                    gram[(i, j)] *= scale[i] * scale[j];
+                }
+            }
+        }
         // Sequential on purpose: faer's default parallelism follows the thread count, and
         // its blocked eigen-decomposition rounds differently with it, which changed the
         // basis (and every table byte after it) between 1 and 2 threads at 9 x 36.
@@ -508,6 +599,7 @@ impl Basis {
             rank += 1;
         }
         let mut basis = vec![0.0f32; rank * n_light];
+        let mut analysis = vec![0.0f32; rank * n_light];
         for k in 0..rank {
             let col = n_light - 1 - k;
             // Fix the sign so the largest component is positive: deterministic and readable.
@@ -516,19 +608,22 @@ impl Basis {
                 .unwrap_or(0);
             let sign = if u[(big, col)] < 0.0 { -1.0 } else { 1.0 };
             for l in 0..n_light {
-                basis[k * n_light + l] = (sign * u[(l, col)]) as f32;
+                basis[k * n_light + l] = (sign * u[(l, col)] / scale[l]) as f32;
+                analysis[k * n_light + l] = (sign * u[(l, col)] * scale[l]) as f32;
             }
         }
         Basis {
             rank,
             n_light,
             basis,
+            analysis,
+            scale,
         }
     }
 
     /// Coefficients `[k][row]` of `mat` (`[light][row]`): the projection onto the basis.
     pub fn project(&self, mat: &[f32], len: usize) -> Vec<f32> {
-        let v = MatRef::from_row_major_slice(&self.basis, self.rank, self.n_light);
+        let v = MatRef::from_row_major_slice(&self.analysis, self.rank, self.n_light);
         let blocks: Vec<Vec<f32>> = (0..len.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
@@ -557,16 +652,20 @@ impl Basis {
     }
 
     /// Relative RMS error `||A - V^T V A|| / ||A||` given `A` and its coefficients, in the
-    /// norm that weights row `r` by `row_weight[r]`.
-    pub fn truncation_error(mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
+    /// norm of the fit: row `r` weighted by `row_weight[r]`, and each light's column by its
+    /// balancing scale.
+    pub fn truncation_error(&self, mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
         let len = row_weight.len();
-        let norm = |m: &[f32]| -> f64 {
+        let norm = |m: &[f32], scale: &dyn Fn(usize) -> f64| -> f64 {
             m.iter()
                 .enumerate()
-                .map(|(i, &x)| row_weight[i % len] as f64 * (x as f64) * (x as f64))
+                .map(|(i, &x)| {
+                    let s = scale(i / len);
+                    row_weight[i % len] as f64 * (s * x as f64) * (s * x as f64)
+                })
                 .sum()
         };
-        let (a, c) = (norm(mat), norm(coef));
+        let (a, c) = (norm(mat, &|l| self.scale[l]), norm(coef, &|_| 1.0));
         if a <= 0.0 {
             0.0
         } else {
@@ -810,6 +909,9 @@ pub fn between_yarns(
 
 #[cfg(test)]
 mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
     use super::*;
 
     /// The basis at the paper's grid (324 lights) is the same bits on 1 and 2 threads: the
@@ -829,7 +931,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| Basis::fit(&[&mat], &weights, n_light, len, 1e-3, 32))
+            pool.install(|| Basis::fit(&[&mat], &weights, n_light, len, 1e-3, 32, false))
         };
         let (a, b) = (fit(1), fit(2));
         assert_eq!(a.rank, b.rank);
@@ -839,5 +941,62 @@ mod tests {
             bits(&a) == bits(&b),
             "the basis differs between 1 and 2 threads"
         );
+    }
+
+    /// Twelve lights whose columns are independent, one of them a thousandth of the others:
+    /// at rank 11 the plain fit drops that light whole, the balanced one spreads the loss
+    /// over all twelve. Either way the coefficients, put back through the basis, are the
+    /// projection (projecting the reconstruction again changes nothing).
+    #[test]
+    fn a_balanced_basis_keeps_the_faint_light() {
+        let (n_light, len) = (12, 400);
+        let mut rng = Pcg64Mcg::seed_from_u64(5);
+        let mat: Vec<f32> = (0..n_light * len)
+            .map(|i| {
+                let faint = if i / len == n_light - 1 { 1e-3 } else { 1.0 };
+                faint * (rng.random::<f32>() - 0.5)
+            })
+            .collect();
+        let weights = vec![1.0f32; len];
+        let relative_errors = |balance: bool| -> Vec<f64> {
+            let b = Basis::fit(&[&mat], &weights, n_light, len, 1e-6, 11, balance);
+            assert_eq!(b.rank, 11);
+            let coef = b.project(&mat, len);
+            let back = |coef: &[f32]| -> Vec<f32> {
+                (0..n_light * len)
+                    .map(|i| {
+                        let (l, r) = (i / len, i % len);
+                        (0..b.rank)
+                            .map(|k| b.basis[k * n_light + l] * coef[k * len + r])
+                            .sum()
+                    })
+                    .collect()
+            };
+            let approx = back(&coef);
+            let again = b.project(&approx, len);
+            for (x, y) in again.iter().zip(&coef) {
+                assert!((x - y).abs() <= 1e-4 * y.abs().max(1e-3), "{x} against {y}");
+            }
+            (0..n_light)
+                .map(|l| {
+                    let col = l * len..(l + 1) * len;
+                    let (e, n) = mat[col.clone()]
+                        .iter()
+                        .zip(&approx[col])
+                        .fold((0.0f64, 0.0f64), |(e, n), (&x, &y)| {
+                            (e + f64::from(x - y).powi(2), n + f64::from(x).powi(2))
+                        });
+                    (e / n).sqrt()
+                })
+                .collect()
+        };
+        let (plain, balanced) = (relative_errors(false), relative_errors(true));
+        let faint = n_light - 1;
+        assert!(
+            plain[faint] > 0.9,
+            "the plain fit kept the faint light: {plain:?}"
+        );
+        assert!(balanced[faint] < 0.5, "balanced: {balanced:?}");
+        assert!(balanced.iter().all(|&e| e < 0.5), "balanced: {balanced:?}");
     }
 }

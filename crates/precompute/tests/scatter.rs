@@ -16,6 +16,7 @@ fn settings(photons: u32) -> ScatterSettings {
         photons,
         splits: 4,
         seed: 7,
+        single_apart: false,
     }
 }
 
@@ -116,6 +117,7 @@ fn reciprocal_within_noise() {
             photons: 10000,
             splits: 8,
             seed,
+            single_apart: false,
         };
         ScatterTable::compute(&m, GRID, &s)
     };
@@ -203,6 +205,7 @@ fn thick_cylinder_reflects_like_a_half_space() {
             photons: 8000,
             splits: 4,
             seed: 3,
+            single_apart: false,
         };
         let f = ScatterTable::compute(&m, grid, &s);
         // Mean over the incidence and exit bins of the first ring (theta < 15 degrees) of
@@ -223,4 +226,41 @@ fn thick_cylinder_reflects_like_a_half_space() {
             "albedo {albedo}: F gives {got:.5}, the half-space {expected:.5}"
         );
     }
+}
+
+/// The once-scattered part kept apart leaves F as it was, bit for bit; it is F's first
+/// order: in proportion to the albedo (channel 1 has half of channel 0's, exactly), while
+/// the rest, two orders and more, has at most its square (a quarter).
+#[test]
+fn the_first_order_kept_apart_is_fs_part_linear_in_the_albedo() {
+    let m = medium(0.8, 0.0);
+    let table = |single_apart| {
+        let s = ScatterSettings {
+            single_apart,
+            ..settings(2000)
+        };
+        ScatterTable::compute(&m, GRID, &s)
+    };
+    let (plain, apart) = (table(false), table(true));
+    assert!(!plain.has_single() && apart.has_single());
+    let mut once_total = 0.0f64;
+    for inc in (0..GRID.len()).step_by(7) {
+        for du in 0..plain.n_u {
+            for dv in 0..plain.n_v {
+                let (all, a) = (plain.exits(inc, du, dv), apart.exits(inc, du, dv));
+                assert!(all.iter().zip(a).all(|(x, y)| x.to_bits() == y.to_bits()));
+                for (all, once) in all.chunks(3).zip(apart.exits_single(inc, du, dv).chunks(3)) {
+                    once_total += f64::from(once[0]);
+                    assert!(once[0] <= all[0] * (1.0 + 1e-5), "once {once:?} of {all:?}");
+                    assert!((once[1] - 0.5 * once[0]).abs() <= 1e-6 * once[0]);
+                    let rest = [all[0] - once[0], all[1] - once[1]];
+                    assert!(
+                        rest[1] <= 0.25 * rest[0] + 1e-5 * all[0],
+                        "{all:?} {once:?}"
+                    );
+                }
+            }
+        }
+    }
+    assert!(once_total > 0.0, "nothing scattered once");
 }

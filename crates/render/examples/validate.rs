@@ -11,7 +11,8 @@
 //! ```text
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
-//!     [--cell-means] [--max-rank K] [--tail] [--pairs standard|backscatter] WEAVE.toml...
+//!     [--cell-means] [--max-rank K] [--tail] [--pairs standard|backscatter] \
+//!     [--exact-first-order] [--balanced-basis] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
@@ -21,6 +22,8 @@
 //! `--pairs backscatter` replaces the 14 pairs by the view at the light itself, at 0 to 88
 //! degrees from the normal in three azimuths (the configuration where the light and the view
 //! share one small local angle on the yarns; see docs/VALIDATION.md, "grazing backscatter").
+//! `--exact-first-order` bakes L2's first order exactly on the cell's tubes, and
+//! `--balanced-basis` fits the basis over lights with every light alike (`BakeOptions`).
 //! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
 //! albedo, variant, grid and surface values, and rebaked when baked by other code.
@@ -90,6 +93,8 @@ struct Args {
     cell_means: bool,
     max_rank: Option<usize>,
     tail: bool,
+    exact_first_order: bool,
+    balanced_basis: bool,
     pairs: Vec<(f32, f32, f32, f32)>,
     /// "" for the 14 pairs, "_backscatter" for the other set (in the output file names).
     pairs_tag: &'static str,
@@ -107,6 +112,8 @@ fn parse() -> Result<Args, String> {
         cell_means: false,
         max_rank: None,
         tail: false,
+        exact_first_order: false,
+        balanced_basis: false,
         pairs: PAIRS.to_vec(),
         pairs_tag: "",
     };
@@ -127,6 +134,8 @@ fn parse() -> Result<Args, String> {
             "--plot-only" => a.plot_only = Some(PathBuf::from(val()?)),
             "--cell-means" => a.cell_means = true,
             "--tail" => a.tail = true,
+            "--exact-first-order" => a.exact_first_order = true,
+            "--balanced-basis" => a.balanced_basis = true,
             "--pairs" => {
                 (a.pairs, a.pairs_tag) = match val()?.as_str() {
                     "standard" => (PAIRS.to_vec(), ""),
@@ -166,17 +175,15 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     b.indirect_reflection = refl;
 }
 
-fn baked(
-    path: &Path,
-    w: &ResolvedWeave,
-    max_rank: Option<usize>,
-) -> Result<Cloth, Box<dyn std::error::Error>> {
+fn baked(path: &Path, w: &ResolvedWeave, args: &Args) -> Result<Cloth, Box<dyn std::error::Error>> {
     let current = cloth_formats::MappedCtab::open(path)
         .is_ok_and(|t| t.meta().generator == cloth_precompute::generator());
     if !current {
         let t = Instant::now();
         let mut opts = cloth_precompute::BakeOptions::default();
-        opts.max_rank = max_rank.unwrap_or(opts.max_rank);
+        opts.max_rank = args.max_rank.unwrap_or(opts.max_rank);
+        opts.exact_first_order = args.exact_first_order;
+        opts.balanced_basis = args.balanced_basis;
         let contents = cloth_precompute::bake(w, &opts, &cloth_precompute::Silent)?;
         cloth_formats::write_atomic(path, &contents)?;
         eprintln!(
@@ -223,14 +230,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut w = spec.resolve();
                 configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
-                    "{name}_a{albedo}_{}_{}{}{}{}.ctab",
+                    "{name}_a{albedo}_{}_{}{}{}{}{}{}.ctab",
                     label.trim_start_matches('+'),
                     args.grid,
                     if args.cell_means { "_means" } else { "" },
                     if w.bake.bounce_tail { "_tail" } else { "" },
+                    if args.exact_first_order { "_exact" } else { "" },
+                    if args.balanced_basis { "_bal" } else { "" },
                     args.max_rank.map_or(String::new(), |k| format!("_k{k}"))
                 ));
-                cloths.push(baked(&file, &w, args.max_rank)?);
+                cloths.push(baked(&file, &w, &args)?);
             }
             let reference = Reference::from_cloth(&cloths[0]);
             for (i, &(tl, pl, tv, pv)) in args.pairs.iter().enumerate() {

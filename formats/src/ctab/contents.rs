@@ -175,6 +175,14 @@ pub struct BakeSettings {
     /// Whether the L2 and L3 values are histopolated node values (false: cell means, as in
     /// files baked before the setting existed).
     pub histopolation: bool,
+    /// Whether L2's first order was computed exactly on the cell's tubes instead of from
+    /// F's bins (written only when true, as `bounce_tail`).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub exact_first_order: bool,
+    /// Whether the basis over light directions was fitted with the lights balanced
+    /// (written only when true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub balanced_basis: bool,
 }
 
 /// Figures measured during the bake; absent ones were not measured.

@@ -1,0 +1,220 @@
+//! The first order of L2, computed exactly on the cell's own tubes (the bake's
+//! `exact_first_order`, `clothbake --exact-first-order`; beyond the paper, which takes every
+//! order from F).
+//!
+//! F is traced in a straight round cylinder and kept in direction bins. Light scattered once
+//! just under a surface leaves with radiance `alpha p / (4 pi (mu_i + mu_o))` per unit of
+//! entering flux, which has no bound as light and view both graze; the bins hold its
+//! averages, and the crests of crimped yarns bend away from the cylinder. Once-scattered
+//! light needs no table of its own: it is a line integral along the view ray of the light
+//! that reaches each point of it straight from the sun. So for every surface cell and grid
+//! direction the view ray enters the yarn at points of the cell (stratified), and at depths
+//! drawn from the extinction along the chord (stratified too), the light's path back out
+//! towards each grid light is traced in the cell's triangles: the exact attenuation
+//! `exp(-tau l)` inside the yarn, the entry weight `1 - rho_s` where it leaves the yarn (as
+//! the reference has it) and the yarn shadow `G` beyond. [`in_yarn`](crate::transport::in_yarn)
+//! then takes only the orders from two on from F. Measured (docs/VALIDATION.md, "where the
+//! grazing backscatter is lost"): it removes F's excess at the normal at low albedo, and
+//! showed that F's bins are not what darkens grazing backscatter.
+
+use bvh_tracing::spawn_origin;
+use glam::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use crate::optics::rho_at;
+use crate::transport::{Rows, Scene};
+
+/// Points per side of a cell where view rays enter (four points), each at one depth drawn
+/// from its own stratum of the chord's extinction: a light's value per row is a mean over
+/// four traced paths.
+const POINTS: usize = 2;
+
+/// Adds the once-scattered light of the direct light per row to `out`, `[light][row]` per
+/// unit irradiance (the units of L2, whose orders from two on F gives). Deterministic: each
+/// row draws its own numbers from `seed`.
+pub fn add_single_scattering(scene: &Scene, rows: &Rows, seed: u64, out: &mut [f32]) {
+    let n_light = scene.light_grid.len();
+    let n_dir = scene.dir_grid.len();
+    let lights: Vec<Vec3> = (0..n_light)
+        .map(|l| Vec3::from(scene.light_grid.direction(l)))
+        .collect();
+    let dirs: Vec<Vec3> = (0..n_dir)
+        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
+        .collect();
+    assert_eq!(out.len(), n_light * rows.len, "one row set per light");
+    let taus: Vec<f32> = scene.media.iter().map(|m| m.tau).collect();
+    for (y, s) in scene.surfaces.iter().enumerate() {
+        let medium = &scene.media[s.yarn_type];
+        // Per (cell, direction), the once-scattered radiance per unit albedo for each light.
+        let per_row: Vec<Vec<f32>> = (0..s.len() * n_dir)
+            .into_par_iter()
+            .map(|i| {
+                let (c, d) = (i / n_dir, i % n_dir);
+                let key = ((y as u64) << 40) ^ ((c as u64) << 16) ^ d as u64;
+                let mut rng =
+                    Pcg64Mcg::seed_from_u64(seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut acc = vec![0.0f32; n_light];
+                row_value(scene, y, c, dirs[d], &lights, &taus, &mut rng, &mut acc);
+                acc
+            })
+            .collect();
+        for (i, acc) in per_row.iter().enumerate() {
+            let at = rows.offsets[y] + i * 3;
+            for (l, v) in acc.iter().enumerate() {
+                if *v != 0.0 {
+                    let dst = &mut out[l * rows.len + at..l * rows.len + at + 3];
+                    for ch in 0..3 {
+                        dst[ch] += medium.albedo[ch] * v;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Adds to `acc[l]` the once-scattered radiance per unit albedo that leaves cell `cell` of
+/// yarn `y` in the grid direction `local` (its frame at each point) under light `l`.
+#[allow(clippy::too_many_arguments)]
+fn row_value(
+    scene: &Scene,
+    y: usize,
+    cell: usize,
+    local: Vec3,
+    lights: &[Vec3],
+    taus: &[f32],
+    rng: &mut Pcg64Mcg,
+    acc: &mut [f32],
+) {
+    let s = &scene.surfaces[y];
+    let tube = &scene.cell.yarns[y].tube;
+    let medium = &scene.media[s.yarn_type];
+    let tau = medium.tau;
+    let (iu, iv) = ((cell / s.n_v) as f32, (cell % s.n_v) as f32);
+    let k = POINTS * POINTS;
+    let lift = 1e-4 * scene.radii[s.yarn_type];
+    for j in 0..k {
+        let (a, b) = ((j / POINTS) as f32, (j % POINTS) as f32);
+        let uv = Vec2::new(
+            (iu + (a + rng.random::<f32>()) / POINTS as f32) / s.n_u as f32,
+            (iv + (b + rng.random::<f32>()) / POINTS as f32) * s.dv(),
+        );
+        let (tri, bary) = tube.uv_to_triangle(uv);
+        let sp = tube.surface_point(tri, bary);
+        let [p0, p1, p2] = tube.triangle(tri);
+        let n_geom = (p1 - p0).cross(p2 - p0).normalize_or_zero();
+        let view = sp.frame.to_world(local);
+        // A direction the flat triangle faces away from lets no view ray in here.
+        if view.dot(n_geom) <= 0.0 {
+            continue;
+        }
+        let into = -view;
+        let o = sp.p + n_geom * (-lift);
+        let chord = scene
+            .tracer
+            .trace(o, into, 0.0)
+            .map_or(f32::INFINITY, |h| h.t);
+        if chord <= 0.0 || tau <= 0.0 {
+            continue;
+        }
+        // The depth from this point's stratum of the extinction inside the chord; its
+        // weight is the fraction of the view ray's light that scatters in the chord.
+        let inside = 1.0 - (-tau * chord).exp();
+        let xi = (j as f32 + rng.random::<f32>()) / k as f32;
+        let depth = -(1.0 - xi * inside).ln() / tau;
+        let x = o + into * depth.min(chord);
+        let weight = inside / k as f32;
+        for (l, &light) in lights.iter().enumerate() {
+            let Some(hit) = scene.tracer.trace(x, light, 0.0) else {
+                continue;
+            };
+            let inner = (-tau * hit.t).exp();
+            if inner < 1e-6 {
+                continue;
+            }
+            // Past the yarn's surface, the yarn shadow of the rest of the cloth, traced: the
+            // masks hold it at cell centres, where half of a crest's neighbours face away
+            // from a grazing light and shadow themselves (interpolated, that darkened 85
+            // degree backscatter 4x).
+            let o = spawn_origin(hit.p, hit.p_error, hit.n_geom, light);
+            let g = if scene.tracer.occluded(o, light, 0.0, f32::INFINITY) {
+                (-scene.tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
+            } else {
+                1.0
+            };
+            if g <= 0.0 {
+                continue;
+            }
+            let h = hit.yarn as usize;
+            let exit = scene.cell.yarns[h]
+                .tube
+                .surface_point(hit.tri as usize, hit.bary);
+            let rho = rho_at(
+                &scene.optics[scene.surfaces[h].yarn_type].rho_s,
+                exit.frame.z.dot(light).max(0.0),
+            );
+            let phase = medium.phase.eval(-light.dot(view));
+            acc[l] += weight * phase * inner * (1.0 - rho) * g;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pieces::Pieces;
+    use crate::transport::{Orders, in_yarn};
+
+    /// Exact once-scattered light and F's first order solve the same integral; on the
+    /// two-flat model's straight yarns they differ only by the 12-sided tube against F's
+    /// round cylinder, the bins, and the photons. Their flux out of all cells agrees per
+    /// light up to 60 degrees (measured: 0.95-1.00 of F's), and the exact one is not the
+    /// binned one (it is computed apart). It failed at 0.56 while the yarn shadow past the
+    /// exit was interpolated from the masks' cell centres.
+    #[test]
+    fn exact_first_order_carries_the_flux_of_fs_first_order_on_straight_yarns() {
+        let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
+                    [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n\
+                    [bake]\ntheta_bins = 6\nphi_bins = 12\nu_cells = 8\n\
+                    v_cells_per_crossing = 4\nphotons = 20000\n";
+        let weave = cloth_formats::WeaveSpec::from_toml_str(text, std::path::Path::new("t.toml"))
+            .expect("a valid weave")
+            .resolve();
+        let p = Pieces::new(weave, 16);
+        let scene = p.scene();
+        let rows = Rows::new(&p.surfaces, p.grid.len());
+        let binned = in_yarn(&scene, &rows, Orders::Single);
+        let mut exact = vec![0.0f32; binned.len()];
+        add_single_scattering(&scene, &rows, 7, &mut exact);
+        let proj: Vec<f32> = (0..p.grid.len())
+            .map(|d| crate::grid::projected_solid_angle(&p.grid, d))
+            .collect();
+        let flux = |v: &[f32], l: usize| -> f64 {
+            let mut sum = 0.0;
+            for (y, s) in p.surfaces.iter().enumerate() {
+                for c in 0..s.len() {
+                    for (e, w) in proj.iter().enumerate() {
+                        sum += f64::from(v[l * rows.len + rows.at(y, c, e)] * s.areas[c] * w);
+                    }
+                }
+            }
+            sum
+        };
+        let mut worst = 0.0f64;
+        for l in (0..p.grid.len()).step_by(5) {
+            let (b, e) = (flux(&binned, l), flux(&exact, l));
+            assert!(b > 0.0, "light {l}: F's first order sends out nothing");
+            // Below 60 degrees F's bins are fine; beyond, their averages of the grazing
+            // peak differ from its exact values (15% at 82.5 degrees).
+            if p.lights[l].z >= 0.5 {
+                worst = worst.max((e / b - 1.0).abs());
+            }
+        }
+        assert!(
+            worst < 0.06,
+            "exact and binned first orders differ by up to {worst}"
+        );
+        assert_ne!(binned, exact);
+    }
+}
