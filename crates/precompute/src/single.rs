@@ -135,8 +135,8 @@ fn row_value(
             }
             // Past the yarn's surface, the yarn shadow of the rest of the cloth, traced: the
             // masks hold it at cell centres, where half of a crest's neighbours face away
-            // from a grazing light and shadow themselves (interpolated, that darkened 85
-            // degree backscatter 4x).
+            // from a grazing light and shadow themselves (interpolated, at 82.5 degrees it
+            // let out 0.56-0.69 of F's first-order flux).
             let o = spawn_origin(hit.p, hit.p_error, hit.n_geom, light);
             let g = if scene.tracer.occluded(o, light, 0.0, f32::INFINITY) {
                 (-scene.tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
@@ -170,8 +170,8 @@ mod tests {
     /// two-flat model's straight yarns they differ only by the 12-sided tube against F's
     /// round cylinder, the bins, and the photons. Their flux out of all cells agrees per
     /// light up to 60 degrees (measured: 0.95-1.00 of F's), and the exact one is not the
-    /// binned one (it is computed apart). It failed at 0.56 while the yarn shadow past the
-    /// exit was interpolated from the masks' cell centres.
+    /// binned one (it is computed apart). It failed (0.56-0.69 at 82.5-degree light) while
+    /// the yarn shadow past the exit was interpolated from the masks' cell centres.
     #[test]
     fn exact_first_order_carries_the_flux_of_fs_first_order_on_straight_yarns() {
         let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
