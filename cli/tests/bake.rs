@@ -30,8 +30,8 @@ fn inspect_json(path: &Path) -> serde_json::Value {
 }
 
 /// `--max-rank` caps both tables' rank; `--exact-first-order` (L2, and the L3 it feeds)
-/// and `--balanced-basis` change the table and are recorded in its settings; without them
-/// the bake is the default one, byte for byte.
+/// and `--balanced-basis` change the table and are recorded in its settings; the same bake
+/// twice gives the same bytes.
 #[test]
 fn options_change_what_they_say() {
     let dir = tempfile::tempdir().unwrap();

@@ -22,7 +22,7 @@ struct Cli {
     max_size: Option<u64>,
     /// Keep at most this many basis functions over light directions (default 32). The
     /// table grows in proportion; a low sun seen from near its own direction needs more
-    /// (docs/VALIDATION.md, "The light basis' rank").
+    /// (docs/VALIDATION.md, "where the grazing backscatter is lost").
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u16).range(1..=256))]
     max_rank: Option<u16>,
     /// Compute L2's first order of scattering exactly on the cell's own tubes instead of

@@ -41,8 +41,9 @@ pub struct L3Input {
 }
 
 impl Pieces {
-    /// The geometry, surface grids, F (with the weave's photons, 4 splits, a window of
-    /// `half_v` cells each side) and masks of `weave`, whose yarns must share one type.
+    /// The geometry, surface grids, F (with the weave's photons, 4 splits, its first order
+    /// kept apart, a window of `half_v` cells each side) and masks of `weave`, whose yarns
+    /// must share one type.
     ///
     /// # Panics
     /// If the weave's geometry is refused.
