@@ -14,7 +14,6 @@ use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
 use crate::brdf::average_table;
 use crate::mask::ShadowMasks;
 use crate::optics::Phong;
-use crate::phase::Phase;
 use crate::scatter::{Medium, ScatterSettings, ScatterTable};
 use crate::single::add_single_scattering;
 use crate::surface::surface_grids;
@@ -236,15 +235,7 @@ pub fn bake(
         })
         .collect();
 
-    let media: Vec<Medium> = types
-        .iter()
-        .map(|t| Medium {
-            radius: t.radius,
-            tau: t.tau,
-            albedo: t.albedo,
-            phase: Phase { g: t.g },
-        })
-        .collect();
+    let media: Vec<Medium> = types.iter().map(Medium::of).collect();
 
     // F once per yarn class: a yarn type with one surface cell length.
     let mut classes: Vec<(usize, usize, u32)> = Vec::new();
@@ -638,14 +629,11 @@ mod tests {
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
         let l2 = transport::in_yarn(&scene, &rows, Orders::All);
-        let proj: Vec<f32> = (0..p.grid.len())
-            .map(|d| crate::grid::projected_solid_angle(&p.grid, d))
-            .collect();
         let rho = &p.optics[0].rho_s;
         let cell_area = p.cell.period.x * p.cell.period.y;
         for l in [0, 7, 13, 19, 25, 30, 37, 43, 49, 55] {
             let light = p.lights[l];
-            let (mut entering, mut expected, mut out) = (0.0f64, 0.0f64, 0.0f64);
+            let (mut entering, mut expected) = (0.0f64, 0.0f64);
             for (y, s) in p.surfaces.iter().enumerate() {
                 for c in 0..s.len() {
                     let local = s.centres[c].frame.to_local(light);
@@ -665,12 +653,9 @@ mod tests {
                         entering += w0 as f64;
                         expected += (w0 * scattered) as f64;
                     }
-                    for e in 0..p.grid.len() {
-                        let v = l2[l * rows.len + rows.at(y, c, e)];
-                        out += (v * s.areas[c] * proj[e]) as f64;
-                    }
                 }
             }
+            let out = p.flux_out(&rows, &l2, l);
             let falling = (cell_area * light.z) as f64;
             assert!(
                 entering <= falling,

@@ -10,7 +10,6 @@ use yarn_geometry::Cell;
 use crate::bake::{geometry, grid_of};
 use crate::mask::ShadowMasks;
 use crate::optics::Phong;
-use crate::phase::Phase;
 use crate::scatter::{Medium, ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
@@ -54,12 +53,7 @@ impl Pieces {
         let (u, v) = (b.u_cells as usize, b.v_cells_per_crossing as usize);
         let surfaces = surface_grids(&cell, u, v, weave.n_ends, weave.n_picks);
         let t = &weave.yarn_types[0];
-        let medium = Medium {
-            radius: t.radius,
-            tau: t.tau,
-            albedo: t.albedo,
-            phase: Phase { g: t.g },
-        };
+        let medium = Medium::of(t);
         let settings = ScatterSettings {
             n_u: u,
             dv: surfaces[0].dv(),
@@ -114,6 +108,25 @@ impl Pieces {
             dir_grid: self.grid,
             radii: std::slice::from_ref(&self.weave.yarn_types[0].radius),
         }
+    }
+
+    /// The flux per unit irradiance that the row values `values` (`[light][row]`, radiance)
+    /// send out of all surface cells under light `light`: radiance times cell area times
+    /// projected solid angle.
+    pub fn flux_out(&self, rows: &Rows, values: &[f32], light: usize) -> f64 {
+        let proj: Vec<f32> = (0..self.grid.len())
+            .map(|d| crate::grid::projected_solid_angle(&self.grid, d))
+            .collect();
+        let mut sum = 0.0;
+        for (y, s) in self.surfaces.iter().enumerate() {
+            for c in 0..s.len() {
+                for (e, w) in proj.iter().enumerate() {
+                    let v = values[light * rows.len + rows.at(y, c, e)];
+                    sum += f64::from(v * s.areas[c] * w);
+                }
+            }
+        }
+        sum
     }
 
     /// The shadow masks again (the masks stage).

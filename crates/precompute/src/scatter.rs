@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use cloth_formats::DirGrid;
+use cloth_formats::{DirGrid, YarnType};
 
 use crate::grid::{atan2_fast, projected_solid_angle, sample_in_bin};
 use crate::phase::Phase;
@@ -29,6 +29,18 @@ pub struct Medium {
     /// Single-scattering albedo per colour channel.
     pub albedo: [f32; 3],
     pub phase: Phase,
+}
+
+impl Medium {
+    /// The medium of a weave's yarn type.
+    pub fn of(t: &YarnType) -> Medium {
+        Medium {
+            radius: t.radius,
+            tau: t.tau,
+            albedo: t.albedo,
+            phase: Phase { g: t.g },
+        }
+    }
 }
 
 /// How finely F is sampled and how hard the photons work.

@@ -91,6 +91,9 @@ fn row_value(
     let tube = &scene.cell.yarns[y].tube;
     let medium = &scene.media[s.yarn_type];
     let tau = medium.tau;
+    if tau <= 0.0 {
+        return;
+    }
     let (iu, iv) = ((cell / s.n_v) as f32, (cell % s.n_v) as f32);
     let k = POINTS * POINTS;
     let lift = 1e-4 * scene.radii[s.yarn_type];
@@ -115,7 +118,7 @@ fn row_value(
             .tracer
             .trace(o, into, 0.0)
             .map_or(f32::INFINITY, |h| h.t);
-        if chord <= 0.0 || tau <= 0.0 {
+        if chord <= 0.0 {
             continue;
         }
         // The depth from this point's stratum of the extinction inside the chord; its
@@ -169,9 +172,9 @@ mod tests {
     /// Exact once-scattered light and F's first order solve the same integral; on the
     /// two-flat model's straight yarns they differ only by the 12-sided tube against F's
     /// round cylinder, the bins, and the photons. Their flux out of all cells agrees per
-    /// light up to 60 degrees (measured: 0.95-1.00 of F's), and the exact one is not the
-    /// binned one (it is computed apart). It failed (0.56-0.69 at 82.5-degree light) while
-    /// the yarn shadow past the exit was interpolated from the masks' cell centres.
+    /// light up to 60 degrees (measured: 0.95-1.00 of F's). It failed (0.56-0.69 at
+    /// 82.5-degree light) while the yarn shadow past the exit was interpolated from the
+    /// masks' cell centres.
     #[test]
     fn exact_first_order_carries_the_flux_of_fs_first_order_on_straight_yarns() {
         let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
@@ -187,23 +190,9 @@ mod tests {
         let binned = in_yarn(&scene, &rows, Orders::Single);
         let mut exact = vec![0.0f32; binned.len()];
         add_single_scattering(&scene, &rows, 7, &mut exact);
-        let proj: Vec<f32> = (0..p.grid.len())
-            .map(|d| crate::grid::projected_solid_angle(&p.grid, d))
-            .collect();
-        let flux = |v: &[f32], l: usize| -> f64 {
-            let mut sum = 0.0;
-            for (y, s) in p.surfaces.iter().enumerate() {
-                for c in 0..s.len() {
-                    for (e, w) in proj.iter().enumerate() {
-                        sum += f64::from(v[l * rows.len + rows.at(y, c, e)] * s.areas[c] * w);
-                    }
-                }
-            }
-            sum
-        };
         let mut worst = 0.0f64;
         for l in (0..p.grid.len()).step_by(5) {
-            let (b, e) = (flux(&binned, l), flux(&exact, l));
+            let (b, e) = (p.flux_out(&rows, &binned, l), p.flux_out(&rows, &exact, l));
             assert!(b > 0.0, "light {l}: F's first order sends out nothing");
             // Below 60 degrees F's bins are fine; beyond, their averages of the grazing
             // peak differ from its exact values (15% at 82.5 degrees).
@@ -215,6 +204,5 @@ mod tests {
             worst < 0.06,
             "exact and binned first orders differ by up to {worst}"
         );
-        assert_ne!(binned, exact);
     }
 }

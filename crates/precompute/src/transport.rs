@@ -103,6 +103,7 @@ impl FoldedScatter {
         let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
         let mut single = vec![0.0f32; if f.has_single() { data.len() } else { 0 }];
         let half = (f.n_v / 2) as i64;
+        let add = |dst: &mut [f32], src: &[f32]| dst.iter_mut().zip(src).for_each(|(d, s)| *d += s);
         for inc in 0..n_dir {
             for du in 0..n_u {
                 let du_tube = if surface.u_along_x {
@@ -113,14 +114,9 @@ impl FoldedScatter {
                 for j in 0..f.n_v {
                     let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
                     let at = ((inc * n_u + du_tube) * n_v + dv) * m;
-                    for (d, s) in data[at..at + m].iter_mut().zip(f.exits(inc, du, j)) {
-                        *d += s;
-                    }
+                    add(&mut data[at..at + m], f.exits(inc, du, j));
                     if f.has_single() {
-                        let once = f.exits_single(inc, du, j);
-                        for (d, s) in single[at..at + m].iter_mut().zip(once) {
-                            *d += s;
-                        }
+                        add(&mut single[at..at + m], f.exits_single(inc, du, j));
                     }
                 }
             }
@@ -656,16 +652,17 @@ impl Basis {
     /// balancing scale.
     pub fn truncation_error(&self, mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
         let len = row_weight.len();
-        let norm = |m: &[f32], scale: &dyn Fn(usize) -> f64| -> f64 {
+        // `scale[i]` weighs the matrix's row `i` (a light, or a coefficient).
+        let norm = |m: &[f32], scale: &[f64]| -> f64 {
             m.iter()
                 .enumerate()
                 .map(|(i, &x)| {
-                    let s = scale(i / len);
-                    row_weight[i % len] as f64 * (s * x as f64) * (s * x as f64)
+                    let v = scale[i / len] * x as f64;
+                    row_weight[i % len] as f64 * v * v
                 })
                 .sum()
         };
-        let (a, c) = (norm(mat, &|l| self.scale[l]), norm(coef, &|_| 1.0));
+        let (a, c) = (norm(mat, &self.scale), norm(coef, &vec![1.0; self.rank]));
         if a <= 0.0 {
             0.0
         } else {
