@@ -156,7 +156,7 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
     let _ = writeln!(
         s,
         "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
-         surface values {}{}{}",
+         surface values {}{}{}{}",
         b.photons,
         b.seed,
         b.neighbour_radius,
@@ -179,6 +179,11 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         },
         if b.balanced_basis {
             ", basis balanced over lights"
+        } else {
+            ""
+        },
+        if b.see_through {
+            ", light seen through the yarns"
         } else {
             ""
         }

@@ -30,8 +30,8 @@ fn inspect_json(path: &Path) -> serde_json::Value {
 }
 
 /// `--max-rank` caps both tables' rank; `--exact-first-order` (L2, and the L3 it feeds)
-/// and `--balanced-basis` change the table and are recorded in its settings; the same bake
-/// twice gives the same bytes.
+/// and `--balanced-basis` change the table and are recorded in its settings, as is the
+/// default `see_through`; the same bake twice gives the same bytes.
 #[test]
 fn options_change_what_they_say() {
     let dir = tempfile::tempdir().unwrap();
@@ -52,7 +52,8 @@ fn options_change_what_they_say() {
         let v = inspect_json(&dir.path().join(n));
         let ranks = ["L2", "L3"].map(|t| v["tables"][t]["rank"].as_u64().unwrap());
         let settings = &v["meta"]["settings"];
-        let flags = ["exact_first_order", "balanced_basis"].map(|f| settings[f].as_bool());
+        let flags =
+            ["exact_first_order", "balanced_basis", "see_through"].map(|f| settings[f].as_bool());
         let truncation = v["meta"]["figures"]["l2"]["rank_truncation_rms_rel"].as_f64();
         (ranks, flags, truncation.unwrap())
     });
@@ -66,9 +67,9 @@ fn options_change_what_they_say() {
         "--max-rank 2 gave {:?}",
         rank.0
     );
-    assert_eq!(default.1, [None, None]);
-    assert_eq!(exact.1, [Some(true), None]);
-    assert_eq!(balanced.1, [None, Some(true)]);
+    assert_eq!(default.1, [None, None, Some(true)]);
+    assert_eq!(exact.1, [Some(true), None, Some(true)]);
+    assert_eq!(balanced.1, [None, Some(true), Some(true)]);
     // Another L2, another basis: both show in the basis' truncation error.
     assert_ne!(default.2, exact.2);
     assert_ne!(default.2, balanced.2);

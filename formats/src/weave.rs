@@ -93,6 +93,10 @@ pub struct BakeConfig {
     /// mean (true), or the cell means themselves (false, as the paper interpolates them),
     /// which the interpolation smooths once more.
     pub histopolation: bool,
+    /// Add the light that a view ray meets behind a yarn after crossing it unscattered,
+    /// dimmed by its chord (false = the paper: F holds only light that scattered in the
+    /// yarn, so near a yarn's silhouette the grazing view saw nothing behind it).
+    pub see_through: bool,
     /// Seed of every random choice of the bake.
     pub seed: u64,
     /// Upper bound for the table file, megabytes.
@@ -112,6 +116,7 @@ impl Default for BakeConfig {
             indirect_reflection: false,
             bounce_tail: false,
             histopolation: true,
+            see_through: true,
             seed: 1,
             max_table_mb: 64,
         }
@@ -1150,6 +1155,7 @@ impl<'a> Builder<'a> {
             indirect_reflection: b.indirect_reflection.unwrap_or(d.indirect_reflection),
             bounce_tail,
             histopolation: b.histopolation.unwrap_or(d.histopolation),
+            see_through: b.see_through.unwrap_or(d.see_through),
             seed: self.int(&b.seed, "bake seed", 0, i64::MAX, d.seed as i64)? as u64,
             max_table_mb: self.int(
                 &b.max_table_mb,

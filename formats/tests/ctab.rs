@@ -191,6 +191,7 @@ pub fn small_contents() -> CtabContents {
                 exact_first_order: false,
                 balanced_basis: false,
                 histopolation: true,
+                see_through: false,
             },
             figures: Figures {
                 f_energy_lost: Some(0.015625),

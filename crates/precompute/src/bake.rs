@@ -340,7 +340,14 @@ pub fn bake(
     });
     let l2_trunc = basis.truncation_error(&l2, &c2, &weights);
     let in_trunc = basis.truncation_error(&arriving, &c_in, &weights);
-    drop((l2, arriving));
+    drop(arriving);
+    let c_through = b.see_through.then(|| {
+        stages.run("light seen through the yarns", || {
+            let through = transport::trace_through(&scene, b.seed);
+            basis.project(&transport::through(&scene, &rows, &through, &l2), rows.len)
+        })
+    });
+    drop(l2);
     let mode = Bounces {
         bounces: b.bounces,
         indirect_reflection: b.indirect_reflection,
@@ -349,6 +356,10 @@ pub fn bake(
     let (c3, l3_flops) = stages.run("L3 (between yarns)", || {
         transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
     });
+    let c3 = match c_through {
+        Some(through) => c3.iter().zip(&through).map(|(a, b)| a + b).collect(),
+        None => c3,
+    };
     progress.figure(L3_GFLOP, l3_flops as f64 / 1e9);
 
     let k = basis.rank;
@@ -443,6 +454,7 @@ pub fn bake(
                 exact_first_order: opts.exact_first_order,
                 balanced_basis: opts.balanced_basis,
                 histopolation: b.histopolation,
+                see_through: b.see_through,
             },
             figures: Figures {
                 f_energy_lost: Some(f_lost),
@@ -484,8 +496,9 @@ pub fn bake(
 /// encoding (a bit width per rank; file version 2). Revision 4: histopolated surface values
 /// (`[bake] histopolation`, on by default). Revision 5: F's radiance on a crimped yarn
 /// scaled by `sqrt(A_F / A)` at the exit and a matching, energy-conserving factor at the
-/// entry (was `A_F / A` at the exit: F's flux per cell).
-const BAKE_REVISION: u32 = 5;
+/// entry (was `A_F / A` at the exit: F's flux per cell). Revision 6: L3 holds the light
+/// seen through the yarns (`[bake] see_through`, on by default).
+const BAKE_REVISION: u32 = 6;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

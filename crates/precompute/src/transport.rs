@@ -9,12 +9,14 @@
 //! are computed on the K basis coefficients instead of the `n_light` directions, as dense
 //! products over directions (faer GEMM) for each cell offset of F.
 
-use bvh_tracing::PeriodicTracer;
+use bvh_tracing::{PeriodicHit, PeriodicTracer, spawn_origin};
 use cloth_formats::DirGrid;
 use faer::{Accum, MatMut, MatRef, Par};
 use glam::{Vec2, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
-use yarn_geometry::Cell;
+use yarn_geometry::{Cell, SurfacePoint};
 
 use crate::mask::ShadowMasks;
 use crate::optics::{Phong, direct, rho_at};
@@ -389,26 +391,135 @@ pub fn trace_sights(scene: &Scene) -> Vec<Vec<Option<Sight>>> {
                     let c = &s.centres[i / n_dir];
                     let dir = c.frame.to_world(dirs[i % n_dir]);
                     let hit = scene.tracer.trace(c.p + c.frame.z * lift, dir, 0.0)?;
-                    if !hit.front {
-                        return None;
-                    }
-                    let yarn = &scene.cell.yarns[hit.yarn as usize];
-                    let sp = yarn.tube.surface_point(hit.tri as usize, hit.bary);
-                    let back = -dir;
-                    let (back_theta, back_phi) = polar(sp.frame.to_local(back));
-                    Some(Sight {
-                        yarn: hit.yarn,
-                        uv: sp.uv,
-                        normal: sp.frame.z,
-                        back,
-                        back_theta,
-                        back_phi,
-                    })
+                    sight_of(scene, &hit, dir)
                 })
                 .collect()
         })
         .collect()
 }
+
+/// The surface a ray along `dir` meets at `hit`, seen back along the ray; `None` when the
+/// ray leaves a yarn there instead.
+fn sight_of(scene: &Scene, hit: &PeriodicHit, dir: Vec3) -> Option<Sight> {
+    if !hit.front {
+        return None;
+    }
+    let yarn = &scene.cell.yarns[hit.yarn as usize];
+    let sp = yarn.tube.surface_point(hit.tri as usize, hit.bary);
+    let back = -dir;
+    let (back_theta, back_phi) = polar(sp.frame.to_local(back));
+    Some(Sight {
+        yarn: hit.yarn,
+        uv: sp.uv,
+        normal: sp.frame.z,
+        back,
+        back_theta,
+        back_phi,
+    })
+}
+
+/// What every (yarn, cell, grid direction) shows through its own yarn: for each of
+/// `THROUGH_SAMPLES`^2 view rays into the yarn, the surface it meets after crossing the
+/// yarn without scattering, and the share of that surface's light that comes through,
+/// `exp(-tau l) (1 - rho_s)` over the chord `l` (the Fresnel loss where the light enters
+/// the yarn from behind; it leaves towards the viewer freely, as F's light does), divided
+/// by the rays per cell. F holds only light that scattered in the yarn, so this is the rest
+/// of what a view ray into it sees; near the yarn's silhouette the chord is short and most
+/// of it comes through (95% of the reference's L3 with light and view at 85 degrees).
+/// `None` where less than [`MIN_THROUGH`] comes through or the ray meets no surface.
+///
+/// The rays leave from jittered points of a square grid over the cell: fixed points alias
+/// with the silhouette and the shadows, which repeat alike in every cell (on the plain
+/// weave at albedo 0.3, the midpoints of 2 x 2 sub-cells left L3 8-32 points darker than
+/// those of 8 x 8 in the view at the light at 60-85 degrees; jittered 2 x 2 agrees with
+/// 8 x 8 within the spread of its seeds). Deterministic: each ray draws its own numbers
+/// from `seed`.
+pub fn trace_through(scene: &Scene, seed: u64) -> Vec<Vec<Option<(Sight, f32)>>> {
+    let n_dir = scene.dir_grid.len();
+    let dirs: Vec<Vec3> = (0..n_dir)
+        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
+        .collect();
+    scene
+        .surfaces
+        .iter()
+        .zip(&scene.cell.yarns)
+        .enumerate()
+        .map(|(y, (s, yarn))| {
+            let m = THROUGH_SAMPLES;
+            (0..s.len() * n_dir * m * m)
+                .into_par_iter()
+                .map(|i| {
+                    let (row, j) = (i / (m * m), i % (m * m));
+                    let (cell, d) = (row / n_dir, row % n_dir);
+                    let (iu, iv) = ((cell / s.n_v) as f32, (cell % s.n_v) as f32);
+                    let key = ((y as u64) << 40) ^ i as u64;
+                    let mut rng = Pcg64Mcg::seed_from_u64(
+                        seed ^ THROUGH_SALT ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                    );
+                    let (a, b) = (
+                        (j / m) as f32 + rng.random::<f32>(),
+                        (j % m) as f32 + rng.random::<f32>(),
+                    );
+                    let point = yarn.tube.uv_to_point(Vec2::new(
+                        (iu + a / m as f32) / s.n_u as f32,
+                        (iv + b / m as f32) * s.dv(),
+                    ));
+                    // The view ray goes on into the yarn, against the direction it leaves by.
+                    let dir = -point.frame.to_world(dirs[d]);
+                    let (share, beyond) = crossing(scene, s.yarn_type, &point, dir)?;
+                    let hit = scene.tracer.trace(beyond, dir, 0.0)?;
+                    sight_of(scene, &hit, dir).map(|sight| (sight, share / (m * m) as f32))
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The share of light that comes through a yarn of type `yarn_type` unscattered along
+/// `dir` into it from its surface point `point` (see [`trace_through`]), and the origin
+/// for tracing on beyond its far side; `None` below [`MIN_THROUGH`] or where an
+/// overlapping tube is entered before this one is left.
+fn crossing(
+    scene: &Scene,
+    yarn_type: usize,
+    point: &SurfacePoint,
+    dir: Vec3,
+) -> Option<(f32, Vec3)> {
+    let r = scene.radii[yarn_type];
+    let tracer = scene.tracer;
+    let mut exit = tracer.trace(point.p - point.frame.z * (1e-4 * r), dir, 0.0)?;
+    if exit.front && exit.t < 0.1 * r {
+        // The point lay just outside its polygonal tube.
+        exit = tracer.trace(
+            spawn_origin(exit.p, exit.p_error, exit.n_geom, dir),
+            dir,
+            0.0,
+        )?;
+    }
+    if exit.front {
+        return None;
+    }
+    let chord = (exit.p - point.p).length();
+    let n = scene.cell.yarns[exit.yarn as usize]
+        .tube
+        .surface_point(exit.tri as usize, exit.bary)
+        .frame
+        .z;
+    let rho = rho_at(&scene.optics[yarn_type].rho_s, n.dot(dir).abs());
+    let share = (-scene.media[yarn_type].tau * chord).exp() * (1.0 - rho);
+    (share >= MIN_THROUGH).then(|| (share, spawn_origin(exit.p, exit.p_error, exit.n_geom, dir)))
+}
+
+/// The least share of light through a yarn that [`trace_through`] follows.
+pub const MIN_THROUGH: f32 = 1e-4;
+
+/// View rays per side of a cell in [`trace_through`]: the chord, and with it the share
+/// that comes through, changes fast across a cell near the silhouette.
+const THROUGH_SAMPLES: usize = 2;
+
+/// Keeps [`trace_through`]'s random numbers apart from those of other stages drawn from
+/// the same bake seed and key.
+const THROUGH_SALT: u64 = 0x7468_726f_7567_6800;
 
 /// The value of a row-major quantity (one light or basis row) at a sight: bilinear over the
 /// hit yarn's cells and over the direction back towards the viewer.
@@ -432,6 +543,39 @@ fn at_sight(scene: &Scene, rows: &Rows, src: &[f32], sight: &Sight) -> [f32; 3] 
 /// `L_in = L1 + L2` arriving at every (yarn, cell, direction) from the yarn that direction
 /// sees: row-major `[light][row]`.
 pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &[f32]) -> Vec<f32> {
+    light_at_sights(scene, rows, sights, 1, |s| Some((s.as_ref()?, 1.0)), l2)
+}
+
+/// The light every (yarn, cell, direction) shows through its own yarn ([`trace_through`]):
+/// `L1 + L2` of the surface behind, times the share that comes through; row-major
+/// `[light][row]`, the same for every bounce setting (what the later bounces leave the
+/// surfaces behind is not seen through).
+pub fn through(
+    scene: &Scene,
+    rows: &Rows,
+    through: &[Vec<Option<(Sight, f32)>>],
+    l2: &[f32],
+) -> Vec<f32> {
+    let m = THROUGH_SAMPLES * THROUGH_SAMPLES;
+    light_at_sights(
+        scene,
+        rows,
+        through,
+        m,
+        |t| t.as_ref().map(|(s, w)| (s, *w)),
+        l2,
+    )
+}
+
+/// The sum of `w (L1 + L2)` over each row's `per_row` sights, `(sight, w) = pick(entry)`.
+fn light_at_sights<T: Sync>(
+    scene: &Scene,
+    rows: &Rows,
+    sights: &[Vec<T>],
+    per_row: usize,
+    pick: impl Fn(&T) -> Option<(&Sight, f32)> + Sync,
+    l2: &[f32],
+) -> Vec<f32> {
     let n_light = scene.light_grid.len();
     let mut out = vec![0.0f32; n_light * rows.len];
     out.par_chunks_mut(rows.len)
@@ -440,8 +584,10 @@ pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &
             let light = Vec3::from(scene.light_grid.direction(l));
             let l2row = &l2[l * rows.len..(l + 1) * rows.len];
             for (y, per_yarn) in sights.iter().enumerate() {
-                for (i, sight) in per_yarn.iter().enumerate() {
-                    let Some(sight) = sight else { continue };
+                for (i, entry) in per_yarn.iter().enumerate() {
+                    let Some((sight, share)) = pick(entry) else {
+                        continue;
+                    };
                     let hy = sight.yarn as usize;
                     let hs = &scene.surfaces[hy];
                     let g = scene.masks.interp(hs, hy, sight.uv, l);
@@ -453,9 +599,9 @@ pub fn arriving(scene: &Scene, rows: &Rows, sights: &[Vec<Option<Sight>>], l2: &
                         g,
                     );
                     let l2v = at_sight(scene, rows, l2row, sight);
-                    let at = rows.offsets[y] + i * 3;
+                    let at = rows.offsets[y] + i / per_row * 3;
                     for c in 0..3 {
-                        row[at + c] = l1 + l2v[c];
+                        row[at + c] += share * (l1 + l2v[c]);
                     }
                 }
             }
@@ -995,5 +1141,71 @@ mod tests {
         );
         assert!(balanced[faint] < 0.5, "balanced: {balanced:?}");
         assert!(balanced.iter().all(|&e| e < 0.5), "balanced: {balanced:?}");
+    }
+
+    /// The share of light through a yarn: on the two-flat model's straight yarns it is
+    /// `exp(-tau l) (1 - rho_s)` with `l` the chord of a round cylinder, `-2 r (n . d) /
+    /// |d_perp|^2` from a surface point with normal `n` along `d` (`d_perp` across the
+    /// axis), within the 12-sided tube's error: its points lie inside the circle by up to
+    /// `r (1 - cos 15 deg) = 0.034 r` at each end, so the chord is held to `0.1 r`.
+    #[test]
+    fn the_share_through_a_straight_yarn_follows_its_chord() {
+        let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
+                    [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n\
+                    [bake]\ntheta_bins = 3\nphi_bins = 6\nu_cells = 8\n\
+                    v_cells_per_crossing = 2\nphotons = 500\n";
+        let weave = cloth_formats::WeaveSpec::from_toml_str(text, std::path::Path::new("t.toml"))
+            .expect("a valid weave")
+            .resolve();
+        let p = crate::pieces::Pieces::new(weave, 2);
+        let scene = p.scene();
+        let (r, tau) = (p.weave.yarn_types[0].radius, p.weave.yarn_types[0].tau);
+        let tube = &p.cell.yarns[0].tube;
+        let y_length = p.surfaces[0].y_length;
+        let (mut checked, mut worst) = (0, 0.0f32);
+        for iu in 0..12 {
+            for iv in 0..3 {
+                let uv = Vec2::new((iu as f32 + 0.3) / 12.0, (iv as f32 + 0.5) / 3.0 * y_length);
+                let point = tube.uv_to_point(uv);
+                let (n, axis) = (point.frame.z, point.frame.y.normalize());
+                for (theta, phi) in [
+                    (0.0f32, 0.0f32),
+                    (30.0, 0.0),
+                    (60.0, 90.0),
+                    (75.0, 180.0),
+                    (85.0, 270.0),
+                    (45.0, 45.0),
+                ] {
+                    let (t, f) = (theta.to_radians(), phi.to_radians());
+                    let local = Vec3::new(t.sin() * f.cos(), t.sin() * f.sin(), t.cos());
+                    let dir = -point.frame.to_world(local);
+                    let across = dir - axis * axis.dot(dir);
+                    if across.length_squared() < 0.3 {
+                        continue;
+                    }
+                    let chord = -2.0 * r * n.dot(dir) / across.length_squared();
+                    let rho = rho_at(&scene.optics[0].rho_s, n.dot(dir).abs());
+                    let expected = (-tau * chord).exp() * (1.0 - rho);
+                    match crossing(&scene, 0, &point, dir) {
+                        Some((share, _)) => {
+                            let measured = -(share / (1.0 - rho)).ln() / tau;
+                            let err = (measured - chord).abs() / r;
+                            assert!(
+                                err < 0.1,
+                                "uv {uv}, ({theta}, {phi}): chord {measured} against {chord}"
+                            );
+                            worst = worst.max(err);
+                            checked += 1;
+                        }
+                        None => assert!(
+                            expected < 10.0 * MIN_THROUGH,
+                            "uv {uv}, ({theta}, {phi}): no way through, expected {expected}"
+                        ),
+                    }
+                }
+            }
+        }
+        assert!(checked > 100, "only {checked} crossings");
+        eprintln!("{checked} crossings, worst chord error {worst} r");
     }
 }

@@ -12,7 +12,7 @@
 //! cargo run --release -p cloth-render --example validate -- \
 //!     [--grid small|paper] [--paths N] [--albedo 0.3,0.7,0.95] [--out DIR] [--png OUT.png] \
 //!     [--cell-means] [--max-rank K] [--tail] [--pairs standard|backscatter] \
-//!     [--exact-first-order] [--balanced-basis] WEAVE.toml...
+//!     [--exact-first-order] [--balanced-basis] [--opaque] WEAVE.toml...
 //! cargo run --release -p cloth-render --example validate -- --plot-only CSV [--png OUT.png]
 //! ```
 //!
@@ -24,9 +24,10 @@
 //! share one small local angle on the yarns; see docs/VALIDATION.md, "grazing backscatter").
 //! `--exact-first-order` bakes L2's first order exactly on the cell's tubes, and
 //! `--balanced-basis` fits the basis over lights with every light alike (`BakeOptions`).
+//! `--opaque` bakes with `see_through = false` (nothing seen through a yarn, as the paper).
 //! `--cell-means` bakes with `histopolation = false` (the surface cells' means stored as they
 //! are, as the paper does). Tables are cached in `DIR` (default `target/validation`) by weave,
-//! albedo, variant, grid and surface values, and rebaked when baked by other code.
+//! albedo, variant, grid and options, and rebaked when baked by other code.
 //! The CSV is `DIR/validation_GRID.csv` (`validation_GRID_backscatter.csv` for that set), the
 //! plot of baked against reference values (`support/plot.rs`) goes to `--png` (default: the
 //! CSV's name with `.png`); `--plot-only` draws it and prints the summary from a CSV written
@@ -95,6 +96,7 @@ struct Args {
     tail: bool,
     exact_first_order: bool,
     balanced_basis: bool,
+    opaque: bool,
     pairs: Vec<(f32, f32, f32, f32)>,
     /// "" for the 14 pairs, "_backscatter" for the other set (in the output file names).
     pairs_tag: &'static str,
@@ -114,6 +116,7 @@ fn parse() -> Result<Args, String> {
         tail: false,
         exact_first_order: false,
         balanced_basis: false,
+        opaque: false,
         pairs: PAIRS.to_vec(),
         pairs_tag: "",
     };
@@ -136,6 +139,7 @@ fn parse() -> Result<Args, String> {
             "--tail" => a.tail = true,
             "--exact-first-order" => a.exact_first_order = true,
             "--balanced-basis" => a.balanced_basis = true,
+            "--opaque" => a.opaque = true,
             "--pairs" => {
                 (a.pairs, a.pairs_tag) = match val()?.as_str() {
                     "standard" => (PAIRS.to_vec(), ""),
@@ -163,6 +167,7 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     }
     let b = &mut w.bake;
     b.histopolation = !args.cell_means;
+    b.see_through = !args.opaque;
     b.bounce_tail = args.tail && bounces >= 2;
     if args.grid == "small" {
         b.theta_bins = 3;
@@ -230,13 +235,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut w = spec.resolve();
                 configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
-                    "{name}_a{albedo}_{}_{}{}{}{}{}{}.ctab",
+                    "{name}_a{albedo}_{}_{}{}{}{}{}{}{}.ctab",
                     label.trim_start_matches('+'),
                     args.grid,
                     if args.cell_means { "_means" } else { "" },
                     if w.bake.bounce_tail { "_tail" } else { "" },
                     if args.exact_first_order { "_exact" } else { "" },
                     if args.balanced_basis { "_bal" } else { "" },
+                    if args.opaque { "_opaque" } else { "" },
                     args.max_rank.map_or(String::new(), |k| format!("_k{k}"))
                 ));
                 cloths.push(baked(&file, &w, &args)?);

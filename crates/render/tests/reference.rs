@@ -250,10 +250,11 @@ fn pairs() -> [(Vec3, Vec3); 3] {
 /// Histopolated surface values bring the paper's model closer to the reference where the
 /// yarns' crests dominate, at normal light and view (docs/VALIDATION.md: interpolating the
 /// cell means smooths the brightest, most seen crests into the flanks; measured at albedo
-/// 0.7, bake revision 5: -8.1% with cell means, -1.3% histopolated, s.e. 0.3% at 200 000
-/// paths). At grazing pairs the two differ less and either may be closer; at albedo 0.3
-/// the in-yarn light of this small grid is 3-5% bright at this pair, and histopolation
-/// (+3.4%) is no closer than cell means (-4.0%).
+/// 0.7, bake revision 6, the test's 30 000 paths: -7.5% with cell means, -0.8% histopolated,
+/// s.e. 0.6%; revision 5 at 200 000 paths: -8.1% and -1.3%). At grazing pairs the two
+/// differ less and either may be closer; at albedo 0.3 the in-yarn light of this small grid
+/// is 3-5% bright at this pair, and histopolation (+3.4% at revision 5) is no closer than
+/// cell means (-4.0%).
 #[test]
 fn histopolation_restores_the_crests_at_normal_light_and_view() {
     let normal = [(dir(0.0, 0.0), dir(0.0, 0.0))];
@@ -269,7 +270,9 @@ fn histopolation_restores_the_crests_at_normal_light_and_view() {
 }
 
 /// Issue 7: the paper's model within 5% of the reference at albedo 0.3 (plus 3 standard
-/// errors of the reference), at three (light, view) pairs on the small grid.
+/// errors of the reference), at three (light, view) pairs on the small grid. One bounce and
+/// no indirect reflection, as the paper, with the default light seen through the yarns;
+/// measured at bake revision 6: +3.9%, -1.1%, +6.9% (s.e. 0.6-0.9%).
 #[test]
 fn paper_model_within_5_percent_at_albedo_0_3() {
     for (i, (rel, se)) in agreement(0.3, 1, false, &pairs()).into_iter().enumerate() {
@@ -287,7 +290,9 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 /// them). On the small grid the in-yarn light L2 is 4-5% low at this albedo whatever the
 /// bounces (docs/VALIDATION.md, "Layer by layer"), so this table is baked finer where that
 /// was measured to matter: surface 16 x 8 per crossing, 20 000 photons, directions 6 x 16
-/// (measured with 200 000 reference paths: +0.2%, +0.4%, +2.9%).
+/// (measured at bake revision 6 with the test's 30 000 paths: +1.1%, +0.9%, +2.9%, s.e.
+/// 0.7-0.9%; at revision 5, without the light seen through the yarns, with 200 000: +0.2%,
+/// +0.4%, +2.9%).
 #[test]
 fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
     for (i, (rel, se)) in agreement_of(&fine_plain_0_95(), &pairs())
@@ -356,4 +361,53 @@ fn bounce_tail_closes_most_of_the_truncation() {
         (tail - long).abs() < 0.4 * (long - cut),
         "three bounces {cut}, with the tail {tail}, eight {long}"
     );
+}
+
+/// The light seen through the yarns (`[bake] see_through`): a view ray into a yarn that
+/// crosses it unscattered sees the yarns behind, which the paper's F (scattered light only)
+/// leaves out. It is most of the reference's L3 where the view grazes the yarns (95% at
+/// light and view at 85 degrees on the paper grid, docs/VALIDATION.md). With it the baked L3
+/// is closer to the reference's at every pair, and at the four grazing ones at least a
+/// quarter of the gap closes. Measured on this grid, 100 000 paths (L3 error without ->
+/// with, s.e. 1.4-2.8%): normal -34% -> -26%, (45, 0)/(30, 180) -29% -> -23%, the grazing
+/// pairs -44..-60% -> -22..-36% (40-48% of the gap).
+#[test]
+fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
+    let open = |see_through: bool| {
+        let table = baked_plain(&format!("plain_0.3_through_{see_through}"), 0.3, |b| {
+            b.see_through = see_through;
+        });
+        Cloth::open(&table, [1.0, 1.0], 0.0).unwrap()
+    };
+    let (on, off) = (open(true), open(false));
+    let reference = Reference::from_cloth(&on);
+    for (grazing, l, v) in [
+        (false, dir(0.0, 0.0), dir(0.0, 0.0)),
+        (false, dir(45.0, 0.0), dir(30.0, 180.0)),
+        (true, dir(60.0, 0.0), dir(60.0, 0.0)),
+        (true, dir(75.0, 0.0), dir(75.0, 0.0)),
+        (true, dir(60.0, 90.0), dir(60.0, 90.0)),
+        (true, dir(85.0, 0.0), dir(85.0, 180.0)),
+    ] {
+        let r = reference.brdf_layers(l, v, 100_000, 31)[2];
+        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
+        let err = |c: &Cloth| f64::from(cell_average(c, l, v, 48, 5).l3.x) / m - 1.0;
+        let (with, without) = (err(&on), err(&off));
+        let closed = 1.0 - with.abs() / without.abs();
+        let say = format!(
+            "light {l}, view {v}: L3 {:+.1}% with, {:+.1}% without (s.e. {:.1}%)",
+            100.0 * with,
+            100.0 * without,
+            100.0 * se
+        );
+        assert!(
+            with > without && with.abs() + 3.0 * se < without.abs(),
+            "{say}"
+        );
+        assert!(
+            !grazing || closed > 0.25,
+            "{say}: {:.0}% of the gap closed",
+            100.0 * closed
+        );
+    }
 }

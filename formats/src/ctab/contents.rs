@@ -183,6 +183,10 @@ pub struct BakeSettings {
     /// (written only when true).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub balanced_basis: bool,
+    /// Whether L3 holds the light seen through the yarns, crossing them unscattered
+    /// (written only when true; false in files baked before the setting existed).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub see_through: bool,
 }
 
 /// Figures measured during the bake; absent ones were not measured.

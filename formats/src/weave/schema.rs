@@ -86,6 +86,7 @@ pub(super) struct BakeToml {
     pub indirect_reflection: Option<bool>,
     pub bounce_tail: Option<Spanned<bool>>,
     pub histopolation: Option<bool>,
+    pub see_through: Option<bool>,
     pub seed: Option<Spanned<i64>>,
     pub max_table_mb: Option<Spanned<i64>>,
 }
