@@ -6,6 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
+use crate::grid::directions;
 use crate::optics::direct;
 use crate::transport::{Basis, Scene};
 
@@ -41,9 +42,7 @@ pub fn average_table(
     let (n_light, n_view) = (scene.light_grid.len(), scene.dir_grid.len());
     let k = basis.rank;
     let z_top = scene.cell.z_range.1 + 0.01 * scene.cell.period.max_element();
-    let lights: Vec<Vec3> = (0..n_light)
-        .map(|l| Vec3::from(scene.light_grid.direction(l)))
-        .collect();
+    let lights = directions(&scene.light_grid);
     let per_view: Vec<Vec<f32>> = (0..n_view)
         .into_par_iter()
         .map(|v| {

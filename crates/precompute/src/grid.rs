@@ -4,6 +4,13 @@
 use cloth_formats::DirGrid;
 use glam::Vec3;
 
+/// Every bin's centre direction, in bin order.
+pub fn directions(grid: &DirGrid) -> Vec<Vec3> {
+    (0..grid.len())
+        .map(|d| Vec3::from(grid.direction(d)))
+        .collect()
+}
+
 /// Integral of `cos(theta)` over bin `d` (its projected solid angle); all bins sum to pi.
 pub fn projected_solid_angle(grid: &DirGrid, d: usize) -> f32 {
     let dt = std::f32::consts::FRAC_PI_2 / grid.n_theta as f32;

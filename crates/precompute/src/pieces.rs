@@ -40,6 +40,21 @@ pub struct L3Input {
 }
 
 impl Pieces {
+    /// [`Pieces::new`] for the two-flat model of a plain weave (straight yarns, which tests
+    /// compare with round cylinders), one yarn type of albedo 0.3, the `[bake]` table given
+    /// as TOML lines.
+    #[cfg(test)]
+    pub(crate) fn two_flat(bake: &str, half_v: usize) -> Pieces {
+        let text = format!(
+            "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
+             [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n[bake]\n{bake}"
+        );
+        let weave = cloth_formats::WeaveSpec::from_toml_str(&text, std::path::Path::new("t.toml"))
+            .expect("a valid weave")
+            .resolve();
+        Pieces::new(weave, half_v)
+    }
+
     /// The geometry, surface grids, F (with the weave's photons, 4 splits, its first order
     /// kept apart, a window of `half_v` cells each side) and masks of `weave`, whose yarns
     /// must share one type.

@@ -23,6 +23,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
+use crate::grid::directions;
 use crate::optics::rho_at;
 use crate::transport::{Rows, Scene};
 
@@ -37,12 +38,8 @@ const POINTS: usize = 2;
 pub fn add_single_scattering(scene: &Scene, rows: &Rows, seed: u64, out: &mut [f32]) {
     let n_light = scene.light_grid.len();
     let n_dir = scene.dir_grid.len();
-    let lights: Vec<Vec3> = (0..n_light)
-        .map(|l| Vec3::from(scene.light_grid.direction(l)))
-        .collect();
-    let dirs: Vec<Vec3> = (0..n_dir)
-        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
-        .collect();
+    let lights = directions(&scene.light_grid);
+    let dirs = directions(&scene.dir_grid);
     assert_eq!(out.len(), n_light * rows.len, "one row set per light");
     let taus: Vec<f32> = scene.media.iter().map(|m| m.tau).collect();
     for (y, s) in scene.surfaces.iter().enumerate() {
@@ -177,14 +174,9 @@ mod tests {
     /// masks' cell centres.
     #[test]
     fn exact_first_order_carries_the_flux_of_fs_first_order_on_straight_yarns() {
-        let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
-                    [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n\
-                    [bake]\ntheta_bins = 6\nphi_bins = 12\nu_cells = 8\n\
-                    v_cells_per_crossing = 4\nphotons = 20000\n";
-        let weave = cloth_formats::WeaveSpec::from_toml_str(text, std::path::Path::new("t.toml"))
-            .expect("a valid weave")
-            .resolve();
-        let p = Pieces::new(weave, 16);
+        let bake = "theta_bins = 6\nphi_bins = 12\nu_cells = 8\nv_cells_per_crossing = 4\n\
+                    photons = 20000\n";
+        let p = Pieces::two_flat(bake, 16);
         let scene = p.scene();
         let rows = Rows::new(&p.surfaces, p.grid.len());
         let binned = in_yarn(&scene, &rows, Orders::Single);

@@ -18,6 +18,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use yarn_geometry::{Cell, SurfacePoint};
 
+use crate::grid::directions;
 use crate::mask::ShadowMasks;
 use crate::optics::{Phong, direct, rho_at};
 use crate::scatter::{Medium, ScatterTable};
@@ -299,9 +300,7 @@ pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
     );
     let n_light = scene.light_grid.len();
     let mut out = vec![0.0f32; n_light * rows.len];
-    let lights: Vec<Vec3> = (0..n_light)
-        .map(|l| Vec3::from(scene.light_grid.direction(l)))
-        .collect();
+    let lights = directions(&scene.light_grid);
     out.par_chunks_mut(rows.len)
         .enumerate()
         .for_each(|(l, row)| {
@@ -377,9 +376,7 @@ pub struct Sight {
 /// Traces every (yarn, cell, grid direction) once: `sights[yarn][cell * n_dir + dir]`.
 pub fn trace_sights(scene: &Scene) -> Vec<Vec<Option<Sight>>> {
     let n_dir = scene.dir_grid.len();
-    let dirs: Vec<Vec3> = (0..n_dir)
-        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
-        .collect();
+    let dirs = directions(&scene.dir_grid);
     scene
         .surfaces
         .iter()
@@ -436,9 +433,7 @@ fn sight_of(scene: &Scene, hit: &PeriodicHit, dir: Vec3) -> Option<Sight> {
 /// from `seed`.
 pub fn trace_through(scene: &Scene, seed: u64) -> Vec<Vec<Option<(Sight, f32)>>> {
     let n_dir = scene.dir_grid.len();
-    let dirs: Vec<Vec3> = (0..n_dir)
-        .map(|d| Vec3::from(scene.dir_grid.direction(d)))
-        .collect();
+    let dirs = directions(&scene.dir_grid);
     scene
         .surfaces
         .iter()
@@ -1150,14 +1145,9 @@ mod tests {
     /// `r (1 - cos 15 deg) = 0.034 r` at each end, so the chord is held to `0.1 r`.
     #[test]
     fn the_share_through_a_straight_yarn_follows_its_chord() {
-        let text = "[weave]\npreset = \"plain\"\n[cell]\nlayers = \"two-flat\"\n\
-                    [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n\
-                    [bake]\ntheta_bins = 3\nphi_bins = 6\nu_cells = 8\n\
-                    v_cells_per_crossing = 2\nphotons = 500\n";
-        let weave = cloth_formats::WeaveSpec::from_toml_str(text, std::path::Path::new("t.toml"))
-            .expect("a valid weave")
-            .resolve();
-        let p = crate::pieces::Pieces::new(weave, 2);
+        let bake = "theta_bins = 3\nphi_bins = 6\nu_cells = 8\nv_cells_per_crossing = 2\n\
+                    photons = 500\n";
+        let p = crate::pieces::Pieces::two_flat(bake, 2);
         let scene = p.scene();
         let (r, tau) = (p.weave.yarn_types[0].radius, p.weave.yarn_types[0].tau);
         let tube = &p.cell.yarns[0].tube;
