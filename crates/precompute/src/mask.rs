@@ -71,15 +71,8 @@ impl ShadowMasks {
                 (0..s.len())
                     .into_par_iter()
                     .flat_map_iter(|c| {
-                        let (iu, iv) = ((c / s.n_v) as f32, (c % s.n_v) as f32);
                         let points: Vec<_> = (0..m * m)
-                            .map(|i| {
-                                let (a, b) = ((i / m) as f32 + 0.5, (i % m) as f32 + 0.5);
-                                yarn.tube.uv_to_point(Vec2::new(
-                                    (iu + a / m as f32) / s.n_u as f32,
-                                    (iv + b / m as f32) * s.dv(),
-                                ))
-                            })
+                            .map(|i| yarn.tube.uv_to_point(s.sub_uv(c, i, m, Vec2::splat(0.5))))
                             .collect();
                         lights.iter().map(move |&l| {
                             let sum: f32 = points

@@ -100,9 +100,14 @@ impl ScatterTable {
     /// Radiance values `[exit][colour]` for one incidence bin and cell offset (`du` in
     /// `0..n_u`, `dv` index in `0..n_v` with the entry cell at `n_v / 2`).
     pub fn exits(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        &self.data[self.span(inc, du, dv)]
+    }
+
+    /// Where [`exits`](ScatterTable::exits) lies in `data` (and in `single`).
+    fn span(&self, inc: usize, du: usize, dv: usize) -> std::ops::Range<usize> {
         let m = self.grid.len() * 3;
         let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
-        &self.data[base..base + m]
+        base..base + m
     }
 
     /// Whether the once-scattered part is kept apart.
@@ -115,9 +120,7 @@ impl ScatterTable {
     /// # Panics
     /// If it was not kept apart ([`ScatterSettings::single_apart`]).
     pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        let m = self.grid.len() * 3;
-        let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
-        &self.single[base..base + m]
+        &self.single[self.span(inc, du, dv)]
     }
 
     /// Area of one surface cell on the cylinder.

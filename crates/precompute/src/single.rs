@@ -91,16 +91,11 @@ fn row_value(
     if tau <= 0.0 {
         return;
     }
-    let (iu, iv) = ((cell / s.n_v) as f32, (cell % s.n_v) as f32);
     let k = POINTS * POINTS;
     let lift = 1e-4 * scene.radii[s.yarn_type];
     for j in 0..k {
-        let (a, b) = ((j / POINTS) as f32, (j % POINTS) as f32);
-        let uv = Vec2::new(
-            (iu + (a + rng.random::<f32>()) / POINTS as f32) / s.n_u as f32,
-            (iv + (b + rng.random::<f32>()) / POINTS as f32) * s.dv(),
-        );
-        let (tri, bary) = tube.uv_to_triangle(uv);
+        let offset = Vec2::new(rng.random(), rng.random());
+        let (tri, bary) = tube.uv_to_triangle(s.sub_uv(cell, j, POINTS, offset));
         let sp = tube.surface_point(tri, bary);
         let [p0, p1, p2] = tube.triangle(tri);
         let n_geom = (p1 - p0).cross(p2 - p0).normalize_or_zero();

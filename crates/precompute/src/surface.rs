@@ -33,6 +33,17 @@ impl YarnSurface {
         self.y_length / self.n_v as f32
     }
 
+    /// The `(u, v)` of sub-cell `j` (`u` major) of cell `cell` split `m x m`, at `offset`
+    /// in `[0, 1)^2` inside the sub-cell (0.5, 0.5: its centre).
+    pub fn sub_uv(&self, cell: usize, j: usize, m: usize, offset: Vec2) -> Vec2 {
+        let (iu, iv) = ((cell / self.n_v) as f32, (cell % self.n_v) as f32);
+        let (a, b) = ((j / m) as f32 + offset.x, (j % m) as f32 + offset.y);
+        Vec2::new(
+            (iu + a / m as f32) / self.n_u as f32,
+            (iv + b / m as f32) * self.dv(),
+        )
+    }
+
     /// Bilinear weights of the four cell centres around `uv` (both axes wrap).
     pub fn interp(&self, uv: Vec2) -> [(usize, f32); 4] {
         // The table's own interpolation between cell centres, so bake and lookups agree.

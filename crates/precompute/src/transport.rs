@@ -226,9 +226,14 @@ impl FoldedScatter {
     }
 
     pub(crate) fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
+        &self.data[self.span(inc, du, dv)]
+    }
+
+    /// Where [`slice`](FoldedScatter::slice) lies in `data` (and in `single`).
+    fn span(&self, inc: usize, du: usize, dv: usize) -> std::ops::Range<usize> {
         let m = self.n_dir * 3;
         let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
-        &self.data[at..at + m]
+        at..at + m
     }
 
     /// Whether F's first order was kept apart.
@@ -238,9 +243,7 @@ impl FoldedScatter {
 
     /// The once-scattered part of [`slice`](FoldedScatter::slice).
     pub(crate) fn slice_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        let m = self.n_dir * 3;
-        let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
-        &self.single[at..at + m]
+        &self.single[self.span(inc, du, dv)]
     }
 }
 
@@ -271,7 +274,8 @@ pub struct Scene<'a> {
     pub folded: Vec<&'a FoldedScatter>,
     pub optics: &'a [SurfaceOptics],
     pub masks: &'a ShadowMasks,
-    /// Per yarn type, its medium (for the exact first order of L2).
+    /// Per yarn type, its medium (the exact first order of L2 and the light seen through a
+    /// yarn need its extinction).
     pub media: &'a [Medium],
     pub light_grid: DirGrid,
     pub dir_grid: DirGrid,
@@ -446,19 +450,12 @@ pub fn trace_through(scene: &Scene, seed: u64) -> Vec<Vec<Option<(Sight, f32)>>>
                 .map(|i| {
                     let (row, j) = (i / (m * m), i % (m * m));
                     let (cell, d) = (row / n_dir, row % n_dir);
-                    let (iu, iv) = ((cell / s.n_v) as f32, (cell % s.n_v) as f32);
                     let key = ((y as u64) << 40) ^ i as u64;
                     let mut rng = Pcg64Mcg::seed_from_u64(
                         seed ^ THROUGH_SALT ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15),
                     );
-                    let (a, b) = (
-                        (j / m) as f32 + rng.random::<f32>(),
-                        (j % m) as f32 + rng.random::<f32>(),
-                    );
-                    let point = yarn.tube.uv_to_point(Vec2::new(
-                        (iu + a / m as f32) / s.n_u as f32,
-                        (iv + b / m as f32) * s.dv(),
-                    ));
+                    let offset = Vec2::new(rng.random(), rng.random());
+                    let point = yarn.tube.uv_to_point(s.sub_uv(cell, j, m, offset));
                     // The view ray goes on into the yarn, against the direction it leaves by.
                     let dir = -point.frame.to_world(dirs[d]);
                     let (share, beyond) = crossing(scene, s.yarn_type, &point, dir)?;
