@@ -4,10 +4,15 @@
 //!
 //! ```text
 //! cargo run --release -p cloth-render --example layers -- TABLE.ctab [--paths N] \
-//!     [--pair THETA_L,PHI_L,THETA_V,PHI_V]...
+//!     [--pair THETA_L,PHI_L,THETA_V,PHI_V]... [--beyond]
 //! ```
 //!
-//! Default pairs: normal light and view; (45, 0) light with (30, 180) view.
+//! Default pairs: normal light and view; (45, 0) light with (30, 180) view. `--beyond` adds
+//! 162 pairs with the light beyond the 9-bin grid's last centre (86, 88 and 89 degrees at
+//! azimuths 0, 45 and 90; views at 0-88 degrees, at the light's azimuth and 90 and 180 from
+//! it) and ends with a summary of the errors of L2 and the total, as rendered and with L2's
+//! factor beyond the last centre divided out (`DirGrid::beyond_last_centre`; with the sun
+//! alone L2 is linear in it).
 
 use std::path::PathBuf;
 
@@ -26,8 +31,10 @@ fn main() -> Result<()> {
     let mut table: Option<PathBuf> = None;
     let mut paths = 200_000u64;
     let mut pairs = Vec::new();
+    let mut beyond = false;
     while let Some(a) = args.next() {
         match a.as_str() {
+            "--beyond" => beyond = true,
             "--paths" => paths = args.next().ok_or("--paths N")?.parse()?,
             "--pair" => {
                 let v: Vec<f32> = args
@@ -44,6 +51,18 @@ fn main() -> Result<()> {
             _ => table = Some(a.into()),
         }
     }
+    if beyond {
+        for tl in [86.0, 88.0, 89.0] {
+            for pl in [0.0f32, 45.0, 90.0] {
+                for tv in [0.0, 30.0, 60.0, 75.0, 85.0, 88.0] {
+                    for dp in [0.0, 90.0, 180.0] {
+                        let pv = (pl + dp) % 360.0;
+                        pairs.push((dir(tl, pl), dir(tv, pv), [tl, pl, tv, pv]));
+                    }
+                }
+            }
+        }
+    }
     if pairs.is_empty() {
         pairs = vec![
             (dir(0.0, 0.0), dir(0.0, 0.0), [0.0, 0.0, 0.0, 0.0]),
@@ -53,6 +72,9 @@ fn main() -> Result<()> {
     let table = table.ok_or("usage: layers TABLE.ctab [--paths N] [--pair ...]")?;
     let cloth = Cloth::open(&table, [1.0, 1.0], 0.0)?;
     let reference = Reference::from_cloth(&cloth);
+    let grid = cloth.table().light_grid();
+    // Per pair: the light's theta, the rendered and the held errors of L2 and the total.
+    let mut errors: Vec<(f32, [f64; 4])> = Vec::new();
     println!("| light | view | layer | baked | reference | s.e. | baked / ref - 1 |");
     println!("|---|---|---|---|---|---|---|");
     for (l, v, deg) in pairs {
@@ -74,6 +96,19 @@ fn main() -> Result<()> {
                 total(se),
             ),
         ];
+        let factor = f64::from(grid.beyond_last_centre(l.z, v.z));
+        let l2 = f64::from(baked[1]);
+        let held = l2 / factor;
+        let sum = f64::from(baked[0] + baked[1] + baked[2]);
+        errors.push((
+            deg[0],
+            [
+                l2 / mean[1] - 1.0,
+                held / mean[1] - 1.0,
+                sum / total(mean) - 1.0,
+                (sum - l2 + held) / total(mean) - 1.0,
+            ],
+        ));
         for (name, b, m, e) in rows {
             println!(
                 "| ({}, {}) | ({}, {}) | {name} | {b:.5} | {m:.5} | {e:.5} | {:+.1}% |",
@@ -85,5 +120,52 @@ fn main() -> Result<()> {
             );
         }
     }
+    if beyond {
+        summarise(&errors);
+    }
     Ok(())
+}
+
+/// The summary `--beyond` prints: per layer and way, over all pairs and per light theta.
+fn summarise(errors: &[(f32, [f64; 4])]) {
+    let median = |mut x: Vec<f64>| {
+        x.sort_by(f64::total_cmp);
+        x[x.len() / 2]
+    };
+    let mut thetas: Vec<f32> = errors.iter().map(|e| e.0).collect();
+    thetas.dedup();
+    println!();
+    print!("| layer | L2's factor | median \\|err\\| | median err | 90th pct \\|err\\| |");
+    thetas
+        .iter()
+        .for_each(|t| print!(" median err, light {t} |"));
+    println!("\n|---|---|---|---|---|{}", "---|".repeat(thetas.len()));
+    for (k, (layer, way)) in [
+        ("L2", "followed"),
+        ("L2", "held"),
+        ("total", "followed"),
+        ("total", "held"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let all: Vec<f64> = errors.iter().map(|e| 100.0 * e.1[k]).collect();
+        let mut abs: Vec<f64> = all.iter().map(|e| e.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        print!(
+            "| {layer} | {way} | {:.1}% | {:+.1}% | {:.1}% |",
+            median(abs.clone()),
+            median(all.clone()),
+            abs[abs.len() * 9 / 10]
+        );
+        for &t in &thetas {
+            let at: Vec<f64> = errors
+                .iter()
+                .filter(|e| e.0 == t)
+                .map(|e| 100.0 * e.1[k])
+                .collect();
+            print!(" {:+.1}% |", median(at));
+        }
+        println!();
+    }
 }

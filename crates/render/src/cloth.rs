@@ -530,10 +530,11 @@ impl Cloth {
         // The sun's direction keys the block memo even where the scene hides it.
         let sun_dir = sun_direction_in(sun, f);
         let sun = sun_dir.and_then(|seen| sun_lit(seen, sun_visible));
+        let sun_in = sun.map(|(l, e)| (l, self.sun_irradiance(l, e, w)));
         // Radiance is not negative; the interpolated node values (histopolated, low rank,
         // quantised) may dip below 0 beside a bright cell.
         if place.flat && (sun.is_some() || sky.is_some()) {
-            let e = sun.map_or(Vec3::ZERO, |(_, e)| e);
+            let e = sun_in.map_or([Vec3::ZERO; 2], |(_, e)| e);
             [out.l2, out.l3] = self
                 .relit(&located, sun_dir.map(|(_, l)| l), e, f, sky)
                 .map(|v| v.max(Vec3::ZERO));
@@ -542,7 +543,7 @@ impl Cloth {
             let mut small = [[0f32; 3]; 2 * SMALL_RANK];
             let mut large = Vec::new();
             let mut weights = weight_buffers(&ranks, &mut small, &mut large);
-            if self.light_weights(sun, f, sky, &ranks, &mut weights) {
+            if self.light_weights(sun_in, f, sky, &ranks, &mut weights) {
                 [out.l2, out.l3] = [0, 1].map(|slot| {
                     Vec3::from(t.eval_at(&located[slot], weights[slot])).max(Vec3::ZERO)
                 });
@@ -606,13 +607,14 @@ impl Cloth {
     }
 
     /// L2 and L3 at the located blocks under the sun towards `l` (cloth frame `f`) with
-    /// irradiance `e` (zero when hidden) and the sky: per corner, its block under the sun per
-    /// unit irradiance and under the sky, through the thread's [`Relit`] memo.
+    /// irradiance `e` per table (zero when hidden; [`Cloth::sun_irradiance`]) and the sky:
+    /// per corner, its block under the sun per unit irradiance and under the sky, through the
+    /// thread's [`Relit`] memo.
     fn relit(
         &self,
         located: &[Located; 2],
         sun: Option<Vec3>,
-        e: Vec3,
+        e: [Vec3; 2],
         f: &Frame,
         sky: Option<&SkyWeights>,
     ) -> [Vec3; 2] {
@@ -630,7 +632,7 @@ impl Cloth {
             relit.set_key((self.id, sun.map(bits), sky_key));
             located.each_ref().map(|at| {
                 let slot = at.table().slot();
-                let k = ranks[slot];
+                let (k, e) = (ranks[slot], e[slot]);
                 let mut sum = Vec3::ZERO;
                 for &(block, w) in at.corners() {
                     let tag = Relit::tag(at, block);
@@ -690,11 +692,11 @@ impl Cloth {
     }
 
     /// Adds to `weights` the table weights of the sun `(l, e)` (towards `l` in the frame `f`,
-    /// z > 0, irradiance `e`) and of the sky seen in the cloth frame `f`, through the
-    /// thread's [`WeightCache`]. Whether there was any light.
+    /// z > 0, irradiance `e` per table) and of the sky seen in the cloth frame `f`, through
+    /// the thread's [`WeightCache`]. Whether there was any light.
     fn light_weights(
         &self,
-        sun: Option<(Vec3, Vec3)>,
+        sun: Option<(Vec3, [Vec3; 2])>,
         f: &Frame,
         sky: Option<&SkyWeights>,
         ranks: &[usize; 2],
@@ -706,7 +708,7 @@ impl Cloth {
         WEIGHTS.with_borrow_mut(|cache| {
             self.cache_weights(cache, sun.map(|(l, _)| l), f, sky, ranks);
             if let Some((_, e)) = sun {
-                for (out, unit) in weights.iter_mut().zip(&cache.sun) {
+                for ((out, unit), e) in weights.iter_mut().zip(&cache.sun).zip(e) {
                     for (acc, b) in out.iter_mut().zip(unit) {
                         for c in 0..3 {
                             acc[c] += b[c] * e[c];
@@ -725,6 +727,16 @@ impl Cloth {
             }
         });
         true
+    }
+
+    /// The sun's irradiance `e` on the L2 and the L3 table for a sun towards `l` seen from `w`
+    /// (both in the cloth frame): L2's times the single-scattering factor beyond the light
+    /// grid's last centre ([`beyond_last_centre`](cloth_formats::DirGrid::beyond_last_centre),
+    /// 1 for a sun above it). L3's light has bounced between yarns, and keeps the grid's
+    /// interpolation.
+    fn sun_irradiance(&self, l: Vec3, e: Vec3, w: Vec3) -> [Vec3; 2] {
+        let grid = self.table().light_grid();
+        [e * grid.beyond_last_centre(l.z, w.z), e]
     }
 
     /// The table weights of a sun towards `l` (cell frame, z > 0) per unit irradiance, into
@@ -782,17 +794,20 @@ impl Cloth {
         let mut out = ClothRadiance::default();
         let mut total = Vec3::ZERO;
         let sun = sun_in_frame(sun, f, sun_visible);
-        let sun_part = if let Some((l, e)) = sun {
+        // The sun's L2 and L3 as the BRDF section holds them (which L1 is what is left of),
+        // and L2's factor beyond the light grid's last centre.
+        let (sun_part, gain) = if let Some((l, e)) = sun {
             let (lt, lp) = polar(l);
             total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
-            self.light_weights(sun, f, None, &ranks, &mut weights);
-            self.average.eval(coef, &views, &ranks, &weights)
+            self.light_weights(Some((l, [e; 2])), f, None, &ranks, &mut weights);
+            let gain = t.light_grid().beyond_last_centre(l.z, w.z);
+            (self.average.eval(coef, &views, &ranks, &weights), gain)
         } else {
-            [Vec3::ZERO; 2]
+            ([Vec3::ZERO; 2], 1.0)
         };
         if self.light_weights(None, f, sky, &ranks, &mut weights) || sun.is_some() {
             let [l2, l3] = self.average.eval(coef, &views, &ranks, &weights);
-            out.l2 = l2;
+            out.l2 = l2 + (gain - 1.0) * sun_part[0];
             out.l3 = l3;
             out.l1 = (total - sun_part[0] - sun_part[1]).max(Vec3::ZERO);
         }

@@ -411,3 +411,44 @@ fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
         );
     }
 }
+
+/// A sun beyond the light grid's last centre (75 degrees on this grid): the renderer's L2
+/// follows single scattering's `1 / (cos l + cos v)` from that centre
+/// (`DirGrid::beyond_last_centre`) instead of holding the BRDF there. L2 comes closer to the
+/// reference at every pair, and with the view at the light at least a third of its gap
+/// closes. Measured on this grid, 100 000 paths (L2 error held -> followed, s.e. 0.2-1.0%):
+/// at the light at 85 degrees -63% -> -27%, at 80 -38% -> -22%; (85, 0) seen along the normal
+/// -27% -> -15%, from (60, 0) -21% -> +2%; (88, 0)/(70, 0) -35% -> +4%. Held is the factor
+/// divided out: with the sun alone, L2 is linear in it.
+#[test]
+fn the_light_beyond_the_last_centre_follows_single_scattering() {
+    let table = plain(0.3, 1, false);
+    let cloth = Cloth::open(&table, [1.0, 1.0], 0.0).unwrap();
+    let grid = cloth.table().light_grid();
+    let reference = Reference::from_cloth(&cloth);
+    for (at_light, l, v) in [
+        (true, dir(85.0, 0.0), dir(85.0, 0.0)),
+        (true, dir(85.0, 90.0), dir(85.0, 90.0)),
+        (true, dir(80.0, 45.0), dir(80.0, 45.0)),
+        (false, dir(85.0, 0.0), dir(0.0, 0.0)),
+        (false, dir(85.0, 0.0), dir(45.0, 180.0)),
+        (false, dir(85.0, 0.0), dir(60.0, 0.0)),
+        (false, dir(88.0, 0.0), dir(70.0, 0.0)),
+    ] {
+        let r = reference.brdf_layers(l, v, 100_000, 37)[1];
+        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
+        let factor = grid.beyond_last_centre(l.z, v.z);
+        let followed = f64::from(cell_average(&cloth, l, v, 48, 5).l2.x) / m;
+        let held = followed / f64::from(factor);
+        let (with, without) = (followed - 1.0, held - 1.0);
+        let say = format!(
+            "light {l}, view {v}: factor {factor:.3}, L2 {:+.1}% with, {:+.1}% held (s.e. {:.1}%)",
+            100.0 * with,
+            100.0 * without,
+            100.0 * se
+        );
+        assert!(factor > 1.0, "{say}");
+        assert!(with.abs() + 3.0 * se < without.abs(), "{say}");
+        assert!(!at_light || with.abs() < 2.0 / 3.0 * without.abs(), "{say}");
+    }
+}
