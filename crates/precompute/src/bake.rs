@@ -353,13 +353,12 @@ pub fn bake(
         indirect_reflection: b.indirect_reflection,
         tail: b.bounce_tail,
     };
-    let (c3, l3_flops) = stages.run("L3 (between yarns)", || {
+    let (mut c3, l3_flops) = stages.run("L3 (between yarns)", || {
         transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
     });
-    let c3 = match c_through {
-        Some(through) => c3.iter().zip(&through).map(|(a, b)| a + b).collect(),
-        None => c3,
-    };
+    for (a, b) in c3.iter_mut().zip(c_through.iter().flatten()) {
+        *a += b;
+    }
     progress.figure(L3_GFLOP, l3_flops as f64 / 1e9);
 
     let k = basis.rank;

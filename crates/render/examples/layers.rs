@@ -152,11 +152,11 @@ fn summarise(errors: &[(f32, [f64; 4])]) {
         let all: Vec<f64> = errors.iter().map(|e| 100.0 * e.1[k]).collect();
         let mut abs: Vec<f64> = all.iter().map(|e| e.abs()).collect();
         abs.sort_by(f64::total_cmp);
+        let p90 = abs[abs.len() * 9 / 10];
         print!(
-            "| {layer} | {way} | {:.1}% | {:+.1}% | {:.1}% |",
-            median(abs.clone()),
-            median(all.clone()),
-            abs[abs.len() * 9 / 10]
+            "| {layer} | {way} | {:.1}% | {:+.1}% | {p90:.1}% |",
+            median(abs),
+            median(all)
         );
         for &t in &thetas {
             let at: Vec<f64> = errors

@@ -530,7 +530,8 @@ impl Cloth {
         // The sun's direction keys the block memo even where the scene hides it.
         let sun_dir = sun_direction_in(sun, f);
         let sun = sun_dir.and_then(|seen| sun_lit(seen, sun_visible));
-        let sun_in = sun.map(|(l, e)| (l, self.sun_irradiance(l, e, w)));
+        // The sun's irradiance on the L2 and the L3 table.
+        let sun_in = sun.map(|(l, e)| (l, [e * self.l2_gain(l, w), e]));
         // Radiance is not negative; the interpolated node values (histopolated, low rank,
         // quantised) may dip below 0 beside a bright cell.
         if place.flat && (sun.is_some() || sky.is_some()) {
@@ -607,7 +608,7 @@ impl Cloth {
     }
 
     /// L2 and L3 at the located blocks under the sun towards `l` (cloth frame `f`) with
-    /// irradiance `e` per table (zero when hidden; [`Cloth::sun_irradiance`]) and the sky:
+    /// irradiance `e` per table (zero when hidden; L2's with [`Cloth::l2_gain`]) and the sky:
     /// per corner, its block under the sun per unit irradiance and under the sky, through the
     /// thread's [`Relit`] memo.
     fn relit(
@@ -729,14 +730,12 @@ impl Cloth {
         true
     }
 
-    /// The sun's irradiance `e` on the L2 and the L3 table for a sun towards `l` seen from `w`
-    /// (both in the cloth frame): L2's times the single-scattering factor beyond the light
-    /// grid's last centre ([`beyond_last_centre`](cloth_formats::DirGrid::beyond_last_centre),
-    /// 1 for a sun above it). L3's light has bounced between yarns, and keeps the grid's
-    /// interpolation.
-    fn sun_irradiance(&self, l: Vec3, e: Vec3, w: Vec3) -> [Vec3; 2] {
-        let grid = self.table().light_grid();
-        [e * grid.beyond_last_centre(l.z, w.z), e]
+    /// The factor on the sun's L2 for a sun towards `l` seen from `w` (both in the cloth
+    /// frame): single scattering's beyond the light grid's last centre
+    /// ([`beyond_last_centre`](cloth_formats::DirGrid::beyond_last_centre), 1 for a sun above
+    /// it). L3's light has bounced between yarns, and keeps the grid's interpolation.
+    fn l2_gain(&self, l: Vec3, w: Vec3) -> f32 {
+        self.table().light_grid().beyond_last_centre(l.z, w.z)
     }
 
     /// The table weights of a sun towards `l` (cell frame, z > 0) per unit irradiance, into
@@ -800,8 +799,10 @@ impl Cloth {
             let (lt, lp) = polar(l);
             total = Vec3::from(t.brdf(lt, lp, view_theta, view_phi)) * e;
             self.light_weights(Some((l, [e; 2])), f, None, &ranks, &mut weights);
-            let gain = t.light_grid().beyond_last_centre(l.z, w.z);
-            (self.average.eval(coef, &views, &ranks, &weights), gain)
+            (
+                self.average.eval(coef, &views, &ranks, &weights),
+                self.l2_gain(l, w),
+            )
         } else {
             ([Vec3::ZERO; 2], 1.0)
         };
