@@ -120,16 +120,23 @@ fn l3_gemm(c: &mut Criterion) {
 
 /// The masks, L2 and L3 stages alone on the default plain weave at the paper's 9 x 36 grid
 /// (F traced once beforehand with fewer photons: the stages' cost does not depend on them).
+/// L3 twice: the paper's one bounce, and the defaults (two bounces, the reflection of the
+/// arriving light, the tail).
 fn stages(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/weaves/plain.toml");
     let mut weave = WeaveSpec::load(&path).unwrap().resolve();
     weave.bake.photons = 300;
-    let pieces = Pieces::new(weave, 8);
+    let mut pieces = Pieces::new(weave, 8);
     let input = pieces.l3_input(32);
     let mut g = c.benchmark_group("bake stages, plain 9x36");
     g.sample_size(10);
     g.bench_function("shadow masks", |b| b.iter(|| pieces.shadow_masks()));
     g.bench_function("L2 (in-yarn scattering)", |b| b.iter(|| pieces.l2()));
+    g.bench_function("L3 (defaults: two bounces, rank 32)", |b| {
+        b.iter(|| pieces.l3(&input))
+    });
+    let bake = &mut pieces.weave.bake;
+    (bake.bounces, bake.indirect_reflection, bake.bounce_tail) = (1, false, false);
     g.bench_function("L3 (one bounce, rank 32)", |b| b.iter(|| pieces.l3(&input)));
     g.finish();
 }

@@ -112,9 +112,9 @@ impl Default for BakeConfig {
             v_cells_per_crossing: 4,
             photons: 20_000,
             neighbour_radius: 3,
-            bounces: 1,
-            indirect_reflection: false,
-            bounce_tail: false,
+            bounces: 2,
+            indirect_reflection: true,
+            bounce_tail: true,
             histopolation: true,
             see_through: true,
             seed: 1,
@@ -1124,7 +1124,7 @@ impl<'a> Builder<'a> {
                 });
             }
             Some(tail) => *tail.get_ref(),
-            None => d.bounce_tail,
+            None => d.bounce_tail && bounces >= 2,
         };
         Ok(BakeConfig {
             theta_bins: self.int(

@@ -328,6 +328,19 @@ fn bad_inputs_name_the_place() {
     );
     let ok = parse(&GOOD.replacen("ks = 0.2", &tail(3), 1)).unwrap();
     assert!(ok.resolve().bake.bounce_tail);
+    // The defaults take two bounces with the tail; asking for the paper's one bounce drops
+    // the default tail instead of refusing it.
+    let bake = |extra: &str| {
+        let text = GOOD.replacen("ks = 0.2", &format!("ks = 0.2\n\n[bake]\n{extra}"), 1);
+        let b = parse(&text).unwrap().resolve().bake;
+        (b.bounces, b.indirect_reflection, b.bounce_tail)
+    };
+    assert_eq!(bake(""), (2, true, true));
+    assert_eq!(bake("bounces = 1"), (1, true, false));
+    assert_eq!(
+        bake("bounces = 1\nindirect_reflection = false"),
+        (1, false, false)
+    );
 }
 
 #[test]

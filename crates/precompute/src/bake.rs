@@ -496,8 +496,10 @@ pub fn bake(
 /// (`[bake] histopolation`, on by default). Revision 5: F's radiance on a crimped yarn
 /// scaled by `sqrt(A_F / A)` at the exit and a matching, energy-conserving factor at the
 /// entry (was `A_F / A` at the exit: F's flux per cell). Revision 6: L3 holds the light
-/// seen through the yarns (`[bake] see_through`, on by default).
-const BAKE_REVISION: u32 = 6;
+/// seen through the yarns (`[bake] see_through`, on by default). Revision 7: two bounces
+/// between yarns, the reflection of inter-yarn light and the bounces' tail by default (was
+/// the paper's one bounce), so that tables baked under the old defaults go stale.
+const BAKE_REVISION: u32 = 7;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

@@ -71,24 +71,44 @@ fn white() -> ResolvedWeave {
     weave("albedo = [1.0, 1.0, 1.0]\nkd = 0.3\nks = 0.6\nexponent = 8.0")
 }
 
+/// The paper's model (one bounce between yarns, no reflection of inter-yarn light, no
+/// tail).
+fn paper(mut w: ResolvedWeave) -> ResolvedWeave {
+    w.bake.bounces = 1;
+    w.bake.indirect_reflection = false;
+    w.bake.bounce_tail = false;
+    w
+}
+
 /// The paper's model and three bounces between yarns both conserve energy; more bounces
 /// return more of the light.
 #[test]
 fn white_furnace_never_exceeds_one() {
-    let paper = furnace(&white());
-    let mut more = white();
+    let paper_albedo = furnace(&paper(white()));
+    let mut more = paper(white());
     more.bake.bounces = 3;
-    assert!(furnace(&more) > paper, "more bounces must reflect more");
+    assert!(
+        furnace(&more) > paper_albedo,
+        "more bounces must reflect more"
+    );
 }
 
-/// With the Phong reflection of inter-yarn light as well. (It reflected 1.056 at 75 degrees
-/// while the surface cells' areas and lit shares were wrong; see docs/ALGORITHM.md.)
+/// With the Phong reflection of inter-yarn light and the bounces after the last as a
+/// geometric series: the defaults (two bounces) and three bounces. (It reflected 1.056 at
+/// 75 degrees while the surface cells' areas and lit shares were wrong; see
+/// docs/ALGORITHM.md.) The defaults return more than the paper's model.
 #[test]
-fn white_furnace_with_indirect_reflection() {
-    let mut w = white();
-    w.bake.bounces = 3;
-    w.bake.indirect_reflection = true;
-    furnace(&w);
+fn white_furnace_with_indirect_reflection_and_the_tail() {
+    let w = white();
+    let b = &w.bake;
+    assert_eq!(
+        (b.bounces, b.indirect_reflection, b.bounce_tail),
+        (2, true, true)
+    );
+    assert!(furnace(&w) > furnace(&paper(white())));
+    let mut three = white();
+    three.bake.bounces = 3;
+    furnace(&three);
 }
 
 /// Every example weave of `testdata/weaves` bakes as it is: its table and working memory

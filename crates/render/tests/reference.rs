@@ -43,7 +43,8 @@ fn plain_with(
 }
 
 /// The default plain weave at albedo `albedo`, on the small grid (directions 3 x 8, surface
-/// 8 x 4 per crossing, 2 000 photons) changed by `edit`, baked once per `name`.
+/// 8 x 4 per crossing, 2 000 photons) in the paper's model (one bounce between yarns, no
+/// reflection of their light, no tail) changed by `edit`, baked once per `name`.
 fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> PathBuf {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
     let dir = DIR.get_or_init(|| tempfile::tempdir().unwrap());
@@ -60,6 +61,11 @@ fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> P
         w.bake.u_cells = 8;
         w.bake.v_cells_per_crossing = 4;
         w.bake.photons = 2000;
+        (
+            w.bake.bounces,
+            w.bake.indirect_reflection,
+            w.bake.bounce_tail,
+        ) = (1, false, false);
         edit(&mut w.bake);
         let contents = cloth_precompute::bake(
             &w,
