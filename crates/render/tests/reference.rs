@@ -291,6 +291,54 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
     }
 }
 
+/// The bake's defaults (two bounces between yarns, the reflection of their light, the tail)
+/// against the paper's model, on the default plain weave at its own albedo 0.8 (bake
+/// revision 7 made them the defaults; docs/VALIDATION.md, "two bounces by default"): the
+/// light that met a second surface, L3, within 10% of the reference's (plus 3 standard
+/// errors) at six pairs, and closer than the paper's model by more than 3 standard errors.
+/// Measured on this grid with the test's 30 000 paths: -5.4..+2.7% with the defaults,
+/// -20..-26% in the paper's model (s.e. 2.1-2.6%).
+#[test]
+fn the_defaults_bring_l3_to_the_reference_at_albedo_0_8() {
+    let open = |name: &str, paper: bool| {
+        let table = baked_plain(name, 0.8, |b| {
+            if !paper {
+                let d = BakeConfig::default();
+                (b.bounces, b.indirect_reflection, b.bounce_tail) =
+                    (d.bounces, d.indirect_reflection, d.bounce_tail);
+            }
+        });
+        Cloth::open(&table, [1.0, 1.0], 0.0).unwrap()
+    };
+    let (defaults, paper) = (
+        open("plain_0.8_defaults", false),
+        open("plain_0.8_paper", true),
+    );
+    let reference = Reference::from_cloth(&defaults);
+    for (l, v) in [
+        (dir(0.0, 0.0), dir(0.0, 0.0)),
+        (dir(45.0, 0.0), dir(30.0, 180.0)),
+        (dir(60.0, 90.0), dir(45.0, 0.0)),
+        (dir(0.0, 0.0), dir(45.0, 90.0)),
+        (dir(60.0, 0.0), dir(60.0, 180.0)),
+        (dir(30.0, 90.0), dir(60.0, 0.0)),
+    ] {
+        let r = reference.brdf_layers(l, v, 30_000, 41)[2];
+        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
+        let err = |c: &Cloth| f64::from(cell_average(c, l, v, 48, 5).l3.x) / m - 1.0;
+        let (new, old) = (err(&defaults), err(&paper));
+        let say = format!(
+            "light {l}, view {v}: L3 {:+.1}% with the defaults, {:+.1}% in the paper's model \
+             (s.e. {:.1}%)",
+            100.0 * new,
+            100.0 * old,
+            100.0 * se
+        );
+        assert!(new.abs() < 0.10 + 3.0 * se, "{say}");
+        assert!(new.abs() + 3.0 * se < old.abs(), "{say}");
+    }
+}
+
 /// Issue 7: three bounces (with the geometric tail of the rest) within 3% of the reference
 /// at albedo 0.95, plus 3 standard errors, at three pairs (normal light and view among
 /// them). On the small grid the in-yarn light L2 is 4-5% low at this albedo whatever the
