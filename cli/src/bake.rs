@@ -5,7 +5,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use cloth_formats::{CtabContents, WeaveSpec};
+use cloth_formats::{BakeConfig, CtabContents, WeaveSpec};
 use cloth_precompute::{BakeOptions, Progress};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -83,13 +83,14 @@ pub fn run(
     let estimate = cloth_precompute::check(&resolved, &opts)
         .with_context(|| format!("{}", weave.display()))?;
     eprintln!(
-        "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}): table at most {:.1} MB, working memory about {:.2} GB",
+        "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
         weave.display(),
         resolved.n_ends,
         resolved.n_picks,
         estimate.cells,
         resolved.bake.theta_bins,
         resolved.bake.phi_bins,
+        bounces(&resolved.bake),
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
     );
@@ -105,6 +106,19 @@ pub fn run(
 }
 
 /// `l3`: L3's GEMM work in GFLOP and the L3 stage's wall time.
+/// The light transport between yarns a bake takes, for its first line: "2 bounces + tail",
+/// or "1 bounce, the paper's model".
+fn bounces(b: &BakeConfig) -> String {
+    let plural = if b.bounces == 1 { "" } else { "s" };
+    let tail = if b.bounce_tail { " + tail" } else { "" };
+    let paper = if b.bounces == 1 && !b.indirect_reflection {
+        ", the paper's model"
+    } else {
+        ""
+    };
+    format!("{} bounce{plural}{tail}{paper}", b.bounces)
+}
+
 fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64, l3: Option<(f64, f64)>) {
     let f = &c.meta.figures;
     let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.3}%", 100.0 * v));

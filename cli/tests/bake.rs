@@ -10,8 +10,12 @@ const WEAVE: &str = "[weave]\npreset = \"plain\"\n[[yarn]]\nname = \"y\"\n\
                      photons = 300\n";
 
 fn bake(dir: &Path, out: &str, args: &[&str]) -> Output {
+    bake_text(dir, WEAVE, out, args)
+}
+
+fn bake_text(dir: &Path, text: &str, out: &str, args: &[&str]) -> Output {
     let weave = dir.join("w.toml");
-    std::fs::write(&weave, WEAVE).unwrap();
+    std::fs::write(&weave, text).unwrap();
     Command::new(env!("CARGO_BIN_EXE_clothbake"))
         .arg(&weave)
         .args(["-o", dir.join(out).to_str().unwrap()])
@@ -73,6 +77,42 @@ fn options_change_what_they_say() {
     // Another L2, another basis: both show in the basis' truncation error.
     assert_ne!(default.2, exact.2);
     assert_ne!(default.2, balanced.2);
+}
+
+/// The first line names the light transport between yarns, and the table records it: two
+/// bounces with the tail and the reflection by default, one bounce on asking for the
+/// paper's model.
+#[test]
+fn the_first_line_names_the_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let paper = format!("{WEAVE}bounces = 1\nindirect_reflection = false\n");
+    for (text, line, settings) in [
+        (
+            WEAVE.to_string(),
+            "grid 3 x 8, 2 bounces + tail)",
+            (2, Some(true), true),
+        ),
+        (
+            paper,
+            "grid 3 x 8, 1 bounce, the paper's model)",
+            (1, None, false),
+        ),
+    ] {
+        let o = bake_text(dir.path(), &text, "m.ctab", &[]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.success() && err.lines().next().unwrap().contains(line),
+            "{err}"
+        );
+        let v = inspect_json(&dir.path().join("m.ctab"));
+        let s = &v["meta"]["settings"];
+        let got = (
+            s["bounces"].as_u64().unwrap(),
+            s["bounce_tail"].as_bool(),
+            s["indirect_reflection"].as_bool().unwrap(),
+        );
+        assert_eq!(got, settings);
+    }
 }
 
 #[test]
