@@ -105,7 +105,6 @@ pub fn run(
     Ok(())
 }
 
-/// `l3`: L3's GEMM work in GFLOP and the L3 stage's wall time.
 /// The light transport between yarns a bake takes, for its first line: "2 bounces + tail",
 /// or "1 bounce, the paper's model".
 fn bounces(b: &BakeConfig) -> String {
@@ -119,6 +118,7 @@ fn bounces(b: &BakeConfig) -> String {
     format!("{} bounce{plural}{tail}{paper}", b.bounces)
 }
 
+/// `l3`: L3's GEMM work in GFLOP and the L3 stage's wall time.
 fn summary(c: &CtabContents, out: &Path, bytes: u64, seconds: f64, l3: Option<(f64, f64)>) {
     let f = &c.meta.figures;
     let pct = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{:.3}%", 100.0 * v));

@@ -133,6 +133,7 @@ fn summarise(errors: &[(f32, [f64; 4])]) {
         x[x.len() / 2]
     };
     let mut thetas: Vec<f32> = errors.iter().map(|e| e.0).collect();
+    thetas.sort_by(f32::total_cmp);
     thetas.dedup();
     println!();
     print!("| layer | L2's factor | median \\|err\\| | median err | 90th pct \\|err\\| |");

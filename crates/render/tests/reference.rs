@@ -245,6 +245,24 @@ fn agreement_of(path: &Path, pairs: &[(Vec3, Vec3)]) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// Each cloth's cell-averaged layer `layer` (0 L1, 1 L2, 2 L3) at `(l, v)` relative to the
+/// reference's, minus 1, and the reference's relative standard error.
+fn layer_errors<const N: usize>(
+    reference: &Reference,
+    cloths: [&Cloth; N],
+    layer: usize,
+    (l, v): (Vec3, Vec3),
+    (paths, seed): (u64, u64),
+) -> ([f64; N], f64) {
+    let r = reference.brdf_layers(l, v, paths, seed)[layer];
+    let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
+    let errors = cloths.map(|c| {
+        let a = cell_average(c, l, v, 48, 5);
+        f64::from([a.l1, a.l2, a.l3][layer].x) / m - 1.0
+    });
+    (errors, se)
+}
+
 fn pairs() -> [(Vec3, Vec3); 3] {
     [
         (dir(0.0, 0.0), dir(0.0, 0.0)),
@@ -323,10 +341,8 @@ fn the_defaults_bring_l3_to_the_reference_at_albedo_0_8() {
         (dir(60.0, 0.0), dir(60.0, 180.0)),
         (dir(30.0, 90.0), dir(60.0, 0.0)),
     ] {
-        let r = reference.brdf_layers(l, v, 30_000, 41)[2];
-        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
-        let err = |c: &Cloth| f64::from(cell_average(c, l, v, 48, 5).l3.x) / m - 1.0;
-        let (new, old) = (err(&defaults), err(&paper));
+        let ([new, old], se) =
+            layer_errors(&reference, [&defaults, &paper], 2, (l, v), (30_000, 41));
         let say = format!(
             "light {l}, view {v}: L3 {:+.1}% with the defaults, {:+.1}% in the paper's model \
              (s.e. {:.1}%)",
@@ -443,10 +459,7 @@ fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
         (true, dir(60.0, 90.0), dir(60.0, 90.0)),
         (true, dir(85.0, 0.0), dir(85.0, 180.0)),
     ] {
-        let r = reference.brdf_layers(l, v, 100_000, 31)[2];
-        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
-        let err = |c: &Cloth| f64::from(cell_average(c, l, v, 48, 5).l3.x) / m - 1.0;
-        let (with, without) = (err(&on), err(&off));
+        let ([with, without], se) = layer_errors(&reference, [&on, &off], 2, (l, v), (100_000, 31));
         let closed = 1.0 - with.abs() / without.abs();
         let say = format!(
             "light {l}, view {v}: L3 {:+.1}% with, {:+.1}% without (s.e. {:.1}%)",
@@ -489,12 +502,9 @@ fn the_light_beyond_the_last_centre_follows_single_scattering() {
         (false, dir(85.0, 0.0), dir(60.0, 0.0)),
         (false, dir(88.0, 0.0), dir(70.0, 0.0)),
     ] {
-        let r = reference.brdf_layers(l, v, 100_000, 37)[1];
-        let (m, se) = (r.mean[0], r.std_err[0] / r.mean[0]);
+        let ([with], se) = layer_errors(&reference, [&cloth], 1, (l, v), (100_000, 37));
         let factor = grid.beyond_last_centre(l.z, v.z);
-        let followed = f64::from(cell_average(&cloth, l, v, 48, 5).l2.x) / m;
-        let held = followed / f64::from(factor);
-        let (with, without) = (followed - 1.0, held - 1.0);
+        let without = (with + 1.0) / f64::from(factor) - 1.0;
         let say = format!(
             "light {l}, view {v}: factor {factor:.3}, L2 {:+.1}% with, {:+.1}% held (s.e. {:.1}%)",
             100.0 * with,
