@@ -1,5 +1,5 @@
-//! Load-insensitive tracing rates: rays per second of the thread's own CPU time (from
-//! `/proc/thread-self/schedstat`), plain weave cell as the benchmark builds it.
+//! Load-insensitive tracing rates: rays per second of the thread's own CPU time (by
+//! `clock_gettime`), plain weave cell as the benchmark builds it.
 //!
 //! `cargo run --release -p cloth-benches --example trace_rate [rounds] [query name filter]`
 //!
@@ -13,13 +13,18 @@ use std::time::Instant;
 use bvh_tracing::PeriodicTracer;
 use glam::{Vec2, Vec3};
 
-/// Nanoseconds this thread has run on a CPU.
+/// Nanoseconds this thread has run on a CPU, by `CLOCK_THREAD_CPUTIME_ID`: exact, where
+/// `/proc/thread-self/schedstat` advances by scheduler ticks (4 ms on some kernels, half a
+/// batch), which made the best of several rounds read high.
 fn thread_cpu_ns() -> u64 {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
-    s.split_whitespace()
-        .next()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0)
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid timespec to write; the clock exists on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 fn main() {

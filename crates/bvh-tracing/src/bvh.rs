@@ -400,31 +400,8 @@ impl Bvh {
 /// `dir` with weights `u`, `v` of vertices 1 and 2.
 #[inline(always)]
 pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
-    hit_record_with(verts, prim, dir, t, u, v, unit_normal(verts))
-}
-
-/// The unit normal `(v1 - v0) x (v2 - v0)` normalised (zero for a degenerate triangle).
-#[inline(always)]
-pub(crate) fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
-    (v1 - v0).cross(v2 - v0).normalize_or_zero()
-}
-
-/// [`hit_record`] given the triangle's [`unit_normal`].
-#[inline(always)]
-pub(crate) fn hit_record_with(
-    verts: [Vec3A; 3],
-    prim: u32,
-    dir: Vec3,
-    t: f32,
-    u: f32,
-    v: f32,
-    n_geom: Vec3A,
-) -> Hit {
     let [v0, v1, v2] = verts;
-    let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
-    let s = b1 + b2;
-    let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
-    let b0 = 1.0 - b1 - b2;
+    let [b0, b1, b2] = weights(u, v);
     let p = v0 * b0 + v1 * b1 + v2 * b2;
     let p_error = gamma(7) * ((v0 * b0).abs() + (v1 * b1).abs() + (v2 * b2).abs());
     let n = (v1 - v0).cross(v2 - v0);
@@ -435,8 +412,54 @@ pub(crate) fn hit_record_with(
         front: n.dot(dir.into()) < 0.0,
         p: p.into(),
         p_error: p_error.into(),
-        n_geom: n_geom.into(),
+        n_geom: unit_normal(verts).into(),
     }
+}
+
+/// [`hit_record`] from a packet lane's rows `v0`, `e1 = v0 - v1`, `e2 = v2 - v0`, `ng = e1 x
+/// e2` (the triangle the test met): `p = v0 - b1 e1 + b2 e2`, within `p_error` of the
+/// triangle as [`hit_record`]'s is (the rounding of `e1` and `e2` is a fraction of the
+/// bound); the front side where `ng . dir > 0`, the test's own sign; the normal `-ng`
+/// normalised, which is [`unit_normal`] bit for bit (`v1 - v0 = -e1` exactly).
+#[inline(always)]
+pub(crate) fn hit_record_rows(
+    rows: [Vec3A; 4],
+    prim: u32,
+    dir: Vec3,
+    t: f32,
+    u: f32,
+    v: f32,
+) -> Hit {
+    let [v0, e1, e2, ng] = rows;
+    let [b0, b1, b2] = weights(u, v);
+    let (a, b) = (e1 * b1, e2 * b2);
+    let p = v0 - a + b;
+    let p_error = gamma(7) * (v0.abs() + a.abs() + b.abs());
+    Hit {
+        prim,
+        t,
+        bary: Vec3::new(b0, b1, b2),
+        front: ng.dot(dir.into()) > 0.0,
+        p: p.into(),
+        p_error: p_error.into(),
+        n_geom: (-ng).normalize_or_zero().into(),
+    }
+}
+
+/// The weights of vertices 0, 1, 2 from a test's `u`, `v`, clamped into the triangle (a hit
+/// on an edge may round a little outside it).
+#[inline(always)]
+fn weights(u: f32, v: f32) -> [f32; 3] {
+    let (b1, b2) = (u.clamp(0.0, 1.0), v.clamp(0.0, 1.0));
+    let s = b1 + b2;
+    let (b1, b2) = if s > 1.0 { (b1 / s, b2 / s) } else { (b1, b2) };
+    [1.0 - b1 - b2, b1, b2]
+}
+
+/// The unit normal `(v1 - v0) x (v2 - v0)` normalised (zero for a degenerate triangle).
+#[inline(always)]
+pub(crate) fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
+    (v1 - v0).cross(v2 - v0).normalize_or_zero()
 }
 
 /// True when the CPU runs AVX2 and FMA code (the 8-wide traversal).

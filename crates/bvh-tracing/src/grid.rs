@@ -21,7 +21,6 @@
 //! past it. Every hit point lies in (or, by the padding, within rounding of) a voxel the walk
 //! visits before stopping, so none is missed.
 
-use crate::bvh::unit_normal;
 use crate::periodic::Span;
 use glam::{BVec3A, IVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
 
@@ -268,21 +267,24 @@ mod avx2 {
         tmax: f32,
     ) -> Option<(usize, f32, f32, f32)> {
         let [t, u, v, ok, _] = lanes(p, off, o, d, [tmin, tmax], 0.0);
-        if _mm256_movemask_ps(ok) == 0 {
+        let hit = _mm256_movemask_ps(ok);
+        if hit == 0 {
             return None;
         }
-        let ts = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, ok);
-        let m = min8(ts);
-        let lane = _mm256_movemask_ps(_mm256_and_ps(
-            ok,
-            _mm256_cmp_ps::<_CMP_EQ_OQ>(ts, _mm256_set1_ps(m)),
-        ))
-        .trailing_zeros();
+        // Mostly one lane is hit: its index is the mask's, with no minimum over the lanes.
+        let lane = if hit & (hit - 1) == 0 {
+            hit.trailing_zeros()
+        } else {
+            let ts = _mm256_blendv_ps(_mm256_set1_ps(f32::INFINITY), t, ok);
+            let m = _mm256_set1_ps(min8(ts));
+            _mm256_movemask_ps(_mm256_and_ps(ok, _mm256_cmp_ps::<_CMP_EQ_OQ>(ts, m)))
+                .trailing_zeros()
+        };
         // The lane by a permute, not a store and reload (a narrow load from a wide store
         // is not forwarded).
         let at = _mm256_set1_epi32(lane as i32);
         let pick = |x: __m256| _mm256_cvtss_f32(_mm256_permutevar8x32_ps(x, at));
-        Some((off + lane as usize, m, pick(u), pick(v)))
+        Some((off + lane as usize, pick(t), pick(u), pick(v)))
     }
 
     /// The least of eight lanes.
@@ -391,13 +393,17 @@ mod avx512 {
         if ok == 0 {
             return None;
         }
-        let ts = _mm512_mask_blend_ps(ok, _mm512_set1_ps(f32::INFINITY), t);
-        let m = _mm512_reduce_min_ps(ts);
-        let lane = _mm512_mask_cmp_ps_mask::<_CMP_EQ_OQ>(ok, ts, _mm512_set1_ps(m)).trailing_zeros()
-            as usize;
+        // Mostly one lane is hit: its index is the mask's, with no minimum over the lanes.
+        let lane = if ok & (ok - 1) == 0 {
+            ok.trailing_zeros()
+        } else {
+            let ts = _mm512_mask_blend_ps(ok, _mm512_set1_ps(f32::INFINITY), t);
+            let m = _mm512_set1_ps(_mm512_reduce_min_ps(ts));
+            _mm512_mask_cmp_ps_mask::<_CMP_EQ_OQ>(ok, ts, m).trailing_zeros()
+        } as usize;
         let at = _mm512_set1_epi32(lane as i32);
         let pick = |x: __m512| _mm512_cvtss_f32(_mm512_permutexvar_ps(at, x));
-        Some((lane, m, pick(u), pick(v)))
+        Some((lane, pick(t), pick(u), pick(v)))
     }
 
     /// Every lane crossed with `t` in `[lo, hi)`, edge-inclusive (widened by `widen`):
@@ -439,10 +445,6 @@ pub(crate) struct Grid {
     packets: Vec<Packet>,
     /// Per packet lane.
     refs: Vec<GridRef>,
-    /// Per packet lane, the shifted triangle's unit normal as [`crate::bvh::hit_record`]
-    /// computes it: a hit record skips the square root and division on its latency chain
-    /// (apart from `refs`, which the crossings of inside lengths read and keep small).
-    normals: Vec<Vec3>,
 }
 
 /// The nearest hit a grid walk found: lane (into the lane table), `t`, the weights of
@@ -508,7 +510,6 @@ impl Grid {
         };
         let mut packets = Vec::new();
         let mut refs = Vec::new();
-        let mut normals = Vec::new();
         let mut voxels = Vec::with_capacity(count);
         for list in &lists {
             let first = packets.len() as u32;
@@ -519,10 +520,6 @@ impl Grid {
                     .collect();
                 packets.push(Packet::new(&tris));
                 refs.extend((0..LANES).map(|k| chunk.get(k).copied().unwrap_or(blank)));
-                normals.extend((0..LANES).map(|k| {
-                    tris.get(k)
-                        .map_or(Vec3::ZERO, |t| unit_normal(t.map(Vec3A::from)).into())
-                }));
             }
             voxels.push((first, list.len() as u32));
         }
@@ -535,7 +532,6 @@ impl Grid {
             voxels,
             packets,
             refs,
-            normals,
         }
     }
 
@@ -551,10 +547,13 @@ impl Grid {
         self.period
     }
 
-    /// The unit normal of a hit lane's triangle.
+    /// A hit lane's triangle as its packet holds it: `v0`, `e1 = v0 - v1`, `e2 = v2 - v0`
+    /// and `ng = e1 x e2` (the rows the packet test read, still in L1).
     #[inline(always)]
-    pub(crate) fn normal(&self, lane: u32) -> Vec3 {
-        self.normals[lane as usize]
+    pub(crate) fn lane_rows(&self, lane: u32) -> [Vec3A; 4] {
+        let p = &self.packets[lane as usize / LANES];
+        let k = lane as usize % LANES;
+        std::array::from_fn(|r| Vec3A::new(p.v[3 * r][k], p.v[3 * r + 1][k], p.v[3 * r + 2][k]))
     }
 
     /// Walks the span's ray `span.o_rel + t dir` (origin in the cell frame, the start point
@@ -855,10 +854,10 @@ fn first_min(t: Vec3A) -> BVec3A {
     c1 & c2
 }
 
-/// Cell triangle `t` shifted by `copy * period` (the one rounding every user of the copy
-/// shares, so hit records are rebuilt from exactly the vertices tested).
+/// Cell triangle `t` shifted by `copy * period`: the vertices a copy's packet lane holds and
+/// its registration in the voxels are made from.
 #[inline(always)]
-pub(crate) fn shifted(t: &[Vec3; 3], copy: [i16; 2], period: [f32; 2]) -> [Vec3; 3] {
+fn shifted(t: &[Vec3; 3], copy: [i16; 2], period: [f32; 2]) -> [Vec3; 3] {
     let off = Vec3::new(copy[0] as f32 * period[0], copy[1] as f32 * period[1], 0.0);
     [t[0] + off, t[1] + off, t[2] + off]
 }

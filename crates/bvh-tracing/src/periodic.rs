@@ -8,8 +8,8 @@
 
 use glam::{IVec2, Vec3, Vec3A};
 
-use crate::bvh::{CLOSED_WIDEN, gamma, hit_record_with};
-use crate::grid::{Grid, floor3, isa, shifted};
+use crate::bvh::{CLOSED_WIDEN, gamma, hit_record_rows};
+use crate::grid::{Grid, floor3, isa};
 use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
@@ -290,11 +290,9 @@ impl PeriodicTracer {
         let span = self.span_by::<ISA>(origin, dir, tmin, f32::INFINITY)?;
         let (lane, t, u, v, k) = self.grid.closest::<ISA>(&span, dir, tmin)?;
         let r = self.grid.lane(lane);
-        let p = self.mesh.period;
-        let verts = shifted(&self.mesh.triangles[r.prim as usize], r.copy, [p.x, p.y]);
-        let verts = verts.map(Vec3A::from);
-        let n_geom = self.grid.normal(lane).into();
-        let h = hit_record_with(verts, r.prim, dir, t, u, v, n_geom);
+        // From the packet's rows, which the test has just read: no load of the mesh's
+        // triangle and no shift on the hit's chain.
+        let h = hit_record_rows(self.grid.lane_rows(lane), r.prim, dir, t, u, v);
         let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
         Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }

@@ -137,7 +137,7 @@ fn edges_corners_and_horizontal_rays() {
 fn hits_report_copy_and_world_point() {
     let tr = plain();
     let mut r = rng(5);
-    for _ in 0..500 {
+    for _ in 0..3000 {
         let o = Vec3::new(r.random_range(-5.0..5.0), r.random_range(-5.0..5.0), 0.0);
         let d = unit_dir(&mut r);
         if let Some(h) = tr.trace(o, d, 0.0) {
@@ -148,6 +148,24 @@ fn hits_report_copy_and_world_point() {
             let q = (v[0] * h.bary.x + v[1] * h.bary.y + v[2] * h.bary.z) + shift;
             assert!((q - h.p).length() < 1e-4, "{q} {}", h.p);
             assert!((h.bary.element_sum() - 1.0).abs() < 1e-5);
+            // In f64: p lies off the copy's plane by no more than the bound spawning pushes
+            // it by, the normal is the plane's, and `front` is the side the ray meets.
+            let v64 = v.map(|x| (x + shift).as_dvec3());
+            let n = (v64[1] - v64[0]).cross(v64[2] - v64[0]).normalize();
+            let off = n.dot(h.p.as_dvec3() - v64[0]).abs();
+            let bound = n.abs().dot(h.p_error.as_dvec3());
+            assert!(
+                off <= bound,
+                "p {} is {off:e} off its plane, bound {bound:e}",
+                h.p
+            );
+            let n_err = (h.n_geom.as_dvec3() - n).length();
+            // (The vertices shifted here, in f32, round at the copy's distance: 1e-4.)
+            assert!(n_err < 1e-4, "normal {} of {h:?}, {n_err:e} off", h.n_geom);
+            let cos = n.dot(d.as_dvec3());
+            if cos.abs() > 1e-4 {
+                assert_eq!(h.front, cos < 0.0, "front of {h:?} at cos {cos}");
+            }
             // A ray spawned from the hit does not hit the same surface again at ~0.
             let d2 = unit_dir(&mut r);
             let o2 = spawn_origin(h.p, h.p_error, h.n_geom, d2);
