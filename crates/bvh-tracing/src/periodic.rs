@@ -225,9 +225,18 @@ impl PeriodicTracer {
         if t0.is_nan() || t1.is_nan() || t0 > t1 || !t0.is_finite() {
             return None;
         }
-        // The start point's cell on SIMD lanes (z's lane is `floor(0) = 0`).
-        let c = floor3::<ISA>((o + d * t0) * self.inv_period);
-        let o_rel = o - c * self.grid.period();
+        // The start point's cell on SIMD lanes (z's lane is `floor(0) = 0`). A start in the
+        // cell itself, as most are, keeps the frame: the branch is predicted and the walk's
+        // first voxel waits for no floor (a start a rounding below `W` that `floor` would put
+        // in the next cell is walked from this frame, which the walk allows).
+        let p0 = o + d * t0;
+        let per = self.grid.period();
+        let (c, o_rel) = if p0.cmpge(Vec3A::ZERO).bitmask() & p0.cmplt(per).bitmask() & 3 == 3 {
+            (Vec3A::ZERO, o)
+        } else {
+            let c = floor3::<ISA>(p0 * self.inv_period);
+            (c, o - c * per)
+        };
         Some(Span {
             c0: IVec2::new(c.x as i32, c.y as i32),
             o_rel: o_rel.into(),
