@@ -370,12 +370,13 @@ mod avx512 {
         let t = mul(add(add(mul(nx, cx), mul(ny, cy)), mul(nz, cz)), inv);
         let lo = _mm512_set1_ps(-widen);
         let zero = _mm512_setzero_ps();
-        let ok = _mm512_cmp_ps_mask::<_CMP_NEQ_UQ>(det, zero);
-        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, u, lo);
-        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, v, lo);
-        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, w, lo);
-        let ok = _mm512_mask_cmp_ps_mask::<_CMP_GE_OQ>(ok, t, _mm512_set1_ps(tmin));
-        let ok = _mm512_mask_cmp_ps_mask::<_CMP_LT_OQ>(ok, t, _mm512_set1_ps(tmax));
+        // Six independent compares, their masks joined in a tree: a chain of masked
+        // compares would put all six latencies on the test's path.
+        let ge = |a: __m512, b: __m512| _mm512_cmp_ps_mask::<_CMP_GE_OQ>(a, b);
+        let ok = (_mm512_cmp_ps_mask::<_CMP_NEQ_UQ>(det, zero) & ge(u, lo))
+            & (ge(v, lo) & ge(w, lo))
+            & (ge(t, _mm512_set1_ps(tmin))
+                & _mm512_cmp_ps_mask::<_CMP_LT_OQ>(t, _mm512_set1_ps(tmax)));
         (t, u, v, ok, _mm512_cmp_ps_mask::<_CMP_GT_OQ>(det, zero))
     }
 
