@@ -150,7 +150,7 @@ fn hits_report_copy_and_world_point() {
             assert!((h.bary.element_sum() - 1.0).abs() < 1e-5);
             // In f64: p lies off the copy's plane by no more than the bound spawning pushes
             // it by, the normal is the plane's, and `front` is the side the ray meets.
-            let v64 = v.map(|x| (x + shift).as_dvec3());
+            let v64 = v.map(|x| x.as_dvec3() + shift.as_dvec3());
             let n = (v64[1] - v64[0]).cross(v64[2] - v64[0]).normalize();
             let off = n.dot(h.p.as_dvec3() - v64[0]).abs();
             let bound = n.abs().dot(h.p_error.as_dvec3());
@@ -160,7 +160,7 @@ fn hits_report_copy_and_world_point() {
                 h.p
             );
             let n_err = (h.n_geom.as_dvec3() - n).length();
-            // (The vertices shifted here, in f32, round at the copy's distance: 1e-4.)
+            // (The tracer's copies of the triangle are shifted in f32.)
             assert!(n_err < 1e-4, "normal {} of {h:?}, {n_err:e} off", h.n_geom);
             let cos = n.dot(d.as_dvec3());
             if cos.abs() > 1e-4 {
