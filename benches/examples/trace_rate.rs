@@ -27,6 +27,38 @@ fn thread_cpu_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// The core's clock in GHz, from a chain of 400 million dependent integer adds (one a
+/// cycle on any x86_64 core): the host of a VM may run its cores anywhere between 2.8 and
+/// 4.5 GHz (docs/PERFORMANCE.md, "a Zen 5 machine"), so a rate is read with its clock.
+#[cfg(target_arch = "x86_64")]
+fn clock_ghz() -> Option<f64> {
+    let t0 = Instant::now();
+    let mut x = 0u64;
+    let mut n = 100_000_000u64;
+    // SAFETY: plain register arithmetic, no memory.
+    unsafe {
+        std::arch::asm!(
+            "2:",
+            "add {x}, 1",
+            "add {x}, 1",
+            "add {x}, 1",
+            "add {x}, 1",
+            "sub {n}, 1",
+            "jnz 2b",
+            x = inout(reg) x,
+            n = inout(reg) n,
+            options(nomem, nostack),
+        );
+    }
+    black_box((x, n));
+    Some(4e8 / t0.elapsed().as_secs_f64() * 1e-9)
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+fn clock_ghz() -> Option<f64> {
+    None
+}
+
 fn main() {
     let rounds: usize = std::env::args()
         .nth(1)
@@ -66,7 +98,8 @@ fn main() {
             Box::new(|o, d| tr.optical_depth(o, d, f32::INFINITY, &tau)),
         ),
     ];
-    println!("{} rays per batch, best of {rounds}", n);
+    let clock = || clock_ghz().map_or("unknown".into(), |g| format!("{g:.2} GHz"));
+    println!("{} rays per batch, best of {rounds}; clock {}", n, clock());
     for (name, rays, q) in queries.iter().filter(|q| q.0.contains(filter.as_str())) {
         let mut best_cpu = f64::INFINITY;
         let mut best_wall = f64::INFINITY;
@@ -94,4 +127,5 @@ fn main() {
             m / best_two
         );
     }
+    println!("clock after: {}", clock());
 }
