@@ -231,7 +231,7 @@ impl PeriodicTracer {
         // in the next cell is walked from this frame, which the walk allows).
         let p0 = o + d * t0;
         let per = self.grid.period();
-        let (c, o_rel) = if p0.cmpge(Vec3A::ZERO).bitmask() & p0.cmplt(per).bitmask() & 3 == 3 {
+        let (c, o_rel) = if (p0.cmpge(Vec3A::ZERO) & p0.cmplt(per)).bitmask() & 0b11 == 0b11 {
             (Vec3A::ZERO, o)
         } else {
             let c = floor3::<ISA>(p0 * self.inv_period);
