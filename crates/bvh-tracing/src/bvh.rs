@@ -458,7 +458,7 @@ fn weights(u: f32, v: f32) -> [f32; 3] {
 
 /// The unit normal `(v1 - v0) x (v2 - v0)` normalised (zero for a degenerate triangle).
 #[inline(always)]
-pub(crate) fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
+fn unit_normal([v0, v1, v2]: [Vec3A; 3]) -> Vec3A {
     (v1 - v0).cross(v2 - v0).normalize_or_zero()
 }
 
