@@ -33,9 +33,32 @@ fn inspect_json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// `--max-rank` caps both tables' rank; `--exact-first-order` (L2, and the L3 it feeds)
-/// and `--balanced-basis` change the table and are recorded in its settings, as is the
-/// default `see_through`; the same bake twice gives the same bytes.
+/// The cell-averaged reflectance at one pair, as `clothbake brdf --json` gives it: L1, L2, L3.
+fn brdf_layers(path: &Path) -> [[f64; 3]; 3] {
+    let out = Command::new(env!("CARGO_BIN_EXE_clothbake"))
+        .args([
+            "brdf",
+            path.to_str().unwrap(),
+            "--light",
+            "30,0",
+            "--view",
+            "30,180",
+        ])
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    ["l1", "l2", "l3"].map(|k| [0, 1, 2].map(|c| v[k][c].as_f64().unwrap()))
+}
+
+/// Each option changes what it says and nothing else. The same bake twice gives the same
+/// bytes. `--max-rank` caps both tables' rank, and the basis' truncation error grows (fewer
+/// eigenvectors of the same Gram matrix). The default basis is the optimal one for the
+/// flux-weighted error the figures report, so `--balanced-basis` at no higher a rank is no
+/// better there, while the default meets the rank tolerance (1%). `--exact-first-order`
+/// changes L2 (by more than the 1% quantisation noise) and leaves the direct light L1 bit for
+/// bit. Each choice is recorded in the table's settings, as is the default `see_through`.
 #[test]
 fn options_change_what_they_say() {
     let dir = tempfile::tempdir().unwrap();
@@ -66,17 +89,24 @@ fn options_change_what_they_say() {
         "default ranks {:?}",
         default.0
     );
+    assert!(default.2 <= 0.01, "default truncation {}", default.2);
     assert!(
         rank.0.iter().all(|&k| k <= 2),
         "--max-rank 2 gave {:?}",
         rank.0
     );
+    assert!(rank.2 > default.2, "{} vs {}", rank.2, default.2);
+    assert!(balanced.0[0] <= default.0[0], "{:?}", balanced.0);
+    assert!(balanced.2 >= default.2, "{} vs {}", balanced.2, default.2);
     assert_eq!(default.1, [None, None, Some(true)]);
     assert_eq!(exact.1, [Some(true), None, Some(true)]);
     assert_eq!(balanced.1, [None, Some(true), Some(true)]);
-    // Another L2, another basis: both show in the basis' truncation error.
-    assert_ne!(default.2, exact.2);
-    assert_ne!(default.2, balanced.2);
+
+    let [l1, l2, _] = brdf_layers(&dir.path().join("a.ctab"));
+    let [e1, e2, _] = brdf_layers(&dir.path().join("exact.ctab"));
+    assert_eq!(l1, e1, "the exact first order changed L1");
+    let rel = (e2[0] - l2[0]).abs() / l2[0];
+    assert!(rel > 0.01, "the exact first order moved L2 by {rel}");
 }
 
 /// The first line names the light transport between yarns, and the table records it: two

@@ -1,13 +1,18 @@
 //! `clothrender --reference`: the path-traced image of a tiny scene is written like the
-//! baked one, is the same on every run, and is not the baked image.
+//! baked one, is the same on every run, and agrees with the baked image of a real table.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// An orthographic 12 x 8 view of a cloth quad on the golden table, lit by the sun and a
-/// uniform sky, writing `out.png` and `out.exr` in `dir`.
-fn scene(dir: &Path) -> PathBuf {
-    let table = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab");
+/// A plain weave of albedo 0.7 on coarse grids: a bake of a fraction of a second whose
+/// image mean is within 0.5% of the reference's (measured at 64 and 256 spp).
+const WEAVE: &str = "[weave]\npreset = \"plain\"\n[[yarn]]\nalbedo = [0.7, 0.7, 0.7]\n\
+                     [bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\n\
+                     photons = 300\n";
+
+/// An orthographic 12 x 8 view of a cloth quad on `table`, lit by the sun and a uniform
+/// sky, writing `out.png` and `out.exr` in `dir`.
+fn scene(dir: &Path, table: &Path) -> PathBuf {
     let text = format!(
         "[camera]\nprojection = \"orthographic\"\nposition = [0.5, 0.3, 3]\nlook_at = [0, 0, 0]\n\
          up = [0, 1, 0]\nview_width = 0.5\nwidth = 12\nheight = 8\nsamples = 2\n\n\
@@ -23,9 +28,10 @@ fn scene(dir: &Path) -> PathBuf {
     path
 }
 
-fn clothrender(scene: &Path, reference: bool) -> (Vec<u8>, Vec<u8>) {
+/// The PNG and EXR bytes of a render, and the image mean it reports.
+fn clothrender(scene: &Path, reference: bool, samples: u32) -> (Vec<u8>, Vec<u8>, f64) {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_clothrender"));
-    cmd.arg(scene);
+    cmd.arg(scene).args(["--samples", &samples.to_string()]);
     if reference {
         cmd.arg("--reference");
     }
@@ -35,25 +41,59 @@ fn clothrender(scene: &Path, reference: bool) -> (Vec<u8>, Vec<u8>) {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let err = String::from_utf8_lossy(&out.stderr);
+    let mean = err
+        .rsplit_once(", mean ")
+        .and_then(|(_, m)| m.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no image mean in {err}"));
     let dir = scene.parent().unwrap();
-    let files = (
-        std::fs::read(dir.join("out.png")).unwrap(),
-        std::fs::read(dir.join("out.exr")).unwrap(),
-    );
+    let png = std::fs::read(dir.join("out.png")).unwrap();
+    let exr = std::fs::read(dir.join("out.exr")).unwrap();
     std::fs::remove_file(dir.join("out.png")).unwrap();
     std::fs::remove_file(dir.join("out.exr")).unwrap();
-    files
+    (png, exr, mean)
 }
 
+/// The reference writes a PNG and an EXR, the same bytes on every run; its image mean agrees
+/// with the baked table's within 4% (the coarse table's error, 0.5%, plus the noise of 96
+/// pixels at 64 samples), while a table that is not a bake of this weave (the golden file,
+/// built from arbitrary numbers) is 30 times off.
 #[test]
-fn reference_render_writes_the_same_images_every_run_and_not_the_baked_ones() {
+fn reference_render_is_deterministic_and_agrees_with_the_baked_image() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = scene(dir.path());
-    let (png, exr) = clothrender(&scene, true);
+    let weave = dir.path().join("w.toml");
+    std::fs::write(&weave, WEAVE).unwrap();
+    let table = dir.path().join("t.ctab");
+    let out = Command::new(env!("CARGO_BIN_EXE_clothbake"))
+        .arg(&weave)
+        .arg("-o")
+        .arg(&table)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let baked_scene = scene(dir.path(), &table);
+    let (png, exr, reference) = clothrender(&baked_scene, true, 64);
     assert!(png.starts_with(b"\x89PNG") && exr.starts_with(&[0x76, 0x2f, 0x31, 0x01]));
-    assert_eq!((png.clone(), exr.clone()), clothrender(&scene, true));
-    let (_, baked_exr) = clothrender(&scene, false);
-    assert_ne!(exr, baked_exr);
+    let again = clothrender(&baked_scene, true, 64);
+    assert!(
+        again.0 == png && again.1 == exr,
+        "the reference is not deterministic"
+    );
+    let (_, _, baked) = clothrender(&baked_scene, false, 64);
+    assert!(
+        (baked - reference).abs() <= 0.04 * reference,
+        "baked {baked} against the reference {reference}"
+    );
+    let golden = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab");
+    let (_, _, arbitrary) = clothrender(&scene(dir.path(), &golden), false, 64);
+    assert!(
+        (arbitrary - reference).abs() > 0.5 * reference,
+        "{arbitrary}"
+    );
 }
 
 #[test]

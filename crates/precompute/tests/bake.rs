@@ -52,14 +52,16 @@ fn albedos(brdf: &[f32], grid: DirGrid) -> Vec<[f64; 3]> {
 }
 
 /// White furnace: with albedo 1 and kd + ks <= 1 nothing is absorbed, so the cloth reflects
-/// at most what arrives (light also leaves through gaps and the back). Stated tolerance: 3%
-/// for the BRDF's ray sampling and F's noise. Returns the mean albedo over light directions.
+/// at most what arrives (the rest leaves through the gaps and the back). No tolerance: the
+/// largest albedo of these bakes is 0.86, so the BRDF's ray sampling and F's photon noise
+/// (a few per cent) cannot reach 1, while a bake that creates light (1.056 once, from wrong
+/// cell areas) does. Returns the mean albedo over light directions.
 fn furnace(w: &ResolvedWeave) -> f64 {
     let c = bake(w, &BakeOptions::default(), &Silent).unwrap();
     let a = albedos(&c.brdf, c.light_grid);
     for (l, rgb) in a.iter().enumerate() {
         for &x in rgb {
-            assert!(x <= 1.03, "light {l}: reflected {x} of the arriving light");
+            assert!(x <= 1.0, "light {l}: reflected {x} of the arriving light");
         }
     }
     let mean = a.iter().map(|x| x[0]).sum::<f64>() / a.len() as f64;
@@ -94,9 +96,8 @@ fn white_furnace_never_exceeds_one() {
 }
 
 /// With the Phong reflection of inter-yarn light and the bounces after the last as a
-/// geometric series: the defaults (two bounces) and three bounces. (It reflected 1.056 at
-/// 75 degrees while the surface cells' areas and lit shares were wrong; see
-/// docs/ALGORITHM.md.) The defaults return more than the paper's model.
+/// geometric series: the defaults (two bounces) and three bounces. The defaults return more
+/// than the paper's model.
 #[test]
 fn white_furnace_with_indirect_reflection_and_the_tail() {
     let w = white();

@@ -51,42 +51,61 @@ fn exr_layers_sum_to_rgb() {
     assert_eq!((png.width(), png.height()), (24, 24));
 }
 
-/// A close-up (about two cells across the image) shows the yarns: the pixel luminance's
-/// coefficient of variation (standard deviation over mean) is above 0.15. (Measured: about
-/// 1.7. A far view of 5 cells per pixel at 4 spp measures about 0.4 of pure sampling noise:
-/// the footprint blend into the cell-averaged BRDF that would remove it is not built.)
+/// A close-up (about two cells across the image) shows the yarns, and a far view (50 cells
+/// across) does not. Two renders with independent seeds split each image's variance in two:
+/// the part they share is the picture, `cov(a, b)`, and the part they do not is the noise,
+/// `var(a - b) / 2`. The close-up's picture has a coefficient of variation (its standard
+/// deviation over the mean) above 0.3 and above twice its noise's; the far view, whose
+/// pixels blend many cells, keeps under a third of the close-up's.
 #[test]
 fn close_up_shows_yarn_structure() {
     let dir = tempfile::tempdir().unwrap();
-    let cv = |view_width: f32, tiles: f32, sub: &str| {
+    let split = |view_width: f32, tiles: f32, sub: &str| {
         let d = dir.path().join(sub);
         std::fs::create_dir_all(&d).unwrap();
-        let scene = load(
-            &d,
-            &flat_scene(
-                polar(20.0, 30.0),
-                polar(35.0, 120.0),
-                48,
-                4,
-                view_width,
-                tiles,
-            ),
+        let text = flat_scene(
+            polar(20.0, 30.0),
+            polar(35.0, 120.0),
+            48,
+            4,
+            view_width,
+            tiles,
         );
-        let film = render(&scene, &scene.lightings().unwrap()[0], 4, &|_, _| {});
-        let lum: Vec<f64> = film
-            .rgb()
+        let lum = |seed: u64| -> Vec<f64> {
+            let mut scene = load(&d, &text);
+            scene.spec.render.seed = seed;
+            let film = render(&scene, &scene.lightings().unwrap()[0], 4, &|_, _| {});
+            film.rgb()
+                .iter()
+                .map(|c| (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64)
+                .collect()
+        };
+        let (a, b) = (lum(1), lum(2));
+        let n = a.len() as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let cov = a
             .iter()
-            .map(|c| (0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z) as f64)
-            .collect();
-        let m = lum.iter().sum::<f64>() / lum.len() as f64;
-        let var = lum.iter().map(|l| (l - m).powi(2)).sum::<f64>() / lum.len() as f64;
-        var.sqrt() / m
+            .zip(&b)
+            .map(|(x, y)| (x - ma) * (y - mb))
+            .sum::<f64>()
+            / n;
+        let noise = a.iter().zip(&b).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / (2.0 * n);
+        let mean = 0.5 * (ma + mb);
+        (cov.max(0.0).sqrt() / mean, noise.sqrt() / mean)
     };
     // The 8-unit quad holds `tiles` cells across: tiles = 8 puts two cells in the view
-    // 2 units wide.
-    let close = cv(2.0, 8.0, "close");
-    eprintln!("coefficient of variation of the close-up: {close:.3}");
-    assert!(close > 0.15, "close-up too uniform: {close}");
+    // 2 units wide, tiles = 200 fifty.
+    let (close, close_noise) = split(2.0, 8.0, "close");
+    let (far, far_noise) = split(2.0, 200.0, "far");
+    eprintln!(
+        "picture / noise CV: close-up {close:.3} / {close_noise:.3}, far {far:.3} / {far_noise:.3}"
+    );
+    assert!(close > 0.3, "close-up too uniform: {close}");
+    assert!(close > 2.0 * close_noise, "{close} vs noise {close_noise}");
+    assert!(
+        far < close / 3.0,
+        "far view {far} against the close-up's {close}"
+    );
 }
 
 /// One thread and two give the same image, bit for bit.
