@@ -29,7 +29,7 @@ fn thread_cpu_ns() -> u64 {
 
 /// The core's clock in GHz, from a chain of 400 million dependent integer adds (one a
 /// cycle on any x86_64 core): the host of a VM may run its cores anywhere between 2.8 and
-/// 4.5 GHz (docs/PERFORMANCE.md, "a Zen 5 machine"), so a rate is read with its clock.
+/// 4.5 GHz (docs/PERFORMANCE.md, "Machines"), so a rate is read with its clock.
 #[cfg(target_arch = "x86_64")]
 fn clock_ghz() -> Option<f64> {
     let t0 = Instant::now();

@@ -41,7 +41,7 @@ pub enum Segment {
     PerCrossing(u32),
 }
 
-/// One kind of yarn: geometry and optics (section 7 of the algorithm notes).
+/// One kind of yarn: geometry and optics (ALGORITHM.md section 7).
 #[derive(Debug, Clone, PartialEq)]
 pub struct YarnType {
     /// Name from the file (`yarn0`, `yarn1`, ... when unnamed; `<template>-rrggbb` by colour).

@@ -22,17 +22,17 @@ struct Cli {
     max_size: Option<u64>,
     /// Keep at most this many basis functions over light directions (default 32). The
     /// table grows in proportion; a low sun seen from near its own direction needs more
-    /// (docs/VALIDATION.md, "where the grazing backscatter is lost").
+    /// (docs/VALIDATION.md, "The view at the light, 0-88 degrees").
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u16).range(1..=256))]
     max_rank: Option<u16>,
     /// Compute L2's first order of scattering exactly on the cell's own tubes instead of
     /// from F's direction bins (slower; what it changes is measured in docs/VALIDATION.md,
-    /// "where the grazing backscatter is lost").
+    /// "Contrasting yarns and `--exact-first-order`").
     #[arg(long)]
     exact_first_order: bool,
     /// Fit the tables' basis over light directions with every light weighted alike, so that
-    /// the same rank holds a low sun as well as a high one (docs/VALIDATION.md, "where the
-    /// grazing backscatter is lost").
+    /// the same rank holds a low sun as well as a high one (docs/VALIDATION.md, "The view
+    /// at the light, 0-88 degrees").
     #[arg(long)]
     balanced_basis: bool,
 }

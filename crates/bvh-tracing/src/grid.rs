@@ -25,7 +25,7 @@ use crate::periodic::Span;
 use glam::{BVec3A, IVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
 
 /// Voxels per triangle of the cell (sets the voxel size): a quarter, so that a voxel holds
-/// about one packet of sixteen (docs/PERFORMANCE.md, "packets of sixteen").
+/// about one packet of sixteen (docs/PERFORMANCE.md, "Ray tracing").
 const VOXELS_PER_TRIANGLE: f32 = 0.25;
 /// Registration padding, relative to the voxel size: covers the walk's rounding at voxel
 /// faces and the triangle test's rounding near edges.

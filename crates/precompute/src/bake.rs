@@ -56,9 +56,9 @@ pub struct BakeOptions {
     /// Override of the weave's `max_table_mb`.
     pub max_table_mb: Option<u64>,
     /// L2's first order computed exactly on the cell's tubes (`single.rs`) instead of from
-    /// F's bins with the other orders, as the paper does. Off by default: on the plain
-    /// weave it corrects the normal pair but darkens the view at the light at 60-75 degrees
-    /// (docs/VALIDATION.md, "where the grazing backscatter is lost").
+    /// F's bins with the other orders, as the paper does. Off by default: closer with
+    /// contrasting yarns, darker in the view at a low sun (docs/VALIDATION.md, "Contrasting
+    /// yarns and `--exact-first-order`").
     pub exact_first_order: bool,
     /// Fit the basis over light directions with every light's column scaled to the same
     /// norm ([`Basis::fit`]'s `balance`): the same rank holds grazing lights better.
@@ -490,15 +490,7 @@ pub fn bake(
 }
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
-/// by an older bake are rebaked rather than rendered. Revision 2: cell areas, lit shares and
-/// F's exit areas fixed (L2 was 40-100% too bright). Revision 3: coefficients in the `mixed`
-/// encoding (a bit width per rank; file version 2). Revision 4: histopolated surface values
-/// (`[bake] histopolation`, on by default). Revision 5: F's radiance on a crimped yarn
-/// scaled by `sqrt(A_F / A)` at the exit and a matching, energy-conserving factor at the
-/// entry (was `A_F / A` at the exit: F's flux per cell). Revision 6: L3 holds the light
-/// seen through the yarns (`[bake] see_through`, on by default). Revision 7: two bounces
-/// between yarns, the reflection of inter-yarn light and the bounces' tail by default (was
-/// the paper's one bounce), so that tables baked under the old defaults go stale.
+/// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
 const BAKE_REVISION: u32 = 7;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs

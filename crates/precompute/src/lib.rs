@@ -2,7 +2,7 @@
 //!
 //! The internal scattering function F by photon tracing in a straight cylinder, shadow
 //! masks, direct light L1, in-yarn scattering L2 and between-yarn bounces L3, written as a
-//! quantised `.ctab` table. See `docs/ALGORITHM.md` of the project for the model.
+//! quantised `.ctab` table. See docs/ALGORITHM.md for the model.
 
 // Colour loops index several parallel [f32; 3] arrays at once; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]

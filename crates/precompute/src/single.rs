@@ -13,9 +13,8 @@
 //! towards each grid light is traced in the cell's triangles: the exact attenuation
 //! `exp(-tau l)` inside the yarn, the entry weight `1 - rho_s` where it leaves the yarn (as
 //! the reference has it) and the yarn shadow `G` beyond. [`in_yarn`](crate::transport::in_yarn)
-//! then takes only the orders from two on from F. Measured (docs/VALIDATION.md, "where the
-//! grazing backscatter is lost"): it removes F's excess at the normal at low albedo, and
-//! showed that F's bins are not what darkens grazing backscatter.
+//! then takes only the orders from two on from F (ALGORITHM.md section 16; what it changes:
+//! docs/VALIDATION.md, "Contrasting yarns and `--exact-first-order`").
 
 use bvh_tracing::spawn_origin;
 use glam::{Vec2, Vec3};

@@ -81,10 +81,8 @@ pub struct FoldedScatter {
     /// of a bend and smaller inside (the default plain weave's from 0.58 to 1.38 `A_F`). Light that
     /// leaves near where it entered has the radiance F gives for the irradiance there, which
     /// is F's radiance times `A_F / A_cell`; light that spread far (high albedo) reaches the
-    /// larger outer cells over their larger area. Keeping F's flux per exit cell
-    /// (`A_F / A_exit`) left the outside of the crests 3-5% dark at albedo 0.95, keeping F's
-    /// radiance (factor 1) 3-6% bright (docs/VALIDATION.md, "Crimped yarns"). The kernel
-    /// used is symmetric in entry and exit, as light transport is: `sqrt(A_F / A_exit)`
+    /// larger outer cells over their larger area. Either alone is right in one limit only
+    /// (docs/VALIDATION.md, "Tried and not kept"). The kernel used is symmetric in entry and exit, as light transport is: `sqrt(A_F / A_exit)`
     /// here and, in `entry_scale`, the factor that makes the flux leaving through the
     /// cells' own areas equal to the flux F lets out (`sum over offsets of E A_F / sum of E
     /// sqrt(A_F A_exit)`, `E` the flux F sends to each offset), about `sqrt(A_F / A_entry)`.
@@ -627,9 +625,8 @@ impl Basis {
     /// With `balance`, each light's column enters the fit scaled to the mean column norm,
     /// so that the truncation's relative error is spread evenly over the lights instead of
     /// falling on those with little energy: a grazing light, whose L2 is a thin lit strip
-    /// on each crest, holds little of the table's energy but much of its rank, and lost a
-    /// third of its backscatter at rank 32 (docs/VALIDATION.md, "where the grazing
-    /// backscatter is lost"). The basis is then `V / s` and the projection `V s` (`s` the
+    /// on each crest, holds little of the table's energy but much of its rank
+    /// (docs/VALIDATION.md, "The view at the light, 0-88 degrees"). The basis is then `V / s` and the projection `V s` (`s` the
     /// scales, `V` orthonormal): the reconstruction is still the projection, in the scaled
     /// norm.
     #[allow(clippy::too_many_arguments)]

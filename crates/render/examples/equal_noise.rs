@@ -1,5 +1,5 @@
 //! The time each renderer needs to reach equal noise: 1% relative standard error of the
-//! image mean (docs/PERFORMANCE.md, "Equal noise: reference against baked").
+//! image mean (docs/PERFORMANCE.md, "Equal noise").
 //!
 //! For each renderer, two renders of the same scene with `s` samples per pixel and seeds 1
 //! and 2 (`[render] seed`), alternating with the other renderer's: two independent images

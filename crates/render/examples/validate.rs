@@ -21,7 +21,7 @@
 //! geometric series).
 //! `--pairs backscatter` replaces the 14 pairs by the view at the light itself, at 0 to 88
 //! degrees from the normal in three azimuths (the configuration where the light and the view
-//! share one small local angle on the yarns; see docs/VALIDATION.md, "grazing backscatter").
+//! share one small local angle on the yarns; see docs/VALIDATION.md, "The view at the light, 0-88 degrees").
 //! `--exact-first-order` bakes L2's first order exactly on the cell's tubes, and
 //! `--balanced-basis` fits the basis over lights with every light alike (`BakeOptions`).
 //! `--opaque` bakes with `see_through = false` (nothing seen through a yarn, as the paper).

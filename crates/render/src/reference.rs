@@ -1,7 +1,7 @@
 //! A brute-force path tracer of the model the tables approximate (ALGORITHM.md section 7),
 //! with no tables: the explicit yarn tubes in the infinite tiling, homogeneous media inside,
 //! the Phong layer on the surface, all orders of scattering and all bounces between yarns.
-//! It measures how far the baked model (section 15) is from the model it stands for.
+//! It measures how far the baked model (ALGORITHM.md sections 15 and 22) is from the model it stands for.
 //!
 //! The boundary does not refract. Light entering a yarn from outside is weighted by
 //! `1 - rho_s` of its incidence direction about the shading normal; light leaving a yarn

@@ -272,13 +272,10 @@ fn pairs() -> [(Vec3, Vec3); 3] {
 }
 
 /// Histopolated surface values bring the paper's model closer to the reference where the
-/// yarns' crests dominate, at normal light and view (docs/VALIDATION.md: interpolating the
-/// cell means smooths the brightest, most seen crests into the flanks; measured at albedo
-/// 0.7, bake revision 6, the test's 30 000 paths: -7.5% with cell means, -0.8% histopolated,
-/// s.e. 0.6%; revision 5 at 200 000 paths: -8.1% and -1.3%). At grazing pairs the two
-/// differ less and either may be closer; at albedo 0.3 the in-yarn light of this small grid
-/// is 3-5% bright at this pair, and histopolation (+3.4% at revision 5) is no closer than
-/// cell means (-4.0%).
+/// yarns' crests dominate, at normal light and view (ALGORITHM.md section 18: interpolating
+/// the cell means smooths the brightest, most seen crests into the flanks). At albedo 0.7
+/// with the test's 30 000 paths: about -7.5% with cell means, -0.8% histopolated (s.e. 0.6%).
+/// At grazing pairs the two differ less and either may be closer.
 #[test]
 fn histopolation_restores_the_crests_at_normal_light_and_view() {
     let normal = [(dir(0.0, 0.0), dir(0.0, 0.0))];
@@ -295,8 +292,8 @@ fn histopolation_restores_the_crests_at_normal_light_and_view() {
 
 /// Issue 7: the paper's model within 5% of the reference at albedo 0.3 (plus 3 standard
 /// errors of the reference), at three (light, view) pairs on the small grid. One bounce and
-/// no indirect reflection, as the paper, with the default light seen through the yarns;
-/// measured at bake revision 6: +3.9%, -1.1%, +6.9% (s.e. 0.6-0.9%).
+/// no indirect reflection, as the paper, with the default light seen through the yarns
+/// (about +3.9%, -1.1%, +6.9%, s.e. 0.6-0.9%).
 #[test]
 fn paper_model_within_5_percent_at_albedo_0_3() {
     for (i, (rel, se)) in agreement(0.3, 1, false, &pairs()).into_iter().enumerate() {
@@ -310,8 +307,8 @@ fn paper_model_within_5_percent_at_albedo_0_3() {
 }
 
 /// The bake's defaults (two bounces between yarns, the reflection of their light, the tail)
-/// against the paper's model, on the default plain weave at its own albedo 0.8 (bake
-/// revision 7 made them the defaults; docs/VALIDATION.md, "two bounces by default"): the
+/// against the paper's model, on the default plain weave at its own albedo 0.8
+/// (docs/VALIDATION.md, "The default plain weave, pair by pair"): the
 /// light that met a second surface, L3, within 10% of the reference's (plus 3 standard
 /// errors) at six pairs, and closer than the paper's model by more than 3 standard errors.
 /// Measured on this grid with the test's 30 000 paths: -5.4..+2.7% with the defaults,
@@ -357,12 +354,10 @@ fn the_defaults_bring_l3_to_the_reference_at_albedo_0_8() {
 
 /// Issue 7: three bounces (with the geometric tail of the rest) within 3% of the reference
 /// at albedo 0.95, plus 3 standard errors, at three pairs (normal light and view among
-/// them). On the small grid the in-yarn light L2 is 4-5% low at this albedo whatever the
-/// bounces (docs/VALIDATION.md, "Layer by layer"), so this table is baked finer where that
-/// was measured to matter: surface 16 x 8 per crossing, 20 000 photons, directions 6 x 16
-/// (measured at bake revision 6 with the test's 30 000 paths: +1.1%, +0.9%, +2.9%, s.e.
-/// 0.7-0.9%; at revision 5, without the light seen through the yarns, with 200 000: +0.2%,
-/// +0.4%, +2.9%).
+/// them). The small grid's in-yarn light L2 is a few per cent low at this albedo whatever the
+/// bounces, so this table is baked finer where that matters: surface 16 x 8 per crossing,
+/// 20 000 photons, directions 6 x 16 (with the test's 30 000 paths about +1.1%, +0.9%, +2.9%,
+/// s.e. 0.7-0.9%).
 #[test]
 fn three_bounces_and_their_tail_within_3_percent_at_albedo_0_95() {
     for (i, (rel, se)) in agreement_of(&fine_plain_0_95(), &pairs())
@@ -436,7 +431,7 @@ fn bounce_tail_closes_most_of_the_truncation() {
 /// The light seen through the yarns (`[bake] see_through`): a view ray into a yarn that
 /// crosses it unscattered sees the yarns behind, which the paper's F (scattered light only)
 /// leaves out. It is most of the reference's L3 where the view grazes the yarns (95% at
-/// light and view at 85 degrees on the paper grid, docs/VALIDATION.md). With it the baked L3
+/// light and view at 85 degrees on the paper grid, docs/VALIDATION.md, "Layer by layer"). With it the baked L3
 /// is closer to the reference's at every pair, and at the four grazing ones at least a
 /// quarter of the gap closes. Measured on this grid, 100 000 paths (L3 error without ->
 /// with, s.e. 1.4-2.8%): normal -34% -> -26%, (45, 0)/(30, 180) -29% -> -23%, the grazing

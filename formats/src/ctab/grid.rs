@@ -118,8 +118,8 @@ impl DirGrid {
     /// sinks where the view is grazing too, since the light the cloth intercepts gathers on
     /// the crests that such a view sees. This factor follows that law from the last centre
     /// `c`, `(cos c + cos v) / (cos l + cos v)`: with light and view at 88 degrees it is
-    /// 1.75 on the 9-bin grid, for a view along the normal 1.05 (docs/VALIDATION.md, "the
-    /// light beyond the last centre").
+    /// 1.75 on the 9-bin grid, for a view along the normal 1.05 (docs/VALIDATION.md, "The
+    /// view at the light, 0-88 degrees").
     pub fn beyond_last_centre(&self, cos_light: f32, cos_view: f32) -> f32 {
         let n = self.n_theta.max(1) as f32;
         let l = finite(cos_light);
