@@ -68,6 +68,9 @@ pub fn run(
     balanced_basis: bool,
 ) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
+    for w in spec.warnings() {
+        eprintln!("warning: {w}");
+    }
     let resolved = spec.resolve();
     let out = output
         .map(Path::to_path_buf)

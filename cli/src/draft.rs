@@ -3,26 +3,39 @@
 use std::io::Write;
 use std::path::Path;
 
-use cloth_formats::Draft;
+use cloth_formats::{Draft, WeaveSpec};
+use cloth_precompute::{BakeError, BakeOptions};
+use yarn_geometry::Neighbourhoods;
 
 /// Largest repeat printed as a character grid; larger ones are cut with a note.
 pub const GRID_MAX: usize = 64;
 
 /// Loads `file`, prints warnings on stderr, and on stdout either a summary with the repeat as
 /// a grid (`#` = warp end up, `.` = down; top line = first pick) or, with `json`, the object
-/// `{"ends", "picks", "repeat": [rows, cols], "matrix", "warp_colors", "weft_colors"}` with the
-/// full drawdown (one row per pick) and sRGB colours as floats in 0..1.
+/// `{"ends", "picks", "repeat": [rows, cols], "weave_repeat": [rows, cols], "neighbourhoods",
+/// "bake", "matrix", "warp_colors", "weft_colors"}` with the full drawdown (one row per pick)
+/// and sRGB colours as floats in 0..1.
 pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
     let draft = Draft::load(file)?;
     for w in &draft.warnings {
         eprintln!("warning: {w}");
     }
+    let variety = Variety::of(&draft);
+    let cost = BakeCost::of(file);
     let mut out = std::io::stdout().lock();
     if json {
         let value = serde_json::json!({
             "ends": draft.ends,
             "picks": draft.picks,
             "repeat": [draft.repeat.0, draft.repeat.1],
+            "weave_repeat": draft.weave_repeat(),
+            "neighbourhoods": {
+                "crossings": variety.crossings,
+                "3x3": variety.r1,
+                "5x5": variety.r2,
+                "3x3_with_colours": variety.r1_coloured,
+            },
+            "bake": cost.json(),
             "matrix": draft.matrix,
             "warp_colors": draft.warp_colors,
             "weft_colors": draft.weft_colors,
@@ -31,7 +44,119 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
         return Ok(());
     }
     write!(out, "{}", summary(&draft, file))?;
+    writeln!(out, "{variety}\n{cost}")?;
     Ok(())
+}
+
+/// How many distinct local neighbourhoods the whole drawdown holds: the periodic windows
+/// around each crossing, of 3 x 3 and 5 x 5 crossings, and of 3 x 3 with the threads' colours.
+pub struct Variety {
+    pub crossings: usize,
+    pub r1: usize,
+    pub r2: usize,
+    pub r1_coloured: usize,
+}
+
+impl Variety {
+    pub fn of(draft: &Draft) -> Variety {
+        let mut seen: Vec<[u32; 3]> = Vec::new();
+        let mut id = |c: &[f32; 3]| {
+            let key = c.map(f32::to_bits);
+            let k = seen.iter().position(|s| *s == key).unwrap_or_else(|| {
+                seen.push(key);
+                seen.len() - 1
+            });
+            k as u32
+        };
+        let warp: Vec<u32> = draft.warp_colors.iter().map(&mut id).collect();
+        let weft: Vec<u32> = draft.weft_colors.iter().map(&mut id).collect();
+        let one = Neighbourhoods::of(&draft.matrix, 1, None);
+        Variety {
+            crossings: one.crossings,
+            r1: one.classes,
+            r2: Neighbourhoods::of(&draft.matrix, 2, None).classes,
+            r1_coloured: Neighbourhoods::of(&draft.matrix, 1, Some((&warp, &weft))).classes,
+        }
+    }
+}
+
+impl std::fmt::Display for Variety {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "distinct neighbourhoods of its {} crossings: {} of 3 x 3, {} of 5 x 5, {} of 3 x 3 with the threads' colours",
+            self.crossings, self.r1, self.r2, self.r1_coloured
+        )
+    }
+}
+
+/// What `clothbake` would cost for a weave file of just `wif = FILE` (one yarn, the default
+/// `[bake]`): the bake's own estimate, or the reason it would refuse.
+pub enum BakeCost {
+    Fits {
+        ends: usize,
+        picks: usize,
+        table_mb: f64,
+        memory_gb: f64,
+    },
+    Refused(String),
+}
+
+impl BakeCost {
+    pub fn of(file: &Path) -> BakeCost {
+        let text = format!("[weave]\nwif = {:?}\n", file.display().to_string());
+        let weave = match WeaveSpec::from_toml_str(&text, Path::new("(draft).toml")) {
+            Ok(w) => w.resolve(),
+            Err(e) => return BakeCost::Refused(e.to_string()),
+        };
+        match cloth_precompute::check(&weave, &BakeOptions::default()) {
+            Ok(e) => BakeCost::Fits {
+                ends: weave.n_ends,
+                picks: weave.n_picks,
+                table_mb: e.table_bytes as f64 / 1e6,
+                memory_gb: e.memory_bytes as f64 / 1e9,
+            },
+            Err(e @ (BakeError::TooLarge { .. } | BakeError::TooMuchMemory { .. })) => {
+                BakeCost::Refused(e.to_string())
+            }
+            Err(e) => BakeCost::Refused(e.to_string()),
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        match self {
+            BakeCost::Fits {
+                ends,
+                picks,
+                table_mb,
+                memory_gb,
+            } => serde_json::json!({
+                "cell": [picks, ends],
+                "table_mb": table_mb,
+                "memory_gb": memory_gb,
+            }),
+            BakeCost::Refused(why) => serde_json::json!({ "refused": why }),
+        }
+    }
+}
+
+impl std::fmt::Display for BakeCost {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            BakeCost::Fits {
+                ends,
+                picks,
+                table_mb,
+                memory_gb,
+            } => write!(
+                f,
+                "baked as one cell of {ends} ends x {picks} picks at the default [bake]: table at most {table_mb:.1} MB, working memory about {memory_gb:.2} GB"
+            ),
+            BakeCost::Refused(why) => {
+                write!(f, "baked as one cell at the default [bake]: refused, {why}")
+            }
+        }
+    }
 }
 
 /// The human-readable summary and grid.

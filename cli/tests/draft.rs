@@ -41,7 +41,7 @@ fn json_matches_the_library() {
         let wc: Vec<[f32; 3]> = serde_json::from_value(v["warp_colors"].clone()).unwrap();
         let fc: Vec<[f32; 3]> = serde_json::from_value(v["weft_colors"].clone()).unwrap();
         assert_eq!((wc, fc), (d.warp_colors, d.weft_colors));
-        assert_eq!(v.as_object().unwrap().len(), 6);
+        assert_eq!(v.as_object().unwrap().len(), 9);
     }
 }
 
@@ -91,4 +91,63 @@ fn bad_files_exit_2_naming_the_file() {
         "{err}"
     );
     assert!(out.stdout.is_empty());
+}
+
+/// The draft's variety (distinct neighbourhoods, counted independently in issue 27) and
+/// what baking it whole costs at the defaults today: draft 16 is a 10 x 40 cell whose
+/// table would not fit the default 64 MB limit, and the bake refuses it in the same words.
+#[test]
+fn draft_tells_its_variety_and_what_a_bake_costs() {
+    let path = wif("16_gx1400_hearts3.wif");
+    let out = clothbake(&["draft", path.to_str().unwrap(), "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["neighbourhoods"],
+        serde_json::json!({"crossings": 1240, "3x3": 161, "5x5": 459, "3x3_with_colours": 239})
+    );
+    let refused = v["bake"]["refused"].as_str().unwrap();
+    assert!(refused.contains("above the limit of 64 MB"), "{refused}");
+    let text = clothbake(&["draft", path.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("distinct neighbourhoods of its 1240 crossings: 161 of 3 x 3"),
+        "{text}"
+    );
+    // The same refusal as the bake of a weave file of just `wif = FILE` gives.
+    let dir = tempfile::tempdir().unwrap();
+    let weave = dir.path().join("w.toml");
+    let toml = format!("[weave]\nwif = {:?}\n", path.display().to_string());
+    std::fs::write(&weave, toml).unwrap();
+    let bake = clothbake(&[
+        weave.to_str().unwrap(),
+        "-o",
+        dir.path().join("t.ctab").to_str().unwrap(),
+    ]);
+    assert_eq!(bake.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bake.stderr).contains(refused));
+}
+
+/// The bake passes on the weave file's warnings: a window that is not a repeat of its draft.
+#[test]
+fn the_bake_warns_of_a_window_that_is_not_a_repeat() {
+    let dir = tempfile::tempdir().unwrap();
+    let weave = dir.path().join("w.toml");
+    let text = format!(
+        "[weave]\nwif = {:?}\nwindow = {{ ends = 3, picks = 3 }}\n[bake]\ntheta_bins = 2\nphi_bins = 4\nu_cells = 2\nv_cells_per_crossing = 1\nphotons = 50\n",
+        wif("16_gx1400_hearts3.wif").display().to_string()
+    );
+    std::fs::write(&weave, text).unwrap();
+    let out = clothbake(&[
+        weave.to_str().unwrap(),
+        "-o",
+        dir.path().join("t.ctab").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.lines().next().unwrap().starts_with("warning: ")
+            && err.contains("window of 3 ends x 3 picks is not a repeat of the draft"),
+        "{err}"
+    );
 }

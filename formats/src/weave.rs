@@ -161,6 +161,7 @@ pub struct WeaveSpec {
     path: PathBuf,
     resolved: ResolvedWeave,
     draft: Option<Draft>,
+    warnings: Vec<String>,
 }
 
 impl WeaveSpec {
@@ -194,9 +195,16 @@ impl WeaveSpec {
         &self.path
     }
 
-    /// The WIF draft the weave came from, if any (its `warnings` are worth showing).
+    /// The WIF draft the weave came from, if any.
     pub fn draft(&self) -> Option<&Draft> {
         self.draft.as_ref()
+    }
+
+    /// Doubtful things worth showing before a bake: the draft's own warnings, then the
+    /// weave file's (a `window` that is not a repeat of the draft).
+    pub fn warnings(&self) -> impl Iterator<Item = &str> {
+        let draft = self.draft.iter().flat_map(|d| d.warnings.iter());
+        draft.chain(&self.warnings).map(String::as_str)
     }
 }
 
@@ -364,10 +372,27 @@ impl<'a> Builder<'a> {
 
         // The weave.
         let weave = file.weave.as_ref();
-        let (matrix, draft, colors) = match weave {
+        let (mut matrix, draft, mut colors) = match weave {
             Some(w) => self.weave_matrix(w, &mut hash)?,
             None => (preset::plain(), None, None),
         };
+        let mut warnings = Vec::new();
+        let window = weave.and_then(|w| w.get_ref().window.as_ref());
+        if let (Some(d), Some(w)) = (&draft, window) {
+            let (picks, ends) = (matrix.len(), matrix[0].len());
+            let first = (
+                w.get_ref().pick.as_ref().map_or(1, |p| *p.get_ref()) as usize - 1,
+                w.get_ref().end.as_ref().map_or(1, |e| *e.get_ref()) as usize - 1,
+            );
+            let (across, along) = d.window_mismatch(first, (picks, ends));
+            if across + along > 0 {
+                warnings.push(format!(
+                    "{}: window of {ends} ends x {picks} picks is not a repeat of the draft: {across} of its {} crossings differ from the next {ends} ends, {along} from the next {picks} picks (the cloth will show seams)",
+                    self.at_span(w),
+                    ends * picks
+                ));
+            }
+        }
 
         // Cell.
         let cell_default = CellToml::default();
@@ -417,6 +442,19 @@ impl<'a> Builder<'a> {
         // Assignments; the cell grows to the least common multiple of matrix and lists.
         let warp_assign = self.assign(&cell.warp_yarns, "warp_yarns", colors.is_some())?;
         let weft_assign = self.assign(&cell.weft_yarns, "weft_yarns", colors.is_some())?;
+        // Yarns that do not follow the thread colours need only the drawdown's own repeat,
+        // which colour stripes can make much shorter than that of drawdown and colours.
+        let by_colour = [&warp_assign, &weft_assign]
+            .iter()
+            .any(|a| matches!(a, Assign::ByColor));
+        if let (Some(d), None, false) = (&draft, window, by_colour) {
+            let (picks, ends) = d.weave_repeat();
+            matrix = d.matrix[..picks]
+                .iter()
+                .map(|r| r[..ends].to_vec())
+                .collect();
+            colors = colors.map(|(wc, fc)| (wc[..ends].to_vec(), fc[..picks].to_vec()));
+        }
         let list_len = |a: &Assign| match a {
             Assign::List(v) => v.len(),
             _ => 1,
@@ -591,6 +629,7 @@ impl<'a> Builder<'a> {
                 source_hash: hash,
             },
             draft,
+            warnings,
         })
     }
 

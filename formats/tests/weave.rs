@@ -377,3 +377,71 @@ proptest! {
         prop_assert_eq!(r.matrix, m);
     }
 }
+
+/// A 2/2 twill on 4 shafts, 12 ends whose colours come in stripes of 3 (white, red): the
+/// drawdown repeats every 4 ends, drawdown and colours together every 12.
+const STRIPED_TWILL: &str = "[WIF]\nVersion=1.1\n[CONTENTS]\nCOLOR PALETTE=true\nWEAVING=true\n\
+WARP=true\nWEFT=true\nCOLOR TABLE=true\nTHREADING=true\nTIEUP=true\nTREADLING=true\n\
+WARP COLORS=true\n[WEAVING]\nShafts=4\nTreadles=4\nRising Shed=true\n\
+[WARP]\nThreads=12\nColor=1\n[WEFT]\nThreads=4\nColor=1\n\
+[THREADING]\n1=1\n2=2\n3=3\n4=4\n5=1\n6=2\n7=3\n8=4\n9=1\n10=2\n11=3\n12=4\n\
+[TIEUP]\n1=1,2\n2=2,3\n3=3,4\n4=4,1\n[TREADLING]\n1=1\n2=2\n3=3\n4=4\n\
+[COLOR TABLE]\n1=255,255,255\n2=255,0,0\n[COLOR PALETTE]\nRange=0,255\nEntries=2\n\
+[WARP COLORS]\n4=2\n5=2\n6=2\n10=2\n11=2\n12=2\n";
+
+/// Yarns that do not follow the colours take the drawdown's own repeat (4 ends); yarns by
+/// colour take the repeat of drawdown and colours together (12 ends).
+#[test]
+fn colour_stripes_do_not_grow_the_cell_of_one_yarn() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("d.wif"), STRIPED_TWILL).unwrap();
+    let load = |extra: &str| {
+        let path = dir.path().join("w.toml");
+        std::fs::write(&path, format!("[weave]\nwif = \"d.wif\"\n{extra}")).unwrap();
+        WeaveSpec::load(&path).unwrap().resolve()
+    };
+    let one = load("");
+    assert_eq!((one.n_ends, one.n_picks), (4, 4));
+    assert_eq!(one.matrix, preset_twill_2_2());
+    let coloured = load("[cell]\nwarp_yarns = \"by-color\"\nweft_yarns = \"by-color\"\n");
+    assert_eq!((coloured.n_ends, coloured.n_picks), (12, 4));
+    assert_eq!(coloured.yarn_types.len(), 2, "white and red");
+}
+
+/// The 4 x 4 twill of [`STRIPED_TWILL`] as its drawdown gives it.
+fn preset_twill_2_2() -> Vec<Vec<u8>> {
+    (0..4)
+        .map(|j| (0..4).map(|i| u8::from((i + 4 - j) % 4 < 2)).collect())
+        .collect()
+}
+
+/// A `window` that is a repeat of the draft says nothing; one that is not is named with how
+/// many of its crossings differ from the next window's.
+#[test]
+fn a_window_that_is_not_a_repeat_is_warned_about() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("d.wif"), STRIPED_TWILL).unwrap();
+    let warnings = |window: &str| {
+        let path = dir.path().join("w.toml");
+        std::fs::write(
+            &path,
+            format!("[weave]\nwif = \"d.wif\"\nwindow = {window}\n"),
+        )
+        .unwrap();
+        let spec = WeaveSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+        spec.warnings().map(str::to_string).collect::<Vec<_>>()
+    };
+    assert!(warnings("{ ends = 4, picks = 4 }").is_empty());
+    assert!(warnings("{ end = 3, pick = 1, ends = 8, picks = 4 }").is_empty());
+    let w = warnings("{ ends = 3, picks = 4 }");
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains("w.toml:3:")
+            && w[0].contains("window of 3 ends x 4 picks is not a repeat")
+            && w[0].contains(
+                "of its 12 crossings differ from the next 3 ends, 0 from the next 4 picks"
+            ),
+        "{}",
+        w[0]
+    );
+}

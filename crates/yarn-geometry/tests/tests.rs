@@ -5,6 +5,7 @@ mod support;
 mod clearance;
 mod errors;
 mod frames;
+mod neighbourhoods;
 mod obj;
 mod param;
 mod periodic;
