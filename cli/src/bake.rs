@@ -82,6 +82,9 @@ pub fn run(
     };
     let estimate = cloth_precompute::check(&resolved, &opts)
         .with_context(|| format!("{}", weave.display()))?;
+    let inputs = spec.inputs();
+    let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    cloth_formats::check_outputs(&[&out], &inputs)?;
     eprintln!(
         "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
         weave.display(),

@@ -2,7 +2,6 @@
 //! reflectance, `--grid OUT.csv` for the whole averaged BRDF on the table's grids, and
 //! `--reference` for the same reflectance by the brute-force path tracer.
 
-use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -47,6 +46,9 @@ pub fn run(
         parse_direction("--light", light)?,
         parse_direction("--view", view)?,
     );
+    if let Some(out) = grid {
+        cloth_formats::check_outputs(&[out], &[file])?;
+    }
     let cloth = Cloth::open(file, [1.0, 1.0], 0.0)?;
     let r = cell_average(&cloth, l, v, rays, 1);
     let rgb = r.l1 + r.l2 + r.l3;
@@ -71,7 +73,7 @@ pub fn run(
         println!("  L3 {:.6} {:.6} {:.6}", r.l3.x, r.l3.y, r.l3.z);
     }
     if let Some(out) = grid {
-        write_grid(&cloth, out).with_context(|| format!("{}", out.display()))?;
+        write_grid(&cloth, file, out).with_context(|| format!("{}", out.display()))?;
     }
     Ok(())
 }
@@ -152,7 +154,7 @@ pub fn run_reference(
 }
 
 /// The table's averaged BRDF as CSV, one line per (light bin, view bin), angles in degrees.
-fn write_grid(cloth: &Cloth, out: &Path) -> anyhow::Result<()> {
+fn write_grid(cloth: &Cloth, table: &Path, out: &Path) -> anyhow::Result<()> {
     let t = cloth.table();
     let (lg, vg) = (t.light_grid(), t.view_grid());
     let values = t.brdf_values();
@@ -174,8 +176,6 @@ fn write_grid(cloth: &Cloth, out: &Path) -> anyhow::Result<()> {
             ));
         }
     }
-    let tmp = out.with_extension("csv.tmp");
-    std::fs::File::create(&tmp)?.write_all(text.as_bytes())?;
-    std::fs::rename(&tmp, out)?;
+    cloth_formats::write_file(out, text.as_bytes(), &[table])?;
     Ok(())
 }

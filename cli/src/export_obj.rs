@@ -1,13 +1,51 @@
 //! `clothbake export-obj WEAVE.toml -o cell.obj [--tiles N]`: the cell's yarn tubes as a
 //! Wavefront OBJ, to look at the geometry in any 3D viewer.
 
-use std::fs::{self, OpenOptions};
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::Context;
-use cloth_formats::WeaveSpec;
-use yarn_geometry::{Cell, CellParams};
+use cloth_formats::{MAX_MESH_BYTES, Staged, WeaveSpec};
+use yarn_geometry::{Cell, CellParams, CellSize};
+
+use crate::UsageError;
+
+/// Bytes of OBJ text per vertex (`v`, `vt` and `vn` lines) and per triangle (`f`), upper
+/// bounds of what [`Cell::write_obj`] prints for millimetre coordinates.
+const OBJ_BYTES_PER_VERTEX: u64 = 110;
+const OBJ_BYTES_PER_TRIANGLE: u64 = 60;
+
+/// Bytes of memory a built cell takes per vertex (position, normal, (u, v) and frame data).
+const CELL_BYTES_PER_VERTEX: u64 = 64;
+
+/// Refuses an export whose file would exceed what a render may read back
+/// ([`MAX_MESH_BYTES`]) or whose cell would not fit in memory, before building anything.
+pub fn check_size(size: CellSize, tiles: u32) -> Result<u64, UsageError> {
+    let per_tile = size
+        .vertices
+        .saturating_mul(OBJ_BYTES_PER_VERTEX)
+        .saturating_add(size.triangles.saturating_mul(OBJ_BYTES_PER_TRIANGLE));
+    let bytes = per_tile.saturating_mul(u64::from(tiles) * u64::from(tiles));
+    if bytes > MAX_MESH_BYTES {
+        return Err(UsageError(format!(
+            "the OBJ would take about {:.1} GB, above the {} GB a mesh may have (lower --tiles, \
+             or the yarns' sides and samples_per_crossing)",
+            bytes as f64 / 1e9,
+            MAX_MESH_BYTES >> 30
+        )));
+    }
+    let memory = size.vertices.saturating_mul(CELL_BYTES_PER_VERTEX);
+    if let Some(budget) = cloth_formats::memory_budget()
+        && memory > budget
+    {
+        return Err(UsageError(format!(
+            "the cell's geometry would take about {:.1} GB, above the {:.1} GB available \
+             (lower the yarns' sides and samples_per_crossing)",
+            memory as f64 / 1e9,
+            budget as f64 / 1e9
+        )));
+    }
+    Ok(bytes)
+}
 
 /// Builds the cell of `weave` and writes its `tiles x tiles` tiling to `out`, atomically:
 /// nothing is created or replaced unless the whole file was written.
@@ -18,42 +56,14 @@ pub fn run(weave: &Path, out: &Path, tiles: u32) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let cell = Cell::build(&CellParams::from(spec.resolved()))
-        .with_context(|| format!("{}: cell geometry", weave.display()))?;
-    write_atomic(out, |w| cell.write_obj(w, tiles))
-        .with_context(|| format!("{}: cannot write", out.display()))?;
+    let params = CellParams::from(spec.resolved());
+    check_size(CellSize::estimate(&params), tiles).with_context(|| weave.display().to_string())?;
+    let inputs = spec.inputs();
+    let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();
+    let mut staged = Staged::create(out, &inputs)?;
+    let cell =
+        Cell::build(&params).with_context(|| format!("{}: cell geometry", weave.display()))?;
+    staged.write_with(|w| cell.write_obj(w, tiles))?;
+    staged.commit()?;
     Ok(())
-}
-
-/// Writes through `fill` into a temporary sibling of `path`, syncs it and renames it over
-/// `path`; on any error the temporary is removed and `path` left as it was.
-fn write_atomic(
-    path: &Path,
-    fill: impl FnOnce(&mut BufWriter<fs::File>) -> std::io::Result<()>,
-) -> std::io::Result<()> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name"))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let file = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        let mut w = BufWriter::new(file);
-        fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result
 }

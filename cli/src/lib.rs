@@ -38,6 +38,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_formats::CtabError>()
             || cause.is::<cloth_formats::WeaveError>()
             || cause.is::<cloth_formats::WifError>()
+            || cause.is::<cloth_formats::OutputError>()
             || cause.is::<yarn_geometry::GeometryError>()
             || cause.is::<cloth_precompute::BakeError>()
             || cause.is::<cloth_formats::SceneError>()

@@ -10,6 +10,8 @@ use cloth_precompute::Progress;
 use cloth_render::{Scene, needs_bake, render, render_reference};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::UsageError;
+
 /// A line per bake stage on stderr.
 struct BakeStages;
 
@@ -33,6 +35,8 @@ pub fn run(
     if let Some(seed) = seed {
         spec.render.seed = seed;
     }
+    check_image_memory(&spec)?;
+    cloth_render::check_outputs(&spec)?;
     for (name, m) in &spec.materials {
         if let MaterialSpec::Cloth { source, .. } = m
             && needs_bake(source)?
@@ -48,6 +52,9 @@ pub fn run(
         scene.meshes.len(),
         t0.elapsed().as_secs_f64()
     );
+    // Every image is staged, then all are published together (or none, on an error).
+    let mut staged = Vec::new();
+    let mut wrote = Vec::new();
     for light in scene.lightings()? {
         let t = Instant::now();
         let bar = ProgressBar::new(0);
@@ -74,24 +81,47 @@ pub fn run(
         };
         bar.finish_and_clear();
         let seconds = t.elapsed().as_secs_f64();
-        film.write(
-            light.png.as_deref(),
-            light.exr.as_deref(),
-            scene.spec.output.exposure,
-        )
-        .with_context(|| format!("{}", scene.spec.path.display()))?;
+        staged.extend(
+            film.stage(
+                light.png.as_deref(),
+                light.exr.as_deref(),
+                scene.spec.output.exposure,
+            )
+            .with_context(|| format!("{}", scene.spec.path.display()))?,
+        );
         let outs: Vec<String> = [&light.png, &light.exr]
             .into_iter()
             .flatten()
             .map(|p| p.display().to_string())
             .collect();
-        eprintln!(
+        wrote.push(format!(
             "wrote {} ({} x {}, {spp} spp) in {seconds:.2} s, mean {:.4}",
             outs.join(" and "),
             film.width,
             film.height,
             film.mean().to_array().iter().sum::<f32>() / 3.0
-        );
+        ));
+    }
+    cloth_formats::commit_all(staged)?;
+    for line in wrote {
+        eprintln!("{line}");
     }
     Ok(())
+}
+
+/// Refuses an image that would not fit in the memory the machine has left.
+fn check_image_memory(spec: &SceneSpec) -> Result<(), UsageError> {
+    let need = cloth_render::image_bytes(spec);
+    match cloth_formats::memory_budget() {
+        Some(budget) if need > budget => Err(UsageError(format!(
+            "{}: a {} x {} image needs about {:.1} GB, above the {:.1} GB available (lower \
+             camera width and height)",
+            cloth_formats::quote_path(&spec.path),
+            spec.camera.width,
+            spec.camera.height,
+            need as f64 / 1e9,
+            budget as f64 / 1e9
+        ))),
+        _ => Ok(()),
+    }
 }

@@ -5,6 +5,9 @@
 //! its specification under `formats/docs/`.
 
 mod ctab;
+mod input;
+mod output;
+mod quote;
 mod scene;
 mod weave;
 mod wif;
@@ -17,6 +20,12 @@ pub use ctab::{
     column_scales, dequantize, quantize, quantize_mixed, quantize_with, reseal_checksums, to_bytes,
     value_error, width_max_code, wrap_lerp, write_atomic,
 };
+pub use input::{
+    MAX_MESH_BYTES, MAX_TOML_BYTES, MAX_WIF_BYTES, memory_budget, open_input, read_input,
+    read_input_text,
+};
+pub use output::{OutputError, Staged, check_outputs, commit_all, write_file};
+pub use quote::{PATH_MAX, QUOTE_MAX, quote, quote_path};
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
     ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,

@@ -397,9 +397,11 @@ impl Ctx<'_> {
 impl SceneSpec {
     /// Reads and validates `path`.
     pub fn load(path: &Path) -> Result<SceneSpec, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
+            SceneError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         SceneSpec::from_toml_str(&text, path)
     }

@@ -161,14 +161,17 @@ pub struct WeaveSpec {
     path: PathBuf,
     resolved: ResolvedWeave,
     draft: Option<Draft>,
+    wif: Option<PathBuf>,
 }
 
 impl WeaveSpec {
     /// Reads, parses, validates the file and resolves its WIF draft, if any.
     pub fn load(path: &Path) -> Result<WeaveSpec, WeaveError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WeaveError::Io {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
+            WeaveError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         Self::from_toml_str(&text, path)
     }
@@ -192,6 +195,14 @@ impl WeaveSpec {
     /// The file this spec was read from.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The files this spec was read from: the weave file and its WIF draft, if any (what a
+    /// command must not write over).
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        std::iter::once(self.path.clone())
+            .chain(self.wif.clone())
+            .collect()
     }
 
     /// The WIF draft the weave came from, if any (its `warnings` are worth showing).
@@ -368,6 +379,10 @@ impl<'a> Builder<'a> {
             Some(w) => self.weave_matrix(w, &mut hash)?,
             None => (preset::plain(), None, None),
         };
+        let wif = weave.and_then(|w| w.get_ref().wif.as_ref()).map(|f| {
+            let base = self.path.parent().unwrap_or(Path::new(""));
+            base.join(f.get_ref())
+        });
 
         // Cell.
         let cell_default = CellToml::default();
@@ -591,6 +606,7 @@ impl<'a> Builder<'a> {
                 source_hash: hash,
             },
             draft,
+            wif,
         })
     }
 
@@ -800,7 +816,7 @@ impl<'a> Builder<'a> {
         let at = self.at_span(wif);
         let base = self.path.parent().unwrap_or(Path::new(""));
         let wif_path = base.join(wif.get_ref());
-        let bytes = match std::fs::read(&wif_path) {
+        let bytes = match crate::read_input(&wif_path, crate::MAX_WIF_BYTES) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(WeaveError::WifNotFound { at, wif: wif_path });

@@ -115,10 +115,11 @@ pub const FALLBACK_WEFT_COLOR: [f32; 3] = [0.0, 0.0, 0.0];
 impl Draft {
     /// Reads and parses a WIF file (bytes that are not UTF-8 are replaced, with a warning).
     pub fn load(path: &Path) -> Result<Draft, WifError> {
-        let bytes = std::fs::read(path).map_err(|source| WifError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let bytes =
+            crate::read_input(path, crate::MAX_WIF_BYTES).map_err(|source| WifError::Io {
+                path: path.to_path_buf(),
+                source,
+            })?;
         Self::parse_bytes(&bytes, path)
     }
 

@@ -921,7 +921,10 @@ fn atomic_write_keeps_a_mapped_old_file_intact() {
     // An unwritable place is an io error naming the path.
     let bad = dir.path().join("missing/cell.ctab");
     let e = write_atomic(&bad, &first).err().unwrap();
-    assert!(matches!(e, CtabError::Io { .. }) && e.to_string().contains("missing"));
+    assert!(
+        matches!(e, CtabError::Output(_)) && e.to_string().contains("missing"),
+        "{e}"
+    );
     // Opening a foreign file names it.
     std::fs::write(dir.path().join("x.ctab"), b"hello").unwrap();
     let e = MappedCtab::open(&dir.path().join("x.ctab"))

@@ -59,9 +59,13 @@ pub enum RenderError {
     Solar { path: PathBuf, message: String },
 }
 
-/// Why an image could not be written (not bad input: the CLI exits with code 1).
+/// Why an image could not be written: an encoder's failure is ours (exit code 1), an
+/// output path's problem the user's ([`cloth_formats::OutputError`], exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum FilmError {
+    /// The output path is refused, or writing it failed.
+    #[error(transparent)]
+    Output(#[from] cloth_formats::OutputError),
     /// Creating, writing or renaming the file failed.
     #[error("{}: cannot write image: {error}", path.display())]
     Io {

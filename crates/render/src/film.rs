@@ -1,8 +1,9 @@
 //! The film: per-pixel layers, and their files: EXR (linear, with the layers) and PNG
 //! (tone-mapped sRGB), both written atomically.
 
-use std::io::Write;
 use std::path::Path;
+
+use cloth_formats::Staged;
 
 use glam::Vec3;
 
@@ -108,13 +109,15 @@ impl Film {
         Ok(out)
     }
 
-    /// Writes the PNG and EXR asked for; each appears complete or not at all.
-    pub fn write(
+    /// Encodes the PNG and EXR asked for into staged outputs ([`cloth_formats::Staged`]):
+    /// nothing appears until they are committed, so that every image of a render can be
+    /// published together ([`cloth_formats::commit_all`]).
+    pub fn stage(
         &self,
         png: Option<&Path>,
         exr: Option<&Path>,
         exposure: f32,
-    ) -> Result<(), FilmError> {
+    ) -> Result<Vec<Staged>, FilmError> {
         let enc = |path: &Path, r: Result<Vec<u8>, String>| {
             r.map_err(|message| FilmError::Encode {
                 path: path.to_path_buf(),
@@ -127,10 +130,23 @@ impl Film {
             || exr.map(|p| enc(p, self.encode_exr())).transpose(),
         );
         let files = png.zip(png_bytes?).into_iter().chain(exr.zip(exr_bytes?));
+        let mut staged = Vec::new();
         for (p, bytes) in files {
-            write_atomic(p, &bytes)?;
+            let mut s = Staged::create(p, &[])?;
+            s.write_all(&bytes)?;
+            staged.push(s);
         }
-        Ok(())
+        Ok(staged)
+    }
+
+    /// Writes the PNG and EXR asked for, both or neither.
+    pub fn write(
+        &self,
+        png: Option<&Path>,
+        exr: Option<&Path>,
+        exposure: f32,
+    ) -> Result<(), FilmError> {
+        Ok(cloth_formats::commit_all(self.stage(png, exr, exposure)?)?)
     }
 }
 
@@ -144,32 +160,9 @@ fn srgb(x: f32) -> f32 {
     }
 }
 
-/// Writes a temporary sibling, syncs it and renames it over `path` (creating the directory).
+/// Writes `bytes` to `path` atomically ([`cloth_formats::write_file`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FilmError> {
-    let io = |error| FilmError::Io {
-        path: path.to_path_buf(),
-        error,
-    };
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    Ok(cloth_formats::write_file(path, bytes, &[])?)
 }
 
 #[cfg(test)]

@@ -29,6 +29,7 @@ mod footprint;
 mod integrator;
 mod light;
 mod mesh;
+mod outputs;
 mod reference;
 mod reference_render;
 mod render;
@@ -45,6 +46,9 @@ pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, 
 pub use integrator::{Layers, radiance};
 pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
+pub use outputs::{
+    BYTES_PER_PIXEL, check_outputs, image_bytes, input_paths, output_path, output_paths,
+};
 pub use reference::{
     Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight, ReferenceOptics,
     reference_brdf, reference_white_furnace,

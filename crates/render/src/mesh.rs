@@ -327,10 +327,13 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
         path: path.to_path_buf(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(|error| RenderError::MeshIo {
-        path: path.to_path_buf(),
-        error,
-    })?;
+    let bytes =
+        cloth_formats::read_input(path, cloth_formats::MAX_MESH_BYTES).map_err(|error| {
+            RenderError::MeshIo {
+                path: path.to_path_buf(),
+                error,
+            }
+        })?;
     let text = String::from_utf8_lossy(&bytes);
     let mut kept = String::with_capacity(text.len());
     let mut counts = ObjCounts::default();

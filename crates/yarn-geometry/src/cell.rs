@@ -206,6 +206,61 @@ fn segment_count(
     Ok(count as usize)
 }
 
+/// The size of a cell's geometry, known from its parameters before anything is built: what
+/// bounds the memory of a build, a bake's tracing structures and an OBJ export.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CellSize {
+    /// Tube vertices over all yarns (seams included).
+    pub vertices: u64,
+    /// Tube triangles over all yarns.
+    pub triangles: u64,
+}
+
+impl CellSize {
+    /// An upper bound of the cell's size for `p` (exact for `PerCrossing` sampling; for a
+    /// segment length the arc length is bounded by the period plus every rise and fall at
+    /// the highest crimp). Unknown yarn types count as none: [`Cell::build`] refuses them.
+    pub fn estimate(p: &CellParams) -> CellSize {
+        let n_picks = p.matrix.len() as u64;
+        let n_ends = p.matrix.first().map_or(0, Vec::len) as u64;
+        let r_max = p
+            .yarn_types
+            .iter()
+            .map(|s| f64::from(s.radius))
+            .fold(0.0, f64::max);
+        let rise = 2.0 * f64::from(p.crimp.max(1.0)) * 2.0 * r_max;
+        let mut size = CellSize {
+            vertices: 0,
+            triangles: 0,
+        };
+        let mut add = |shape: Option<&YarnShape>, crossings: u64, spacing: f32| {
+            let Some(shape) = shape else { return };
+            let rings = match shape.segment {
+                Segment::PerCrossing(m) => u64::from(m).saturating_mul(crossings) as f64,
+                Segment::Length(l) => {
+                    let arc = crossings as f64 * (f64::from(spacing) + rise);
+                    (arc / f64::from(l)).ceil().max(1.0)
+                }
+            };
+            let rings = rings.min(u64::MAX as f64 / 4.0) as u64;
+            let sides = u64::from(shape.sides);
+            size.vertices = size
+                .vertices
+                .saturating_add((rings + 1).saturating_mul(sides + 1));
+            size.triangles = size
+                .triangles
+                .saturating_add(rings.saturating_mul(sides).saturating_mul(2));
+        };
+        for &t in &p.warp_yarn {
+            add(p.yarn_types.get(t), n_picks, p.weft_spacing);
+        }
+        for &t in &p.weft_yarn {
+            add(p.yarn_types.get(t), n_ends, p.warp_spacing);
+        }
+        size
+    }
+}
+
 impl Cell {
     /// Builds the cell's yarns: centre lines with crimp, resampled to equal segments, and
     /// their tubes. Rejects inconsistent or impossible parameters with the numbers at fault.

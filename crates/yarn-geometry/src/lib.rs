@@ -33,7 +33,7 @@ mod param;
 mod params;
 mod tube;
 
-pub use cell::{Cell, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir};
+pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir};
 pub use error::GeometryError;
 pub use frame::Frame;
 pub use param::SurfacePoint;

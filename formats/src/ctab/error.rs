@@ -17,6 +17,9 @@ pub enum CtabError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The output file could not be written.
+    #[error(transparent)]
+    Output(#[from] crate::OutputError),
     /// A file-level error, with the file it was found in.
     #[error("{}: {source}", path.display())]
     InFile {

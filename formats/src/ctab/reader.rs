@@ -190,8 +190,8 @@ impl MappedCtab {
             path: path.to_path_buf(),
             source: Box::new(e),
         };
-        let file = File::open(path).map_err(io)?;
-        let before = file.metadata().map_err(io)?.len();
+        // A device or pipe is refused before it is mapped (mapping `/dev/zero` succeeds).
+        let (file, before) = crate::open_input(path, u64::MAX).map_err(io)?;
         let map = map_file(&file).map_err(io)?;
         let index = validate(&map).map_err(in_file)?;
         let after = file.metadata().map_err(io)?.len();

@@ -1,9 +1,6 @@
 //! Encoding [`CtabContents`] into `.ctab` bytes, and writing a file atomically.
 
-use std::fs::{self, OpenOptions};
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::path::Path;
 
 use super::contents::{CtabContents, LowRankTable, YarnDirection};
 use super::error::CtabError;
@@ -325,49 +322,12 @@ pub fn reseal_checksums(bytes: &mut [u8]) -> bool {
     true
 }
 
-/// Writes `contents` to `path` atomically: to a temporary sibling, flushed and synced, then
-/// renamed over `path`. A reader that has the old file mapped keeps its intact inode, a crash
-/// leaves either the old file or the new one, and on any error the temporary is removed.
-/// Returns the number of bytes written.
+/// Writes `contents` to `path` atomically through [`crate::Staged`]: an exclusive temporary
+/// beside it, synced, then renamed over `path`. A reader that has the old file mapped keeps
+/// its intact inode, a crash leaves either the old file or the new one, and a symlink or a
+/// non-regular file at `path` is refused. Returns the number of bytes written.
 pub fn write_atomic(path: &Path, contents: &CtabContents) -> Result<u64, CtabError> {
     let bytes = to_bytes(contents)?;
-    let io = |source| CtabError::Io {
-        path: path.to_path_buf(),
-        action: "write",
-        source,
-    };
-    let name = path.file_name().ok_or_else(|| {
-        io(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a file name",
-        ))
-    })?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!(
-        ".{}.{}-{n}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut f = OpenOptions::new().write(true).create_new(true).open(&tmp)?;
-        f.write_all(&bytes)?;
-        f.flush()?;
-        f.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    // Make the rename itself durable where the platform allows syncing a directory.
-    if let Ok(d) = fs::File::open(&dir) {
-        let _ = d.sync_all();
-    }
+    crate::write_file(path, &bytes, &[])?;
     Ok(bytes.len() as u64)
 }

@@ -220,13 +220,7 @@ pub fn plot(rows: &[Row], out: &Path) -> Result<usize, String> {
         image::ExtendedColorType::Rgb8,
     )
     .map_err(|e| e.to_string())?;
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    }
-    let tmp = out.with_extension("png.tmp");
-    std::fs::write(&tmp, &bytes)
-        .and_then(|()| std::fs::rename(&tmp, out))
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+    cloth_formats::write_file(out, &bytes, &[]).map_err(|e| e.to_string())?;
     Ok(skipped)
 }
 
