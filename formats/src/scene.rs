@@ -538,18 +538,61 @@ fn camera(cx: &Ctx, c: &Spanned<CameraToml>) -> Result<CameraSpec, SceneError> {
             message: "camera up is parallel to the viewing direction (or zero)".into(),
         });
     }
+    let (width, height) = (
+        cx.count(&r.width, "camera width", 16384)?,
+        cx.count(&r.height, "camera height", 16384)?,
+    );
+    check_pixels(cx, c, width, height)?;
     Ok(CameraSpec {
         projection,
         position,
         look_at,
         up,
-        width: cx.count(&r.width, "camera width", 16384)?,
-        height: cx.count(&r.height, "camera height", 16384)?,
+        width,
+        height,
         samples: match &r.samples {
             Some(s) => cx.count(s, "camera samples", 65536)?,
             None => 16,
         },
     })
+}
+
+/// Most pixels of an image (8192 x 8192): its film and encoders take about 10 GB.
+pub const MAX_PIXELS: u64 = 1 << 26;
+/// Most sun times of one scene (one image each: every quarter hour of a day).
+pub const MAX_SUN_TIMES: usize = 96;
+
+fn check_pixels(cx: &Ctx, c: &Spanned<CameraToml>, width: u32, height: u32) -> Result<(), SceneError> {
+    if u64::from(width) * u64::from(height) > MAX_PIXELS {
+        return Err(SceneError::OutOfRange {
+            at: cx.at_span(c),
+            what: "camera width x height".into(),
+            expected: format!("at most {MAX_PIXELS} pixels (8192 x 8192)"),
+            got: format!("{width} x {height}"),
+        });
+    }
+    Ok(())
+}
+
+/// At most [`MAX_SUN_TIMES`] sun times, no two alike (each names one image).
+fn check_times(cx: &Ctx, at: &Spanned<toml::Value>, times: &[TimeOfDay]) -> Result<(), SceneError> {
+    if times.len() > MAX_SUN_TIMES {
+        return Err(SceneError::OutOfRange {
+            at: cx.at_span(at),
+            what: "sun time".into(),
+            expected: format!("at most {MAX_SUN_TIMES} times (one image each)"),
+            got: format!("{} times", times.len()),
+        });
+    }
+    for (i, t) in times.iter().enumerate() {
+        if times[..i].contains(t) {
+            return Err(SceneError::Conflicting {
+                at: cx.at_span(at),
+                message: format!("sun time {} is given twice: each time renders one image", t.tag()),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn material(cx: &Ctx, name: &str, m: &Spanned<MaterialToml>) -> Result<MaterialSpec, SceneError> {
@@ -805,6 +848,7 @@ fn sun(cx: &Ctx, s: &Spanned<SunToml>) -> Result<SunSpec, SceneError> {
                 .ok_or_else(|| bad_time(v.to_string()))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    check_times(cx, time_v, &times)?;
     let tz = r.timezone.as_ref().ok_or_else(|| need("timezone"))?;
     if !(tz.get_ref().is_finite() && tz.get_ref().abs() <= 14.0) {
         return Err(cx.range(tz, "timezone", "hours east of UTC in -14..=14"));

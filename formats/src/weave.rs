@@ -18,6 +18,10 @@ use crate::Draft;
 /// Most threads per direction in a cell (the bake is quadratic in the cell size).
 pub const MAX_CELL_THREADS: usize = 2048;
 
+/// Most photons per incident direction a bake traces for F (the tracer counts them in 32
+/// bits; the bake's estimate bounds the total over all directions).
+pub const MAX_PHOTONS: u64 = 1_000_000_000;
+
 /// Default distance between neighbouring ends / picks, millimetres.
 pub const DEFAULT_SPACING_MM: f32 = 1.0;
 /// Default yarn radius, millimetres.
@@ -1159,7 +1163,13 @@ impl<'a> Builder<'a> {
                 4096,
                 d.v_cells_per_crossing.into(),
             )? as u32,
-            photons: self.int(&b.photons, "bake photons", 1, i64::MAX, d.photons as i64)? as u64,
+            photons: self.int(
+                &b.photons,
+                "bake photons",
+                1,
+                MAX_PHOTONS as i64,
+                d.photons as i64,
+            )? as u64,
             neighbour_radius: self.int(
                 &b.neighbour_radius,
                 "bake neighbour_radius",

@@ -15,6 +15,8 @@ use sections::{Entry, Section, Sections};
 
 /// Most threads in one direction that a draft may declare (guards allocations).
 pub const MAX_THREADS: usize = 65_536;
+/// Highest shaft or treadle number a draft may use (a jacquard lift plan's shafts included).
+pub const MAX_SHAFTS: usize = 65_536;
 /// Most drawdown cells (ends x picks) that a draft may declare.
 pub const MAX_CELLS: usize = 1 << 24;
 
@@ -203,6 +205,14 @@ struct Resolver<'a> {
 }
 
 /// Strips a `;` comment that follows a value.
+/// What the numbers of an indexed section count, for messages.
+fn number_kind(section: &str) -> &'static str {
+    match section {
+        "TREADLING" => "a treadle number",
+        _ => "a shaft number",
+    }
+}
+
 fn strip_comment(value: &str) -> &str {
     value.split(';').next().unwrap_or("").trim()
 }
@@ -300,6 +310,9 @@ impl<'a> Resolver<'a> {
         let mut beyond = Vec::new();
         for (i, e) in entries {
             let mut v = self.numbers(section, e, expected)?;
+            if let Some(&big) = v.iter().find(|&&x| x as usize > MAX_SHAFTS) {
+                return Err(self.too_large(e, number_kind(section), big as usize, MAX_SHAFTS));
+            }
             v.retain(|&x| x != 0);
             v.sort_unstable();
             v.dedup();
@@ -345,21 +358,49 @@ impl<'a> Resolver<'a> {
         Ok(Some((n, e)))
     }
 
-    /// Highest index of an indexed section, without parsing its values.
-    fn highest_index(&self, section: &'static str) -> usize {
-        self.sections.get(section).map_or(0, |s| {
-            s.entries
-                .iter()
-                .filter_map(|e| e.key.parse::<usize>().ok())
-                .max()
-                .unwrap_or(0)
-        })
+    fn too_large(&self, e: &Entry, what: &'static str, value: usize, max: usize) -> WifError {
+        WifError::TooLarge {
+            path: self.path.to_path_buf(),
+            line: e.line,
+            col: e.col,
+            what,
+            value,
+            max,
+        }
     }
 
-    /// A `[WEAVING]` count (`shafts`, `treadles`).
-    fn weaving_count(&self, key: &str) -> Result<Option<usize>, WifError> {
+    /// Highest index of an indexed section, without parsing its values; above `max` it is
+    /// refused (the index sizes a table).
+    fn highest_index(
+        &self,
+        section: &'static str,
+        what: &'static str,
+        max: usize,
+    ) -> Result<usize, WifError> {
+        let Some(s) = self.sections.get(section) else {
+            return Ok(0);
+        };
+        let highest = s
+            .entries
+            .iter()
+            .filter_map(|e| Some((e.key.parse::<u64>().ok()?, e)))
+            .max_by_key(|(i, _)| *i);
+        match highest {
+            Some((i, e)) if i > max as u64 => {
+                Err(self.too_large(e, what, i.min(usize::MAX as u64) as usize, max))
+            }
+            Some((i, _)) => Ok(i as usize),
+            None => Ok(0),
+        }
+    }
+
+    /// A `[WEAVING]` count (`shafts`, `treadles`), at most [`MAX_SHAFTS`].
+    fn weaving_count(&self, key: &str, what: &'static str) -> Result<Option<usize>, WifError> {
         match self.sections.get("WEAVING").and_then(|s| s.get(key)) {
-            Some(e) => Ok(self.number("WEAVING", e)?.map(|n| n as usize)),
+            Some(e) => match self.number("WEAVING", e)?.map(|n| n as usize) {
+                Some(n) if n > MAX_SHAFTS => Err(self.too_large(e, what, n, MAX_SHAFTS)),
+                n => Ok(n),
+            },
             None => Ok(None),
         }
     }
@@ -546,7 +587,7 @@ impl<'a> Resolver<'a> {
         let ends = match warp_threads {
             Some(n) => n,
             None => {
-                let n = self.highest_index("THREADING");
+                let n = self.highest_index("THREADING", "[THREADING] end", MAX_THREADS)?;
                 self.warnings.push(format!(
                     "{}: no [WARP] threads: {n} ends taken from the threading",
                     self.name
@@ -562,7 +603,15 @@ impl<'a> Resolver<'a> {
         let picks = match weft_threads {
             Some(n) => n,
             None => {
-                let n = self.highest_index(pick_section);
+                let n = self.highest_index(
+                    pick_section,
+                    if has_liftplan {
+                        "[LIFTPLAN] pick"
+                    } else {
+                        "[TREADLING] pick"
+                    },
+                    MAX_THREADS,
+                )?;
                 self.warnings.push(format!(
                     "{}: no [WEFT] threads: {n} picks taken from the {}",
                     self.name,
@@ -593,8 +642,8 @@ impl<'a> Resolver<'a> {
                 max: MAX_CELLS,
             });
         }
-        let declared_shafts = self.weaving_count("shafts")?;
-        let declared_treadles = self.weaving_count("treadles")?;
+        let declared_shafts = self.weaving_count("shafts", "[WEAVING] shafts")?;
+        let declared_treadles = self.weaving_count("treadles", "[WEAVING] treadles")?;
         let rising_shed = match self
             .sections
             .get("WEAVING")
@@ -627,7 +676,7 @@ impl<'a> Resolver<'a> {
             (None, None)
         } else {
             let tieup_rows = self
-                .highest_index("TIEUP")
+                .highest_index("TIEUP", "[TIEUP] treadle", MAX_SHAFTS)?
                 .max(declared_treadles.unwrap_or(0));
             let tieup = self.lists("TIEUP", Some(tieup_rows), "shaft numbers like `1,3`")?;
             if let Some(t) = declared_treadles
@@ -725,11 +774,10 @@ impl<'a> Resolver<'a> {
         let matrix: Vec<Vec<u8>> = lifts
             .iter()
             .map(|lift| {
-                raised.iter_mut().for_each(|r| *r = false);
                 for &s in lift {
                     raised[s as usize] = true;
                 }
-                threading
+                let row = threading
                     .iter()
                     .map(|ts| {
                         if ts.is_empty() {
@@ -739,7 +787,13 @@ impl<'a> Resolver<'a> {
                             u8::from(up == rising_shed)
                         }
                     })
-                    .collect()
+                    .collect();
+                // Only the shafts this pick lifted are reset: the work per pick is the
+                // pick's, not the loom's.
+                for &s in lift {
+                    raised[s as usize] = false;
+                }
+                row
             })
             .collect();
 

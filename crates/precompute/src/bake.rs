@@ -31,9 +31,13 @@ pub enum BakeError {
     )]
     TooLarge { estimate_mb: f64, limit_mb: u64 },
     #[error(
-        "the bake would need about {estimate_gb:.1} GB of memory, above the limit of {limit_gb:.1} GB (coarsen the direction or surface grid)"
+        "the bake would need about {estimate_gb:.1} GB of memory, above the {limit_gb:.1} GB available (coarsen the direction or surface grid, or lower the yarns' sides and samples_per_crossing)"
     )]
     TooMuchMemory { estimate_gb: f64, limit_gb: f64 },
+    #[error(
+        "the bake would trace about {paths:.1e} photon paths, above the limit of {limit:.1e} (lower photons, or coarsen theta_bins and phi_bins)"
+    )]
+    TooMuchWork { paths: f64, limit: f64 },
     #[error("table: {0}")]
     Table(#[from] cloth_formats::CtabError),
     #[error("[bake] {name} must be > 0, got 0")]
@@ -51,7 +55,8 @@ pub struct BakeOptions {
     pub splits: u32,
     /// Encoding of the L2 and L3 coefficients.
     pub encoding: Encoding,
-    /// Refuse bakes whose working memory would exceed this many bytes.
+    /// Refuse bakes whose working memory would exceed this many bytes (default: what the
+    /// machine has left, [`cloth_formats::memory_budget`]).
     pub max_memory: u64,
     /// Override of the weave's `max_table_mb`.
     pub max_table_mb: Option<u64>,
@@ -72,13 +77,25 @@ impl Default for BakeOptions {
             max_rank: 32,
             splits: 8,
             encoding: Encoding::Mixed,
-            max_memory: 16 << 30,
+            max_memory: cloth_formats::memory_budget().unwrap_or(FALLBACK_MEMORY),
             max_table_mb: None,
             exact_first_order: false,
             balanced_basis: false,
         }
     }
 }
+
+/// The memory limit where the machine's cannot be read.
+const FALLBACK_MEMORY: u64 = 16 << 30;
+
+/// Bytes per triangle of the cell's geometry while baking: tube data, the BVH and its
+/// periodic tracer. Measured peaks give 226 (plain weave, 262k triangles) to 286 bytes
+/// (16.8M triangles); this bounds both.
+pub const BYTES_PER_TRIANGLE: u64 = 320;
+
+/// Most photon paths a bake traces for F (photons x directions x yarn classes): about a
+/// day of two cores at the rate the bake of the plain weave traces them.
+pub const MAX_PHOTON_PATHS: u64 = 1 << 34;
 
 /// Table size and working memory of a bake, known before anything is allocated.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,6 +106,10 @@ pub struct Estimate {
     pub memory_bytes: u64,
     /// Surface cells over all yarns.
     pub cells: u64,
+    /// Triangles of the cell's yarn tubes.
+    pub triangles: u64,
+    /// Photon paths traced for F (the bake's time term).
+    pub photon_paths: u64,
 }
 
 pub(crate) fn grid_of(weave: &ResolvedWeave) -> DirGrid {
@@ -110,10 +131,13 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
         }
     }
     let n_dir = grid_of(weave).len() as u64;
-    let per_crossing = (b.u_cells * b.v_cells_per_crossing) as u64;
+    // Saturating throughout: every factor is bounded by the schema, their products need
+    // not fit in 64 bits, and a saturated estimate is refused below.
+    let mul = |xs: &[u64]| xs.iter().fold(1u64, |a, &x| a.saturating_mul(x));
+    let per_crossing = mul(&[b.u_cells.into(), b.v_cells_per_crossing.into()]);
     // Every warp end crosses n_picks picks; every weft pick n_ends ends.
-    let cells = per_crossing * (weave.n_ends * weave.n_picks * 2) as u64;
-    let rows = cells * n_dir * 3;
+    let cells = mul(&[per_crossing, weave.n_ends as u64, weave.n_picks as u64, 2]);
+    let rows = mul(&[cells, n_dir, 3]);
     let rank = opts.max_rank as u64;
     let code = match opts.encoding {
         Encoding::F32 => 4,
@@ -123,14 +147,34 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     };
     // Two tables of coefficients, plus block scales (one f16 per K*3 block), the basis and
     // the BRDF.
-    let table_bytes =
-        2 * (rows * rank * code + rows / 3 * 2 + rank * n_dir * 4) + n_dir * n_dir * 12;
+    let table_bytes = mul(&[2, mul(&[rows, rank, code])
+        .saturating_add(rows / 3 * 2)
+        .saturating_add(mul(&[rank, n_dir, 4]))])
+    .saturating_add(mul(&[n_dir, n_dir, 12]));
     // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
-    // once-scattered part apart).
+    // once-scattered part apart), and the geometry.
     let f_copies = 1 + u64::from(opts.exact_first_order);
-    let memory_bytes = 2 * rows * n_dir * 4
-        + 4 * rows * rank * 4
-        + f_copies * 4 * n_dir * n_dir * 3 * (b.u_cells as u64) * 64;
+    let triangles = yarn_geometry::CellSize::estimate(&CellParams::from(weave)).triangles;
+    let memory_bytes = [
+        mul(&[2, rows, n_dir, 4]),
+        mul(&[4, rows, rank, 4]),
+        mul(&[f_copies, 4, n_dir, n_dir, 3, b.u_cells.into(), 64]),
+        mul(&[triangles, BYTES_PER_TRIANGLE]),
+    ]
+    .into_iter()
+    .fold(0u64, u64::saturating_add);
+    // F is traced once per yarn class: at most a warp and a weft class per yarn type.
+    let classes = 2 * weave.yarn_types.len().max(1) as u64;
+    let photon_paths = b
+        .photons
+        .saturating_mul(n_dir)
+        .saturating_mul(classes);
+    if photon_paths > MAX_PHOTON_PATHS {
+        return Err(BakeError::TooMuchWork {
+            paths: photon_paths as f64,
+            limit: MAX_PHOTON_PATHS as f64,
+        });
+    }
     let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
     let estimate_mb = table_bytes as f64 / 1e6;
     if estimate_mb > limit_mb as f64 {
@@ -149,6 +193,8 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
         table_bytes,
         memory_bytes,
         cells,
+        triangles,
+        photon_paths,
     })
 }
 
