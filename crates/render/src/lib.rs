@@ -50,8 +50,8 @@ pub use outputs::{
     BYTES_PER_PIXEL, check_outputs, image_bytes, input_paths, output_path, output_paths,
 };
 pub use reference::{
-    Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight, ReferenceOptics,
-    reference_brdf, reference_white_furnace,
+    MAX_REFERENCE_PATHS, Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight,
+    ReferenceOptics, reference_brdf, reference_white_furnace,
 };
 pub use reference_render::render_reference;
 pub use render::render;

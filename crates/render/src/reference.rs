@@ -24,6 +24,9 @@ use crate::cloth::Cloth;
 /// Paths per parallel task: fixed, so the sums (taken in task order) do not depend on the
 /// thread count.
 const CHUNK: u64 = 1024;
+/// Most camera paths one estimate takes: hours of tracing, and its per-chunk tallies (kept
+/// for a sum in a fixed order, whatever the thread count) stay within 150 MB.
+pub const MAX_REFERENCE_PATHS: u64 = 1_000_000_000;
 /// Events (surface hits, scatterings) after which Russian roulette starts.
 const RR_DEPTH: u32 = 4;
 /// Hard cap on events per path (a path this long carries nothing measurable).
