@@ -997,7 +997,13 @@ impl<'a> Builder<'a> {
                 ks,
             });
         }
-        let exponent = self.float(&t.exponent, &what("exponent"), ">= 0", |x| x >= 0.0, 20.0)?;
+        let exponent = self.float(
+            &t.exponent,
+            &what("exponent"),
+            "in 0..=10000",
+            |x| (0.0..=10_000.0).contains(&x),
+            20.0,
+        )?;
         Ok(YarnType {
             name,
             radius: radius as f32,

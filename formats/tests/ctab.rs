@@ -918,7 +918,8 @@ fn atomic_write_keeps_a_mapped_old_file_intact() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names.len(), 1, "{names:?}");
-    // An unwritable place is an io error naming the path.
+    // An unwritable place is an output error naming the path.
+    std::fs::write(dir.path().join("missing"), b"a file, not a directory").unwrap();
     let bad = dir.path().join("missing/cell.ctab");
     let e = write_atomic(&bad, &first).err().unwrap();
     assert!(

@@ -28,8 +28,28 @@ pub const MAX_SECTIONS: u32 = 1 << 16;
 pub const ALIGN: u64 = 64;
 /// Byte offset of the header checksum inside the fixed header.
 pub const HEADER_CRC_AT: usize = 60;
-/// Largest column scale `g_k`: keeps every dequantised coefficient finite.
-pub const MAX_COL_SCALE: f32 = 1e30;
+/// Largest column scale `g_k` (the RMS of a rank's coefficients: well below 1e3 for any
+/// weave the schema accepts); with [`MAX_BLOCK_SCALE`] and [`MAX_BASIS`] it keeps every
+/// value a table gives below 1e17, finite in f32 whatever the rank.
+pub const MAX_COL_SCALE: f32 = 1e6;
+/// Largest block scale `s_b`: the writer's are at most 30000, the f16 at or above it.
+pub const MAX_BLOCK_SCALE: f32 = 32768.0;
+/// Largest absolute basis value: an orthonormal basis has at most 1, the balanced one
+/// (`V / s`) a few times more.
+pub const MAX_BASIS: f32 = 1e4;
+/// Largest absolute f32 coefficient or BRDF value (what a block code can reach).
+pub const MAX_VALUE: f32 = MAX_COL_SCALE * MAX_BLOCK_SCALE;
+/// Smallest and largest cell period in millimetres (a thread spacing of 1 um, 65536 threads
+/// of 10 cm).
+pub const MIN_PERIOD: f32 = 1e-3;
+pub const MAX_PERIOD: f32 = 1e7;
+/// Largest Phong exponent (as `weave.toml` accepts).
+pub const MAX_EXPONENT: f32 = 1e4;
+/// Largest neighbour radius (as `weave.toml` accepts).
+pub const MAX_NEIGHBOUR_RADIUS: u32 = 64;
+/// Most polygon sides and rings of a yarn tube (as the geometry builder makes).
+pub const MAX_SIDES: u32 = 1024;
+pub const MAX_RINGS: u32 = 1 << 16;
 /// Largest rank K of a low-rank table.
 pub const MAX_RANK: u32 = 256;
 

@@ -678,6 +678,87 @@ fn out_of_range(
     }
 }
 
+/// Every value of `v` in `lo..=hi` (each already finite).
+fn within(section: SectionId, v: &[f32], lo: f32, hi: f32, expected: &'static str) -> Result<(), CtabError> {
+    match v.iter().position(|x| !(lo..=hi).contains(x)) {
+        Some(i) => Err(out_of_range(section, format!("value {i}"), v[i], expected)),
+        None => Ok(()),
+    }
+}
+
+/// A yarn type's optics within what `weave.toml` accepts (`formats/docs/weave.md`), and its
+/// radius within the cell's period.
+fn check_yarn_type(
+    section: SectionId,
+    i: usize,
+    t: &RawYarnType,
+    period_max: f32,
+) -> Result<(), CtabError> {
+    let field = |name: &str| format!("yarn type {i} {name}");
+    let unit = 0.0..=1.0;
+    let checks: [(&str, f32, bool, &'static str); 9] = [
+        ("radius", t.radius, t.radius > 0.0 && t.radius <= period_max, "must be in (0, period]"),
+        ("tau", t.tau, t.tau >= 0.0, "must be >= 0"),
+        ("albedo r", t.albedo[0], unit.contains(&t.albedo[0]), "must be in 0..=1"),
+        ("albedo g", t.albedo[1], unit.contains(&t.albedo[1]), "must be in 0..=1"),
+        ("albedo b", t.albedo[2], unit.contains(&t.albedo[2]), "must be in 0..=1"),
+        ("g", t.g, t.g > -1.0 && t.g < 1.0, "must be in (-1, 1)"),
+        ("kd", t.kd, unit.contains(&t.kd), "must be in 0..=1"),
+        ("ks", t.ks, unit.contains(&t.ks), "must be in 0..=1"),
+        ("exponent", t.exponent, (0.0..=MAX_EXPONENT).contains(&t.exponent), "must be in 0..=10000"),
+    ];
+    for (name, v, ok, expected) in checks {
+        if !ok {
+            return Err(out_of_range(section, field(name), v, expected));
+        }
+    }
+    // The schema's `kd + ks <= 1`, with room for the f32 rounding of each.
+    if t.kd + t.ks > 1.0 + 1e-6 {
+        let v = format!("{} + {}", t.kd, t.ks);
+        return Err(out_of_range(section, field("kd + ks"), v, "must be <= 1"));
+    }
+    if t.n_rho == 0 {
+        return Err(out_of_range(section, field("n_rho"), 0, "must be > 0"));
+    }
+    Ok(())
+}
+
+/// A yarn's centres and positions within the cell grown by a period on every side, its
+/// tangents and normals unit-sized: what sizes the renderer's acceleration structures.
+/// `per` counts the centres, tangents, positions and normals.
+fn check_geometry(
+    section: SectionId,
+    values: &[f32],
+    per: &[usize; 4],
+    c: &RawCell,
+) -> Result<(), CtabError> {
+    let m = c.period[0].max(c.period[1]);
+    let lo = [-m, -m, c.z_range[0] - m];
+    let hi = [c.period[0] + m, c.period[1] + m, c.z_range[1] + m];
+    let mut at = 0;
+    for (part, &count) in per.iter().enumerate() {
+        let points = part % 2 == 0;
+        for (j, p) in values[at * 3..(at + count) * 3].chunks_exact(3).enumerate() {
+            let ok = if points {
+                (0..3).all(|a| (lo[a]..=hi[a]).contains(&p[a]))
+            } else {
+                p.iter().all(|x| x.abs() <= 1.001)
+            };
+            if !ok {
+                let expected = if points {
+                    "must lie within the cell grown by its period"
+                } else {
+                    "must be a unit vector"
+                };
+                let v = format!("{p:?}");
+                return Err(out_of_range(section, format!("vector {}", at + j), v, expected));
+            }
+        }
+        at += count;
+    }
+    Ok(())
+}
+
 fn id(kind: SectionKind, index: u32) -> SectionId {
     SectionId { kind, index }
 }
@@ -886,13 +967,22 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
         cell_id,
         &[c.period[0], c.period[1], c.z_range[0], c.z_range[1]],
     )?;
-    if !(c.period[0] > 0.0 && c.period[1] > 0.0) {
+    if !c.period.iter().all(|p| (MIN_PERIOD..=MAX_PERIOD).contains(p)) {
         return Err(out_of_range(
             cell_id,
             "period".into(),
             format!("{:?}", c.period),
-            "must be > 0",
+            "must be in 1e-3..=1e7 mm",
         ));
+    }
+    let period_max = c.period[0].max(c.period[1]);
+    if !c.z_range.iter().all(|z| z.abs() <= period_max) {
+        let z = format!("{:?}", c.z_range);
+        return Err(out_of_range(cell_id, "z_range".into(), z, "must be within the period"));
+    }
+    if c.neighbour_radius > MAX_NEIGHBOUR_RADIUS {
+        let v = c.neighbour_radius;
+        return Err(out_of_range(cell_id, "neighbour_radius".into(), v, "must be <= 64"));
     }
     if c.z_range[0] > c.z_range[1] {
         let z = format!("{:?}", c.z_range);
@@ -936,22 +1026,10 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
                 element: (i * 12 + j) as u64,
             });
         }
-        let field = |name: &str| format!("yarn type {i} {name}");
-        if t.radius <= 0.0 {
-            return Err(out_of_range(
-                types_id,
-                field("radius"),
-                t.radius,
-                "must be > 0",
-            ));
-        }
-        if t.tau < 0.0 {
-            return Err(out_of_range(types_id, field("tau"), t.tau, "must be >= 0"));
-        }
-        if t.n_rho == 0 {
-            return Err(out_of_range(types_id, field("n_rho"), 0, "must be > 0"));
-        }
-        let (s, _) = dir.f32s(id(SectionKind::RhoS, i as u32), t.n_rho as usize)?;
+        check_yarn_type(types_id, i, &t, period_max)?;
+        let rho_id = id(SectionKind::RhoS, i as u32);
+        let (s, rho) = dir.f32s(rho_id, t.n_rho as usize)?;
+        within(rho_id, rho, 0.0, 1.0, "must be in 0..=1 (an albedo)")?;
         types.push(TypeIndex {
             raw: t,
             rho: Dir::range(&s),
@@ -996,6 +1074,16 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
                 "must be > 0",
             ));
         }
+        if y.n_sides > MAX_SIDES || y.n_rings > MAX_RINGS {
+            let v = format!("{} / {}", y.n_sides, y.n_rings);
+            let expected = "must be at most 1024 / 65536";
+            return Err(out_of_range(yarns_id, field("n_sides / n_rings"), v, expected));
+        }
+        if y.radius > period_max || y.s_length > period_max {
+            let v = format!("{} / {}", y.s_length, y.radius);
+            let expected = "must be within the cell's period";
+            return Err(out_of_range(yarns_id, field("s_length / radius"), v, expected));
+        }
         let geo_id = id(SectionKind::Geometry, i as u32);
         let rings = (y.n_rings as usize) + 1;
         let verts = product(geo_id, "vertices", &[rings, y.n_sides as usize + 1])?;
@@ -1006,7 +1094,8 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
             what: "geometry",
         })?;
         let n = product(geo_id, "geometry", &[total, 3])?;
-        let (s, _) = dir.f32s(geo_id, n)?;
+        let (s, values) = dir.f32s(geo_id, n)?;
+        check_geometry(geo_id, values, &per, &c)?;
         let mut at = s.offset as usize;
         let geometry = per.map(|count| {
             let r = at..at + count * 12;
@@ -1017,7 +1106,8 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
     }
 
     let brdf_n = product(id(SectionKind::Brdf, 0), "brdf", &[n_light, n_view, 3])?;
-    let (brdf_s, _) = dir.f32s(id(SectionKind::Brdf, 0), brdf_n)?;
+    let (brdf_s, brdf) = dir.f32s(id(SectionKind::Brdf, 0), brdf_n)?;
+    within(id(SectionKind::Brdf, 0), brdf, -MAX_VALUE, MAX_VALUE, "must be within ±3.3e10")?;
 
     let tables = [Table::L2, Table::L3]
         .map(|t| validate_table(&mut dir, t, version.0, &yarns, n_light, n_view));
@@ -1084,13 +1174,14 @@ fn validate_table(
     let rank = h.rank as usize;
     let basis_id = id(SectionKind::Table(table, TablePart::Basis), 0);
     let n_basis = product(basis_id, "basis", &[rank, n_light])?;
-    let (basis_s, _) = dir.f32s(basis_id, n_basis)?;
+    let (basis_s, basis) = dir.f32s(basis_id, n_basis)?;
+    within(basis_id, basis, -MAX_BASIS, MAX_BASIS, "must be within ±1e4")?;
     let col_id = id(SectionKind::Table(table, TablePart::ColScale), 0);
     let col_scale = if encoding.is_block() {
         let (s, v) = dir.f32s(col_id, rank)?;
         // Bounded so that a dequantised value (at most 65504 * g) stays finite.
         if let Some(k) = v.iter().position(|&g| !(g > 0.0 && g <= MAX_COL_SCALE)) {
-            let expected = "must be in (0, 1e30]";
+            let expected = "must be in (0, 1e6]";
             return Err(out_of_range(col_id, format!("scale {k}"), v[k], expected));
         }
         Dir::range(&s)
@@ -1135,6 +1226,10 @@ fn validate_table(
                     element: e as u64,
                 });
             }
+            if let Some(e) = v.iter().position(|x| x.to_f32() > MAX_BLOCK_SCALE) {
+                let expected = "must be in 0..=32768";
+                return Err(out_of_range(scale_id, format!("block {e}"), v[e], expected));
+            }
             Dir::range(&s)
         } else {
             0..0
@@ -1149,7 +1244,11 @@ fn validate_table(
         Dir::expect_elem(&s, elem)?;
         Dir::expect_len(&s, n_codes, size)?;
         match encoding {
-            Encoding::F32 => finite(codes_id, dir.cast::<f32>(&s)?)?,
+            Encoding::F32 => {
+                let codes = dir.cast::<f32>(&s)?;
+                finite(codes_id, codes)?;
+                within(codes_id, codes, -MAX_VALUE, MAX_VALUE, "must be within ±3.3e10")?;
+            }
             Encoding::Block16 => {
                 dir.cast::<i16>(&s)?;
             }
