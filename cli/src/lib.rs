@@ -63,12 +63,19 @@ pub fn message(err: &anyhow::Error) -> String {
     parts.join(": ")
 }
 
+/// Characters of an error message printed at most.
+pub const MESSAGE_LIMIT: usize = 600;
+
 /// Prints the error chain once on stderr and turns a result into the process exit code.
 pub fn finish(program: &str, result: anyhow::Result<()>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("{program}: error: {}", message(&err));
+            // Every library error quotes its values short and escaped already; this keeps
+            // anything else (a context naming a path, a dependency's message) to one
+            // harmless line too.
+            let text = cloth_formats::quote_n(&message(&err), MESSAGE_LIMIT);
+            eprintln!("{program}: error: {text}");
             ExitCode::from(exit_code(&err))
         }
     }

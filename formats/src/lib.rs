@@ -25,7 +25,7 @@ pub use input::{
     read_input_text,
 };
 pub use output::{OutputError, Staged, check_outputs, commit_all, write_file};
-pub use quote::{PATH_MAX, QUOTE_MAX, quote, quote_path};
+pub use quote::{MESSAGE_MAX, PATH_MAX, QUOTE_MAX, quote, quote_message, quote_n, quote_path};
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
     ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,

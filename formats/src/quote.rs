@@ -31,12 +31,26 @@ fn push_escaped(out: &mut String, c: char) {
     }
 }
 
+/// Characters kept of a message from elsewhere (a parser's), which may embed a value.
+pub const MESSAGE_MAX: usize = 160;
+
 /// `value` as a message may show it: at most [`QUOTE_MAX`] characters (then `…`), control
 /// characters escaped.
 pub fn quote(value: &str) -> String {
+    quote_n(value, QUOTE_MAX)
+}
+
+/// A message from elsewhere (a TOML or JSON parser's, which quotes the value it choked on):
+/// at most [`MESSAGE_MAX`] characters, control characters escaped.
+pub fn quote_message(message: &str) -> String {
+    quote_n(message, MESSAGE_MAX)
+}
+
+/// `value` cut to `max` characters (then `…`), control characters escaped.
+pub fn quote_n(value: &str, max: usize) -> String {
     let mut out = String::new();
     let mut chars = value.chars();
-    for c in chars.by_ref().take(QUOTE_MAX) {
+    for c in chars.by_ref().take(max) {
         push_escaped(&mut out, c);
     }
     if chars.next().is_some() {

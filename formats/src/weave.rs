@@ -252,7 +252,7 @@ impl<'a> Builder<'a> {
         Builder {
             text,
             path,
-            name: path.display().to_string(),
+            name: crate::quote_path(path),
         }
     }
 

@@ -24,7 +24,7 @@ pub const MAX_CELLS: usize = 1 << 24;
 #[derive(Debug, thiserror::Error)]
 pub enum WifError {
     /// The file could not be read.
-    #[error("{}: cannot read: {source}", path.display())]
+    #[error("{}: cannot read: {source}", crate::quote_path(path))]
     Io {
         path: PathBuf,
         #[source]
@@ -38,7 +38,7 @@ pub enum WifError {
         needed_for: &'static str,
     },
     /// An entry that must hold numbers does not.
-    #[error("{}:{line}:{col}: [{section}] {key}: expected {expected}, got `{value}`", path.display())]
+    #[error("{}:{line}:{col}: [{section}] {key_q}: expected {expected}, got `{value_q}`", path.display(), key_q = crate::quote(key), value_q = crate::quote(value))]
     BadNumber {
         path: PathBuf,
         line: usize,
@@ -49,7 +49,7 @@ pub enum WifError {
         value: String,
     },
     /// The palette range is empty or reversed.
-    #[error("{}:{line}:{col}: [COLOR PALETTE] range: expected `low,high` with low < high, got `{value}`", path.display())]
+    #[error("{}:{line}:{col}: [COLOR PALETTE] range: expected `low,high` with low < high, got `{value_q}`", path.display(), value_q = crate::quote(value))]
     BadRange {
         path: PathBuf,
         line: usize,
@@ -57,7 +57,7 @@ pub enum WifError {
         value: String,
     },
     /// The draft declares more threads than we are willing to allocate.
-    #[error("{}:{line}:{col}: {what} is {value}, more than the {max} this reader accepts", path.display())]
+    #[error("{}:{line}:{col}: {what} is {value}, more than the {max} this reader accepts", crate::quote_path(path))]
     TooLarge {
         path: PathBuf,
         line: usize,
@@ -67,7 +67,7 @@ pub enum WifError {
         max: usize,
     },
     /// The draft has no warp ends or no weft picks at all.
-    #[error("{}: the draft has no {what}", path.display())]
+    #[error("{}: the draft has no {what}", crate::quote_path(path))]
     Empty { path: PathBuf, what: &'static str },
 }
 
@@ -147,7 +147,7 @@ impl Draft {
     /// Parses WIF text; `path` names the file in messages. The whole file is read before
     /// anything is resolved, so sections may come in any order.
     pub fn parse(text: &str, path: &Path) -> Result<Draft, WifError> {
-        let name = path.display().to_string();
+        let name = crate::quote_path(path);
         let mut warnings = Vec::new();
         let sections = sections::read(text, &name, &mut warnings);
         Resolver {
@@ -277,7 +277,10 @@ impl<'a> Resolver<'a> {
                 Ok(i) if i >= 1 => out.push((i, e)),
                 _ => self.warnings.push(format!(
                     "{}:{}: [{section}] `{}={}` is not a numbered entry: ignored",
-                    self.name, e.line, e.key, e.value
+                    self.name,
+                    e.line,
+                    crate::quote(&e.key),
+                    crate::quote(&e.value)
                 )),
             }
         }
@@ -414,7 +417,9 @@ impl<'a> Resolver<'a> {
             _ => {
                 self.warnings.push(format!(
                     "{}:{}: [{section}] spacing `{}` is not a positive number: ignored",
-                    self.name, e.line, e.value
+                    self.name,
+                    e.line,
+                    crate::quote(&e.value)
                 ));
                 return None;
             }
@@ -654,7 +659,9 @@ impl<'a> Resolver<'a> {
                 None => {
                     self.warnings.push(format!(
                         "{}:{}: [WEAVING] rising shed `{}` is not yes/no: taken as yes",
-                        self.name, e.line, e.value
+                        self.name,
+                    e.line,
+                    crate::quote(&e.value)
                     ));
                     true
                 }

@@ -263,12 +263,17 @@ impl ObjCounts {
             let got: Vec<&str> = words.by_ref().take(need).collect();
             if got.len() < need {
                 return Err(format!(
-                    "`{key}` needs {need} numbers ({what}), got {}",
+                    "`{}` needs {need} numbers ({what}), got {}",
+                    cloth_formats::quote(key),
                     got.len()
                 ));
             }
             match got.iter().find(|w| w.parse::<f32>().is_err()) {
-                Some(w) => Err(format!("`{key}`: `{w}` is not a number")),
+                Some(w) => Err(format!(
+                    "`{}`: `{}` is not a number",
+                    cloth_formats::quote(key),
+                    cloth_formats::quote(w)
+                )),
                 None => Ok(got),
             }
         };

@@ -82,8 +82,9 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
                 Some(end) => (&rest[..end], rest[end + 1..].trim()),
                 None => {
                     warnings.push(format!(
-                        "{name}:{line_no}: section header without `]`: `{line}` taken as `[{}]`",
-                        rest.trim()
+                        "{name}:{line_no}: section header without `]`: `{}` taken as `[{}]`",
+                        crate::quote(line),
+                        crate::quote(rest.trim())
                     ));
                     (rest, "")
                 }
@@ -91,7 +92,9 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
             let sec = normalise(inner).to_uppercase();
             if !after.is_empty() && !after.starts_with(';') {
                 warnings.push(format!(
-                    "{name}:{line_no}: text after `[{sec}]` ignored: `{after}`"
+                    "{name}:{line_no}: text after `[{}]` ignored: `{}`",
+                    crate::quote(&sec),
+                    crate::quote(after)
                 ));
             }
             match sections.map.get(&sec) {
@@ -100,8 +103,9 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
                         seen_twice.push(sec.clone());
                     }
                     warnings.push(format!(
-                        "{name}:{line_no}: section [{sec}] appears again (first at line {}): \
+                        "{name}:{line_no}: section [{}] appears again (first at line {}): \
                          entries merged, a key given twice takes the later value",
+                        crate::quote(&sec),
                         prev.line
                     ));
                 }
@@ -121,15 +125,19 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
         let Some(eq) = line.find('=') else {
             let place = current
                 .as_deref()
-                .map_or("before any section".to_string(), |s| format!("in [{s}]"));
+                .map_or("before any section".to_string(), |s| {
+                    format!("in [{}]", crate::quote(s))
+                });
             warnings.push(format!(
-                "{name}:{line_no}: free text {place} ignored: `{line}`"
+                "{name}:{line_no}: free text {place} ignored: `{}`",
+                crate::quote(line)
             ));
             continue;
         };
         let Some(sec) = current.as_ref() else {
             warnings.push(format!(
-                "{name}:{line_no}: entry before any section ignored: `{line}`"
+                "{name}:{line_no}: entry before any section ignored: `{}`",
+                crate::quote(line)
             ));
             continue;
         };
