@@ -44,6 +44,12 @@ pub enum OutputError {
         quote_path(input)
     )]
     IsInput { path: PathBuf, input: PathBuf },
+    /// Two outputs of one command name the same file.
+    #[error(
+        "{}: the command would write this output twice; give each output its own path",
+        quote_path(path)
+    )]
+    Twice { path: PathBuf },
     /// What should be the destination's directory is a file.
     #[error(
         "{}: the output's directory is not a directory; choose another output path",

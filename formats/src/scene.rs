@@ -562,7 +562,12 @@ pub const MAX_PIXELS: u64 = 1 << 26;
 /// Most sun times of one scene (one image each: every quarter hour of a day).
 pub const MAX_SUN_TIMES: usize = 96;
 
-fn check_pixels(cx: &Ctx, c: &Spanned<CameraToml>, width: u32, height: u32) -> Result<(), SceneError> {
+fn check_pixels(
+    cx: &Ctx,
+    c: &Spanned<CameraToml>,
+    width: u32,
+    height: u32,
+) -> Result<(), SceneError> {
     if u64::from(width) * u64::from(height) > MAX_PIXELS {
         return Err(SceneError::OutOfRange {
             at: cx.at_span(c),
@@ -588,7 +593,10 @@ fn check_times(cx: &Ctx, at: &Spanned<toml::Value>, times: &[TimeOfDay]) -> Resu
         if times[..i].contains(t) {
             return Err(SceneError::Conflicting {
                 at: cx.at_span(at),
-                message: format!("sun time {} is given twice: each time renders one image", t.tag()),
+                message: format!(
+                    "sun time {} is given twice: each time renders one image",
+                    t.tag()
+                ),
             });
         }
     }

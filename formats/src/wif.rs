@@ -57,7 +57,10 @@ pub enum WifError {
         value: String,
     },
     /// The draft declares more threads than we are willing to allocate.
-    #[error("{}:{line}:{col}: {what} is {value}, more than the {max} this reader accepts", crate::quote_path(path))]
+    #[error(
+        "{}:{line}:{col}: {what} is {value}, more than the {max} this reader accepts",
+        crate::quote_path(path)
+    )]
     TooLarge {
         path: PathBuf,
         line: usize,
@@ -660,8 +663,8 @@ impl<'a> Resolver<'a> {
                     self.warnings.push(format!(
                         "{}:{}: [WEAVING] rising shed `{}` is not yes/no: taken as yes",
                         self.name,
-                    e.line,
-                    crate::quote(&e.value)
+                        e.line,
+                        crate::quote(&e.value)
                     ));
                     true
                 }

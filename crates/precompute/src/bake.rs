@@ -147,14 +147,21 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     };
     // Two tables of coefficients, plus block scales (one f16 per K*3 block), the basis and
     // the BRDF.
-    let table_bytes = mul(&[2, mul(&[rows, rank, code])
-        .saturating_add(rows / 3 * 2)
-        .saturating_add(mul(&[rank, n_dir, 4]))])
+    let table_bytes = mul(&[
+        2,
+        mul(&[rows, rank, code])
+            .saturating_add(rows / 3 * 2)
+            .saturating_add(mul(&[rank, n_dir, 4])),
+    ])
     .saturating_add(mul(&[n_dir, n_dir, 12]));
     // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
     // once-scattered part apart), and the geometry.
     let f_copies = 1 + u64::from(opts.exact_first_order);
-    let triangles = yarn_geometry::CellSize::estimate(&CellParams::from(weave)).triangles;
+    let size = yarn_geometry::CellSize::estimate(&CellParams::from(weave));
+    let triangles = size.triangles;
+    // The geometry sections: centres and tangents per ring, positions and normals per
+    // vertex, 12 bytes each (a ring has at least as many vertices).
+    let table_bytes = table_bytes.saturating_add(mul(&[size.vertices, 48]));
     let memory_bytes = [
         mul(&[2, rows, n_dir, 4]),
         mul(&[4, rows, rank, 4]),
@@ -165,10 +172,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     .fold(0u64, u64::saturating_add);
     // F is traced once per yarn class: at most a warp and a weft class per yarn type.
     let classes = 2 * weave.yarn_types.len().max(1) as u64;
-    let photon_paths = b
-        .photons
-        .saturating_mul(n_dir)
-        .saturating_mul(classes);
+    let photon_paths = b.photons.saturating_mul(n_dir).saturating_mul(classes);
     if photon_paths > MAX_PHOTON_PATHS {
         return Err(BakeError::TooMuchWork {
             paths: photon_paths as f64,

@@ -679,7 +679,13 @@ fn out_of_range(
 }
 
 /// Every value of `v` in `lo..=hi` (each already finite).
-fn within(section: SectionId, v: &[f32], lo: f32, hi: f32, expected: &'static str) -> Result<(), CtabError> {
+fn within(
+    section: SectionId,
+    v: &[f32],
+    lo: f32,
+    hi: f32,
+    expected: &'static str,
+) -> Result<(), CtabError> {
     match v.iter().position(|x| !(lo..=hi).contains(x)) {
         Some(i) => Err(out_of_range(section, format!("value {i}"), v[i], expected)),
         None => Ok(()),
@@ -697,15 +703,40 @@ fn check_yarn_type(
     let field = |name: &str| format!("yarn type {i} {name}");
     let unit = 0.0..=1.0;
     let checks: [(&str, f32, bool, &'static str); 9] = [
-        ("radius", t.radius, t.radius > 0.0 && t.radius <= period_max, "must be in (0, period]"),
+        (
+            "radius",
+            t.radius,
+            t.radius > 0.0 && t.radius <= period_max,
+            "must be in (0, period]",
+        ),
         ("tau", t.tau, t.tau >= 0.0, "must be >= 0"),
-        ("albedo r", t.albedo[0], unit.contains(&t.albedo[0]), "must be in 0..=1"),
-        ("albedo g", t.albedo[1], unit.contains(&t.albedo[1]), "must be in 0..=1"),
-        ("albedo b", t.albedo[2], unit.contains(&t.albedo[2]), "must be in 0..=1"),
+        (
+            "albedo r",
+            t.albedo[0],
+            unit.contains(&t.albedo[0]),
+            "must be in 0..=1",
+        ),
+        (
+            "albedo g",
+            t.albedo[1],
+            unit.contains(&t.albedo[1]),
+            "must be in 0..=1",
+        ),
+        (
+            "albedo b",
+            t.albedo[2],
+            unit.contains(&t.albedo[2]),
+            "must be in 0..=1",
+        ),
         ("g", t.g, t.g > -1.0 && t.g < 1.0, "must be in (-1, 1)"),
         ("kd", t.kd, unit.contains(&t.kd), "must be in 0..=1"),
         ("ks", t.ks, unit.contains(&t.ks), "must be in 0..=1"),
-        ("exponent", t.exponent, (0.0..=MAX_EXPONENT).contains(&t.exponent), "must be in 0..=10000"),
+        (
+            "exponent",
+            t.exponent,
+            (0.0..=MAX_EXPONENT).contains(&t.exponent),
+            "must be in 0..=10000",
+        ),
     ];
     for (name, v, ok, expected) in checks {
         if !ok {
@@ -751,7 +782,12 @@ fn check_geometry(
                     "must be a unit vector"
                 };
                 let v = format!("{p:?}");
-                return Err(out_of_range(section, format!("vector {}", at + j), v, expected));
+                return Err(out_of_range(
+                    section,
+                    format!("vector {}", at + j),
+                    v,
+                    expected,
+                ));
             }
         }
         at += count;
@@ -967,7 +1003,11 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
         cell_id,
         &[c.period[0], c.period[1], c.z_range[0], c.z_range[1]],
     )?;
-    if !c.period.iter().all(|p| (MIN_PERIOD..=MAX_PERIOD).contains(p)) {
+    if !c
+        .period
+        .iter()
+        .all(|p| (MIN_PERIOD..=MAX_PERIOD).contains(p))
+    {
         return Err(out_of_range(
             cell_id,
             "period".into(),
@@ -978,11 +1018,21 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
     let period_max = c.period[0].max(c.period[1]);
     if !c.z_range.iter().all(|z| z.abs() <= period_max) {
         let z = format!("{:?}", c.z_range);
-        return Err(out_of_range(cell_id, "z_range".into(), z, "must be within the period"));
+        return Err(out_of_range(
+            cell_id,
+            "z_range".into(),
+            z,
+            "must be within the period",
+        ));
     }
     if c.neighbour_radius > MAX_NEIGHBOUR_RADIUS {
         let v = c.neighbour_radius;
-        return Err(out_of_range(cell_id, "neighbour_radius".into(), v, "must be <= 64"));
+        return Err(out_of_range(
+            cell_id,
+            "neighbour_radius".into(),
+            v,
+            "must be <= 64",
+        ));
     }
     if c.z_range[0] > c.z_range[1] {
         let z = format!("{:?}", c.z_range);
@@ -1077,12 +1127,22 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
         if y.n_sides > MAX_SIDES || y.n_rings > MAX_RINGS {
             let v = format!("{} / {}", y.n_sides, y.n_rings);
             let expected = "must be at most 1024 / 65536";
-            return Err(out_of_range(yarns_id, field("n_sides / n_rings"), v, expected));
+            return Err(out_of_range(
+                yarns_id,
+                field("n_sides / n_rings"),
+                v,
+                expected,
+            ));
         }
         if y.radius > period_max || y.s_length > period_max {
             let v = format!("{} / {}", y.s_length, y.radius);
             let expected = "must be within the cell's period";
-            return Err(out_of_range(yarns_id, field("s_length / radius"), v, expected));
+            return Err(out_of_range(
+                yarns_id,
+                field("s_length / radius"),
+                v,
+                expected,
+            ));
         }
         let geo_id = id(SectionKind::Geometry, i as u32);
         let rings = (y.n_rings as usize) + 1;
@@ -1107,7 +1167,13 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
 
     let brdf_n = product(id(SectionKind::Brdf, 0), "brdf", &[n_light, n_view, 3])?;
     let (brdf_s, brdf) = dir.f32s(id(SectionKind::Brdf, 0), brdf_n)?;
-    within(id(SectionKind::Brdf, 0), brdf, -MAX_VALUE, MAX_VALUE, "must be within ±3.3e10")?;
+    within(
+        id(SectionKind::Brdf, 0),
+        brdf,
+        -MAX_VALUE,
+        MAX_VALUE,
+        "must be within ±3.3e10",
+    )?;
 
     let tables = [Table::L2, Table::L3]
         .map(|t| validate_table(&mut dir, t, version.0, &yarns, n_light, n_view));
@@ -1175,7 +1241,13 @@ fn validate_table(
     let basis_id = id(SectionKind::Table(table, TablePart::Basis), 0);
     let n_basis = product(basis_id, "basis", &[rank, n_light])?;
     let (basis_s, basis) = dir.f32s(basis_id, n_basis)?;
-    within(basis_id, basis, -MAX_BASIS, MAX_BASIS, "must be within ±1e4")?;
+    within(
+        basis_id,
+        basis,
+        -MAX_BASIS,
+        MAX_BASIS,
+        "must be within ±1e4",
+    )?;
     let col_id = id(SectionKind::Table(table, TablePart::ColScale), 0);
     let col_scale = if encoding.is_block() {
         let (s, v) = dir.f32s(col_id, rank)?;
@@ -1247,7 +1319,13 @@ fn validate_table(
             Encoding::F32 => {
                 let codes = dir.cast::<f32>(&s)?;
                 finite(codes_id, codes)?;
-                within(codes_id, codes, -MAX_VALUE, MAX_VALUE, "must be within ±3.3e10")?;
+                within(
+                    codes_id,
+                    codes,
+                    -MAX_VALUE,
+                    MAX_VALUE,
+                    "must be within ±3.3e10",
+                )?;
             }
             Encoding::Block16 => {
                 dir.cast::<i16>(&s)?;
