@@ -150,12 +150,12 @@ fn check_destination(path: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
 /// created and removed), none of them an input nor another output.
 pub fn check_outputs(outputs: &[&Path], inputs: &[&Path]) -> Result<(), OutputError> {
     for (i, out) in outputs.iter().enumerate() {
-        let others: Vec<&Path> = inputs
-            .iter()
-            .copied()
-            .chain(outputs[..i].iter().copied())
-            .collect();
-        check_destination(out, &others)?;
+        check_destination(out, inputs)?;
+        if outputs[..i].iter().any(|o| same_file(o, out)) {
+            return Err(OutputError::Twice {
+                path: out.to_path_buf(),
+            });
+        }
         // Creating the temporary proves the directory exists and is writable; dropping it
         // removes it.
         drop(temporary(out)?);
