@@ -22,7 +22,8 @@ mod surface;
 mod transport;
 
 pub use bake::{
-    BakeError, BakeOptions, Estimate, L3_GFLOP, Progress, Silent, bake, check, generator, geometry,
+    BYTES_PER_TRIANGLE, BakeError, BakeOptions, Estimate, L3_GFLOP, MAX_PHOTON_PATHS, Progress,
+    Silent, bake, check, generator, geometry,
 };
 pub use brdf::cell_samples;
 pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};

@@ -1,4 +1,5 @@
 //! Integration tests of the bake.
 
 mod bake;
+mod estimate;
 mod scatter;
