@@ -5,6 +5,7 @@ mod damaged;
 mod draft;
 mod export_obj;
 mod help;
+mod hostile;
 mod inspect;
 mod render;
 mod render_reference;

@@ -134,6 +134,11 @@ fn check_destination(path: &Path, inputs: &[&Path]) -> Result<(), OutputError> {
         }
         Ok(_) => {}
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotADirectory => {
+            return Err(OutputError::NoDirectory {
+                path: path.to_path_buf(),
+            });
+        }
         Err(e) => return Err(OutputError::io(path, "inspect", e)),
     }
     if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {
