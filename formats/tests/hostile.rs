@@ -234,3 +234,44 @@ fn staged_outputs_appear_together_or_not_at_all() {
     assert_eq!(std::fs::read(&b).unwrap(), b"two");
     assert!(temps(dir.path()).is_empty());
 }
+
+/// What `fuzz/fuzz_targets/ctab_meaning.rs` checks, over a fixed sample: the golden table
+/// with one f32 anywhere replaced by a hostile value and resealed is either refused or gives
+/// finite values from every lookup.
+#[test]
+fn accepted_mutations_of_a_table_give_finite_lookups() {
+    let golden = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab"),
+    )
+    .unwrap();
+    let values = [1e30f32, -1e30, 1e-30, -50.0, 7.0, 65504.0, f32::MAX, -0.0, 3.0e9];
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let (mut accepted, mut refused) = (0, 0);
+    for i in 0..3000 {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let at = ((state >> 33) as usize % golden.len()) & !3;
+        let mut bytes = golden.clone();
+        bytes[at..at + 4].copy_from_slice(&values[i % values.len()].to_le_bytes());
+        if !reseal_checksums(&mut bytes) {
+            continue;
+        }
+        let Ok(t) = Ctab::from_bytes(&bytes) else {
+            refused += 1;
+            continue;
+        };
+        accepted += 1;
+        let finite = |v: [f32; 3]| assert!(v.iter().all(|x| x.is_finite()), "at {at}: {v:?}");
+        for table in Table::ALL {
+            let w = t.light_weights(table, 0.4, 2.0, [1.0; 3]);
+            let sky = t.project_radiance(table, |_| [1.0; 3]);
+            for y in 0..t.n_yarns() {
+                finite(t.eval(table, y, 0.3, 0.7, 0.2, 5.0, &w));
+                finite(t.eval(table, y, 0.9, 0.1, 1.4, 1.0, &sky));
+            }
+        }
+        finite(t.brdf(0.1, 0.2, 1.5, 6.0));
+    }
+    // Both outcomes occur: a mutation that lands on a value the writer could make (a code,
+    // a basis value within bounds) is accepted, the others are refused.
+    assert!(accepted > 100 && refused > 100, "{accepted} accepted, {refused} refused");
+}
