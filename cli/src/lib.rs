@@ -43,6 +43,10 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_precompute::BakeError>()
             || cause.is::<cloth_formats::SceneError>()
             || cause.is::<cloth_render::RenderError>()
+            || matches!(
+                cause.downcast_ref::<cloth_render::FilmError>(),
+                Some(cloth_render::FilmError::Output(_))
+            )
     });
     if bad_input { 2 } else { 1 }
 }
