@@ -112,16 +112,16 @@ pub fn run(
 /// Refuses an image that would not fit in the memory the machine has left.
 fn check_image_memory(spec: &SceneSpec) -> Result<(), UsageError> {
     let need = cloth_render::image_bytes(spec);
-    match cloth_formats::memory_budget() {
-        Some(budget) if need > budget => Err(UsageError(format!(
-            "{}: a {} x {} image needs about {:.1} GB, above the {:.1} GB available (lower \
+    let budget = cloth_formats::memory_budget();
+    if budget.is_some_and(|b| need > b) || !cloth_formats::can_reserve(need) {
+        return Err(UsageError(format!(
+            "{}: a {} x {} image needs about {:.1} GB, more than this machine can give (lower \
              camera width and height)",
             cloth_formats::quote_path(&spec.path),
             spec.camera.width,
             spec.camera.height,
             need as f64 / 1e9,
-            budget as f64 / 1e9
-        ))),
-        _ => Ok(()),
+        )));
     }
+    Ok(())
 }

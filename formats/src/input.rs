@@ -90,6 +90,16 @@ pub fn memory_budget() -> Option<u64> {
         .min()
 }
 
+/// Whether `bytes` can be reserved now: a fallible reservation of that size, released
+/// untouched (no page is used). It fails where the address-space limit or the kernel's
+/// overcommit accounting would make the real allocations abort later.
+pub fn can_reserve(bytes: u64) -> bool {
+    let Ok(n) = usize::try_from(bytes) else {
+        return false;
+    };
+    Vec::<u8>::new().try_reserve_exact(n).is_ok()
+}
+
 /// A `NAME:   1234 kB` field of a `/proc` file, in bytes.
 fn kib_field(text: &str, name: &str) -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with(name))?;
@@ -158,6 +168,12 @@ mod tests {
             "3145728 bytes, more than the 2 MiB this kind of input may have"
         );
         assert_eq!(read_input(&p, 3 << 20).unwrap().len(), 3 << 20);
+    }
+
+    #[test]
+    fn an_impossible_reservation_fails_instead_of_aborting() {
+        assert!(can_reserve(1 << 20));
+        assert!(!can_reserve(u64::MAX / 2));
     }
 
     #[test]

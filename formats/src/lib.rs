@@ -21,8 +21,8 @@ pub use ctab::{
     value_error, width_max_code, wrap_lerp, write_atomic,
 };
 pub use input::{
-    MAX_MESH_BYTES, MAX_TOML_BYTES, MAX_WIF_BYTES, memory_budget, open_input, read_input,
-    read_input_text,
+    MAX_MESH_BYTES, MAX_TOML_BYTES, MAX_WIF_BYTES, can_reserve, memory_budget, open_input,
+    read_input, read_input_text,
 };
 pub use output::{OutputError, Staged, check_outputs, commit_all, write_file};
 pub use quote::{MESSAGE_MAX, PATH_MAX, QUOTE_MAX, quote, quote_message, quote_n, quote_path};

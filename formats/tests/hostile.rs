@@ -240,15 +240,26 @@ fn staged_outputs_appear_together_or_not_at_all() {
 /// finite values from every lookup.
 #[test]
 fn accepted_mutations_of_a_table_give_finite_lookups() {
-    let golden = std::fs::read(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab"),
-    )
-    .unwrap();
-    let values = [1e30f32, -1e30, 1e-30, -50.0, 7.0, 65504.0, f32::MAX, -0.0, 3.0e9];
+    let golden =
+        std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/golden/small.ctab"))
+            .unwrap();
+    let values = [
+        1e30f32,
+        -1e30,
+        1e-30,
+        -50.0,
+        7.0,
+        65504.0,
+        f32::MAX,
+        -0.0,
+        3.0e9,
+    ];
     let mut state = 0x9e37_79b9_7f4a_7c15u64;
     let (mut accepted, mut refused) = (0, 0);
     for i in 0..3000 {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         let at = ((state >> 33) as usize % golden.len()) & !3;
         let mut bytes = golden.clone();
         bytes[at..at + 4].copy_from_slice(&values[i % values.len()].to_le_bytes());
@@ -273,5 +284,8 @@ fn accepted_mutations_of_a_table_give_finite_lookups() {
     }
     // Both outcomes occur: a mutation that lands on a value the writer could make (a code,
     // a basis value within bounds) is accepted, the others are refused.
-    assert!(accepted > 100 && refused > 100, "{accepted} accepted, {refused} refused");
+    assert!(
+        accepted > 100 && refused > 100,
+        "{accepted} accepted, {refused} refused"
+    );
 }

@@ -187,7 +187,9 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
             limit_mb,
         });
     }
-    if memory_bytes > opts.max_memory {
+    // The budget is read from the machine; a reservation of the whole estimate also meets
+    // the limits it cannot read (an address-space limit below it, strict overcommit).
+    if memory_bytes > opts.max_memory || !cloth_formats::can_reserve(memory_bytes) {
         return Err(BakeError::TooMuchMemory {
             estimate_gb: memory_bytes as f64 / 1e9,
             limit_gb: opts.max_memory as f64 / 1e9,
