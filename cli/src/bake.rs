@@ -86,16 +86,16 @@ pub fn run(
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     cloth_formats::check_outputs(&[&out], &inputs)?;
     eprintln!(
-        "baking {} ({} ends x {} picks, {} surface cells, {} triangles, grid {} x {}, {}, {:.1e} photon paths): table at most {:.1} MB, working memory about {:.2} GB",
+        "baking {} ({} ends x {} picks, {} surface cells, {} triangles, {:.1e} photon paths, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
         weave.display(),
         resolved.n_ends,
         resolved.n_picks,
         estimate.cells,
         estimate.triangles,
+        estimate.photon_paths as f64,
         resolved.bake.theta_bins,
         resolved.bake.phi_bins,
         bounces(&resolved.bake),
-        estimate.photon_paths as f64,
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
     );

@@ -164,8 +164,9 @@ fn the_bounce_tail_is_listed_and_needs_two_bounces() {
     assert!(!table.exists());
 }
 
-/// A table that cannot be written (its path a directory, or in a missing one) exits with 2,
-/// naming the path once with what failed, and leaves nothing behind.
+/// A table that cannot be written (its path a directory, or under a file) exits with 2
+/// before the bake, naming the path once with what is wrong, and leaves nothing behind; a
+/// missing directory is created, as for a render's images.
 #[test]
 fn an_unwritable_output_is_named_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -173,8 +174,13 @@ fn an_unwritable_output_is_named_once() {
     std::fs::write(&toml, TINY).unwrap();
     let taken = dir.path().join("taken.ctab");
     std::fs::create_dir(&taken).unwrap();
-    let missing = dir.path().join("missing").join("x.ctab");
-    for out in [&taken, &missing] {
+    let file = dir.path().join("file");
+    std::fs::write(&file, "").unwrap();
+    let under_file = file.join("x.ctab");
+    for (out, what) in [
+        (&taken, "output exists and is not a regular file"),
+        (&under_file, "the output's directory is not a directory"),
+    ] {
         let o = Command::new(env!("CARGO_BIN_EXE_clothbake"))
             .arg(&toml)
             .arg("-o")
@@ -185,10 +191,22 @@ fn an_unwritable_output_is_named_once() {
         assert_eq!(o.status.code(), Some(2), "{err}");
         let name = out.to_str().unwrap();
         assert_eq!(err.matches(name).count(), 1, "{err}");
-        assert!(err.contains(&format!("{name}: cannot write: ")), "{err}");
+        assert!(err.contains(&format!("{name}: {what}")), "{err}");
+        assert!(
+            !err.contains("baking"),
+            "refused after the bake started: {err}"
+        );
     }
     assert!(taken.is_dir() && std::fs::read_dir(&taken).unwrap().next().is_none());
-    assert!(!missing.parent().unwrap().exists());
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
-    assert_eq!(left.len(), 2, "temporary files left: {left:?}");
+    assert_eq!(left.len(), 3, "temporary files left: {left:?}");
+    let missing = dir.path().join("missing").join("x.ctab");
+    let o = Command::new(env!("CARGO_BIN_EXE_clothbake"))
+        .arg(&toml)
+        .arg("-o")
+        .arg(&missing)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(missing.is_file());
 }
