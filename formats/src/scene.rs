@@ -13,17 +13,17 @@ use toml::Spanned;
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The scene file could not be read.
-    #[error("{}: cannot read: {source}", path.display())]
+    #[error("{}: cannot read: {source}", crate::quote_path(path))]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
     /// Not valid TOML, an unknown key, a value of the wrong type or a missing key.
-    #[error("{at}: {message}")]
+    #[error("{at}: {message_q}", message_q = crate::quote_message(message))]
     Syntax { at: String, message: String },
     /// A number outside its range (NaN and infinities included).
-    #[error("{at}: {what} must be {expected}, got {got}")]
+    #[error("{at}: {what} must be {expected}, got {got_q}", got_q = crate::quote(got))]
     OutOfRange {
         at: String,
         what: String,
@@ -31,17 +31,17 @@ pub enum SceneError {
         got: String,
     },
     /// Two keys that exclude each other, or neither of two keys of which one is needed.
-    #[error("{at}: {message}")]
+    #[error("{at}: {message_q}", message_q = crate::quote_message(message))]
     Conflicting { at: String, message: String },
     /// A mesh names a material that `[materials]` does not declare.
-    #[error("{at}: no material `{name}`; declared: {declared}")]
+    #[error("{at}: no material `{name_q}`; declared: {declared_q}", name_q = crate::quote(name), declared_q = crate::quote(declared))]
     UnknownMaterial {
         at: String,
         name: String,
         declared: String,
     },
     /// A date or time that is not `YYYY-MM-DD` / `HH:MM`.
-    #[error("{at}: {what}: expected {expected}, got `{got}`")]
+    #[error("{at}: {what}: expected {expected}, got `{got_q}`", got_q = crate::quote(got))]
     BadDateTime {
         at: String,
         what: &'static str,
@@ -49,7 +49,7 @@ pub enum SceneError {
         got: String,
     },
     /// A word-valued key with a word it does not know.
-    #[error("{at}: unknown {key} `{value}`, expected {expected}")]
+    #[error("{at}: unknown {key} `{value_q}`, expected {expected}", value_q = crate::quote(value))]
     UnknownWord {
         at: String,
         key: &'static str,
@@ -57,7 +57,7 @@ pub enum SceneError {
         expected: &'static str,
     },
     /// Several sun times render several images, so each output path needs `{time}`.
-    #[error("{at}: {n} sun times render {n} images: output path `{path}` must contain `{{time}}`")]
+    #[error("{at}: {n} sun times render {n} images: output path `{path_q}` must contain `{{time}}`", path_q = crate::quote(path))]
     NeedsTimePlaceholder { at: String, n: usize, path: String },
 }
 
@@ -325,7 +325,7 @@ impl Ctx<'_> {
         let before = &self.text[..offset];
         let line = before.matches('\n').count() + 1;
         let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        format!("{}:{line}:{col}", self.path.display())
+        format!("{}:{line}:{col}", crate::quote_path(self.path))
     }
 
     fn at_span<T>(&self, s: &Spanned<T>) -> String {
@@ -397,9 +397,11 @@ impl Ctx<'_> {
 impl SceneSpec {
     /// Reads and validates `path`.
     pub fn load(path: &Path) -> Result<SceneSpec, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
+            SceneError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         SceneSpec::from_toml_str(&text, path)
     }
@@ -536,18 +538,69 @@ fn camera(cx: &Ctx, c: &Spanned<CameraToml>) -> Result<CameraSpec, SceneError> {
             message: "camera up is parallel to the viewing direction (or zero)".into(),
         });
     }
+    let (width, height) = (
+        cx.count(&r.width, "camera width", 16384)?,
+        cx.count(&r.height, "camera height", 16384)?,
+    );
+    check_pixels(cx, c, width, height)?;
     Ok(CameraSpec {
         projection,
         position,
         look_at,
         up,
-        width: cx.count(&r.width, "camera width", 16384)?,
-        height: cx.count(&r.height, "camera height", 16384)?,
+        width,
+        height,
         samples: match &r.samples {
             Some(s) => cx.count(s, "camera samples", 65536)?,
             None => 16,
         },
     })
+}
+
+/// Most pixels of an image (8192 x 8192): its film and encoders take about 10 GB.
+pub const MAX_PIXELS: u64 = 1 << 26;
+/// Most sun times of one scene (one image each: every quarter hour of a day).
+pub const MAX_SUN_TIMES: usize = 96;
+
+fn check_pixels(
+    cx: &Ctx,
+    c: &Spanned<CameraToml>,
+    width: u32,
+    height: u32,
+) -> Result<(), SceneError> {
+    if u64::from(width) * u64::from(height) > MAX_PIXELS {
+        return Err(SceneError::OutOfRange {
+            at: cx.at_span(c),
+            what: "camera width x height".into(),
+            expected: format!("at most {MAX_PIXELS} pixels (8192 x 8192)"),
+            got: format!("{width} x {height}"),
+        });
+    }
+    Ok(())
+}
+
+/// At most [`MAX_SUN_TIMES`] sun times, no two alike (each names one image).
+fn check_times(cx: &Ctx, at: &Spanned<toml::Value>, times: &[TimeOfDay]) -> Result<(), SceneError> {
+    if times.len() > MAX_SUN_TIMES {
+        return Err(SceneError::OutOfRange {
+            at: cx.at_span(at),
+            what: "sun time".into(),
+            expected: format!("at most {MAX_SUN_TIMES} times (one image each)"),
+            got: format!("{} times", times.len()),
+        });
+    }
+    for (i, t) in times.iter().enumerate() {
+        if times[..i].contains(t) {
+            return Err(SceneError::Conflicting {
+                at: cx.at_span(at),
+                message: format!(
+                    "sun time {} is given twice: each time renders one image",
+                    t.tag()
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 fn material(cx: &Ctx, name: &str, m: &Spanned<MaterialToml>) -> Result<MaterialSpec, SceneError> {
@@ -803,6 +856,7 @@ fn sun(cx: &Ctx, s: &Spanned<SunToml>) -> Result<SunSpec, SceneError> {
                 .ok_or_else(|| bad_time(v.to_string()))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    check_times(cx, time_v, &times)?;
     let tz = r.timezone.as_ref().ok_or_else(|| need("timezone"))?;
     if !(tz.get_ref().is_finite() && tz.get_ref().abs() <= 14.0) {
         return Err(cx.range(tz, "timezone", "hours east of UTC in -14..=14"));

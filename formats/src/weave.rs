@@ -18,6 +18,10 @@ use crate::Draft;
 /// Most threads per direction in a cell (the bake is quadratic in the cell size).
 pub const MAX_CELL_THREADS: usize = 2048;
 
+/// Most photons per incident direction a bake traces for F (the tracer counts them in 32
+/// bits; the bake's estimate bounds the total over all directions).
+pub const MAX_PHOTONS: u64 = 1_000_000_000;
+
 /// Default distance between neighbouring ends / picks, millimetres.
 pub const DEFAULT_SPACING_MM: f32 = 1.0;
 /// Default yarn radius, millimetres.
@@ -162,14 +166,17 @@ pub struct WeaveSpec {
     resolved: ResolvedWeave,
     draft: Option<Draft>,
     warnings: Vec<String>,
+    wif: Option<PathBuf>,
 }
 
 impl WeaveSpec {
     /// Reads, parses, validates the file and resolves its WIF draft, if any.
     pub fn load(path: &Path) -> Result<WeaveSpec, WeaveError> {
-        let text = std::fs::read_to_string(path).map_err(|source| WeaveError::Io {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
+            WeaveError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         Self::from_toml_str(&text, path)
     }
@@ -193,6 +200,14 @@ impl WeaveSpec {
     /// The file this spec was read from.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The files this spec was read from: the weave file and its WIF draft, if any (what a
+    /// command must not write over).
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        std::iter::once(self.path.clone())
+            .chain(self.wif.clone())
+            .collect()
     }
 
     /// The WIF draft the weave came from, if any.
@@ -245,7 +260,7 @@ impl<'a> Builder<'a> {
         Builder {
             text,
             path,
-            name: path.display().to_string(),
+            name: crate::quote_path(path),
         }
     }
 
@@ -393,6 +408,10 @@ impl<'a> Builder<'a> {
                 ));
             }
         }
+        let wif = weave.and_then(|w| w.get_ref().wif.as_ref()).map(|f| {
+            let base = self.path.parent().unwrap_or(Path::new(""));
+            base.join(f.get_ref())
+        });
 
         // Cell.
         let cell_default = CellToml::default();
@@ -630,6 +649,7 @@ impl<'a> Builder<'a> {
             },
             draft,
             warnings,
+            wif,
         })
     }
 
@@ -839,7 +859,7 @@ impl<'a> Builder<'a> {
         let at = self.at_span(wif);
         let base = self.path.parent().unwrap_or(Path::new(""));
         let wif_path = base.join(wif.get_ref());
-        let bytes = match std::fs::read(&wif_path) {
+        let bytes = match crate::read_input(&wif_path, crate::MAX_WIF_BYTES) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(WeaveError::WifNotFound { at, wif: wif_path });
@@ -1016,7 +1036,13 @@ impl<'a> Builder<'a> {
                 ks,
             });
         }
-        let exponent = self.float(&t.exponent, &what("exponent"), ">= 0", |x| x >= 0.0, 20.0)?;
+        let exponent = self.float(
+            &t.exponent,
+            &what("exponent"),
+            "in 0..=10000",
+            |x| (0.0..=10_000.0).contains(&x),
+            20.0,
+        )?;
         Ok(YarnType {
             name,
             radius: radius as f32,
@@ -1182,7 +1208,13 @@ impl<'a> Builder<'a> {
                 4096,
                 d.v_cells_per_crossing.into(),
             )? as u32,
-            photons: self.int(&b.photons, "bake photons", 1, i64::MAX, d.photons as i64)? as u64,
+            photons: self.int(
+                &b.photons,
+                "bake photons",
+                1,
+                MAX_PHOTONS as i64,
+                d.photons as i64,
+            )? as u64,
             neighbour_radius: self.int(
                 &b.neighbour_radius,
                 "bake neighbour_radius",

@@ -918,10 +918,14 @@ fn atomic_write_keeps_a_mapped_old_file_intact() {
         .map(|e| e.unwrap().file_name())
         .collect();
     assert_eq!(names.len(), 1, "{names:?}");
-    // An unwritable place is an io error naming the path.
+    // An unwritable place is an output error naming the path.
+    std::fs::write(dir.path().join("missing"), b"a file, not a directory").unwrap();
     let bad = dir.path().join("missing/cell.ctab");
     let e = write_atomic(&bad, &first).err().unwrap();
-    assert!(matches!(e, CtabError::Io { .. }) && e.to_string().contains("missing"));
+    assert!(
+        matches!(e, CtabError::Output(_)) && e.to_string().contains("missing"),
+        "{e}"
+    );
     // Opening a foreign file names it.
     std::fs::write(dir.path().join("x.ctab"), b"hello").unwrap();
     let e = MappedCtab::open(&dir.path().join("x.ctab"))

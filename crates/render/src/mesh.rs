@@ -263,12 +263,17 @@ impl ObjCounts {
             let got: Vec<&str> = words.by_ref().take(need).collect();
             if got.len() < need {
                 return Err(format!(
-                    "`{key}` needs {need} numbers ({what}), got {}",
+                    "`{}` needs {need} numbers ({what}), got {}",
+                    cloth_formats::quote(key),
                     got.len()
                 ));
             }
             match got.iter().find(|w| w.parse::<f32>().is_err()) {
-                Some(w) => Err(format!("`{key}`: `{w}` is not a number")),
+                Some(w) => Err(format!(
+                    "`{}`: `{}` is not a number",
+                    cloth_formats::quote(key),
+                    cloth_formats::quote(w)
+                )),
                 None => Ok(got),
             }
         };
@@ -327,10 +332,13 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
         path: path.to_path_buf(),
         message,
     };
-    let bytes = std::fs::read(path).map_err(|error| RenderError::MeshIo {
-        path: path.to_path_buf(),
-        error,
-    })?;
+    let bytes =
+        cloth_formats::read_input(path, cloth_formats::MAX_MESH_BYTES).map_err(|error| {
+            RenderError::MeshIo {
+                path: path.to_path_buf(),
+                error,
+            }
+        })?;
     let text = String::from_utf8_lossy(&bytes);
     let mut kept = String::with_capacity(text.len());
     let mut counts = ObjCounts::default();
