@@ -20,8 +20,10 @@ pub use ctab::{
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
     ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    ViewTransform,
 };
 pub use weave::{
-    BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,
+    BakeConfig, FNV_OFFSET, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, fnv1a64,
+    srgb_to_linear,
 };
 pub use wif::{Draft, WifError};

@@ -181,6 +181,7 @@ pub fn small_contents() -> CtabContents {
         meta: Meta {
             generator: "cloth-formats golden".into(),
             source_hash: 0x0123_4567_89ab_cdef,
+            bake_key: None,
             settings: BakeSettings {
                 photons: 1000,
                 seed: 7,

@@ -27,7 +27,7 @@ pub enum BakeError {
     #[error("ray tracing: {0}")]
     Trace(#[from] TraceError),
     #[error(
-        "the table would take about {estimate_mb:.1} MB, above the limit of {limit_mb} MB (raise max_table_mb or --max-size, or coarsen the grids)"
+        "the table would take about {estimate_mb:.1} MB, above the limit of {limit_mb} MB (raise the weave's max_table_mb or clothbake's --max-size, or coarsen the grids)"
     )]
     TooLarge { estimate_mb: f64, limit_mb: u64 },
     #[error(
@@ -160,6 +160,32 @@ pub trait Progress: Sync {
     /// of the table so that the table stays the same bytes run to run. Today
     /// [`L3_GFLOP`]: the work of L3's GEMMs, to set against the stage's wall time.
     fn figure(&self, _name: &str, _value: f64) {}
+    /// Progress within the running stage: `done` of `total` steps (F: incidence bins; L2:
+    /// lights), called from any thread as steps finish. Reporting only: the table's bytes do
+    /// not depend on it.
+    fn advance(&self, _done: u64, _total: u64) {}
+}
+
+/// Counts a stage's steps and reports each to a [`Progress`].
+struct Steps<'a> {
+    progress: &'a dyn Progress,
+    done: std::sync::atomic::AtomicU64,
+    total: u64,
+}
+
+impl<'a> Steps<'a> {
+    fn new(progress: &'a dyn Progress, total: usize) -> Steps<'a> {
+        Steps {
+            progress,
+            done: std::sync::atomic::AtomicU64::new(0),
+            total: total as u64,
+        }
+    }
+
+    fn tick(&self) {
+        let done = self.done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        self.progress.advance(done, self.total);
+    }
 }
 
 /// Name of the figure that gives L3's GEMM work in GFLOP (`2 m n k` per product).
@@ -250,6 +276,7 @@ pub fn bake(
         })
         .collect();
     let scatter: Vec<ScatterTable> = stages.run("F (photon tracing)", || {
+        let steps = Steps::new(progress, classes.len() * ScatterTable::traced_bins(grid));
         classes
             .iter()
             .map(|&(ty, n_v, dv_bits)| {
@@ -266,7 +293,7 @@ pub fn bake(
                     seed: b.seed ^ (ty as u64).wrapping_mul(0xA24B_AED4_963E_E407),
                     single_apart: opts.exact_first_order,
                 };
-                ScatterTable::compute(&media[ty], grid, &settings)
+                ScatterTable::compute_with(&media[ty], grid, &settings, &|| steps.tick())
             })
             .collect()
     });
@@ -305,7 +332,8 @@ pub fn bake(
     let rows = Rows::new(&surfaces, n_dir);
     let l2 = if opts.exact_first_order {
         let mut l2 = stages.run("L2, orders 2+ (in-yarn scattering)", || {
-            transport::in_yarn(&scene, &rows, Orders::Multiple)
+            let steps = Steps::new(progress, n_dir);
+            transport::in_yarn_with(&scene, &rows, Orders::Multiple, &|| steps.tick())
         });
         stages.run("L2, first order (exact)", || {
             add_single_scattering(&scene, &rows, b.seed, &mut l2)
@@ -313,7 +341,8 @@ pub fn bake(
         l2
     } else {
         stages.run("L2 (in-yarn scattering)", || {
-            transport::in_yarn(&scene, &rows, Orders::All)
+            let steps = Steps::new(progress, n_dir);
+            transport::in_yarn_with(&scene, &rows, Orders::All, &|| steps.tick())
         })
     };
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&scene));
@@ -443,6 +472,7 @@ pub fn bake(
         meta: Meta {
             generator: generator(),
             source_hash: weave.source_hash,
+            bake_key: None,
             settings: BakeSettings {
                 photons: b.photons,
                 seed: b.seed,

@@ -147,7 +147,30 @@ impl ScatterTable {
 
     /// Photon-traces F. Deterministic: every incidence bin starts from the same seed, so the
     /// result is the same for any thread count.
+    /// How many incidence bins of `grid` [`ScatterTable::compute`] traces (the others follow
+    /// by the cylinder's mirror symmetries when the phi bins divide by 4).
+    pub fn traced_bins(grid: DirGrid) -> usize {
+        let n_phi = grid.n_phi as usize;
+        if n_phi.is_multiple_of(4) {
+            grid.len() / 4
+        } else {
+            grid.len()
+        }
+    }
+
     pub fn compute(medium: &Medium, grid: DirGrid, settings: &ScatterSettings) -> ScatterTable {
+        ScatterTable::compute_with(medium, grid, settings, &|| {})
+    }
+
+    /// [`ScatterTable::compute`], calling `tick` as each traced incidence bin is done (from
+    /// any thread): the bake's progress within the stage. [`ScatterTable::traced_bins`] of
+    /// them in all.
+    pub fn compute_with(
+        medium: &Medium,
+        grid: DirGrid,
+        settings: &ScatterSettings,
+        tick: &(dyn Fn() + Sync),
+    ) -> ScatterTable {
         let n_v = 2 * settings.half_v + 1;
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
@@ -160,7 +183,11 @@ impl ScatterTable {
             .collect();
         let results: Vec<(usize, Incidence)> = traced
             .par_iter()
-            .map(|&inc| (inc, trace_incidence(medium, &grid, settings, n_v, inc)))
+            .map(|&inc| {
+                let r = trace_incidence(medium, &grid, settings, n_v, inc);
+                tick();
+                (inc, r)
+            })
             .collect();
         let single_len = if settings.single_apart {
             n_dir * slice

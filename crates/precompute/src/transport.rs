@@ -297,7 +297,18 @@ fn axpy_less(w: &[f32], x: &[f32], s: &[f32], y: &mut [f32]) {
 }
 
 /// L2 per light from F's `orders`: row-major `[light][row]`, per unit irradiance.
+#[cfg(any(test, feature = "internals"))]
 pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
+    in_yarn_with(scene, rows, orders, &|| {})
+}
+
+/// [`in_yarn`], calling `tick` as each light is done (from any thread).
+pub fn in_yarn_with(
+    scene: &Scene,
+    rows: &Rows,
+    orders: Orders,
+    tick: &(dyn Fn() + Sync),
+) -> Vec<f32> {
     assert!(
         orders == Orders::All || scene.folded.iter().all(|f| f.has_single()),
         "F's first order must be kept apart (ScatterSettings::single_apart) for {orders:?}"
@@ -354,6 +365,7 @@ pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
                         .for_each(|v| *v *= *scale);
                 }
             }
+            tick();
         });
     out
 }

@@ -49,6 +49,12 @@ impl Camera {
         }
     }
 
+    /// Depth of the world point `p`: its distance from the camera along the view axis
+    /// (the compositing convention: constant over a plane facing the camera).
+    pub fn depth(&self, p: Vec3) -> f32 {
+        (p - self.origin).dot(self.forward)
+    }
+
     /// Origin and unit direction of the ray through image position `(x, y)` (pixels).
     pub fn ray(&self, x: f32, y: f32) -> (Vec3, Vec3) {
         let sx = (2.0 * x / self.width as f32 - 1.0) * self.half.0;

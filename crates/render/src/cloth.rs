@@ -250,6 +250,9 @@ pub struct Cloth {
     /// Gap fractions and (once a pixel needs them) mean coefficients for the cell-averaged
     /// shading.
     average: CellAverage,
+    /// Per view-grid bin, the cell-averaged BRDF integrated over the light grid against the
+    /// cosine: the albedo pass's value.
+    view_albedo: Vec<Vec3>,
 }
 
 /// What one view ray sees of the cloth, per unit of the light that reaches it.
@@ -363,6 +366,7 @@ impl Cloth {
                 .collect()
         });
         let average = CellAverage::new(t, &cell, &tracer, z_top);
+        let view_albedo = view_albedo(t);
         let (s, c) = rotation_deg.to_radians().sin_cos();
         Ok(Cloth {
             path: path.to_path_buf(),
@@ -377,7 +381,22 @@ impl Cloth {
             z_top,
             bin_weights,
             average,
+            view_albedo,
         })
+    }
+
+    /// The cloth's directional-hemispherical reflectance towards `wo` (world, towards the
+    /// viewer) at the cloth frame `f`: the cell-averaged BRDF integrated over light
+    /// directions against the cosine (gaps reflect nothing). What a denoiser or a
+    /// compositor takes as the cloth's colour.
+    pub fn albedo(&self, f: &Frame, wo: Vec3) -> Vec3 {
+        let (theta, phi) = polar(view_in(f, wo));
+        self.table()
+            .view_grid()
+            .interp(theta, phi)
+            .iter()
+            .map(|&(v, wv)| wv * self.view_albedo[v])
+            .sum()
     }
 
     /// The mapped table.
@@ -1014,6 +1033,24 @@ pub(crate) fn view_in(f: &Frame, wo: Vec3) -> Vec3 {
 /// Polar angles `(theta, phi)` of a unit vector.
 fn polar(d: Vec3) -> (f32, f32) {
     (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x))
+}
+
+/// Per view-grid bin of `t`, the cell-averaged BRDF summed over the light grid's bins times
+/// their cosine and solid angle.
+fn view_albedo(t: &Ctab) -> Vec<Vec3> {
+    let (lights, views) = (t.light_grid(), t.view_grid());
+    let values = t.brdf_values();
+    let mut out = vec![Vec3::ZERO; views.len()];
+    for l in 0..lights.len() {
+        let w = lights.direction(l)[2] * lights.solid_angle(l);
+        for (v, acc) in out.iter_mut().enumerate() {
+            let at = (l * views.len() + v) * 3;
+            if let Some(rgb) = values.get(at..at + 3) {
+                *acc += Vec3::from_slice(rgb) * w;
+            }
+        }
+    }
+    out
 }
 
 /// Points per side of the stratified grid over the cell of each view direction in

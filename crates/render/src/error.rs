@@ -26,7 +26,13 @@ pub enum RenderError {
         path: PathBuf,
         error: cloth_precompute::BakeError,
     },
-    /// The freshly baked table could not be written beside its weave.
+    /// The table cache's directory cannot be created.
+    #[error("{}: cannot create the table cache: {error}", path.display())]
+    CacheDir {
+        path: PathBuf,
+        error: std::io::Error,
+    },
+    /// The freshly baked table could not be written into the table cache.
     #[error("{}: cannot write the baked table: {}", path.display(), strip_path(path, error))]
     WriteTable {
         path: PathBuf,

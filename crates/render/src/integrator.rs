@@ -49,12 +49,42 @@ impl Layers {
         self.other += o.other;
     }
 
+    /// Every layer's negative channels set to zero.
+    pub(crate) fn clamp_negative(&mut self) {
+        for v in [&mut self.l1, &mut self.l2, &mut self.l3, &mut self.other] {
+            *v = v.max(Vec3::ZERO);
+        }
+    }
+
     pub(crate) fn scale(&mut self, s: f32) {
         self.l1 *= s;
         self.l2 *= s;
         self.l3 *= s;
         self.other *= s;
     }
+}
+
+/// What one camera ray tells the compositing passes: whether it ended on a surface (not in
+/// the background), and the first surface it met (a cloth counts, even where the ray goes
+/// on through a gap between its yarns).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SampleAux {
+    /// The ray ended on a surface: it was not seen through to the sky.
+    pub covered: bool,
+    /// The first surface met, if any.
+    pub first: Option<FirstSurface>,
+}
+
+/// The first surface a camera ray meets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FirstSurface {
+    /// The hit point (world).
+    pub point: Vec3,
+    /// The shading normal, turned towards the viewer.
+    pub normal: Vec3,
+    /// The surface's albedo: a diffuse surface's own, a cloth's directional-hemispherical
+    /// reflectance towards the viewer ([`crate::Cloth::albedo`]).
+    pub albedo: Vec3,
 }
 
 /// How many gaps between yarns a ray may pass before it is given up (black).
@@ -85,13 +115,16 @@ pub fn radiance(
         &mut rng,
         &ClothShading::Baked,
         None,
+        &mut SampleAux::default(),
     )
 }
 
 /// [`radiance`] with cloth resolved by `shading`; with the pixel's `footprint` and the
 /// camera sample's image position, baked cloth blends into its cell average where the pixel
 /// covers many weave cells. Two numbers used together (a direction, the sky's share and
-/// direction) are drawn as a [`Dims::pair`].
+/// direction) are drawn as a [`Dims::pair`]. `aux` receives what the compositing passes
+/// need of the ray.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn radiance_with(
     scene: &Scene,
     light: &Lighting,
@@ -100,16 +133,20 @@ pub(crate) fn radiance_with(
     rng: &mut impl Dims,
     shading: &ClothShading,
     footprint: Option<(&PixelFootprint, (f32, f32))>,
+    aux: &mut SampleAux,
 ) -> Layers {
     let mut out = Layers::default();
     let mut o = origin;
     let sun = light.sun.filter(|s| s.is_up());
-    for _ in 0..MAX_GAPS {
+    // A ray given up after `MAX_GAPS` gaps is black and counts as covered.
+    aux.covered = true;
+    for gap in 0..MAX_GAPS {
         let Some(hit) = scene
             .bvh
             .closest(&Ray { origin: o, dir }, 0.0, f32::INFINITY)
         else {
             out.other += light.sky.radiance(dir);
+            aux.covered = false;
             return out;
         };
         let (m, t) = scene.locate(hit.prim);
@@ -124,6 +161,13 @@ pub(crate) fn radiance_with(
                     frame.z * side,
                     hit.n_geom * if hit.n_geom.dot(wo) < 0.0 { -1.0 } else { 1.0 },
                 );
+                if gap == 0 {
+                    aux.first = Some(FirstSurface {
+                        point: hit.p,
+                        normal: n,
+                        albedo: *albedo,
+                    });
+                }
                 // Both shadow rays leave on the viewer's side (`ng`), so they share one
                 // origin: `spawn_origin` looks at the direction's side alone.
                 let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, ng);
@@ -148,6 +192,13 @@ pub(crate) fn radiance_with(
                     flat: mesh.is_flat(t),
                     ..cloth.place(uv, frame, sign, wo)
                 };
+                if gap == 0 {
+                    aux.first = Some(FirstSurface {
+                        point: hit.p,
+                        normal: place.frame.z,
+                        albedo: cloth.albedo(&place.frame, wo),
+                    });
+                }
                 let sun_vis = || {
                     sun.map_or(0.0, |s| {
                         let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, s.dir);

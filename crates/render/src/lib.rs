@@ -4,7 +4,8 @@
 //! cloth materials on memory-mapped `.ctab` tables, baked on first use from a weave) ->
 //! one [`Lighting`] per image (sun by direction or date, time and place; uniform or
 //! Preetham sky) -> [`render`] (rayon over tiles, deterministic per pixel and sample) ->
-//! [`Film`] (EXR with the L1, L2, L3 and other-surface layers, tone-mapped PNG).
+//! [`Film`] (multilayer EXR: the L1, L2, L3 and other-surface layers, alpha, depth, normal and
+//! albedo passes; sRGB PNG through a view transform).
 //! The shading follows ALGORITHM.md section 14: see `Cloth::shade`.
 //!
 //! ```no_run
@@ -15,7 +16,7 @@
 //! let scene = Scene::load(spec, &cloth_precompute::Silent)?;
 //! for light in scene.lightings()? {
 //!     let film = render(&scene, &light, scene.spec.camera.samples, &|_, _| {});
-//!     film.write(light.png.as_deref(), light.exr.as_deref(), scene.spec.output.exposure)?;
+//!     film.write(light.png.as_deref(), light.exr.as_deref(), &(&scene.spec.output).into())?;
 //! }
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
@@ -40,9 +41,9 @@ pub use average::cell_average;
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use error::{FilmError, RenderError, strip_path};
-pub use film::{Film, LAYER_NAMES, write_atomic};
+pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
-pub use integrator::{Layers, radiance};
+pub use integrator::{FirstSurface, Layers, SampleAux, radiance};
 pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
 pub use reference::{
@@ -52,4 +53,4 @@ pub use reference::{
 pub use reference_render::render_reference;
 pub use render::render;
 pub use scene::{Lighting, Material, Scene};
-pub use table::{cached_table_path, needs_bake, open_table};
+pub use table::{CACHE_ENV, TableCache, bake_key, needs_bake, open_table};

@@ -4,11 +4,12 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::film::Film;
+use crate::film::{Film, Passes};
 use crate::footprint::PixelFootprint;
-use crate::integrator::{ClothShading, Layers, radiance_with};
+use crate::integrator::{ClothShading, Layers, SampleAux, radiance_with};
 use crate::sampler::{PixelSample, PixelScramble, splitmix64};
 use crate::scene::{Lighting, Scene};
 
@@ -41,15 +42,19 @@ pub(crate) fn render_with(
     // Bands of tile rows, written in place: no second copy of the image, and every pixel's
     // value is its own (seeded by pixel and sample), so the split does not change it.
     let mut pixels = vec![Layers::default(); (w * h) as usize];
+    let mut passes = vec![Passes::default(); (w * h) as usize];
     pixels
         .par_chunks_mut((w * TILE) as usize)
+        .zip(passes.par_chunks_mut((w * TILE) as usize))
         .enumerate()
-        .for_each(|(band, rows)| {
+        .for_each(|(band, (rows, pass_rows))| {
             let y0 = band as u32 * TILE;
             for x0 in (0..w).step_by(TILE as usize) {
-                for (dy, row) in rows.chunks_mut(w as usize).enumerate() {
+                let rows = rows.chunks_mut(w as usize);
+                for (dy, (row, pass_row)) in rows.zip(pass_rows.chunks_mut(w as usize)).enumerate()
+                {
                     for x in x0..(x0 + TILE).min(w) {
-                        row[x as usize] =
+                        (row[x as usize], pass_row[x as usize]) =
                             pixel(scene, lighting, shading, samples, x, y0 + dy as u32);
                     }
                 }
@@ -60,11 +65,13 @@ pub(crate) fn render_with(
         width: w,
         height: h,
         pixels,
+        passes,
     }
 }
 
 /// Pixel `(x, y)`: the mean of its `samples` camera samples, stratified over it and seeded
-/// by pixel, sample and the image's seed.
+/// by pixel, sample and the image's seed, and its compositing passes: coverage, and the mean
+/// depth, normal and albedo of the first surfaces its samples meet.
 fn pixel(
     scene: &Scene,
     lighting: &Lighting,
@@ -72,7 +79,7 @@ fn pixel(
     samples: u32,
     x: u32,
     y: u32,
-) -> Layers {
+) -> (Layers, Passes) {
     let cam = &scene.camera;
     let image_seed = scene.spec.render.seed;
     let pixel = y as u64 * cam.width as u64 + x as u64;
@@ -84,11 +91,14 @@ fn pixel(
         .footprint
         .then(|| PixelFootprint::new(cam));
     let mut acc = Layers::default();
+    let (mut covered, mut hits) = (0u32, 0u32);
+    let (mut depth, mut normal, mut albedo) = (0.0f32, Vec3::ZERO, Vec3::ZERO);
     for s in 0..samples {
         let mut rng = PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
         let (jx, jy) = scramble.offset(s, samples);
         let (px, py) = (x as f32 + jx, y as f32 + jy);
         let (o, d) = cam.ray(px, py);
+        let mut aux = SampleAux::default();
         acc.add(&radiance_with(
             scene,
             lighting,
@@ -97,10 +107,39 @@ fn pixel(
             &mut rng,
             shading,
             footprint.as_ref().map(|f| (f, (px, py))),
+            &mut aux,
         ));
+        covered += u32::from(aux.covered);
+        if let Some(f) = aux.first {
+            hits += 1;
+            depth += cam.depth(f.point);
+            normal += f.normal;
+            albedo += f.albedo;
+        }
     }
     acc.scale(1.0 / samples as f32);
-    acc
+    // Radiance is never negative, but a pixel's mean can dip below zero: a diffuse surface's
+    // sky light is its whole sky's known cosine mean minus one sample's estimate of what
+    // the scene hides (`hidden_sky`), unbiased and noise-free in the open, yet an estimate
+    // can exceed the mean where nearly all the sky is hidden (a few pixels under a cloth;
+    // the low-rank L2 and L3 can do the same in principle). Clamping each layer's mean moves
+    // only such pixels, by less than their noise, and keeps the layers summing to the pixel.
+    acc.clamp_negative();
+    let alpha = covered as f32 / samples as f32;
+    let passes = if hits == 0 {
+        Passes {
+            alpha,
+            ..Passes::default()
+        }
+    } else {
+        Passes {
+            alpha,
+            depth: depth / hits as f32,
+            normal: normal.normalize_or_zero(),
+            albedo: albedo / hits as f32,
+        }
+    };
+    (acc, passes)
 }
 
 /// A well-mixed seed from pixel index, sample index and the image's seed (splitmix64 of

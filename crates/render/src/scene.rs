@@ -13,7 +13,7 @@ use crate::camera::Camera;
 use crate::cloth::{Cloth, SkyWeights};
 use crate::light::{Sky, Sun, sun_at};
 use crate::mesh::Mesh;
-use crate::table::open_table;
+use crate::table::{TableCache, open_table};
 
 /// How a surface reflects.
 pub enum Material {
@@ -52,6 +52,8 @@ pub struct Lighting {
 impl Scene {
     /// Loads meshes and tables (baking missing ones with `progress`) of a validated scene.
     pub fn load(spec: SceneSpec, progress: &dyn Progress) -> Result<Scene, RenderError> {
+        let cache = TableCache::for_scene(spec.output.table_cache.as_deref());
+        let bake = cloth_precompute::BakeOptions::default();
         let mut materials = Vec::with_capacity(spec.materials.len());
         for (_, m) in &spec.materials {
             materials.push(match m {
@@ -61,7 +63,7 @@ impl Scene {
                     tiles,
                     rotation_deg,
                 } => {
-                    let (path, table) = open_table(source, progress)?;
+                    let (path, table) = open_table(source, &bake, &cache, progress)?;
                     Material::Cloth(Box::new(Cloth::from_table(
                         &path,
                         table,

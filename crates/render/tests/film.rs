@@ -1,7 +1,7 @@
-use cloth_render::render;
+use cloth_render::{BACKGROUND_DEPTH, FilmEncoding, render};
 use exr::prelude::*;
 
-use crate::support::{flat_scene, load, polar};
+use crate::support::{flat_scene, load, polar, scene_text};
 
 /// The EXR's L1, L2, L3 and other layers add up to its RGB, pixel by pixel (within the
 /// layers' half-float rounding, 2^-11 of each non-negative part), and the PNG has the
@@ -15,7 +15,11 @@ fn exr_layers_sum_to_rgb() {
     );
     let light = &scene.lightings().unwrap()[0];
     let film = render(&scene, light, 2, &|_, _| {});
-    film.write(light.png.as_deref(), light.exr.as_deref(), 3.0)
+    let enc = FilmEncoding {
+        exposure: 3.0,
+        ..FilmEncoding::default()
+    };
+    film.write(light.png.as_deref(), light.exr.as_deref(), &enc)
         .unwrap();
     let img = read_all_flat_layers_from_file(light.exr.as_ref().unwrap()).unwrap();
     let chans = &img.layer_data[0].channel_data.list;
@@ -140,10 +144,10 @@ fn another_seed_gives_independent_noise() {
 /// several threads; their order in the file must not depend on which finishes first).
 #[test]
 fn exr_bytes_do_not_depend_on_the_encoders_threads() {
-    use cloth_render::{Film, Layers};
+    use cloth_render::{Film, Layers, Passes};
     use glam::Vec3;
     let (width, height) = (640, 640);
-    let pixels = (0..width * height)
+    let pixels: Vec<Layers> = (0..width * height)
         .map(|i| {
             let x = Vec3::new((i % 97) as f32, (i % 13) as f32, (i / width) as f32) * 0.01;
             Layers {
@@ -157,11 +161,13 @@ fn exr_bytes_do_not_depend_on_the_encoders_threads() {
     let film = Film {
         width,
         height,
+        passes: vec![Passes::default(); pixels.len()],
         pixels,
     };
-    let first = film.encode_exr().unwrap();
+    let enc = FilmEncoding::default();
+    let first = film.encode_exr(&enc).unwrap();
     for _ in 0..6 {
-        assert!(film.encode_exr().unwrap() == first);
+        assert!(film.encode_exr(&enc).unwrap() == first);
     }
 }
 
@@ -190,4 +196,153 @@ fn output_paths_take_the_sun_time_also_for_one_time() {
         lights[0].png.as_deref(),
         Some(dir.path().join("out_{time}.png").as_path())
     );
+}
+
+/// Looking straight down (orthographic, from height 3) at a diffuse quad on the left and a
+/// cloth quad with gaps on the right, both in z = 0, over nothing: the EXR read back has
+/// every pass under its layer name; alpha is 0 in the background, 1 on the diffuse quad and
+/// between on the cloth (the background shows through its gaps); depth is the camera
+/// distance 3 on both quads and the background's value elsewhere; normals are unit and +z
+/// on the quads; albedo is the diffuse quad's own; no channel is negative; the attributes
+/// name the primaries, the tool and the scene.
+#[test]
+fn exr_passes_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let body = "[camera]\nprojection = \"orthographic\"\nposition = [0, 0, 3]\n\
+                look_at = [0, 0, 0]\nup = [0, 1, 0]\nview_width = 4\nwidth = 32\n\
+                height = 32\nsamples = 4\n\n[output]\nexr = \"out.exr\"\n\n\
+                [materials.wall]\ntype = \"diffuse\"\nalbedo = [0.2, 0.4, 0.6]\n\n\
+                [[mesh]]\nquad = [1, 1]\nmaterial = \"wall\"\ntranslate = [-1, 0, 0]\n\n\
+                [[mesh]]\nquad = [1, 1]\nmaterial = \"cloth\"\ntranslate = [1, 0, 0]\n\n\
+                [sun]\ndirection = [0.2, 0.1, 1.0]\nirradiance = 1.0\n";
+    let scene = load(dir.path(), &scene_text(body, 3.0));
+    let light = &scene.lightings().unwrap()[0];
+    let film = render(&scene, light, 4, &|_, _| {});
+    film.write(None, light.exr.as_deref(), &(&scene.spec.output).into())
+        .unwrap();
+    let img = read_all_flat_layers_from_file(light.exr.as_ref().unwrap()).unwrap();
+    let layer = &img.layer_data[0];
+    let chans = &layer.channel_data.list;
+    let mut names: Vec<String> = chans.iter().map(|c| c.name.to_string()).collect();
+    names.sort();
+    let mut expected: Vec<String> = ["A", "R", "G", "B", "depth.Z"]
+        .into_iter()
+        .map(String::from)
+        .chain(["L1", "L2", "L3", "other", "albedo"].iter().flat_map(|l| {
+            ["R", "G", "B"].map(|c| format!("{l}.{c}"))
+        }))
+        .chain(["X", "Y", "Z"].map(|c| format!("normal.{c}")))
+        .collect();
+    expected.sort();
+    assert_eq!(names, expected);
+    let get = |name: &str| -> Vec<f32> {
+        let c = chans.iter().find(|c| c.name.to_string() == name).unwrap();
+        c.sample_data.values_as_f32().collect()
+    };
+    for name in &names {
+        assert!(get(name).iter().all(|&v| v >= 0.0 || name.starts_with("normal")), "{name}");
+    }
+    let (alpha, depth) = (get("A"), get("depth.Z"));
+    let normal = [get("normal.X"), get("normal.Y"), get("normal.Z")];
+    let albedo = [get("albedo.R"), get("albedo.G"), get("albedo.B")];
+    // Pixel centres at world x, y = (i + 0.5) / 8 - 2: the quads span |x -+ 1| < 0.5, |y| < 0.5.
+    let world = |i: usize| (i as f32 + 0.5) / 8.0 - 2.0;
+    let (mut cloth_alpha, mut cloth_n) = (0.0, 0);
+    for i in 0..32 * 32 {
+        let (x, y) = (world(i % 32), -world(i / 32));
+        let inside = |cx: f32| (x - cx).abs() < 0.45 && y.abs() < 0.45;
+        let outside = (x.abs() - 1.0).abs() > 0.55 || y.abs() > 0.55;
+        let n = glam::Vec3::new(normal[0][i], normal[1][i], normal[2][i]);
+        if outside {
+            assert_eq!((alpha[i], depth[i]), (0.0, BACKGROUND_DEPTH), "pixel {i}");
+            assert_eq!(n, glam::Vec3::ZERO);
+        } else if inside(-1.0) || inside(1.0) {
+            assert!((depth[i] - 3.0).abs() < 1e-5, "pixel {i}: depth {}", depth[i]);
+            // Half floats: 2^-11 relative.
+            assert!((n.length() - 1.0).abs() < 2e-3, "pixel {i}: normal {n}");
+            assert!(n.z > 0.999, "pixel {i}: normal {n}");
+            if inside(-1.0) {
+                assert_eq!(alpha[i], 1.0);
+                let a = [albedo[0][i], albedo[1][i], albedo[2][i]];
+                for (got, want) in a.iter().zip([0.2, 0.4, 0.6]) {
+                    assert!((got - want).abs() < 1e-3, "pixel {i}: albedo {a:?}");
+                }
+            } else {
+                cloth_alpha += alpha[i];
+                cloth_n += 1;
+                assert!(albedo[0][i] > 0.0);
+            }
+        }
+    }
+    let cloth_alpha = cloth_alpha / cloth_n as f32;
+    assert!(
+        cloth_alpha > 0.3 && cloth_alpha < 0.99,
+        "mean alpha on the cloth {cloth_alpha}"
+    );
+    let attrs = &img.attributes;
+    let c = attrs.chromaticities.expect("chromaticities");
+    assert_eq!((c.red.0, c.red.1, c.white.0), (0.64, 0.33, 0.3127));
+    let software = layer.attributes.software_name.as_ref().unwrap().to_string();
+    assert_eq!(software, format!("clothrender {}", env!("CARGO_PKG_VERSION")));
+    let hash = layer
+        .attributes
+        .other
+        .get(&Text::from("clothrender:sceneHash"))
+        .expect("scene hash");
+    let want = format!("{:016x}", scene.spec.output.scene_hash);
+    assert!(matches!(hash, AttributeValue::Text(t) if t.to_string() == want), "{hash:?}");
+}
+
+/// The PNG carries `sRGB`, `gAMA` and `cHRM` before its image data; its 16-bit form with
+/// the clip view holds `round(65535 srgb(min(exposure x, 1)))` of every pixel, and the 8-bit
+/// exponential view `round(255 srgb(1 - exp(-exposure x)))`.
+#[test]
+fn png_is_tagged_srgb_in_8_and_16_bits() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(
+        dir.path(),
+        &flat_scene(polar(30.0, 10.0), polar(40.0, 100.0), 16, 1, 1.0, 20.0),
+    );
+    let film = render(&scene, &scene.lightings().unwrap()[0], 1, &|_, _| {});
+    let srgb = |x: f32| {
+        let x = x.clamp(0.0, 1.0);
+        if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+    };
+    for (bits, view) in [
+        (16, cloth_formats::ViewTransform::Clip),
+        (8, cloth_formats::ViewTransform::Exponential),
+    ] {
+        let enc = FilmEncoding {
+            exposure: 4.0,
+            view,
+            png_bits: bits,
+            scene_hash: 0,
+        };
+        let bytes = film.encode_png(&enc).unwrap();
+        let chunk_at = |kind: &[u8]| bytes.windows(4).position(|w| w == kind);
+        let idat = chunk_at(b"IDAT").unwrap();
+        for kind in [b"sRGB", b"gAMA", b"cHRM"] {
+            assert!(chunk_at(kind).unwrap() < idat, "{kind:?}");
+        }
+        let img = image::load_from_memory(&bytes).unwrap();
+        let rgb = film.rgb();
+        let check = |got: Vec<u32>, max: f32| {
+            for (i, c) in rgb.iter().enumerate() {
+                for k in 0..3 {
+                    let x = c[k] * 4.0;
+                    let want = match view {
+                        cloth_formats::ViewTransform::Clip => srgb(x.min(1.0)),
+                        cloth_formats::ViewTransform::Exponential => srgb(1.0 - (-x).exp()),
+                    };
+                    let want = (want * max + 0.5) as u32;
+                    assert_eq!(got[3 * i + k], want, "pixel {i} channel {k}, {bits} bits");
+                }
+            }
+        };
+        if bits == 16 {
+            check(img.to_rgb16().into_raw().into_iter().map(u32::from).collect(), 65535.0);
+        } else {
+            check(img.to_rgb8().into_raw().into_iter().map(u32::from).collect(), 255.0);
+        }
+    }
 }

@@ -48,7 +48,11 @@ pub fn table() -> &'static Path {
             let weave = dir.path().join("tiny.toml");
             std::fs::write(&weave, TINY_WEAVE).unwrap();
             let source = cloth_formats::TableSource::Weave(weave);
-            let (table, _) = cloth_render::open_table(&source, &cloth_precompute::Silent).unwrap();
+            let cache = cloth_render::TableCache::at(dir.path().join("cache"));
+            let opts = cloth_precompute::BakeOptions::default();
+            let (table, _) =
+                cloth_render::open_table(&source, &opts, &cache, &cloth_precompute::Silent)
+                    .unwrap();
             Baked { _dir: dir, table }
         })
         .table

@@ -147,6 +147,10 @@ pub struct Meta {
     pub generator: String,
     /// Hash of the weave file the table was baked from; a mismatch means the table is stale.
     pub source_hash: u64,
+    /// The renderer's cache key of the bake (weave, every bake option, revision), written
+    /// only by the renderer's table cache: a cached table whose key differs is not served.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bake_key: Option<u64>,
     /// Settings of the bake.
     pub settings: BakeSettings,
     /// Figures measured during the bake.
