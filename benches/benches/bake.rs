@@ -14,8 +14,12 @@ use cloth_precompute::pieces::Pieces;
 use cloth_precompute::{
     BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,
 };
+use cloth_benches::memory::{Counting, report_peak_if_selected};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use faer::{Accum, MatMut, MatRef, Par};
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
 
 /// Each stage's time and each figure of a bake, by name.
 #[derive(Default)]
@@ -60,6 +64,9 @@ fn scatter(c: &mut Criterion) {
     g.bench_function("F 9x36, 2000 photons per bin", |b| {
         b.iter(|| ScatterTable::compute(&medium, DirGrid::new(9, 36), &settings))
     });
+    report_peak_if_selected("bake/F 9x36, 2000 photons per bin", || {
+        ScatterTable::compute(&medium, DirGrid::new(9, 36), &settings)
+    });
     let text =
         "[weave]\npreset = \"plain\"\n[bake]\ntheta_bins = 5\nphi_bins = 12\nphotons = 2000\n";
     let weave = WeaveSpec::from_toml_str(text, Path::new("bench.toml"))
@@ -73,6 +80,9 @@ fn scatter(c: &mut Criterion) {
         })
     });
     g.finish();
+    report_peak_if_selected("bake/whole bake, plain, 5x12 grid", || {
+        bake(&weave, &BakeOptions::default(), &cloth_precompute::Silent).unwrap()
+    });
     let last = stages.0.lock().unwrap();
     for (stage, s) in &last.seconds {
         println!("  last bake: {stage:<34} {:>8.1} ms", s * 1e3);

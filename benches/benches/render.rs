@@ -11,7 +11,11 @@ use cloth_benches::rng;
 use cloth_formats::{Ctab, Encoding, SceneSpec, Table, to_bytes};
 use cloth_precompute::Silent;
 use cloth_render::{Scene, render};
+use cloth_benches::memory::{Counting, report_peak_if_selected};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
 use rand::Rng;
 
 const WEAVE: &str =
@@ -123,6 +127,9 @@ fn benches(c: &mut Criterion) {
         b.iter(|| render(&scene, light, samples, &|_, _| {}))
     });
     g.finish();
+    report_peak_if_selected("render/figure 5, 160 x 90, 4 spp", || {
+        render(&scene, light, samples, &|_, _| {})
+    });
     let _ = std::fs::remove_dir_all(&dir);
 }
 

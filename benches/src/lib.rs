@@ -1,4 +1,7 @@
-//! Shared support for the criterion benchmarks: fixed-seed inputs built once.
+//! Shared support for the criterion benchmarks: fixed-seed inputs built once, and peak
+//! memory beside the time ([`memory`]).
+
+pub mod memory;
 
 use bvh_tracing::{PeriodicTracer, synthetic};
 use glam::{Vec2, Vec3};

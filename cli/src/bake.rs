@@ -1,88 +1,58 @@
-//! `clothbake WEAVE.toml`: the bake, with a progress line per stage and a summary.
+//! `clothbake WEAVE.toml`: the bake, with a progress bar and a line per stage and a summary
+//! (lines on stderr, or JSON on stdout).
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::Context;
 use cloth_formats::{BakeConfig, CtabContents, WeaveSpec};
-use cloth_precompute::{BakeOptions, Progress};
-use indicatif::{ProgressBar, ProgressStyle};
+use cloth_precompute::BakeOptions;
+
+use crate::progress::{StageBars, Verbosity};
 
 /// Where the table of `weave` goes when no `-o` is given: beside it, `.ctab` for `.toml`.
 pub fn default_output(weave: &Path) -> PathBuf {
     weave.with_extension("ctab")
 }
 
-/// A spinner per stage on stderr; hidden when stderr is not a terminal. Keeps the last
-/// stage's time and the L3 GEMM work for the summary.
-#[derive(Default)]
-struct Bars {
-    last_seconds: Mutex<f64>,
-    /// L3's GEMM work in GFLOP and the L3 stage's wall time.
-    l3: Mutex<Option<(f64, f64)>>,
+/// What `clothbake WEAVE.toml` is asked to do beyond the weave.
+#[derive(Clone, Debug, Default)]
+pub struct BakeRun {
+    /// Output table (default: beside the weave).
+    pub output: Option<PathBuf>,
+    /// Override of the weave's `max_table_mb`.
+    pub max_size_mb: Option<u64>,
+    /// Override of the bake's largest rank.
+    pub max_rank: Option<usize>,
+    pub exact_first_order: bool,
+    pub balanced_basis: bool,
+    /// No progress or stage lines on stderr.
+    pub quiet: bool,
+    /// The summary as one JSON object on stdout instead of lines on stderr.
+    pub json: bool,
 }
 
-thread_local! {
-    static BAR: std::cell::RefCell<Option<ProgressBar>> = const { std::cell::RefCell::new(None) };
-}
-
-impl Progress for Bars {
-    fn start(&self, stage: &str) {
-        let bar = ProgressBar::new_spinner();
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} {msg} {elapsed}").expect("a valid template"),
-        );
-        bar.set_message(stage.to_string());
-        bar.enable_steady_tick(Duration::from_millis(120));
-        BAR.with(|b| *b.borrow_mut() = Some(bar));
-    }
-
-    fn finish(&self, stage: &str, seconds: f64) {
-        BAR.with(|b| {
-            if let Some(bar) = b.borrow_mut().take() {
-                bar.finish_and_clear();
-            }
-        });
-        eprintln!("  {stage:<34} {seconds:>7.2} s");
-        *self.last_seconds.lock().expect("no panic while held") = seconds;
-    }
-
-    fn figure(&self, name: &str, value: f64) {
-        if name == cloth_precompute::L3_GFLOP {
-            let seconds = *self.last_seconds.lock().expect("no panic while held");
-            *self.l3.lock().expect("no panic while held") = Some((value, seconds));
-        }
-    }
-}
-
-/// Bakes `weave` into `output`, printing stages and a summary on stderr.
-/// `max_rank` (default: the bake's), `exact_first_order` and `balanced_basis` as in
-/// [`BakeOptions`].
-pub fn run(
-    weave: &Path,
-    output: Option<&Path>,
-    max_size_mb: Option<u64>,
-    max_rank: Option<usize>,
-    exact_first_order: bool,
-    balanced_basis: bool,
-) -> anyhow::Result<()> {
+/// Bakes `weave` as `how` says, with a bar per stage and a summary.
+pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
     let resolved = spec.resolve();
-    let out = output
-        .map(Path::to_path_buf)
+    let out = how
+        .output
+        .clone()
         .unwrap_or_else(|| default_output(weave));
+    crate::progress::check_output_dir(&out)?;
     let defaults = BakeOptions::default();
     let opts = BakeOptions {
-        max_table_mb: max_size_mb,
-        max_rank: max_rank.unwrap_or(defaults.max_rank),
-        exact_first_order,
-        balanced_basis,
+        max_table_mb: how.max_size_mb,
+        max_rank: how.max_rank.unwrap_or(defaults.max_rank),
+        exact_first_order: how.exact_first_order,
+        balanced_basis: how.balanced_basis,
         ..defaults
     };
     let estimate = cloth_precompute::check(&resolved, &opts)
         .with_context(|| format!("{}", weave.display()))?;
-    eprintln!(
+    let verbosity = Verbosity { quiet: how.quiet };
+    verbosity.say(&format!(
         "baking {} ({} ends x {} picks, {} surface cells, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
         weave.display(),
         resolved.n_ends,
@@ -93,16 +63,71 @@ pub fn run(
         bounces(&resolved.bake),
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
-    );
+    ));
     let t0 = Instant::now();
-    let bars = Bars::default();
+    let bars = StageBars::new(verbosity, "");
     let contents = cloth_precompute::bake(&resolved, &opts, &bars)
         .with_context(|| format!("{}", weave.display()))?;
     let bytes = cloth_formats::write_atomic(&out, &contents)
         .with_context(|| format!("{}", out.display()))?;
-    let l3 = *bars.l3.lock().expect("no panic while held");
-    summary(&contents, &out, bytes, t0.elapsed().as_secs_f64(), l3);
+    let seconds = t0.elapsed().as_secs_f64();
+    let stages = bars.stages.lock().expect("no panic while held").clone();
+    let gflop = bars
+        .figures
+        .lock()
+        .expect("no panic while held")
+        .get(cloth_precompute::L3_GFLOP)
+        .copied();
+    let l3_seconds = stages
+        .iter()
+        .find(|(name, _)| name.starts_with("L3"))
+        .map(|(_, s)| *s);
+    let l3 = gflop.zip(l3_seconds);
+    if how.json {
+        let j = json_summary(&contents, &out, bytes, seconds, &stages, &estimate, l3);
+        println!("{j}");
+    } else if !how.quiet {
+        summary(&contents, &out, bytes, seconds, l3);
+    }
     Ok(())
+}
+
+/// The bake's summary as JSON: the output, its size, the times, the table's figures.
+fn json_summary(
+    c: &CtabContents,
+    out: &Path,
+    bytes: u64,
+    seconds: f64,
+    stages: &[(String, f64)],
+    estimate: &cloth_precompute::Estimate,
+    l3: Option<(f64, f64)>,
+) -> serde_json::Value {
+    let f = &c.meta.figures;
+    let table = |t: &cloth_formats::TableFigures| {
+        serde_json::json!({
+            "rank_truncation_rms_rel": t.rank_truncation_rms_rel,
+            "quant_rms_rel": t.quant_rms_rel,
+            "quant_max_rel": t.quant_max_rel,
+        })
+    };
+    serde_json::json!({
+        "outputs": [{"path": out.display().to_string(), "bytes": bytes}],
+        "seconds": seconds,
+        "stages": stages.iter().map(|(n, s)| serde_json::json!({"name": n, "seconds": s})).collect::<Vec<_>>(),
+        "table": {
+            "rank": c.l2.rank,
+            "light_directions": c.light_grid.len(),
+            "l2": table(&f.l2),
+            "l3": table(&f.l3),
+            "f_energy_lost": f.f_energy_lost,
+            "estimated_bytes": estimate.table_bytes,
+            "estimated_working_memory_bytes": estimate.memory_bytes,
+            "surface_cells": estimate.cells,
+            "l3_gflop": l3.map(|(g, _)| g),
+            "generator": c.meta.generator,
+            "source_hash": format!("{:016x}", c.meta.source_hash),
+        },
+    })
 }
 
 /// The light transport between yarns a bake takes, for its first line: "2 bounces + tail",

@@ -13,6 +13,9 @@ pub mod export_obj;
 
 pub mod inspect;
 
+/// Progress bars, stage lines, `--quiet`.
+pub mod progress;
+
 /// `clothrender SCENE.toml`.
 pub mod render;
 

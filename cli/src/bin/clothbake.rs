@@ -7,7 +7,7 @@ use clap::{Parser, Subcommand};
 
 /// Bake the light transport of a woven cell into a `.ctab` table file.
 #[derive(Parser, Debug)]
-#[command(version, args_conflicts_with_subcommands = true)]
+#[command(name = "clothbake", version, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -35,6 +35,13 @@ struct Cli {
     /// grazing backscatter is lost").
     #[arg(long)]
     balanced_basis: bool,
+    /// Print nothing but errors (no progress bars, stage lines or summary).
+    #[arg(long, short)]
+    quiet: bool,
+    /// Print the summary as one JSON object on stdout: outputs and sizes, times per stage,
+    /// the table's rank and error figures.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -134,11 +141,15 @@ fn main() -> ExitCode {
         None => match &cli.weave {
             Some(weave) => cloth_cli::bake::run(
                 weave,
-                cli.output.as_deref(),
-                cli.max_size,
-                cli.max_rank.map(usize::from),
-                cli.exact_first_order,
-                cli.balanced_basis,
+                &cloth_cli::bake::BakeRun {
+                    output: cli.output.clone(),
+                    max_size_mb: cli.max_size,
+                    max_rank: cli.max_rank.map(usize::from),
+                    exact_first_order: cli.exact_first_order,
+                    balanced_basis: cli.balanced_basis,
+                    quiet: cli.quiet,
+                    json: cli.json,
+                },
             ),
             None => Err(cloth_cli::UsageError(
                 "nothing to do: give a weave.toml to bake (see clothbake --help)".into(),

@@ -6,9 +6,11 @@ use std::process::ExitCode;
 use clap::Parser;
 
 /// Render a scene.toml of meshes covered with baked cloth into PNG and EXR images.
-/// Threads: set RAYON_NUM_THREADS (the image does not depend on it).
+/// Threads: set RAYON_NUM_THREADS (the image does not depend on it). Tables baked on the
+/// fly are cached in the scene's `[output] table_cache`, else $CLOTHBAKE_CACHE, else
+/// $XDG_CACHE_HOME/clothbake, else ~/.cache/clothbake.
 #[derive(Parser, Debug)]
-#[command(version)]
+#[command(name = "clothrender", version)]
 struct Cli {
     /// The scene.toml to render.
     scene: PathBuf,
@@ -24,12 +26,28 @@ struct Cli {
     /// yarn surface seen (also the sky's), L2 light scattered in that yarn, L3 the rest.
     #[arg(long)]
     reference: bool,
+    /// Print nothing but errors (no progress bars or lines).
+    #[arg(long, short)]
+    quiet: bool,
+    /// Print a summary as one JSON object on stdout: per image its outputs and their sizes,
+    /// size, samples, time and mean colour.
+    #[arg(long)]
+    json: bool,
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     cloth_cli::finish(
         "clothrender",
-        cloth_cli::render::run(&cli.scene, cli.samples, cli.seed, cli.reference),
+        cloth_cli::render::run(
+            &cli.scene,
+            &cloth_cli::render::RenderRun {
+                samples: cli.samples,
+                seed: cli.seed,
+                reference: cli.reference,
+                quiet: cli.quiet,
+                json: cli.json,
+            },
+        ),
     )
 }
