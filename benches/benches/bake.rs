@@ -4,7 +4,8 @@
 //! masks, L2, sights, basis, L3, BRDF), whose stage times and L3 rate are printed after it.
 //! The masks, L2 and L3 stages are also measured alone at the paper's grid, through the
 //! `internals` feature's `pieces`. Stage times of a full-size bake come from `clothbake`
-//! itself (docs/PERFORMANCE.md).
+//! itself (docs/PERFORMANCE.md). After F and the whole bake, one more run of each prints its
+//! peak memory (heap high water and resident high water: `cloth_benches::memory`).
 
 use std::path::Path;
 use std::sync::Mutex;

@@ -3,7 +3,8 @@
 //! surface points for the `mixed` encoding the bake writes and for `block8`, and a reduced
 //! figure 5 (the flat cloth on a table under the Preetham sky and a sun, 160 x 90 pixels,
 //! 4 samples per pixel) rendered whole. The full-size figure-5 times come from `clothrender`
-//! itself (docs/PERFORMANCE.md).
+//! itself (docs/PERFORMANCE.md). After the figure-5 render, one more run prints its peak
+//! memory (heap high water and resident high water: `cloth_benches::memory`).
 
 use std::path::PathBuf;
 

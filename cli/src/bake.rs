@@ -40,7 +40,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| default_output(weave));
-    crate::progress::check_output_dir(&out)?;
+    crate::check_output_dir(&out)?;
     let defaults = BakeOptions::default();
     let opts = BakeOptions {
         max_table_mb: how.max_size_mb,

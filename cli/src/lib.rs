@@ -32,6 +32,21 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// An output whose directory does not exist, as an error naming both: checked before the
+/// work, so that a long bake does not end in a write that cannot happen. (The one early
+/// check of an output path; the general checks of writability belong beside it.)
+pub fn check_output_dir(path: &std::path::Path) -> Result<(), UsageError> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
+    match dir {
+        Some(d) if !d.is_dir() => Err(UsageError(format!(
+            "{}: cannot write there: directory {} does not exist",
+            path.display(),
+            d.display()
+        ))),
+        _ => Ok(()),
+    }
+}
+
 /// Exit code for an error chain: 2 where any cause is bad input, else 1.
 pub fn exit_code(err: &anyhow::Error) -> u8 {
     let bad_input = err.chain().any(|cause| {

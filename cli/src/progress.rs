@@ -115,17 +115,3 @@ impl Progress for StageBars {
             .insert(name.to_string(), value);
     }
 }
-
-/// The first output whose directory does not exist, as an error naming it: checked before
-/// the work, so that a long bake does not end in a write that cannot happen.
-pub fn check_output_dir(path: &std::path::Path) -> Result<(), crate::UsageError> {
-    let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
-    match dir {
-        Some(d) if !d.is_dir() => Err(crate::UsageError(format!(
-            "{}: cannot write there: directory {} does not exist",
-            path.display(),
-            d.display()
-        ))),
-        _ => Ok(()),
-    }
-}

@@ -6,5 +6,6 @@ mod draft;
 mod export_obj;
 mod help;
 mod inspect;
+mod manners;
 mod render;
 mod render_reference;

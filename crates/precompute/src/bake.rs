@@ -161,7 +161,7 @@ pub trait Progress: Sync {
     /// [`L3_GFLOP`]: the work of L3's GEMMs, to set against the stage's wall time.
     fn figure(&self, _name: &str, _value: f64) {}
     /// Progress within the running stage: `done` of `total` steps (F: incidence bins; L2:
-    /// lights), called from any thread as steps finish. Reporting only: the table's bytes do
+    /// lights; L3: bounces), called from any thread as steps finish. Reporting only: the table's bytes do
     /// not depend on it.
     fn advance(&self, _done: u64, _total: u64) {}
 }
@@ -383,7 +383,10 @@ pub fn bake(
         tail: b.bounce_tail,
     };
     let (mut c3, l3_flops) = stages.run("L3 (between yarns)", || {
-        transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode)
+        let steps = Steps::new(progress, mode.bounces.max(1) as usize);
+        transport::between_yarns(&scene, &rows, &sights, basis.rank, c_in, mode, &|| {
+            steps.tick()
+        })
     });
     for (a, b) in c3.iter_mut().zip(c_through.iter().flatten()) {
         *a += b;
@@ -605,7 +608,7 @@ mod tests {
                 tail: false,
             };
             let (_, flops) =
-                transport::between_yarns(&scene, &rows, &sights, rank, incoming.clone(), mode);
+                transport::between_yarns(&scene, &rows, &sights, rank, incoming.clone(), mode, &|| {});
             let mut expected = 0u64;
             for _bounce in 0..bounces {
                 for (s, f) in p.surfaces.iter().zip(&p.folded) {

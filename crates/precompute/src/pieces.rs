@@ -210,6 +210,7 @@ impl Pieces {
             input.rank,
             input.arriving.clone(),
             mode,
+            &|| {},
         )
     }
 }

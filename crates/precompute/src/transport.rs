@@ -994,7 +994,8 @@ fn gather(
 /// continues the last two: bounce `b + 1` is the transport operator applied to bounce `b`,
 /// so the bounces approach its dominant eigenvector and shrink by a constant ratio `r`;
 /// `r` is the ratio of the last two bounces' norms (over every coefficient), and the rest
-/// of the series is the last bounce times `r / (1 - r)` (`r` capped at 0.95).
+/// of the series is the last bounce times `r / (1 - r)` (`r` capped at 0.95). `tick` is
+/// called as each bounce is gathered (`mode.bounces.max(1)` in all): the bake's progress.
 pub fn between_yarns(
     scene: &Scene,
     rows: &Rows,
@@ -1002,6 +1003,7 @@ pub fn between_yarns(
     rank: usize,
     arriving: Vec<f32>,
     mode: Bounces,
+    tick: &(dyn Fn() + Sync),
 ) -> (Vec<f32>, u64) {
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
@@ -1009,6 +1011,7 @@ pub fn between_yarns(
     let mut last_norm = 0.0f64;
     for b in 0..mode.bounces.max(1) {
         let (out, f) = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
+        tick();
         flops += f;
         for (t, o) in total.iter_mut().zip(&out) {
             *t += o;

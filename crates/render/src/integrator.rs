@@ -5,6 +5,7 @@ use std::f32::consts::PI;
 use bvh_tracing::{Ray, spawn_origin};
 use glam::Vec3;
 use rand::Rng;
+use yarn_geometry::Frame;
 
 use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
 use crate::footprint::{PixelFootprint, average_weight, footprint_cells};
@@ -82,9 +83,24 @@ pub struct FirstSurface {
     pub point: Vec3,
     /// The shading normal, turned towards the viewer.
     pub normal: Vec3,
-    /// The surface's albedo: a diffuse surface's own, a cloth's directional-hemispherical
-    /// reflectance towards the viewer ([`crate::Cloth::albedo`]).
-    pub albedo: Vec3,
+    /// The surface's albedo.
+    pub albedo: SurfaceAlbedo,
+}
+
+/// A surface's albedo for the albedo pass: a diffuse surface's own, or what a cloth's is
+/// computed from ([`crate::Cloth::albedo`]: its directional-hemispherical reflectance
+/// towards the viewer), left to the pixel, which evaluates it once for all its samples on
+/// the same cloth (it varies little across a pixel; per sample it cost a few per cent of
+/// the render).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SurfaceAlbedo {
+    Known(Vec3),
+    Cloth {
+        /// Index into `Scene::materials`.
+        material: usize,
+        frame: Frame,
+        wo: Vec3,
+    },
 }
 
 /// How many gaps between yarns a ray may pass before it is given up (black).
@@ -165,7 +181,7 @@ pub(crate) fn radiance_with(
                     aux.first = Some(FirstSurface {
                         point: hit.p,
                         normal: n,
-                        albedo: *albedo,
+                        albedo: SurfaceAlbedo::Known(*albedo),
                     });
                 }
                 // Both shadow rays leave on the viewer's side (`ng`), so they share one
@@ -196,7 +212,11 @@ pub(crate) fn radiance_with(
                     aux.first = Some(FirstSurface {
                         point: hit.p,
                         normal: place.frame.z,
-                        albedo: cloth.albedo(&place.frame, wo),
+                        albedo: SurfaceAlbedo::Cloth {
+                            material,
+                            frame: place.frame,
+                            wo,
+                        },
                     });
                 }
                 let sun_vis = || {

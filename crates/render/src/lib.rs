@@ -43,7 +43,7 @@ pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use error::{FilmError, RenderError, strip_path};
 pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
-pub use integrator::{FirstSurface, Layers, SampleAux, radiance};
+pub use integrator::{FirstSurface, Layers, SampleAux, SurfaceAlbedo, radiance};
 pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
 pub use reference::{

@@ -9,9 +9,9 @@ use rayon::prelude::*;
 
 use crate::film::{Film, Passes};
 use crate::footprint::PixelFootprint;
-use crate::integrator::{ClothShading, Layers, SampleAux, radiance_with};
+use crate::integrator::{ClothShading, Layers, SampleAux, SurfaceAlbedo, radiance_with};
 use crate::sampler::{PixelSample, PixelScramble, splitmix64};
-use crate::scene::{Lighting, Scene};
+use crate::scene::{Lighting, Material, Scene};
 
 /// Side of the square tiles pixels are rendered in (threads take bands of them).
 const TILE: u32 = 16;
@@ -93,6 +93,8 @@ fn pixel(
     let mut acc = Layers::default();
     let (mut covered, mut hits) = (0u32, 0u32);
     let (mut depth, mut normal, mut albedo) = (0.0f32, Vec3::ZERO, Vec3::ZERO);
+    // The first cloth hit's albedo inputs and how many samples met that cloth first.
+    let mut cloth: Option<(SurfaceAlbedo, u32)> = None;
     for s in 0..samples {
         let mut rng = PixelSample::new(&scramble, s, seed(pixel, s, image_seed));
         let (jx, jy) = scramble.offset(s, samples);
@@ -114,8 +116,19 @@ fn pixel(
             hits += 1;
             depth += cam.depth(f.point);
             normal += f.normal;
-            albedo += f.albedo;
+            match (f.albedo, &mut cloth) {
+                (SurfaceAlbedo::Known(a), _) => albedo += a,
+                (a @ SurfaceAlbedo::Cloth { .. }, None) => cloth = Some((a, 1)),
+                (
+                    SurfaceAlbedo::Cloth { material: m, .. },
+                    Some((SurfaceAlbedo::Cloth { material, .. }, n)),
+                ) if m == *material => *n += 1,
+                (a, _) => albedo += cloth_albedo(scene, a),
+            }
         }
+    }
+    if let Some((a, n)) = cloth {
+        albedo += cloth_albedo(scene, a) * n as f32;
     }
     acc.scale(1.0 / samples as f32);
     // Radiance is never negative, but a pixel's mean can dip below zero: a diffuse surface's
@@ -140,6 +153,21 @@ fn pixel(
         }
     };
     (acc, passes)
+}
+
+/// The albedo that `a` stands for.
+fn cloth_albedo(scene: &Scene, a: SurfaceAlbedo) -> Vec3 {
+    match a {
+        SurfaceAlbedo::Known(a) => a,
+        SurfaceAlbedo::Cloth {
+            material,
+            frame,
+            wo,
+        } => match &scene.materials[material] {
+            Material::Cloth(c) => c.albedo(&frame, wo),
+            Material::Diffuse(a) => *a,
+        },
+    }
 }
 
 /// A well-mixed seed from pixel index, sample index and the image's seed (splitmix64 of
