@@ -10,12 +10,12 @@
 use std::path::Path;
 use std::sync::Mutex;
 
+use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_formats::{DirGrid, WeaveSpec};
 use cloth_precompute::pieces::Pieces;
 use cloth_precompute::{
     BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,
 };
-use cloth_benches::memory::{Counting, report_peak_if_selected};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use faer::{Accum, MatMut, MatRef, Par};
 

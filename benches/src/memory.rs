@@ -100,10 +100,7 @@ pub fn report_peak<T>(name: &str, f: impl FnOnce() -> T) -> T {
         Some(r) => format!(", process resident high water {:.1} MB", r as f64 / 1e6),
         None => String::new(),
     };
-    println!(
-        "{name}: peak heap {:.1} MB{resident}",
-        p.heap as f64 / 1e6
-    );
+    println!("{name}: peak heap {:.1} MB{resident}", p.heap as f64 / 1e6);
     out
 }
 

@@ -36,10 +36,7 @@ pub struct BakeRun {
 pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
     let resolved = spec.resolve();
-    let out = how
-        .output
-        .clone()
-        .unwrap_or_else(|| default_output(weave));
+    let out = how.output.clone().unwrap_or_else(|| default_output(weave));
     crate::check_output_dir(&out)?;
     let defaults = BakeOptions::default();
     let opts = BakeOptions {

@@ -46,7 +46,13 @@ fn bake_json_lists_the_table_and_quiet_says_nothing() {
     let out = dir.path().join("w.ctab");
     let o = run(
         env!("CARGO_BIN_EXE_clothbake"),
-        &[weave.to_str().unwrap(), "-o", out.to_str().unwrap(), "--json", "--quiet"],
+        &[
+            weave.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--json",
+            "--quiet",
+        ],
         &[],
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -58,7 +64,10 @@ fn bake_json_lists_the_table_and_quiet_says_nothing() {
     assert!(v["table"]["rank"].as_u64().unwrap() >= 1);
     assert_eq!(v["table"]["light_directions"].as_u64(), Some(24));
     let stages = v["stages"].as_array().unwrap();
-    assert!(stages.iter().any(|s| s["name"] == "F (photon tracing)"), "{v}");
+    assert!(
+        stages.iter().any(|s| s["name"] == "F (photon tracing)"),
+        "{v}"
+    );
     assert!(v["seconds"].as_f64().unwrap() > 0.0);
 }
 
@@ -112,7 +121,11 @@ fn render_bakes_into_the_cache_and_reports_json() {
     let args = [scene.to_str().unwrap(), "--json"];
     let o = run(env!("CARGO_BIN_EXE_clothrender"), &args, &env);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("baking its table first"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("baking its table first"),
+        "{}",
+        stderr(&o)
+    );
     let tables: Vec<_> = std::fs::read_dir(&cache).unwrap().collect();
     assert_eq!(tables.len(), 1);
     let beside: Vec<_> = std::fs::read_dir(dir.path())
@@ -126,10 +139,17 @@ fn render_bakes_into_the_cache_and_reports_json() {
     assert_eq!(outputs.len(), 2);
     for o in outputs {
         let path = o["path"].as_str().unwrap();
-        assert_eq!(o["bytes"].as_u64(), Some(std::fs::metadata(path).unwrap().len()));
+        assert_eq!(
+            o["bytes"].as_u64(),
+            Some(std::fs::metadata(path).unwrap().len())
+        );
     }
     assert_eq!(v["images"][0]["width"], 8);
-    let again = run(env!("CARGO_BIN_EXE_clothrender"), &[args[0], "--quiet"], &env);
+    let again = run(
+        env!("CARGO_BIN_EXE_clothrender"),
+        &[args[0], "--quiet"],
+        &env,
+    );
     assert!(again.status.success(), "{}", stderr(&again));
     assert_eq!(stderr(&again), "", "served from the cache, quietly");
 }

@@ -19,11 +19,10 @@ pub use ctab::{
 };
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
-    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
-    ViewTransform,
+    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec, ViewTransform,
 };
 pub use weave::{
-    BakeConfig, FNV_OFFSET, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, fnv1a64,
-    srgb_to_linear,
+    BakeConfig, FNV_OFFSET, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType,
+    fnv1a64, srgb_to_linear,
 };
 pub use wif::{Draft, WifError};

@@ -1064,18 +1064,33 @@ model = "preetham"
     #[test]
     fn output_encoding_keys() {
         let s = parse(GOOD).unwrap();
-        assert_eq!((s.output.view, s.output.png_bits), (ViewTransform::Exponential, 8));
+        assert_eq!(
+            (s.output.view, s.output.png_bits),
+            (ViewTransform::Exponential, 8)
+        );
         assert_eq!(s.output.table_cache, None);
         let with = |keys: &str| GOOD.replace("[output]\n", &format!("[output]\n{keys}\n"));
         let s = parse(&with("view = \"clip\"\npng_bits = 16\ntable_cache = \"c\"")).unwrap();
-        assert_eq!((s.output.view, s.output.png_bits), (ViewTransform::Clip, 16));
+        assert_eq!(
+            (s.output.view, s.output.png_bits),
+            (ViewTransform::Clip, 16)
+        );
         assert_eq!(s.output.table_cache.as_deref(), Some(Path::new("dir/c")));
         assert_ne!(s.output.scene_hash, parse(GOOD).unwrap().output.scene_hash);
-        assert_eq!(s.output.scene_hash, parse(&with("view = \"clip\"\npng_bits = 16\ntable_cache = \"c\"")).unwrap().output.scene_hash);
+        assert_eq!(
+            s.output.scene_hash,
+            parse(&with("view = \"clip\"\npng_bits = 16\ntable_cache = \"c\""))
+                .unwrap()
+                .output
+                .scene_hash
+        );
         let e = parse(&with("png_bits = 12")).unwrap_err().to_string();
         assert!(e.ends_with("png_bits must be 8 or 16, got 12"), "{e}");
         let e = parse(&with("view = \"filmic\"")).unwrap_err().to_string();
-        assert!(e.ends_with("unknown view `filmic`, expected exponential or clip"), "{e}");
+        assert!(
+            e.ends_with("unknown view `filmic`, expected exponential or clip"),
+            "{e}"
+        );
         assert!(e.starts_with("dir/scene.toml:"), "{e}");
     }
 }

@@ -607,8 +607,15 @@ mod tests {
                 indirect_reflection,
                 tail: false,
             };
-            let (_, flops) =
-                transport::between_yarns(&scene, &rows, &sights, rank, incoming.clone(), mode, &|| {});
+            let (_, flops) = transport::between_yarns(
+                &scene,
+                &rows,
+                &sights,
+                rank,
+                incoming.clone(),
+                mode,
+                &|| {},
+            );
             let mut expected = 0u64;
             for _bounce in 0..bounces {
                 for (s, f) in p.surfaces.iter().zip(&p.folded) {

@@ -133,7 +133,10 @@ impl Film {
         for (ci, c) in ["R", "G", "B"].into_iter().enumerate() {
             list.push(f32s(c, self.pixels.iter().map(|p| p.total()[ci]).collect()));
             for (li, name) in LAYER_NAMES.iter().enumerate() {
-                let values = self.pixels.iter().map(|p| [p.l1, p.l2, p.l3, p.other][li][ci]);
+                let values = self
+                    .pixels
+                    .iter()
+                    .map(|p| [p.l1, p.l2, p.l3, p.other][li][ci]);
                 list.push(f16s(&format!("{name}.{c}"), values.collect()));
             }
             let albedo = self.passes.iter().map(|p| p.albedo[ci]).collect();

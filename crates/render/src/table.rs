@@ -28,7 +28,11 @@ impl TableCache {
     /// else `$XDG_CACHE_HOME/clothbake`, else `$HOME/.cache/clothbake`, else
     /// `.clothbake-cache` in the working directory.
     pub fn for_scene(table_cache: Option<&Path>) -> TableCache {
-        let env = |name| std::env::var_os(name).filter(|v| !v.is_empty()).map(PathBuf::from);
+        let env = |name| {
+            std::env::var_os(name)
+                .filter(|v| !v.is_empty())
+                .map(PathBuf::from)
+        };
         let dir = table_cache
             .map(Path::to_path_buf)
             .or_else(|| env(CACHE_ENV))
@@ -141,12 +145,13 @@ pub fn open_table(
             {
                 return Ok((path, t));
             }
-            let mut contents = cloth_precompute::bake(&resolved, opts, progress).map_err(
-                |error| RenderError::Bake {
-                    path: w.clone(),
-                    error,
-                },
-            )?;
+            let mut contents =
+                cloth_precompute::bake(&resolved, opts, progress).map_err(|error| {
+                    RenderError::Bake {
+                        path: w.clone(),
+                        error,
+                    }
+                })?;
             contents.meta.bake_key = Some(key);
             std::fs::create_dir_all(cache.dir()).map_err(|error| RenderError::CacheDir {
                 path: cache.dir().to_path_buf(),
@@ -195,9 +200,15 @@ mod tests {
         contents.meta.bake_key = Some(bake_key(spec.resolved(), &opts));
         contents.meta.generator = "clothbake 0.1.0".into();
         cloth_formats::write_atomic(&path, &contents).unwrap();
-        assert!(needs_bake(&source, &opts, &cache).unwrap(), "baked by an older bake");
+        assert!(
+            needs_bake(&source, &opts, &cache).unwrap(),
+            "baked by an older bake"
+        );
         std::fs::write(&weave, format!("{TEXT}seed = 2\n")).unwrap();
-        assert!(needs_bake(&source, &opts, &cache).unwrap(), "the weave file changed");
+        assert!(
+            needs_bake(&source, &opts, &cache).unwrap(),
+            "the weave file changed"
+        );
     }
 
     /// A table baked with other options is not served for the default ones: neither at its
@@ -217,7 +228,10 @@ mod tests {
         };
         let (p4, _) = open_table(&source, &rank4, &cache, &Silent).unwrap();
         assert!(!needs_bake(&source, &rank4, &cache).unwrap());
-        assert!(needs_bake(&source, &defaults, &cache).unwrap(), "rank 4 served for 32");
+        assert!(
+            needs_bake(&source, &defaults, &cache).unwrap(),
+            "rank 4 served for 32"
+        );
         for other in [
             BakeOptions {
                 exact_first_order: true,
@@ -248,13 +262,22 @@ mod tests {
         let default_path = cache.path(&weave, bake_key(spec.resolved(), &defaults));
         assert_ne!(p4, default_path);
         std::fs::copy(&p4, &default_path).unwrap();
-        assert!(needs_bake(&source, &defaults, &cache).unwrap(), "copied rank-4 table");
+        assert!(
+            needs_bake(&source, &defaults, &cache).unwrap(),
+            "copied rank-4 table"
+        );
         let plain = cloth_precompute::bake(&spec.resolve(), &defaults, &Silent).unwrap();
         assert_eq!(plain.meta.bake_key, None);
         cloth_formats::write_atomic(&default_path, &plain).unwrap();
-        assert!(needs_bake(&source, &defaults, &cache).unwrap(), "a table without a key");
+        assert!(
+            needs_bake(&source, &defaults, &cache).unwrap(),
+            "a table without a key"
+        );
         let (_, t) = open_table(&source, &defaults, &cache, &Silent).unwrap();
-        assert_eq!(t.meta().bake_key, Some(bake_key(spec.resolved(), &defaults)));
+        assert_eq!(
+            t.meta().bake_key,
+            Some(bake_key(spec.resolved(), &defaults))
+        );
     }
 
     /// The scene's key wins over the environment, which wins over the user's cache.

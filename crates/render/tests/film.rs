@@ -228,9 +228,11 @@ fn exr_passes_read_back() {
     let mut expected: Vec<String> = ["A", "R", "G", "B", "depth.Z"]
         .into_iter()
         .map(String::from)
-        .chain(["L1", "L2", "L3", "other", "albedo"].iter().flat_map(|l| {
-            ["R", "G", "B"].map(|c| format!("{l}.{c}"))
-        }))
+        .chain(
+            ["L1", "L2", "L3", "other", "albedo"]
+                .iter()
+                .flat_map(|l| ["R", "G", "B"].map(|c| format!("{l}.{c}"))),
+        )
         .chain(["X", "Y", "Z"].map(|c| format!("normal.{c}")))
         .collect();
     expected.sort();
@@ -240,7 +242,12 @@ fn exr_passes_read_back() {
         c.sample_data.values_as_f32().collect()
     };
     for name in &names {
-        assert!(get(name).iter().all(|&v| v >= 0.0 || name.starts_with("normal")), "{name}");
+        assert!(
+            get(name)
+                .iter()
+                .all(|&v| v >= 0.0 || name.starts_with("normal")),
+            "{name}"
+        );
     }
     let (alpha, depth) = (get("A"), get("depth.Z"));
     let normal = [get("normal.X"), get("normal.Y"), get("normal.Z")];
@@ -257,7 +264,11 @@ fn exr_passes_read_back() {
             assert_eq!((alpha[i], depth[i]), (0.0, BACKGROUND_DEPTH), "pixel {i}");
             assert_eq!(n, glam::Vec3::ZERO);
         } else if inside(-1.0) || inside(1.0) {
-            assert!((depth[i] - 3.0).abs() < 1e-5, "pixel {i}: depth {}", depth[i]);
+            assert!(
+                (depth[i] - 3.0).abs() < 1e-5,
+                "pixel {i}: depth {}",
+                depth[i]
+            );
             // Half floats: 2^-11 relative.
             assert!((n.length() - 1.0).abs() < 2e-3, "pixel {i}: normal {n}");
             assert!(n.z > 0.999, "pixel {i}: normal {n}");
@@ -283,14 +294,20 @@ fn exr_passes_read_back() {
     let c = attrs.chromaticities.expect("chromaticities");
     assert_eq!((c.red.0, c.red.1, c.white.0), (0.64, 0.33, 0.3127));
     let software = layer.attributes.software_name.as_ref().unwrap().to_string();
-    assert_eq!(software, format!("clothrender {}", env!("CARGO_PKG_VERSION")));
+    assert_eq!(
+        software,
+        format!("clothrender {}", env!("CARGO_PKG_VERSION"))
+    );
     let hash = layer
         .attributes
         .other
         .get(&Text::from("clothrender:sceneHash"))
         .expect("scene hash");
     let want = format!("{:016x}", scene.spec.output.scene_hash);
-    assert!(matches!(hash, AttributeValue::Text(t) if t.to_string() == want), "{hash:?}");
+    assert!(
+        matches!(hash, AttributeValue::Text(t) if t.to_string() == want),
+        "{hash:?}"
+    );
 }
 
 /// The PNG carries `sRGB`, `gAMA` and `cHRM` before its image data; its 16-bit form with
@@ -306,7 +323,11 @@ fn png_is_tagged_srgb_in_8_and_16_bits() {
     let film = render(&scene, &scene.lightings().unwrap()[0], 1, &|_, _| {});
     let srgb = |x: f32| {
         let x = x.clamp(0.0, 1.0);
-        if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 }
+        if x <= 0.003_130_8 {
+            12.92 * x
+        } else {
+            1.055 * x.powf(1.0 / 2.4) - 0.055
+        }
     };
     for (bits, view) in [
         (16, cloth_formats::ViewTransform::Clip),
@@ -340,9 +361,23 @@ fn png_is_tagged_srgb_in_8_and_16_bits() {
             }
         };
         if bits == 16 {
-            check(img.to_rgb16().into_raw().into_iter().map(u32::from).collect(), 65535.0);
+            check(
+                img.to_rgb16()
+                    .into_raw()
+                    .into_iter()
+                    .map(u32::from)
+                    .collect(),
+                65535.0,
+            );
         } else {
-            check(img.to_rgb8().into_raw().into_iter().map(u32::from).collect(), 255.0);
+            check(
+                img.to_rgb8()
+                    .into_raw()
+                    .into_iter()
+                    .map(u32::from)
+                    .collect(),
+                255.0,
+            );
         }
     }
 }
