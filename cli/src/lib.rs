@@ -39,7 +39,7 @@ pub fn check_output_dir(path: &std::path::Path) -> Result<(), UsageError> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty());
     match dir {
         Some(d) if !d.is_dir() => Err(UsageError(format!(
-            "{}: cannot write there: directory {} does not exist",
+            "{}: cannot write: directory {} does not exist",
             path.display(),
             d.display()
         ))),

@@ -89,7 +89,7 @@ fn bake_refuses_a_missing_directory_before_the_work() {
     assert_eq!(
         e.trim(),
         format!(
-            "clothbake: error: {}: cannot write there: directory {} does not exist",
+            "clothbake: error: {}: cannot write: directory {} does not exist",
             out.display(),
             out.parent().unwrap().display()
         )

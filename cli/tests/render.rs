@@ -84,10 +84,20 @@ fn a_tiny_scene_writes_png_and_exr() {
     }
 }
 
-/// `--seed N` is the scene's `[render] seed = N`: the same EXR bytes; another seed, another
-/// image.
+/// `--seed N` is the scene's `[render] seed = N`: the same EXR bytes but for the scene's hash;
+/// another seed, another image.
 #[test]
 fn the_seed_flag_sets_the_scenes_seed() {
+    // The EXR records the scene file's hash, which the `[render]` line changes: the pixels
+    // are what must agree.
+    fn without_scene_hash(mut exr: Vec<u8>) -> Vec<u8> {
+        let key = b"clothrender:sceneHash\0string\0";
+        let at = exr.windows(key.len()).position(|w| w == key).expect("a scene hash");
+        // The attribute's size (4 bytes), then its 16 hex digits.
+        let value = at + key.len() + 4;
+        exr[value..value + 16].fill(b'0');
+        exr
+    }
     let exr = |extra: &str, args: &[&str]| {
         let dir = tempfile::tempdir().unwrap();
         let s = scene(dir.path(), &golden(), "quad = [1, 1]", "cloth", extra);
@@ -101,7 +111,7 @@ fn the_seed_flag_sets_the_scenes_seed() {
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        std::fs::read(dir.path().join("out.exr")).unwrap()
+        without_scene_hash(std::fs::read(dir.path().join("out.exr")).unwrap())
     };
     let flagged = exr("", &["--seed", "5"]);
     assert_eq!(flagged, exr("[render]\nseed = 5\n", &[]));
