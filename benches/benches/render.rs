@@ -3,15 +3,20 @@
 //! surface points for the `mixed` encoding the bake writes and for `block8`, and a reduced
 //! figure 5 (the flat cloth on a table under the Preetham sky and a sun, 160 x 90 pixels,
 //! 4 samples per pixel) rendered whole. The full-size figure-5 times come from `clothrender`
-//! itself (docs/PERFORMANCE.md).
+//! itself (docs/PERFORMANCE.md). After the figure-5 render, one more run prints its peak
+//! memory (heap high water and resident high water: `cloth_benches::memory`).
 
 use std::path::PathBuf;
 
+use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_benches::rng;
 use cloth_formats::{Ctab, Encoding, SceneSpec, Table, to_bytes};
 use cloth_precompute::Silent;
 use cloth_render::{Scene, render};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
 use rand::Rng;
 
 const WEAVE: &str =
@@ -123,6 +128,9 @@ fn benches(c: &mut Criterion) {
         b.iter(|| render(&scene, light, samples, &|_, _| {}))
     });
     g.finish();
+    report_peak_if_selected("render/figure 5, 160 x 90, 4 spp", || {
+        render(&scene, light, samples, &|_, _| {})
+    });
     let _ = std::fs::remove_dir_all(&dir);
 }
 

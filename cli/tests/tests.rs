@@ -7,5 +7,6 @@ mod export_obj;
 mod help;
 mod hostile;
 mod inspect;
+mod manners;
 mod render;
 mod render_reference;

@@ -28,9 +28,10 @@ pub use output::{OutputError, Staged, check_outputs, commit_all, write_file};
 pub use quote::{MESSAGE_MAX, PATH_MAX, QUOTE_MAX, quote, quote_message, quote_n, quote_path};
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
-    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec, ViewTransform,
 };
 pub use weave::{
-    BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,
+    BakeConfig, FNV_OFFSET, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType,
+    fnv1a64, srgb_to_linear,
 };
 pub use wif::{Draft, WifError};

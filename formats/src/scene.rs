@@ -82,13 +82,33 @@ pub struct CameraSpec {
     pub samples: u32,
 }
 
-/// Where images go (resolved against the scene file's directory) and the PNG's exposure.
+/// Where images go (resolved against the scene file's directory) and how the PNG encodes
+/// them.
 #[derive(Clone, Debug, PartialEq)]
 pub struct OutputSpec {
     pub png: Option<PathBuf>,
     pub exr: Option<PathBuf>,
-    /// Linear radiance is multiplied by this before tone mapping (PNG only).
+    /// Linear radiance is multiplied by this before the view transform (PNG only).
     pub exposure: f32,
+    /// How the PNG maps exposed radiance to `[0, 1]` before the sRGB encoding.
+    pub view: ViewTransform,
+    /// Bits per PNG channel: 8 or 16.
+    pub png_bits: u8,
+    /// Where tables baked on the fly are cached (`None`: the environment's or the user's
+    /// cache directory, as the renderer decides).
+    pub table_cache: Option<PathBuf>,
+    /// FNV-1a of the scene file's text, recorded in the EXR so that an image names the
+    /// scene that made it.
+    pub scene_hash: u64,
+}
+
+/// The PNG's view transform: exposed linear radiance to display values in `[0, 1]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewTransform {
+    /// `1 - exp(-x)`: never clips, compresses highlights.
+    Exponential,
+    /// `min(x, 1)`: linear up to white (Blender's "Standard").
+    Clip,
 }
 
 /// Where a cloth material's table comes from.
@@ -96,7 +116,7 @@ pub struct OutputSpec {
 pub enum TableSource {
     /// A baked `.ctab`.
     Table(PathBuf),
-    /// A `weave.toml`, baked on first use into `<weave>.ctab` beside it and rebaked when
+    /// A `weave.toml`, baked on first use into the renderer's table cache and rebaked when
     /// the weave changes.
     Weave(PathBuf),
 }
@@ -267,6 +287,9 @@ struct OutputToml {
     png: Option<Spanned<String>>,
     exr: Option<Spanned<String>>,
     exposure: Option<Spanned<f64>>,
+    view: Option<Spanned<String>>,
+    png_bits: Option<Spanned<i64>>,
+    table_cache: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -952,10 +975,31 @@ fn output(
         Some(e) => cx.positive(e, "exposure")?,
         None => std::f32::consts::PI,
     };
+    let view = match r.view.as_ref().map(|v| v.get_ref().as_str()) {
+        None | Some("exponential") => ViewTransform::Exponential,
+        Some("clip") => ViewTransform::Clip,
+        Some(other) => {
+            return Err(SceneError::UnknownWord {
+                at: cx.at_span(r.view.as_ref().expect("matched Some")),
+                key: "view",
+                value: other.into(),
+                expected: "exponential or clip",
+            });
+        }
+    };
+    let png_bits = match &r.png_bits {
+        None => 8,
+        Some(b) if matches!(*b.get_ref(), 8 | 16) => *b.get_ref() as u8,
+        Some(b) => return Err(cx.range(b, "png_bits", "8 or 16")),
+    };
     Ok(OutputSpec {
         png: r.png.as_ref().map(|p| cx.file(p)),
         exr: r.exr.as_ref().map(|p| cx.file(p)),
         exposure,
+        view,
+        png_bits,
+        table_cache: r.table_cache.as_ref().map(|p| cx.file(p)),
+        scene_hash: crate::weave::fnv1a64(crate::weave::FNV_OFFSET, cx.text.as_bytes()),
     })
 }
 
@@ -1066,5 +1110,41 @@ model = "preetham"
         assert!(parse(GOOD).unwrap().render.footprint);
         let off = parse(&format!("{GOOD}\n[render]\nfootprint = false\n")).unwrap();
         assert!(!off.render.footprint);
+    }
+
+    /// The PNG's view and depth default to the exponential curve in 8 bits and take only
+    /// their listed values; the table cache resolves against the scene's directory; the
+    /// scene's hash follows its text.
+    #[test]
+    fn output_encoding_keys() {
+        let s = parse(GOOD).unwrap();
+        assert_eq!(
+            (s.output.view, s.output.png_bits),
+            (ViewTransform::Exponential, 8)
+        );
+        assert_eq!(s.output.table_cache, None);
+        let with = |keys: &str| GOOD.replace("[output]\n", &format!("[output]\n{keys}\n"));
+        let s = parse(&with("view = \"clip\"\npng_bits = 16\ntable_cache = \"c\"")).unwrap();
+        assert_eq!(
+            (s.output.view, s.output.png_bits),
+            (ViewTransform::Clip, 16)
+        );
+        assert_eq!(s.output.table_cache.as_deref(), Some(Path::new("dir/c")));
+        assert_ne!(s.output.scene_hash, parse(GOOD).unwrap().output.scene_hash);
+        assert_eq!(
+            s.output.scene_hash,
+            parse(&with("view = \"clip\"\npng_bits = 16\ntable_cache = \"c\""))
+                .unwrap()
+                .output
+                .scene_hash
+        );
+        let e = parse(&with("png_bits = 12")).unwrap_err().to_string();
+        assert!(e.ends_with("png_bits must be 8 or 16, got 12"), "{e}");
+        let e = parse(&with("view = \"filmic\"")).unwrap_err().to_string();
+        assert!(
+            e.ends_with("unknown view `filmic`, expected exponential or clip"),
+            "{e}"
+        );
+        assert!(e.starts_with("dir/scene.toml:"), "{e}");
     }
 }

@@ -295,7 +295,18 @@ fn axpy_less(w: &[f32], x: &[f32], s: &[f32], y: &mut [f32]) {
 }
 
 /// L2 per light from F's `orders`: row-major `[light][row]`, per unit irradiance.
+#[cfg(any(test, feature = "internals"))]
 pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
+    in_yarn_with(scene, rows, orders, &|| {})
+}
+
+/// [`in_yarn`], calling `tick` as each light is done (from any thread).
+pub fn in_yarn_with(
+    scene: &Scene,
+    rows: &Rows,
+    orders: Orders,
+    tick: &(dyn Fn() + Sync),
+) -> Vec<f32> {
     assert!(
         orders == Orders::All || scene.folded.iter().all(|f| f.has_single()),
         "F's first order must be kept apart (ScatterSettings::single_apart) for {orders:?}"
@@ -352,6 +363,7 @@ pub fn in_yarn(scene: &Scene, rows: &Rows, orders: Orders) -> Vec<f32> {
                         .for_each(|v| *v *= *scale);
                 }
             }
+            tick();
         });
     out
 }
@@ -979,7 +991,8 @@ fn gather(
 /// continues the last two: bounce `b + 1` is the transport operator applied to bounce `b`,
 /// so the bounces approach its dominant eigenvector and shrink by a constant ratio `r`;
 /// `r` is the ratio of the last two bounces' norms (over every coefficient), and the rest
-/// of the series is the last bounce times `r / (1 - r)` (`r` capped at 0.95).
+/// of the series is the last bounce times `r / (1 - r)` (`r` capped at 0.95). `tick` is
+/// called as each bounce is gathered (`mode.bounces.max(1)` in all): the bake's progress.
 pub fn between_yarns(
     scene: &Scene,
     rows: &Rows,
@@ -987,6 +1000,7 @@ pub fn between_yarns(
     rank: usize,
     arriving: Vec<f32>,
     mode: Bounces,
+    tick: &(dyn Fn() + Sync),
 ) -> (Vec<f32>, u64) {
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
@@ -994,6 +1008,7 @@ pub fn between_yarns(
     let mut last_norm = 0.0f64;
     for b in 0..mode.bounces.max(1) {
         let (out, f) = gather(scene, rows, rank, &incoming, mode.indirect_reflection);
+        tick();
         flops += f;
         for (t, o) in total.iter_mut().zip(&out) {
             *t += o;
