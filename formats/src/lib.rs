@@ -19,7 +19,7 @@ pub use ctab::{
 };
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
-    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    ShapeSpec, SkyLight, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec, UpAxis,
 };
 pub use weave::{
     BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,

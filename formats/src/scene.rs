@@ -120,6 +120,9 @@ pub enum MaterialSpec {
 pub enum ShapeSpec {
     /// An OBJ file.
     Obj(PathBuf),
+    /// A glTF 2.0 file (`.gltf` with external or embedded buffers, or `.glb`): every mesh of
+    /// its default scene, placed by the node hierarchy.
+    Gltf(PathBuf),
     /// A `size[0] x size[1]` rectangle in the xy plane centred at the origin, normal +z, UV
     /// `(0, 0)` at `(-w/2, -h/2)` and `(1, 1)` at `(w/2, h/2)`.
     Quad { size: [f32; 2] },
@@ -133,11 +136,25 @@ pub struct TransformSpec {
     pub translate: [f32; 3],
 }
 
+/// Which axis of a mesh file points up; the renderer's world is z-up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum UpAxis {
+    /// The file is z-up already.
+    Z,
+    /// The file is y-up (glTF, and OBJ from most tools): `(x, y, z)` becomes `(x, -z, y)`,
+    /// the file's front (+z) facing the world's -y.
+    Y,
+}
+
 /// One mesh: geometry, transform, and the index of its material in [`SceneSpec::materials`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct MeshSpec {
     pub shape: ShapeSpec,
+    /// The file's up axis, converted before `transform`.
+    pub up: UpAxis,
     pub transform: TransformSpec,
+    /// The material of faces whose own material name (OBJ `usemtl`, glTF material name)
+    /// is not one of the scene's materials, or that have none.
     pub material: usize,
     /// `file:line:col` of the entry, for messages about the mesh file.
     pub at: String,
@@ -183,13 +200,30 @@ pub struct SunSpec {
 /// The sky dome.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SkySpec {
-    /// No sky light; escaping rays are black.
+    /// No sky light; escaping rays are black (the ground, if given, still shows).
     None,
     /// The same radiance (linear RGB) from every direction above the horizon.
     Uniform { radiance: [f32; 3] },
     /// Preetham et al. 1999 clear sky for the sun's direction, scaled so that it gives
     /// `irradiance` on a horizontal surface.
     Preetham { turbidity: f32, irradiance: f32 },
+    /// An equirectangular (latitude-longitude) OpenEXR image over the whole sphere, its
+    /// radiance times `intensity`, turned by `rotation_deg` about +z (counter-clockwise
+    /// seen from above).
+    Envmap {
+        path: PathBuf,
+        rotation_deg: f32,
+        intensity: f32,
+    },
+}
+
+/// The sky and what lies below the horizon.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkyLight {
+    pub sky: SkySpec,
+    /// Linear RGB albedo of a Lambertian ground filling the lower hemisphere, lit by the
+    /// sun and the sky without shadows; `None`: black below the horizon.
+    pub ground: Option<[f32; 3]>,
 }
 
 /// How the renderer shades (`[render]`).
@@ -223,6 +257,8 @@ pub struct SceneSpec {
     pub meshes: Vec<MeshSpec>,
     pub sun: Option<SunSpec>,
     pub sky: SkySpec,
+    /// Albedo of the ground below the horizon (see [`SkyLight::ground`]).
+    pub ground: Option<[f32; 3]>,
     pub render: RenderSpec,
 }
 
@@ -285,7 +321,9 @@ struct MaterialToml {
 #[serde(deny_unknown_fields)]
 struct MeshToml {
     obj: Option<Spanned<String>>,
+    gltf: Option<Spanned<String>>,
     quad: Option<Spanned<[f64; 2]>>,
+    up: Option<Spanned<String>>,
     material: Spanned<String>,
     scale: Option<Spanned<toml::Value>>,
     rotate: Option<Spanned<[f64; 3]>>,
@@ -311,6 +349,10 @@ struct SkyToml {
     radiance: Option<Spanned<toml::Value>>,
     turbidity: Option<Spanned<f64>>,
     irradiance: Option<Spanned<f64>>,
+    ground: Option<Spanned<toml::Value>>,
+    map: Option<Spanned<String>>,
+    rotation: Option<Spanned<f64>>,
+    intensity: Option<Spanned<f64>>,
 }
 
 /// `file:line:col` of byte offsets, and the checks that need them.
@@ -425,8 +467,11 @@ impl SceneSpec {
             .map(|m| mesh(&cx, m, &materials))
             .collect::<Result<Vec<_>, _>>()?;
         let sun = raw.sun.as_ref().map(|s| sun(&cx, s)).transpose()?;
-        let sky = match &raw.sky {
-            None => SkySpec::None,
+        let SkyLight { sky, ground } = match &raw.sky {
+            None => SkyLight {
+                sky: SkySpec::None,
+                ground: None,
+            },
             Some(s) => sky(&cx, s, sun.as_ref())?,
         };
         let output = output(&cx, &raw.output, sun.as_ref())?;
@@ -438,6 +483,7 @@ impl SceneSpec {
             meshes,
             sun,
             sky,
+            ground,
             render: render_spec(raw.render.as_ref()),
         })
     }
@@ -639,9 +685,27 @@ fn mesh(
     materials: &[(String, MaterialSpec)],
 ) -> Result<MeshSpec, SceneError> {
     let r = m.get_ref();
-    let shape = match (&r.obj, &r.quad) {
-        (Some(o), None) => ShapeSpec::Obj(cx.file(o)),
-        (None, Some(q)) => {
+    let given: Vec<(&str, usize)> = [
+        ("obj", r.obj.as_ref().map(|s| s.span().start)),
+        ("gltf", r.gltf.as_ref().map(|s| s.span().start)),
+        ("quad", r.quad.as_ref().map(|s| s.span().start)),
+    ]
+    .into_iter()
+    .filter_map(|(k, s)| s.map(|s| (k, s)))
+    .collect();
+    if given.len() > 1 {
+        return Err(SceneError::Conflicting {
+            at: cx.at(given[1].1),
+            message: format!(
+                "a mesh is one of `obj`, `gltf` or `quad`: `{}` and `{}` exclude each other",
+                given[0].0, given[1].0
+            ),
+        });
+    }
+    let shape = match (&r.obj, &r.gltf, &r.quad) {
+        (Some(o), _, _) => ShapeSpec::Obj(cx.file(o)),
+        (_, Some(g), _) => ShapeSpec::Gltf(cx.file(g)),
+        (_, _, Some(q)) => {
             let v = q.get_ref();
             if !v.iter().all(|x| x.is_finite() && *x > 0.0 && *x < 1e30) {
                 return Err(cx.range(q, "quad size", "two numbers > 0"));
@@ -650,18 +714,29 @@ fn mesh(
                 size: [v[0] as f32, v[1] as f32],
             }
         }
-        (Some(o), Some(_)) => {
-            return Err(SceneError::Conflicting {
-                at: cx.at_span(o),
-                message: "a mesh is `obj` or `quad`, not both".into(),
-            });
-        }
-        (None, None) => {
+        (None, None, None) => {
             return Err(SceneError::Syntax {
                 at: cx.at_span(m),
-                message: "a mesh needs `obj` (a file) or `quad = [width, height]`".into(),
+                message:
+                    "a mesh needs `obj` or `gltf` (a file) or `quad = [width, height]`".into(),
             });
         }
+    };
+    let up = match &r.up {
+        None if matches!(shape, ShapeSpec::Gltf(_)) => UpAxis::Y,
+        None => UpAxis::Z,
+        Some(u) => match u.get_ref().as_str() {
+            "z" => UpAxis::Z,
+            "y" => UpAxis::Y,
+            other => {
+                return Err(SceneError::UnknownWord {
+                    at: cx.at_span(u),
+                    key: "mesh up axis",
+                    value: other.into(),
+                    expected: "\"z\" or \"y\"",
+                });
+            }
+        },
     };
     let name = r.material.get_ref();
     let material = materials
@@ -708,6 +783,7 @@ fn mesh(
     };
     Ok(MeshSpec {
         shape,
+        up,
         transform,
         material,
         at: cx.at_span(m),
@@ -827,8 +903,54 @@ fn sun(cx: &Ctx, s: &Spanned<SunToml>) -> Result<SunSpec, SceneError> {
     })
 }
 
-fn sky(cx: &Ctx, s: &Spanned<SkyToml>, sun: Option<&SunSpec>) -> Result<SkySpec, SceneError> {
+fn sky(cx: &Ctx, s: &Spanned<SkyToml>, sun: Option<&SunSpec>) -> Result<SkyLight, SceneError> {
     let r = s.get_ref();
+    let model = r.model.get_ref().as_str();
+    // Each key with the models it belongs to.
+    let keys = [
+        ("radiance", r.radiance.as_ref().map(|v| v.span().start), "uniform"),
+        ("turbidity", r.turbidity.as_ref().map(|v| v.span().start), "preetham"),
+        ("irradiance", r.irradiance.as_ref().map(|v| v.span().start), "preetham"),
+        ("map", r.map.as_ref().map(|v| v.span().start), "envmap"),
+        ("rotation", r.rotation.as_ref().map(|v| v.span().start), "envmap"),
+        ("intensity", r.intensity.as_ref().map(|v| v.span().start), "envmap"),
+    ];
+    if ["none", "uniform", "preetham", "envmap"].contains(&model)
+        && let Some((key, Some(off), owner)) = keys
+            .iter()
+            .find(|(_, off, owner)| off.is_some() && *owner != model)
+    {
+        return Err(SceneError::Conflicting {
+            at: cx.at(*off),
+            message: format!("sky: `{key}` belongs to model \"{owner}\", not \"{model}\""),
+        });
+    }
+    let ground = match &r.ground {
+        None => None,
+        Some(_) if model == "envmap" => {
+            return Err(SceneError::Conflicting {
+                at: cx.at_span(r.ground.as_ref().expect("matched")),
+                message: "sky: `ground` does not apply to an envmap, whose lower half is its own ground".into(),
+            });
+        }
+        Some(g) => {
+            let v = cx.rgb(g, "ground albedo")?;
+            if v.iter().any(|x| *x > 1.0) {
+                return Err(SceneError::OutOfRange {
+                    at: cx.at_span(g),
+                    what: "ground albedo".into(),
+                    expected: "a number or [r, g, b], each in 0..=1".into(),
+                    got: g.get_ref().to_string(),
+                });
+            }
+            Some(v)
+        }
+    };
+    let sky = sky_model(cx, r, sun)?;
+    Ok(SkyLight { sky, ground })
+}
+
+fn sky_model(cx: &Ctx, r: &SkyToml, sun: Option<&SunSpec>) -> Result<SkySpec, SceneError> {
     match r.model.get_ref().as_str() {
         "none" => Ok(SkySpec::None),
         "uniform" => {
@@ -860,11 +982,34 @@ fn sky(cx: &Ctx, s: &Spanned<SkyToml>, sun: Option<&SunSpec>) -> Result<SkySpec,
                 irradiance,
             })
         }
+        "envmap" => {
+            let map = r.map.as_ref().ok_or_else(|| SceneError::Syntax {
+                at: cx.at_span(&r.model),
+                message: "sky: model \"envmap\" needs `map` (an equirectangular .exr)".into(),
+            })?;
+            let rotation_deg = match &r.rotation {
+                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < 1e9 => *a.get_ref() as f32,
+                Some(a) => return Err(cx.range(a, "sky rotation", "finite (degrees)")),
+                None => 0.0,
+            };
+            let intensity = match &r.intensity {
+                Some(e) if e.get_ref().is_finite() && *e.get_ref() >= 0.0 && *e.get_ref() < 1e30 => {
+                    *e.get_ref() as f32
+                }
+                Some(e) => return Err(cx.range(e, "sky intensity", ">= 0 and finite")),
+                None => 1.0,
+            };
+            Ok(SkySpec::Envmap {
+                path: cx.file(map),
+                rotation_deg,
+                intensity,
+            })
+        }
         other => Err(SceneError::UnknownWord {
             at: cx.at_span(&r.model),
             key: "sky model",
             value: other.into(),
-            expected: "none, uniform or preetham",
+            expected: "none, uniform, preetham or envmap",
         }),
     }
 }

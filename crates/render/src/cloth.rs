@@ -862,13 +862,32 @@ impl Cloth {
         let dirs: Vec<(Vec3, f32)> = (0..n_light)
             .map(|l| (Vec3::from(grid.direction(l)), grid.solid_angle(l)))
             .collect();
+        // A map's detail is finer than the bins: each bin takes its mean over BIN_SUB^2
+        // directions spread evenly over its solid angle, from the map's coarse copy.
+        let subs: Vec<Vec<Vec3>> = if sky.is_detailed() {
+            (0..n_light).map(|l| bin_directions(&grid, l)).collect()
+        } else {
+            Vec::new()
+        };
         let nodes: Vec<[Vec<[f32; 3]>; 2]> = (0..OCT * OCT * TWIST)
             .into_par_iter()
             .map(|i| {
                 let frame = node_frame(i);
                 let e: Vec<Vec3A> = dirs
                     .iter()
-                    .map(|&(d, o)| (sky.radiance(frame.to_world(d)) * o).into())
+                    .enumerate()
+                    .map(|(l, &(d, o))| {
+                        let radiance = match subs.get(l) {
+                            Some(sub) => {
+                                sub.iter()
+                                    .map(|&s| sky.smooth_radiance(frame.to_world(s)))
+                                    .sum::<Vec3>()
+                                    / sub.len() as f32
+                            }
+                            None => sky.radiance(frame.to_world(d)),
+                        };
+                        (radiance * o).into()
+                    })
                     .collect();
                 [0, 1].map(|slot| {
                     let k = ranks[slot];
@@ -904,6 +923,28 @@ impl Cloth {
             nodes,
         })
     }
+}
+
+/// Sub-directions per side of a light bin where the sky has fine detail.
+const BIN_SUB: usize = 4;
+
+/// [`BIN_SUB`]^2 directions of light bin `l`, each at the centre of an equal share of its
+/// solid angle (even in `cos theta` and `phi`).
+fn bin_directions(grid: &cloth_formats::DirGrid, l: usize) -> Vec<Vec3> {
+    let (nt, np) = (grid.n_theta.max(1) as usize, grid.n_phi.max(1) as usize);
+    let (i, j) = (l / np, l % np);
+    let dt = std::f32::consts::FRAC_PI_2 / nt as f32;
+    let dp = std::f32::consts::TAU / np as f32;
+    let (c0, c1) = ((i as f32 * dt).cos(), ((i + 1) as f32 * dt).cos());
+    (0..BIN_SUB * BIN_SUB)
+        .map(|k| {
+            let (a, b) = (k / BIN_SUB, k % BIN_SUB);
+            let cos_t = c0 + (c1 - c0) * (a as f32 + 0.5) / BIN_SUB as f32;
+            let phi = (j as f32 + (b as f32 + 0.5) / BIN_SUB as f32) * dp;
+            let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+            Vec3::new(sin_t * phi.cos(), sin_t * phi.sin(), cos_t)
+        })
+        .collect()
 }
 
 /// The sky's light weights per table for a grid of cloth orientations, interpolated per

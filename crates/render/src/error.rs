@@ -54,6 +54,9 @@ pub enum RenderError {
         material: String,
         at: String,
     },
+    /// An environment map that cannot be read or holds unusable values.
+    #[error("{}: bad environment map: {message}", path.display())]
+    BadEnvmap { path: PathBuf, message: String },
     /// The sun position could not be computed for the date, time and place given.
     #[error("{}: sun position: {message}", path.display())]
     Solar { path: PathBuf, message: String },

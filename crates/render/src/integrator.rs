@@ -221,7 +221,7 @@ pub(crate) fn radiance_with(
 /// The share of samples that draw the hidden sky's direction from the sky's own
 /// distribution ([`crate::SkySampler`]) rather than the cosine: the sampler follows the sky
 /// closely, and the cosine keeps the mix safe where it does not (a tilted surface that
-/// sees the horizon).
+/// sees the horizon, and the ground, which a dome's sampler does not cover).
 const SKY_SAMPLED: f32 = 0.75;
 
 /// An estimate, from one direction drawn with `u`, of what the scene hides of the sky's
@@ -247,7 +247,8 @@ fn hidden_sky(
         _ => cosine_about(n, [(u0 - share) / (1.0 - share), u1]),
     };
     let cos = n.dot(d);
-    if d.z <= 0.0 || cos <= 0.0 {
+    // Below the horizon is the ground (or the map's lower half): the sky's radiance says.
+    if cos <= 0.0 {
         return Vec3::ZERO;
     }
     let hidden = if ng.dot(d) > 0.0 {

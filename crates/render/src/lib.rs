@@ -23,9 +23,11 @@
 mod average;
 mod camera;
 mod cloth;
+mod envmap;
 mod error;
 mod film;
 mod footprint;
+mod gltf;
 mod integrator;
 mod light;
 mod mesh;
@@ -43,8 +45,11 @@ pub use error::{FilmError, RenderError, strip_path};
 pub use film::{Film, LAYER_NAMES, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{Layers, radiance};
-pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
-pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
+pub use envmap::Envmap;
+pub use light::{
+    DomeSampler, Preetham, Sky, SkySampler, Sun, direction_from_angles, ground_radiance, sun_at,
+};
+pub use mesh::{Mesh, orthonormal_tangent, reference_frame, up_matrix};
 pub use reference::{
     Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight, ReferenceOptics,
     reference_brdf, reference_white_furnace,

@@ -1,10 +1,13 @@
-//! The sun (a directional light, placed by direction or by date, time and place) and the sky
-//! (uniform or Preetham's clear-sky model for the same sun).
+//! The sun (a directional light, placed by direction or by date, time and place), the sky
+//! (uniform, Preetham's clear-sky model for the same sun, or an environment map) and the
+//! ground below the horizon.
 
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
 
 use cloth_formats::{SkySpec, SunPosition, SunSpec, TimeOfDay};
+
+use crate::envmap::Envmap;
 use glam::Vec3;
 use solar_positioning::{Location, RefractionCorrection, SolarPositions, time::JulianDate};
 
@@ -75,72 +78,198 @@ pub fn sun_at(spec: &SunSpec, time: Option<TimeOfDay>) -> Result<Sun, String> {
     Ok(Sun { dir, irradiance })
 }
 
-/// Sky radiance over the upper hemisphere (nothing comes from below the horizon).
+/// The light from every direction the scene leaves open: a sky dome above the horizon and a
+/// ground below it, or an environment map over the whole sphere.
 #[derive(Clone, Debug)]
-pub enum Sky {
+pub struct Sky {
+    dome: Dome,
+    /// Radiance from every direction below the horizon (zero under an environment map,
+    /// which has its own lower half).
+    ground: Vec3,
+}
+
+/// What lights the scene from above the horizon (from everywhere for a map).
+#[derive(Clone, Debug)]
+enum Dome {
     None,
     Uniform(Vec3),
     Preetham(Preetham),
+    Envmap(Arc<Envmap>),
 }
 
 impl Sky {
-    /// The sky of `spec` for the sun direction `sun` (needed by Preetham's model).
-    pub fn new(spec: &SkySpec, sun: Option<Vec3>) -> Sky {
-        match spec {
-            SkySpec::None => Sky::None,
-            SkySpec::Uniform { radiance } => Sky::Uniform(Vec3::from(*radiance)),
+    /// The sky of `spec` for the sun `sun` (needed by Preetham's model and the ground),
+    /// with a ground of linear albedo `ground` below the horizon. `envmap` is the map
+    /// that `spec` names, loaded once per scene (ignored for other models).
+    pub fn new(
+        spec: &SkySpec,
+        ground: Option<[f32; 3]>,
+        sun: Option<&Sun>,
+        envmap: Option<&Arc<Envmap>>,
+    ) -> Sky {
+        let dome = match spec {
+            SkySpec::None => Dome::None,
+            SkySpec::Uniform { radiance } => Dome::Uniform(Vec3::from(*radiance)),
             SkySpec::Preetham {
                 turbidity,
                 irradiance,
-            } => Sky::Preetham(Preetham::new(
-                sun.unwrap_or(Vec3::Z),
+            } => Dome::Preetham(Preetham::new(
+                sun.map_or(Vec3::Z, |s| s.dir),
                 *turbidity,
                 *irradiance,
             )),
+            SkySpec::Envmap { .. } => envmap.map_or(Dome::None, |m| Dome::Envmap(m.clone())),
+        };
+        let sky = Sky {
+            dome,
+            ground: Vec3::ZERO,
+        };
+        match ground {
+            Some(albedo) if !matches!(sky.dome, Dome::Envmap(_)) => {
+                let e_sun = sun.map_or(Vec3::ZERO, |s| s.irradiance * s.dir.z.max(0.0));
+                let ground = ground_radiance(Vec3::from(albedo), e_sun, sky.cosine_mean(Vec3::Z));
+                Sky { ground, ..sky }
+            }
+            _ => sky,
         }
+    }
+
+    /// The same radiance `l` from every direction above the horizon, none from below.
+    pub fn uniform(l: Vec3) -> Sky {
+        Sky {
+            dome: Dome::Uniform(l),
+            ground: Vec3::ZERO,
+        }
+    }
+
+    /// No light at all.
+    pub fn none() -> Sky {
+        Sky {
+            dome: Dome::None,
+            ground: Vec3::ZERO,
+        }
+    }
+
+    /// `self` with the radiance `ground` from every direction below the horizon.
+    pub fn with_ground(self, ground: Vec3) -> Sky {
+        Sky { ground, ..self }
+    }
+
+    /// The environment map `map` over the whole sphere.
+    pub fn envmap(map: Arc<Envmap>) -> Sky {
+        Sky {
+            dome: Dome::Envmap(map),
+            ground: Vec3::ZERO,
+        }
+    }
+
+    /// The radiance from below the horizon.
+    pub fn ground(&self) -> Vec3 {
+        self.ground
+    }
+
+    /// Whether the light varies over small solid angles (an environment map), so that
+    /// sums over the cloth's light bins average each bin rather than read its centre.
+    pub fn is_detailed(&self) -> bool {
+        matches!(self.dome, Dome::Envmap(_))
     }
 
     /// Linear RGB radiance arriving from unit direction `d` (world).
     pub fn radiance(&self, d: Vec3) -> Vec3 {
+        if let Dome::Envmap(m) = &self.dome {
+            return m.radiance(d);
+        }
         if d.z <= 0.0 {
-            return Vec3::ZERO;
+            return self.ground;
         }
-        match self {
-            Sky::None => Vec3::ZERO,
-            Sky::Uniform(l) => *l,
-            Sky::Preetham(p) => p.radiance(d),
+        match &self.dome {
+            Dome::None | Dome::Envmap(_) => Vec3::ZERO,
+            Dome::Uniform(l) => *l,
+            Dome::Preetham(p) => p.radiance(d),
         }
     }
 
-    /// The mean of the sky's radiance over directions distributed with density `cos / pi`
+    /// [`Sky::radiance`] averaged over about 3 degrees where the light has finer detail
+    /// (an environment map's coarse copy), else the radiance itself.
+    pub fn smooth_radiance(&self, d: Vec3) -> Vec3 {
+        match &self.dome {
+            Dome::Envmap(m) => m.coarse_radiance(d),
+            _ => self.radiance(d),
+        }
+    }
+
+    /// The mean of the light's radiance over directions distributed with density `cos / pi`
     /// about the unit normal `n`: what a white Lambertian surface facing `n` reflects of the
-    /// whole sky, nothing hidden. Diffuse surfaces take it as known and sample only what the
-    /// scene hides. Exact for a uniform sky; for Preetham's, from a table over normals
-    /// (within 0.2% of the model's integral, test `the_sky_cosine_table_is_the_integral`).
+    /// whole sky and ground, nothing hidden. Diffuse surfaces take it as known and sample
+    /// only what the scene hides. Exact for a uniform sky and the ground; for Preetham's,
+    /// from a table over normals (within 0.2% of the model's integral, test
+    /// `the_sky_cosine_table_is_the_integral`); for a map, by quadrature over its coarse copy.
     pub fn cosine_mean(&self, n: Vec3) -> Vec3 {
-        match self {
-            Sky::None => Vec3::ZERO,
-            // The sky's share of a surface's view: (1 + cos(tilt)) / 2.
-            Sky::Uniform(l) => *l * (0.5 * (1.0 + n.z.clamp(-1.0, 1.0))),
-            Sky::Preetham(p) => p.cosine_mean(n),
-        }
+        // The ground's share of a surface's view: (1 - cos(tilt)) / 2.
+        let below = self.ground * (0.5 * (1.0 - n.z.clamp(-1.0, 1.0)));
+        below
+            + match &self.dome {
+                Dome::None => Vec3::ZERO,
+                // The sky's share of a surface's view: (1 + cos(tilt)) / 2.
+                Dome::Uniform(l) => *l * (0.5 * (1.0 + n.z.clamp(-1.0, 1.0))),
+                Dome::Preetham(p) => p.cosine_mean(n),
+                Dome::Envmap(m) => m.cosine_mean(n),
+            }
     }
 
-    /// Directions drawn in proportion to the sky's radiance times their height: `None`
-    /// where cosine-distributed directions already follow it (a uniform sky, no sky).
-    pub fn sampler(&self) -> Option<&SkySampler> {
-        match self {
-            Sky::Preetham(p) if p.scale > 0.0 => Some(&p.sampler),
+    /// Directions drawn in proportion to the sky's radiance (times their height for a
+    /// dome): `None` where cosine-distributed directions already follow it (a uniform sky,
+    /// the ground, no sky).
+    pub fn sampler(&self) -> Option<SkySampler<'_>> {
+        match &self.dome {
+            Dome::Preetham(p) if p.scale > 0.0 => Some(SkySampler::Dome(&p.sampler)),
+            Dome::Envmap(m) if !m.is_black() => Some(SkySampler::Map(m)),
             _ => None,
         }
     }
 
-    /// Whether the sky gives no light at all.
+    /// Whether the sky and ground give no light at all.
     pub fn is_black(&self) -> bool {
+        self.ground == Vec3::ZERO
+            && match &self.dome {
+                Dome::None => true,
+                Dome::Uniform(l) => *l == Vec3::ZERO,
+                Dome::Preetham(p) => p.scale == 0.0,
+                Dome::Envmap(m) => m.is_black(),
+            }
+    }
+}
+
+/// The radiance of a Lambertian ground of linear `albedo` under the sun's horizontal
+/// irradiance `e_sun` and a sky whose cosine mean about +z is `sky_up` (its horizontal
+/// irradiance over pi): `albedo (E_sun / pi + sky_up)`, no shadows.
+pub fn ground_radiance(albedo: Vec3, e_sun: Vec3, sky_up: Vec3) -> Vec3 {
+    albedo * (e_sun / PI + sky_up)
+}
+
+/// A sky's importance sampler: the dome's over the upper hemisphere, or an environment
+/// map's over the sphere.
+#[derive(Clone, Copy, Debug)]
+pub enum SkySampler<'a> {
+    Dome(&'a DomeSampler),
+    Map(&'a Envmap),
+}
+
+impl SkySampler<'_> {
+    /// The direction for `u` (uniform in `[0, 1)^2`), `None` where the draw falls outside
+    /// what the sampler covers.
+    pub fn sample(&self, u: [f32; 2]) -> Option<Vec3> {
         match self {
-            Sky::None => true,
-            Sky::Uniform(l) => *l == Vec3::ZERO,
-            Sky::Preetham(p) => p.scale == 0.0,
+            SkySampler::Dome(s) => s.sample(u),
+            SkySampler::Map(m) => m.sample(u),
+        }
+    }
+
+    /// The density over solid angle with which [`SkySampler::sample`] gives the unit `d`.
+    pub fn pdf(&self, d: Vec3) -> f32 {
+        match self {
+            SkySampler::Dome(s) => s.pdf(d),
+            SkySampler::Map(m) => m.pdf(d),
         }
     }
 }
@@ -165,7 +294,7 @@ pub struct Preetham {
     table: Arc<[Vec3]>,
     /// [`Sky::cosine_mean`] at [`NORMAL_NODES`]^2 normals on [`sphere_square`]'s map.
     cosine: Arc<[Vec3]>,
-    sampler: Arc<SkySampler>,
+    sampler: Arc<DomeSampler>,
 }
 
 /// Nodes per side of [`Preetham`]'s table of [`Sky::cosine_mean`] over normals (about 3
@@ -236,7 +365,7 @@ const SAMPLE_CELLS: usize = 64;
 /// renderer mixes the two (multiple importance sampling) for what the scene hides of the
 /// sky from diffuse surfaces.
 #[derive(Clone, Debug)]
-pub struct SkySampler {
+pub struct DomeSampler {
     /// Cumulative probabilities of the rows, from 0 to 1.
     rows: Cumulative,
     /// Per row, the cumulative probabilities of its cells within it.
@@ -311,9 +440,9 @@ impl Cumulative {
     }
 }
 
-impl SkySampler {
+impl DomeSampler {
     /// The sampler for sky radiance `luminance(d)` (any positive measure of it).
-    pub fn new(luminance: impl Fn(Vec3) -> f32) -> SkySampler {
+    pub fn new(luminance: impl Fn(Vec3) -> f32) -> DomeSampler {
         let n = SAMPLE_CELLS;
         let step = 2.0 / n as f32;
         // A cell's weight: radiance x cosine x the map's solid angle per area, 1 / |q|^3 at
@@ -336,7 +465,7 @@ impl SkySampler {
         let total: f64 = row_sums.iter().sum();
         let cells = w.chunks(n).map(Cumulative::new).collect();
         let area = f64::from(step * step);
-        SkySampler {
+        DomeSampler {
             rows: Cumulative::new(&row_sums),
             cells,
             density: w
@@ -363,7 +492,7 @@ impl SkySampler {
         (1.0 - a.abs() - b.abs() > 0.0).then(|| square_hemi(a, b))
     }
 
-    /// The density over solid angle with which [`SkySampler::sample`] gives the unit
+    /// The density over solid angle with which [`DomeSampler::sample`] gives the unit
     /// direction `d`.
     pub fn pdf(&self, d: Vec3) -> f32 {
         if d.z <= 0.0 {
@@ -444,7 +573,7 @@ impl Preetham {
             scale: 1.0,
             table: Arc::from([]),
             cosine: Arc::from([]),
-            sampler: Arc::new(SkySampler::new(|_| 0.0)),
+            sampler: Arc::new(DomeSampler::new(|_| 0.0)),
         };
         // Midpoint quadrature of the luminance's horizontal irradiance.
         let e: f64 = hemisphere_midpoints(64, 128)
@@ -463,7 +592,7 @@ impl Preetham {
             })
             .collect();
         p.cosine = p.cosine_nodes();
-        p.sampler = Arc::new(SkySampler::new(|d| p.radiance(d).element_sum()));
+        p.sampler = Arc::new(DomeSampler::new(|d| p.radiance(d).element_sum()));
         p
     }
 
@@ -613,9 +742,10 @@ mod tests {
         let mut next = xorshift(0x2545_f491);
         let m = 256;
         for (sun, t) in suns() {
-            let sky = Sky::Preetham(Preetham::new(sun, t, 0.2));
-            let Sky::Preetham(p) = &sky else {
-                unreachable!()
+            let p = Preetham::new(sun, t, 0.2);
+            let sky = Sky {
+                dome: Dome::Preetham(p.clone()),
+                ground: Vec3::ZERO,
             };
             let mut normals = vec![Vec3::Z, Vec3::NEG_Z, Vec3::X, Vec3::NEG_Y, p.sun];
             while normals.len() < 40 {
@@ -656,7 +786,10 @@ mod tests {
     #[test]
     fn the_sky_sampler_draws_by_its_density() {
         for (sun, t) in suns() {
-            let sky = Sky::Preetham(Preetham::new(sun, t, 0.2));
+            let sky = Sky {
+                dome: Dome::Preetham(Preetham::new(sun, t, 0.2)),
+                ground: Vec3::ZERO,
+            };
             let s = sky.sampler().expect("Preetham's sky has a sampler");
             let m = 512;
             let mut sum = Vec3::ZERO;
@@ -685,7 +818,7 @@ mod tests {
             );
         }
         // Cosine-distributed directions already follow a uniform sky.
-        assert!(Sky::Uniform(Vec3::ONE).sampler().is_none());
+        assert!(Sky::uniform(Vec3::ONE).sampler().is_none());
     }
 
     /// Inverting a cumulative table through its guide gives the interval a search over all
@@ -719,7 +852,7 @@ mod tests {
     /// A uniform sky's cosine mean is its radiance times the sky's share of the view.
     #[test]
     fn a_uniform_sky_fills_the_upper_view() {
-        let sky = Sky::Uniform(Vec3::new(0.2, 0.3, 0.4));
+        let sky = Sky::uniform(Vec3::new(0.2, 0.3, 0.4));
         assert_eq!(sky.cosine_mean(Vec3::Z), Vec3::new(0.2, 0.3, 0.4));
         assert_eq!(sky.cosine_mean(Vec3::NEG_Z), Vec3::ZERO);
         let side = sky.cosine_mean(Vec3::X);

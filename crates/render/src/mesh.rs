@@ -1,22 +1,28 @@
 //! Triangle meshes: OBJ files through tobj (after dropping the statements it does not know),
-//! a built-in quad, transforms, smooth normals and tangent frames from the UVs.
+//! glTF 2.0 files ([`crate::gltf`]), a built-in quad; the file's up axis, transforms, smooth
+//! normals or the file's own, and tangent frames from the UVs. A file's faces are split by
+//! material name (OBJ `usemtl`, glTF materials) into one [`Mesh`] each.
 
 use std::path::Path;
 
-use cloth_formats::{ShapeSpec, TransformSpec};
+use cloth_formats::{ShapeSpec, TransformSpec, UpAxis};
 use glam::{Mat3, Vec2, Vec3};
 use yarn_geometry::Frame;
 
 use crate::RenderError;
 
-/// A mesh in world space. Normals and tangents are smooth (area-weighted per position);
-/// texture coordinates are per triangle corner.
+/// A mesh in world space. Normals and tangents are smooth (area-weighted per position) unless
+/// the file gives normals (OBJ `vn`, glTF `NORMAL`): then each triangle corner has its own,
+/// interpolated across the triangle. Texture coordinates are per triangle corner.
 #[derive(Clone, Debug)]
 pub struct Mesh {
     /// Vertex positions (world).
     pub positions: Vec<Vec3>,
-    /// Unit smooth normal per position.
+    /// Unit smooth normal per position (area-weighted over the triangles that share it).
     pub normals: Vec<Vec3>,
+    /// Unit shading normal per triangle corner where the file gives normals (corners
+    /// without one take [`Mesh::normals`]); `None`: the smooth normals shade.
+    pub corner_normals: Option<Vec<[Vec3; 3]>>,
     /// Unit smooth `dP/ds` per position, orthogonal to the normal.
     pub tangents: Vec<Vec3>,
     /// Position indices per triangle.
@@ -32,14 +38,131 @@ pub struct Mesh {
 }
 
 /// OBJ statements passed on to tobj; everything else (`seam`, `stitch`, `mtllib`, ...) is
-/// dropped, because tobj refuses statements it does not know.
-const KEPT: [&str; 6] = ["v", "vt", "f", "g", "o", "s"];
+/// dropped, because tobj refuses statements it does not know. `usemtl` is turned into a
+/// group name (see [`MTL_MARK`]).
+const KEPT: [&str; 8] = ["v", "vt", "vn", "f", "g", "o", "s", "usemtl"];
+
+/// Joins a group's name and its material's in the group names handed to tobj, which drops
+/// the names of materials it has no library for.
+const MTL_MARK: char = '\u{1f}';
+
+/// A mesh file's triangles before they are split by material: positions, corner UVs and
+/// normals where the file has them, and per triangle its index into `names`.
+pub(crate) struct Geometry {
+    pub positions: Vec<Vec3>,
+    pub triangles: Vec<[u32; 3]>,
+    /// Corner UVs, `None` unless every triangle has them.
+    pub uvs: Option<Vec<[Vec2; 3]>>,
+    /// Corner normals per triangle where the file gives them.
+    pub normals: Vec<Option<[Vec3; 3]>>,
+    /// Per triangle, its material name's index in `names`.
+    pub material: Vec<u32>,
+    /// Material names (`None`: faces without one).
+    pub names: Vec<Option<String>>,
+}
+
+impl Geometry {
+    /// `p' = m p + t` and normals by the inverse transpose of `m`; a mirroring `m` reverses
+    /// each triangle's corners, so that the winding keeps its side.
+    pub(crate) fn transform(&mut self, m: Mat3, t: Vec3) {
+        for p in &mut self.positions {
+            *p = m * *p + t;
+        }
+        let normal_m = m.inverse().transpose();
+        for n in self.normals.iter_mut().flatten() {
+            *n = n.map(|v| (normal_m * v).normalize_or_zero());
+        }
+        if m.determinant() < 0.0 {
+            for t in &mut self.triangles {
+                t.swap(1, 2);
+            }
+            for u in self.uvs.iter_mut().flatten() {
+                u.swap(1, 2);
+            }
+            for n in self.normals.iter_mut().flatten() {
+                n.swap(1, 2);
+            }
+        }
+    }
+
+    /// One [`Mesh`] per material name that has triangles, each with the positions it uses.
+    fn split(self) -> Vec<(Option<String>, Mesh)> {
+        let mut out = Vec::new();
+        for (k, name) in self.names.iter().enumerate() {
+            let tris: Vec<usize> = (0..self.triangles.len())
+                .filter(|&t| self.material[t] as usize == k)
+                .collect();
+            if tris.is_empty() {
+                continue;
+            }
+            let mut remap = vec![u32::MAX; self.positions.len()];
+            let mut positions = Vec::new();
+            let triangles: Vec<[u32; 3]> = tris
+                .iter()
+                .map(|&t| {
+                    self.triangles[t].map(|i| {
+                        let r = &mut remap[i as usize];
+                        if *r == u32::MAX {
+                            *r = positions.len() as u32;
+                            positions.push(self.positions[i as usize]);
+                        }
+                        *r
+                    })
+                })
+                .collect();
+            let uvs = self
+                .uvs
+                .as_ref()
+                .map(|u| tris.iter().map(|&t| u[t]).collect());
+            let normals: Vec<Option<[Vec3; 3]>> = tris.iter().map(|&t| self.normals[t]).collect();
+            out.push((
+                name.clone(),
+                Mesh::with_normals(positions, triangles, uvs, normals),
+            ));
+        }
+        out
+    }
+}
 
 impl Mesh {
-    /// The mesh of a scene entry, transformed into world space.
+    /// The mesh of a scene entry, transformed into world space, all its faces in one mesh
+    /// (z-up files; see [`Mesh::load_parts`] for the up axis and materials).
     pub fn load(shape: &ShapeSpec, transform: &TransformSpec) -> Result<Mesh, RenderError> {
-        let (positions, triangles, uvs) = match shape {
-            ShapeSpec::Obj(path) => read_obj(path)?,
+        let mut g = geometry(shape)?;
+        g.material.iter_mut().for_each(|m| *m = 0);
+        g.names = vec![None];
+        g.transform(matrix(transform), Vec3::from(transform.translate));
+        Ok(g.split().pop().expect("a mesh file has faces").1)
+    }
+
+    /// The meshes of a scene entry in world space, one per material name its faces carry
+    /// (OBJ `usemtl`, glTF material names; `None` for faces without one): the file's `up`
+    /// axis turned onto +z, then `transform`.
+    pub fn load_parts(
+        shape: &ShapeSpec,
+        up: UpAxis,
+        transform: &TransformSpec,
+    ) -> Result<Vec<(Option<String>, Mesh)>, RenderError> {
+        let mut g = geometry(shape)?;
+        let m = matrix(transform) * up_matrix(up);
+        g.transform(m, Vec3::from(transform.translate));
+        Ok(g.split())
+    }
+}
+
+/// The rotation taking a file's `up` axis onto +z: y-up `(x, y, z)` becomes `(x, -z, y)`.
+pub fn up_matrix(up: UpAxis) -> Mat3 {
+    match up {
+        UpAxis::Z => Mat3::IDENTITY,
+        UpAxis::Y => Mat3::from_cols(Vec3::X, Vec3::Z, Vec3::NEG_Y),
+    }
+}
+
+/// The file's (or the quad's) triangles, untransformed.
+fn geometry(shape: &ShapeSpec) -> Result<Geometry, RenderError> {
+    Ok(match shape {
+        ShapeSpec::Obj(path) => read_obj(path)?,
+        ShapeSpec::Gltf(path) => crate::gltf::read_gltf(path)?,
             ShapeSpec::Quad { size } => {
                 let (w, h) = (size[0] * 0.5, size[1] * 0.5);
                 let p = vec![
@@ -54,25 +177,37 @@ impl Mesh {
                     Vec2::new(1.0, 1.0),
                     Vec2::new(0.0, 1.0),
                 ];
-                (
-                    p,
-                    vec![[0, 1, 2], [0, 2, 3]],
-                    Some(vec![[uv[0], uv[1], uv[2]], [uv[0], uv[2], uv[3]]]),
-                )
+                Geometry {
+                    positions: p,
+                    triangles: vec![[0, 1, 2], [0, 2, 3]],
+                    uvs: Some(vec![[uv[0], uv[1], uv[2]], [uv[0], uv[2], uv[3]]]),
+                    normals: vec![None; 2],
+                    material: vec![0; 2],
+                    names: vec![None],
+                }
             }
-        };
-        let m = matrix(transform);
-        let t = Vec3::from(transform.translate);
-        let positions: Vec<Vec3> = positions.iter().map(|&p| m * p + t).collect();
-        Ok(Mesh::from_parts(positions, triangles, uvs))
-    }
+        })
+}
 
+impl Mesh {
     /// A mesh from world positions, triangles and optional corner UVs: computes the smooth
     /// normals, tangents and UV orientation.
     pub fn from_parts(
         positions: Vec<Vec3>,
         triangles: Vec<[u32; 3]>,
         uvs: Option<Vec<[Vec2; 3]>>,
+    ) -> Mesh {
+        let n = triangles.len();
+        Mesh::with_normals(positions, triangles, uvs, vec![None; n])
+    }
+
+    /// [`Mesh::from_parts`] with the file's corner normals per triangle (`None` for a
+    /// triangle without; a zero normal also falls back to the smooth one).
+    pub fn with_normals(
+        positions: Vec<Vec3>,
+        triangles: Vec<[u32; 3]>,
+        uvs: Option<Vec<[Vec2; 3]>>,
+        file_normals: Vec<Option<[Vec3; 3]>>,
     ) -> Mesh {
         let mut normals = vec![Vec3::ZERO; positions.len()];
         let mut tangents = vec![Vec3::ZERO; positions.len()];
@@ -109,16 +244,41 @@ impl Mesh {
             *n = n.normalize_or(Vec3::Z);
             *t = orthonormal_tangent(*n, *t);
         }
+        let corner_normals = file_normals.iter().any(Option::is_some).then(|| {
+            triangles
+                .iter()
+                .zip(&file_normals)
+                .map(|(t, given)| {
+                    let smooth = t.map(|k| normals[k as usize]);
+                    match given {
+                        Some(g) => std::array::from_fn(|c| {
+                            let n = g[c].normalize_or_zero();
+                            if n == Vec3::ZERO || !n.is_finite() {
+                                smooth[c]
+                            } else {
+                                n
+                            }
+                        }),
+                        None => smooth,
+                    }
+                })
+                .collect::<Vec<[Vec3; 3]>>()
+        });
         let flat = triangles
             .iter()
-            .map(|&t| {
-                let (ns, ts) = corners(&normals, &tangents, t);
+            .enumerate()
+            .map(|(i, &t)| {
+                let (mut ns, ts) = corners(&normals, &tangents, t);
+                if let Some(c) = &corner_normals {
+                    ns = c[i];
+                }
                 (agree(&ns) && agree(&ts)).then(|| frame(ns[0].normalize_or(Vec3::Z), ts[0]))
             })
             .collect();
         Mesh {
             positions,
             normals,
+            corner_normals,
             tangents,
             triangles,
             uvs,
@@ -145,7 +305,10 @@ impl Mesh {
         // equal vectors would round differently from point to point, and the per-thread
         // caches of light weights key on the frame's bits.
         let frame = self.flat[t].unwrap_or_else(|| {
-            let (ns, ts) = corners(&self.normals, &self.tangents, self.triangles[t]);
+            let (mut ns, ts) = corners(&self.normals, &self.tangents, self.triangles[t]);
+            if let Some(c) = &self.corner_normals {
+                ns = c[t];
+            }
             frame(
                 (ns[0] * b.x + ns[1] * b.y + ns[2] * b.z).normalize_or(Vec3::Z),
                 ts[0] * b.x + ts[1] * b.y + ts[2] * b.z,
@@ -239,14 +402,16 @@ fn matrix(t: &TransformSpec) -> Mat3 {
         * Mat3::from_diagonal(Vec3::from(t.scale))
 }
 
-type ObjParts = (Vec<Vec3>, Vec<[u32; 3]>, Option<Vec<[Vec2; 3]>>);
-
-/// The vertices and texture coordinates an OBJ file has declared so far, to check each
-/// statement where it stands: tobj's own errors do not say on which line.
+/// The vertices, texture coordinates and normals an OBJ file has declared so far, to check
+/// each statement where it stands (tobj's own errors do not say on which line), and the
+/// group and material names in force.
 #[derive(Default)]
 struct ObjCounts {
     v: usize,
     vt: usize,
+    vn: usize,
+    group: String,
+    material: String,
 }
 
 impl ObjCounts {
@@ -258,6 +423,21 @@ impl ObjCounts {
         let Some(key) = words.next().filter(|k| KEPT.contains(k)) else {
             return Ok(());
         };
+        // Groups and materials both become tobj groups named `group MTL_MARK material`.
+        if matches!(key, "g" | "o" | "usemtl") {
+            let rest = line.trim_start()[key.len()..].trim();
+            let rest: String = rest.chars().filter(|&c| c != MTL_MARK).collect();
+            if key == "usemtl" {
+                if rest.is_empty() {
+                    return Err("`usemtl` needs a material name".into());
+                }
+                self.material = rest;
+            } else {
+                self.group = rest;
+            }
+            kept.push_str(&format!("g {}{MTL_MARK}{}\n", self.group, self.material));
+            return Ok(());
+        }
         // The first `need` words, which must be numbers; what follows is left out.
         let mut numbers = |need: usize, what: &str| -> Result<Vec<&str>, String> {
             let got: Vec<&str> = words.by_ref().take(need).collect();
@@ -273,13 +453,20 @@ impl ObjCounts {
             }
         };
         match key {
-            "v" | "vt" => {
-                let got = if key == "v" {
-                    self.v += 1;
-                    numbers(3, "x y z")?
-                } else {
-                    self.vt += 1;
-                    numbers(2, "u v")?
+            "v" | "vt" | "vn" => {
+                let got = match key {
+                    "v" => {
+                        self.v += 1;
+                        numbers(3, "x y z")?
+                    }
+                    "vt" => {
+                        self.vt += 1;
+                        numbers(2, "u v")?
+                    }
+                    _ => {
+                        self.vn += 1;
+                        numbers(3, "x y z")?
+                    }
                 };
                 kept.push_str(key);
                 for w in got {
@@ -310,6 +497,7 @@ impl ObjCounts {
                         _ => return Err(format!("corner `{c}` has no vertex index")),
                     }
                     index(parts.next(), self.vt, "texture coordinate")?;
+                    index(parts.next(), self.vn, "normal")?;
                 }
                 kept.push_str(line);
             }
@@ -320,9 +508,9 @@ impl ObjCounts {
     }
 }
 
-/// Positions, triangles and corner UVs of an OBJ file (all groups merged). UVs are `None`
-/// unless every face has them.
-fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
+/// Positions, triangles, corner UVs and normals and the material names of an OBJ file (all
+/// groups merged). UVs are `None` unless every face has them.
+fn read_obj(path: &Path) -> Result<Geometry, RenderError> {
     let bad = |message: String| RenderError::BadMesh {
         path: path.to_path_buf(),
         message,
@@ -351,15 +539,31 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
     let mut positions = Vec::new();
     let mut triangles = Vec::new();
     let mut uvs = Some(Vec::new());
+    let mut normals = Vec::new();
+    let mut material = Vec::new();
+    let mut names: Vec<Option<String>> = Vec::new();
     for model in &models {
         let m = &model.mesh;
         let base = positions.len() as u32;
+        let (group, mtl) = model
+            .name
+            .split_once(MTL_MARK)
+            .unwrap_or((model.name.as_str(), ""));
+        let mtl = (!mtl.is_empty()).then(|| mtl.to_string());
+        let k = match names.iter().position(|n| *n == mtl) {
+            Some(k) => k,
+            None => {
+                names.push(mtl);
+                names.len() - 1
+            }
+        } as u32;
+        let model_name = if group.is_empty() { "unnamed" } else { group };
         for (i, p) in m.positions.chunks_exact(3).enumerate() {
             let v = Vec3::new(p[0], p[1], p[2]);
             if !v.is_finite() {
                 return Err(bad(format!(
                     "group `{}`: vertex {} is not finite",
-                    model.name,
+                    model_name,
                     i + 1
                 )));
             }
@@ -369,7 +573,7 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
         if let Some(&k) = m.indices.iter().find(|&&k| k as usize >= n_pos) {
             return Err(bad(format!(
                 "group `{}`: face refers to vertex {} of {n_pos}",
-                model.name,
+                model_name,
                 k + 1
             )));
         }
@@ -378,8 +582,33 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
             uvs = None;
         }
         let n_uv = m.texcoords.len() / 2;
+        let has_n = !m.normal_indices.is_empty() && m.normal_indices.len() == m.indices.len();
+        let n_n = m.normals.len() / 3;
         for (f, tri) in m.indices.chunks_exact(3).enumerate() {
             triangles.push([tri[0] + base, tri[1] + base, tri[2] + base]);
+            material.push(k);
+            normals.push(if has_n {
+                let mut corner = [Vec3::ZERO; 3];
+                for (j, &i) in m.normal_indices[3 * f..3 * f + 3].iter().enumerate() {
+                    let i = i as usize;
+                    if i >= n_n {
+                        return Err(bad(format!(
+                            "group `{model_name}`: face refers to normal {} of {n_n}",
+                            i + 1
+                        )));
+                    }
+                    corner[j] = Vec3::from_slice(&m.normals[3 * i..3 * i + 3]);
+                    if !corner[j].is_finite() {
+                        return Err(bad(format!(
+                            "group `{model_name}`: normal {} is not finite",
+                            i + 1
+                        )));
+                    }
+                }
+                Some(corner)
+            } else {
+                None
+            });
             if let Some(list) = uvs.as_mut() {
                 let c = &m.texcoord_indices[3 * f..3 * f + 3];
                 let mut corner = [Vec2::ZERO; 3];
@@ -388,7 +617,7 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
                     if k >= n_uv {
                         return Err(bad(format!(
                             "group `{}`: face refers to texture coordinate {} of {n_uv}",
-                            model.name,
+                            model_name,
                             k + 1
                         )));
                     }
@@ -396,7 +625,7 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
                     if !corner[j].is_finite() {
                         return Err(bad(format!(
                             "group `{}`: texture coordinate {} is not finite",
-                            model.name,
+                            model_name,
                             k + 1
                         )));
                     }
@@ -408,7 +637,14 @@ fn read_obj(path: &Path) -> Result<ObjParts, RenderError> {
     if triangles.is_empty() {
         return Err(bad("no faces".into()));
     }
-    Ok((positions, triangles, uvs))
+    Ok(Geometry {
+        positions,
+        triangles,
+        uvs,
+        normals,
+        material,
+        names,
+    })
 }
 
 #[cfg(test)]

@@ -2,15 +2,17 @@
 //! the sun and sky of each image the scene asks for.
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use bvh_tracing::Bvh;
-use cloth_formats::{MaterialSpec, SceneSpec, SunPosition};
+use cloth_formats::{MaterialSpec, SceneSpec, SkySpec, SunPosition};
 use cloth_precompute::Progress;
 use glam::Vec3;
 
 use crate::RenderError;
 use crate::camera::Camera;
 use crate::cloth::{Cloth, SkyWeights};
+use crate::envmap::Envmap;
 use crate::light::{Sky, Sun, sun_at};
 use crate::mesh::Mesh;
 use crate::table::open_table;
@@ -32,6 +34,8 @@ pub struct Scene {
     /// Material index of each mesh.
     pub mesh_material: Vec<usize>,
     pub materials: Vec<Material>,
+    /// The sky's environment map, read once for every image.
+    pub envmap: Option<Arc<Envmap>>,
     pub(crate) bvh: Bvh,
     /// First BVH primitive of each mesh (and the total at the end).
     pub(crate) first_prim: Vec<u32>,
@@ -72,19 +76,29 @@ impl Scene {
             });
         }
         let mut meshes = Vec::with_capacity(spec.meshes.len());
+        let mut mesh_material = Vec::with_capacity(spec.meshes.len());
         for m in &spec.meshes {
-            let mesh = Mesh::load(&m.shape, &m.transform)?;
-            if mesh.uvs.is_none()
-                && matches!(materials[m.material], Material::Cloth(_))
-                && let cloth_formats::ShapeSpec::Obj(path) = &m.shape
-            {
-                return Err(RenderError::NoTexcoords {
-                    path: path.clone(),
-                    material: spec.materials[m.material].0.clone(),
-                    at: m.at.clone(),
-                });
+            for (name, mesh) in Mesh::load_parts(&m.shape, m.up, &m.transform)? {
+                // A file's material name picks the scene's material of that name; faces
+                // without a name, or with one the scene does not declare, take the entry's.
+                let material = name
+                    .as_deref()
+                    .and_then(|n| spec.materials.iter().position(|(s, _)| s == n))
+                    .unwrap_or(m.material);
+                if mesh.uvs.is_none()
+                    && matches!(materials[material], Material::Cloth(_))
+                    && let cloth_formats::ShapeSpec::Obj(path) | cloth_formats::ShapeSpec::Gltf(path) =
+                        &m.shape
+                {
+                    return Err(RenderError::NoTexcoords {
+                        path: path.clone(),
+                        material: spec.materials[material].0.clone(),
+                        at: m.at.clone(),
+                    });
+                }
+                meshes.push(mesh);
+                mesh_material.push(material);
             }
-            meshes.push(mesh);
         }
         let mut tris = Vec::new();
         let mut first_prim = vec![0u32];
@@ -93,11 +107,20 @@ impl Scene {
             first_prim.push(tris.len() as u32);
         }
         let bvh = Bvh::build(&tris);
+        let envmap = match &spec.sky {
+            SkySpec::Envmap {
+                path,
+                rotation_deg,
+                intensity,
+            } => Some(Arc::new(Envmap::load(path, *rotation_deg, *intensity)?)),
+            _ => None,
+        };
         Ok(Scene {
             camera: Camera::new(&spec.camera),
-            mesh_material: spec.meshes.iter().map(|m| m.material).collect(),
+            mesh_material,
             meshes,
             materials,
+            envmap,
             bvh,
             first_prim,
             spec,
@@ -125,7 +148,7 @@ impl Scene {
                         path: spec.path.clone(),
                         message,
                     })?;
-                let sky = Sky::new(&spec.sky, sun.map(|s| s.dir));
+                let sky = Sky::new(&spec.sky, spec.ground, sun.as_ref(), self.envmap.as_ref());
                 let tag = time.map(|t| t.tag());
                 let out = |p: &Option<PathBuf>| {
                     p.as_ref().map(|p| match &tag {

@@ -109,7 +109,7 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
     );
     let cloth = first_cloth(&scene);
     let sky = cloth
-        .sky_weights(&cloth_render::Sky::Uniform(Vec3::new(0.2, 0.3, 0.4)), None)
+        .sky_weights(&cloth_render::Sky::uniform(Vec3::new(0.2, 0.3, 0.4)), None)
         .unwrap();
     let tilted = {
         let z = Vec3::new(0.3, -0.2, 1.0).normalize();
