@@ -148,8 +148,14 @@ pub(crate) fn radiance_with(
                     flat: mesh.is_flat(t),
                     ..cloth.place(uv, frame, sign, wo)
                 };
+                // The geometric normal decides what is lit: a sun on the other side of the
+                // triangle from the viewer is hidden, whatever the shading normal says (the
+                // shading normal of a coarse mesh may lean over its terminator).
                 let sun_vis = || {
                     sun.map_or(0.0, |s| {
+                        if hit.n_geom.dot(s.dir) * hit.n_geom.dot(wo) <= 0.0 {
+                            return 0.0;
+                        }
                         let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, s.dir);
                         transmittance(scene, from, s.dir)
                     })

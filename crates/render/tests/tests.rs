@@ -14,6 +14,8 @@ mod flat;
 mod footprint;
 /// The real meshes of testdata/meshes.
 mod meshes;
+/// Mesh files as artists hand them over: glTF, OBJ normals and materials, the up axis.
+mod inputs;
 /// The brute-force reference path tracer, and the baked model measured against it.
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
