@@ -20,5 +20,7 @@ mod inputs;
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
 mod reference_render;
+/// The ground below the horizon and environment maps.
+mod sky;
 /// Shadows of cloth on what lies below: the sun through its gaps.
 mod shadow;
