@@ -1,5 +1,6 @@
 //! Integration tests of this crate.
 
 mod ctab;
+mod scene;
 mod weave;
 mod wif;
