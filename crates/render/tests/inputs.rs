@@ -360,3 +360,77 @@ fn usemtl_names_pick_the_scenes_materials() {
     assert_eq!(names, ["curtain", "steel", "curtain"]);
     assert_eq!(counts, [1, 3, 1]);
 }
+
+/// Broken glTF files are refused with one line naming the file and what is wrong, never a
+/// panic: a buffer shorter than declared, an index past the positions, positions of the
+/// wrong type, a missing file, not glTF at all.
+#[test]
+fn bad_gltf_files_name_the_file_and_the_fault() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = quad_buffer();
+    std::fs::write(dir.path().join("quad.bin"), &bin[..bin.len() - 8]).unwrap();
+    std::fs::write(dir.path().join("full.bin"), &bin).unwrap();
+    let good = quad_gltf(Some("full.bin"));
+    let cases = [
+        (quad_gltf(Some("quad.bin")), "gltf buffers:"),
+        (
+            good.replace(r#""count":6,"type":"SCALAR""#, r#""count":6,"type":"SCALAR","max":[9]"#)
+                .replace("\"indices\":0", "\"indices\":4"),
+            "gltf:",
+        ),
+        (
+            good.replace(
+                r#""byteOffset":0,"componentType":5126,"count":4,"type":"VEC3""#,
+                r#""byteOffset":0,"componentType":5126,"count":4,"type":"VEC2""#,
+            ),
+            "POSITION: expected Vec3",
+        ),
+        ("{\"asset\": 3}".to_string(), "gltf:"),
+        ("not json".to_string(), "gltf:"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let path = dir.path().join(format!("bad{i}.gltf"));
+        std::fs::write(&path, text).unwrap();
+        let e = Mesh::load_parts(&ShapeSpec::Gltf(path.clone()), UpAxis::Y, &identity())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with(&format!("{}: bad mesh: ", path.display())) && e.contains(want),
+            "case {i}: {e}"
+        );
+        assert!(!e.contains('\n'), "case {i}: {e}");
+    }
+    // An index beyond the positions, in a buffer that holds it.
+    let mut b = bin.clone();
+    b[2..4].copy_from_slice(&7u16.to_le_bytes());
+    std::fs::write(dir.path().join("full.bin"), &b).unwrap();
+    let path = dir.path().join("index.gltf");
+    std::fs::write(&path, &good).unwrap();
+    let e = Mesh::load_parts(&ShapeSpec::Gltf(path), UpAxis::Y, &identity())
+        .unwrap_err()
+        .to_string();
+    assert!(e.ends_with("gltf mesh 0 (``) primitive 0: index 7 of 4 positions"), "{e}");
+    let missing = dir.path().join("missing.glb");
+    let e = Mesh::load_parts(&ShapeSpec::Gltf(missing.clone()), UpAxis::Y, &identity())
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with(&format!("{}: cannot read mesh", missing.display())), "{e}");
+}
+
+/// A bad `vn` reference is refused naming the line.
+#[test]
+fn obj_normal_indices_are_checked_where_they_stand() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("bad.obj");
+    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n").unwrap();
+    let e = Mesh::load(&ShapeSpec::Obj(path.clone()), &identity())
+        .unwrap_err()
+        .to_string();
+    assert_eq!(
+        e,
+        format!(
+            "{}: bad mesh: line 5: corner `3//2` refers to normal 2, but 1 are declared above it",
+            path.display()
+        )
+    );
+}

@@ -314,3 +314,27 @@ fn the_envmap_cosine_mean_is_its_integral() {
     }
     assert!(sky.cosine_mean(Vec3::Z).y > sky.cosine_mean(Vec3::NEG_Z).y);
 }
+
+/// An environment map that is missing or holds a negative pixel is refused naming the file
+/// (and the pixel).
+#[test]
+fn bad_envmaps_name_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let neg = dir.path().join("neg.exr");
+    {
+        use exr::prelude::*;
+        write_rgb_file(&neg, 8, 4, |x, y| {
+            if (x, y) == (3, 2) { (-1.0f32, 0.0, 0.0) } else { (1.0, 1.0, 1.0) }
+        })
+        .unwrap();
+    }
+    let e = Envmap::load(&neg, 0.0, 1.0).unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("{}: bad environment map: pixel (3, 2) is", neg.display()))
+            && e.ends_with("radiance must be finite and >= 0"),
+        "{e}"
+    );
+    let missing = dir.path().join("missing.exr");
+    let e = Envmap::load(&missing, 0.0, 1.0).unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}: bad environment map: cannot read", missing.display())), "{e}");
+}
