@@ -19,7 +19,8 @@ pub use ctab::{
 };
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
-    ShapeSpec, SkyLight, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec, UpAxis,
+    ShapeSpec, SkyLight, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    UpAxis,
 };
 pub use weave::{
     BakeConfig, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType, srgb_to_linear,

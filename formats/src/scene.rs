@@ -717,8 +717,7 @@ fn mesh(
         (None, None, None) => {
             return Err(SceneError::Syntax {
                 at: cx.at_span(m),
-                message:
-                    "a mesh needs `obj` or `gltf` (a file) or `quad = [width, height]`".into(),
+                message: "a mesh needs `obj` or `gltf` (a file) or `quad = [width, height]`".into(),
             });
         }
     };
@@ -908,12 +907,32 @@ fn sky(cx: &Ctx, s: &Spanned<SkyToml>, sun: Option<&SunSpec>) -> Result<SkyLight
     let model = r.model.get_ref().as_str();
     // Each key with the models it belongs to.
     let keys = [
-        ("radiance", r.radiance.as_ref().map(|v| v.span().start), "uniform"),
-        ("turbidity", r.turbidity.as_ref().map(|v| v.span().start), "preetham"),
-        ("irradiance", r.irradiance.as_ref().map(|v| v.span().start), "preetham"),
+        (
+            "radiance",
+            r.radiance.as_ref().map(|v| v.span().start),
+            "uniform",
+        ),
+        (
+            "turbidity",
+            r.turbidity.as_ref().map(|v| v.span().start),
+            "preetham",
+        ),
+        (
+            "irradiance",
+            r.irradiance.as_ref().map(|v| v.span().start),
+            "preetham",
+        ),
         ("map", r.map.as_ref().map(|v| v.span().start), "envmap"),
-        ("rotation", r.rotation.as_ref().map(|v| v.span().start), "envmap"),
-        ("intensity", r.intensity.as_ref().map(|v| v.span().start), "envmap"),
+        (
+            "rotation",
+            r.rotation.as_ref().map(|v| v.span().start),
+            "envmap",
+        ),
+        (
+            "intensity",
+            r.intensity.as_ref().map(|v| v.span().start),
+            "envmap",
+        ),
     ];
     if ["none", "uniform", "preetham", "envmap"].contains(&model)
         && let Some((key, Some(off), owner)) = keys
@@ -930,7 +949,9 @@ fn sky(cx: &Ctx, s: &Spanned<SkyToml>, sun: Option<&SunSpec>) -> Result<SkyLight
         Some(_) if model == "envmap" => {
             return Err(SceneError::Conflicting {
                 at: cx.at_span(r.ground.as_ref().expect("matched")),
-                message: "sky: `ground` does not apply to an envmap, whose lower half is its own ground".into(),
+                message:
+                    "sky: `ground` does not apply to an envmap, whose lower half is its own ground"
+                        .into(),
             });
         }
         Some(g) => {
@@ -988,12 +1009,16 @@ fn sky_model(cx: &Ctx, r: &SkyToml, sun: Option<&SunSpec>) -> Result<SkySpec, Sc
                 message: "sky: model \"envmap\" needs `map` (an equirectangular .exr)".into(),
             })?;
             let rotation_deg = match &r.rotation {
-                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < 1e9 => *a.get_ref() as f32,
+                Some(a) if a.get_ref().is_finite() && a.get_ref().abs() < 1e9 => {
+                    *a.get_ref() as f32
+                }
                 Some(a) => return Err(cx.range(a, "sky rotation", "finite (degrees)")),
                 None => 0.0,
             };
             let intensity = match &r.intensity {
-                Some(e) if e.get_ref().is_finite() && *e.get_ref() >= 0.0 && *e.get_ref() < 1e30 => {
+                Some(e)
+                    if e.get_ref().is_finite() && *e.get_ref() >= 0.0 && *e.get_ref() < 1e30 =>
+                {
                     *e.get_ref() as f32
                 }
                 Some(e) => return Err(cx.range(e, "sky intensity", ">= 0 and finite")),

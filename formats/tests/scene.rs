@@ -53,7 +53,8 @@ fn gltf_meshes_are_y_up_and_obj_z_up_unless_told() {
 
 #[test]
 fn bad_mesh_keys_say_where_and_what() {
-    let e = parse("[[mesh]]\nobj = \"a.obj\"\ngltf = \"a.glb\"\nmaterial = \"cloth\"\n").unwrap_err();
+    let e =
+        parse("[[mesh]]\nobj = \"a.obj\"\ngltf = \"a.glb\"\nmaterial = \"cloth\"\n").unwrap_err();
     assert_eq!(
         e,
         "dir/scene.toml:19:8: a mesh is one of `obj`, `gltf` or `quad`: `obj` and `gltf` exclude each other"
@@ -64,14 +65,22 @@ fn bad_mesh_keys_say_where_and_what() {
         "dir/scene.toml:20:6: unknown mesh up axis `x`, expected \"z\" or \"y\""
     );
     let e = parse("[[mesh]]\nmaterial = \"cloth\"\n").unwrap_err();
-    assert!(e.contains("a mesh needs `obj` or `gltf` (a file) or `quad"), "{e}");
+    assert!(
+        e.contains("a mesh needs `obj` or `gltf` (a file) or `quad"),
+        "{e}"
+    );
 }
 
 #[test]
 fn the_ground_and_the_envmap_have_their_defaults() {
     let s = parse("[sky]\nmodel = \"uniform\"\nground = [0.2, 0.3, 0.1]\n").unwrap();
     assert_eq!(s.ground, Some([0.2, 0.3, 0.1]));
-    assert_eq!(parse("[sky]\nmodel = \"none\"\nground = 0.25\n").unwrap().ground, Some([0.25; 3]));
+    assert_eq!(
+        parse("[sky]\nmodel = \"none\"\nground = 0.25\n")
+            .unwrap()
+            .ground,
+        Some([0.25; 3])
+    );
     assert_eq!(parse("[sky]\nmodel = \"uniform\"\n").unwrap().ground, None);
     assert_eq!(parse("").unwrap().ground, None);
     let s = parse("[sky]\nmodel = \"envmap\"\nmap = \"studio.exr\"\n").unwrap();
@@ -83,10 +92,15 @@ fn the_ground_and_the_envmap_have_their_defaults() {
             intensity: 1.0
         }
     );
-    let s = parse("[sky]\nmodel = \"envmap\"\nmap = \"a.exr\"\nrotation = 90\nintensity = 0.5\n").unwrap();
+    let s = parse("[sky]\nmodel = \"envmap\"\nmap = \"a.exr\"\nrotation = 90\nintensity = 0.5\n")
+        .unwrap();
     assert!(matches!(
         s.sky,
-        SkySpec::Envmap { rotation_deg: 90.0, intensity: 0.5, .. }
+        SkySpec::Envmap {
+            rotation_deg: 90.0,
+            intensity: 0.5,
+            ..
+        }
     ));
 }
 

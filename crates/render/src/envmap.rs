@@ -11,6 +11,7 @@ use std::path::Path;
 use glam::Vec3;
 
 use crate::RenderError;
+use crate::light::{NORMAL_NODES, bilinear, sphere_square, square_sphere};
 
 /// Largest accepted side of a map: 16384 x 8192 RGB f32 is 1.5 GiB.
 const MAX_SIDE: usize = 16384;
@@ -38,6 +39,9 @@ pub struct Envmap {
     /// direction (centre) and solid angle.
     coarse: Vec<(Vec3, Vec3, f32)>,
     coarse_size: (usize, usize),
+    /// [`Envmap::cosine_mean`] at `NORMAL_NODES`^2 normals of the octahedral sphere map,
+    /// interpolated bilinearly: a diffuse surface asks for it at every hit.
+    cosine: Vec<Vec3>,
 }
 
 impl Envmap {
@@ -117,9 +121,11 @@ impl Envmap {
             density: Vec::new(),
             coarse: Vec::new(),
             coarse_size: (0, 0),
+            cosine: Vec::new(),
         };
         map.build_sampler();
         map.build_coarse();
+        map.build_cosine();
         Ok(map)
     }
 
@@ -178,6 +184,26 @@ impl Envmap {
         self.coarse_size = (cw, ch);
     }
 
+    /// The cosine means at the nodes of the normals' table: midpoint quadrature over the
+    /// coarse copy.
+    fn build_cosine(&mut self) {
+        use rayon::prelude::*;
+        let step = 2.0 / (NORMAL_NODES - 1) as f32;
+        let coarse = &self.coarse;
+        self.cosine = (0..NORMAL_NODES * NORMAL_NODES)
+            .into_par_iter()
+            .map(|k| {
+                let (i, j) = (k / NORMAL_NODES, k % NORMAL_NODES);
+                let n = square_sphere(i as f32 * step - 1.0, j as f32 * step - 1.0);
+                coarse
+                    .iter()
+                    .map(|&(l, d, omega)| l * (d.dot(n).max(0.0) * omega))
+                    .sum::<Vec3>()
+                    / PI
+            })
+            .collect();
+    }
+
     fn to_world(&self, d: Vec3) -> Vec3 {
         let (c, s) = self.rot;
         Vec3::new(c * d.x - s * d.y, s * d.x + c * d.y, d.z)
@@ -212,13 +238,10 @@ impl Envmap {
     }
 
     /// The mean radiance over directions distributed with density `cos / pi` about the
-    /// unit `n`, by midpoint quadrature over the coarse copy.
+    /// unit `n`: midpoint quadrature over the coarse copy at normals 3 degrees apart,
+    /// interpolated.
     pub fn cosine_mean(&self, n: Vec3) -> Vec3 {
-        self.coarse
-            .iter()
-            .map(|&(l, d, omega)| l * (d.dot(n).max(0.0) * omega))
-            .sum::<Vec3>()
-            / PI
+        bilinear(&self.cosine, NORMAL_NODES, sphere_square(n))
     }
 
     /// Whether every pixel is black.

@@ -111,7 +111,10 @@ fn add_primitive(
     world: Mat4,
 ) -> Result<(), String> {
     let mode = prim.mode();
-    if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
+    if !matches!(
+        mode,
+        Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+    ) {
         return Ok(());
     }
     let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));

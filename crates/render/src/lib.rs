@@ -1,9 +1,10 @@
-//! The renderer: scenes of OBJ meshes covered with baked cloth, lit by sun and sky.
+//! The renderer: scenes of OBJ and glTF meshes covered with baked cloth, lit by sun, sky
+//! and ground or an environment map.
 //!
 //! `scene.toml` (validated by `cloth_formats::SceneSpec`) -> [`Scene`] (meshes in one BVH,
-//! cloth materials on memory-mapped `.ctab` tables, baked on first use from a weave) ->
-//! one [`Lighting`] per image (sun by direction or date, time and place; uniform or
-//! Preetham sky) -> [`render`] (rayon over tiles, deterministic per pixel and sample) ->
+//! split by material name; cloth materials on memory-mapped `.ctab` tables, baked on first
+//! use from a weave) -> one [`Lighting`] per image (sun by direction or date, time and
+//! place; uniform or Preetham sky over a ground, or an [`Envmap`]) -> [`render`] (rayon over tiles, deterministic per pixel and sample) ->
 //! [`Film`] (EXR with the L1, L2, L3 and other-surface layers, tone-mapped PNG).
 //! The shading follows ALGORITHM.md section 14: see `Cloth::shade`.
 //!
@@ -41,11 +42,11 @@ mod table;
 pub use average::cell_average;
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
+pub use envmap::Envmap;
 pub use error::{FilmError, RenderError, strip_path};
 pub use film::{Film, LAYER_NAMES, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{Layers, radiance};
-pub use envmap::Envmap;
 pub use light::{
     DomeSampler, Preetham, Sky, SkySampler, Sun, direction_from_angles, ground_radiance, sun_at,
 };

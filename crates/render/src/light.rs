@@ -299,7 +299,7 @@ pub struct Preetham {
 
 /// Nodes per side of [`Preetham`]'s table of [`Sky::cosine_mean`] over normals (about 3
 /// degrees apart; at 6 degrees, interpolation errs by up to 0.4%).
-const NORMAL_NODES: usize = 65;
+pub(crate) const NORMAL_NODES: usize = 65;
 
 /// The midpoints of an `nt x np` grid in zenith angle and azimuth over the upper hemisphere,
 /// each with its solid angle.
@@ -315,7 +315,7 @@ fn hemisphere_midpoints(nt: usize, np: usize) -> impl Iterator<Item = (Vec3, f32
 
 /// The unit sphere onto the square `[-1, 1]^2`: the octahedral map (the upper hemisphere on
 /// the diamond `|x| + |y| <= 1`, the lower one folded out onto the corners).
-fn sphere_square(n: Vec3) -> (f32, f32) {
+pub(crate) fn sphere_square(n: Vec3) -> (f32, f32) {
     let s = n.x.abs() + n.y.abs() + n.z.abs();
     if s <= 0.0 {
         return (0.0, 0.0);
@@ -329,7 +329,7 @@ fn sphere_square(n: Vec3) -> (f32, f32) {
 }
 
 /// The unit vector at `(a, b)` of [`sphere_square`]'s square.
-fn square_sphere(a: f32, b: f32) -> Vec3 {
+pub(crate) fn square_sphere(a: f32, b: f32) -> Vec3 {
     let z = 1.0 - a.abs() - b.abs();
     let (x, y) = if z >= 0.0 {
         (a, b)
@@ -341,7 +341,7 @@ fn square_sphere(a: f32, b: f32) -> Vec3 {
 
 /// Bilinear interpolation at `(a, b)` in `[-1, 1]^2` of `table`'s `nodes x nodes` values
 /// (row `i` at `a = -1 + 2 i / (nodes - 1)`).
-fn bilinear(table: &[Vec3], nodes: usize, (a, b): (f32, f32)) -> Vec3 {
+pub(crate) fn bilinear(table: &[Vec3], nodes: usize, (a, b): (f32, f32)) -> Vec3 {
     let last = (nodes - 1) as f32;
     let (fa, fb) = ((a + 1.0) * 0.5 * last, (b + 1.0) * 0.5 * last);
     let (i, j) = ((fa as usize).min(nodes - 2), (fb as usize).min(nodes - 2));

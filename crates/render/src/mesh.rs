@@ -163,30 +163,30 @@ fn geometry(shape: &ShapeSpec) -> Result<Geometry, RenderError> {
     Ok(match shape {
         ShapeSpec::Obj(path) => read_obj(path)?,
         ShapeSpec::Gltf(path) => crate::gltf::read_gltf(path)?,
-            ShapeSpec::Quad { size } => {
-                let (w, h) = (size[0] * 0.5, size[1] * 0.5);
-                let p = vec![
-                    Vec3::new(-w, -h, 0.0),
-                    Vec3::new(w, -h, 0.0),
-                    Vec3::new(w, h, 0.0),
-                    Vec3::new(-w, h, 0.0),
-                ];
-                let uv = [
-                    Vec2::new(0.0, 0.0),
-                    Vec2::new(1.0, 0.0),
-                    Vec2::new(1.0, 1.0),
-                    Vec2::new(0.0, 1.0),
-                ];
-                Geometry {
-                    positions: p,
-                    triangles: vec![[0, 1, 2], [0, 2, 3]],
-                    uvs: Some(vec![[uv[0], uv[1], uv[2]], [uv[0], uv[2], uv[3]]]),
-                    normals: vec![None; 2],
-                    material: vec![0; 2],
-                    names: vec![None],
-                }
+        ShapeSpec::Quad { size } => {
+            let (w, h) = (size[0] * 0.5, size[1] * 0.5);
+            let p = vec![
+                Vec3::new(-w, -h, 0.0),
+                Vec3::new(w, -h, 0.0),
+                Vec3::new(w, h, 0.0),
+                Vec3::new(-w, h, 0.0),
+            ];
+            let uv = [
+                Vec2::new(0.0, 0.0),
+                Vec2::new(1.0, 0.0),
+                Vec2::new(1.0, 1.0),
+                Vec2::new(0.0, 1.0),
+            ];
+            Geometry {
+                positions: p,
+                triangles: vec![[0, 1, 2], [0, 2, 3]],
+                uvs: Some(vec![[uv[0], uv[1], uv[2]], [uv[0], uv[2], uv[3]]]),
+                normals: vec![None; 2],
+                material: vec![0; 2],
+                names: vec![None],
             }
-        })
+        }
+    })
 }
 
 impl Mesh {

@@ -87,8 +87,8 @@ impl Scene {
                     .unwrap_or(m.material);
                 if mesh.uvs.is_none()
                     && matches!(materials[material], Material::Cloth(_))
-                    && let cloth_formats::ShapeSpec::Obj(path) | cloth_formats::ShapeSpec::Gltf(path) =
-                        &m.shape
+                    && let cloth_formats::ShapeSpec::Obj(path)
+                    | cloth_formats::ShapeSpec::Gltf(path) = &m.shape
                 {
                     return Err(RenderError::NoTexcoords {
                         path: path.clone(),

@@ -243,7 +243,10 @@ fn blenders_suzanne_loads_smooth_and_upright() {
     );
     let path = testdata("07_Box_glTF-Blender-IO.glb");
     let parts = Mesh::load_parts(&ShapeSpec::Gltf(path), UpAxis::Y, &identity()).unwrap();
-    assert_eq!(parts.iter().map(|(_, m)| m.triangles.len()).sum::<usize>(), 12);
+    assert_eq!(
+        parts.iter().map(|(_, m)| m.triangles.len()).sum::<usize>(),
+        12
+    );
 }
 
 /// A coarse UV sphere (8 x 6 facets) whose facets each have their own corners, as
@@ -256,7 +259,11 @@ fn sphere_obj(with_normals: bool, y_up: bool) -> String {
             std::f32::consts::TAU * i as f32 / nu as f32,
             std::f32::consts::PI * j as f32 / nv as f32,
         );
-        let v = Vec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+        let v = Vec3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
+        );
         if y_up { Vec3::new(v.x, v.z, -v.y) } else { v }
     };
     let mut s = String::from("usemtl ball\n");
@@ -301,7 +308,8 @@ fn obj_normals_shade_a_coarse_sphere_smoothly() {
         );
         let path = dir.path().join("scene.toml");
         std::fs::write(&path, text).unwrap();
-        let scene = Scene::load(SceneSpec::load(&path).unwrap(), &cloth_precompute::Silent).unwrap();
+        let scene =
+            Scene::load(SceneSpec::load(&path).unwrap(), &cloth_precompute::Silent).unwrap();
         let light = &scene.lightings().unwrap()[0];
         let mut rng = rand_pcg::Pcg32::seed_from_u64(1);
         // The middle of the edge at azimuth -45 degrees between the second row's facets
@@ -374,8 +382,11 @@ fn bad_gltf_files_name_the_file_and_the_fault() {
     let cases = [
         (quad_gltf(Some("quad.bin")), "gltf buffers:"),
         (
-            good.replace(r#""count":6,"type":"SCALAR""#, r#""count":6,"type":"SCALAR","max":[9]"#)
-                .replace("\"indices\":0", "\"indices\":4"),
+            good.replace(
+                r#""count":6,"type":"SCALAR""#,
+                r#""count":6,"type":"SCALAR","max":[9]"#,
+            )
+            .replace("\"indices\":0", "\"indices\":4"),
             "gltf:",
         ),
         (
@@ -409,12 +420,18 @@ fn bad_gltf_files_name_the_file_and_the_fault() {
     let e = Mesh::load_parts(&ShapeSpec::Gltf(path), UpAxis::Y, &identity())
         .unwrap_err()
         .to_string();
-    assert!(e.ends_with("gltf mesh 0 (``) primitive 0: index 7 of 4 positions"), "{e}");
+    assert!(
+        e.ends_with("gltf mesh 0 (``) primitive 0: index 7 of 4 positions"),
+        "{e}"
+    );
     let missing = dir.path().join("missing.glb");
     let e = Mesh::load_parts(&ShapeSpec::Gltf(missing.clone()), UpAxis::Y, &identity())
         .unwrap_err()
         .to_string();
-    assert!(e.starts_with(&format!("{}: cannot read mesh", missing.display())), "{e}");
+    assert!(
+        e.starts_with(&format!("{}: cannot read mesh", missing.display())),
+        "{e}"
+    );
 }
 
 /// A bad `vn` reference is refused naming the line.
@@ -422,7 +439,11 @@ fn bad_gltf_files_name_the_file_and_the_fault() {
 fn obj_normal_indices_are_checked_where_they_stand() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.obj");
-    std::fs::write(&path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n").unwrap();
+    std::fs::write(
+        &path,
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n",
+    )
+    .unwrap();
     let e = Mesh::load(&ShapeSpec::Obj(path.clone()), &identity())
         .unwrap_err()
         .to_string();

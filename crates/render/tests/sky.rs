@@ -66,7 +66,10 @@ fn the_envmap_sampler_follows_the_map() {
                 * (std::f64::consts::TAU / np as f64);
         }
     }
-    assert!((total - 1.0).abs() < 5e-3, "the density integrates to {total}");
+    assert!(
+        (total - 1.0).abs() < 5e-3,
+        "the density integrates to {total}"
+    );
     // The map's integral over the sphere, per colour, from its pixels.
     let want: Vec3 = px
         .iter()
@@ -93,7 +96,10 @@ fn the_envmap_sampler_follows_the_map() {
     }
     let got = (sum / (m * m) as f64).as_vec3();
     let rel = ((got - want).abs() / want).max_element();
-    assert!(rel < 5e-3, "mean of L / pdf {got}, the map's integral {want}");
+    assert!(
+        rel < 5e-3,
+        "mean of L / pdf {got}, the map's integral {want}"
+    );
     // Chi-square of the blocks' counts against their probabilities (density over the
     // square: the pixels' luminance times sin(theta) at their centre, normalised).
     let weight = |i: usize| {
@@ -120,7 +126,8 @@ fn the_envmap_sampler_follows_the_map() {
     assert!(chi2 < 70.0, "chi-square {chi2} over 32 blocks");
     // Density against radiance: the same ratio at the sun and on the sky (same row band
     // centre, so the same sin(theta)), zero where the map is black.
-    let centre = |x: usize, y: usize| map_direction((x as f32 + 0.5) / 64.0, (y as f32 + 0.5) / 32.0);
+    let centre =
+        |x: usize, y: usize| map_direction((x as f32 + 0.5) / 64.0, (y as f32 + 0.5) / 32.0);
     let ratio = |d: Vec3| map.pdf(d) / luminance(map.radiance(d));
     let (sun, sky) = (ratio(centre(20, 6)), ratio(centre(40, 6)));
     assert!((sun / sky - 1.0).abs() < 1e-3, "{sun} {sky}");
@@ -137,17 +144,18 @@ fn the_envmap_sampler_follows_the_map() {
 /// The map's convention (`u = 0.5` towards -x, `u = 0.75` towards +y, `v` from the zenith).
 fn map_direction(u: f32, v: f32) -> Vec3 {
     let (theta, phi) = (PI * v, 2.0 * PI * (u - 0.5));
-    Vec3::new(-theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos())
+    Vec3::new(
+        -theta.sin() * phi.cos(),
+        theta.sin() * phi.sin(),
+        theta.cos(),
+    )
 }
 
 /// The pixel of the 64 x 32 map that `d` falls in, from the convention of [`map_direction`].
 fn pixel_of(d: Vec3) -> (usize, usize) {
     let u = (0.5 + d.y.atan2(-d.x) / (2.0 * PI)).rem_euclid(1.0);
     let v = d.z.clamp(-1.0, 1.0).acos() / PI;
-    (
-        ((u * 64.0) as usize).min(63),
-        ((v * 32.0) as usize).min(31),
-    )
+    (((u * 64.0) as usize).min(63), ((v * 32.0) as usize).min(31))
 }
 
 fn luminance(c: Vec3) -> f32 {
@@ -162,12 +170,23 @@ fn the_ground_is_seen_only_below_the_horizon() {
     let sky = Sky::uniform(Vec3::splat(0.1)).with_ground(Vec3::splat(0.3));
     assert_eq!(sky.cosine_mean(Vec3::Z), Vec3::splat(0.1));
     assert_eq!(sky.cosine_mean(Vec3::NEG_Z), Vec3::splat(0.3));
-    assert!((sky.cosine_mean(Vec3::X) - Vec3::splat(0.2)).abs().max_element() < 1e-7);
+    assert!(
+        (sky.cosine_mean(Vec3::X) - Vec3::splat(0.2))
+            .abs()
+            .max_element()
+            < 1e-7
+    );
     assert_eq!(sky.radiance(Vec3::new(0.0, 0.6, -0.8)), Vec3::splat(0.3));
     // Sun 30 degrees up with irradiance 2, sky 0.1 everywhere above: the ground's
     // irradiance is 2 sin(30) + 0.1 pi.
-    let g = cloth_render::ground_radiance(Vec3::splat(0.5), Vec3::splat(2.0 * 0.5), Vec3::splat(0.1));
-    assert!((g - Vec3::splat(0.5 * (1.0 + 0.1 * PI) / PI)).abs().max_element() < 1e-6);
+    let g =
+        cloth_render::ground_radiance(Vec3::splat(0.5), Vec3::splat(2.0 * 0.5), Vec3::splat(0.1));
+    assert!(
+        (g - Vec3::splat(0.5 * (1.0 + 0.1 * PI) / PI))
+            .abs()
+            .max_element()
+            < 1e-6
+    );
 }
 
 /// An orthographic view of a cloth quad from `view` (unit) with the light in `light`
@@ -268,7 +287,10 @@ fn a_white_map_renders_as_the_uniform_sky() {
         let light = &scene.lightings().unwrap()[0];
         render(&scene, light, 16, &|_, _| {}).mean()
     };
-    let map = film(&format!("model = \"envmap\"\nmap = {:?}", white.display().to_string()));
+    let map = film(&format!(
+        "model = \"envmap\"\nmap = {:?}",
+        white.display().to_string()
+    ));
     let uniform = film("model = \"uniform\"\nradiance = 1.0\nground = 1.0");
     eprintln!("white map {map}, uniform sky and ground {uniform}");
     assert!(max_rel(map, uniform) < 0.015, "{map} {uniform}");
@@ -324,17 +346,29 @@ fn bad_envmaps_name_the_file() {
     {
         use exr::prelude::*;
         write_rgb_file(&neg, 8, 4, |x, y| {
-            if (x, y) == (3, 2) { (-1.0f32, 0.0, 0.0) } else { (1.0, 1.0, 1.0) }
+            if (x, y) == (3, 2) {
+                (-1.0f32, 0.0, 0.0)
+            } else {
+                (1.0, 1.0, 1.0)
+            }
         })
         .unwrap();
     }
     let e = Envmap::load(&neg, 0.0, 1.0).unwrap_err().to_string();
     assert!(
-        e.starts_with(&format!("{}: bad environment map: pixel (3, 2) is", neg.display()))
-            && e.ends_with("radiance must be finite and >= 0"),
+        e.starts_with(&format!(
+            "{}: bad environment map: pixel (3, 2) is",
+            neg.display()
+        )) && e.ends_with("radiance must be finite and >= 0"),
         "{e}"
     );
     let missing = dir.path().join("missing.exr");
     let e = Envmap::load(&missing, 0.0, 1.0).unwrap_err().to_string();
-    assert!(e.starts_with(&format!("{}: bad environment map: cannot read", missing.display())), "{e}");
+    assert!(
+        e.starts_with(&format!(
+            "{}: bad environment map: cannot read",
+            missing.display()
+        )),
+        "{e}"
+    );
 }

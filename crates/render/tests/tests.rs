@@ -12,15 +12,15 @@ mod film;
 mod flat;
 /// Footprint blending into the cell average: far views keep the mean and lose the moire.
 mod footprint;
-/// The real meshes of testdata/meshes.
-mod meshes;
 /// Mesh files as artists hand them over: glTF, OBJ normals and materials, the up axis.
 mod inputs;
+/// The real meshes of testdata/meshes.
+mod meshes;
 /// The brute-force reference path tracer, and the baked model measured against it.
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
 mod reference_render;
-/// The ground below the horizon and environment maps.
-mod sky;
 /// Shadows of cloth on what lies below: the sun through its gaps.
 mod shadow;
+/// The ground below the horizon and environment maps.
+mod sky;
