@@ -41,8 +41,11 @@ fn base64(bytes: &[u8]) -> String {
     out
 }
 
+/// Positions, normals, UVs and indices.
+type QuadData = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<u16>);
+
 /// A quad's four corners, normals (tilted, not unit) and UVs, and its two triangles.
-fn quad_data() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<u16>) {
+fn quad_data() -> QuadData {
     (
         vec![
             [0.0, 0.0, 0.0],
@@ -105,11 +108,11 @@ fn quad_gltf(uri: Option<&str>) -> String {
 /// A `.glb`: the header, the JSON chunk (padded with spaces) and the BIN chunk.
 fn glb(json: &str, bin: &[u8]) -> Vec<u8> {
     let mut j = json.as_bytes().to_vec();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
     let mut b = bin.to_vec();
-    while b.len() % 4 != 0 {
+    while !b.len().is_multiple_of(4) {
         b.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + b.len();
