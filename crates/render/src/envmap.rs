@@ -87,7 +87,8 @@ impl Envmap {
         Envmap::from_pixels(w, h, pixels, rotation_deg, intensity).map_err(bad)
     }
 
-    /// A map of `width x height` row-major pixels (row 0 at the zenith).
+    /// A map of `width x height` row-major pixels (row 0 at the zenith); negative values
+    /// count as 0, non-finite ones are refused.
     pub fn from_pixels(
         width: usize,
         height: usize,
@@ -98,18 +99,19 @@ impl Envmap {
         if width == 0 || height == 0 || pixels.len() != width * height {
             return Err(format!("{width} x {height} pixels: an empty image"));
         }
-        if let Some(i) = pixels
-            .iter()
-            .position(|p| !p.is_finite() || p.min_element() < 0.0)
-        {
+        if let Some(i) = pixels.iter().position(|p| !p.is_finite()) {
             return Err(format!(
-                "pixel ({}, {}) is {}: radiance must be finite and >= 0",
+                "pixel ({}, {}) is {}: radiance must be finite",
                 i % width,
                 i / width,
                 pixels[i]
             ));
         }
-        pixels.iter_mut().for_each(|p| *p *= intensity);
+        // Slightly negative values are common in processed HDR images (filtering, colour
+        // conversion); as light they mean nothing, so they count as 0.
+        pixels
+            .iter_mut()
+            .for_each(|p| *p = p.max(Vec3::ZERO) * intensity);
         let r = rotation_deg.to_radians();
         let mut map = Envmap {
             width,

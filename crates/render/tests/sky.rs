@@ -337,31 +337,42 @@ fn the_envmap_cosine_mean_is_its_integral() {
     assert!(sky.cosine_mean(Vec3::Z).y > sky.cosine_mean(Vec3::NEG_Z).y);
 }
 
-/// An environment map that is missing or holds a negative pixel is refused naming the file
-/// (and the pixel).
+/// An environment map that is missing or holds an infinite pixel is refused naming the file
+/// (and the pixel); a negative pixel counts as black.
 #[test]
 fn bad_envmaps_name_the_file() {
+    use exr::prelude::write_rgb_file;
     let dir = tempfile::tempdir().unwrap();
-    let neg = dir.path().join("neg.exr");
-    {
-        use exr::prelude::*;
-        write_rgb_file(&neg, 8, 4, |x, y| {
-            if (x, y) == (3, 2) {
-                (-1.0f32, 0.0, 0.0)
-            } else {
-                (1.0, 1.0, 1.0)
-            }
-        })
-        .unwrap();
-    }
-    let e = Envmap::load(&neg, 0.0, 1.0).unwrap_err().to_string();
+    let inf = dir.path().join("inf.exr");
+    write_rgb_file(&inf, 8, 4, |x, y| {
+        if (x, y) == (3, 2) {
+            (f32::INFINITY, 0.0, 0.0)
+        } else {
+            (1.0, 1.0, 1.0)
+        }
+    })
+    .unwrap();
+    let e = Envmap::load(&inf, 0.0, 1.0).unwrap_err().to_string();
     assert!(
         e.starts_with(&format!(
             "{}: bad environment map: pixel (3, 2) is",
-            neg.display()
-        )) && e.ends_with("radiance must be finite and >= 0"),
+            inf.display()
+        )) && e.ends_with("radiance must be finite"),
         "{e}"
     );
+    let neg = dir.path().join("negative.exr");
+    write_rgb_file(&neg, 8, 4, |x, y| {
+        if (x, y) == (5, 1) {
+            (-1.0f32, 1.0, 1.0)
+        } else {
+            (1.0, 1.0, 1.0)
+        }
+    })
+    .unwrap();
+    let map = Envmap::load(&neg, 0.0, 2.0).unwrap();
+    // Pixel (5, 1) is at u = 5.5 / 8, v = 1.5 / 4.
+    let d = map_direction(5.5 / 8.0, 1.5 / 4.0);
+    assert_eq!(map.radiance(d), Vec3::new(0.0, 2.0, 2.0));
     let missing = dir.path().join("missing.exr");
     let e = Envmap::load(&missing, 0.0, 1.0).unwrap_err().to_string();
     assert!(
