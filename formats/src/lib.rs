@@ -28,7 +28,8 @@ pub use output::{OutputError, Staged, check_outputs, commit_all, write_file};
 pub use quote::{MESSAGE_MAX, PATH_MAX, QUOTE_MAX, quote, quote_message, quote_n, quote_path};
 pub use scene::{
     CameraSpec, MaterialSpec, MeshSpec, OutputSpec, Projection, RenderSpec, SceneError, SceneSpec,
-    ShapeSpec, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec, ViewTransform,
+    ShapeSpec, SkyLight, SkySpec, SunPosition, SunSpec, TableSource, TimeOfDay, TransformSpec,
+    UpAxis, ViewTransform,
 };
 pub use weave::{
     BakeConfig, FNV_OFFSET, Layers, ResolvedWeave, Segment, WeaveError, WeaveSpec, YarnType,

@@ -2,5 +2,6 @@
 
 mod ctab;
 mod hostile;
+mod scene;
 mod weave;
 mod wif;

@@ -219,8 +219,14 @@ pub(crate) fn radiance_with(
                         },
                     });
                 }
+                // The geometric normal decides what is lit: a sun on the other side of the
+                // triangle from the viewer is hidden, whatever the shading normal says (the
+                // shading normal of a coarse mesh may lean over its terminator).
                 let sun_vis = || {
                     sun.map_or(0.0, |s| {
+                        if hit.n_geom.dot(s.dir) * hit.n_geom.dot(wo) <= 0.0 {
+                            return 0.0;
+                        }
                         let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, s.dir);
                         transmittance(scene, from, s.dir)
                     })
@@ -292,7 +298,7 @@ pub(crate) fn radiance_with(
 /// The share of samples that draw the hidden sky's direction from the sky's own
 /// distribution ([`crate::SkySampler`]) rather than the cosine: the sampler follows the sky
 /// closely, and the cosine keeps the mix safe where it does not (a tilted surface that
-/// sees the horizon).
+/// sees the horizon, and the ground, which a dome's sampler does not cover).
 const SKY_SAMPLED: f32 = 0.75;
 
 /// An estimate, from one direction drawn with `u`, of what the scene hides of the sky's
@@ -318,7 +324,8 @@ fn hidden_sky(
         _ => cosine_about(n, [(u0 - share) / (1.0 - share), u1]),
     };
     let cos = n.dot(d);
-    if d.z <= 0.0 || cos <= 0.0 {
+    // Below the horizon is the ground (or the map's lower half): the sky's radiance says.
+    if cos <= 0.0 {
         return Vec3::ZERO;
     }
     let hidden = if ng.dot(d) > 0.0 {

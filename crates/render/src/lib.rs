@@ -1,11 +1,13 @@
-//! The renderer: scenes of OBJ meshes covered with baked cloth, lit by sun and sky.
+//! The renderer: scenes of OBJ and glTF meshes covered with baked cloth, lit by sun, sky
+//! and ground or an environment map.
 //!
 //! `scene.toml` (validated by `cloth_formats::SceneSpec`) -> [`Scene`] (meshes in one BVH,
-//! cloth materials on memory-mapped `.ctab` tables, baked on first use from a weave) ->
-//! one [`Lighting`] per image (sun by direction or date, time and place; uniform or
-//! Preetham sky) -> [`render`] (rayon over tiles, deterministic per pixel and sample) ->
-//! [`Film`] (multilayer EXR: the L1, L2, L3 and other-surface layers, alpha, depth, normal and
-//! albedo passes; sRGB PNG through a view transform).
+//! split by material name; cloth materials on memory-mapped `.ctab` tables, baked on first
+//! use from a weave) -> one [`Lighting`] per image (sun by direction or date, time and
+//! place; uniform or Preetham sky over a ground, or an [`Envmap`]) -> [`render`] (rayon over
+//! tiles, deterministic per pixel and sample) -> [`Film`] (multilayer EXR: the L1, L2, L3 and
+//! other-surface layers, alpha, depth, normal and albedo passes; sRGB PNG through a view
+//! transform).
 //! The shading follows ALGORITHM.md section 14: see `Cloth::shade`.
 //!
 //! ```no_run
@@ -24,9 +26,11 @@
 mod average;
 mod camera;
 mod cloth;
+mod envmap;
 mod error;
 mod film;
 mod footprint;
+mod gltf;
 mod integrator;
 mod light;
 mod mesh;
@@ -41,12 +45,15 @@ mod table;
 pub use average::cell_average;
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
+pub use envmap::Envmap;
 pub use error::{FilmError, RenderError, strip_path};
 pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE, write_atomic};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{FirstSurface, Layers, SampleAux, SurfaceAlbedo, radiance};
-pub use light::{Preetham, Sky, SkySampler, Sun, direction_from_angles, sun_at};
-pub use mesh::{Mesh, orthonormal_tangent, reference_frame};
+pub use light::{
+    DomeSampler, Preetham, Sky, SkySampler, Sun, direction_from_angles, ground_radiance, sun_at,
+};
+pub use mesh::{Mesh, orthonormal_tangent, reference_frame, up_matrix};
 pub use outputs::{
     BYTES_PER_PIXEL, check_outputs, image_bytes, input_paths, output_path, output_paths,
 };

@@ -12,6 +12,8 @@ mod film;
 mod flat;
 /// Footprint blending into the cell average: far views keep the mean and lose the moire.
 mod footprint;
+/// Mesh files as artists hand them over: glTF, OBJ normals and materials, the up axis.
+mod inputs;
 /// The real meshes of testdata/meshes.
 mod meshes;
 /// The brute-force reference path tracer, and the baked model measured against it.
@@ -20,3 +22,5 @@ mod reference;
 mod reference_render;
 /// Shadows of cloth on what lies below: the sun through its gaps.
 mod shadow;
+/// The ground below the horizon and environment maps.
+mod sky;
