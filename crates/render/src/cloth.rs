@@ -495,14 +495,7 @@ impl Cloth {
     ) -> ClothHit {
         let f = &place.frame;
         let w = view_in(f, wo);
-        let period = self.cell.period;
-        let start = place.cell_point.extend(0.0) + w * (self.z_top / w.z);
-        let origin = Vec3::new(
-            start.x.rem_euclid(period.x),
-            start.y.rem_euclid(period.y),
-            start.z,
-        );
-        let Some(hit) = self.tracer.trace(origin, -w, 0.0) else {
+        let Some(hit) = self.trace_view(place, w) else {
             return ClothHit::Gap;
         };
         if !hit.front {
@@ -605,6 +598,25 @@ impl Cloth {
             }
         }
         ClothHit::Yarn(out)
+    }
+
+    /// The view ray towards `w` (cloth frame, from [`view_in`]) through the micro-geometry
+    /// at `place`: the yarn it meets first, or `None` through a gap.
+    fn trace_view(&self, place: &SurfacePlace, w: Vec3) -> Option<bvh_tracing::PeriodicHit> {
+        let period = self.cell.period;
+        let start = place.cell_point.extend(0.0) + w * (self.z_top / w.z);
+        let origin = Vec3::new(
+            start.x.rem_euclid(period.x),
+            start.y.rem_euclid(period.y),
+            start.z,
+        );
+        self.tracer.trace(origin, -w, 0.0)
+    }
+
+    /// Whether the view ray towards `wo` (world) passes through a gap at `place`: what
+    /// [`Cloth::shade`] returns [`ClothHit::Gap`] for, without the shading.
+    pub fn is_gap(&self, place: &SurfacePlace, wo: Vec3) -> bool {
+        self.trace_view(place, view_in(&place.frame, wo)).is_none()
     }
 
     /// L2 and L3 at the located blocks under the sun towards `l` (cloth frame `f`) with

@@ -21,6 +21,7 @@
 //! ```
 
 mod average;
+mod bsdf;
 mod camera;
 mod cloth;
 mod error;
@@ -37,6 +38,7 @@ mod scene;
 mod table;
 
 pub use average::cell_average;
+pub use bsdf::{BsdfQuery, BsdfSample, BsdfValue};
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use error::{FilmError, RenderError, strip_path};
