@@ -4,6 +4,8 @@ mod support;
 
 /// The cell-averaged reflectance against the table's BRDF section.
 mod average;
+/// The cloth as a host renderer's BSDF (the Mitsuba plugin's shading) against clothbake brdf.
+mod bsdf;
 /// Bad scenes: the right error, naming the file.
 mod errors;
 /// Layers in the EXR, the close-up's yarn structure, thread-count independence.
