@@ -57,7 +57,7 @@ def _back(b: bytes, width: int) -> np.ndarray:
 
 
 def _prop(props, name, default):
-    return props[name] if props.has_property(name) else default
+    return props[name] if (name in props) else default
 
 
 _CLASSES: dict = {}
@@ -86,15 +86,15 @@ def _make_class():
 
         def __init__(self, props):
             mi.BSDF.__init__(self, props)
-            if not props.has_property("filename"):
+            if not ("filename" in props):
                 raise ValueError("woven: the parameter 'filename' (a .ctab or weave .toml) is required")
             path = Path(str(props["filename"]))
             self.path = table_for(path)
             rotation = float(_prop(props, "rotation", 0.0))
             probe = Cloth(self.path, (1.0, 1.0), 0.0)
             period = probe.period
-            sizes = [props.has_property(k) for k in ("size", "size_u", "size_v")]
-            tiles = [props.has_property(k) for k in ("tiles", "tiles_u", "tiles_v")]
+            sizes = [(k in props) for k in ("size", "size_u", "size_v")]
+            tiles = [(k in props) for k in ("tiles", "tiles_u", "tiles_v")]
             if any(sizes) and any(tiles):
                 raise ValueError("woven: give either tiles or size, not both")
             if any(sizes):
