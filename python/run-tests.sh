@@ -26,8 +26,9 @@ step "clothrender (the sphere's reference)"
 cargo build --quiet -p cloth-cli --bin clothrender --manifest-path "$root/Cargo.toml"
 export CLOTHRENDER="$CARGO_TARGET_DIR/debug/clothrender"
 step "pytest"
-cd "$here"
+# From tests/, so that the installed package is imported, not the source tree's.
+cd "$here/tests"
 status=0
-"$venv/bin/python" -m pytest -q -rs tests || status=$?
+"$venv/bin/python" -m pytest -q -rs . || status=$?
 echo "python/run-tests.sh: $(( $(date +%s) - start )) s"
 exit "$status"

@@ -106,8 +106,9 @@ impl PyCloth {
         (p.x, p.y)
     }
 
-    /// BSDF times the cosine of `wo` (3 floats per lane) and the gap share (1 float) per
-    /// lane, from `uv` (2 floats), `wi` and `wo` (3 floats, local frame) and `average`.
+    /// BSDF times the cosine of `wo` (3 floats per lane), the gap share and the pdf of
+    /// `wo` (1 float each) per lane, from `uv` (2 floats), `wi` and `wo` (3 floats, local
+    /// frame) and `average`.
     fn eval<'py>(
         &self,
         py: Python<'py>,
@@ -115,12 +116,17 @@ impl PyCloth {
         wi: &Bound<'py, PyBytes>,
         wo: &Bound<'py, PyBytes>,
         average: &Bound<'py, PyBytes>,
-    ) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         let q = queries(uv, wi, wo, 3, average)?;
         let out = py.detach(|| self.cloth.bsdf_eval_batch(&q));
         let value: Vec<f32> = out.iter().flat_map(|v| v.value.to_array()).collect();
         let gap: Vec<f32> = out.iter().map(|v| v.gap).collect();
-        Ok((to_bytes(py, &value), to_bytes(py, &gap)))
+        let pdf: Vec<f32> = q
+            .iter()
+            .zip(&out)
+            .map(|(q, v)| Cloth::bsdf_pdf(q.wi, q.wo, v.gap))
+            .collect();
+        pyo3::types::PyTuple::new(py, [&value, &gap, &pdf].map(|v| to_bytes(py, v)))
     }
 
     /// Draws a direction per lane from two uniform numbers `u` (2 floats): `wo` (3 floats),

@@ -56,6 +56,7 @@ def run_scene(*args) -> dict:
         [sys.executable, str(HERE / "scenes.py"), *map(str, args)],
         capture_output=True,
         text=True,
+        cwd=HERE,
     )
     if p.returncode != 0:
         err = p.stderr.strip()
@@ -131,7 +132,7 @@ cloth = woven.Cloth(table, (3.0, 3.0), 30.0)
 one = [cloth.eval(uv[i].tobytes(), wi[i].astype(np.float32).tobytes(),
                   wo[i].astype(np.float32).tobytes(), np.zeros(1, np.float32).tobytes())
        for i in range(n)]
-single = np.array([np.frombuffer(v, np.float32) for v, _ in one])
+single = np.array([np.frombuffer(r[0], np.float32) for r in one])
 print(json.dumps({"batch": np.array(value).T.tolist(), "masked": np.array(masked).T.tolist(),
                   "single": single.tolist(), "pdf": np.array(pdf).tolist(),
                   "wi_z": wi[:, 2].tolist(), "wo": wo.tolist()}))
@@ -142,7 +143,9 @@ def test_vectorised_lanes_equal_single_lanes(table):
     """In llvm_ad_rgb the BSDF hands the wavefront to Rust in one call: every lane equals
     the same query asked alone, inactive lanes are 0, and the pdf is the cosine on the
     viewer's side (no gap lane has a pdf)."""
-    p = subprocess.run([sys.executable, "-c", BATCH_CHECK, table], capture_output=True, text=True)
+    p = subprocess.run(
+        [sys.executable, "-c", BATCH_CHECK, table], capture_output=True, text=True, cwd=HERE
+    )
     if p.returncode != 0 and "LLVM" in p.stderr:
         pytest.skip("Dr.Jit's LLVM backend cannot run here")
     assert p.returncode == 0, p.stderr[-3000:]

@@ -81,12 +81,12 @@ def _make_class():
         cells per UV unit), or ``size``/``size_u``/``size_v`` (the length of one UV unit in the
         table's units, millimetres for woven drafts: tiles = size / cell period), ``rotation``
         (degrees, the weave turned counter-clockwise in UV space), ``model`` (``auto``,
-        ``yarn`` or ``average``).
+        ``yarn`` or ``average``) and ``pixel_angle`` (radians per pixel, for ``auto``).
         """
 
         def __init__(self, props):
             mi.BSDF.__init__(self, props)
-            if not ("filename" in props):
+            if "filename" not in props:
                 raise ValueError("woven: the parameter 'filename' (a .ctab or weave .toml) is required")
             path = Path(str(props["filename"]))
             self.path = table_for(path)
@@ -105,6 +105,7 @@ def _make_class():
                 t = float(_prop(props, "tiles", 1.0))
                 self.tiles = (float(_prop(props, "tiles_u", t)), float(_prop(props, "tiles_v", t)))
             self.model = str(_prop(props, "model", "auto"))
+            self.pixel_angle = float(_prop(props, "pixel_angle", 0.0))
             if self.model not in _MODELS:
                 raise ValueError(f"woven: model '{self.model}': expected one of {', '.join(_MODELS)}")
             self.cloth = Cloth(self.path, self.tiles, rotation)
@@ -145,11 +146,21 @@ def _make_class():
                 return np.zeros(n, np.float32)
             if self.model == "average":
                 return np.ones(n, np.float32)
-            # Footprint from texture-space differentials where the host gives them (camera
-            # rays): the longer pixel step in weave cells, as clothrender measures it.
-            dx = self._lanes(si.duv_dx, 2, n) * np.float32(self.tiles)
-            dy = self._lanes(si.duv_dy, 2, n) * np.float32(self.tiles)
-            cells = np.maximum(np.hypot(dx[:, 0], dx[:, 1]), np.hypot(dy[:, 0], dy[:, 1]))
+            # The pixel's footprint in weave cells, as clothrender measures it (the longer
+            # pixel step): from texture-space differentials where the host computed them,
+            # else from the distance along the ray and the camera's `pixel_angle`.
+            tu, tv = self.tiles
+            dx, dy = self._lanes(si.duv_dx, 2, n), self._lanes(si.duv_dy, 2, n)
+            cells = np.maximum(
+                np.hypot(dx[:, 0] * tu, dx[:, 1] * tv), np.hypot(dy[:, 0] * tu, dy[:, 1] * tv)
+            )
+            if self.pixel_angle > 0:
+                step = self._lanes(si.t, 1, n) * np.float32(self.pixel_angle)
+                cos = np.maximum(np.abs(self._lanes(si.wi, 3, n)[:, 2]), 0.02)
+                per_u = tu / np.maximum(np.linalg.norm(self._lanes(si.dp_du, 3, n), axis=1), 1e-30)
+                per_v = tv / np.maximum(np.linalg.norm(self._lanes(si.dp_dv, 3, n), axis=1), 1e-30)
+                by_distance = step / cos * np.maximum(per_u, per_v)
+                cells = np.where(cells > 0, cells, by_distance)
             return average_weight(cells)
 
         def _out(self, a, kind):
@@ -180,18 +191,10 @@ def _make_class():
             self._guard()
             n, idx, uv, wi, avg = self._inputs(si, wo, active)
             wo = self._lanes(wo, 3, n)[idx]
-            value, gap = (np.zeros((n, 3), np.float32), np.zeros(n, np.float32))
+            value, pdf = np.zeros((n, 3), np.float32), np.zeros(n, np.float32)
             if idx.size:
-                v, g = self.cloth.eval(_f32(uv), _f32(wi), _f32(wo), _f32(avg))
-                value[idx], gap[idx] = _back(v, 3), _back(g, 1)
-                # cosine-weighted on the viewer's side, times the smooth share
-                same = wi[:, 2] * wo[:, 2] > 0
-                norm = np.linalg.norm(wo, axis=1)
-                cos = np.where(same, np.abs(wo[:, 2]) / np.maximum(norm, 1e-30), 0.0)
-                pdf = np.zeros(n, np.float32)
-                pdf[idx] = (1.0 - gap[idx]) * cos / math.pi
-            else:
-                pdf = np.zeros(n, np.float32)
+                v, _, p = self.cloth.eval(_f32(uv), _f32(wi), _f32(wo), _f32(avg))
+                value[idx], pdf[idx] = _back(v, 3), _back(p, 1)
             return value, pdf
 
         # -- the BSDF interface ---------------------------------------------------------------
@@ -262,7 +265,7 @@ def _make_class():
         def to_string(self):
             return (
                 f"WovenBSDF[filename={self.path}, tiles={self.tiles}, "
-                f"rotation={self.rotation}, model={self.model}]"
+                f"rotation={self.rotation}, model={self.model}, pixel_angle={self.pixel_angle}]"
             )
 
     return WovenBSDF
