@@ -1,7 +1,7 @@
 """Renders docs/images/mitsuba-twill.png: a 2/1 twill sphere on a grey floor under the sun
 and a uniform sky, in Mitsuba 3 with the woven plugin (llvm_ad_rgb).
 
-    python python/examples/picture.py [OUT.png] [RES] [SPP]
+    python python/examples/picture.py [OUT.png] [RES] [SPP]    # defaults 320, 64
 """
 
 import math
@@ -66,7 +66,7 @@ def main(out, res, spp):
                      "model": "auto", "pixel_angle": math.radians(fov) / res},
         },
         "floor": {
-            "type": "rectangle", "to_world": T().translate([0, 0, -1]) @ T().scale(6),
+            "type": "rectangle", "to_world": T().translate([0, 0, -1]) @ T().scale(40),
             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.45, 0.42, 0.38]}},
         },
         "sun": {"type": "directional", "direction": [-0.45, 0.4, -0.8],
@@ -81,4 +81,4 @@ def main(out, res, spp):
 
 if __name__ == "__main__":
     main(sys.argv[1] if len(sys.argv) > 1 else str(ROOT / "docs/images/mitsuba-twill.png"),
-         int(sys.argv[2]) if len(sys.argv) > 2 else 320, int(sys.argv[3]) if len(sys.argv) > 3 else 32)
+         int(sys.argv[2]) if len(sys.argv) > 2 else 320, int(sys.argv[3]) if len(sys.argv) > 3 else 64)

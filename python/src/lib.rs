@@ -156,10 +156,7 @@ impl PyCloth {
                 Some(_) => 1.0,
             });
         }
-        pyo3::types::PyTuple::new(
-            py,
-            [&wo, &weight, &pdf, &kind].map(|v| to_bytes(py, v)),
-        )
+        pyo3::types::PyTuple::new(py, [&wo, &weight, &pdf, &kind].map(|v| to_bytes(py, v)))
     }
 
     /// The cell's gap fraction per lane for directions `wi` (3 floats, local frame): what a

@@ -74,7 +74,7 @@ impl Cloth {
             return BsdfValue::default();
         };
         let average = clamp_average(average);
-        let sun = (wo.z > 0.0).then(|| Sun {
+        let sun = (wo.z > 0.0).then_some(Sun {
             dir: wo,
             irradiance: Vec3::ONE,
         });

@@ -50,7 +50,10 @@ fn batch_eval_over_the_cell_is_clothbake_brdf() {
             );
         }
         // The near model's gaps are whole: a lane sees a yarn or passes between them.
-        assert!(out.iter().all(|o| o.gap == 0.0 || (o.gap == 1.0 && o.value == Vec3::ZERO)));
+        assert!(
+            out.iter()
+                .all(|o| o.gap == 0.0 || (o.gap == 1.0 && o.value == Vec3::ZERO))
+        );
     }
 }
 
