@@ -3,7 +3,7 @@
 # (one `pip install ./python`), clothrender for the sphere comparison, then pytest. Needs
 # Python >= 3.11 and the Rust toolchain; everything else comes from PyPI and crates.io.
 # Mitsuba's llvm_ad_rgb variant also needs a libLLVM that Dr.Jit can compile for (Debian:
-# libllvm16 or later); without one those tests are skipped, saying why.
+# libllvm19 works, LLVM 14 and 15 do not); without one those tests are skipped, saying why.
 #
 #   python/run-tests.sh            # venv in $WOVEN_VENV (default target/woven-venv)
 set -euo pipefail
