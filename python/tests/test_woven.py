@@ -181,3 +181,43 @@ def test_size_is_tiles_times_the_period_and_bad_parameters_are_named(table):
     ]:
         with pytest.raises(Exception, match=message.replace("(", r"\(")):
             mi.load_dict({"type": "woven", **props})
+
+
+def test_auto_blends_by_the_footprint_from_pixel_angle(table):
+    """``auto`` with ``pixel_angle``: a footprint far below half a cell per pixel is the
+    yarn model, far above three cells the cell average, and between the blend of the two
+    with clothrender's weight for the footprint ``t * pixel_angle / cos`` in cells."""
+    import math
+
+    import mitsuba as mi
+
+    mi.set_variant("scalar_rgb")
+    import woven
+
+    woven.register()
+    si = mi.SurfaceInteraction3f()
+    si.uv = mi.Point2f(0.31, 0.72)
+    wi = np.array([0.3, 0.2, 0.9])
+    wi /= np.linalg.norm(wi)
+    si.wi = mi.Vector3f(*wi)
+    si.dp_du, si.dp_dv = mi.Vector3f(2, 0, 0), mi.Vector3f(0, 2, 0)
+    wo = mi.Vector3f(-0.2, 0.1, 0.97)
+    ctx = mi.BSDFContext()
+
+    def value(t, **props):
+        si.t = t
+        b = mi.load_dict({"type": "woven", "filename": table, "tiles": 4.0, **props})
+        return np.array(b.eval(ctx, si, wo))
+
+    yarn, average = value(1.0, model="yarn"), value(1.0, model="average")
+    assert not np.allclose(yarn, average)
+    assert np.array_equal(value(1.0, model="auto"), yarn), "no footprint: the yarn model"
+    assert np.array_equal(value(1.0, model="auto", pixel_angle=1e-4), yarn)
+    assert np.array_equal(value(100.0, model="auto", pixel_angle=0.1), average)
+    # 4 tiles over 2 world units: 2 cells per unit; t * angle = 0.6 units across the
+    # surface at cos 0.9 -> 1.33 cells, between 0.5 and 3.
+    cells = 0.6 / wi[2] * 2.0
+    a = float(woven.average_weight(np.array([cells]))[0])
+    assert 0.05 < a < 0.95
+    blend = value(6.0, model="auto", pixel_angle=0.1)
+    assert np.allclose(blend, (1 - a) * yarn + a * average, rtol=1e-5, atol=1e-9)
