@@ -24,6 +24,7 @@
 //! ```
 
 mod average;
+mod bsdf;
 mod camera;
 mod cloth;
 mod envmap;
@@ -43,6 +44,7 @@ mod scene;
 mod table;
 
 pub use average::cell_average;
+pub use bsdf::{BsdfQuery, BsdfSample, BsdfValue};
 pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use envmap::Envmap;
