@@ -54,8 +54,11 @@ pub struct YarnType {
     pub segment: Segment,
     /// Extinction coefficient, per millimetre.
     pub tau: f32,
-    /// Single-scattering albedo, linear RGB in 0..1.
+    /// Single-scattering albedo, linear RGB in 0..1 (solved by the bake when `color` is set).
     pub albedo: [f32; 3],
+    /// The cloth's rendered colour, linear RGB in 0..1, for which the bake solves `albedo`
+    /// (`cloth_precompute`'s colour solve); `None` takes `albedo` as given.
+    pub color: Option<[f32; 3]>,
     /// Henyey-Greenstein asymmetry in (-1, 1); 0 is isotropic.
     pub g: f32,
     /// Phong diffuse albedo.
@@ -225,6 +228,15 @@ pub fn srgb_to_linear(c: f32) -> f32 {
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
     }
+}
+
+/// What a draft's thread colour sets in the yarn types of `"by-color"`.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ThreadColors {
+    /// The rendered colour: the bake solves the albedo for it.
+    Appearance,
+    /// The single-scattering albedo itself.
+    Albedo,
 }
 
 /// Which yarn each thread of one direction uses, as written.
@@ -418,6 +430,17 @@ impl<'a> Builder<'a> {
             Layers::Interlaced,
         )?;
 
+        let thread_colors = self.word(
+            &cell.thread_colors,
+            "thread_colors",
+            &[
+                ("appearance", ThreadColors::Appearance),
+                ("albedo", ThreadColors::Albedo),
+            ],
+            "\"appearance\" or \"albedo\"",
+            ThreadColors::Appearance,
+        )?;
+
         // Yarn types.
         let yarn_default = vec![Spanned::new(0..0, YarnToml::default())];
         let yarns_toml = file.yarn.as_ref().unwrap_or(&yarn_default);
@@ -447,6 +470,13 @@ impl<'a> Builder<'a> {
         let by_colour = [&warp_assign, &weft_assign]
             .iter()
             .any(|a| matches!(a, Assign::ByColor));
+        if let (Some(t), false) = (&cell.thread_colors, by_colour) {
+            return Err(WeaveError::KeyNotApplicable {
+                at: self.at_span(t),
+                key: "thread_colors",
+                context: "without a \"by-color\" yarn list".to_string(),
+            });
+        }
         if let (Some(d), None, false) = (&draft, window, by_colour) {
             let (picks, ends) = d.weave_repeat();
             matrix = d.matrix[..picks]
@@ -544,7 +574,12 @@ impl<'a> Builder<'a> {
             let mut y = declared[0].clone();
             let hex = c.map(|x| (x * 255.0).round() as u8);
             y.name = format!("{}-{:02x}{:02x}{:02x}", y.name, hex[0], hex[1], hex[2]);
-            y.albedo = c.map(srgb_to_linear);
+            let linear = c.map(srgb_to_linear);
+            if thread_colors == ThreadColors::Appearance {
+                y.color = Some(linear);
+            } else {
+                (y.albedo, y.color) = (linear, None);
+            }
             yarn_types.push(y);
         }
         let fix = |raw: Vec<Result<usize, usize>>| -> Vec<usize> {
@@ -985,10 +1020,18 @@ impl<'a> Builder<'a> {
             |x| x > 0.0,
             4.0 / radius,
         )?;
+        if let (Some(_), Some(c)) = (&t.albedo, &t.color) {
+            return Err(WeaveError::Conflicting {
+                at: self.at_span(c),
+                first: "albedo",
+                second: "color",
+            });
+        }
         let albedo = match &t.albedo {
             None => [0.8, 0.8, 0.8],
             Some(a) => self.albedo(a)?,
         };
+        let color = t.color.as_ref().map(|c| self.albedo(c)).transpose()?;
         let g = self.float(&t.g, &what("g"), "in (-1, 1)", |x| x > -1.0 && x < 1.0, 0.0)?;
         let kd = self.float(
             &t.kd,
@@ -1024,6 +1067,7 @@ impl<'a> Builder<'a> {
             segment,
             tau: tau as f32,
             albedo,
+            color,
             g: g as f32,
             kd: kd as f32,
             ks: ks as f32,

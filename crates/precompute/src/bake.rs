@@ -160,6 +160,9 @@ pub trait Progress: Sync {
     /// of the table so that the table stays the same bytes run to run. Today
     /// [`L3_GFLOP`]: the work of L3's GEMMs, to set against the stage's wall time.
     fn figure(&self, _name: &str, _value: f64) {}
+    /// Something doubtful about the bake's input, one sentence (a yarn colour the cloth
+    /// cannot reach).
+    fn warning(&self, _message: &str) {}
 }
 
 /// Name of the figure that gives L3's GEMM work in GFLOP (`2 m n k` per product).
@@ -203,8 +206,20 @@ pub fn bake(
     progress: &dyn Progress,
 ) -> Result<CtabContents, BakeError> {
     check(weave, opts)?;
-    let b = &weave.bake;
     let mut stages = Stages { progress };
+    let solved;
+    let weave = if weave.yarn_types.iter().any(|t| t.color.is_some()) {
+        let solves = stages.run("colour solve", || crate::colour::solve_colours(weave, opts))?;
+        solves
+            .iter()
+            .flat_map(|s| &s.warnings)
+            .for_each(|w| progress.warning(w));
+        solved = crate::colour::with_albedos(weave, &solves);
+        &solved
+    } else {
+        weave
+    };
+    let b = &weave.bake;
     let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
     let grid = grid_of(weave);
     let n_dir = grid.len();
@@ -491,7 +506,7 @@ pub fn bake(
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-const BAKE_REVISION: u32 = 7;
+const BAKE_REVISION: u32 = 8;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

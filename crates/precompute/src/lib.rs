@@ -9,6 +9,7 @@
 
 mod bake;
 mod brdf;
+mod colour;
 mod grid;
 mod mask;
 mod optics;
@@ -25,6 +26,10 @@ pub use bake::{
     BakeError, BakeOptions, Estimate, L3_GFLOP, Progress, Silent, bake, check, generator, geometry,
 };
 pub use brdf::cell_samples;
+pub use colour::{
+    ColourSolve, SOLVE_GRID, SOLVE_TOLERANCE, linear_to_srgb, normal_reflectance, solve_colours,
+    solve_weave,
+};
 pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};
 pub use mask::yarn_shadow;
 pub use optics::{Phong, direct, direct_shadowed, rho_at};

@@ -55,6 +55,7 @@ pub(super) struct CellToml {
     pub layers: Option<Spanned<String>>,
     pub warp_yarns: Option<Spanned<toml::Value>>,
     pub weft_yarns: Option<Spanned<toml::Value>>,
+    pub thread_colors: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -67,6 +68,7 @@ pub(super) struct YarnToml {
     pub samples_per_crossing: Option<Spanned<i64>>,
     pub tau: Option<Spanned<f64>>,
     pub albedo: Option<Spanned<toml::Value>>,
+    pub color: Option<Spanned<toml::Value>>,
     pub g: Option<Spanned<f64>>,
     pub kd: Option<Spanned<f64>>,
     pub ks: Option<Spanned<f64>>,
