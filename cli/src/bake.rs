@@ -48,6 +48,10 @@ impl Progress for Bars {
         *self.last_seconds.lock().expect("no panic while held") = seconds;
     }
 
+    fn warning(&self, message: &str) {
+        eprintln!("warning: {message}");
+    }
+
     fn figure(&self, name: &str, value: f64) {
         if name == cloth_precompute::L3_GFLOP {
             let seconds = *self.last_seconds.lock().expect("no panic while held");

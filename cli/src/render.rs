@@ -19,6 +19,10 @@ impl Progress for BakeStages {
     fn finish(&self, stage: &str, seconds: f64) {
         eprintln!("  {stage:<34} {seconds:>7.2} s");
     }
+
+    fn warning(&self, message: &str) {
+        eprintln!("warning: {message}");
+    }
 }
 
 /// Renders `scene`, with `samples` overriding the camera's samples per pixel; `reference`:

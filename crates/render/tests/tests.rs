@@ -4,6 +4,8 @@ mod support;
 
 /// The cell-averaged reflectance against the table's BRDF section.
 mod average;
+/// Yarn colours as rendered, and CIEDE2000.
+mod colour;
 /// Bad scenes: the right error, naming the file.
 mod errors;
 /// Layers in the EXR, the close-up's yarn structure, thread-count independence.
