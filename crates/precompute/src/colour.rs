@@ -378,7 +378,69 @@ pub(crate) fn with_albedos(weave: &ResolvedWeave, solves: &[ColourSolve]) -> Res
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
+    use cloth_formats::WeaveSpec;
+
     use super::*;
+
+    /// A plain weave on the CI-sized grid, its one yarn given by `yarn`.
+    fn small(yarn: &str) -> ResolvedWeave {
+        let text = format!(
+            "[weave]\npreset = \"plain\"\n[[yarn]]\nradius = 0.3\n{yarn}\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\nphotons = 300\nneighbour_radius = 1\n"
+        );
+        WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+            .unwrap()
+            .resolve()
+    }
+
+    /// The solve inverts `R(alpha)`: baking the solve weave at each solved channel's albedo
+    /// alone (paired with itself, not with the other channels and colours as the solve
+    /// pairs them, so this also checks that the channels are independent, to rounding) gives
+    /// the target
+    /// within [`SOLVE_TOLERANCE`].
+    #[test]
+    fn solved_albedo_reflects_the_target() {
+        let w = small("color = [0.3, 0.05, 0.015]");
+        let solves = solve_colours(&w, &BakeOptions::default()).unwrap();
+        let s = &solves[0];
+        assert!(s.warnings.is_empty(), "{:?}", s.warnings);
+        assert!(s.range[0] < 0.015 && s.range[1] > 0.3, "{:?}", s.range);
+        let sw = solve_weave(&w, &w.yarn_types[0]);
+        let curve = Curve::new(&sw, &BakeOptions::default());
+        for c in 0..3 {
+            let mut one = sw.clone();
+            one.yarn_types[0].albedo = [1.0, s.albedo[c], s.albedo[c]];
+            let baked = bake(&one, &curve.opts, &Silent).unwrap();
+            let r = normal_reflectance(&baked.brdf, baked.light_grid);
+            let t = s.target[c] as f64;
+            // Independent to rounding (the full-rank basis mixes the channels' sums).
+            assert!(
+                (r[1] / s.reflectance[c] - 1.0).abs() < 1e-5,
+                "channel {c}: {} paired with itself, {} as solved",
+                r[1],
+                s.reflectance[c]
+            );
+            assert!(within(r[1], t), "channel {c}: R {} for target {t}", r[1]);
+            assert!(s.albedo[c] > 0.0 && s.albedo[c] < 1.0);
+        }
+        // Brighter targets need higher albedos.
+        assert!(s.albedo[0] > s.albedo[1] && s.albedo[1] > s.albedo[2]);
+    }
+
+    /// The same albedos for one thread and for two.
+    #[test]
+    fn solve_is_deterministic_across_thread_counts() {
+        let w = small("color = \"#8a6040\"");
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| solve_colours(&w, &BakeOptions::default()).unwrap())
+        };
+        assert_eq!(run(1), run(2));
+    }
 
     #[test]
     fn pchip_passes_through_nodes_and_stays_monotone() {

@@ -131,3 +131,38 @@ fn example_weaves_fit_their_limits() {
     }
     assert!(n >= 8, "{n} example weaves");
 }
+
+/// A stage reporter that keeps the stages' names.
+#[derive(Default)]
+struct Stages(std::sync::Mutex<Vec<String>>);
+
+impl cloth_precompute::Progress for Stages {
+    fn start(&self, stage: &str) {
+        self.0.lock().unwrap().push(stage.to_string());
+    }
+    fn finish(&self, _: &str, _: f64) {}
+}
+
+/// `albedo =` bakes as before, with no colour solve; `color =` bakes the very bytes that
+/// `albedo =` gives at the solved albedo (the solve only sets the albedo).
+#[test]
+fn color_bakes_as_albedo_at_the_solved_value() {
+    let coloured = weave("color = \"#a08060\"");
+    let stages = Stages::default();
+    let a = bake(&coloured, &BakeOptions::default(), &stages).unwrap();
+    assert!(stages.0.lock().unwrap().iter().any(|s| s == "colour solve"));
+    let solved = a.yarn_types[0].albedo;
+    let mut plain = weave(&format!(
+        "albedo = [{}, {}, {}]",
+        solved[0] as f64, solved[1] as f64, solved[2] as f64
+    ));
+    assert_eq!(plain.yarn_types[0].albedo, solved);
+    plain.source_hash = coloured.source_hash;
+    let stages = Stages::default();
+    let b = bake(&plain, &BakeOptions::default(), &stages).unwrap();
+    assert!(!stages.0.lock().unwrap().iter().any(|s| s == "colour solve"));
+    assert!(
+        to_bytes(&a).unwrap() == to_bytes(&b).unwrap(),
+        "tables differ"
+    );
+}
