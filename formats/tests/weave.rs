@@ -153,10 +153,11 @@ fn wif_weave_uses_repeat_or_window_and_colours() {
     for j in 0..r.n_picks {
         assert_eq!(r.matrix[j], d.matrix[j][..30]);
     }
-    // One yarn type per distinct colour, albedo = the sRGB colour decoded.
+    // One yarn type per distinct colour, its rendered colour = the sRGB colour decoded.
     assert_eq!(r.yarn_types.len(), 2);
     for (i, &k) in r.warp_yarn.iter().enumerate() {
-        assert_eq!(r.yarn_types[k].albedo, d.warp_colors[i].map(srgb_to_linear));
+        let colour = d.warp_colors[i].map(srgb_to_linear);
+        assert_eq!(r.yarn_types[k].color, Some(colour));
         assert!(r.yarn_types[k].name.starts_with("wool-"));
     }
     let w = WeaveSpec::load(&weaves_dir().join("wif_twill.toml")).unwrap();
@@ -443,5 +444,72 @@ fn a_window_that_is_not_a_repeat_is_warned_about() {
             ),
         "{}",
         w[0]
+    );
+}
+
+/// `color` is the rendered colour (parsed as `albedo` is), exclusive with `albedo`; a draft's
+/// thread colours are rendered colours by default and albedos with `thread_colors =
+/// "albedo"`, a key that needs a `"by-color"` list.
+#[test]
+fn colours_as_rendered_or_as_albedo() {
+    let y = &parse("[[yarn]]\ncolor = \"#ff99ff\"\n")
+        .unwrap()
+        .resolve()
+        .yarn_types[0];
+    let pink = [1.0, srgb_to_linear(0x99 as f32 / 255.0), 1.0];
+    assert_eq!((y.color, y.albedo), (Some(pink), [0.8; 3]));
+    let y = &parse("[[yarn]]\nalbedo = [0.1, 0.2, 0.3]\n")
+        .unwrap()
+        .resolve()
+        .yarn_types[0];
+    assert_eq!((y.color, y.albedo), (None, [0.1, 0.2, 0.3]));
+    let e = parse("[[yarn]]\nalbedo = \"#101010\"\ncolor = \"#202020\"\n").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        format!(
+            "{}:3:9: `albedo` and `color` exclude each other: give one",
+            weaves_dir().join("test.toml").display()
+        )
+    );
+    let e = parse("[[yarn]]\ncolor = [0.5, 2.0, 0.5]\n").unwrap_err();
+    assert!(matches!(e, WeaveError::BadColor { .. }), "{e}");
+    let e = parse("[cell]\nthread_colors = \"albedo\"\n").unwrap_err();
+    assert!(
+        e.to_string().ends_with(
+            "test.toml:2:17: `thread_colors` does not apply without a \"by-color\" yarn list"
+        ),
+        "{e}"
+    );
+
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("d.wif"), STRIPED_TWILL).unwrap();
+    let load = |extra: &str| {
+        let path = dir.path().join("w.toml");
+        std::fs::write(
+            &path,
+            format!("[weave]\nwif = \"d.wif\"\n[cell]\nwarp_yarns = \"by-color\"\n{extra}"),
+        )
+        .unwrap();
+        WeaveSpec::load(&path).map(|s| s.resolve())
+    };
+    let red = [1.0, 0.0, 0.0];
+    for (extra, color, albedo) in [
+        ("", Some(red), [0.8; 3]),
+        ("thread_colors = \"appearance\"", Some(red), [0.8; 3]),
+        ("thread_colors = \"albedo\"", None, red),
+    ] {
+        let r = load(extra).unwrap();
+        let y = r
+            .yarn_types
+            .iter()
+            .find(|y| y.name == "yarn0-ff0000")
+            .unwrap();
+        assert_eq!((y.color, y.albedo), (color, albedo), "{extra}");
+    }
+    let e = load("thread_colors = \"dyed\"").unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("expected \"appearance\" or \"albedo\""),
+        "{e}"
     );
 }
