@@ -114,4 +114,13 @@ impl Progress for StageBars {
             .expect("no panic while held")
             .insert(name.to_string(), value);
     }
+
+    /// Warnings show even with `--quiet`: they say the table is not what was asked for.
+    fn warning(&self, message: &str) {
+        if let Some(bar) = self.bar.lock().expect("no panic while held").as_ref() {
+            bar.suspend(|| eprintln!("warning: {message}"));
+        } else {
+            eprintln!("warning: {message}");
+        }
+    }
 }

@@ -216,6 +216,10 @@ pub trait Progress: Sync {
     /// lights; L3: bounces), called from any thread as steps finish. Reporting only: the table's bytes do
     /// not depend on it.
     fn advance(&self, _done: u64, _total: u64) {}
+
+    /// Something doubtful about the bake's input, one sentence (a yarn colour the cloth
+    /// cannot reach).
+    fn warning(&self, _message: &str) {}
 }
 
 /// Counts a stage's steps and reports each to a [`Progress`].
@@ -281,8 +285,20 @@ pub fn bake(
     progress: &dyn Progress,
 ) -> Result<CtabContents, BakeError> {
     check(weave, opts)?;
-    let b = &weave.bake;
     let mut stages = Stages { progress };
+    let solved;
+    let weave = if weave.yarn_types.iter().any(|t| t.color.is_some()) {
+        let solves = stages.run("colour solve", || crate::colour::solve_colours(weave, opts))?;
+        solves
+            .iter()
+            .flat_map(|s| &s.warnings)
+            .for_each(|w| progress.warning(w));
+        solved = crate::colour::with_albedos(weave, &solves);
+        &solved
+    } else {
+        weave
+    };
+    let b = &weave.bake;
     let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
     let grid = grid_of(weave);
     let n_dir = grid.len();
@@ -576,7 +592,7 @@ pub fn bake(
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-const BAKE_REVISION: u32 = 7;
+const BAKE_REVISION: u32 = 8;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

@@ -6,6 +6,8 @@ mod support;
 mod average;
 /// The cloth as a host renderer's BSDF (the Mitsuba plugin's shading) against clothbake brdf.
 mod bsdf;
+/// Yarn colours as rendered, and CIEDE2000.
+mod colour;
 /// Bad scenes: the right error, naming the file.
 mod errors;
 /// Layers in the EXR, the close-up's yarn structure, thread-count independence.
