@@ -12,7 +12,7 @@ use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_benches::rng;
 use cloth_formats::{Ctab, Encoding, SceneSpec, Table, to_bytes};
 use cloth_precompute::Silent;
-use cloth_render::{Scene, render};
+use cloth_render::{Material, Scene, render};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 #[global_allocator]
@@ -34,6 +34,7 @@ samples = 4
 
 [output]
 png = "out.png"
+table_cache = "cache"
 
 [materials.cloth]
 type = "cloth"
@@ -64,7 +65,7 @@ turbidity = 3.0
 irradiance = 0.15
 "#;
 
-/// A directory of its own for the weave, the scene and the table baked beside them.
+/// A directory of its own for the weave, the scene and the table cache.
 fn workdir() -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cloth-bench-render-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -80,7 +81,10 @@ fn benches(c: &mut Criterion) {
     let light = &scene.lightings().unwrap()[0];
 
     // The baked table, and the same contents in block8.
-    let mixed = std::fs::read(dir.join("plain.ctab")).unwrap();
+    let Material::Cloth(cloth) = &scene.materials[0] else {
+        panic!("the scene's first material is the cloth")
+    };
+    let mixed = std::fs::read(&cloth.path).unwrap();
     let mut contents = Ctab::from_bytes(&mixed).unwrap().contents();
     contents.l2.encoding = Encoding::Block8;
     contents.l3.encoding = Encoding::Block8;

@@ -92,7 +92,10 @@ fn the_seed_flag_sets_the_scenes_seed() {
     // are what must agree.
     fn without_scene_hash(mut exr: Vec<u8>) -> Vec<u8> {
         let key = b"clothrender:sceneHash\0string\0";
-        let at = exr.windows(key.len()).position(|w| w == key).expect("a scene hash");
+        let at = exr
+            .windows(key.len())
+            .position(|w| w == key)
+            .expect("a scene hash");
         // The attribute's size (4 bytes), then its 16 hex digits.
         let value = at + key.len() + 4;
         exr[value..value + 16].fill(b'0');
