@@ -4,8 +4,8 @@
 //! The target quantity is [`normal_reflectance`]: the radiance that the cell-averaged BRDF
 //! sends along the normal under a white uniform sky of radiance 1, gaps black (nothing below
 //! the cloth), for the cloth woven wholly of the yarn type. The solve measures it on
-//! [`solve_weave`] (the weave's matrix at its smallest repeat, every thread that yarn type, on
-//! a grid no finer than [`SOLVE_GRID`]) at a few albedos, interpolates `R(alpha)` and inverts
+//! [`solve_weave`] (the weave's matrix at its smallest repeat, at most 8 threads each way,
+//! every thread that yarn type, on a grid no finer than [`SOLVE_GRID`]) at a few albedos, interpolates `R(alpha)` and inverts
 //! it per channel, and measures again at the solution until it is within
 //! [`SOLVE_TOLERANCE`].
 //!
@@ -73,10 +73,18 @@ pub fn normal_reflectance(brdf: &[f32], grid: DirGrid) -> [f64; 3] {
     out.map(|x| x / ring as f64)
 }
 
+/// Most threads per direction of the solve weave: a larger repeat is solved on its first
+/// `MAX_SOLVE_THREADS` ends and picks, which hold its local interlacing. The solve's bakes
+/// grow with the cell: a 24 x 24 draft window solved whole took 787 s for five colours on
+/// a loaded machine (two cores shared by four jobs).
+pub const MAX_SOLVE_THREADS: usize = 8;
+
 /// The cloth woven wholly of `yarn` (its albedo kept, its `color` dropped) on the weave's
-/// matrix at its smallest repeat, on the weave's grid capped at [`SOLVE_GRID`].
+/// matrix at its smallest repeat (at most [`MAX_SOLVE_THREADS`] each way), on the weave's
+/// grid capped at [`SOLVE_GRID`].
 pub fn solve_weave(weave: &ResolvedWeave, yarn: &YarnType) -> ResolvedWeave {
     let (picks, ends) = smallest_repeat(&weave.matrix);
+    let (picks, ends) = (picks.min(MAX_SOLVE_THREADS), ends.min(MAX_SOLVE_THREADS));
     let matrix: Vec<Vec<u8>> = weave.matrix[..picks]
         .iter()
         .map(|r| r[..ends].to_vec())
@@ -465,6 +473,35 @@ mod tests {
             .collect();
         assert_eq!(smallest_repeat(&tiled), (3, 3));
         assert_eq!(smallest_repeat(&[vec![1, 1, 0]]), (1, 3));
+    }
+
+    /// The solve weave is one yarn on the smallest repeat, capped at 8 threads, on the capped
+    /// grid.
+    #[test]
+    fn solve_weave_is_one_yarn_on_a_small_cell() {
+        let text = "[weave]\nmatrix = [[1, 0, 0, 1, 0, 0, 1, 0, 1, 1], [0, 1, 0, 0, 1, 0, 1, 0, 0, 1]]\n\
+                    [cell]\nwarp_yarns = [\"a\", \"b\"]\n[[yarn]]\nname = \"a\"\n[[yarn]]\nname = \"b\"\ncolor = \"#808080\"\n";
+        let w = WeaveSpec::from_toml_str(text, Path::new("t.toml"))
+            .unwrap()
+            .resolve();
+        let sw = solve_weave(&w, &w.yarn_types[1]);
+        assert_eq!((sw.n_ends, sw.n_picks), (8, 2));
+        assert_eq!(sw.matrix[1], w.matrix[1][..8]);
+        assert_eq!(sw.yarn_types.len(), 1);
+        assert_eq!(sw.yarn_types[0].color, None);
+        assert_eq!(sw.yarn_types[0].name, "b");
+        assert_eq!((sw.warp_yarn, sw.weft_yarn), (vec![0; 8], vec![0; 2]));
+        let b = &sw.bake;
+        assert_eq!(
+            (
+                b.theta_bins,
+                b.phi_bins,
+                b.u_cells,
+                b.v_cells_per_crossing,
+                b.photons
+            ),
+            SOLVE_GRID
+        );
     }
 
     #[test]
