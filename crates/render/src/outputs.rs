@@ -3,31 +3,31 @@
 
 use std::path::{Path, PathBuf};
 
-use cloth_formats::{MaterialSpec, OutputError, SceneSpec, ShapeSpec, SunPosition, TableSource};
-
-use crate::cached_table_path;
+use cloth_formats::{
+    MaterialSpec, OutputError, SceneSpec, ShapeSpec, SkySpec, SunPosition, TableSource,
+};
 
 /// Bytes a render holds per pixel: the film's four RGB layers in f32 (48), the PNG's bytes
 /// and the EXR's channels while encoded (3 + 36), with room for the encoders' copies.
 pub const BYTES_PER_PIXEL: u64 = 160;
 
-/// Every file the scene reads: the scene itself, its OBJ meshes, its tables, its weaves and
-/// the tables cached beside them (which a render may write).
+/// Every file the scene reads: the scene itself, its OBJ and glTF meshes, its environment
+/// map, its tables and its weaves.
 pub fn input_paths(spec: &SceneSpec) -> Vec<PathBuf> {
     let mut inputs = vec![spec.path.clone()];
     for m in &spec.meshes {
-        if let ShapeSpec::Obj(p) = &m.shape {
+        if let ShapeSpec::Obj(p) | ShapeSpec::Gltf(p) = &m.shape {
             inputs.push(p.clone());
         }
+    }
+    if let SkySpec::Envmap { path, .. } = &spec.sky {
+        inputs.push(path.clone());
     }
     for (_, m) in &spec.materials {
         if let MaterialSpec::Cloth { source, .. } = m {
             match source {
                 TableSource::Table(p) => inputs.push(p.clone()),
-                TableSource::Weave(w) => {
-                    inputs.push(w.clone());
-                    inputs.push(cached_table_path(w));
-                }
+                TableSource::Weave(w) => inputs.push(w.clone()),
             }
         }
     }
