@@ -195,7 +195,7 @@ impl PyCloth {
 }
 
 /// The table of `path`: a `.ctab` as it is, or a weave file's table, baked on first use
-/// and cached as `clothrender` does (the same file the renderer would use).
+/// into the table cache as `clothrender` does (the same file the renderer would use).
 #[pyfunction]
 fn table_for(py: Python<'_>, path: PathBuf) -> PyResult<PathBuf> {
     let source = if path.extension().is_some_and(|e| e == "toml") {
@@ -203,7 +203,9 @@ fn table_for(py: Python<'_>, path: PathBuf) -> PyResult<PathBuf> {
     } else {
         TableSource::Table(path)
     };
-    py.detach(|| cloth_render::open_table(&source, &cloth_precompute::Silent))
+    let cache = cloth_render::TableCache::for_scene(None);
+    let opts = cloth_precompute::BakeOptions::default();
+    py.detach(|| cloth_render::open_table(&source, &opts, &cache, &cloth_precompute::Silent))
         .map(|(p, _)| p)
         .map_err(|e| PyOSError::new_err(e.to_string()))
 }
