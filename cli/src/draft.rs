@@ -59,17 +59,7 @@ pub struct Variety {
 
 impl Variety {
     pub fn of(draft: &Draft) -> Variety {
-        let mut seen: Vec<[u32; 3]> = Vec::new();
-        let mut id = |c: &[f32; 3]| {
-            let key = c.map(f32::to_bits);
-            let k = seen.iter().position(|s| *s == key).unwrap_or_else(|| {
-                seen.push(key);
-                seen.len() - 1
-            });
-            k as u32
-        };
-        let warp: Vec<u32> = draft.warp_colors.iter().map(&mut id).collect();
-        let weft: Vec<u32> = draft.weft_colors.iter().map(&mut id).collect();
+        let (warp, weft) = draft.colour_indices();
         let one = Neighbourhoods::of(&draft.matrix, 1, None);
         Variety {
             crossings: one.crossings,

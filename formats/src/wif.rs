@@ -195,6 +195,23 @@ impl Draft {
         (smallest_period(&self.matrix), smallest_period(&cols))
     }
 
+    /// The index of each end's and each pick's colour among the draft's distinct colours
+    /// (warp and weft together, numbered as they first appear, ends first).
+    pub fn colour_indices(&self) -> (Vec<u32>, Vec<u32>) {
+        let mut seen: Vec<[u32; 3]> = Vec::new();
+        let mut id = |c: &[f32; 3]| {
+            let key = c.map(f32::to_bits);
+            let k = seen.iter().position(|s| *s == key).unwrap_or_else(|| {
+                seen.push(key);
+                seen.len() - 1
+            });
+            k as u32
+        };
+        let warp = self.warp_colors.iter().map(&mut id).collect();
+        let weft = self.weft_colors.iter().map(&mut id).collect();
+        (warp, weft)
+    }
+
     /// Number of distinct thread colours (warp and weft together).
     pub fn distinct_colors(&self) -> usize {
         let mut seen: Vec<[u32; 3]> = Vec::new();

@@ -13,22 +13,6 @@ fn draft(name: &str) -> Draft {
     Draft::load(&path).unwrap()
 }
 
-/// One id per distinct sRGB colour over warp and weft together.
-fn colour_ids(d: &Draft) -> (Vec<u32>, Vec<u32>) {
-    let mut seen: Vec<[u32; 3]> = Vec::new();
-    let mut id = |c: &[f32; 3]| {
-        let key = c.map(f32::to_bits);
-        let k = seen.iter().position(|s| *s == key).unwrap_or_else(|| {
-            seen.push(key);
-            seen.len() - 1
-        });
-        k as u32
-    };
-    let w = d.warp_colors.iter().map(&mut id).collect();
-    let f = d.weft_colors.iter().map(&mut id).collect();
-    (w, f)
-}
-
 #[test]
 fn real_drafts_hold_few_distinct_windows() {
     // (file, crossings, 3 x 3, 5 x 5, 3 x 3 with thread colours)
@@ -41,7 +25,7 @@ fn real_drafts_hold_few_distinct_windows() {
         ("16_gx1400_hearts3.wif", 1_240, 161, 459, 239),
     ] {
         let d = draft(name);
-        let (w, f) = colour_ids(&d);
+        let (w, f) = d.colour_indices();
         let one = Neighbourhoods::of(&d.matrix, 1, None);
         assert_eq!(one.crossings, crossings, "{name}");
         assert_eq!(one.classes, r1, "{name}: 3 x 3");
