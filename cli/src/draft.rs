@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use cloth_formats::{Draft, WeaveSpec};
-use cloth_precompute::{BakeError, BakeOptions};
+use cloth_precompute::BakeOptions;
 use yarn_geometry::Neighbourhoods;
 
 /// Largest repeat printed as a character grid; larger ones are cut with a note.
@@ -106,9 +106,6 @@ impl BakeCost {
                 table_mb: e.table_bytes as f64 / 1e6,
                 memory_gb: e.memory_bytes as f64 / 1e9,
             },
-            Err(e @ (BakeError::TooLarge { .. } | BakeError::TooMuchMemory { .. })) => {
-                BakeCost::Refused(e.to_string())
-            }
             Err(e) => BakeCost::Refused(e.to_string()),
         }
     }

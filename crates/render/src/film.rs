@@ -320,11 +320,6 @@ fn srgb(x: f32) -> f32 {
     }
 }
 
-/// Writes `bytes` to `path` atomically ([`cloth_formats::write_file`]).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FilmError> {
-    Ok(cloth_formats::write_file(path, bytes, &[])?)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

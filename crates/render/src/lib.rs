@@ -49,7 +49,7 @@ pub use camera::Camera;
 pub use cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 pub use envmap::Envmap;
 pub use error::{FilmError, RenderError, strip_path};
-pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE, write_atomic};
+pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
 pub use integrator::{FirstSurface, Layers, SampleAux, SurfaceAlbedo, radiance};
 pub use light::{

@@ -153,10 +153,8 @@ impl Scene {
                 let sky = Sky::new(&spec.sky, spec.ground, sun.as_ref(), self.envmap.as_ref());
                 let tag = time.map(|t| t.tag());
                 let out = |p: &Option<PathBuf>| {
-                    p.as_ref().map(|p| match &tag {
-                        Some(tag) => PathBuf::from(p.to_string_lossy().replace("{time}", tag)),
-                        None => p.clone(),
-                    })
+                    p.as_deref()
+                        .map(|p| crate::outputs::output_path(p, tag.as_deref()))
                 };
                 let sky_weights = self
                     .materials
