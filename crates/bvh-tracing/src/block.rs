@@ -10,7 +10,7 @@
 use glam::{IVec2, Vec2, Vec3, Vec3A};
 
 use crate::periodic::Span;
-use crate::tree::{EMPTY, TreeRay};
+use crate::tree::{EMPTY, TreeRay, Walker};
 use crate::{Bvh, PeriodicHit, PeriodicTracer};
 
 /// How many cells around the ray's current cell the BVH covers on each side.
@@ -130,9 +130,10 @@ impl<'a> BlockBvh<'a> {
         }
     }
 
-    /// [`PeriodicTracer::trace`] by the BVH (`WIDE` takes the AVX2 8-wide nodes).
-    pub(crate) fn trace<const WIDE: bool>(
+    /// [`PeriodicTracer::trace`] by the BVH, walked by `w`.
+    pub(crate) fn trace(
         &self,
+        w: impl Walker,
         origin: Vec3,
         dir: Vec3,
         tmin: f32,
@@ -143,7 +144,7 @@ impl<'a> BlockBvh<'a> {
         let mut best: Option<(u32, f32, f32, f32, IVec2)> = None;
         self.walk(&span, dir, |cell, o, _t_in, t_out| {
             ray.set_origin(o.into());
-            if let Some((slot, t, u, v)) = self.bvh.closest_slot_on::<WIDE>(&ray, tmax) {
+            if let Some((slot, t, u, v)) = self.bvh.closest_slot_on(w, &ray, tmax) {
                 tmax = t;
                 best = Some((slot, t, u, v, cell));
             }
@@ -159,8 +160,8 @@ impl<'a> BlockBvh<'a> {
         )
     }
 
-    /// Every crossing `(yarn, t, front)` on `[span.t_start, span.t_end]`, edge-inclusive as
-    /// the grid's; a crossing on a block boundary may be reported twice.
+    /// Every crossing `(yarn, t, front)` on `[span.t_start, span.t_end)`, edge-inclusive as
+    /// the grid's.
     pub(crate) fn crossings(&self, span: &Span, dir: Vec3) -> Vec<(u32, f32, bool)> {
         let mut out = Vec::new();
         let mut ray = TreeRay::new(Vec3A::ZERO, dir.into(), 0.0);

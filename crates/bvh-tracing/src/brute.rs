@@ -1,9 +1,9 @@
 //! Brute-force reference: every triangle of an explicit block of cell copies, no BVH.
 
 use glam::{IVec2, Vec3, Vec3A};
-use obvhs::rt_triangle::RtTriangle;
 
-use crate::{PeriodicTracer, bvh::intersect_closed, bvh::obvhs_ray};
+use crate::PeriodicTracer;
+use crate::triangle::{CLOSED_WIDEN, Triangle, intersect};
 
 /// The reference the periodic tracer is tested and benchmarked against: it intersects every
 /// triangle of the `(2k+1) x (2k+1)` block of copies around the ray's start cell,
@@ -11,7 +11,7 @@ use crate::{PeriodicTracer, bvh::intersect_closed, bvh::obvhs_ray};
 /// slab clipping as the tracer.
 pub struct BruteForce<'a> {
     tracer: &'a PeriodicTracer,
-    tris: Vec<RtTriangle>,
+    tris: Vec<Triangle>,
     yarn_of: &'a [u32],
     k: i32,
 }
@@ -47,7 +47,7 @@ impl<'a> BruteForce<'a> {
             .mesh()
             .triangles
             .iter()
-            .map(|t| RtTriangle::new(t[0].into(), t[1].into(), t[2].into()))
+            .map(|t| Triangle::new(t.map(Vec3A::from)))
             .collect();
         BruteForce {
             tracer,
@@ -57,9 +57,9 @@ impl<'a> BruteForce<'a> {
         }
     }
 
-    /// Calls `f` for every crossing with `t` in the tracer's extent of `[tmin, tmax]`, found by
-    /// obvhs' `RtTriangle::intersect` (`closed = false`, as closest-hit tracing does) or by the
-    /// edge-inclusive test that inside lengths use (`closed = true`).
+    /// Calls `f` for every crossing with `t` in the tracer's extent of `[tmin, tmax)`, found by
+    /// the triangle test as closest-hit tracing runs it (`closed = false`) or edge-inclusive,
+    /// as inside lengths run it (`closed = true`).
     pub fn for_each(
         &self,
         closed: bool,
@@ -73,24 +73,21 @@ impl<'a> BruteForce<'a> {
             return;
         };
         let period = self.tracer.mesh().period;
-        let mut ray = obvhs_ray(Vec3::ZERO, dir, tmin.max(span.t_start), span.t_end);
+        let range = [tmin.max(span.t_start), span.t_end];
+        let widen = if closed { CLOSED_WIDEN } else { 0.0 };
+        let d = Vec3A::from(dir);
         for b in -self.k..=self.k {
             for a in -self.k..=self.k {
                 let shift = Vec3::new(a as f32 * period.x, b as f32 * period.y, 0.0);
-                ray.origin = Vec3A::from(span.o_rel - shift);
+                let o = Vec3A::from(span.o_rel - shift);
                 for (i, tri) in self.tris.iter().enumerate() {
-                    let t = if closed {
-                        intersect_closed(tri, &ray)
-                    } else {
-                        tri.intersect(&ray)
-                    };
-                    if t.is_finite() {
+                    if let Some(c) = intersect(tri, o, d, range, widen) {
                         let h = BruteHit {
                             prim: i as u32,
                             yarn: self.yarn_of[i],
-                            t,
+                            t: c.t,
                             cell: span.c0 + IVec2::new(a, b),
-                            front: tri.ng.dot(ray.direction) > 0.0,
+                            front: c.front(),
                         };
                         if !f(h) {
                             return;

@@ -1,6 +1,6 @@
 //! Ray tracing for the bake and the renderer.
 //!
-//! A triangle BVH over obvhs (closest hit, occlusion), tracing in the exact infinite
+//! A triangle BVH (closest hit, occlusion), tracing in the exact infinite
 //! periodic tiling of a weave cell, and the length a segment runs inside yarns.
 //!
 //! ```
@@ -26,17 +26,21 @@ mod bvh;
 mod cell;
 mod error;
 mod grid;
+mod hit;
 mod inside;
 mod mesh;
 mod packet;
 mod periodic;
+mod simd;
 pub mod synthetic;
 mod tree;
+mod triangle;
 #[cfg(target_arch = "x86_64")]
 mod wide;
 
 pub use brute::{BruteForce, BruteHit};
-pub use bvh::{Bvh, Hit, Ray, spawn_origin};
+pub use bvh::Bvh;
 pub use error::TraceError;
+pub use hit::{Hit, Ray, spawn_origin};
 pub use mesh::CellMesh;
 pub use periodic::{DEFAULT_MAX_CELLS, PacketTest, PeriodicHit, PeriodicTracer};

@@ -8,8 +8,10 @@
 
 use glam::{IVec2, Vec3, Vec3A};
 
-use crate::bvh::{CLOSED_WIDEN, gamma, hit_record_rows};
-use crate::grid::{Grid, floor3, isa};
+use crate::grid::Grid;
+use crate::hit::{gamma, hit_record_of};
+use crate::simd::{Lanes, Level, Portable};
+use crate::triangle::CLOSED_WIDEN;
 use crate::{CellMesh, Hit, TraceError};
 
 /// Default reach of a ray, in cells: the weave's neighbour radius (the paper used 3).
@@ -21,19 +23,20 @@ pub const DEFAULT_MAX_CELLS: u32 = 3;
 #[repr(u8)]
 pub enum PacketTest {
     /// Four triangles at a time, on any CPU.
-    Portable = isa::PORTABLE,
+    Portable = 0,
     /// Eight at a time on AVX2 and FMA.
-    Avx2 = isa::AVX2,
+    Avx2 = 1,
     /// Sixteen at a time on AVX-512F.
-    Avx512 = isa::AVX512,
+    Avx512 = 2,
 }
 
 impl PacketTest {
     /// Every test this CPU runs, narrowest first.
     pub fn available() -> Vec<PacketTest> {
+        let top = Level::detect().rank();
         [PacketTest::Portable, PacketTest::Avx2, PacketTest::Avx512]
             .into_iter()
-            .filter(|&t| t as u8 <= isa::detect())
+            .filter(|&t| t as u8 <= top)
             .collect()
     }
 }
@@ -88,8 +91,8 @@ pub(crate) struct Span {
 pub struct PeriodicTracer {
     /// The voxel grid every query walks.
     grid: Grid,
-    /// The widest packet test this CPU runs (`grid::isa`).
-    pub(crate) isa: u8,
+    /// The packet test queries run, with the token proving the CPU runs it.
+    pub(crate) level: Level,
     pub(crate) mesh: CellMesh,
     z_lo: f32,
     z_hi: f32,
@@ -118,7 +121,7 @@ impl PeriodicTracer {
         let grid = Grid::new(&mesh.triangles, [w, h], z_lo, z_hi);
         Ok(PeriodicTracer {
             grid,
-            isa: isa::detect(),
+            level: Level::detect(),
             mesh,
             z_lo,
             z_hi,
@@ -138,21 +141,20 @@ impl PeriodicTracer {
     }
 
     /// Runs `test` instead of the widest packet test (to compare them); an error when this
-    /// CPU lacks it.
+    /// CPU lacks it (a test can only be lowered from the detected one).
     pub fn with_packet_test(mut self, test: PacketTest) -> Result<PeriodicTracer, TraceError> {
-        if test as u8 > isa::detect() {
-            return Err(TraceError::UnsupportedPacketTest(format!("{test:?}")));
-        }
-        self.isa = test as u8;
+        self.level = Level::detect()
+            .lowered_to(test as u8)
+            .ok_or_else(|| TraceError::UnsupportedPacketTest(format!("{test:?}")))?;
         Ok(self)
     }
 
     /// The packet test this tracer runs.
     pub fn packet_test(&self) -> PacketTest {
-        match self.isa {
-            isa::AVX512 => PacketTest::Avx512,
-            isa::AVX2 => PacketTest::Avx2,
-            _ => PacketTest::Portable,
+        match self.level {
+            Level::Avx512(_) => PacketTest::Avx512,
+            Level::Avx2(_) => PacketTest::Avx2,
+            Level::Portable => PacketTest::Portable,
         }
     }
 
@@ -181,13 +183,14 @@ impl PeriodicTracer {
 
     #[inline(always)]
     pub(crate) fn span(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> Option<Span> {
-        self.span_by::<{ isa::PORTABLE }>(origin, dir, tmin, tmax)
+        self.span_by(Portable, origin, dir, tmin, tmax)
     }
 
-    /// [`Self::span`] with `ISA`'s instructions (the same result on every level).
+    /// [`Self::span`] with `l`'s instructions (the same result on every level).
     #[inline(always)]
-    pub(crate) fn span_by<const ISA: u8>(
+    pub(crate) fn span_by<L: Lanes>(
         &self,
+        l: L,
         origin: Vec3,
         dir: Vec3,
         tmin: f32,
@@ -234,7 +237,7 @@ impl PeriodicTracer {
         let (c, o_rel) = if (p0.cmpge(Vec3A::ZERO) & p0.cmplt(per)).bitmask() & 0b11 == 0b11 {
             (Vec3A::ZERO, o)
         } else {
-            let c = floor3::<ISA>(p0 * self.inv_period);
+            let c = l.floor3(p0 * self.inv_period);
             (c, o - c * per)
         };
         Some(Span {
@@ -265,43 +268,38 @@ impl PeriodicTracer {
 
     /// The nearest hit of `origin + t dir` with `t >= tmin` in the tiling, within the reach.
     pub fn trace(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
-            isa::AVX512 => return unsafe { self.trace_avx512(origin, dir, tmin) },
-            // SAFETY: AVX2 and FMA were detected in `new`.
-            isa::AVX2 => return unsafe { self.trace_avx2(origin, dir, tmin) },
-            _ => {}
+        // The whole query, the ray's set-up and the hit record included, is compiled for the
+        // level.
+        match self.level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512(l) => l.run(
+                #[inline(always)]
+                || self.trace_grid(l, origin, dir, tmin),
+            ),
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2(l) => l.run(
+                #[inline(always)]
+                || self.trace_grid(l, origin, dir, tmin),
+            ),
+            _ => self.trace_grid(Portable, origin, dir, tmin),
         }
-        self.trace_grid::<{ isa::PORTABLE }>(origin, dir, tmin)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn trace_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
-        self.trace_grid::<{ isa::AVX2 }>(origin, dir, tmin)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    fn trace_avx512(&self, origin: Vec3, dir: Vec3, tmin: f32) -> Option<PeriodicHit> {
-        self.trace_grid::<{ isa::AVX512 }>(origin, dir, tmin)
-    }
-
-    /// [`Self::trace`] by the voxel grid with `ISA`'s packet test.
+    /// [`Self::trace`] by the voxel grid with `l`'s packet test.
     #[inline(always)]
-    pub(crate) fn trace_grid<const ISA: u8>(
+    pub(crate) fn trace_grid<L: Lanes>(
         &self,
+        l: L,
         origin: Vec3,
         dir: Vec3,
         tmin: f32,
     ) -> Option<PeriodicHit> {
-        let span = self.span_by::<ISA>(origin, dir, tmin, f32::INFINITY)?;
-        let (lane, t, u, v, k) = self.grid.closest::<ISA>(&span, dir, tmin)?;
+        let span = self.span_by(l, origin, dir, tmin, f32::INFINITY)?;
+        let (lane, t, u, v, k) = self.grid.closest(l, &span, dir, tmin)?;
         let r = self.grid.lane(lane);
         // From the packet's rows, which the test has just read: no load of the mesh's
         // triangle and no shift on the hit's chain.
-        let h = hit_record_rows(self.grid.lane_rows(lane), r.prim, dir, t, u, v);
+        let h = hit_record_of(&self.grid.lane_triangle(lane), r.prim, dir, t, u, v);
         let copy = IVec2::new(r.copy[0] as i32, r.copy[1] as i32);
         Some(self.periodic_hit(&span, &h, k, r.prim, copy))
     }
@@ -340,81 +338,67 @@ impl PeriodicTracer {
 
     /// True when anything in the tiling is hit with `t` in `[tmin, tmax)`, within the reach.
     pub fn occluded(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
-            isa::AVX512 => return unsafe { self.occluded_avx512(origin, dir, tmin, tmax) },
-            // SAFETY: AVX2 and FMA were detected in `new`.
-            isa::AVX2 => return unsafe { self.occluded_avx2(origin, dir, tmin, tmax) },
-            _ => {}
+        match self.level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512(l) => l.run(
+                #[inline(always)]
+                || self.occluded_grid(l, origin, dir, tmin, tmax),
+            ),
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2(l) => l.run(
+                #[inline(always)]
+                || self.occluded_grid(l, origin, dir, tmin, tmax),
+            ),
+            _ => self.occluded_grid(Portable, origin, dir, tmin, tmax),
         }
-        self.occluded_grid::<{ isa::PORTABLE }>(origin, dir, tmin, tmax)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn occluded_avx2(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
-        self.occluded_grid::<{ isa::AVX2 }>(origin, dir, tmin, tmax)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    fn occluded_avx512(&self, origin: Vec3, dir: Vec3, tmin: f32, tmax: f32) -> bool {
-        self.occluded_grid::<{ isa::AVX512 }>(origin, dir, tmin, tmax)
-    }
-
-    /// [`Self::occluded`] by the voxel grid with `ISA`'s packet test.
+    /// [`Self::occluded`] by the voxel grid with `l`'s packet test.
     #[inline(always)]
-    pub(crate) fn occluded_grid<const ISA: u8>(
+    pub(crate) fn occluded_grid<L: Lanes>(
         &self,
+        l: L,
         origin: Vec3,
         dir: Vec3,
         tmin: f32,
         tmax: f32,
     ) -> bool {
-        let Some(span) = self.span_by::<ISA>(origin, dir, tmin, tmax) else {
+        let Some(span) = self.span_by(l, origin, dir, tmin, tmax) else {
             return false;
         };
-        self.grid.occluded::<ISA>(&span, dir, tmin)
+        self.grid.occluded(l, &span, dir, tmin)
     }
 
     /// Calls `f(yarn, t, front)` for every crossing on `[span.t_start, span.t_end)`, each
     /// once (by the voxel grid; edge-inclusive, so a line through a shared edge crosses both
     /// triangles).
     pub(crate) fn for_each_crossing(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
-        #[cfg(target_arch = "x86_64")]
-        match self.isa {
-            // SAFETY: AVX-512F, AVX2 and FMA were detected in `new`.
-            isa::AVX512 => return unsafe { self.crossings_avx512(span, dir, f) },
-            // SAFETY: AVX2 and FMA were detected in `new`.
-            isa::AVX2 => return unsafe { self.crossings_avx2(span, dir, f) },
-            _ => {}
+        match self.level {
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512(l) => l.run(
+                #[inline(always)]
+                || self.crossings_grid(l, span, dir, f),
+            ),
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2(l) => l.run(
+                #[inline(always)]
+                || self.crossings_grid(l, span, dir, f),
+            ),
+            _ => self.crossings_grid(Portable, span, dir, f),
         }
-        self.crossings_grid::<{ isa::PORTABLE }>(span, dir, f)
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn crossings_avx2(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
-        self.crossings_grid::<{ isa::AVX2 }>(span, dir, f)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx2,fma")]
-    fn crossings_avx512(&self, span: &Span, dir: Vec3, f: impl FnMut(u32, f32, bool)) {
-        self.crossings_grid::<{ isa::AVX512 }>(span, dir, f)
-    }
-
-    /// [`Self::for_each_crossing`] by the voxel grid with `ISA`'s packet test.
+    /// [`Self::for_each_crossing`] by the voxel grid with `l`'s packet test.
     #[inline(always)]
-    pub(crate) fn crossings_grid<const ISA: u8>(
+    pub(crate) fn crossings_grid<L: Lanes>(
         &self,
+        l: L,
         span: &Span,
         dir: Vec3,
         mut f: impl FnMut(u32, f32, bool),
     ) {
         self.grid
-            .crossings::<ISA>(span, dir, CLOSED_WIDEN, |lane, t, front| {
+            .crossings(l, span, dir, CLOSED_WIDEN, |lane, t, front| {
                 f(
                     self.mesh.yarn_of[self.grid.lane(lane).prim as usize],
                     t,
@@ -433,6 +417,7 @@ impl PeriodicTracer {
 mod tests {
     use super::*;
     use crate::block::BlockBvh;
+    use crate::simd::Avx2;
     use crate::synthetic;
     use crate::tree::TreeRay;
     use glam::Vec2;
@@ -465,11 +450,11 @@ mod tests {
         for mesh in cells {
             let tr = PeriodicTracer::new(mesh).unwrap();
             let block = BlockBvh::new(&tr);
-            let levels: Vec<u8> = PacketTest::available()
+            let levels: Vec<PeriodicTracer> = PacketTest::available()
                 .into_iter()
-                .map(|t| t as u8)
+                .map(|t| tr.clone().with_packet_test(t).unwrap())
                 .collect();
-            let avx2 = tr.isa >= isa::AVX2;
+            let avx2 = tr.level.avx2();
             let p = tr.mesh.period;
             let (zl, zh) = tr.z_range();
             let mut hits = 0;
@@ -498,19 +483,13 @@ mod tests {
                 if i % 7 == 0 {
                     d.z = -d.z.abs() - 0.1;
                 }
-                let want = block.trace::<false>(o, d, 0.0);
-                let grid: Vec<_> = levels
-                    .iter()
-                    .map(|&level| match level {
-                        isa::AVX512 => tr.trace_grid::<{ isa::AVX512 }>(o, d, 0.0),
-                        isa::AVX2 => tr.trace_grid::<{ isa::AVX2 }>(o, d, 0.0),
-                        _ => tr.trace_grid::<{ isa::PORTABLE }>(o, d, 0.0),
-                    })
-                    .collect();
+                let want = block.trace(Portable, o, d, 0.0);
+                let grid: Vec<_> = levels.iter().map(|l| l.trace(o, d, 0.0)).collect();
                 assert!(grid.iter().all(|g| *g == grid[0]), "{i}: {grid:?}");
                 let mut got = vec![grid[0]];
-                if avx2 {
-                    got.push(block.trace::<true>(o, d, 0.0));
+                #[cfg(target_arch = "x86_64")]
+                if let Some(w) = avx2 {
+                    got.push(block.trace(w, o, d, 0.0));
                 }
                 for g in got {
                     match (g, want) {
@@ -531,33 +510,22 @@ mod tests {
                     let mut hit = false;
                     block.walk(&s, d, |_c, o, _a, _b| {
                         ray.set_origin(o.into());
-                        hit = block.bvh.occluded_ray_on::<false>(&ray, s.t_end);
+                        hit = block.bvh.occluded_ray_on(Portable, &ray, s.t_end);
                         !hit
                     });
                     hit
                 });
-                for &l in &levels {
-                    let got = match l {
-                        isa::AVX512 => tr.occluded_grid::<{ isa::AVX512 }>(o, d, 0.0, tmax),
-                        isa::AVX2 => tr.occluded_grid::<{ isa::AVX2 }>(o, d, 0.0, tmax),
-                        _ => tr.occluded_grid::<{ isa::PORTABLE }>(o, d, 0.0, tmax),
-                    };
-                    assert_eq!(got, occ, "{i}, level {l}");
+                for l in &levels {
+                    let got = l.occluded(o, d, 0.0, tmax);
+                    assert_eq!(got, occ, "{i}, level {:?}", l.packet_test());
                 }
                 if let Some(s) = tr.span(o, d, 0.0, f32::INFINITY) {
                     let want = block.crossings(&s, d);
                     let got: Vec<Vec<(u32, f32, bool)>> = levels
                         .iter()
-                        .map(|&l| {
+                        .map(|l| {
                             let mut g = Vec::new();
-                            let mut push = |y, t, f| g.push((y, t, f));
-                            match l {
-                                isa::AVX512 => {
-                                    tr.crossings_grid::<{ isa::AVX512 }>(&s, d, &mut push)
-                                }
-                                isa::AVX2 => tr.crossings_grid::<{ isa::AVX2 }>(&s, d, &mut push),
-                                _ => tr.crossings_grid::<{ isa::PORTABLE }>(&s, d, &mut push),
-                            }
+                            l.for_each_crossing(&s, d, |y, t, f| g.push((y, t, f)));
                             g
                         })
                         .collect();
@@ -612,9 +580,14 @@ mod tests {
             for &y in &xs {
                 let v = Vec3A::new(x, y, -x);
                 let want = Vec3A::new(x.floor(), y.floor(), (-x).floor());
-                assert_eq!(floor3::<{ isa::PORTABLE }>(v), want, "{v}");
-                if isa::detect() >= isa::AVX2 {
-                    assert_eq!(floor3::<{ isa::AVX2 }>(v), want, "{v}");
+                assert_eq!(Portable.floor3(v), want, "{v}");
+                #[cfg(target_arch = "x86_64")]
+                if let Some(avx2) = Avx2::detect() {
+                    assert_eq!(avx2.floor3(v), want, "{v}");
+                }
+                #[cfg(target_arch = "x86_64")]
+                if let Some(avx512) = crate::simd::Avx512::detect() {
+                    assert_eq!(avx512.floor3(v), want, "{v}");
                 }
             }
         }

@@ -16,6 +16,8 @@ use std::mem::MaybeUninit;
 
 use glam::{BVec4A, Vec3A, Vec4, Vec4Swizzles};
 
+use crate::simd::Portable;
+
 /// Most triangles a leaf holds (at most four packets); larger ranges are always split.
 const MAX_LEAF: usize = 8;
 /// Triangles per packet.
@@ -193,24 +195,6 @@ impl Tree {
         self.nodes.len()
     }
 
-    /// [`Tree::walk`], over the 8-wide nodes with AVX2 when `WIDE` (the caller has checked
-    /// that the CPU has AVX2 and FMA).
-    #[inline(always)]
-    pub(crate) fn walk_on<const WIDE: bool>(
-        &self,
-        r: &TreeRay,
-        tmax: f32,
-        leaf: impl FnMut(usize, usize, &mut f32) -> bool,
-    ) {
-        #[cfg(target_arch = "x86_64")]
-        if WIDE {
-            // SAFETY: `WIDE` is only set behind run-time detection of AVX2 and FMA.
-            unsafe { self.walk8(r, tmax, leaf) };
-            return;
-        }
-        self.walk(r, tmax, leaf)
-    }
-
     /// Visits the leaves the ray's `[tmin, tmax]` range meets, nearest entry first;
     /// `leaf(first_packet, packets, tmax)` may lower `tmax` (culling what lies beyond) and
     /// returns false to stop.
@@ -278,6 +262,32 @@ impl Tree {
                 }
             }
         }
+    }
+}
+
+/// A traversal of the tree: the portable 4-wide one ([`Portable`]) or the 8-wide one on AVX2
+/// ([`crate::simd::Avx2`], in `wide.rs`). Both visit the same leaves with the same culling.
+pub(crate) trait Walker: Copy {
+    /// [`Tree::walk`]'s contract.
+    fn walk(
+        self,
+        tree: &Tree,
+        r: &TreeRay,
+        tmax: f32,
+        leaf: impl FnMut(usize, usize, &mut f32) -> bool,
+    );
+}
+
+impl Walker for Portable {
+    #[inline(always)]
+    fn walk(
+        self,
+        tree: &Tree,
+        r: &TreeRay,
+        tmax: f32,
+        leaf: impl FnMut(usize, usize, &mut f32) -> bool,
+    ) {
+        tree.walk(r, tmax, leaf)
     }
 }
 

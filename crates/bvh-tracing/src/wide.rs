@@ -10,7 +10,8 @@
 use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
-use crate::tree::{LEAF, Node8, STACK, Tree, TreeRay};
+use crate::simd::Avx2;
+use crate::tree::{LEAF, Node8, STACK, Tree, TreeRay, Walker};
 
 /// Stack entries: `STACK` bounds the binary depth's pushes; an 8-wide node pushes at most
 /// seven siblings per three binary levels, fewer than the 4-wide bound, plus a scratch run.
@@ -121,16 +122,26 @@ fn keys(tn: __m256, mask: u32) -> __m256 {
     _mm256_castsi256_ps(_mm256_blendv_epi8(bits, miss, sel))
 }
 
-impl Tree {
+impl Walker for Avx2 {
     /// [`Tree::walk`] over the 8-wide nodes.
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub(crate) fn walk8(
-        &self,
+    #[inline(always)]
+    fn walk(
+        self,
+        tree: &Tree,
         r: &TreeRay,
         tmax: f32,
-        mut leaf: impl FnMut(usize, usize, &mut f32) -> bool,
+        leaf: impl FnMut(usize, usize, &mut f32) -> bool,
     ) {
+        // SAFETY: the token proves that this CPU runs AVX2 and FMA.
+        unsafe { tree.walk8(r, tmax, leaf) }
+    }
+}
+
+impl Tree {
+    /// [`Tree::walk`] over the 8-wide nodes (reached through the [`Avx2`] token only).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn walk8(&self, r: &TreeRay, tmax: f32, mut leaf: impl FnMut(usize, usize, &mut f32) -> bool) {
         let nodes = &self.nodes8[..];
         if nodes.is_empty() {
             return;
@@ -191,19 +202,15 @@ impl Tree {
 mod tests {
     use super::*;
 
-    fn avx2() -> bool {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-    }
-
     /// The network sorts every 0-1 input (so, by the 0-1 principle, every input), and the
     /// lane tags survive: each sorted key still names its lane, misses last.
     #[test]
     fn sort8_sorts_and_keys_tag_lanes() {
-        if !avx2() {
+        let Some(_avx2) = Avx2::detect() else {
             return;
-        }
+        };
         let run = |v: [f32; 8], mask: u32| {
-            // SAFETY: AVX2 and FMA were detected.
+            // SAFETY: the token `_avx2` proves that this CPU runs AVX2 and FMA.
             unsafe {
                 let mut out = [0f32; 8];
                 let k = keys(_mm256_loadu_ps(v.as_ptr()), mask);
