@@ -113,11 +113,11 @@ pub(crate) fn hit_record(verts: [Vec3A; 3], prim: u32, dir: Vec3, t: f32, u: f32
     }
 }
 
-/// [`hit_record`] from the triangle a packet test met, in the test's layout: `p = v0 - b1 e1
-/// + b2 e2`, within `p_error` of the triangle as [`hit_record`]'s is (the rounding of `e1` and
-/// `e2` is a fraction of the bound); the front side where `ng . dir > 0`, the test's own sign;
-/// the normal `-ng` normalised, which is [`unit_normal`] bit for bit (`v1 - v0 = -e1`
-/// exactly).
+/// [`hit_record`] from the triangle a packet test met, in the test's layout:
+/// `p = v0 - b1 e1 + b2 e2`, within `p_error` of the triangle as [`hit_record`]'s is (the
+/// rounding of `e1` and `e2` is a fraction of the bound); the front side where
+/// `ng . dir > 0`, the test's own sign; the normal `-ng` normalised, which is
+/// [`unit_normal`] bit for bit (`v1 - v0 = -e1` exactly).
 #[inline(always)]
 pub(crate) fn hit_record_of(tri: &Triangle, prim: u32, dir: Vec3, t: f32, u: f32, v: f32) -> Hit {
     let Triangle { v0, e1, e2, ng } = *tri;

@@ -136,16 +136,16 @@ mod tests {
     ) -> (Option<(usize, f32, f32, f32)>, ([f32; LANES], u32, u32)) {
         let mut best: Option<(usize, f32, f32, f32)> = None;
         let (mut ts, mut mask, mut front) = ([0.0; LANES], 0, 0);
-        for k in 0..width {
+        for (k, tk) in ts.iter_mut().enumerate().take(width) {
             let tri = p.triangle(off + k);
             front |= (Crossing::of(&tri, c.o, c.d).front() as u32) << k;
-            if let Some(h) = intersect(&tri, c.o, c.d, [c.span[0], c.span[1]], 0.0) {
-                if best.is_none_or(|b| h.t < b.1) {
-                    best = Some((off + k, h.t, h.u, h.v));
-                }
+            if let Some(h) = intersect(&tri, c.o, c.d, c.span, 0.0)
+                && best.is_none_or(|b| h.t < b.1)
+            {
+                best = Some((off + k, h.t, h.u, h.v));
             }
             if let Some(h) = intersect(&tri, c.o, c.d, c.span, c.widen) {
-                ts[k] = h.t;
+                *tk = h.t;
                 mask |= 1 << k;
             }
         }
