@@ -284,9 +284,10 @@ mod avx2 {
         }
         #[inline(always)]
         fn load(self, row: &[f32; 16], off: usize) -> __m256 {
-            let lanes: &[f32; 8] = row[off..off + 8].try_into().expect("eight lanes");
-            // SAFETY: the token (AVX); `lanes` holds eight floats (unaligned load).
-            unsafe { _mm256_loadu_ps(lanes.as_ptr()) }
+            debug_assert!(off == 0 || off == 8, "eight lanes from lane 0 or 8");
+            // SAFETY: the token (AVX); `off & 8` is 0 or 8, so the eight floats from it lie
+            // in `row` (unaligned load).
+            unsafe { _mm256_loadu_ps(row.as_ptr().add(off & 8)) }
         }
         #[inline(always)]
         fn add(self, a: __m256, b: __m256) -> __m256 {
