@@ -19,6 +19,7 @@ pub const DEFAULT_MAX_CELLS: u32 = 3;
 
 /// Which triangle test a [`PeriodicTracer`] runs on a voxel's triangles. All find
 /// bit-identical hits; they differ in speed only. A tracer takes the widest the CPU has.
+/// (The discriminant is the level's rank, `simd::Level::rank`.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 #[repr(u8)]
 pub enum PacketTest {

@@ -9,7 +9,9 @@
 //! compare the levels) but never raised past what was detected.
 //!
 //! Each token's `run` compiles a whole query (its set-up and hit record included) for the
-//! level: the one place where code enters a `#[target_feature]` function.
+//! level: the one call into a `#[target_feature]` function per level, besides the 8-wide tree
+//! walk (`wide.rs`), which is reached through the [`Avx2`] token too. Inside, the operations
+//! of [`Lanes`] are single intrinsics, each called in a method that takes the token.
 
 /// The level every CPU runs: four lanes on `glam::Vec4` (SSE2 on x86_64).
 #[derive(Clone, Copy, Debug, Default)]
@@ -94,8 +96,11 @@ impl Avx512 {
 /// The packet test a tracer runs, with the token that allows it.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Level {
+    /// Four lanes, any CPU.
     Portable,
+    /// Eight lanes on AVX2 and FMA.
     Avx2(Avx2),
+    /// Sixteen lanes on AVX-512F.
     Avx512(Avx512),
 }
 
