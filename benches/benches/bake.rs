@@ -11,7 +11,7 @@ use std::path::Path;
 use std::sync::Mutex;
 
 use cloth_benches::memory::{Counting, report_peak_if_selected};
-use cloth_formats::{DirGrid, WeaveSpec};
+use cloth_formats::{WeaveSpec, ctab::DirGrid};
 use cloth_precompute::pieces::Pieces;
 use cloth_precompute::{
     BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,

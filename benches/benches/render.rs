@@ -10,7 +10,10 @@ use std::path::PathBuf;
 
 use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_benches::rng;
-use cloth_formats::{Ctab, Encoding, SceneSpec, Table, to_bytes};
+use cloth_formats::{
+    Ctab, SceneSpec,
+    ctab::{Encoding, Table, to_bytes},
+};
 use cloth_precompute::Silent;
 use cloth_render::{Material, Scene, render};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};

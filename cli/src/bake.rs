@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use cloth_formats::{BakeConfig, CtabContents, WeaveSpec};
+use cloth_formats::{CtabContents, WeaveSpec, weave::BakeConfig};
 use cloth_precompute::BakeOptions;
 
 use crate::progress::{StageBars, Verbosity};
@@ -52,7 +52,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         .with_context(|| format!("{}", weave.display()))?;
     let inputs = spec.inputs();
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    cloth_formats::check_outputs(&[&out], &inputs)?;
+    cloth_formats::output::check_outputs(&[&out], &inputs)?;
     let verbosity = Verbosity { quiet: how.quiet };
     verbosity.say(&format!(
         "baking {} ({} ends x {} picks, {} surface cells, {} triangles, {:.1e} photon paths, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
@@ -72,7 +72,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let bars = StageBars::new(verbosity, "");
     let contents = cloth_precompute::bake(&resolved, &opts, &bars)
         .with_context(|| format!("{}", weave.display()))?;
-    let bytes = cloth_formats::write_atomic(&out, &contents)
+    let bytes = cloth_formats::ctab::write_atomic(&out, &contents)
         .with_context(|| format!("{}", out.display()))?;
     let seconds = t0.elapsed().as_secs_f64();
     let stages = bars.stages.lock().expect("no panic while held").clone();
@@ -107,7 +107,7 @@ fn json_summary(
     l3: Option<(f64, f64)>,
 ) -> serde_json::Value {
     let f = &c.meta.figures;
-    let table = |t: &cloth_formats::TableFigures| {
+    let table = |t: &cloth_formats::ctab::TableFigures| {
         serde_json::json!({
             "rank_truncation_rms_rel": t.rank_truncation_rms_rel,
             "quant_rms_rel": t.quant_rms_rel,

@@ -47,7 +47,7 @@ pub fn run(
         parse_direction("--view", view)?,
     );
     if let Some(out) = grid {
-        cloth_formats::check_outputs(&[out], &[file])?;
+        cloth_formats::output::check_outputs(&[out], &[file])?;
     }
     let cloth = Cloth::open(file, [1.0, 1.0], 0.0)?;
     let r = cell_average(&cloth, l, v, rays, 1);
@@ -176,6 +176,6 @@ fn write_grid(cloth: &Cloth, table: &Path, out: &Path) -> anyhow::Result<()> {
             ));
         }
     }
-    cloth_formats::write_file(out, text.as_bytes(), &[table])?;
+    cloth_formats::output::write_file(out, text.as_bytes(), &[table])?;
     Ok(())
 }

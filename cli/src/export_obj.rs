@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use cloth_formats::{MAX_MESH_BYTES, Staged, WeaveSpec};
+use cloth_formats::{WeaveSpec, input::MAX_MESH_BYTES, output::Staged};
 use yarn_geometry::{Cell, CellParams, CellSize};
 
 use crate::UsageError;
@@ -34,7 +34,7 @@ pub fn check_size(size: CellSize, tiles: u32) -> Result<u64, UsageError> {
         )));
     }
     let memory = size.vertices.saturating_mul(CELL_BYTES_PER_VERTEX);
-    if let Some(budget) = cloth_formats::memory_budget()
+    if let Some(budget) = cloth_formats::input::memory_budget()
         && memory > budget
     {
         return Err(UsageError(format!(

@@ -5,7 +5,10 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
-use cloth_formats::{Ctab, MappedCtab, SectionKind, Table, TablePart, YarnDirection};
+use cloth_formats::{
+    Ctab, MappedCtab,
+    ctab::{SectionKind, Table, TablePart, YarnDirection},
+};
 use serde_json::json;
 
 /// Validates `path` and writes its description to `out`: text, or one JSON object.
@@ -72,7 +75,7 @@ fn direction(d: YarnDirection) -> &'static str {
 /// The JSON description.
 fn describe(t: &Ctab<'_>) -> serde_json::Value {
     let (major, minor) = t.version();
-    let grid = |g: cloth_formats::DirGrid| json!({ "n_theta": g.n_theta, "n_phi": g.n_phi });
+    let grid = |g: cloth_formats::ctab::DirGrid| json!({ "n_theta": g.n_theta, "n_phi": g.n_phi });
     let cell = t.cell();
     let types: Vec<_> = (0..t.n_yarn_types())
         .filter_map(|i| t.yarn_type(i))

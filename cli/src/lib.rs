@@ -41,7 +41,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_formats::CtabError>()
             || cause.is::<cloth_formats::WeaveError>()
             || cause.is::<cloth_formats::WifError>()
-            || cause.is::<cloth_formats::OutputError>()
+            || cause.is::<cloth_formats::output::OutputError>()
             || cause.is::<yarn_geometry::GeometryError>()
             || cause.is::<cloth_precompute::BakeError>()
             || cause.is::<cloth_formats::SceneError>()
@@ -81,7 +81,7 @@ pub fn finish(program: &str, result: anyhow::Result<()>) -> ExitCode {
             // Every library error quotes its values short and escaped already; this keeps
             // anything else (a context naming a path, a dependency's message) to one
             // harmless line too.
-            let text = cloth_formats::quote_n(&message(&err), MESSAGE_LIMIT);
+            let text = cloth_formats::quote::quote_n(&message(&err), MESSAGE_LIMIT);
             eprintln!("{program}: error: {text}");
             ExitCode::from(exit_code(&err))
         }

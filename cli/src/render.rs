@@ -6,7 +6,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::Context;
-use cloth_formats::{MaterialSpec, SceneSpec};
+use cloth_formats::{SceneSpec, scene::MaterialSpec};
 use cloth_precompute::BakeOptions;
 use cloth_render::{Scene, TableCache, needs_bake, render, render_reference};
 
@@ -111,7 +111,7 @@ pub fn run(scene: &Path, how: &RenderRun) -> anyhow::Result<()> {
             outs.iter().map(|p| p.to_path_buf()).collect::<Vec<_>>(),
         ));
     }
-    cloth_formats::commit_all(staged)?;
+    cloth_formats::output::commit_all(staged)?;
     for line in wrote {
         verbosity.say(&line);
     }
@@ -147,12 +147,12 @@ pub fn run(scene: &Path, how: &RenderRun) -> anyhow::Result<()> {
 /// Refuses an image that would not fit in the memory the machine has left.
 fn check_image_memory(spec: &SceneSpec) -> Result<(), UsageError> {
     let need = cloth_render::image_bytes(spec);
-    let budget = cloth_formats::memory_budget();
-    if budget.is_some_and(|b| need > b) || !cloth_formats::can_reserve(need) {
+    let budget = cloth_formats::input::memory_budget();
+    if budget.is_some_and(|b| need > b) || !cloth_formats::input::can_reserve(need) {
         return Err(UsageError(format!(
             "{}: a {} x {} image needs about {:.1} GB, more than this machine can give (lower \
              camera width and height)",
-            cloth_formats::quote_path(&spec.path),
+            cloth_formats::quote::quote_path(&spec.path),
             spec.camera.width,
             spec.camera.height,
             need as f64 / 1e9,

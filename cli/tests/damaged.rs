@@ -5,7 +5,10 @@
 
 use std::path::{Path, PathBuf};
 
-use cloth_formats::{Draft, SceneSpec, ShapeSpec, TransformSpec, WeaveSpec};
+use cloth_formats::{
+    Draft, SceneSpec, WeaveSpec,
+    scene::{ShapeSpec, TransformSpec},
+};
 use cloth_render::Mesh;
 
 fn testdata(dir: &str) -> PathBuf {

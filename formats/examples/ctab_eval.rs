@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use cloth_formats::{MappedCtab, Table};
+use cloth_formats::{MappedCtab, ctab::Table};
 
 /// splitmix64, so every run and every file sees the same points.
 struct Rng(u64);

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use cloth_formats::{Encoding, MappedCtab};
+use cloth_formats::{MappedCtab, ctab::Encoding};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -17,7 +17,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut contents = MappedCtab::open(Path::new(input))?.contents();
     contents.l2.encoding = encoding;
     contents.l3.encoding = encoding;
-    let bytes = cloth_formats::write_atomic(Path::new(output), &contents)?;
+    let bytes = cloth_formats::ctab::write_atomic(Path::new(output), &contents)?;
     println!("wrote {output} ({bytes} bytes, {})", encoding.name());
     Ok(())
 }

@@ -29,4 +29,6 @@ pub use quantize::{
     dequantize, quantize, quantize_mixed, quantize_with, value_error,
 };
 pub use reader::{Ctab, MappedCtab, SectionInfo, YarnTypeView, YarnView};
-pub use writer::{reseal_checksums, to_bytes, write_atomic};
+#[cfg(feature = "fuzzing")]
+pub use writer::reseal_checksums;
+pub use writer::{to_bytes, write_atomic};

@@ -13,17 +13,17 @@ use toml::Spanned;
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// The scene file could not be read.
-    #[error("{}: cannot read: {source}", crate::quote_path(path))]
+    #[error("{}: cannot read: {source}", crate::quote::quote_path(path))]
     Io {
         path: PathBuf,
         #[source]
         source: std::io::Error,
     },
     /// Not valid TOML, an unknown key, a value of the wrong type or a missing key.
-    #[error("{at}: {message_q}", message_q = crate::quote_message(message))]
+    #[error("{at}: {message_q}", message_q = crate::quote::quote_message(message))]
     Syntax { at: String, message: String },
     /// A number outside its range (NaN and infinities included).
-    #[error("{at}: {what} must be {expected}, got {got_q}", got_q = crate::quote(got))]
+    #[error("{at}: {what} must be {expected}, got {got_q}", got_q = crate::quote::quote(got))]
     OutOfRange {
         at: String,
         what: String,
@@ -31,17 +31,17 @@ pub enum SceneError {
         got: String,
     },
     /// Two keys that exclude each other, or neither of two keys of which one is needed.
-    #[error("{at}: {message_q}", message_q = crate::quote_message(message))]
+    #[error("{at}: {message_q}", message_q = crate::quote::quote_message(message))]
     Conflicting { at: String, message: String },
     /// A mesh names a material that `[materials]` does not declare.
-    #[error("{at}: no material `{name_q}`; declared: {declared_q}", name_q = crate::quote(name), declared_q = crate::quote(declared))]
+    #[error("{at}: no material `{name_q}`; declared: {declared_q}", name_q = crate::quote::quote(name), declared_q = crate::quote::quote(declared))]
     UnknownMaterial {
         at: String,
         name: String,
         declared: String,
     },
     /// A date or time that is not `YYYY-MM-DD` / `HH:MM`.
-    #[error("{at}: {what}: expected {expected}, got `{got_q}`", got_q = crate::quote(got))]
+    #[error("{at}: {what}: expected {expected}, got `{got_q}`", got_q = crate::quote::quote(got))]
     BadDateTime {
         at: String,
         what: &'static str,
@@ -49,7 +49,7 @@ pub enum SceneError {
         got: String,
     },
     /// A word-valued key with a word it does not know.
-    #[error("{at}: unknown {key} `{value_q}`, expected {expected}", value_q = crate::quote(value))]
+    #[error("{at}: unknown {key} `{value_q}`, expected {expected}", value_q = crate::quote::quote(value))]
     UnknownWord {
         at: String,
         key: &'static str,
@@ -57,7 +57,7 @@ pub enum SceneError {
         expected: &'static str,
     },
     /// Several sun times render several images, so each output path needs `{time}`.
-    #[error("{at}: {n} sun times render {n} images: output path `{path_q}` must contain `{{time}}`", path_q = crate::quote(path))]
+    #[error("{at}: {n} sun times render {n} images: output path `{path_q}` must contain `{{time}}`", path_q = crate::quote::quote(path))]
     NeedsTimePlaceholder { at: String, n: usize, path: String },
 }
 
@@ -390,7 +390,7 @@ impl Ctx<'_> {
         let before = &self.text[..offset];
         let line = before.matches('\n').count() + 1;
         let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        format!("{}:{line}:{col}", crate::quote_path(self.path))
+        format!("{}:{line}:{col}", crate::quote::quote_path(self.path))
     }
 
     fn at_span<T>(&self, s: &Spanned<T>) -> String {
@@ -462,12 +462,12 @@ impl Ctx<'_> {
 impl SceneSpec {
     /// Reads and validates `path`.
     pub fn load(path: &Path) -> Result<SceneSpec, SceneError> {
-        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
-            SceneError::Io {
+        let text = crate::input::read_input_text(path, crate::input::MAX_TOML_BYTES).map_err(
+            |source| SceneError::Io {
                 path: path.to_path_buf(),
                 source,
-            }
-        })?;
+            },
+        )?;
         SceneSpec::from_toml_str(&text, path)
     }
 

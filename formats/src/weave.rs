@@ -175,12 +175,12 @@ pub struct WeaveSpec {
 impl WeaveSpec {
     /// Reads, parses, validates the file and resolves its WIF draft, if any.
     pub fn load(path: &Path) -> Result<WeaveSpec, WeaveError> {
-        let text = crate::read_input_text(path, crate::MAX_TOML_BYTES).map_err(|source| {
-            WeaveError::Io {
+        let text = crate::input::read_input_text(path, crate::input::MAX_TOML_BYTES).map_err(
+            |source| WeaveError::Io {
                 path: path.to_path_buf(),
                 source,
-            }
-        })?;
+            },
+        )?;
         Self::from_toml_str(&text, path)
     }
 
@@ -272,7 +272,7 @@ impl<'a> Builder<'a> {
         Builder {
             text,
             path,
-            name: crate::quote_path(path),
+            name: crate::quote::quote_path(path),
         }
     }
 
@@ -894,7 +894,7 @@ impl<'a> Builder<'a> {
         let at = self.at_span(wif);
         let base = self.path.parent().unwrap_or(Path::new(""));
         let wif_path = base.join(wif.get_ref());
-        let bytes = match crate::read_input(&wif_path, crate::MAX_WIF_BYTES) {
+        let bytes = match crate::input::read_input(&wif_path, crate::input::MAX_WIF_BYTES) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return Err(WeaveError::WifNotFound { at, wif: wif_path });

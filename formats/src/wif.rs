@@ -24,7 +24,7 @@ pub const MAX_CELLS: usize = 1 << 24;
 #[derive(Debug, thiserror::Error)]
 pub enum WifError {
     /// The file could not be read.
-    #[error("{}: cannot read: {source}", crate::quote_path(path))]
+    #[error("{}: cannot read: {source}", crate::quote::quote_path(path))]
     Io {
         path: PathBuf,
         #[source]
@@ -38,7 +38,7 @@ pub enum WifError {
         needed_for: &'static str,
     },
     /// An entry that must hold numbers does not.
-    #[error("{}:{line}:{col}: [{section}] {key_q}: expected {expected}, got `{value_q}`", path.display(), key_q = crate::quote(key), value_q = crate::quote(value))]
+    #[error("{}:{line}:{col}: [{section}] {key_q}: expected {expected}, got `{value_q}`", path.display(), key_q = crate::quote::quote(key), value_q = crate::quote::quote(value))]
     BadNumber {
         path: PathBuf,
         line: usize,
@@ -49,7 +49,7 @@ pub enum WifError {
         value: String,
     },
     /// The palette range is empty or reversed.
-    #[error("{}:{line}:{col}: [COLOR PALETTE] range: expected `low,high` with low < high, got `{value_q}`", path.display(), value_q = crate::quote(value))]
+    #[error("{}:{line}:{col}: [COLOR PALETTE] range: expected `low,high` with low < high, got `{value_q}`", path.display(), value_q = crate::quote::quote(value))]
     BadRange {
         path: PathBuf,
         line: usize,
@@ -59,7 +59,7 @@ pub enum WifError {
     /// The draft declares more threads than we are willing to allocate.
     #[error(
         "{}:{line}:{col}: {what} is {value}, more than the {max} this reader accepts",
-        crate::quote_path(path)
+        crate::quote::quote_path(path)
     )]
     TooLarge {
         path: PathBuf,
@@ -70,7 +70,7 @@ pub enum WifError {
         max: usize,
     },
     /// The draft has no warp ends or no weft picks at all.
-    #[error("{}: the draft has no {what}", crate::quote_path(path))]
+    #[error("{}: the draft has no {what}", crate::quote::quote_path(path))]
     Empty { path: PathBuf, what: &'static str },
 }
 
@@ -121,9 +121,11 @@ impl Draft {
     /// Reads and parses a WIF file (bytes that are not UTF-8 are replaced, with a warning).
     pub fn load(path: &Path) -> Result<Draft, WifError> {
         let bytes =
-            crate::read_input(path, crate::MAX_WIF_BYTES).map_err(|source| WifError::Io {
-                path: path.to_path_buf(),
-                source,
+            crate::input::read_input(path, crate::input::MAX_WIF_BYTES).map_err(|source| {
+                WifError::Io {
+                    path: path.to_path_buf(),
+                    source,
+                }
             })?;
         Self::parse_bytes(&bytes, path)
     }
@@ -150,7 +152,7 @@ impl Draft {
     /// Parses WIF text; `path` names the file in messages. The whole file is read before
     /// anything is resolved, so sections may come in any order.
     pub fn parse(text: &str, path: &Path) -> Result<Draft, WifError> {
-        let name = crate::quote_path(path);
+        let name = crate::quote::quote_path(path);
         let mut warnings = Vec::new();
         let sections = sections::read(text, &name, &mut warnings);
         Resolver {
@@ -332,8 +334,8 @@ impl<'a> Resolver<'a> {
                     "{}:{}: [{section}] `{}={}` is not a numbered entry: ignored",
                     self.name,
                     e.line,
-                    crate::quote(&e.key),
-                    crate::quote(&e.value)
+                    crate::quote::quote(&e.key),
+                    crate::quote::quote(&e.value)
                 )),
             }
         }
@@ -472,7 +474,7 @@ impl<'a> Resolver<'a> {
                     "{}:{}: [{section}] spacing `{}` is not a positive number: ignored",
                     self.name,
                     e.line,
-                    crate::quote(&e.value)
+                    crate::quote::quote(&e.value)
                 ));
                 return None;
             }
@@ -714,7 +716,7 @@ impl<'a> Resolver<'a> {
                         "{}:{}: [WEAVING] rising shed `{}` is not yes/no: taken as yes",
                         self.name,
                         e.line,
-                        crate::quote(&e.value)
+                        crate::quote::quote(&e.value)
                     ));
                     true
                 }

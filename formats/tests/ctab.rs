@@ -4,9 +4,11 @@
 use std::path::{Path, PathBuf};
 
 use cloth_formats::{
-    BakeSettings, CellInfo, Ctab, CtabContents, CtabError, DirGrid, Encoding, Figures,
-    LowRankTable, MappedCtab, Meta, SurfaceGrid, Table, TableFigures, Yarn, YarnDirection,
-    YarnOptics, reseal_checksums, to_bytes, write_atomic,
+    Ctab, CtabContents, CtabError, MappedCtab,
+    ctab::{
+        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid, Table,
+        TableFigures, Yarn, YarnDirection, YarnOptics, reseal_checksums, to_bytes, write_atomic,
+    },
 };
 
 /// A smooth bump in [0, 1] from rational arithmetic only, so the golden bytes do not depend
@@ -365,7 +367,7 @@ fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
         .iter()
         .flat_map(|&t| read.bit_widths(t).to_vec())
         .collect();
-    for w in cloth_formats::MIXED_WIDTHS {
+    for w in cloth_formats::ctab::MIXED_WIDTHS {
         assert!(all.contains(&w), "width {w} missing from {all:?}");
     }
     // The block encodings have no widths.
@@ -389,7 +391,7 @@ fn mixed_round_trip_is_close_and_smaller() {
         let k = o.rank as usize;
         let orig: Vec<f32> = o.coef.concat();
         let approx: Vec<f32> = b.coef.concat();
-        let e = cloth_formats::value_error(&orig, &approx, &o.basis, k);
+        let e = cloth_formats::ctab::value_error(&orig, &approx, &o.basis, k);
         assert!(e.rms_rel <= 0.01, "rank {k}: {e:?}");
     }
     let block8 = to_bytes(&with_encoding(c.clone(), Encoding::Block8)).unwrap();
@@ -400,7 +402,10 @@ fn mixed_round_trip_is_close_and_smaller() {
             .filter(|s| {
                 matches!(
                     s.id.kind,
-                    cloth_formats::SectionKind::Table(_, cloth_formats::TablePart::Codes)
+                    cloth_formats::ctab::SectionKind::Table(
+                        _,
+                        cloth_formats::ctab::TablePart::Codes
+                    )
                 )
             })
             .map(|s| s.len)

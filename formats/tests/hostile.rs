@@ -6,8 +6,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use cloth_formats::{
-    Ctab, CtabError, Draft, OutputError, SectionKind, Staged, Table, TablePart, WeaveSpec,
-    WifError, check_outputs, commit_all, quote, reseal_checksums, to_bytes, write_file,
+    Ctab, CtabError, Draft, WeaveSpec, WifError,
+    ctab::{SectionKind, Table, TablePart, reseal_checksums, to_bytes},
+    output::{OutputError, Staged, check_outputs, commit_all, write_file},
+    quote::quote,
 };
 
 use crate::ctab::small_contents;

@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-use cloth_formats::{SceneSpec, ShapeSpec, SkySpec, UpAxis};
+use cloth_formats::{
+    SceneSpec,
+    scene::{ShapeSpec, SkySpec, UpAxis},
+};
 
 const BASE: &str = r#"[camera]
 position = [0, -3, 2]

@@ -2,7 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use cloth_formats::{Layers, Segment, WeaveError, WeaveSpec, srgb_to_linear};
+use cloth_formats::{
+    WeaveError, WeaveSpec,
+    weave::{Layers, Segment, srgb_to_linear},
+};
 use proptest::prelude::*;
 
 fn weaves_dir() -> PathBuf {

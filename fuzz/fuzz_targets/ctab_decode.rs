@@ -5,7 +5,7 @@
 
 #![no_main]
 
-use cloth_formats::{Ctab, Encoding, Table, reseal_checksums, to_bytes};
+use cloth_formats::{Ctab, ctab::{Encoding, Table, reseal_checksums, to_bytes}};
 use libfuzzer_sys::fuzz_target;
 
 fn check(bytes: &[u8]) {

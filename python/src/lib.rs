@@ -6,7 +6,7 @@
 
 use std::path::PathBuf;
 
-use cloth_formats::TableSource;
+use cloth_formats::scene::TableSource;
 use cloth_render::{BsdfQuery, Cloth};
 use glam::{Vec2, Vec3};
 use pyo3::exceptions::{PyOSError, PyValueError};

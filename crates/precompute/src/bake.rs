@@ -5,8 +5,12 @@ use std::time::Instant;
 
 use bvh_tracing::{CellMesh, PeriodicTracer, TraceError};
 use cloth_formats::{
-    BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta,
-    ResolvedWeave, SurfaceGrid, TableFigures, Yarn, YarnDirection, YarnOptics,
+    CtabContents,
+    ctab::{
+        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
+        TableFigures, Yarn, YarnDirection, YarnOptics,
+    },
+    weave::ResolvedWeave,
 };
 use glam::Vec3;
 use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
@@ -56,7 +60,7 @@ pub struct BakeOptions {
     /// Encoding of the L2 and L3 coefficients.
     pub encoding: Encoding,
     /// Refuse bakes whose working memory would exceed this many bytes (default: what the
-    /// machine has left, [`cloth_formats::memory_budget`]).
+    /// machine has left, [`cloth_formats::input::memory_budget`]).
     pub max_memory: u64,
     /// Override of the weave's `max_table_mb`.
     pub max_table_mb: Option<u64>,
@@ -77,7 +81,7 @@ impl Default for BakeOptions {
             max_rank: 32,
             splits: 8,
             encoding: Encoding::Mixed,
-            max_memory: cloth_formats::memory_budget().unwrap_or(FALLBACK_MEMORY),
+            max_memory: cloth_formats::input::memory_budget().unwrap_or(FALLBACK_MEMORY),
             max_table_mb: None,
             exact_first_order: false,
             balanced_basis: false,
@@ -189,7 +193,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     }
     // The budget is read from the machine; a reservation of the whole estimate also meets
     // the limits it cannot read (an address-space limit below it, strict overcommit).
-    if memory_bytes > opts.max_memory || !cloth_formats::can_reserve(memory_bytes) {
+    if memory_bytes > opts.max_memory || !cloth_formats::input::can_reserve(memory_bytes) {
         return Err(BakeError::TooMuchMemory {
             estimate_gb: memory_bytes as f64 / 1e9,
             limit_gb: opts.max_memory as f64 / 1e9,
@@ -606,7 +610,7 @@ pub fn generator() -> String {
 /// Encodes the contents as the writer will, decodes them, and records the relative error of
 /// the decoded L2 and L3 values (over every 8th block and all light bins) in the figures.
 fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
-    let bytes = cloth_formats::to_bytes(contents)?;
+    let bytes = cloth_formats::ctab::to_bytes(contents)?;
     let decoded = cloth_formats::Ctab::from_bytes(&bytes)?.contents();
     for (table, back, figures) in [
         (&contents.l2, &decoded.l2, &mut contents.meta.figures.l2),
@@ -620,7 +624,7 @@ fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
                 approx.extend_from_slice(block_b);
             }
         }
-        let e = cloth_formats::value_error(&orig, &approx, &table.basis, k);
+        let e = cloth_formats::ctab::value_error(&orig, &approx, &table.basis, k);
         figures.quant_rms_rel = Some(e.rms_rel);
         figures.quant_max_rel = Some(e.max_rel);
     }

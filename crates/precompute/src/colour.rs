@@ -16,7 +16,10 @@
 //! one deterministic, monotone function of the albedo, and the bakes' other two channels are
 //! samples of it.
 
-use cloth_formats::{BakeConfig, DirGrid, ResolvedWeave, YarnType};
+use cloth_formats::{
+    ctab::DirGrid,
+    weave::{BakeConfig, ResolvedWeave, YarnType},
+};
 
 use crate::bake::{BakeError, BakeOptions, Silent, bake};
 
@@ -508,7 +511,7 @@ mod tests {
     fn srgb_round_trip() {
         for i in 0..=255 {
             let e = i as f32 / 255.0;
-            let back = linear_to_srgb(cloth_formats::srgb_to_linear(e));
+            let back = linear_to_srgb(cloth_formats::weave::srgb_to_linear(e));
             assert!((back - e).abs() < 1e-5, "{i}");
         }
     }

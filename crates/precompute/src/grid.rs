@@ -1,7 +1,7 @@
 //! What the bake needs of the direction grid beyond the table file's [`DirGrid`]: projected
 //! solid angles, sampling inside a bin, and polar angles of vectors.
 
-use cloth_formats::DirGrid;
+use cloth_formats::ctab::DirGrid;
 use glam::Vec3;
 
 /// Every bin's centre direction, in bin order.

@@ -3,7 +3,7 @@
 //! (`benches/benches/bake.rs`). Not a stable API.
 
 use bvh_tracing::PeriodicTracer;
-use cloth_formats::{DirGrid, ResolvedWeave};
+use cloth_formats::{ctab::DirGrid, weave::ResolvedWeave};
 use glam::Vec3;
 use yarn_geometry::Cell;
 

@@ -15,7 +15,7 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use cloth_formats::{DirGrid, YarnType};
+use cloth_formats::{ctab::DirGrid, weave::YarnType};
 
 use crate::grid::{atan2_fast, projected_solid_angle, sample_in_bin};
 use crate::phase::Phase;

@@ -1,6 +1,6 @@
 //! The surface grid of every yarn: the cells on which masks and tables are kept.
 
-use cloth_formats::wrap_lerp;
+use cloth_formats::ctab::wrap_lerp;
 use glam::Vec2;
 use rayon::prelude::*;
 use yarn_geometry::{Cell, SurfacePoint, YarnDir};
@@ -246,7 +246,7 @@ fn solve_line(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cloth_formats::wrap_lerp;
+    use cloth_formats::ctab::wrap_lerp;
 
     /// The renderer's interpolation (bilinear between cell centres, both axes periodic) of
     /// histopolated values has the original mean over every cell: integrated by the midpoint

@@ -10,7 +10,7 @@
 //! products over directions (faer GEMM) for each cell offset of F.
 
 use bvh_tracing::{PeriodicHit, PeriodicTracer, spawn_origin};
-use cloth_formats::DirGrid;
+use cloth_formats::ctab::DirGrid;
 use faer::{Accum, MatMut, MatRef, Par};
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};

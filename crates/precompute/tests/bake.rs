@@ -2,7 +2,11 @@
 
 use std::path::Path;
 
-use cloth_formats::{DirGrid, ResolvedWeave, WeaveSpec, to_bytes};
+use cloth_formats::{
+    WeaveSpec,
+    ctab::{DirGrid, to_bytes},
+    weave::ResolvedWeave,
+};
 use cloth_precompute::{BakeOptions, Silent, bake, projected_solid_angle};
 
 /// A plain weave on a coarse direction grid and the default surface grid (the surface grid

@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use cloth_formats::{ResolvedWeave, WeaveSpec};
+use cloth_formats::{WeaveSpec, weave::ResolvedWeave};
 use cloth_precompute::{BYTES_PER_TRIANGLE, BakeError, BakeOptions, check};
 use yarn_geometry::{Cell, CellParams, CellSize};
 

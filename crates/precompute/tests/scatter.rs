@@ -1,7 +1,7 @@
 //! F by photon tracing: energy conservation, unscattered transmission, reciprocity,
 //! determinism.
 
-use cloth_formats::DirGrid;
+use cloth_formats::ctab::DirGrid;
 use cloth_precompute::{
     Medium, Phase, ScatterSettings, ScatterTable, projected_solid_angle, sample_in_bin,
 };

@@ -37,7 +37,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use cloth_formats::{ResolvedWeave, WeaveSpec};
+use cloth_formats::{WeaveSpec, weave::ResolvedWeave};
 use cloth_render::{Cloth, Reference, cell_average};
 use glam::Vec3;
 
@@ -190,7 +190,7 @@ fn baked(path: &Path, w: &ResolvedWeave, args: &Args) -> Result<Cloth, Box<dyn s
         opts.exact_first_order = args.exact_first_order;
         opts.balanced_basis = args.balanced_basis;
         let contents = cloth_precompute::bake(w, &opts, &cloth_precompute::Silent)?;
-        cloth_formats::write_atomic(path, &contents)?;
+        cloth_formats::ctab::write_atomic(path, &contents)?;
         eprintln!(
             "baked {} in {:.1} s",
             path.display(),

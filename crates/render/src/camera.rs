@@ -1,6 +1,6 @@
 //! The camera: pinhole or orthographic, rays through image positions.
 
-use cloth_formats::{CameraSpec, Projection};
+use cloth_formats::scene::{CameraSpec, Projection};
 use glam::Vec3;
 
 use crate::footprint::RayDifferential;

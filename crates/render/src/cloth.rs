@@ -7,7 +7,10 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
-use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
+use cloth_formats::{
+    Ctab, MappedCtab,
+    ctab::{Located, Table, YarnDirection},
+};
 use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3, Vec3A};
 use rayon::prelude::*;
@@ -763,7 +766,7 @@ impl Cloth {
 
     /// The factor on the sun's L2 for a sun towards `l` seen from `w` (both in the cloth
     /// frame): single scattering's beyond the light grid's last centre
-    /// ([`beyond_last_centre`](cloth_formats::DirGrid::beyond_last_centre), 1 for a sun above
+    /// ([`beyond_last_centre`](cloth_formats::ctab::DirGrid::beyond_last_centre), 1 for a sun above
     /// it). L3's light has bounced between yarns, and keeps the grid's interpolation.
     fn l2_gain(&self, l: Vec3, w: Vec3) -> f32 {
         self.table().light_grid().beyond_last_centre(l.z, w.z)
@@ -961,7 +964,7 @@ const BIN_SUB: usize = 4;
 
 /// [`BIN_SUB`]^2 directions of light bin `l`, each at the centre of an equal share of its
 /// solid angle (even in `cos theta` and `phi`).
-fn bin_directions(grid: &cloth_formats::DirGrid, l: usize) -> Vec<Vec3> {
+fn bin_directions(grid: &cloth_formats::ctab::DirGrid, l: usize) -> Vec<Vec3> {
     let (nt, np) = (grid.n_theta.max(1) as usize, grid.n_phi.max(1) as usize);
     let (i, j) = (l / np, l % np);
     let dt = std::f32::consts::FRAC_PI_2 / nt as f32;

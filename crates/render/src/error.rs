@@ -69,12 +69,12 @@ pub enum RenderError {
 }
 
 /// Why an image could not be written: an encoder's failure is ours (exit code 1), an
-/// output path's problem the user's ([`cloth_formats::OutputError`], exit code 2).
+/// output path's problem the user's ([`cloth_formats::output::OutputError`], exit code 2).
 #[derive(Debug, thiserror::Error)]
 pub enum FilmError {
     /// The output path is refused, or writing it failed.
     #[error(transparent)]
-    Output(#[from] cloth_formats::OutputError),
+    Output(#[from] cloth_formats::output::OutputError),
     /// Creating, writing or renaming the file failed.
     #[error("{}: cannot write image: {error}", path.display())]
     Io {

@@ -4,7 +4,10 @@
 
 use std::path::Path;
 
-use cloth_formats::{OutputSpec, Staged, ViewTransform};
+use cloth_formats::{
+    output::Staged,
+    scene::{OutputSpec, ViewTransform},
+};
 use glam::Vec3;
 
 use crate::FilmError;
@@ -237,9 +240,9 @@ impl Film {
         Ok(out)
     }
 
-    /// Encodes the PNG and EXR asked for into staged outputs ([`cloth_formats::Staged`]):
+    /// Encodes the PNG and EXR asked for into staged outputs ([`cloth_formats::output::Staged`]):
     /// nothing appears until they are committed, so that every image of a render can be
-    /// published together ([`cloth_formats::commit_all`]).
+    /// published together ([`cloth_formats::output::commit_all`]).
     pub fn stage(
         &self,
         png: Option<&Path>,
@@ -274,7 +277,9 @@ impl Film {
         exr: Option<&Path>,
         enc: &FilmEncoding,
     ) -> Result<(), FilmError> {
-        Ok(cloth_formats::commit_all(self.stage(png, exr, enc)?)?)
+        Ok(cloth_formats::output::commit_all(
+            self.stage(png, exr, enc)?,
+        )?)
     }
 }
 

@@ -106,7 +106,7 @@ pub fn average_weight(cells: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use cloth_formats::{ShapeSpec, TransformSpec};
+    use cloth_formats::scene::{ShapeSpec, TransformSpec};
 
     #[test]
     fn weight_is_monotone_and_saturates() {

@@ -5,7 +5,7 @@
 use std::f32::consts::{FRAC_PI_2, PI, TAU};
 use std::sync::Arc;
 
-use cloth_formats::{SkySpec, SunPosition, SunSpec, TimeOfDay};
+use cloth_formats::scene::{SkySpec, SunPosition, SunSpec, TimeOfDay};
 
 use crate::envmap::Envmap;
 use glam::Vec3;

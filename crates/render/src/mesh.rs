@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use cloth_formats::{ShapeSpec, TransformSpec, UpAxis};
+use cloth_formats::scene::{ShapeSpec, TransformSpec, UpAxis};
 use glam::{Mat3, Vec2, Vec3};
 use yarn_geometry::Frame;
 
@@ -444,15 +444,15 @@ impl ObjCounts {
             if got.len() < need {
                 return Err(format!(
                     "`{}` needs {need} numbers ({what}), got {}",
-                    cloth_formats::quote(key),
+                    cloth_formats::quote::quote(key),
                     got.len()
                 ));
             }
             match got.iter().find(|w| w.parse::<f32>().is_err()) {
                 Some(w) => Err(format!(
                     "`{}`: `{}` is not a number",
-                    cloth_formats::quote(key),
-                    cloth_formats::quote(w)
+                    cloth_formats::quote::quote(key),
+                    cloth_formats::quote::quote(w)
                 )),
                 None => Ok(got),
             }
@@ -520,12 +520,10 @@ fn read_obj(path: &Path) -> Result<Geometry, RenderError> {
         path: path.to_path_buf(),
         message,
     };
-    let bytes =
-        cloth_formats::read_input(path, cloth_formats::MAX_MESH_BYTES).map_err(|error| {
-            RenderError::MeshIo {
-                path: path.to_path_buf(),
-                error,
-            }
+    let bytes = cloth_formats::input::read_input(path, cloth_formats::input::MAX_MESH_BYTES)
+        .map_err(|error| RenderError::MeshIo {
+            path: path.to_path_buf(),
+            error,
         })?;
     let text = String::from_utf8_lossy(&bytes);
     let mut kept = String::with_capacity(text.len());

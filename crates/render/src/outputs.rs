@@ -4,7 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use cloth_formats::{
-    MaterialSpec, OutputError, SceneSpec, ShapeSpec, SkySpec, SunPosition, TableSource,
+    SceneSpec,
+    output::OutputError,
+    scene::{MaterialSpec, ShapeSpec, SkySpec, SunPosition, TableSource},
 };
 
 /// Bytes a render holds per pixel: the film's four RGB layers in f32 (48), the PNG's bytes
@@ -63,7 +65,7 @@ pub fn check_outputs(spec: &SceneSpec) -> Result<(), OutputError> {
     let (inputs, outputs) = (input_paths(spec), output_paths(spec));
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     let outputs: Vec<&Path> = outputs.iter().map(PathBuf::as_path).collect();
-    cloth_formats::check_outputs(&outputs, &inputs)
+    cloth_formats::output::check_outputs(&outputs, &inputs)
 }
 
 /// Bytes of memory the scene's images take while rendered and encoded.

@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use bvh_tracing::Bvh;
-use cloth_formats::{MaterialSpec, SceneSpec, SkySpec, SunPosition};
+use cloth_formats::{
+    SceneSpec,
+    scene::{MaterialSpec, SkySpec, SunPosition},
+};
 use cloth_precompute::Progress;
 use glam::Vec3;
 
@@ -89,8 +92,8 @@ impl Scene {
                     .unwrap_or(m.material);
                 if mesh.uvs.is_none()
                     && matches!(materials[material], Material::Cloth(_))
-                    && let cloth_formats::ShapeSpec::Obj(path)
-                    | cloth_formats::ShapeSpec::Gltf(path) = &m.shape
+                    && let cloth_formats::scene::ShapeSpec::Obj(path)
+                    | cloth_formats::scene::ShapeSpec::Gltf(path) = &m.shape
                 {
                     return Err(RenderError::NoTexcoords {
                         path: path.clone(),
@@ -133,7 +136,7 @@ impl Scene {
     /// `{time}` replaced by its `HHMM`, also when there is one time), else one.
     pub fn lightings(&self) -> Result<Vec<Lighting>, RenderError> {
         let spec = &self.spec;
-        let times: Vec<Option<cloth_formats::TimeOfDay>> =
+        let times: Vec<Option<cloth_formats::scene::TimeOfDay>> =
             match spec.sun.as_ref().map(|s| &s.position) {
                 Some(SunPosition::Solar { times, .. }) => times.iter().copied().map(Some).collect(),
                 _ => vec![None],

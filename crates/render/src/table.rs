@@ -4,7 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use cloth_formats::{FNV_OFFSET, MappedCtab, ResolvedWeave, TableSource, WeaveSpec, fnv1a64};
+use cloth_formats::{
+    MappedCtab, WeaveSpec,
+    scene::TableSource,
+    weave::{FNV_OFFSET, ResolvedWeave, fnv1a64},
+};
 use cloth_precompute::{BakeOptions, Progress};
 
 use crate::RenderError;
@@ -157,7 +161,7 @@ pub fn open_table(
                 path: cache.dir().to_path_buf(),
                 error,
             })?;
-            cloth_formats::write_atomic(&path, &contents).map_err(|error| {
+            cloth_formats::ctab::write_atomic(&path, &contents).map_err(|error| {
                 RenderError::WriteTable {
                     path: path.clone(),
                     error,
@@ -199,7 +203,7 @@ mod tests {
         let mut contents = cloth_precompute::bake(&spec.resolve(), &opts, &Silent).unwrap();
         contents.meta.bake_key = Some(bake_key(spec.resolved(), &opts));
         contents.meta.generator = "clothbake 0.1.0".into();
-        cloth_formats::write_atomic(&path, &contents).unwrap();
+        cloth_formats::ctab::write_atomic(&path, &contents).unwrap();
         assert!(
             needs_bake(&source, &opts, &cache).unwrap(),
             "baked by an older bake"
@@ -268,7 +272,7 @@ mod tests {
         );
         let plain = cloth_precompute::bake(&spec.resolve(), &defaults, &Silent).unwrap();
         assert_eq!(plain.meta.bake_key, None);
-        cloth_formats::write_atomic(&default_path, &plain).unwrap();
+        cloth_formats::ctab::write_atomic(&default_path, &plain).unwrap();
         assert!(
             needs_bake(&source, &defaults, &cache).unwrap(),
             "a table without a key"

@@ -1,7 +1,7 @@
 //! Yarn colours as rendered: a cloth whose yarn has `color =` shows that colour under a white
 //! uniform sky.
 
-use cloth_formats::{WeaveSpec, srgb_to_linear};
+use cloth_formats::{WeaveSpec, weave::srgb_to_linear};
 use cloth_precompute::{BakeOptions, Progress, bake};
 use cloth_render::render;
 
@@ -70,7 +70,7 @@ fn rendered(dir: &std::path::Path, yarn: &str) -> ([f64; 3], Vec<String>) {
     let warnings = Warnings::default();
     let contents = bake(spec.resolved(), &BakeOptions::default(), &warnings).unwrap();
     let table = dir.join("w.ctab");
-    cloth_formats::write_atomic(&table, &contents).unwrap();
+    cloth_formats::ctab::write_atomic(&table, &contents).unwrap();
     let scene = format!(
         "[materials.cloth]\ntype = \"cloth\"\ntable = {:?}\ntiles = [200, 200]\n\n\
          [camera]\nprojection = \"orthographic\"\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n\

@@ -349,8 +349,8 @@ fn png_is_tagged_srgb_in_8_and_16_bits() {
         }
     };
     for (bits, view) in [
-        (16, cloth_formats::ViewTransform::Clip),
-        (8, cloth_formats::ViewTransform::Exponential),
+        (16, cloth_formats::scene::ViewTransform::Clip),
+        (8, cloth_formats::scene::ViewTransform::Exponential),
     ] {
         let enc = FilmEncoding {
             exposure: 4.0,
@@ -371,8 +371,8 @@ fn png_is_tagged_srgb_in_8_and_16_bits() {
                 for k in 0..3 {
                     let x = c[k] * 4.0;
                     let want = match view {
-                        cloth_formats::ViewTransform::Clip => srgb(x.min(1.0)),
-                        cloth_formats::ViewTransform::Exponential => srgb(1.0 - (-x).exp()),
+                        cloth_formats::scene::ViewTransform::Clip => srgb(x.min(1.0)),
+                        cloth_formats::scene::ViewTransform::Exponential => srgb(1.0 - (-x).exp()),
                     };
                     let want = (want * max + 0.5) as u32;
                     assert_eq!(got[3 * i + k], want, "pixel {i} channel {k}, {bits} bits");

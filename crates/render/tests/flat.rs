@@ -1,4 +1,4 @@
-use cloth_formats::Table;
+use cloth_formats::ctab::Table;
 use cloth_render::{ClothHit, SurfacePlace, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;

@@ -3,7 +3,10 @@
 
 use std::path::Path;
 
-use cloth_formats::{SceneSpec, ShapeSpec, TransformSpec, UpAxis};
+use cloth_formats::{
+    SceneSpec,
+    scene::{ShapeSpec, TransformSpec, UpAxis},
+};
 use cloth_render::{Mesh, Scene, radiance};
 use glam::{DMat4, DQuat, DVec3, Vec2, Vec3};
 use rand::SeedableRng;

@@ -1,4 +1,4 @@
-use cloth_formats::{ShapeSpec, TransformSpec};
+use cloth_formats::scene::{ShapeSpec, TransformSpec};
 use cloth_render::Mesh;
 
 fn testdata(name: &str) -> std::path::PathBuf {

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use cloth_formats::{BakeConfig, WeaveSpec};
+use cloth_formats::{WeaveSpec, weave::BakeConfig};
 use cloth_precompute::Phong;
 use cloth_render::{
     Cloth, Reference, ReferenceOptics, cell_average, reference_brdf, reference_white_furnace,
@@ -73,7 +73,7 @@ fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> P
             &cloth_precompute::Silent,
         )
         .unwrap();
-        cloth_formats::write_atomic(&path, &contents).unwrap();
+        cloth_formats::ctab::write_atomic(&path, &contents).unwrap();
     }
     path
 }

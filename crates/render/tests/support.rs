@@ -47,7 +47,7 @@ pub fn table() -> &'static Path {
             let dir = tempfile::tempdir().unwrap();
             let weave = dir.path().join("tiny.toml");
             std::fs::write(&weave, TINY_WEAVE).unwrap();
-            let source = cloth_formats::TableSource::Weave(weave);
+            let source = cloth_formats::scene::TableSource::Weave(weave);
             let cache = cloth_render::TableCache::at(dir.path().join("cache"));
             let opts = cloth_precompute::BakeOptions::default();
             let (table, _) =

@@ -80,27 +80,27 @@ impl CellParams {
     }
 }
 
-impl From<cloth_formats::Layers> for Layers {
-    fn from(l: cloth_formats::Layers) -> Layers {
+impl From<cloth_formats::weave::Layers> for Layers {
+    fn from(l: cloth_formats::weave::Layers) -> Layers {
         match l {
-            cloth_formats::Layers::Interlaced => Layers::Interlaced,
-            cloth_formats::Layers::TwoFlat => Layers::TwoFlat,
+            cloth_formats::weave::Layers::Interlaced => Layers::Interlaced,
+            cloth_formats::weave::Layers::TwoFlat => Layers::TwoFlat,
         }
     }
 }
 
-impl From<cloth_formats::Segment> for Segment {
-    fn from(s: cloth_formats::Segment) -> Segment {
+impl From<cloth_formats::weave::Segment> for Segment {
+    fn from(s: cloth_formats::weave::Segment) -> Segment {
         match s {
-            cloth_formats::Segment::Length(l) => Segment::Length(l),
-            cloth_formats::Segment::PerCrossing(n) => Segment::PerCrossing(n),
+            cloth_formats::weave::Segment::Length(l) => Segment::Length(l),
+            cloth_formats::weave::Segment::PerCrossing(n) => Segment::PerCrossing(n),
         }
     }
 }
 
 /// The geometric part of a resolved `weave.toml` (optics and bake settings stay behind).
-impl From<&cloth_formats::ResolvedWeave> for CellParams {
-    fn from(w: &cloth_formats::ResolvedWeave) -> CellParams {
+impl From<&cloth_formats::weave::ResolvedWeave> for CellParams {
+    fn from(w: &cloth_formats::weave::ResolvedWeave) -> CellParams {
         CellParams {
             matrix: w.matrix.clone(),
             warp_spacing: w.warp_spacing,

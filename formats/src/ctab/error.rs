@@ -19,7 +19,7 @@ pub enum CtabError {
     },
     /// The output file could not be written.
     #[error(transparent)]
-    Output(#[from] crate::OutputError),
+    Output(#[from] crate::output::OutputError),
     /// A file-level error, with the file it was found in.
     #[error("{}: {source}", path.display())]
     InFile {
@@ -212,7 +212,7 @@ pub enum CtabError {
         /// Its offset.
         offset: u64,
     },
-    /// The meta section is not valid JSON for [`crate::Meta`].
+    /// The meta section is not valid JSON for [`crate::ctab::Meta`].
     #[error("section meta: {0}")]
     BadMeta(#[source] serde_json::Error),
     /// A float is NaN or infinite.

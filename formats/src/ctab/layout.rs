@@ -108,7 +108,7 @@ pub enum TablePart {
 /// What a section holds, from its `kind` field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SectionKind {
-    /// JSON text: [`crate::Meta`].
+    /// JSON text: [`crate::ctab::Meta`].
     Meta,
     /// One [`RawGrids`] record.
     Grids,

@@ -191,7 +191,7 @@ impl MappedCtab {
             source: Box::new(e),
         };
         // A device or pipe is refused before it is mapped (mapping `/dev/zero` succeeds).
-        let (file, before) = crate::open_input(path, u64::MAX).map_err(io)?;
+        let (file, before) = crate::input::open_input(path, u64::MAX).map_err(io)?;
         let map = map_file(&file).map_err(io)?;
         let index = validate(&map).map_err(in_file)?;
         let after = file.metadata().map_err(io)?.len();
@@ -213,7 +213,7 @@ impl MappedCtab {
 ///
 /// A mapping is only sound while no one truncates or rewrites the file: a shrunk file makes
 /// reads past its new end fault (SIGBUS), a rewritten one changes bytes we validated. Our
-/// writer never modifies a file in place: [`crate::write_atomic`] writes a temporary sibling
+/// writer never modifies a file in place: [`crate::ctab::write_atomic`] writes a temporary sibling
 /// and renames it over the old name, so a mapped inode stays intact. [`MappedCtab::open`]
 /// refuses a file whose size changed between opening and validation. A third party editing
 /// the file in place while it is mapped remains outside what we can guard against.

@@ -289,7 +289,9 @@ fn validate_written(bytes: &[u8]) -> Result<(), CtabError> {
 /// Recomputes every section checksum and the header checksum of a file whose header and
 /// directory are in bounds, after a deliberate edit. For tools and fuzzers that want to reach
 /// the checks behind the checksums; returns false (and changes nothing) if the header or
-/// directory is out of bounds.
+/// directory is out of bounds. Behind the `fuzzing` feature: it forges what the checksums
+/// vouch for, so no user of the format needs it.
+#[cfg(feature = "fuzzing")]
 pub fn reseal_checksums(bytes: &mut [u8]) -> bool {
     if bytes.len() < HEADER_LEN || bytes[..8] != MAGIC {
         return false;
@@ -322,12 +324,12 @@ pub fn reseal_checksums(bytes: &mut [u8]) -> bool {
     true
 }
 
-/// Writes `contents` to `path` atomically through [`crate::Staged`]: an exclusive temporary
+/// Writes `contents` to `path` atomically through [`crate::output::Staged`]: an exclusive temporary
 /// beside it, synced, then renamed over `path`. A reader that has the old file mapped keeps
 /// its intact inode, a crash leaves either the old file or the new one, and a symlink or a
 /// non-regular file at `path` is refused. Returns the number of bytes written.
 pub fn write_atomic(path: &Path, contents: &CtabContents) -> Result<u64, CtabError> {
     let bytes = to_bytes(contents)?;
-    crate::write_file(path, &bytes, &[])?;
+    crate::output::write_file(path, &bytes, &[])?;
     Ok(bytes.len() as u64)
 }

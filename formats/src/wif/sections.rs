@@ -83,8 +83,8 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
                 None => {
                     warnings.push(format!(
                         "{name}:{line_no}: section header without `]`: `{}` taken as `[{}]`",
-                        crate::quote(line),
-                        crate::quote(rest.trim())
+                        crate::quote::quote(line),
+                        crate::quote::quote(rest.trim())
                     ));
                     (rest, "")
                 }
@@ -93,8 +93,8 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
             if !after.is_empty() && !after.starts_with(';') {
                 warnings.push(format!(
                     "{name}:{line_no}: text after `[{}]` ignored: `{}`",
-                    crate::quote(&sec),
-                    crate::quote(after)
+                    crate::quote::quote(&sec),
+                    crate::quote::quote(after)
                 ));
             }
             match sections.map.get(&sec) {
@@ -105,7 +105,7 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
                     warnings.push(format!(
                         "{name}:{line_no}: section [{}] appears again (first at line {}): \
                          entries merged, a key given twice takes the later value",
-                        crate::quote(&sec),
+                        crate::quote::quote(&sec),
                         prev.line
                     ));
                 }
@@ -126,18 +126,18 @@ pub(super) fn read(text: &str, name: &str, warnings: &mut Vec<String>) -> Sectio
             let place = current
                 .as_deref()
                 .map_or("before any section".to_string(), |s| {
-                    format!("in [{}]", crate::quote(s))
+                    format!("in [{}]", crate::quote::quote(s))
                 });
             warnings.push(format!(
                 "{name}:{line_no}: free text {place} ignored: `{}`",
-                crate::quote(line)
+                crate::quote::quote(line)
             ));
             continue;
         };
         let Some(sec) = current.as_ref() else {
             warnings.push(format!(
                 "{name}:{line_no}: entry before any section ignored: `{}`",
-                crate::quote(line)
+                crate::quote::quote(line)
             ));
             continue;
         };

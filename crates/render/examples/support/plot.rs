@@ -220,7 +220,7 @@ pub fn plot(rows: &[Row], out: &Path) -> Result<usize, String> {
         image::ExtendedColorType::Rgb8,
     )
     .map_err(|e| e.to_string())?;
-    cloth_formats::write_file(out, &bytes, &[]).map_err(|e| e.to_string())?;
+    cloth_formats::output::write_file(out, &bytes, &[]).map_err(|e| e.to_string())?;
     Ok(skipped)
 }
 
