@@ -12,7 +12,7 @@ use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_benches::rng;
 use cloth_formats::{
     Ctab, SceneSpec,
-    ctab::{Encoding, Table, to_bytes},
+    ctab::{Encoding, Transport, to_bytes},
 };
 use cloth_precompute::Silent;
 use cloth_render::{Material, Scene, render};
@@ -98,7 +98,7 @@ fn benches(c: &mut Criterion) {
     g.throughput(Throughput::Elements(N as u64));
     for (name, bytes) in [("mixed", &mixed), ("block8", &block8)] {
         let t = Ctab::from_bytes(bytes).unwrap();
-        let w = t.light_weights(Table::L2, 0.6, 1.0, [1.0; 3]);
+        let w = t.light_weights(Transport::L2, 0.6, 1.0, [1.0; 3]);
         let mut r = rng(7);
         let points: Vec<(usize, [f32; 5])> = (0..N)
             .map(|_| {
@@ -119,7 +119,7 @@ fn benches(c: &mut Criterion) {
                 points
                     .iter()
                     .map(|&(y, p)| {
-                        t.eval_sampled(Table::L2, y, p[0], p[1], p[2], p[3], &w, p[4])[0]
+                        t.eval_sampled(Transport::L2, y, p[0], p[1], p[2], p[3], &w, p[4])[0]
                     })
                     .sum::<f32>()
             })

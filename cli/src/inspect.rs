@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Context;
 use cloth_formats::{
     Ctab, MappedCtab,
-    ctab::{SectionKind, Table, TablePart, YarnDirection},
+    ctab::{SectionKind, Transport, TransportPart, YarnDirection},
 };
 use serde_json::json;
 
@@ -28,7 +28,7 @@ pub fn run(path: &Path, json: bool, out: &mut dyn Write) -> anyhow::Result<()> {
 
 /// Bytes the coefficients of a table take as stored (codes and scales, from the directory),
 /// and as plain f32 would.
-fn coefficient_bytes(t: &Ctab<'_>, table: Table) -> (u64, u64) {
+fn coefficient_bytes(t: &Ctab<'_>, table: Transport) -> (u64, u64) {
     let rank = t.rank(table) as u64;
     let n_view = t.view_grid().len() as u64;
     let values: u64 = t
@@ -39,9 +39,9 @@ fn coefficient_bytes(t: &Ctab<'_>, table: Table) -> (u64, u64) {
         .sections()
         .iter()
         .filter(|s| {
-            matches!(s.id.kind, SectionKind::Table(tab, part) if tab == table
-                && matches!(part, TablePart::ColScale | TablePart::BlockScale | TablePart::Codes
-                    | TablePart::BitWidths))
+            matches!(s.id.kind, SectionKind::Transport(tab, part) if tab == table
+                && matches!(part, TransportPart::ColScale | TransportPart::BlockScale | TransportPart::Codes
+                    | TransportPart::BitWidths))
         })
         .map(|s| s.len)
         .sum();
@@ -97,7 +97,7 @@ fn describe(t: &Ctab<'_>) -> serde_json::Value {
             })
         })
         .collect();
-    let tables: serde_json::Map<_, _> = Table::ALL
+    let tables: serde_json::Map<_, _> = Transport::ALL
         .iter()
         .map(|&tab| {
             let (stored, f32_bytes) = coefficient_bytes(t, tab);
@@ -236,7 +236,7 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         );
     }
     let _ = writeln!(s, "tables:");
-    for tab in Table::ALL {
+    for tab in Transport::ALL {
         let (stored, f32_bytes) = coefficient_bytes(t, tab);
         let _ = writeln!(
             s,

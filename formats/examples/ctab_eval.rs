@@ -7,7 +7,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use cloth_formats::{MappedCtab, ctab::Table};
+use cloth_formats::{MappedCtab, ctab::Transport};
 
 /// splitmix64, so every run and every file sees the same points.
 struct Rng(u64);
@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or(400_000);
     for arg in std::env::args().skip(1) {
         let t = MappedCtab::open(Path::new(&arg))?;
-        for table in Table::ALL {
+        for table in Transport::ALL {
             let w = t.light_weights(table, 0.6, 1.3, [1.0, 0.9, 0.8]);
             let mut rng = Rng(7);
             let points: Vec<[f32; 6]> = (0..n)

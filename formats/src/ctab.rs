@@ -17,11 +17,11 @@ mod writer;
 
 pub use contents::{
     BakeSettings, CellInfo, CtabContents, Figures, LowRankTable, Meta, SurfaceGrid, TableFigures,
-    Yarn, YarnDirection, YarnOptics,
+    YarnDirection, YarnOptics, YarnRecord,
 };
 pub use error::CtabError;
 pub use grid::{DirGrid, wrap_lerp};
-pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
+pub use layout::{ElemType, SectionId, SectionKind, Transport, TransportPart};
 pub use lookup::Located;
 pub use packed::{MIXED_WIDTHS, width_max_code};
 pub use quantize::{

@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 use cloth_formats::{
     Ctab, CtabContents, CtabError, MappedCtab,
     ctab::{
-        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid, Table,
-        TableFigures, Yarn, YarnDirection, YarnOptics, reseal_checksums, to_bytes, write_atomic,
+        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
+        TableFigures, Transport, YarnDirection, YarnOptics, YarnRecord, reseal_checksums, to_bytes,
+        write_atomic,
     },
 };
 
@@ -25,7 +26,7 @@ fn yarn(
     n_sides: u32,
     n_rings: u32,
     surface: SurfaceGrid,
-) -> Yarn {
+) -> YarnRecord {
     let radius = 0.2;
     let s_length = 0.5;
     let (rings, sides) = (n_rings as usize + 1, n_sides as usize + 1);
@@ -62,7 +63,7 @@ fn yarn(
             normals.push(n);
         }
     }
-    Yarn {
+    YarnRecord {
         direction,
         index,
         yarn_type,
@@ -84,7 +85,7 @@ fn low_rank_decaying(
     rank: u32,
     power: i32,
     encoding: Encoding,
-    yarns: &[Yarn],
+    yarns: &[YarnRecord],
     n_light: usize,
     n_view: usize,
     seed: f32,
@@ -132,7 +133,7 @@ fn low_rank_decaying(
 fn low_rank(
     rank: u32,
     encoding: Encoding,
-    yarns: &[Yarn],
+    yarns: &[YarnRecord],
     n_light: usize,
     n_view: usize,
     seed: f32,
@@ -356,14 +357,14 @@ fn golden_file_reads_and_regenerates_byte_for_byte() {
 fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
     let golden = golden_reads_and_regenerates(&mixed_golden_path(), &mixed_contents(), (2, 0));
     let read = Ctab::from_bytes(&golden).unwrap();
-    for table in Table::ALL {
+    for table in Transport::ALL {
         assert_eq!(read.encoding(table), Encoding::Mixed);
         let w = read.bit_widths(table);
         assert_eq!(w.len(), read.rank(table));
         assert_eq!(w[0], 8, "{table:?} {w:?}");
         assert!(w.iter().any(|&b| b < 8), "{table:?} {w:?}");
     }
-    let all: Vec<u8> = Table::ALL
+    let all: Vec<u8> = Transport::ALL
         .iter()
         .flat_map(|&t| read.bit_widths(t).to_vec())
         .collect();
@@ -375,7 +376,7 @@ fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
     assert!(
         Ctab::from_bytes(&small)
             .unwrap()
-            .bit_widths(Table::L2)
+            .bit_widths(Transport::L2)
             .is_empty()
     );
 }
@@ -402,9 +403,9 @@ fn mixed_round_trip_is_close_and_smaller() {
             .filter(|s| {
                 matches!(
                     s.id.kind,
-                    cloth_formats::ctab::SectionKind::Table(
+                    cloth_formats::ctab::SectionKind::Transport(
                         _,
-                        cloth_formats::ctab::TablePart::Codes
+                        cloth_formats::ctab::TransportPart::Codes
                     )
                 )
             })
@@ -525,11 +526,11 @@ fn random_mutations_of(name: &str, bytes: &[u8]) {
         match Ctab::from_bytes(&b) {
             Ok(t) => {
                 decoded += 1;
-                let w = t.light_weights(Table::L3, 0.3, 1.0, [1.0; 3]);
-                let _ = t.eval(Table::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
-                let _ = t.eval_sampled(Table::L2, 0, 0.9, 0.7, 0.5, 6.0, &w, 0.6);
-                let mut out = vec![[0f32; 3]; t.rank(Table::L2)];
-                t.add_coefficients(Table::L2, 0, 0.1, 0.3, 0.2, 1.0, 1.0, &mut out);
+                let w = t.light_weights(Transport::L3, 0.3, 1.0, [1.0; 3]);
+                let _ = t.eval(Transport::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
+                let _ = t.eval_sampled(Transport::L2, 0, 0.9, 0.7, 0.5, 6.0, &w, 0.6);
+                let mut out = vec![[0f32; 3]; t.rank(Transport::L2)];
+                t.add_coefficients(Transport::L2, 0, 0.1, 0.3, 0.2, 1.0, 1.0, &mut out);
                 let _ = t.brdf(0.1, 0.2, 0.3, 0.4);
                 let c = with_encoding(t.contents(), Encoding::F32);
                 let again = to_bytes(&c).expect("decoded contents are writable");
@@ -718,7 +719,7 @@ fn mixed_semantic_errors_are_typed() {
             .unwrap()
     };
     let widths = find("L3 bit widths");
-    assert_eq!(widths.len as usize, t.rank(Table::L3));
+    assert_eq!(widths.len as usize, t.rank(Transport::L3));
     for bad in [0u8, 1, 3, 5, 7, 9, 16, 255] {
         let mut b = bytes.clone();
         b[widths.offset as usize + 2] = bad;
@@ -728,7 +729,7 @@ fn mixed_semantic_errors_are_typed() {
         assert!(e.to_string().contains("rank 2 bit width"), "{e}");
     }
     // A valid but different width changes the block size: the codes no longer fit.
-    let w = t.bit_widths(Table::L3).to_vec();
+    let w = t.bit_widths(Transport::L3).to_vec();
     let mut b = bytes.clone();
     let last = w.len() - 1;
     b[widths.offset as usize + last] = if w[last] == 8 { 2 } else { 8 };
@@ -782,10 +783,10 @@ fn inconsistent_contents_are_refused_by_the_writer() {
 }
 
 /// Value of the stored (dequantised) table by brute force.
-fn value(c: &CtabContents, table: Table, yarn: usize, entry: usize, light: usize) -> [f32; 3] {
+fn value(c: &CtabContents, table: Transport, yarn: usize, entry: usize, light: usize) -> [f32; 3] {
     let t = match table {
-        Table::L2 => &c.l2,
-        Table::L3 => &c.l3,
+        Transport::L2 => &c.l2,
+        Transport::L3 => &c.l3,
     };
     let k = t.rank as usize;
     let n_light = c.light_grid.len();
@@ -815,7 +816,7 @@ fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
     let t = Ctab::from_bytes(bytes).unwrap();
     let c = t.contents();
     let (lg, vg) = (c.light_grid, c.view_grid);
-    for table in Table::ALL {
+    for table in Transport::ALL {
         for (yi, y) in c.yarns.iter().enumerate() {
             let (n_u, n_v) = (y.surface.n_u as usize, y.surface.n_v as usize);
             for l in 0..lg.len() {
@@ -853,7 +854,7 @@ fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
             assert!(close(a, b, 1e-5), "{a:?} {b:?}");
         }
     }
-    assert_eq!(t.eval(Table::L2, 99, 0.0, 0.0, 0.0, 0.0, &[]), [0.0; 3]);
+    assert_eq!(t.eval(Transport::L2, 99, 0.0, 0.0, 0.0, 0.0, &[]), [0.0; 3]);
 }
 
 #[test]
@@ -862,7 +863,7 @@ fn sky_projection_matches_directional_lights() {
     let t = Ctab::from_bytes(&bytes).unwrap();
     let g = t.light_grid();
     // Radiance 1/solid_angle in bin 5 only is a unit directional light from its centre.
-    let w = t.project_radiance(Table::L2, |l| {
+    let w = t.project_radiance(Transport::L2, |l| {
         if l == 5 {
             [1.0 / g.solid_angle(5); 3]
         } else {
@@ -870,7 +871,7 @@ fn sky_projection_matches_directional_lights() {
         }
     });
     let (th, ph) = g.centre(5);
-    let d = t.light_weights(Table::L2, th, ph, [1.0; 3]);
+    let d = t.light_weights(Transport::L2, th, ph, [1.0; 3]);
     for (a, b) in w.iter().zip(&d) {
         assert!(close(*a, *b, 1e-5), "{a:?} {b:?}");
     }

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use cloth_formats::{
     Ctab, CtabError, Draft, WeaveSpec, WifError,
-    ctab::{SectionKind, Table, TablePart, reseal_checksums, to_bytes},
+    ctab::{SectionKind, Transport, TransportPart, reseal_checksums, to_bytes},
     output::{OutputError, Staged, check_outputs, commit_all, write_file},
     quote::quote,
 };
@@ -35,7 +35,7 @@ fn patched(kind: SectionKind, at: u64, value: f32) -> Vec<u8> {
 fn tables_with_nonsense_values_are_refused_on_open() {
     // Yarn type record: radius 0, tau 4, albedo 8..20, g 20, kd 24, ks 28, exponent 32.
     let types = SectionKind::YarnTypes;
-    let basis = SectionKind::Table(Table::L2, TablePart::Basis);
+    let basis = SectionKind::Transport(Transport::L2, TransportPart::Basis);
     let cases = [
         (types, 8, -5.0, "yarn type 0 albedo r"),
         (types, 20, 7.0, "yarn type 0 g"),
@@ -274,7 +274,7 @@ fn accepted_mutations_of_a_table_give_finite_lookups() {
         };
         accepted += 1;
         let finite = |v: [f32; 3]| assert!(v.iter().all(|x| x.is_finite()), "at {at}: {v:?}");
-        for table in Table::ALL {
+        for table in Transport::ALL {
             let w = t.light_weights(table, 0.4, 2.0, [1.0; 3]);
             let sky = t.project_radiance(table, |_| [1.0; 3]);
             for y in 0..t.n_yarns() {

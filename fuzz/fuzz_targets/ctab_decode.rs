@@ -5,14 +5,14 @@
 
 #![no_main]
 
-use cloth_formats::{Ctab, ctab::{Encoding, Table, reseal_checksums, to_bytes}};
+use cloth_formats::{Ctab, ctab::{Encoding, Transport, reseal_checksums, to_bytes}};
 use libfuzzer_sys::fuzz_target;
 
 fn check(bytes: &[u8]) {
     let Ok(table) = Ctab::from_bytes(bytes) else {
         return;
     };
-    for t in Table::ALL {
+    for t in Transport::ALL {
         let w = table.light_weights(t, 0.4, 2.0, [1.0, 0.5, 0.25]);
         let sky = table.project_radiance(t, |_| [1.0; 3]);
         let mut coef = vec![[0f32; 3]; table.rank(t)];

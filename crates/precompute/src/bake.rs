@@ -8,7 +8,7 @@ use cloth_formats::{
     CtabContents,
     ctab::{
         BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
-        TableFigures, Yarn, YarnDirection, YarnOptics,
+        TableFigures, YarnDirection, YarnOptics, YarnRecord,
     },
     weave::ResolvedWeave,
 };
@@ -498,11 +498,11 @@ pub fn bake(
         average_table(&scene, &basis, &coef2, &coef3, b.seed)
     });
 
-    let yarns: Vec<Yarn> = cell
+    let yarns: Vec<YarnRecord> = cell
         .yarns
         .iter()
         .zip(&surfaces)
-        .map(|(y, s)| Yarn {
+        .map(|(y, s)| YarnRecord {
             direction: match y.dir {
                 YarnDir::Warp => YarnDirection::Warp,
                 YarnDir::Weft => YarnDirection::Weft,

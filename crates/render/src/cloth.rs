@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{
     Ctab, MappedCtab,
-    ctab::{Located, Table, YarnDirection},
+    ctab::{Located, Transport, YarnDirection},
 };
 use cloth_precompute::{Phong, direct, yarn_shadow};
 use glam::{Vec2, Vec3, Vec3A};
@@ -358,7 +358,7 @@ impl Cloth {
             .collect();
         let z_top = cell.z_range.1.max(info.z_range[1]) + 0.01 * cell.period.max_element();
         let grid = t.light_grid();
-        let bin_weights = Table::ALL.map(|tab| {
+        let bin_weights = Transport::ALL.map(|tab| {
             (0..grid.len())
                 .flat_map(|l| {
                     let (th, ph) = grid.centre(l);
@@ -532,10 +532,10 @@ impl Cloth {
         // start while the view's frame and the sun are worked out.
         let (u, v) = (sp.uv.x, sp.uv.y);
         let l2 = match xi {
-            Some([xi, ..]) => t.locate_sampled(Table::L2, yarn, u, v, view_theta, view_phi, xi),
-            None => t.locate_at(Table::L2, yarn, u, v, view_theta, view_phi),
+            Some([xi, ..]) => t.locate_sampled(Transport::L2, yarn, u, v, view_theta, view_phi, xi),
+            None => t.locate_at(Transport::L2, yarn, u, v, view_theta, view_phi),
         };
-        let located = [l2, l2.in_table(Table::L3)];
+        let located = [l2, l2.in_table(Transport::L3)];
         if place.flat {
             WEIGHTS.with_borrow(|cache| cache.relit.prefetch(&located));
         } else {
@@ -555,7 +555,7 @@ impl Cloth {
                 .relit(&located, sun_dir.map(|(_, l)| l), e, f, sky)
                 .map(|v| v.max(Vec3::ZERO));
         } else {
-            let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+            let ranks = Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
             let mut small = [[0f32; 3]; 2 * SMALL_RANK];
             let mut large = Vec::new();
             let mut weights = weight_buffers(&ranks, &mut small, &mut large);
@@ -654,7 +654,7 @@ impl Cloth {
         sky: Option<&SkyWeights>,
     ) -> [Vec3; 2] {
         let t = self.table();
-        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let ranks = Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         WEIGHTS.with_borrow_mut(|cache| {
             self.cache_weights(cache, sun, f, sky, &ranks);
             let sky_key = sky.map(|sky| (sky.id, frame_bits(f)));
@@ -820,7 +820,7 @@ impl Cloth {
             .average
             .coef
             .get_or_init(|| CellAverage::trace(t, &self.cell, &self.tracer, self.z_top, true).1);
-        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let ranks = Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let mut small = [[0f32; 3]; 2 * SMALL_RANK];
         let mut large = Vec::new();
         let mut weights = weight_buffers(&ranks, &mut small, &mut large);
@@ -892,7 +892,7 @@ impl Cloth {
         let t = self.table();
         let grid = t.light_grid();
         let n_light = grid.len();
-        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let ranks = Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let dirs: Vec<(Vec3, f32)> = (0..n_light)
             .map(|l| (Vec3::from(grid.direction(l)), grid.solid_angle(l)))
             .collect();
@@ -1133,7 +1133,7 @@ impl CellAverage {
         CellAverage {
             gap: CellAverage::trace(t, cell, tracer, z_top, false).0,
             coef: OnceLock::new(),
-            ranks: Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK)),
+            ranks: Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK)),
         }
     }
 
@@ -1147,7 +1147,7 @@ impl CellAverage {
         coef: bool,
     ) -> (Vec<f32>, [Vec<[f32; 3]>; 2]) {
         let grid = t.view_grid();
-        let ranks = Table::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
+        let ranks = Transport::ALL.map(|tab| t.rank(tab).min(MAX_RANK));
         let period = cell.period;
         let per_view: Vec<(f32, [Vec<[f32; 3]>; 2])> = (0..grid.len())
             .into_par_iter()
@@ -1184,7 +1184,7 @@ impl CellAverage {
                         .tube
                         .surface_point(hit.tri as usize, hit.bary);
                     let (vt, vp) = sp.frame.polar(w);
-                    for (slot, tab) in Table::ALL.into_iter().enumerate() {
+                    for (slot, tab) in Transport::ALL.into_iter().enumerate() {
                         t.add_coefficients(
                             tab,
                             yarn,

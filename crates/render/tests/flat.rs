@@ -1,4 +1,4 @@
-use cloth_formats::ctab::Table;
+use cloth_formats::ctab::Transport;
 use cloth_render::{ClothHit, SurfacePlace, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;
@@ -181,7 +181,7 @@ fn shaded_tables_equal_the_table_lookup() {
         irradiance: Vec3::new(1.0, 0.5, 0.2),
     };
     let (tl, pl) = (50f32.to_radians(), 300f32.to_radians());
-    let weights = Table::ALL.map(|tab| t.light_weights(tab, tl, pl, sun.irradiance.into()));
+    let weights = Transport::ALL.map(|tab| t.light_weights(tab, tl, pl, sun.irradiance.into()));
     let w = Vec3::from(polar(35.0, 120.0));
     let z_hi = cloth.tracer().z_range().1;
     let period = cloth.period();
@@ -207,7 +207,7 @@ fn shaded_tables_equal_the_table_lookup() {
             let y = &cloth.cell().yarns[hit.yarn as usize];
             let sp = y.tube.surface_point(hit.tri as usize, hit.bary);
             let (vt, vp) = sp.frame.polar(w);
-            for (tab, got) in Table::ALL.into_iter().zip([r.l2, r.l3]) {
+            for (tab, got) in Transport::ALL.into_iter().zip([r.l2, r.l3]) {
                 let want = Vec3::from(t.eval(
                     tab,
                     hit.yarn as usize,

@@ -30,14 +30,14 @@ mod error;
 mod frame;
 mod neighbourhood;
 mod obj;
-mod param;
 mod params;
 mod tube;
+mod uv;
 
 pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir};
 pub use error::GeometryError;
 pub use frame::Frame;
 pub use neighbourhood::Neighbourhoods;
-pub use param::SurfacePoint;
 pub use params::{CellParams, Layers, Segment, YarnShape};
 pub use tube::Tube;
+pub use uv::SurfacePoint;

@@ -20,8 +20,8 @@ pub struct CtabContents {
     /// The cell's extent and tracing radius.
     pub cell: CellInfo,
     /// Per yarn: geometry and surface grid, in file order.
-    pub yarns: Vec<Yarn>,
-    /// Optical parameters per yarn type; `Yarn::yarn_type` indexes this.
+    pub yarns: Vec<YarnRecord>,
+    /// Optical parameters per yarn type; `YarnRecord::yarn_type` indexes this.
     pub yarn_types: Vec<YarnOptics>,
     /// Cell-averaged BRDF `[light][view][colour]`, light and view in the cell frame.
     pub brdf: Vec<f32>,
@@ -69,7 +69,7 @@ pub struct SurfaceGrid {
 /// duplicating the seam. Quad `(k, s)` splits into triangles `(k,s), (k+1,s), (k+1,s+1)` and
 /// `(k,s), (k+1,s+1), (k,s+1)`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Yarn {
+pub struct YarnRecord {
     /// Warp or weft.
     pub direction: YarnDirection,
     /// Warp end or weft pick number.
@@ -96,7 +96,7 @@ pub struct Yarn {
     pub normals: Vec<[f32; 3]>,
 }
 
-impl Yarn {
+impl YarnRecord {
     /// Length of one period of the yarn along `v`.
     pub fn y_length(&self) -> f32 {
         self.n_rings as f32 * self.s_length

@@ -60,37 +60,37 @@ pub fn align_up(x: u64) -> Option<u64> {
 
 /// Which of the two low-rank light-transport tables.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Table {
+pub enum Transport {
     /// Light scattered inside the yarn it entered (ALGORITHM.md section 11).
     L2,
     /// Light bounced between yarns (ALGORITHM.md section 12).
     L3,
 }
 
-impl Table {
+impl Transport {
     /// Both tables, in file order.
-    pub const ALL: [Table; 2] = [Table::L2, Table::L3];
+    pub const ALL: [Transport; 2] = [Transport::L2, Transport::L3];
 
     /// Position in `[L2, L3]`.
     pub fn slot(self) -> usize {
         match self {
-            Table::L2 => 0,
-            Table::L3 => 1,
+            Transport::L2 => 0,
+            Transport::L3 => 1,
         }
     }
 
     /// Name used in messages and by `clothbake inspect`.
     pub fn name(self) -> &'static str {
         match self {
-            Table::L2 => "L2",
-            Table::L3 => "L3",
+            Transport::L2 => "L2",
+            Transport::L3 => "L3",
         }
     }
 }
 
 /// The part of a low-rank table a section holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum TablePart {
+pub enum TransportPart {
     /// One [`RawTable`] record: rank and encoding.
     Header,
     /// `K x n_light` f32, the light basis.
@@ -125,7 +125,7 @@ pub enum SectionKind {
     /// f32 cell-averaged BRDF.
     Brdf,
     /// A part of a low-rank table.
-    Table(Table, TablePart),
+    Transport(Transport, TransportPart),
     /// A kind this reader does not know (from a newer minor version): skipped.
     Unknown(u16),
 }
@@ -142,15 +142,15 @@ impl SectionKind {
             SectionKind::RhoS => 6,
             SectionKind::Geometry => 7,
             SectionKind::Brdf => 8,
-            SectionKind::Table(t, p) => {
+            SectionKind::Transport(t, p) => {
                 let base = 16 * (t.slot() as u16 + 1);
                 base + match p {
-                    TablePart::Header => 0,
-                    TablePart::Basis => 1,
-                    TablePart::ColScale => 2,
-                    TablePart::BlockScale => 3,
-                    TablePart::Codes => 4,
-                    TablePart::BitWidths => 5,
+                    TransportPart::Header => 0,
+                    TransportPart::Basis => 1,
+                    TransportPart::ColScale => 2,
+                    TransportPart::BlockScale => 3,
+                    TransportPart::Codes => 4,
+                    TransportPart::BitWidths => 5,
                 }
             }
             SectionKind::Unknown(c) => c,
@@ -159,13 +159,13 @@ impl SectionKind {
 
     /// The kind for an on-disk `kind` field.
     pub fn from_code(code: u16) -> SectionKind {
-        let table = |t: Table, sub: u16| match sub {
-            0 => SectionKind::Table(t, TablePart::Header),
-            1 => SectionKind::Table(t, TablePart::Basis),
-            2 => SectionKind::Table(t, TablePart::ColScale),
-            3 => SectionKind::Table(t, TablePart::BlockScale),
-            4 => SectionKind::Table(t, TablePart::Codes),
-            5 => SectionKind::Table(t, TablePart::BitWidths),
+        let table = |t: Transport, sub: u16| match sub {
+            0 => SectionKind::Transport(t, TransportPart::Header),
+            1 => SectionKind::Transport(t, TransportPart::Basis),
+            2 => SectionKind::Transport(t, TransportPart::ColScale),
+            3 => SectionKind::Transport(t, TransportPart::BlockScale),
+            4 => SectionKind::Transport(t, TransportPart::Codes),
+            5 => SectionKind::Transport(t, TransportPart::BitWidths),
             _ => SectionKind::Unknown(code),
         };
         match code {
@@ -177,8 +177,8 @@ impl SectionKind {
             6 => SectionKind::RhoS,
             7 => SectionKind::Geometry,
             8 => SectionKind::Brdf,
-            16..=21 => table(Table::L2, code - 16),
-            32..=37 => table(Table::L3, code - 32),
+            16..=21 => table(Transport::L2, code - 16),
+            32..=37 => table(Transport::L3, code - 32),
             _ => SectionKind::Unknown(code),
         }
     }
@@ -189,8 +189,8 @@ impl SectionKind {
             self,
             SectionKind::RhoS
                 | SectionKind::Geometry
-                | SectionKind::Table(_, TablePart::BlockScale)
-                | SectionKind::Table(_, TablePart::Codes)
+                | SectionKind::Transport(_, TransportPart::BlockScale)
+                | SectionKind::Transport(_, TransportPart::Codes)
         )
     }
 }
@@ -272,14 +272,20 @@ impl fmt::Display for SectionId {
             SectionKind::RhoS => write!(f, "rho_s (yarn type {i})"),
             SectionKind::Geometry => write!(f, "geometry (yarn {i})"),
             SectionKind::Brdf => write!(f, "brdf"),
-            SectionKind::Table(t, TablePart::Header) => write!(f, "{}", t.name()),
-            SectionKind::Table(t, TablePart::Basis) => write!(f, "{} basis", t.name()),
-            SectionKind::Table(t, TablePart::ColScale) => write!(f, "{} column scales", t.name()),
-            SectionKind::Table(t, TablePart::BlockScale) => {
+            SectionKind::Transport(t, TransportPart::Header) => write!(f, "{}", t.name()),
+            SectionKind::Transport(t, TransportPart::Basis) => write!(f, "{} basis", t.name()),
+            SectionKind::Transport(t, TransportPart::ColScale) => {
+                write!(f, "{} column scales", t.name())
+            }
+            SectionKind::Transport(t, TransportPart::BlockScale) => {
                 write!(f, "{} block scales (yarn {i})", t.name())
             }
-            SectionKind::Table(t, TablePart::Codes) => write!(f, "{} codes (yarn {i})", t.name()),
-            SectionKind::Table(t, TablePart::BitWidths) => write!(f, "{} bit widths", t.name()),
+            SectionKind::Transport(t, TransportPart::Codes) => {
+                write!(f, "{} codes (yarn {i})", t.name())
+            }
+            SectionKind::Transport(t, TransportPart::BitWidths) => {
+                write!(f, "{} bit widths", t.name())
+            }
             SectionKind::Unknown(c) => write!(f, "unknown kind {c} #{i}"),
         }
     }

@@ -7,7 +7,7 @@
 //! allocating. Weights are specific to their table (they fold in its column scales).
 
 use super::grid::wrap_lerp;
-use super::layout::{MAX_RANK, Table};
+use super::layout::{MAX_RANK, Transport};
 use super::packed::PackedLayout;
 use super::reader::{CodeSlice, Ctab, Stored};
 
@@ -15,7 +15,7 @@ impl Ctab<'_> {
     /// The K basis values of `table` at light direction `(theta, phi)` (cell frame, radians):
     /// what the table's light dependence is at that direction, interpolated as
     /// [`DirGrid::interp_light`](super::grid::DirGrid::interp_light) does.
-    pub fn basis_at(&self, table: Table, theta: f32, phi: f32) -> Vec<f32> {
+    pub fn basis_at(&self, table: Transport, theta: f32, phi: f32) -> Vec<f32> {
         let grid = self.light_grid();
         let n_light = grid.len();
         let basis = self.basis(table);
@@ -35,7 +35,7 @@ impl Ctab<'_> {
     /// cell frame with irradiance `rgb` on a surface facing it.
     pub fn light_weights(
         &self,
-        table: Table,
+        table: Transport,
         theta: f32,
         phi: f32,
         rgb: [f32; 3],
@@ -55,7 +55,7 @@ impl Ctab<'_> {
     /// `radiance * solid_angle(bin)`.
     pub fn project_radiance(
         &self,
-        table: Table,
+        table: Transport,
         radiance: impl Fn(usize) -> [f32; 3],
     ) -> Vec<[f32; 3]> {
         let grid = self.light_grid();
@@ -90,7 +90,7 @@ impl Ctab<'_> {
     #[allow(clippy::too_many_arguments)]
     pub fn eval(
         &self,
-        table: Table,
+        table: Transport,
         yarn: usize,
         u: f32,
         v: f32,
@@ -108,7 +108,7 @@ impl Ctab<'_> {
     /// evaluated by [`Ctab::eval_at`].
     pub fn locate_at(
         &self,
-        table: Table,
+        table: Transport,
         yarn: usize,
         u: f32,
         v: f32,
@@ -128,7 +128,7 @@ impl Ctab<'_> {
     #[allow(clippy::too_many_arguments)]
     pub fn eval_sampled(
         &self,
-        table: Table,
+        table: Transport,
         yarn: usize,
         u: f32,
         v: f32,
@@ -148,7 +148,7 @@ impl Ctab<'_> {
     #[allow(clippy::too_many_arguments)]
     pub fn locate_sampled(
         &self,
-        table: Table,
+        table: Transport,
         yarn: usize,
         u: f32,
         v: f32,
@@ -197,7 +197,14 @@ impl Ctab<'_> {
 
     /// The blocks (and weights) of the 4 surface corners around `(u, v)` times the given
     /// view corners.
-    fn locate(&self, table: Table, yarn: usize, u: f32, v: f32, view: &[(usize, f32)]) -> Located {
+    fn locate(
+        &self,
+        table: Transport,
+        yarn: usize,
+        u: f32,
+        v: f32,
+        view: &[(usize, f32)],
+    ) -> Located {
         let mut at = Located {
             table,
             yarn,
@@ -230,7 +237,7 @@ impl Ctab<'_> {
     /// the light weights.
     fn blend_corners(
         &self,
-        table: Table,
+        table: Transport,
         stored: &Stored<'_>,
         corners: &[(usize, f32)],
         weights: &[[f32; 3]],
@@ -273,7 +280,7 @@ impl Ctab<'_> {
     #[allow(clippy::too_many_arguments)]
     pub fn add_coefficients(
         &self,
-        table: Table,
+        table: Transport,
         yarn: usize,
         u: f32,
         v: f32,
@@ -307,7 +314,14 @@ impl Ctab<'_> {
     /// Adds `scale` times the K dequantised coefficient triples of block `e` of `table` and
     /// `yarn` (a block of [`Located::corners`]) to `out` (its first K entries). A block past
     /// the last adds nothing.
-    pub fn add_block(&self, table: Table, yarn: usize, e: usize, scale: f32, out: &mut [[f32; 3]]) {
+    pub fn add_block(
+        &self,
+        table: Transport,
+        yarn: usize,
+        e: usize,
+        scale: f32,
+        out: &mut [[f32; 3]],
+    ) {
         self.add_stored(&self.stored(table, yarn), table, e, scale, out);
     }
 
@@ -316,7 +330,7 @@ impl Ctab<'_> {
     fn add_stored(
         &self,
         stored: &Stored<'_>,
-        table: Table,
+        table: Transport,
         e: usize,
         scale: f32,
         out: &mut [[f32; 3]],
@@ -378,7 +392,7 @@ impl Ctab<'_> {
 /// [`Ctab::eval_at`].
 #[derive(Clone, Copy, Debug)]
 pub struct Located {
-    table: Table,
+    table: Transport,
     yarn: usize,
     /// (block index, weight), block scales not yet applied.
     corners: [(usize, f32); 16],
@@ -387,13 +401,13 @@ pub struct Located {
 
 impl Located {
     /// The table the blocks are in.
-    pub fn table(&self) -> Table {
+    pub fn table(&self) -> Transport {
         self.table
     }
 
     /// The same blocks in `table`: a yarn's tables share its surface and view grids, so one
     /// lookup's blocks have the same indices and weights in each.
-    pub fn in_table(mut self, table: Table) -> Located {
+    pub fn in_table(mut self, table: Transport) -> Located {
         self.table = table;
         self
     }
@@ -518,7 +532,7 @@ mod tests {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../testdata/golden/small.ctab");
         let bytes = std::fs::read(path).unwrap();
         let t = Ctab::from_bytes(&bytes).unwrap();
-        for table in Table::ALL {
+        for table in Transport::ALL {
             let w = t.light_weights(table, 0.7, 2.0, [1.0, 0.5, 2.0]);
             for yarn in 0..t.n_yarns() {
                 let (u, v, vt, vp) = (0.37, 0.11, 0.5, 4.1);
@@ -567,7 +581,7 @@ mod tests {
             let path = format!("{}/../testdata/golden/{path}", env!("CARGO_MANIFEST_DIR"));
             let bytes = std::fs::read(path).unwrap();
             let t = Ctab::from_bytes(&bytes).unwrap();
-            for table in Table::ALL {
+            for table in Transport::ALL {
                 let w = t.light_weights(table, 0.7, 2.0, [1.0, 0.5, 2.0]);
                 for yarn in 0..t.n_yarns() {
                     let (vt, vp, du) = (0.5, 4.1, 1e-4);

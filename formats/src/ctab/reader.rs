@@ -16,7 +16,7 @@ use half::f16;
 use memmap2::Mmap;
 
 use super::contents::{
-    CellInfo, CtabContents, LowRankTable, Meta, SurfaceGrid, Yarn, YarnDirection, YarnOptics,
+    CellInfo, CtabContents, LowRankTable, Meta, SurfaceGrid, YarnDirection, YarnOptics, YarnRecord,
 };
 use super::error::CtabError;
 use super::grid::DirGrid;
@@ -352,23 +352,23 @@ impl<'a> Ctab<'a> {
     }
 
     /// Rank K of a table.
-    pub fn rank(&self, table: Table) -> usize {
+    pub fn rank(&self, table: Transport) -> usize {
         self.index.tables[table.slot()].rank
     }
 
     /// How a table's coefficients are stored.
-    pub fn encoding(&self, table: Table) -> Encoding {
+    pub fn encoding(&self, table: Transport) -> Encoding {
         self.index.tables[table.slot()].encoding
     }
 
     /// A table's basis `[k][light]`.
-    pub fn basis(&self, table: Table) -> &[f32] {
+    pub fn basis(&self, table: Transport) -> &[f32] {
         self.f32s(&self.index.tables[table.slot()].basis)
     }
 
     /// The bits per code of each rank of a [`Encoding::Mixed`] table (empty for the other
     /// encodings).
-    pub fn bit_widths(&self, table: Table) -> &[u8] {
+    pub fn bit_widths(&self, table: Transport) -> &[u8] {
         let t = &self.index.tables[table.slot()];
         self.raw().get(t.bit_widths.clone()).unwrap_or(&[])
     }
@@ -376,14 +376,14 @@ impl<'a> Ctab<'a> {
     /// A table's per-rank factor from codes to coefficients, block scale aside: the column
     /// scale `g_k` (all 1 for [`Encoding::F32`]), for [`Encoding::Mixed`] divided by the `Q` of
     /// the rank's width (the other encodings divide by `Q` in [`Stored::scale`]).
-    pub(crate) fn col_scale(&self, table: Table, k: usize) -> f32 {
+    pub(crate) fn col_scale(&self, table: Transport, k: usize) -> f32 {
         let t = &self.index.tables[table.slot()];
         let g = self.f32s(&t.col_scale).get(k).copied().unwrap_or(1.0);
         g * t.layout.inv_q.get(k).copied().unwrap_or(1.0)
     }
 
     /// Block scales of one yarn of a table, as f16.
-    fn block_scales(&self, table: Table, yarn: usize) -> &[f16] {
+    fn block_scales(&self, table: Transport, yarn: usize) -> &[f16] {
         let t = &self.index.tables[table.slot()];
         t.yarns
             .get(yarn)
@@ -392,7 +392,7 @@ impl<'a> Ctab<'a> {
             .unwrap_or(&[])
     }
 
-    fn codes(&self, table: Table, yarn: usize) -> CodeSlice<'_> {
+    fn codes(&self, table: Transport, yarn: usize) -> CodeSlice<'_> {
         let t = &self.index.tables[table.slot()];
         let b = t
             .yarns
@@ -408,7 +408,7 @@ impl<'a> Ctab<'a> {
     }
 
     /// The stored codes and block scales of one yarn of a table (empty past the last yarn).
-    pub(crate) fn stored(&self, table: Table, yarn: usize) -> Stored<'_> {
+    pub(crate) fn stored(&self, table: Transport, yarn: usize) -> Stored<'_> {
         let codes = self.codes(table, yarn);
         let inv_q = 1.0 / self.encoding(table).max_code().unwrap_or(1.0);
         Stored {
@@ -423,7 +423,7 @@ impl<'a> Ctab<'a> {
     pub fn contents(&self) -> CtabContents {
         let yarns = self
             .yarns()
-            .map(|y| Yarn {
+            .map(|y| YarnRecord {
                 direction: y.direction,
                 index: y.index,
                 yarn_type: y.yarn_type,
@@ -451,7 +451,7 @@ impl<'a> Ctab<'a> {
                 rho_s: t.rho_s.to_vec(),
             })
             .collect();
-        let table = |table: Table| {
+        let table = |table: Transport| {
             let rank = self.rank(table);
             let col: Vec<f32> = (0..rank).map(|k| self.col_scale(table, k)).collect();
             let coef = (0..yarns.len())
@@ -482,8 +482,8 @@ impl<'a> Ctab<'a> {
             cell: self.index.cell,
             yarn_types,
             brdf: self.brdf_values().to_vec(),
-            l2: table(Table::L2),
-            l3: table(Table::L3),
+            l2: table(Transport::L2),
+            l3: table(Transport::L3),
             yarns,
         }
     }
@@ -923,12 +923,12 @@ fn required_elem(kind: SectionKind) -> Option<ElemType> {
         SectionKind::Grids | SectionKind::Cell | SectionKind::Yarns | SectionKind::YarnTypes => {
             ElemType::Record
         }
-        SectionKind::Table(_, TablePart::Header) => ElemType::Record,
+        SectionKind::Transport(_, TransportPart::Header) => ElemType::Record,
         SectionKind::RhoS | SectionKind::Geometry | SectionKind::Brdf => ElemType::F32,
-        SectionKind::Table(_, TablePart::Basis | TablePart::ColScale) => ElemType::F32,
-        SectionKind::Table(_, TablePart::BlockScale) => ElemType::F16,
-        SectionKind::Table(_, TablePart::BitWidths) => ElemType::U8,
-        SectionKind::Table(_, TablePart::Codes) | SectionKind::Unknown(_) => return None,
+        SectionKind::Transport(_, TransportPart::Basis | TransportPart::ColScale) => ElemType::F32,
+        SectionKind::Transport(_, TransportPart::BlockScale) => ElemType::F16,
+        SectionKind::Transport(_, TransportPart::BitWidths) => ElemType::U8,
+        SectionKind::Transport(_, TransportPart::Codes) | SectionKind::Unknown(_) => return None,
     })
 }
 
@@ -1175,7 +1175,7 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
         "must be within ±3.3e10",
     )?;
 
-    let tables = [Table::L2, Table::L3]
+    let tables = [Transport::L2, Transport::L3]
         .map(|t| validate_table(&mut dir, t, version.0, &yarns, n_light, n_view));
     let [l2, l3] = tables;
     let tables = [l2?, l3?];
@@ -1207,13 +1207,13 @@ fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
 
 fn validate_table(
     dir: &mut Dir<'_>,
-    table: Table,
+    table: Transport,
     major: u16,
     yarns: &[YarnIndex],
     n_light: usize,
     n_view: usize,
 ) -> Result<TableIndex, CtabError> {
-    let hid = id(SectionKind::Table(table, TablePart::Header), 0);
+    let hid = id(SectionKind::Transport(table, TransportPart::Header), 0);
     let h = dir.records::<RawTable>(hid, 1)?[0];
     if !(1..=MAX_RANK).contains(&h.rank) {
         return Err(out_of_range(
@@ -1238,7 +1238,7 @@ fn validate_table(
         ));
     }
     let rank = h.rank as usize;
-    let basis_id = id(SectionKind::Table(table, TablePart::Basis), 0);
+    let basis_id = id(SectionKind::Transport(table, TransportPart::Basis), 0);
     let n_basis = product(basis_id, "basis", &[rank, n_light])?;
     let (basis_s, basis) = dir.f32s(basis_id, n_basis)?;
     within(
@@ -1248,7 +1248,7 @@ fn validate_table(
         MAX_BASIS,
         "must be within ±1e4",
     )?;
-    let col_id = id(SectionKind::Table(table, TablePart::ColScale), 0);
+    let col_id = id(SectionKind::Transport(table, TransportPart::ColScale), 0);
     let col_scale = if encoding.is_block() {
         let (s, v) = dir.f32s(col_id, rank)?;
         // Bounded so that a dequantised value (at most 65504 * g) stays finite.
@@ -1261,7 +1261,7 @@ fn validate_table(
         0..0
     };
     let (bit_widths, layout) = if encoding == Encoding::Mixed {
-        let wid = id(SectionKind::Table(table, TablePart::BitWidths), 0);
+        let wid = id(SectionKind::Transport(table, TransportPart::BitWidths), 0);
         let s = dir.take(wid)?;
         Dir::expect_elem(&s, ElemType::U8)?;
         Dir::expect_len(&s, rank, 1)?;
@@ -1277,8 +1277,11 @@ fn validate_table(
     let mut per_yarn = Vec::with_capacity(yarns.len());
     for (i, y) in yarns.iter().enumerate() {
         let i32_ = i as u32;
-        let codes_id = id(SectionKind::Table(table, TablePart::Codes), i32_);
-        let scale_id = id(SectionKind::Table(table, TablePart::BlockScale), i32_);
+        let codes_id = id(SectionKind::Transport(table, TransportPart::Codes), i32_);
+        let scale_id = id(
+            SectionKind::Transport(table, TransportPart::BlockScale),
+            i32_,
+        );
         let blocks = product(
             codes_id,
             "blocks",

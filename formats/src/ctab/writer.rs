@@ -132,7 +132,7 @@ pub fn to_bytes(contents: &CtabContents) -> Result<Vec<u8>, CtabError> {
         out.push(sec(SectionKind::Geometry, count(i), ElemType::F32, b));
     }
     out.push(sec(SectionKind::Brdf, 0, ElemType::F32, f32_bytes(&c.brdf)));
-    for (table, t) in [(Table::L2, &c.l2), (Table::L3, &c.l3)] {
+    for (table, t) in [(Transport::L2, &c.l2), (Transport::L3, &c.l3)] {
         table_sections(&mut out, table, t)?;
     }
     // The lowest version that can hold the file, so that older readers keep reading what
@@ -153,12 +153,12 @@ fn count(n: usize) -> u32 {
     u32::try_from(n).unwrap_or(u32::MAX)
 }
 
-fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<(), CtabError> {
-    let kind = |part| SectionKind::Table(table, part);
+fn table_sections(out: &mut Vec<Out>, table: Transport, t: &LowRankTable) -> Result<(), CtabError> {
+    let kind = |part| SectionKind::Transport(table, part);
     for (y, coef) in t.coef.iter().enumerate() {
         if let Some(e) = coef.iter().position(|x| !x.is_finite()) {
             let section = SectionId {
-                kind: kind(TablePart::Codes),
+                kind: kind(TransportPart::Codes),
                 index: count(y),
             };
             return Err(CtabError::NonFinite {
@@ -174,13 +174,13 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
         reserved: 0,
     };
     out.push(sec(
-        kind(TablePart::Header),
+        kind(TransportPart::Header),
         0,
         ElemType::Record,
         bytemuck::bytes_of(&header).to_vec(),
     ));
     out.push(sec(
-        kind(TablePart::Basis),
+        kind(TransportPart::Basis),
         0,
         ElemType::F32,
         f32_bytes(&t.basis),
@@ -190,7 +190,7 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
     let col = column_scales(&arrays, rank);
     if t.encoding.is_block() {
         out.push(sec(
-            kind(TablePart::ColScale),
+            kind(TransportPart::ColScale),
             0,
             ElemType::F32,
             f32_bytes(&col),
@@ -198,7 +198,12 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
     }
     let widths = if t.encoding == Encoding::Mixed {
         let w = bit_widths(&arrays, rank, &col, &t.basis, MIXED_RMS_BUDGET);
-        out.push(sec(kind(TablePart::BitWidths), 0, ElemType::U8, w.clone()));
+        out.push(sec(
+            kind(TransportPart::BitWidths),
+            0,
+            ElemType::U8,
+            w.clone(),
+        ));
         w
     } else {
         Vec::new()
@@ -212,7 +217,7 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
         if t.encoding.is_block() {
             let scales = bytemuck::cast_slice(&q.block_scale).to_vec();
             out.push(sec(
-                kind(TablePart::BlockScale),
+                kind(TransportPart::BlockScale),
                 count(y),
                 ElemType::F16,
                 scales,
@@ -224,7 +229,7 @@ fn table_sections(out: &mut Vec<Out>, table: Table, t: &LowRankTable) -> Result<
             Codes::I16(v) => (ElemType::I16, bytemuck::cast_slice(&v).to_vec()),
             Codes::Packed(v) => (ElemType::U8, v),
         };
-        out.push(sec(kind(TablePart::Codes), count(y), elem, bytes));
+        out.push(sec(kind(TransportPart::Codes), count(y), elem, bytes));
     }
     Ok(())
 }
