@@ -70,9 +70,9 @@ fn scatter(c: &mut Criterion) {
     });
     let text =
         "[weave]\npreset = \"plain\"\n[bake]\ntheta_bins = 5\nphi_bins = 12\nphotons = 2000\n";
-    let weave = WeaveSpec::from_toml_str(text, Path::new("bench.toml"))
-        .unwrap()
-        .resolve();
+    let weave =
+        yarn_geometry::resolve(&WeaveSpec::from_toml_str(text, Path::new("bench.toml")).unwrap())
+            .unwrap();
     let stages = Stages(Mutex::new(Last::default()));
     g.bench_function("whole bake, plain, 5x12 grid", |b| {
         b.iter(|| {
@@ -135,8 +135,8 @@ fn l3_gemm(c: &mut Criterion) {
 /// arriving light, the tail).
 fn stages(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/weaves/plain.toml");
-    let mut weave = WeaveSpec::load(&path).unwrap().resolve();
-    weave.bake.photons = 300;
+    let mut weave = yarn_geometry::resolve(&WeaveSpec::load(&path).unwrap()).unwrap();
+    weave.bake.photons = Some(300);
     let mut pieces = Pieces::new(weave, 8);
     let input = pieces.l3_input(32);
     let mut g = c.benchmark_group("bake stages, plain 9x36");
@@ -147,7 +147,8 @@ fn stages(c: &mut Criterion) {
         b.iter(|| pieces.l3(&input))
     });
     let bake = &mut pieces.weave.bake;
-    (bake.bounces, bake.indirect_reflection, bake.bounce_tail) = (1, false, false);
+    (bake.bounces, bake.indirect_reflection, bake.bounce_tail) =
+        (Some(1), Some(false), Some(false));
     g.bench_function("L3 (one bounce, rank 32)", |b| b.iter(|| pieces.l3(&input)));
     g.finish();
 }

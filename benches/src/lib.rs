@@ -4,10 +4,12 @@
 pub mod memory;
 
 use bvh_tracing::{PeriodicTracer, synthetic};
+use cloth_formats::weave::Segment;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
-use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+
+use yarn_geometry::{Cell, ResolvedWeave, YarnShape};
 
 /// The one seed of every benchmark input, so runs compare like with like.
 pub const SEED: u64 = 0x5eed_c107_4bac_e001;
@@ -33,7 +35,7 @@ pub fn cells() -> Vec<(&'static str, PeriodicTracer)> {
     [("plain", plain), ("twill", twill)]
         .into_iter()
         .map(|(name, m)| {
-            let cell = Cell::build(&CellParams::uniform(m, 1.0, shape)).expect("valid cell");
+            let cell = Cell::build(&ResolvedWeave::uniform(m, 1.0, shape)).expect("valid cell");
             (
                 name,
                 PeriodicTracer::new((&cell).into()).expect("valid mesh"),

@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use cloth_formats::{CtabContents, WeaveSpec, weave::BakeConfig};
+use cloth_formats::{CtabContents, WeaveSpec};
+use cloth_precompute::BakeConfig;
 use cloth_precompute::BakeOptions;
 
 use crate::progress::{StageBars, Verbosity};
@@ -38,7 +39,8 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     for w in spec.warnings() {
         eprintln!("warning: {w}");
     }
-    let resolved = spec.resolve();
+    let resolved = yarn_geometry::resolve(&spec)?;
+    let bake = BakeConfig::of_weave(&resolved);
     let out = how.output.clone().unwrap_or_else(|| default_output(weave));
     let defaults = BakeOptions::default();
     let opts = BakeOptions {
@@ -62,9 +64,9 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         estimate.cells,
         estimate.triangles,
         estimate.photon_paths as f64,
-        resolved.bake.theta_bins,
-        resolved.bake.phi_bins,
-        bounces(&resolved.bake),
+        bake.theta_bins,
+        bake.phi_bins,
+        bounces(&bake),
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
     ));

@@ -28,7 +28,7 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
             "ends": draft.ends,
             "picks": draft.picks,
             "repeat": [draft.repeat.0, draft.repeat.1],
-            "weave_repeat": draft.weave_repeat(),
+            "weave_repeat": yarn_geometry::drawdown::weave_repeat(&draft),
             "neighbourhoods": {
                 "crossings": variety.crossings,
                 "3x3": variety.r1,
@@ -59,7 +59,7 @@ pub struct Variety {
 
 impl Variety {
     pub fn of(draft: &Draft) -> Variety {
-        let (warp, weft) = draft.colour_indices();
+        let (warp, weft) = yarn_geometry::drawdown::colour_indices(draft);
         let one = Neighbourhoods::of(&draft.matrix, 1, None);
         Variety {
             crossings: one.crossings,
@@ -96,7 +96,10 @@ impl BakeCost {
     pub fn of(file: &Path) -> BakeCost {
         let text = format!("[weave]\nwif = {:?}\n", file.display().to_string());
         let weave = match WeaveSpec::from_toml_str(&text, Path::new("(draft).toml")) {
-            Ok(w) => w.resolve(),
+            Ok(w) => match yarn_geometry::resolve(&w) {
+                Ok(w) => w,
+                Err(e) => return BakeCost::Refused(e.to_string()),
+            },
             Err(e) => return BakeCost::Refused(e.to_string()),
         };
         match cloth_precompute::check(&weave, &BakeOptions::default()) {

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use cloth_formats::{WeaveSpec, input::MAX_MESH_BYTES, output::Staged};
-use yarn_geometry::{Cell, CellParams, CellSize};
+use yarn_geometry::{Cell, CellSize};
 
 use crate::UsageError;
 
@@ -56,7 +56,7 @@ pub fn run(weave: &Path, out: &Path, tiles: u32) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let params = CellParams::from(spec.resolved());
+    let params = yarn_geometry::resolve(&spec)?;
     check_size(CellSize::estimate(&params), tiles).with_context(|| weave.display().to_string())?;
     let inputs = spec.inputs();
     let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();

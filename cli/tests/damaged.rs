@@ -212,11 +212,12 @@ fn weaves_with_extreme_numbers_are_refused_or_build() {
             continue;
         }
         for _ in 0..40 {
-            let parsed = WeaveSpec::from_toml_str(&damage.number(&text), &path);
-            let Some(w) = tally.read(parsed, &name).map(|spec| spec.resolve()) else {
+            let parsed = WeaveSpec::from_toml_str(&damage.number(&text), &path)
+                .and_then(|spec| yarn_geometry::resolve(&spec));
+            let Some(w) = tally.read(parsed, &name) else {
                 continue;
             };
-            match yarn_geometry::Cell::build(&yarn_geometry::CellParams::from(&w)) {
+            match yarn_geometry::Cell::build(&w) {
                 Ok(cell) => {
                     let mesh: bvh_tracing::CellMesh = (&cell).into();
                     assert!(mesh.triangles.iter().flatten().all(|v| v.is_finite()));

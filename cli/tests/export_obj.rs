@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use cloth_formats::WeaveSpec;
-use yarn_geometry::{Cell, CellParams};
+use yarn_geometry::Cell;
 
 fn weave(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -25,7 +25,7 @@ fn writes_the_cell_and_its_tiling() {
     let dir = tempfile::tempdir().unwrap();
     let path = weave("twill_2_1.toml");
     let spec = WeaveSpec::load(&path).unwrap();
-    let cell = Cell::build(&CellParams::from(spec.resolved())).unwrap();
+    let cell = Cell::build(&yarn_geometry::resolve(&spec).unwrap()).unwrap();
     for tiles in [1u32, 3] {
         let out = dir.path().join(format!("cell{tiles}.obj"));
         let tiles_arg = tiles.to_string();

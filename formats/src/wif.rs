@@ -164,56 +164,6 @@ impl Draft {
         .resolve()
     }
 
-    /// How far a window of the drawdown is from being a repeat of it: the crossings of the
-    /// window (first pick and end 0-based, sizes in picks and ends) that differ from the
-    /// crossing `ends` ends to the right and from the one `picks` picks below, both wrapped
-    /// at the drawdown's edges, as `(across, along)`. A repeat gives `(0, 0)`.
-    pub fn window_mismatch(
-        &self,
-        (pick0, end0): (usize, usize),
-        (picks, ends): (usize, usize),
-    ) -> (usize, usize) {
-        let (rows, cols) = (self.picks, self.ends);
-        if rows == 0 || cols == 0 {
-            return (0, 0);
-        }
-        let at = |j: usize, i: usize| self.matrix[j % rows][i % cols];
-        let (mut across, mut along) = (0, 0);
-        for j in pick0..pick0 + picks {
-            for i in end0..end0 + ends {
-                across += usize::from(at(j, i) != at(j, i + ends));
-                along += usize::from(at(j, i) != at(j + picks, i));
-            }
-        }
-        (across, along)
-    }
-
-    /// Smallest repeat `(picks, ends)` of the drawdown alone, without the thread colours:
-    /// the cell of a weave whose yarns do not follow the colours.
-    pub fn weave_repeat(&self) -> (usize, usize) {
-        let cols: Vec<Vec<u8>> = (0..self.ends)
-            .map(|i| self.matrix.iter().map(|r| r[i]).collect())
-            .collect();
-        (smallest_period(&self.matrix), smallest_period(&cols))
-    }
-
-    /// The index of each end's and each pick's colour among the draft's distinct colours
-    /// (warp and weft together, numbered as they first appear, ends first).
-    pub fn colour_indices(&self) -> (Vec<u32>, Vec<u32>) {
-        let mut seen: Vec<[u32; 3]> = Vec::new();
-        let mut id = |c: &[f32; 3]| {
-            let key = c.map(f32::to_bits);
-            let k = seen.iter().position(|s| *s == key).unwrap_or_else(|| {
-                seen.push(key);
-                seen.len() - 1
-            });
-            k as u32
-        };
-        let warp = self.warp_colors.iter().map(&mut id).collect();
-        let weft = self.weft_colors.iter().map(&mut id).collect();
-        (warp, weft)
-    }
-
     /// Number of distinct thread colours (warp and weft together).
     pub fn distinct_colors(&self) -> usize {
         let mut seen: Vec<[u32; 3]> = Vec::new();
@@ -231,7 +181,7 @@ impl Draft {
 /// and at least two whole repeats fit (`2p <= n`); `n` when there is none. A draft whose
 /// length is not a multiple of its repeat (a balancing thread at the end) still gets the
 /// repeat. Linear time (the Knuth-Morris-Pratt failure function).
-pub(crate) fn smallest_period<T: PartialEq>(items: &[T]) -> usize {
+pub fn smallest_period<T: PartialEq>(items: &[T]) -> usize {
     let n = items.len();
     if n == 0 {
         return 0;

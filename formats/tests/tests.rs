@@ -3,5 +3,4 @@
 mod ctab;
 mod hostile;
 mod scene;
-mod weave;
 mod wif;

@@ -245,13 +245,14 @@ fn bad_meshes_are_rejected() {
 
 #[test]
 fn yarn_geometry_cell_matches_brute_force() {
-    use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+    use cloth_formats::weave::Segment;
+    use yarn_geometry::{Cell, ResolvedWeave, YarnShape};
     let shape = YarnShape {
         radius: 0.3,
         sides: 8,
         segment: Segment::PerCrossing(4),
     };
-    let cell = Cell::build(&CellParams::uniform(
+    let cell = Cell::build(&ResolvedWeave::uniform(
         vec![vec![1, 0], vec![0, 1]],
         1.0,
         shape,

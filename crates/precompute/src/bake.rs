@@ -10,10 +10,11 @@ use cloth_formats::{
         BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
         TableFigures, YarnDirection, YarnOptics, YarnRecord,
     },
-    weave::ResolvedWeave,
 };
 use glam::Vec3;
-use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
+use yarn_geometry::{Cell, GeometryError, ResolvedWeave, YarnDir};
+
+use crate::settings::BakeConfig;
 
 use crate::brdf::average_table;
 use crate::mask::ShadowMasks;
@@ -117,12 +118,13 @@ pub struct Estimate {
 }
 
 pub(crate) fn grid_of(weave: &ResolvedWeave) -> DirGrid {
-    DirGrid::new(weave.bake.theta_bins, weave.bake.phi_bins)
+    let b = BakeConfig::of_weave(weave);
+    DirGrid::new(b.theta_bins, b.phi_bins)
 }
 
 /// Estimates the bake of `weave` and refuses it when it is too large.
 pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
-    let b = &weave.bake;
+    let b = &BakeConfig::of_weave(weave);
     for (name, v) in [
         ("theta_bins", b.theta_bins as u64),
         ("phi_bins", b.phi_bins as u64),
@@ -161,7 +163,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
     // once-scattered part apart), and the geometry.
     let f_copies = 1 + u64::from(opts.exact_first_order);
-    let size = yarn_geometry::CellSize::estimate(&CellParams::from(weave));
+    let size = yarn_geometry::CellSize::estimate(weave);
     let triangles = size.triangles;
     // The geometry sections: centres and tangents per ring, positions and normals per
     // vertex, 12 bytes each (a ring has at least as many vertices).
@@ -276,9 +278,9 @@ impl Stages<'_> {
 
 /// The micro-geometry of a weave and its tracer.
 pub fn geometry(weave: &ResolvedWeave) -> Result<(Cell, PeriodicTracer), BakeError> {
-    let cell = Cell::build(&CellParams::from(weave))?;
+    let cell = Cell::build(weave)?;
     let tracer = PeriodicTracer::new(CellMesh::from(&cell))?
-        .with_max_cells(weave.bake.neighbour_radius.max(1))?;
+        .with_max_cells(BakeConfig::of_weave(weave).neighbour_radius.max(1))?;
     Ok((cell, tracer))
 }
 
@@ -302,7 +304,7 @@ pub fn bake(
     } else {
         weave
     };
-    let b = &weave.bake;
+    let b = &BakeConfig::of_weave(weave);
     let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
     let grid = grid_of(weave);
     let n_dir = grid.len();
@@ -545,7 +547,7 @@ pub fn bake(
     };
     let mut contents = CtabContents {
         meta: Meta {
-            generator: generator(),
+            generator: crate::settings::generator(),
             source_hash: weave.source_hash,
             bake_key: None,
             settings: BakeSettings {
@@ -594,19 +596,6 @@ pub fn bake(
     Ok(contents)
 }
 
-/// Raised whenever a change to the bake changes what a table holds, so that tables cached
-/// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-const BAKE_REVISION: u32 = 8;
-
-/// The `generator` a table baked by this code records; a cached table whose generator differs
-/// is stale.
-pub fn generator() -> String {
-    format!(
-        "clothbake {} (bake revision {BAKE_REVISION})",
-        env!("CARGO_PKG_VERSION")
-    )
-}
-
 /// Encodes the contents as the writer will, decodes them, and records the relative error of
 /// the decoded L2 and L3 values (over every 8th block and all light bins) in the figures.
 fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
@@ -646,9 +635,8 @@ mod tests {
         let text = format!(
             "[weave]\npreset = \"plain\"\n{extra}\n[bake]\ntheta_bins = 5\nphi_bins = 12\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 300\n"
         );
-        WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+        yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, Path::new("t.toml")).unwrap())
             .unwrap()
-            .resolve()
     }
 
     /// L3 counts the work of its GEMMs exactly: per bounce, yarn and colour one

@@ -16,10 +16,10 @@
 //! one deterministic, monotone function of the albedo, and the bakes' other two channels are
 //! samples of it.
 
-use cloth_formats::{
-    ctab::DirGrid,
-    weave::{BakeConfig, ResolvedWeave, YarnType},
-};
+use cloth_formats::{ctab::DirGrid, weave::YarnType};
+use yarn_geometry::ResolvedWeave;
+
+use crate::settings::BakeConfig;
 
 use crate::bake::{BakeError, BakeOptions, Silent, bake};
 
@@ -92,7 +92,7 @@ pub fn solve_weave(weave: &ResolvedWeave, yarn: &YarnType) -> ResolvedWeave {
         .iter()
         .map(|r| r[..ends].to_vec())
         .collect();
-    let b = &weave.bake;
+    let b = BakeConfig::of_weave(weave);
     let (t, p, u, v, photons) = SOLVE_GRID;
     let bake = BakeConfig {
         theta_bins: b.theta_bins.min(t),
@@ -101,8 +101,9 @@ pub fn solve_weave(weave: &ResolvedWeave, yarn: &YarnType) -> ResolvedWeave {
         v_cells_per_crossing: b.v_cells_per_crossing.min(v),
         photons: b.photons.min(photons),
         max_table_mb: u64::MAX,
-        ..b.clone()
-    };
+        ..b
+    }
+    .to_section();
     ResolvedWeave {
         matrix,
         n_ends: ends,
@@ -141,7 +142,8 @@ struct Curve<'a> {
 
 impl<'a> Curve<'a> {
     fn new(weave: &'a ResolvedWeave, opts: &BakeOptions) -> Curve<'a> {
-        let n_dir = (weave.bake.theta_bins * weave.bake.phi_bins) as usize;
+        let b = BakeConfig::of_weave(weave);
+        let n_dir = (b.theta_bins * b.phi_bins) as usize;
         let opts = BakeOptions {
             rank_tolerance: 0.0,
             max_rank: n_dir,
@@ -400,9 +402,8 @@ mod tests {
         let text = format!(
             "[weave]\npreset = \"plain\"\n[[yarn]]\nradius = 0.3\n{yarn}\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\nphotons = 300\nneighbour_radius = 1\n"
         );
-        WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+        yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, Path::new("t.toml")).unwrap())
             .unwrap()
-            .resolve()
     }
 
     /// The solve inverts `R(alpha)`: baking the solve weave at each solved channel's albedo
@@ -484,17 +485,17 @@ mod tests {
     fn solve_weave_is_one_yarn_on_a_small_cell() {
         let text = "[weave]\nmatrix = [[1, 0, 0, 1, 0, 0, 1, 0, 1, 1], [0, 1, 0, 0, 1, 0, 1, 0, 0, 1]]\n\
                     [cell]\nwarp_yarns = [\"a\", \"b\"]\n[[yarn]]\nname = \"a\"\n[[yarn]]\nname = \"b\"\ncolor = \"#808080\"\n";
-        let w = WeaveSpec::from_toml_str(text, Path::new("t.toml"))
-            .unwrap()
-            .resolve();
+        let w =
+            yarn_geometry::resolve(&WeaveSpec::from_toml_str(text, Path::new("t.toml")).unwrap())
+                .unwrap();
         let sw = solve_weave(&w, &w.yarn_types[1]);
         assert_eq!((sw.n_ends, sw.n_picks), (8, 2));
         assert_eq!(sw.matrix[1], w.matrix[1][..8]);
         assert_eq!(sw.yarn_types.len(), 1);
         assert_eq!(sw.yarn_types[0].color, None);
         assert_eq!(sw.yarn_types[0].name, "b");
+        let b = &BakeConfig::of_weave(&sw);
         assert_eq!((sw.warp_yarn, sw.weft_yarn), (vec![0; 8], vec![0; 2]));
-        let b = &sw.bake;
         assert_eq!(
             (
                 b.theta_bins,

@@ -18,13 +18,14 @@ mod phase;
 #[doc(hidden)]
 pub mod pieces;
 mod scatter;
+pub mod settings;
 mod single;
 mod surface;
 mod transport;
 
 pub use bake::{
     BYTES_PER_TRIANGLE, BakeError, BakeOptions, Estimate, L3_GFLOP, MAX_PHOTON_PATHS, Progress,
-    Silent, bake, check, generator, geometry,
+    Silent, bake, check, geometry,
 };
 pub use brdf::cell_samples;
 pub use colour::{
@@ -36,3 +37,4 @@ pub use mask::yarn_shadow;
 pub use optics::{Phong, direct, direct_shadowed, rho_at};
 pub use phase::Phase;
 pub use scatter::{Medium, ScatterSettings, ScatterTable};
+pub use settings::{BakeConfig, generator};

@@ -3,7 +3,10 @@
 //! (`benches/benches/bake.rs`). Not a stable API.
 
 use bvh_tracing::PeriodicTracer;
-use cloth_formats::{ctab::DirGrid, weave::ResolvedWeave};
+use cloth_formats::ctab::DirGrid;
+use yarn_geometry::ResolvedWeave;
+
+use crate::settings::BakeConfig;
 use glam::Vec3;
 use yarn_geometry::Cell;
 
@@ -50,8 +53,8 @@ impl Pieces {
              [[yarn]]\nname = \"y\"\nalbedo = [0.3, 0.3, 0.3]\n[bake]\n{bake}"
         );
         let weave = cloth_formats::WeaveSpec::from_toml_str(&text, std::path::Path::new("t.toml"))
-            .expect("a valid weave")
-            .resolve();
+            .expect("a valid weave");
+        let weave = yarn_geometry::resolve(&weave).expect("a valid weave");
         Pieces::new(weave, half_v)
     }
 
@@ -64,7 +67,7 @@ impl Pieces {
     pub fn new(weave: ResolvedWeave, half_v: usize) -> Pieces {
         let (cell, tracer) = geometry(&weave).expect("a valid weave");
         let grid = grid_of(&weave);
-        let b = &weave.bake;
+        let b = &BakeConfig::of_weave(&weave);
         let (u, v) = (b.u_cells as usize, b.v_cells_per_crossing as usize);
         let surfaces = surface_grids(&cell, u, v, weave.n_ends, weave.n_picks);
         let t = &weave.yarn_types[0];
@@ -197,7 +200,7 @@ impl Pieces {
     /// L3 of the weave's bounce settings from `input` (the L3 stage): its coefficients and
     /// the GEMM flops it took.
     pub fn l3(&self, input: &L3Input) -> (Vec<f32>, u64) {
-        let b = &self.weave.bake;
+        let b = &BakeConfig::of_weave(&self.weave);
         let mode = Bounces {
             bounces: b.bounces,
             indirect_reflection: b.indirect_reflection,

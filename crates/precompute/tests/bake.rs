@@ -5,9 +5,9 @@ use std::path::Path;
 use cloth_formats::{
     WeaveSpec,
     ctab::{DirGrid, to_bytes},
-    weave::ResolvedWeave,
 };
-use cloth_precompute::{BakeOptions, Silent, bake, projected_solid_angle};
+use cloth_precompute::{BakeConfig, BakeOptions, Silent, bake, projected_solid_angle};
+use yarn_geometry::ResolvedWeave;
 
 /// A plain weave on a coarse direction grid and the default surface grid (the surface grid
 /// matters for energy at grazing light: see the white-furnace tests).
@@ -16,9 +16,8 @@ fn weave(extra: &str) -> ResolvedWeave {
     let text = format!(
         "[weave]\npreset = \"plain\"\n[[yarn]]\nradius = 0.25\n{extra}\n[bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 600\n"
     );
-    WeaveSpec::from_toml_str(&text, Path::new("test.toml"))
+    yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, Path::new("test.toml")).unwrap())
         .unwrap()
-        .resolve()
 }
 
 /// The same table bytes for one thread and for two.
@@ -80,9 +79,9 @@ fn white() -> ResolvedWeave {
 /// The paper's model (one bounce between yarns, no reflection of inter-yarn light, no
 /// tail).
 fn paper(mut w: ResolvedWeave) -> ResolvedWeave {
-    w.bake.bounces = 1;
-    w.bake.indirect_reflection = false;
-    w.bake.bounce_tail = false;
+    w.bake.bounces = Some(1);
+    w.bake.indirect_reflection = Some(false);
+    w.bake.bounce_tail = Some(false);
     w
 }
 
@@ -92,7 +91,7 @@ fn paper(mut w: ResolvedWeave) -> ResolvedWeave {
 fn white_furnace_never_exceeds_one() {
     let paper_albedo = furnace(&paper(white()));
     let mut more = paper(white());
-    more.bake.bounces = 3;
+    more.bake.bounces = Some(3);
     assert!(
         furnace(&more) > paper_albedo,
         "more bounces must reflect more"
@@ -105,14 +104,14 @@ fn white_furnace_never_exceeds_one() {
 #[test]
 fn white_furnace_with_indirect_reflection_and_the_tail() {
     let w = white();
-    let b = &w.bake;
+    let b = BakeConfig::of_weave(&w);
     assert_eq!(
         (b.bounces, b.indirect_reflection, b.bounce_tail),
         (2, true, true)
     );
     assert!(furnace(&w) > furnace(&paper(white())));
     let mut three = white();
-    three.bake.bounces = 3;
+    three.bake.bounces = Some(3);
     furnace(&three);
 }
 
@@ -127,7 +126,7 @@ fn example_weaves_fit_their_limits() {
         if p.extension().is_none_or(|x| x != "toml") {
             continue;
         }
-        let w = WeaveSpec::load(&p).unwrap().resolve();
+        let w = yarn_geometry::resolve(&WeaveSpec::load(&p).unwrap()).unwrap();
         if let Err(e) = cloth_precompute::check(&w, &BakeOptions::default()) {
             panic!("{}: {e}", p.display());
         }

@@ -4,15 +4,13 @@
 use std::path::Path;
 use std::time::Instant;
 
-use cloth_formats::{WeaveSpec, weave::ResolvedWeave};
+use cloth_formats::WeaveSpec;
 use cloth_precompute::{BYTES_PER_TRIANGLE, BakeError, BakeOptions, check};
-use yarn_geometry::{Cell, CellParams, CellSize};
+use yarn_geometry::{Cell, CellSize, ResolvedWeave};
 
 fn weave(yarn: &str, bake: &str) -> ResolvedWeave {
     let text = format!("[weave]\npreset = \"plain\"\n[[yarn]]\n{yarn}\n[bake]\n{bake}\n");
-    WeaveSpec::from_toml_str(&text, Path::new("w.toml"))
-        .unwrap()
-        .resolve()
+    yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, Path::new("w.toml")).unwrap()).unwrap()
 }
 
 /// The geometry estimate is exact for `samples_per_crossing` and an upper bound for a
@@ -25,8 +23,7 @@ fn the_cell_size_estimate_bounds_the_built_cell() {
         "sides = 3\nsegment_length = 0.9",
     ] {
         let w = weave(yarn, "");
-        let p = CellParams::from(&w);
-        let cell = Cell::build(&p).unwrap();
+        let cell = Cell::build(&w).unwrap();
         let built = CellSize {
             vertices: cell
                 .yarns
@@ -39,7 +36,7 @@ fn the_cell_size_estimate_bounds_the_built_cell() {
                 .map(|y| y.tube.triangle_count() as u64)
                 .sum(),
         };
-        let est = CellSize::estimate(&p);
+        let est = CellSize::estimate(&w);
         if yarn.contains("samples") {
             assert_eq!(est, built, "{yarn}");
         } else {

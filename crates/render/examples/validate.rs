@@ -37,9 +37,11 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use cloth_formats::{WeaveSpec, weave::ResolvedWeave};
+use cloth_formats::WeaveSpec;
+use cloth_precompute::BakeConfig;
 use cloth_render::{Cloth, Reference, cell_average};
 use glam::Vec3;
+use yarn_geometry::ResolvedWeave;
 
 #[path = "support/plot.rs"]
 mod plot;
@@ -165,7 +167,7 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     for y in &mut w.yarn_types {
         y.albedo = [albedo; 3];
     }
-    let b = &mut w.bake;
+    let b = &mut BakeConfig::of_weave(w);
     b.histopolation = !args.cell_means;
     b.see_through = !args.opaque;
     b.bounce_tail = args.tail && bounces >= 2;
@@ -178,6 +180,7 @@ fn configure(w: &mut ResolvedWeave, args: &Args, albedo: f32, bounces: u32, refl
     }
     b.bounces = bounces;
     b.indirect_reflection = refl;
+    w.bake = b.to_section();
 }
 
 fn baked(path: &Path, w: &ResolvedWeave, args: &Args) -> Result<Cloth, Box<dyn std::error::Error>> {
@@ -232,14 +235,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         for &albedo in &args.albedos {
             let mut cloths = Vec::new();
             for (label, bounces, refl) in VARIANTS {
-                let mut w = spec.resolve();
+                let mut w = yarn_geometry::resolve(&spec)?;
                 configure(&mut w, &args, albedo, bounces, refl);
                 let file = args.out.join(format!(
                     "{name}_a{albedo}_{}_{}{}{}{}{}{}{}.ctab",
                     label.trim_start_matches('+'),
                     args.grid,
                     if args.cell_means { "_means" } else { "" },
-                    if w.bake.bounce_tail { "_tail" } else { "" },
+                    if w.bake.bounce_tail == Some(true) {
+                        "_tail"
+                    } else {
+                        ""
+                    },
                     if args.exact_first_order { "_exact" } else { "" },
                     if args.balanced_basis { "_bal" } else { "" },
                     if args.opaque { "_opaque" } else { "" },

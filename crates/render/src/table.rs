@@ -7,9 +7,10 @@ use std::path::{Path, PathBuf};
 use cloth_formats::{
     MappedCtab, WeaveSpec,
     scene::TableSource,
-    weave::{FNV_OFFSET, ResolvedWeave, fnv1a64},
+    weave::{FNV_OFFSET, fnv1a64},
 };
 use cloth_precompute::{BakeOptions, Progress};
+use yarn_geometry::ResolvedWeave;
 
 use crate::RenderError;
 
@@ -103,7 +104,7 @@ fn cached(
     opts: &BakeOptions,
     cache: &TableCache,
 ) -> Result<(ResolvedWeave, u64, PathBuf), RenderError> {
-    let resolved = WeaveSpec::load(w)?.resolve();
+    let resolved = yarn_geometry::resolve(&WeaveSpec::load(w)?)?;
     let key = bake_key(&resolved, opts);
     let path = cache.path(w, key);
     Ok((resolved, key, path))
@@ -199,9 +200,9 @@ mod tests {
         assert_eq!(t.meta().generator, cloth_precompute::generator());
         drop(t);
         assert!(!needs_bake(&source, &opts, &cache).unwrap(), "fresh cache");
-        let spec = WeaveSpec::load(&weave).unwrap();
-        let mut contents = cloth_precompute::bake(&spec.resolve(), &opts, &Silent).unwrap();
-        contents.meta.bake_key = Some(bake_key(spec.resolved(), &opts));
+        let spec = yarn_geometry::resolve(&WeaveSpec::load(&weave).unwrap()).unwrap();
+        let mut contents = cloth_precompute::bake(&spec, &opts, &Silent).unwrap();
+        contents.meta.bake_key = Some(bake_key(&spec, &opts));
         contents.meta.generator = "clothbake 0.1.0".into();
         cloth_formats::ctab::write_atomic(&path, &contents).unwrap();
         assert!(
@@ -262,15 +263,15 @@ mod tests {
             ..rank4
         };
         assert!(!needs_bake(&source, &limited, &cache).unwrap());
-        let spec = WeaveSpec::load(&weave).unwrap();
-        let default_path = cache.path(&weave, bake_key(spec.resolved(), &defaults));
+        let spec = yarn_geometry::resolve(&WeaveSpec::load(&weave).unwrap()).unwrap();
+        let default_path = cache.path(&weave, bake_key(&spec, &defaults));
         assert_ne!(p4, default_path);
         std::fs::copy(&p4, &default_path).unwrap();
         assert!(
             needs_bake(&source, &defaults, &cache).unwrap(),
             "copied rank-4 table"
         );
-        let plain = cloth_precompute::bake(&spec.resolve(), &defaults, &Silent).unwrap();
+        let plain = cloth_precompute::bake(&spec, &defaults, &Silent).unwrap();
         assert_eq!(plain.meta.bake_key, None);
         cloth_formats::ctab::write_atomic(&default_path, &plain).unwrap();
         assert!(
@@ -278,10 +279,7 @@ mod tests {
             "a table without a key"
         );
         let (_, t) = open_table(&source, &defaults, &cache, &Silent).unwrap();
-        assert_eq!(
-            t.meta().bake_key,
-            Some(bake_key(spec.resolved(), &defaults))
-        );
+        assert_eq!(t.meta().bake_key, Some(bake_key(&spec, &defaults)));
     }
 
     /// The scene's key wins over the environment, which wins over the user's cache.

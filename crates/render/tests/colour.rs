@@ -68,7 +68,12 @@ impl Progress for Warnings {
 fn rendered(dir: &std::path::Path, yarn: &str) -> ([f64; 3], Vec<String>) {
     let spec = WeaveSpec::from_toml_str(&weave(yarn), &dir.join("w.toml")).unwrap();
     let warnings = Warnings::default();
-    let contents = bake(spec.resolved(), &BakeOptions::default(), &warnings).unwrap();
+    let contents = bake(
+        &yarn_geometry::resolve(&spec).unwrap(),
+        &BakeOptions::default(),
+        &warnings,
+    )
+    .unwrap();
     let table = dir.join("w.ctab");
     cloth_formats::ctab::write_atomic(&table, &contents).unwrap();
     let scene = format!(
@@ -105,8 +110,12 @@ fn lab_of_hex(hex: &str) -> ([f64; 3], [f64; 3]) {
 fn rendered_colour_is_the_given_colour() {
     let colours = ["#c4b8c0", "#a8c4a0", "#b05040", "#3050a0", "#302820"];
     let spec = WeaveSpec::from_toml_str(&weave("color = \"#c4b8c0\""), "w.toml".as_ref()).unwrap();
-    let [r0, r1] =
-        cloth_precompute::solve_colours(spec.resolved(), &BakeOptions::default()).unwrap()[0].range;
+    let [r0, r1] = cloth_precompute::solve_colours(
+        &yarn_geometry::resolve(&spec).unwrap(),
+        &BakeOptions::default(),
+    )
+    .unwrap()[0]
+        .range;
     let linear = |hex: &str| lab_of_hex(hex).1;
     assert!(linear(colours[0]).iter().all(|&c| c < r1) && linear(colours[0])[0] > 0.95 * r1);
     assert!(linear(colours[4]).iter().all(|&c| c > r0) && linear(colours[4])[2] < 1.2 * r0);
@@ -125,7 +134,12 @@ fn rendered_colour_is_the_given_colour() {
 fn unreachable_colour_is_clamped_with_a_warning() {
     let spec = WeaveSpec::from_toml_str(&weave("color = \"#ff99ff\""), "w.toml".as_ref()).unwrap();
     let warnings = Warnings::default();
-    let c = bake(spec.resolved(), &BakeOptions::default(), &warnings).unwrap();
+    let c = bake(
+        &yarn_geometry::resolve(&spec).unwrap(),
+        &BakeOptions::default(),
+        &warnings,
+    )
+    .unwrap();
     let w = warnings.0.into_inner().unwrap();
     assert_eq!(w.len(), 1, "{w:?}");
     assert!(

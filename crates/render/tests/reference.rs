@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use cloth_formats::{WeaveSpec, weave::BakeConfig};
+use cloth_formats::WeaveSpec;
+use cloth_precompute::BakeConfig;
 use cloth_precompute::Phong;
 use cloth_render::{
     Cloth, Reference, ReferenceOptics, cell_average, reference_brdf, reference_white_furnace,
@@ -52,21 +53,20 @@ fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> P
     if !path.exists() {
         let weave = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves/plain.toml");
         let text = std::fs::read_to_string(&weave).unwrap();
-        let mut w = WeaveSpec::from_toml_str(&text, &weave).unwrap().resolve();
+        let mut w =
+            yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, &weave).unwrap()).unwrap();
         for y in &mut w.yarn_types {
             y.albedo = [albedo; 3];
         }
-        w.bake.theta_bins = 3;
-        w.bake.phi_bins = 8;
-        w.bake.u_cells = 8;
-        w.bake.v_cells_per_crossing = 4;
-        w.bake.photons = 2000;
-        (
-            w.bake.bounces,
-            w.bake.indirect_reflection,
-            w.bake.bounce_tail,
-        ) = (1, false, false);
-        edit(&mut w.bake);
+        let mut b = BakeConfig::of_weave(&w);
+        b.theta_bins = 3;
+        b.phi_bins = 8;
+        b.u_cells = 8;
+        b.v_cells_per_crossing = 4;
+        b.photons = 2000;
+        (b.bounces, b.indirect_reflection, b.bounce_tail) = (1, false, false);
+        edit(&mut b);
+        w.bake = b.to_section();
         let contents = cloth_precompute::bake(
             &w,
             &cloth_precompute::BakeOptions::default(),

@@ -5,12 +5,49 @@ use std::fmt;
 use glam::{DVec3, Vec2, Vec3};
 
 use crate::centerline::Profile;
-use crate::{CellParams, GeometryError, Layers, Segment, Tube, YarnShape};
+use cloth_formats::weave::{Layers, Segment, YarnType};
+
+use crate::{GeometryError, ResolvedWeave, Tube};
 
 /// Largest accepted number of polygon sides per ring.
 pub const MAX_SIDES: u32 = 256;
 /// Largest accepted number of centre-line segments per yarn and period.
 pub const MAX_SEGMENTS: u32 = 1 << 16;
+
+/// The cross-section and sampling of one yarn type: the part of a [`YarnType`] that shapes
+/// its tube.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct YarnShape {
+    /// Tube radius `R` (mm).
+    pub radius: f32,
+    /// Sides of the polygon at each control point (`N_sides`), at least 3.
+    pub sides: u32,
+    /// Sampling of the centre line.
+    pub segment: Segment,
+}
+
+impl YarnShape {
+    /// The shape of a yarn type.
+    pub fn of(y: &YarnType) -> YarnShape {
+        YarnShape {
+            radius: y.radius,
+            sides: y.sides,
+            segment: y.segment,
+        }
+    }
+}
+
+/// A yarn type of this shape, its optics at `weave.toml`'s defaults.
+impl From<YarnShape> for YarnType {
+    fn from(s: YarnShape) -> YarnType {
+        YarnType {
+            radius: s.radius,
+            sides: s.sides,
+            segment: s.segment,
+            ..YarnType::default()
+        }
+    }
+}
 
 /// Which way a yarn runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -220,7 +257,8 @@ impl CellSize {
     /// An upper bound of the cell's size for `p` (exact for `PerCrossing` sampling; for a
     /// segment length the arc length is bounded by the period plus every rise and fall at
     /// the highest crimp). Unknown yarn types count as none: [`Cell::build`] refuses them.
-    pub fn estimate(p: &CellParams) -> CellSize {
+    pub fn estimate(p: &ResolvedWeave) -> CellSize {
+        let shapes: Vec<YarnShape> = p.yarn_types.iter().map(YarnShape::of).collect();
         let n_picks = p.matrix.len() as u64;
         let n_ends = p.matrix.first().map_or(0, Vec::len) as u64;
         let r_max = p
@@ -252,10 +290,10 @@ impl CellSize {
                 .saturating_add(rings.saturating_mul(sides).saturating_mul(2));
         };
         for &t in &p.warp_yarn {
-            add(p.yarn_types.get(t), n_picks, p.weft_spacing);
+            add(shapes.get(t), n_picks, p.weft_spacing);
         }
         for &t in &p.weft_yarn {
-            add(p.yarn_types.get(t), n_ends, p.warp_spacing);
+            add(shapes.get(t), n_ends, p.warp_spacing);
         }
         size
     }
@@ -264,7 +302,8 @@ impl CellSize {
 impl Cell {
     /// Builds the cell's yarns: centre lines with crimp, resampled to equal segments, and
     /// their tubes. Rejects inconsistent or impossible parameters with the numbers at fault.
-    pub fn build(p: &CellParams) -> Result<Cell, GeometryError> {
+    pub fn build(p: &ResolvedWeave) -> Result<Cell, GeometryError> {
+        let shapes: Vec<YarnShape> = p.yarn_types.iter().map(YarnShape::of).collect();
         let (n_picks, n_ends) = check_matrix(&p.matrix)?;
         positive(|| "warp spacing".into(), p.warp_spacing)?;
         positive(|| "weft spacing".into(), p.weft_spacing)?;
@@ -274,19 +313,13 @@ impl Cell {
         if !(0.0..=1.0).contains(&p.crimp_balance) {
             return Err(GeometryError::CrimpBalance(p.crimp_balance));
         }
-        for (i, shape) in p.yarn_types.iter().enumerate() {
+        for (i, shape) in shapes.iter().enumerate() {
             check_shape(i, shape)?;
         }
-        let warp = thread_shapes(
-            YarnDir::Warp,
-            &p.yarn_types,
-            &p.warp_yarn,
-            n_ends,
-            p.warp_spacing,
-        )?;
+        let warp = thread_shapes(YarnDir::Warp, &shapes, &p.warp_yarn, n_ends, p.warp_spacing)?;
         let weft = thread_shapes(
             YarnDir::Weft,
-            &p.yarn_types,
+            &shapes,
             &p.weft_yarn,
             n_picks,
             p.weft_spacing,

@@ -4,7 +4,7 @@ use thiserror::Error;
 
 use crate::YarnDir;
 
-/// Why a [`CellParams`](crate::CellParams) or a stored [`Tube`](crate::Tube) was rejected.
+/// Why a [`ResolvedWeave`](crate::ResolvedWeave) built by hand or a stored [`Tube`](crate::Tube) was rejected.
 ///
 /// One variant per way input is rejected; each message carries the offending numbers.
 #[derive(Debug, Clone, PartialEq, Error)]

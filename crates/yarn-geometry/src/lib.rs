@@ -1,16 +1,18 @@
 //! The micro-geometry of a woven cell.
 //!
-//! Weave matrix -> periodic yarn centre lines with crimp -> tubes triangulated after the
+//! A validated `weave.toml` -> its cell ([`resolve`]: presets, matrices and drafts to the
+//! interlacing matrix and the yarn of every thread) -> periodic yarn centre lines with crimp -> tubes triangulated after the
 //! paper (a polygon in the bisector plane at each control point) with smooth normals, the
 //! `(u, v)` surface parametrisation and its constant-time inverse, and local frames
 //! (ALGORITHM.md sections 1-5).
 //!
 //! ```
 //! use glam::Vec2;
-//! use yarn_geometry::{Cell, CellParams, Segment, YarnShape};
+//! use cloth_formats::weave::Segment;
+//! use yarn_geometry::{Cell, ResolvedWeave, YarnShape};
 //!
 //! let yarn = YarnShape { radius: 0.2, sides: 8, segment: Segment::PerCrossing(8) };
-//! let plain = CellParams::uniform(vec![vec![1, 0], vec![0, 1]], 1.0, yarn);
+//! let plain = ResolvedWeave::uniform(vec![vec![1, 0], vec![0, 1]], 1.0, yarn);
 //! let cell = Cell::build(&plain)?;
 //! assert_eq!(cell.period, Vec2::new(2.0, 2.0));
 //! assert_eq!(cell.yarns.len(), 4);
@@ -26,18 +28,19 @@
 
 mod cell;
 mod centerline;
+pub mod drawdown;
 mod error;
 mod frame;
 mod neighbourhood;
 mod obj;
-mod params;
 mod tube;
 mod uv;
+mod weave;
 
-pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir};
+pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir, YarnShape};
 pub use error::GeometryError;
 pub use frame::Frame;
 pub use neighbourhood::Neighbourhoods;
-pub use params::{CellParams, Layers, Segment, YarnShape};
 pub use tube::Tube;
 pub use uv::SurfacePoint;
+pub use weave::{ResolvedWeave, resolve};

@@ -25,7 +25,7 @@ fn real_drafts_hold_few_distinct_windows() {
         ("16_gx1400_hearts3.wif", 1_240, 161, 459, 239),
     ] {
         let d = draft(name);
-        let (w, f) = d.colour_indices();
+        let (w, f) = yarn_geometry::drawdown::colour_indices(&d);
         let one = Neighbourhoods::of(&d.matrix, 1, None);
         assert_eq!(one.crossings, crossings, "{name}");
         assert_eq!(one.classes, r1, "{name}: 3 x 3");

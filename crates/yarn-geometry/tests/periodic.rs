@@ -2,7 +2,8 @@
 //! prescribed heights.
 
 use crate::support::{preset_cells, shape};
-use yarn_geometry::{Cell, CellParams, Segment, YarnDir, YarnShape};
+use cloth_formats::weave::{Layers, Segment};
+use yarn_geometry::{Cell, ResolvedWeave, YarnDir, YarnShape};
 
 #[test]
 fn centre_lines_sit_on_their_threads_and_start_at_the_edge() {
@@ -42,7 +43,7 @@ fn floats_are_level_and_heights_follow_the_matrix() {
     let m: Vec<Vec<u8>> = (0..5)
         .map(|j| (0..5).map(|i| u8::from(i == (2 * j) % 5)).collect())
         .collect();
-    let cell = Cell::build(&CellParams::uniform(m.clone(), 1.0, shape())).unwrap();
+    let cell = Cell::build(&ResolvedWeave::uniform(m.clone(), 1.0, shape())).unwrap();
     let warp0 = &cell.yarns[0];
     // Between picks 1 and 4 (y in [1.5, 4.5]) the warp stays at -0.25.
     for q in warp0
@@ -72,9 +73,9 @@ fn segment_length_sets_the_ring_count() {
         segment: Segment::Length(0.1),
         ..shape()
     };
-    let flat = CellParams {
-        layers: yarn_geometry::Layers::TwoFlat,
-        ..CellParams::uniform(vec![vec![1, 0], vec![0, 1]], 1.0, yarn)
+    let flat = ResolvedWeave {
+        layers: Layers::TwoFlat,
+        ..ResolvedWeave::uniform(vec![vec![1, 0], vec![0, 1]], 1.0, yarn)
     };
     let cell = Cell::build(&flat).unwrap();
     // Straight yarns 2 mm long: 20 segments of exactly 0.1 mm.
@@ -82,7 +83,7 @@ fn segment_length_sets_the_ring_count() {
         assert_eq!(y.tube.n_rings, 20);
         assert!((y.tube.s_length - 0.1).abs() < 1e-7);
     }
-    let curved = Cell::build(&CellParams::uniform(
+    let curved = Cell::build(&ResolvedWeave::uniform(
         vec![vec![1, 0], vec![0, 1]],
         1.0,
         yarn,

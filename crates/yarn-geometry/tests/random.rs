@@ -1,10 +1,12 @@
 //! Random interlacing matrices (1..8 x 1..8), yarn sizes and sampling: every property holds.
 
 use crate::support::{check_cell, clearance, wraps_fit};
+use cloth_formats::weave::{Layers, Segment};
 use proptest::prelude::*;
-use yarn_geometry::{Cell, CellParams, Layers, Segment, YarnShape};
 
-fn params() -> impl Strategy<Value = CellParams> {
+use yarn_geometry::{Cell, ResolvedWeave, YarnShape};
+
+fn params() -> impl Strategy<Value = ResolvedWeave> {
     (1usize..=8, 1usize..=8)
         .prop_flat_map(|(picks, ends)| {
             (
@@ -21,7 +23,7 @@ fn params() -> impl Strategy<Value = CellParams> {
             |(matrix, ws, fs, types, pick, flat, (crimp, crimp_balance))| {
                 let n_types = types.len();
                 let (picks, ends) = (matrix.len(), matrix[0].len());
-                CellParams {
+                ResolvedWeave {
                     matrix,
                     warp_spacing: ws,
                     weft_spacing: fs,
@@ -34,16 +36,23 @@ fn params() -> impl Strategy<Value = CellParams> {
                     },
                     yarn_types: types
                         .into_iter()
-                        .map(|(radius, sides, per)| YarnShape {
-                            radius,
-                            sides,
-                            segment: Segment::PerCrossing(per),
+                        .map(|(radius, sides, per)| {
+                            YarnShape {
+                                radius,
+                                sides,
+                                segment: Segment::PerCrossing(per),
+                            }
+                            .into()
                         })
                         .collect(),
                     warp_yarn: (0..ends).map(|i| (pick >> i) as usize % n_types).collect(),
                     weft_yarn: (0..picks)
                         .map(|j| (pick >> (j + 8)) as usize % n_types)
                         .collect(),
+                    n_ends: ends,
+                    n_picks: picks,
+                    bake: Default::default(),
+                    source_hash: 0,
                 }
             },
         )

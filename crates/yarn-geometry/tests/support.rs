@@ -1,7 +1,9 @@
 //! Shared fixtures (the weave presets) and the property checks run on every cell.
 
+use cloth_formats::weave::Segment;
 use glam::{Vec2, Vec3};
-use yarn_geometry::{Cell, CellParams, Segment, Tube, YarnDir, YarnShape};
+
+use yarn_geometry::{Cell, ResolvedWeave, Tube, YarnDir, YarnShape};
 
 /// The presets: plain, twills 2/1, 2/2, 3/1, 5-end satin (step 2), 2x2 basket.
 pub fn presets() -> Vec<(&'static str, Vec<Vec<u8>>)> {
@@ -30,11 +32,11 @@ pub fn shape() -> YarnShape {
 }
 
 /// The preset cells as built.
-pub fn preset_cells() -> Vec<(&'static str, CellParams, Cell)> {
+pub fn preset_cells() -> Vec<(&'static str, ResolvedWeave, Cell)> {
     presets()
         .into_iter()
         .map(|(name, m)| {
-            let p = CellParams::uniform(m, 1.0, shape());
+            let p = ResolvedWeave::uniform(m, 1.0, shape());
             let cell = Cell::build(&p).unwrap_or_else(|e| panic!("{name}: {e}"));
             (name, p, cell)
         })
@@ -313,7 +315,7 @@ fn segment_distance(p0: glam::DVec3, p1: glam::DVec3, q0: glam::DVec3, q1: glam:
 
 /// Whether the wrapping arcs fit between all neighbouring crossings of `p` (a sufficient
 /// test from the thickest yarn): there the centre lines are guaranteed to keep `R_w + R_f`.
-pub fn wraps_fit(p: &CellParams) -> bool {
+pub fn wraps_fit(p: &ResolvedWeave) -> bool {
     let r_max = p
         .yarn_types
         .iter()

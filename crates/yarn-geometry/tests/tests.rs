@@ -12,4 +12,5 @@ mod random;
 mod topology;
 mod two_flat;
 mod uv;
+mod weave_files;
 mod weaves;

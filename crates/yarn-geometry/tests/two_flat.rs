@@ -1,15 +1,17 @@
 //! The paper's first model: two flat layers of straight yarns, all warp above all weft.
 
 use crate::support::{check_cell, clearance, presets, shape};
+use cloth_formats::weave::Layers;
 use glam::Vec3;
-use yarn_geometry::{Cell, CellParams, Layers, YarnDir};
+
+use yarn_geometry::{Cell, ResolvedWeave, YarnDir};
 
 #[test]
 fn two_flat_layers_are_straight_and_stacked() {
     for (name, m) in presets() {
-        let p = CellParams {
+        let p = ResolvedWeave {
             layers: Layers::TwoFlat,
-            ..CellParams::uniform(m, 1.0, shape())
+            ..ResolvedWeave::uniform(m, 1.0, shape())
         };
         let cell = Cell::build(&p).unwrap();
         check_cell(name, &cell);
@@ -37,19 +39,22 @@ fn two_flat_layers_are_straight_and_stacked() {
 
 #[test]
 fn two_flat_layers_clear_the_thickest_yarn() {
-    let mut p = CellParams {
+    let mut p = ResolvedWeave {
         layers: Layers::TwoFlat,
         crimp: 1.2,
-        ..CellParams::uniform(
+        ..ResolvedWeave::uniform(
             vec![vec![1, 0, 0], vec![0, 1, 0], vec![0, 0, 1]],
             1.0,
             shape(),
         )
     };
-    p.yarn_types.push(yarn_geometry::YarnShape {
-        radius: 0.4,
-        ..shape()
-    });
+    p.yarn_types.push(
+        yarn_geometry::YarnShape {
+            radius: 0.4,
+            ..shape()
+        }
+        .into(),
+    );
     p.warp_yarn[1] = 1;
     p.weft_yarn[2] = 1;
     let cell = Cell::build(&p).unwrap();

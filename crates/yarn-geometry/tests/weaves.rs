@@ -2,8 +2,10 @@
 
 use crate::support::{check_cell, clearance, wraps_fit};
 use cloth_formats::WeaveSpec;
+use cloth_formats::weave::Layers;
 use std::path::Path;
-use yarn_geometry::{Cell, CellParams, Layers};
+
+use yarn_geometry::Cell;
 
 #[test]
 fn testdata_weaves_build_valid_cells() {
@@ -17,16 +19,10 @@ fn testdata_weaves_build_valid_cells() {
     assert!(names.len() >= 6, "{names:?}");
     for path in names {
         let spec = WeaveSpec::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        let resolved = spec.resolved();
-        let params = CellParams::from(resolved);
-        assert_eq!(params.matrix, resolved.matrix);
+        let params = yarn_geometry::resolve(&spec).unwrap_or_else(|e| panic!("{e}"));
         let cell = Cell::build(&params).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        assert_eq!(
-            cell.yarns.len(),
-            resolved.n_ends + resolved.n_picks,
-            "{name}"
-        );
+        assert_eq!(cell.yarns.len(), params.n_ends + params.n_picks, "{name}");
         // The large WIF repeats only get the cheap checks (the all-pairs clearance is
         // quadratic in their length).
         if cell.triangle_count() < 100_000 {

@@ -1,4 +1,5 @@
-//! weave.toml: presets, the example files, WIF import, and every way a file is rejected.
+//! weave.toml through validation (`cloth_formats`) and resolution: presets, the example
+//! files, WIF import, and every way a file is rejected.
 
 use std::path::{Path, PathBuf};
 
@@ -7,22 +8,31 @@ use cloth_formats::{
     weave::{Layers, Segment, srgb_to_linear},
 };
 use proptest::prelude::*;
+use yarn_geometry::ResolvedWeave;
 
 fn weaves_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/weaves")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves")
 }
 
-fn parse(text: &str) -> Result<WeaveSpec, WeaveError> {
+fn spec(text: &str) -> Result<WeaveSpec, WeaveError> {
     WeaveSpec::from_toml_str(text, &weaves_dir().join("test.toml"))
 }
 
+fn parse(text: &str) -> Result<ResolvedWeave, WeaveError> {
+    yarn_geometry::resolve(&spec(text)?)
+}
+
+fn load(path: &Path) -> Result<ResolvedWeave, WeaveError> {
+    yarn_geometry::resolve(&WeaveSpec::load(path)?)
+}
+
 fn matrix(text: &str) -> Vec<Vec<u8>> {
-    parse(text).unwrap().resolve().matrix
+    parse(text).unwrap().matrix
 }
 
 #[test]
 fn empty_file_is_plain_weave_with_defaults() {
-    let r = parse("").unwrap().resolve();
+    let r = parse("").unwrap();
     assert_eq!(r.matrix, vec![vec![1, 0], vec![0, 1]]);
     assert_eq!((r.n_ends, r.n_picks), (2, 2));
     assert_eq!(
@@ -39,16 +49,16 @@ fn empty_file_is_plain_weave_with_defaults() {
     assert_eq!(y.segment, Segment::PerCrossing(8));
     assert_eq!((r.warp_yarn, r.weft_yarn), (vec![0, 0], vec![0, 0]));
     assert_eq!(
-        (r.bake.theta_bins, r.bake.phi_bins, r.bake.photons),
-        (9, 36, 20_000)
+        r.bake,
+        Default::default(),
+        "no [bake]: every setting the bake's default"
     );
 }
 
 #[test]
 fn five_lines_are_enough() {
     let r = parse("[weave]\npreset = \"twill\"\n[[yarn]]\nradius = 0.3\nalbedo = \"#8a2be2\"\n")
-        .unwrap()
-        .resolve();
+        .unwrap();
     assert_eq!(r.n_ends, 3);
     let a = r.yarn_types[0].albedo;
     let expect = [0x8a, 0x2b, 0xe2].map(|b| srgb_to_linear(b as f32 / 255.0));
@@ -117,7 +127,7 @@ fn example_files_load() {
             continue;
         }
         let spec = WeaveSpec::load(&p).unwrap_or_else(|e| panic!("{e}"));
-        let r = spec.resolve();
+        let r = yarn_geometry::resolve(&spec).unwrap();
         assert_eq!(r.matrix.len(), r.n_picks);
         assert_eq!(
             (r.warp_yarn.len(), r.weft_yarn.len()),
@@ -132,24 +142,20 @@ fn example_files_load() {
         n += 1;
     }
     assert_eq!(n, 8);
-    let two = WeaveSpec::load(&weaves_dir().join("two_flat.toml"))
-        .unwrap()
-        .resolve();
+    let two = load(&weaves_dir().join("two_flat.toml")).unwrap();
     assert_eq!(two.layers, Layers::TwoFlat);
     assert_eq!(
         (two.warp_yarn.clone(), two.weft_yarn.clone()),
         (vec![0, 0], vec![1, 1])
     );
-    let t = WeaveSpec::load(&weaves_dir().join("twill_2_1.toml"))
-        .unwrap()
-        .resolve();
+    let t = load(&weaves_dir().join("twill_2_1.toml")).unwrap();
     assert!((t.warp_spacing - 10.0 / 12.0).abs() < 1e-6);
 }
 
 #[test]
 fn wif_weave_uses_repeat_or_window_and_colours() {
     let spec = WeaveSpec::load(&weaves_dir().join("wif_overshot.toml")).unwrap();
-    let r = spec.resolve();
+    let r = yarn_geometry::resolve(&spec).unwrap();
     let d = spec.draft().unwrap();
     assert_eq!((r.n_picks, r.n_ends), d.repeat);
     assert_eq!((r.n_picks, r.n_ends), (60, 30));
@@ -164,7 +170,7 @@ fn wif_weave_uses_repeat_or_window_and_colours() {
         assert!(r.yarn_types[k].name.starts_with("wool-"));
     }
     let w = WeaveSpec::load(&weaves_dir().join("wif_twill.toml")).unwrap();
-    let (r, d) = (w.resolve(), w.draft().unwrap());
+    let (r, d) = (yarn_geometry::resolve(&w).unwrap(), w.draft().unwrap());
     assert_eq!((r.n_picks, r.n_ends), (24, 24));
     assert_eq!(r.matrix[5], d.matrix[5][..24]);
     // The window's colours: warp 1..4, weft 5, 1, 2, 3 of the table: five types, first seen
@@ -186,7 +192,7 @@ fn wif_weave_uses_repeat_or_window_and_colours() {
 fn window_offsets_are_one_based() {
     let text = "[weave]\nwif = \"../wif/04_r-owen_two_color_multiple_treadles.wif\"\n\
                 window = { end = 2, pick = 3, ends = 2, picks = 2 }\n";
-    let r = parse(text).unwrap().resolve();
+    let r = parse(text).unwrap();
     let d = cloth_formats::Draft::load(
         &weaves_dir().join("../wif/04_r-owen_two_color_multiple_treadles.wif"),
     )
@@ -205,8 +211,7 @@ fn yarn_lists_repeat_and_grow_the_cell() {
         "[cell]\nwarp_yarns = [\"a\", \"b\", \"a\"]\nweft_yarns = [1]\n\
          [[yarn]]\nname = \"a\"\n[[yarn]]\nname = \"b\"\n",
     )
-    .unwrap()
-    .resolve();
+    .unwrap();
     assert_eq!((r.n_ends, r.n_picks), (6, 2)); // lcm(2, 3) ends
     assert_eq!(r.warp_yarn, vec![0, 1, 0, 0, 1, 0]);
     assert_eq!(r.weft_yarn, vec![1, 1]);
@@ -215,27 +220,21 @@ fn yarn_lists_repeat_and_grow_the_cell() {
 
 #[test]
 fn source_hash_covers_weave_and_wif_bytes() {
-    let a = parse("").unwrap().resolve().source_hash;
-    let b = parse("\n").unwrap().resolve().source_hash;
+    let a = parse("").unwrap().source_hash;
+    let b = parse("\n").unwrap().source_hash;
     assert_ne!(a, b);
-    assert_eq!(a, parse("").unwrap().resolve().source_hash);
+    assert_eq!(a, parse("").unwrap().source_hash);
     let dir = tempfile::tempdir().unwrap();
     let wif = std::fs::read(weaves_dir().join("../wif/04_r-owen_two_color_multiple_treadles.wif"))
         .unwrap();
     std::fs::write(dir.path().join("d.wif"), &wif).unwrap();
     let toml = "[weave]\nwif = \"d.wif\"\n";
     std::fs::write(dir.path().join("w.toml"), toml).unwrap();
-    let h1 = WeaveSpec::load(&dir.path().join("w.toml"))
-        .unwrap()
-        .resolve()
-        .source_hash;
+    let h1 = load(&dir.path().join("w.toml")).unwrap().source_hash;
     let mut changed = wif.clone();
     changed.extend_from_slice(b"\n; touched\n");
     std::fs::write(dir.path().join("d.wif"), &changed).unwrap();
-    let h2 = WeaveSpec::load(&dir.path().join("w.toml"))
-        .unwrap()
-        .resolve()
-        .source_hash;
+    let h2 = load(&dir.path().join("w.toml")).unwrap().source_hash;
     assert_ne!(h1, h2);
 }
 
@@ -331,19 +330,18 @@ fn bad_inputs_name_the_place() {
         "{m}"
     );
     let ok = parse(&GOOD.replacen("ks = 0.2", &tail(3), 1)).unwrap();
-    assert!(ok.resolve().bake.bounce_tail);
-    // The defaults take two bounces with the tail; asking for the paper's one bounce drops
-    // the default tail instead of refusing it.
+    assert_eq!(ok.bake.bounce_tail, Some(true));
+    // `[bake]` as written; its defaults are the bake's (`cloth_precompute::settings`).
     let bake = |extra: &str| {
         let text = GOOD.replacen("ks = 0.2", &format!("ks = 0.2\n\n[bake]\n{extra}"), 1);
-        let b = parse(&text).unwrap().resolve().bake;
+        let b = parse(&text).unwrap().bake;
         (b.bounces, b.indirect_reflection, b.bounce_tail)
     };
-    assert_eq!(bake(""), (2, true, true));
-    assert_eq!(bake("bounces = 1"), (1, true, false));
+    assert_eq!(bake(""), (None, None, None));
+    assert_eq!(bake("bounces = 1"), (Some(1), None, None));
     assert_eq!(
         bake("bounces = 1\nindirect_reflection = false"),
-        (1, false, false)
+        (Some(1), Some(false), None)
     );
 }
 
@@ -376,7 +374,7 @@ proptest! {
             "[weave]\nmatrix = [{}]\n",
             m.iter().map(|r| format!("[{}]", r.iter().map(u8::to_string).collect::<Vec<_>>().join(", "))).collect::<Vec<_>>().join(", ")
         );
-        let r = parse(&text).unwrap().resolve();
+        let r = parse(&text).unwrap();
         prop_assert_eq!((r.n_picks, r.n_ends), (rows, cols));
         prop_assert_eq!(r.matrix, m);
     }
@@ -402,7 +400,7 @@ fn colour_stripes_do_not_grow_the_cell_of_one_yarn() {
     let load = |extra: &str| {
         let path = dir.path().join("w.toml");
         std::fs::write(&path, format!("[weave]\nwif = \"d.wif\"\n{extra}")).unwrap();
-        WeaveSpec::load(&path).unwrap().resolve()
+        load(&path).unwrap()
     };
     let one = load("");
     assert_eq!((one.n_ends, one.n_picks), (4, 4));
@@ -455,15 +453,11 @@ fn a_window_that_is_not_a_repeat_is_warned_about() {
 /// "albedo"`, a key that needs a `"by-color"` list.
 #[test]
 fn colours_as_rendered_or_as_albedo() {
-    let y = &parse("[[yarn]]\ncolor = \"#ff99ff\"\n")
-        .unwrap()
-        .resolve()
-        .yarn_types[0];
+    let y = &parse("[[yarn]]\ncolor = \"#ff99ff\"\n").unwrap().yarn_types[0];
     let pink = [1.0, srgb_to_linear(0x99 as f32 / 255.0), 1.0];
     assert_eq!((y.color, y.albedo), (Some(pink), [0.8; 3]));
     let y = &parse("[[yarn]]\nalbedo = [0.1, 0.2, 0.3]\n")
         .unwrap()
-        .resolve()
         .yarn_types[0];
     assert_eq!((y.color, y.albedo), (None, [0.1, 0.2, 0.3]));
     let e = parse("[[yarn]]\nalbedo = \"#101010\"\ncolor = \"#202020\"\n").unwrap_err();
@@ -493,7 +487,7 @@ fn colours_as_rendered_or_as_albedo() {
             format!("[weave]\nwif = \"d.wif\"\n[cell]\nwarp_yarns = \"by-color\"\n{extra}"),
         )
         .unwrap();
-        WeaveSpec::load(&path).map(|s| s.resolve())
+        load(&path)
     };
     let red = [1.0, 0.0, 0.0];
     for (extra, color, albedo) in [

@@ -1,5 +1,22 @@
 //! Interlacing matrices of the named weaves. `m[j][i]` = 1 where warp end `i` is over pick `j`.
 
+use cloth_formats::weave::Preset;
+
+/// The matrix of a preset.
+pub(super) fn matrix(p: Preset) -> Vec<Vec<u8>> {
+    match p {
+        Preset::Plain => plain(),
+        Preset::Twill { over, under, z } => twill(over, under, z),
+        Preset::Satin {
+            shafts,
+            step,
+            warp_face,
+        } => satin(shafts, step, warp_face),
+        Preset::Basket { size } => basket(size),
+        Preset::Rib { warp, weft } => rib(warp, weft),
+    }
+}
+
 /// Plain weave: `[[1,0],[0,1]]`.
 pub(super) fn plain() -> Vec<Vec<u8>> {
     basket(1)
