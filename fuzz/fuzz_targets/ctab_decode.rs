@@ -5,7 +5,10 @@
 
 #![no_main]
 
-use cloth_formats::{Ctab, ctab::{Encoding, Transport, reseal_checksums, to_bytes}};
+use cloth_formats::{
+    Ctab,
+    ctab::{Encoding, Transport, reseal_checksums, to_bytes},
+};
 use libfuzzer_sys::fuzz_target;
 
 fn check(bytes: &[u8]) {

@@ -7,7 +7,10 @@
 
 #![no_main]
 
-use cloth_formats::{Ctab, ctab::{Encoding, Transport, reseal_checksums, to_bytes}};
+use cloth_formats::{
+    Ctab,
+    ctab::{Encoding, Transport, reseal_checksums, to_bytes},
+};
 use libfuzzer_sys::fuzz_target;
 
 const GOLDEN: &[u8] = include_bytes!("../../testdata/golden/small.ctab");

@@ -12,7 +12,7 @@ use super::super::quantize::Encoding;
 use super::directory::{Dir, finite, id, out_of_range, product, within};
 use super::{Index, TableIndex, TypeIndex, YarnIndex};
 
-/// A yarn type's optics within what `weave.toml` accepts (`formats/docs/weave.md`), and its
+/// A yarn type's optics within what `weave.toml` accepts (`formats/docs/weave-toml.md`), and its
 /// radius within the cell's period.
 fn check_yarn_type(
     section: SectionId,
