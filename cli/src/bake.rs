@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Context;
-use cloth_formats::{BakeConfig, CtabContents, WeaveSpec};
+use cloth_formats::{CtabContents, WeaveSpec};
+use cloth_precompute::BakeConfig;
 use cloth_precompute::BakeOptions;
 
 use crate::progress::{StageBars, Verbosity};
@@ -38,7 +39,8 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     for w in spec.warnings() {
         eprintln!("warning: {w}");
     }
-    let resolved = spec.resolve();
+    let resolved = yarn_geometry::resolve(&spec)?;
+    let bake = BakeConfig::of_weave(&resolved);
     let out = how.output.clone().unwrap_or_else(|| default_output(weave));
     let defaults = BakeOptions::default();
     let opts = BakeOptions {
@@ -52,7 +54,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         .with_context(|| format!("{}", weave.display()))?;
     let inputs = spec.inputs();
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
-    cloth_formats::check_outputs(&[&out], &inputs)?;
+    cloth_formats::output::check_outputs(&[&out], &inputs)?;
     let verbosity = Verbosity { quiet: how.quiet };
     verbosity.say(&format!(
         "baking {} ({} ends x {} picks, {} surface cells, {} triangles, {:.1e} photon paths, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
@@ -62,9 +64,9 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         estimate.cells,
         estimate.triangles,
         estimate.photon_paths as f64,
-        resolved.bake.theta_bins,
-        resolved.bake.phi_bins,
-        bounces(&resolved.bake),
+        bake.theta_bins,
+        bake.phi_bins,
+        bounces(&bake),
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
     ));
@@ -72,7 +74,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let bars = StageBars::new(verbosity, "");
     let contents = cloth_precompute::bake(&resolved, &opts, &bars)
         .with_context(|| format!("{}", weave.display()))?;
-    let bytes = cloth_formats::write_atomic(&out, &contents)
+    let bytes = cloth_formats::ctab::write_atomic(&out, &contents)
         .with_context(|| format!("{}", out.display()))?;
     let seconds = t0.elapsed().as_secs_f64();
     let stages = bars.stages.lock().expect("no panic while held").clone();
@@ -107,7 +109,7 @@ fn json_summary(
     l3: Option<(f64, f64)>,
 ) -> serde_json::Value {
     let f = &c.meta.figures;
-    let table = |t: &cloth_formats::TableFigures| {
+    let table = |t: &cloth_formats::ctab::TableFigures| {
         serde_json::json!({
             "rank_truncation_rms_rel": t.rank_truncation_rms_rel,
             "quant_rms_rel": t.quant_rms_rel,

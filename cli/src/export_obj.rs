@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use anyhow::Context;
-use cloth_formats::{MAX_MESH_BYTES, Staged, WeaveSpec};
-use yarn_geometry::{Cell, CellParams, CellSize};
+use cloth_formats::{WeaveSpec, input::MAX_MESH_BYTES, output::Staged};
+use yarn_geometry::{Cell, CellSize};
 
 use crate::UsageError;
 
@@ -34,7 +34,7 @@ pub fn check_size(size: CellSize, tiles: u32) -> Result<u64, UsageError> {
         )));
     }
     let memory = size.vertices.saturating_mul(CELL_BYTES_PER_VERTEX);
-    if let Some(budget) = cloth_formats::memory_budget()
+    if let Some(budget) = cloth_formats::input::memory_budget()
         && memory > budget
     {
         return Err(UsageError(format!(
@@ -56,7 +56,7 @@ pub fn run(weave: &Path, out: &Path, tiles: u32) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
     }
-    let params = CellParams::from(spec.resolved());
+    let params = yarn_geometry::resolve(&spec)?;
     check_size(CellSize::estimate(&params), tiles).with_context(|| weave.display().to_string())?;
     let inputs = spec.inputs();
     let inputs: Vec<&Path> = inputs.iter().map(|p| p.as_path()).collect();

@@ -5,11 +5,16 @@ use std::time::Instant;
 
 use bvh_tracing::{CellMesh, PeriodicTracer, TraceError};
 use cloth_formats::{
-    BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta,
-    ResolvedWeave, SurfaceGrid, TableFigures, Yarn, YarnDirection, YarnOptics,
+    CtabContents,
+    ctab::{
+        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
+        TableFigures, YarnDirection, YarnOptics, YarnRecord,
+    },
 };
 use glam::Vec3;
-use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
+use yarn_geometry::{Cell, GeometryError, ResolvedWeave, YarnDir};
+
+use crate::settings::BakeConfig;
 
 use crate::brdf::average_table;
 use crate::mask::ShadowMasks;
@@ -56,7 +61,7 @@ pub struct BakeOptions {
     /// Encoding of the L2 and L3 coefficients.
     pub encoding: Encoding,
     /// Refuse bakes whose working memory would exceed this many bytes (default: what the
-    /// machine has left, [`cloth_formats::memory_budget`]).
+    /// machine has left, [`cloth_formats::input::memory_budget`]).
     pub max_memory: u64,
     /// Override of the weave's `max_table_mb`.
     pub max_table_mb: Option<u64>,
@@ -77,7 +82,7 @@ impl Default for BakeOptions {
             max_rank: 32,
             splits: 8,
             encoding: Encoding::Mixed,
-            max_memory: cloth_formats::memory_budget().unwrap_or(FALLBACK_MEMORY),
+            max_memory: cloth_formats::input::memory_budget().unwrap_or(FALLBACK_MEMORY),
             max_table_mb: None,
             exact_first_order: false,
             balanced_basis: false,
@@ -113,12 +118,13 @@ pub struct Estimate {
 }
 
 pub(crate) fn grid_of(weave: &ResolvedWeave) -> DirGrid {
-    DirGrid::new(weave.bake.theta_bins, weave.bake.phi_bins)
+    let b = BakeConfig::of_weave(weave);
+    DirGrid::new(b.theta_bins, b.phi_bins)
 }
 
 /// Estimates the bake of `weave` and refuses it when it is too large.
 pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
-    let b = &weave.bake;
+    let b = &BakeConfig::of_weave(weave);
     for (name, v) in [
         ("theta_bins", b.theta_bins as u64),
         ("phi_bins", b.phi_bins as u64),
@@ -157,7 +163,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
     // once-scattered part apart), and the geometry.
     let f_copies = 1 + u64::from(opts.exact_first_order);
-    let size = yarn_geometry::CellSize::estimate(&CellParams::from(weave));
+    let size = yarn_geometry::CellSize::estimate(weave);
     let triangles = size.triangles;
     // The geometry sections: centres and tangents per ring, positions and normals per
     // vertex, 12 bytes each (a ring has at least as many vertices).
@@ -189,7 +195,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     }
     // The budget is read from the machine; a reservation of the whole estimate also meets
     // the limits it cannot read (an address-space limit below it, strict overcommit).
-    if memory_bytes > opts.max_memory || !cloth_formats::can_reserve(memory_bytes) {
+    if memory_bytes > opts.max_memory || !cloth_formats::input::can_reserve(memory_bytes) {
         return Err(BakeError::TooMuchMemory {
             estimate_gb: memory_bytes as f64 / 1e9,
             limit_gb: opts.max_memory as f64 / 1e9,
@@ -272,9 +278,9 @@ impl Stages<'_> {
 
 /// The micro-geometry of a weave and its tracer.
 pub fn geometry(weave: &ResolvedWeave) -> Result<(Cell, PeriodicTracer), BakeError> {
-    let cell = Cell::build(&CellParams::from(weave))?;
+    let cell = Cell::build(weave)?;
     let tracer = PeriodicTracer::new(CellMesh::from(&cell))?
-        .with_max_cells(weave.bake.neighbour_radius.max(1))?;
+        .with_max_cells(BakeConfig::of_weave(weave).neighbour_radius.max(1))?;
     Ok((cell, tracer))
 }
 
@@ -298,7 +304,7 @@ pub fn bake(
     } else {
         weave
     };
-    let b = &weave.bake;
+    let b = &BakeConfig::of_weave(weave);
     let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
     let grid = grid_of(weave);
     let n_dir = grid.len();
@@ -494,11 +500,11 @@ pub fn bake(
         average_table(&scene, &basis, &coef2, &coef3, b.seed)
     });
 
-    let yarns: Vec<Yarn> = cell
+    let yarns: Vec<YarnRecord> = cell
         .yarns
         .iter()
         .zip(&surfaces)
-        .map(|(y, s)| Yarn {
+        .map(|(y, s)| YarnRecord {
             direction: match y.dir {
                 YarnDir::Warp => YarnDirection::Warp,
                 YarnDir::Weft => YarnDirection::Weft,
@@ -541,7 +547,7 @@ pub fn bake(
     };
     let mut contents = CtabContents {
         meta: Meta {
-            generator: generator(),
+            generator: crate::settings::generator(),
             source_hash: weave.source_hash,
             bake_key: None,
             settings: BakeSettings {
@@ -590,23 +596,10 @@ pub fn bake(
     Ok(contents)
 }
 
-/// Raised whenever a change to the bake changes what a table holds, so that tables cached
-/// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-const BAKE_REVISION: u32 = 8;
-
-/// The `generator` a table baked by this code records; a cached table whose generator differs
-/// is stale.
-pub fn generator() -> String {
-    format!(
-        "clothbake {} (bake revision {BAKE_REVISION})",
-        env!("CARGO_PKG_VERSION")
-    )
-}
-
 /// Encodes the contents as the writer will, decodes them, and records the relative error of
 /// the decoded L2 and L3 values (over every 8th block and all light bins) in the figures.
 fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
-    let bytes = cloth_formats::to_bytes(contents)?;
+    let bytes = cloth_formats::ctab::to_bytes(contents)?;
     let decoded = cloth_formats::Ctab::from_bytes(&bytes)?.contents();
     for (table, back, figures) in [
         (&contents.l2, &decoded.l2, &mut contents.meta.figures.l2),
@@ -620,7 +613,7 @@ fn measure_quantisation(contents: &mut CtabContents) -> Result<(), BakeError> {
                 approx.extend_from_slice(block_b);
             }
         }
-        let e = cloth_formats::value_error(&orig, &approx, &table.basis, k);
+        let e = cloth_formats::ctab::value_error(&orig, &approx, &table.basis, k);
         figures.quant_rms_rel = Some(e.rms_rel);
         figures.quant_max_rel = Some(e.max_rel);
     }
@@ -642,9 +635,8 @@ mod tests {
         let text = format!(
             "[weave]\npreset = \"plain\"\n{extra}\n[bake]\ntheta_bins = 5\nphi_bins = 12\nu_cells = {u}\nv_cells_per_crossing = {v}\nphotons = 300\n"
         );
-        WeaveSpec::from_toml_str(&text, Path::new("t.toml"))
+        yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, Path::new("t.toml")).unwrap())
             .unwrap()
-            .resolve()
     }
 
     /// L3 counts the work of its GEMMs exactly: per bounce, yarn and colour one
