@@ -12,10 +12,9 @@ use std::sync::Mutex;
 
 use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_formats::{DirGrid, WeaveSpec};
+use cloth_optics::{Medium, Phase};
 use cloth_precompute::pieces::Pieces;
-use cloth_precompute::{
-    BakeOptions, L3_GFLOP, Medium, Phase, Progress, ScatterSettings, ScatterTable, bake,
-};
+use cloth_precompute::{BakeOptions, L3_GFLOP, Progress, ScatterSettings, ScatterTable, bake};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use faer::{Accum, MatMut, MatRef, Par};
 

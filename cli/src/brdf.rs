@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use cloth_render::{Cloth, Reference, cell_average};
+use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -109,7 +109,7 @@ pub fn run_reference(
         .into());
     }
     let cloth = Cloth::open(file, [1.0, 1.0], 0.0)?;
-    let reference = Reference::from_cloth(&cloth);
+    let reference = reference_of(&cloth);
     let t0 = Instant::now();
     let bar = ProgressBar::with_draw_target(Some(how.paths), ProgressDrawTarget::hidden());
     bar.set_style(

@@ -92,7 +92,7 @@ enum Command {
         reference: bool,
         /// Camera paths of --reference (at most 10^9).
         #[arg(long, requires = "reference", default_value_t = 100_000,
-              value_parser = clap::value_parser!(u64).range(2..=cloth_render::MAX_REFERENCE_PATHS))]
+              value_parser = clap::value_parser!(u64).range(2..=cloth_reference::MAX_REFERENCE_PATHS))]
         paths: u64,
         /// Seed of --reference (the same seed gives the same estimate).
         #[arg(long, requires = "reference", default_value_t = 1)]

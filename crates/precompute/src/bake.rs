@@ -8,13 +8,13 @@ use cloth_formats::{
     BakeSettings, CellInfo, CtabContents, DirGrid, Encoding, Figures, LowRankTable, Meta,
     ResolvedWeave, SurfaceGrid, TableFigures, Yarn, YarnDirection, YarnOptics,
 };
+use cloth_optics::{Medium, Phong};
 use glam::Vec3;
 use yarn_geometry::{Cell, CellParams, GeometryError, YarnDir};
 
 use crate::brdf::average_table;
 use crate::mask::ShadowMasks;
-use crate::optics::Phong;
-use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::single::add_single_scattering;
 use crate::surface::surface_grids;
 use crate::transport::{self, Basis, Bounces, FoldedScatter, Orders, Rows, Scene, SurfaceOptics};
@@ -753,9 +753,9 @@ mod tests {
                     let local = s.centres[c].frame.to_local(light);
                     let w0 = p.masks.lit(y, c, l)
                         * s.areas[c]
-                        * (1.0 - crate::optics::rho_at(rho, local.z.max(0.0)));
+                        * (1.0 - cloth_optics::rho_at(rho, local.z.max(0.0)));
                     if w0 > 0.0 {
-                        let (th, ph) = crate::grid::dir_to_polar(local);
+                        let (th, ph) = cloth_optics::dir_to_polar(local);
                         let scattered: f32 = p
                             .grid
                             .interp(th, ph)

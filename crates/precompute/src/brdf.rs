@@ -1,30 +1,11 @@
 //! The cell-averaged BRDF: the mean over one cell of the radiance that an orthographic
 //! camera sees under a parallel light of unit irradiance (gaps between yarns add nothing).
 
-use glam::{Vec2, Vec3};
-use rand::{Rng, SeedableRng};
-use rand_pcg::Pcg64Mcg;
+use cloth_optics::{cell_samples, dir_to_polar, direct, directions};
+use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::grid::directions;
-use crate::optics::direct;
 use crate::transport::{Basis, Scene};
-
-/// Stratified ray origins over one cell: `n x n` jittered points of `[0, W) x [0, H)`.
-pub fn cell_samples(period: Vec2, n: usize, seed: u64) -> Vec<Vec2> {
-    let mut rng = Pcg64Mcg::seed_from_u64(seed);
-    let mut out = Vec::with_capacity(n * n);
-    for i in 0..n {
-        for j in 0..n {
-            let (a, b): (f32, f32) = (rng.random(), rng.random());
-            out.push(Vec2::new(
-                (i as f32 + a) / n as f32 * period.x,
-                (j as f32 + b) / n as f32 * period.y,
-            ));
-        }
-    }
-    out
-}
 
 /// Rays per side of the stratified grid of each view direction.
 const RAYS: usize = 16;
@@ -79,7 +60,7 @@ pub fn average_table(
                         .sum();
                     *acc += direct(phong, sp.frame.z, lights[l], view, g) as f64;
                 }
-                let (theta, phi) = crate::grid::dir_to_polar(sp.frame.to_local(view));
+                let (theta, phi) = dir_to_polar(sp.frame.to_local(view));
                 let dirs = scene.dir_grid.interp(theta, phi);
                 for (cell, wc) in corners {
                     for &(d, wd) in &dirs {

@@ -7,13 +7,11 @@
 // Colour loops index several parallel [f32; 3] arrays at once; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
 
+mod atan;
 mod bake;
 mod brdf;
 mod colour;
-mod grid;
 mod mask;
-mod optics;
-mod phase;
 #[cfg(any(test, feature = "internals"))]
 #[doc(hidden)]
 pub mod pieces;
@@ -26,13 +24,8 @@ pub use bake::{
     BYTES_PER_TRIANGLE, BakeError, BakeOptions, Estimate, L3_GFLOP, MAX_PHOTON_PATHS, Progress,
     Silent, bake, check, generator, geometry,
 };
-pub use brdf::cell_samples;
 pub use colour::{
     ColourSolve, SOLVE_GRID, SOLVE_TOLERANCE, linear_to_srgb, normal_reflectance, solve_colours,
     solve_weave,
 };
-pub use grid::{dir_to_polar, projected_solid_angle, sample_in_bin};
-pub use mask::yarn_shadow;
-pub use optics::{Phong, direct, direct_shadowed, rho_at};
-pub use phase::Phase;
-pub use scatter::{Medium, ScatterSettings, ScatterTable};
+pub use scatter::{ScatterSettings, ScatterTable};

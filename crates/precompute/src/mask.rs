@@ -3,6 +3,7 @@
 //! cell that tells how much flux enters it.
 
 use bvh_tracing::PeriodicTracer;
+use cloth_optics::yarn_shadow;
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
 use yarn_geometry::Cell;
@@ -13,21 +14,6 @@ use crate::surface::YarnSurface;
 /// which part of it a shadow edge crosses, which one centre sample misses (27% too much flux
 /// entered a plain weave at 81 degrees with centres alone).
 const LIT_SAMPLES: usize = 4;
-
-/// `G` along the ray from the surface point `p` (shading normal `n`) towards `l` through the
-/// periodic cloth. The origin is lifted off the surface by a small fraction of the yarn's
-/// radius so the yarn the point lies on does not shadow itself.
-pub fn yarn_shadow(
-    tracer: &PeriodicTracer,
-    p: Vec3,
-    n: Vec3,
-    l: Vec3,
-    lift: f32,
-    taus: &[f32],
-) -> f32 {
-    let origin = p + n * lift;
-    (-tracer.optical_depth(origin, l, f32::INFINITY, taus)).exp()
-}
 
 /// `G[yarn][cell][light]` for light directions `lights` (unit vectors, cell frame).
 #[derive(Clone, Debug)]

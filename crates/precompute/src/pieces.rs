@@ -4,13 +4,13 @@
 
 use bvh_tracing::PeriodicTracer;
 use cloth_formats::{DirGrid, ResolvedWeave};
+use cloth_optics::{Medium, Phong};
 use glam::Vec3;
 use yarn_geometry::Cell;
 
 use crate::bake::{geometry, grid_of};
 use crate::mask::ShadowMasks;
-use crate::optics::Phong;
-use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
     self, Basis, Bounces, FoldedScatter, Orders, Rows, Scene, Sight, SurfaceOptics,
@@ -130,7 +130,7 @@ impl Pieces {
     /// projected solid angle.
     pub fn flux_out(&self, rows: &Rows, values: &[f32], light: usize) -> f64 {
         let proj: Vec<f32> = (0..self.grid.len())
-            .map(|d| crate::grid::projected_solid_angle(&self.grid, d))
+            .map(|d| cloth_optics::projected_solid_angle(&self.grid, d))
             .collect();
         let mut sum = 0.0;
         for (y, s) in self.surfaces.iter().enumerate() {

@@ -15,33 +15,10 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use cloth_formats::{DirGrid, YarnType};
+use cloth_formats::DirGrid;
+use cloth_optics::{Medium, projected_solid_angle, sample_in_bin};
 
-use crate::grid::{atan2_fast, projected_solid_angle, sample_in_bin};
-use crate::phase::Phase;
-
-/// The medium and boundary of a yarn type as F needs them.
-#[derive(Clone, Copy, Debug)]
-pub struct Medium {
-    pub radius: f32,
-    /// Extinction per unit length.
-    pub tau: f32,
-    /// Single-scattering albedo per colour channel.
-    pub albedo: [f32; 3],
-    pub phase: Phase,
-}
-
-impl Medium {
-    /// The medium of a weave's yarn type.
-    pub fn of(t: &YarnType) -> Medium {
-        Medium {
-            radius: t.radius,
-            tau: t.tau,
-            albedo: t.albedo,
-            phase: Phase { g: t.g },
-        }
-    }
-}
+use crate::atan::atan2_fast;
 
 /// How finely F is sampled and how hard the photons work.
 #[derive(Clone, Copy, Debug)]

@@ -17,13 +17,12 @@
 //! docs/VALIDATION.md, "Contrasting yarns and `--exact-first-order`").
 
 use bvh_tracing::spawn_origin;
+use cloth_optics::{directions, rho_at};
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
-use crate::grid::directions;
-use crate::optics::rho_at;
 use crate::transport::{Rows, Scene};
 
 /// Points per side of a cell where view rays enter (four points), each at one depth drawn

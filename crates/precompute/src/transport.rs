@@ -11,6 +11,7 @@
 
 use bvh_tracing::{PeriodicHit, PeriodicTracer, spawn_origin};
 use cloth_formats::DirGrid;
+use cloth_optics::{Medium, Phong, direct, directions, rho_at};
 use faer::{Accum, MatMut, MatRef, Par};
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -18,10 +19,8 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 use yarn_geometry::{Cell, SurfacePoint};
 
-use crate::grid::directions;
 use crate::mask::ShadowMasks;
-use crate::optics::{Phong, direct, rho_at};
-use crate::scatter::{Medium, ScatterTable};
+use crate::scatter::ScatterTable;
 use crate::surface::YarnSurface;
 
 /// Where each yarn's rows start: row `(yarn, cell, dir, c)` is
@@ -39,7 +38,7 @@ impl Rows {
     /// large, noisy radiance but little flux).
     pub fn flux_weights(&self, grid: &DirGrid) -> Vec<f32> {
         let cos: Vec<f32> = (0..self.n_dir)
-            .map(|d| crate::grid::projected_solid_angle(grid, d) / grid.solid_angle(d))
+            .map(|d| cloth_optics::projected_solid_angle(grid, d) / grid.solid_angle(d))
             .collect();
         (0..self.len).map(|r| cos[(r / 3) % self.n_dir]).collect()
     }
@@ -125,7 +124,7 @@ impl FoldedScatter {
         // Energy per offset, summed over incident and exit bins (projected solid angles).
         let grid = f.grid;
         let proj: Vec<f32> = (0..n_dir)
-            .map(|d| crate::grid::projected_solid_angle(&grid, d))
+            .map(|d| cloth_optics::projected_solid_angle(&grid, d))
             .collect();
         // Per incident bin and offset, the flux per colour F sends there (per unit area).
         let cells = n_u * n_v;
@@ -370,7 +369,7 @@ pub fn in_yarn_with(
 
 /// Polar angles of a local direction, phi in `[0, 2 pi)`.
 fn polar(local: Vec3) -> (f32, f32) {
-    crate::grid::dir_to_polar(local.normalize_or(Vec3::Z))
+    cloth_optics::dir_to_polar(local.normalize_or(Vec3::Z))
 }
 
 /// What the ray from a surface cell along one grid direction hits.
@@ -844,10 +843,10 @@ fn reflection_matrix(phong: &Phong, grid: &DirGrid) -> Vec<f32> {
     let views: Vec<Vec3> = (0..n).map(|v| Vec3::from(grid.direction(v))).collect();
     let mut p = vec![0.0f32; n * n];
     p.par_chunks_mut(n).enumerate().for_each(|(w, row)| {
-        let weight = crate::grid::projected_solid_angle(grid, w) / (m * m) as f32;
+        let weight = cloth_optics::projected_solid_angle(grid, w) / (m * m) as f32;
         for a in 0..m {
             for b in 0..m {
-                let l = crate::grid::sample_in_bin(
+                let l = cloth_optics::sample_in_bin(
                     grid,
                     w,
                     (a as f32 + 0.5) / m as f32,
@@ -882,7 +881,7 @@ fn gather(
     let n_dir = rows.n_dir;
     let grid = scene.dir_grid;
     let proj: Vec<f32> = (0..n_dir)
-        .map(|d| crate::grid::projected_solid_angle(&grid, d))
+        .map(|d| cloth_optics::projected_solid_angle(&grid, d))
         .collect();
     let reflection: Option<Vec<Vec<f32>>> = reflect.then(|| {
         scene

@@ -3,7 +3,8 @@
 use std::path::Path;
 
 use cloth_formats::{DirGrid, ResolvedWeave, WeaveSpec, to_bytes};
-use cloth_precompute::{BakeOptions, Silent, bake, projected_solid_angle};
+use cloth_optics::projected_solid_angle;
+use cloth_precompute::{BakeOptions, Silent, bake};
 
 /// A plain weave on a coarse direction grid and the default surface grid (the surface grid
 /// matters for energy at grazing light: see the white-furnace tests).

@@ -2,9 +2,8 @@
 //! determinism.
 
 use cloth_formats::DirGrid;
-use cloth_precompute::{
-    Medium, Phase, ScatterSettings, ScatterTable, projected_solid_angle, sample_in_bin,
-};
+use cloth_optics::{Medium, Phase, projected_solid_angle, sample_in_bin};
+use cloth_precompute::{ScatterSettings, ScatterTable};
 
 const GRID: DirGrid = DirGrid::new(6, 12);
 

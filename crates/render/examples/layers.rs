@@ -11,12 +11,12 @@
 //! 162 pairs with the light beyond the 9-bin grid's last centre (86, 88 and 89 degrees at
 //! azimuths 0, 45 and 90; views at 0-88 degrees, at the light's azimuth and 90 and 180 from
 //! it) and ends with a summary of the errors of L2 and the total, as rendered and with L2's
-//! factor beyond the last centre divided out (`DirGrid::beyond_last_centre`; with the sun
+//! factor beyond the last centre divided out (`cloth_optics::beyond_last_centre`; with the sun
 //! alone L2 is linear in it).
 
 use std::path::PathBuf;
 
-use cloth_render::{Cloth, Reference, cell_average};
+use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 
 fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
@@ -71,7 +71,7 @@ fn main() -> Result<()> {
     }
     let table = table.ok_or("usage: layers TABLE.ctab [--paths N] [--pair ...]")?;
     let cloth = Cloth::open(&table, [1.0, 1.0], 0.0)?;
-    let reference = Reference::from_cloth(&cloth);
+    let reference = reference_of(&cloth);
     let grid = cloth.table().light_grid();
     // Per pair: the light's theta, the rendered and the held errors of L2 and the total.
     let mut errors: Vec<(f32, [f64; 4])> = Vec::new();
@@ -96,7 +96,7 @@ fn main() -> Result<()> {
                 total(se),
             ),
         ];
-        let factor = f64::from(grid.beyond_last_centre(l.z, v.z));
+        let factor = f64::from(cloth_optics::beyond_last_centre(&grid, l.z, v.z));
         let l2 = f64::from(baked[1]);
         let held = l2 / factor;
         let sum = f64::from(baked[0] + baked[1] + baked[2]);

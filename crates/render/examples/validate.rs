@@ -38,7 +38,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use cloth_formats::{ResolvedWeave, WeaveSpec};
-use cloth_render::{Cloth, Reference, cell_average};
+use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 
 #[path = "support/plot.rs"]
@@ -247,7 +247,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ));
                 cloths.push(baked(&file, &w, &args)?);
             }
-            let reference = Reference::from_cloth(&cloths[0]);
+            let reference = reference_of(&cloths[0]);
             for (i, &(tl, pl, tv, pv)) in args.pairs.iter().enumerate() {
                 let (l, v) = (dir(tl, pl), dir(tv, pv));
                 let t = Instant::now();

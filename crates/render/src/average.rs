@@ -18,7 +18,7 @@ pub fn cell_average(cloth: &Cloth, light: Vec3, view: Vec3, n: usize, seed: u64)
         irradiance: Vec3::ONE,
     };
     let frame = Frame::IDENTITY;
-    let points = cloth_precompute::cell_samples(cloth.period(), n.max(1), seed);
+    let points = cloth_optics::cell_samples(cloth.period(), n.max(1), seed);
     let sums: Vec<ClothRadiance> = points
         .par_chunks(64)
         .map(|chunk| {

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
 use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
-use cloth_precompute::{Phong, direct, yarn_shadow};
+use cloth_optics::{Phong, beyond_last_centre, direct, interp_light, yarn_shadow};
 use glam::{Vec2, Vec3, Vec3A};
 use rayon::prelude::*;
 use std::f32::consts::PI;
@@ -763,10 +763,10 @@ impl Cloth {
 
     /// The factor on the sun's L2 for a sun towards `l` seen from `w` (both in the cloth
     /// frame): single scattering's beyond the light grid's last centre
-    /// ([`beyond_last_centre`](cloth_formats::DirGrid::beyond_last_centre), 1 for a sun above
+    /// ([`beyond_last_centre`], 1 for a sun above
     /// it). L3's light has bounced between yarns, and keeps the grid's interpolation.
     fn l2_gain(&self, l: Vec3, w: Vec3) -> f32 {
-        self.table().light_grid().beyond_last_centre(l.z, w.z)
+        beyond_last_centre(&self.table().light_grid(), l.z, w.z)
     }
 
     /// The table weights of a sun towards `l` (cell frame, z > 0) per unit irradiance, into
@@ -774,7 +774,7 @@ impl Cloth {
     fn sun_weights(&self, l: Vec3, ranks: &[usize; 2], out: &mut [Vec<[f32; 3]>; 2]) {
         let theta = l.z.clamp(-1.0, 1.0).acos();
         let phi = l.y.atan2(l.x);
-        let bins = self.table().light_grid().interp_light(theta, phi);
+        let bins = interp_light(&self.table().light_grid(), theta, phi);
         for (slot, &k) in ranks.iter().enumerate() {
             let bw = &self.bin_weights[slot];
             let w = &mut out[slot];
@@ -1155,7 +1155,7 @@ impl CellAverage {
                 } else {
                     w
                 };
-                let points = cloth_precompute::cell_samples(
+                let points = cloth_optics::cell_samples(
                     period,
                     AVERAGE_RAYS,
                     0x5EED ^ (v as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15),

@@ -3,6 +3,7 @@
 use std::f32::consts::PI;
 
 use bvh_tracing::{Ray, spawn_origin};
+use cloth_reference::Reference;
 use glam::Vec3;
 use rand::Rng;
 use yarn_geometry::Frame;
@@ -11,7 +12,6 @@ use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
 use crate::footprint::{PixelFootprint, average_weight, footprint_cells};
 use crate::light::Sky;
 use crate::mesh::cosine_about;
-use crate::reference::Reference;
 use crate::reference_render::shade_reference;
 use crate::sampler::{Dims, Unstratified};
 use crate::scene::{Lighting, Material, Scene};

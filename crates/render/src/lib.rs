@@ -36,7 +36,6 @@ mod integrator;
 mod light;
 mod mesh;
 mod outputs;
-mod reference;
 mod reference_render;
 mod render;
 mod sampler;
@@ -59,11 +58,7 @@ pub use mesh::{Mesh, orthonormal_tangent, reference_frame, up_matrix};
 pub use outputs::{
     BYTES_PER_PIXEL, check_outputs, image_bytes, input_paths, output_path, output_paths,
 };
-pub use reference::{
-    MAX_REFERENCE_PATHS, Reference, ReferenceBalance, ReferenceEstimate, ReferenceLight,
-    ReferenceOptics, reference_brdf, reference_white_furnace,
-};
-pub use reference_render::render_reference;
+pub use reference_render::{reference_of, render_reference};
 pub use render::render;
 pub use scene::{Lighting, Material, Scene};
 pub use table::{CACHE_ENV, TableCache, bake_key, needs_bake, open_table};

@@ -3,14 +3,14 @@
 //! of looking it up in the tables. Everything else (camera, meshes, diffuse surfaces, the
 //! scene's shadow ray for the sun) is the baked renderer's code.
 
+use cloth_reference::{Reference, ReferenceLight};
 use glam::Vec3;
 use rand::Rng;
 
-use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace, sun_in_frame, view_in};
+use crate::cloth::{Cloth, ClothHit, ClothRadiance, SurfacePlace, sun_in_frame, view_in};
 use crate::film::Film;
 use crate::integrator::ClothShading;
 use crate::light::{Sky, Sun};
-use crate::reference::{Reference, ReferenceLight};
 use crate::render::render_with;
 use crate::scene::{Lighting, Material, Scene};
 
@@ -31,7 +31,7 @@ pub fn render_reference(
         .materials
         .iter()
         .map(|m| match m {
-            Material::Cloth(c) => Some(Reference::from_cloth(c)),
+            Material::Cloth(c) => Some(reference_of(c)),
             Material::Diffuse(_) => None,
         })
         .collect();
@@ -42,6 +42,12 @@ pub fn render_reference(
         progress,
         &ClothShading::Reference(&refs),
     )
+}
+
+/// The reference of a baked cloth: its geometry and the optics stored in its table, so
+/// the reference and the tables describe the identical cloth.
+pub fn reference_of(cloth: &Cloth) -> Reference<'_> {
+    Reference::of_table(cloth.cell(), cloth.tracer(), cloth.table())
 }
 
 /// The reference's answer for the cloth point `place` seen from `wo` (world, towards the

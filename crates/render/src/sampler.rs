@@ -117,7 +117,7 @@ fn permute(mut i: u32, n: u32, seed: u32) -> u32 {
 }
 
 /// The finaliser of splitmix64: a well-mixed 64-bit hash of `z`. The crate's seeds (pixels'
-/// samples, reference paths) all come through it.
+/// samples) all come through it, as do the reference's paths (in `cloth-reference`).
 pub(crate) fn splitmix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

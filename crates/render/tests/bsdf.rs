@@ -12,7 +12,7 @@ fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
 /// yarn-level model: one tile per UV unit, so `uv = point / period`.
 fn cell_queries(cloth: &Cloth, l: Vec3, v: Vec3, n: usize) -> Vec<BsdfQuery> {
     let period = cloth.period();
-    cloth_precompute::cell_samples(period, n, 1)
+    cloth_optics::cell_samples(period, n, 1)
         .into_iter()
         .map(|p| BsdfQuery {
             uv: p / period,
@@ -88,7 +88,7 @@ fn the_back_is_the_front_turned_over_and_light_from_behind_adds_nothing() {
 fn sampling_agrees_with_evaluation_and_the_gaps_with_the_cell() {
     let cloth = Cloth::open(table(), [1.0, 1.0], 0.0).unwrap();
     let v = dir(50.0, 30.0);
-    let queries: Vec<BsdfQuery> = cloth_precompute::cell_samples(cloth.period(), 64, 5)
+    let queries: Vec<BsdfQuery> = cloth_optics::cell_samples(cloth.period(), 64, 5)
         .into_iter()
         .enumerate()
         .map(|(i, p)| BsdfQuery {

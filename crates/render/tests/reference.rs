@@ -1,14 +1,12 @@
-//! The brute-force reference: energy conservation, agreement of its two estimators, its
-//! determinism, and the baked model measured against it.
+//! The baked model measured against the brute-force reference (whose own checks, energy
+//! conservation, agreement of its two estimators and determinism, are cloth-reference's).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use cloth_formats::{BakeConfig, WeaveSpec};
-use cloth_precompute::Phong;
-use cloth_render::{
-    Cloth, Reference, ReferenceOptics, cell_average, reference_brdf, reference_white_furnace,
-};
+use cloth_reference::{Reference, ReferenceOptics};
+use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 
 use crate::support;
@@ -78,128 +76,13 @@ fn baked_plain(name: &str, albedo: f32, edit: impl FnOnce(&mut BakeConfig)) -> P
     path
 }
 
-/// Albedo 1, no Phong layer: everything that falls on the cloth leaves it, up or down.
-#[test]
-fn white_furnace_reflected_plus_transmitted_is_one() {
-    let cloth = tiny();
-    for theta in [0.0, 50.0, 75.0] {
-        let b = reference_white_furnace(&cloth, dir(theta, 30.0), 20_000, 5);
-        for c in 0..3 {
-            let sum = b.reflected.mean[c] + b.transmitted.mean[c];
-            let se = (b.reflected.std_err[c].powi(2) + b.transmitted.std_err[c].powi(2)).sqrt();
-            assert!(
-                (sum - 1.0).abs() < 3.0 * se + 1e-9,
-                "light {theta} deg: reflected {} + transmitted {} = {sum} (s.e. {se}), lost {}",
-                b.reflected.mean[c],
-                b.transmitted.mean[c],
-                b.lost.mean[c]
-            );
-            assert!(b.lost.mean[c] < 1e-3, "lost {}", b.lost.mean[c]);
-            // Not a trivial balance: a real share goes each way.
-            assert!(b.reflected.mean[c] > 0.05 && b.transmitted.mean[c] > 0.05);
-        }
-    }
-}
-
-/// The camera paths (next-event estimation towards the sun) integrated over cosine-weighted
-/// views give the fraction the photon paths (forward from the sun) reflect: two estimators
-/// of the same model, with the Phong layer, coloured albedo and shadowing yarns.
-#[test]
-fn camera_paths_integrate_to_the_photon_reflectance() {
-    let cloth = tiny();
-    let r = Reference::from_cloth(&cloth);
-    for theta in [20.0, 65.0] {
-        let l = dir(theta, 10.0);
-        let photons = r.balance(l, 40_000, 11);
-        let views = r.reflectance_from_views(l, 40_000, 12);
-        for c in 0..3 {
-            let (a, b) = (photons.reflected.mean[c], views.mean[c]);
-            let se = (photons.reflected.std_err[c].powi(2) + views.std_err[c].powi(2)).sqrt();
-            // 3 s.e. plus the quadrature error of the tabulated rho_s.
-            assert!(
-                (a - b).abs() < 3.0 * se + 2e-3,
-                "light {theta} deg, channel {c}: photons {a}, camera {b} (s.e. {se})"
-            );
-        }
-    }
-}
-
-/// Without the Phong layer the model is reciprocal: `brdf(l, v) / cos l = brdf(v, l) / cos v`.
-#[test]
-fn reciprocal_without_the_surface_layer() {
-    let cloth = tiny();
-    let base = Reference::from_cloth(&cloth);
-    let optics = base
-        .optics()
-        .iter()
-        .map(|o| ReferenceOptics {
-            phong: Phong {
-                kd: 0.0,
-                ks: 0.0,
-                exponent: 1.0,
-            },
-            ..o.clone()
-        })
-        .collect();
-    let r = Reference::new(cloth.cell(), cloth.tracer(), optics);
-    let (l, v) = (dir(60.0, 20.0), dir(25.0, 200.0));
-    let a = r.brdf(l, v, 40_000, 3);
-    let b = r.brdf(v, l, 40_000, 4);
-    for c in 0..3 {
-        let (x, y) = (a.mean[c] / l.z as f64, b.mean[c] / v.z as f64);
-        let se = ((a.std_err[c] / l.z as f64).powi(2) + (b.std_err[c] / v.z as f64).powi(2)).sqrt();
-        assert!(
-            (x - y).abs() < 3.0 * se,
-            "channel {c}: {x} vs {y} (s.e. {se})"
-        );
-    }
-}
-
-/// The same seed gives the same numbers, on one thread or two.
-#[test]
-fn deterministic_for_a_seed_and_any_thread_count() {
-    let cloth = tiny();
-    let (l, v) = (dir(40.0, 0.0), dir(30.0, 120.0));
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| reference_brdf(&cloth, l, v, 5_000, 9))
-    };
-    let one = run(1);
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(1));
-    assert_ne!(one.0, reference_brdf(&cloth, l, v, 5_000, 10).0);
-}
-
-/// The reference's layers (L1, L2, L3) add up to its BRDF for the same paths and seed, and
-/// each is there: the first surface's reflection, the first yarn's scattering and the light
-/// that met a second surface all carry light at this albedo.
-#[test]
-fn reference_layers_add_up_to_the_brdf() {
-    let cloth = tiny();
-    let r = Reference::from_cloth(&cloth);
-    let (l, v) = (dir(30.0, 0.0), dir(20.0, 150.0));
-    let total = r.brdf(l, v, 5_000, 3).mean[0];
-    let layers = r.brdf_layers(l, v, 5_000, 3);
-    let sum: f64 = layers.iter().map(|e| e.mean[0]).sum();
-    assert!(
-        (sum - total).abs() <= 1e-9 * total,
-        "layers {sum}, brdf {total}"
-    );
-    for (k, e) in layers.iter().enumerate() {
-        assert!(e.mean[0] > 3.0 * e.std_err[0], "layer {k}: {e:?}");
-    }
-}
-
 /// With albedo 0 and one reflection the reference equals the baked direct light L1 (the same
 /// shading normals, lobe and yarn shadow), apart from the entry weights `1 - rho_s` on sun
 /// rays crossing other yarns, which the baked shadow leaves out (2% allowed).
 #[test]
 fn surface_reflection_matches_the_baked_direct_light() {
     let cloth = tiny();
-    let base = Reference::from_cloth(&cloth);
+    let base = reference_of(&cloth);
     let optics = base
         .optics()
         .iter()
@@ -237,7 +120,8 @@ fn agreement_of(path: &Path, pairs: &[(Vec3, Vec3)]) -> Vec<(f64, f64)> {
     pairs
         .iter()
         .map(|&(l, v)| {
-            let (m, se) = reference_brdf(&cloth, l, v, 30_000, 17);
+            let e = reference_of(&cloth).brdf(l, v, 30_000, 17);
+            let (m, se) = (e.mean, e.std_err);
             let a = cell_average(&cloth, l, v, 48, 5);
             let b = (a.l1 + a.l2 + a.l3).x as f64;
             ((b - m[0]) / m[0], se[0] / m[0])
@@ -329,7 +213,7 @@ fn the_defaults_bring_l3_to_the_reference_at_albedo_0_8() {
         open("plain_0.8_defaults", false),
         open("plain_0.8_paper", true),
     );
-    let reference = Reference::from_cloth(&defaults);
+    let reference = reference_of(&defaults);
     for (l, v) in [
         (dir(0.0, 0.0), dir(0.0, 0.0)),
         (dir(45.0, 0.0), dir(30.0, 180.0)),
@@ -393,7 +277,7 @@ fn fine_plain_0_95() -> PathBuf {
 fn crimped_yarns_scatter_as_the_reference_at_albedo_0_95() {
     let cloth = Cloth::open(&fine_plain_0_95(), [1.0, 1.0], 0.0).unwrap();
     let (l, v) = (dir(0.0, 0.0), dir(0.0, 0.0));
-    let r = Reference::from_cloth(&cloth).brdf_layers(l, v, 200_000, 29)[1];
+    let r = reference_of(&cloth).brdf_layers(l, v, 200_000, 29)[1];
     let baked = f64::from(cell_average(&cloth, l, v, 96, 3).l2.x);
     let (rel, se) = (baked / r.mean[0] - 1.0, r.std_err[0] / r.mean[0]);
     assert!(
@@ -445,7 +329,7 @@ fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
         Cloth::open(&table, [1.0, 1.0], 0.0).unwrap()
     };
     let (on, off) = (open(true), open(false));
-    let reference = Reference::from_cloth(&on);
+    let reference = reference_of(&on);
     for (grazing, l, v) in [
         (false, dir(0.0, 0.0), dir(0.0, 0.0)),
         (false, dir(45.0, 0.0), dir(30.0, 180.0)),
@@ -476,7 +360,7 @@ fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
 
 /// A sun beyond the light grid's last centre (75 degrees on this grid): the renderer's L2
 /// follows single scattering's `1 / (cos l + cos v)` from that centre
-/// (`DirGrid::beyond_last_centre`) instead of holding the BRDF there. L2 comes closer to the
+/// (`cloth_optics::beyond_last_centre`) instead of holding the BRDF there. L2 comes closer to the
 /// reference at every pair, and with the view at the light at least a third of its gap
 /// closes. Measured on this grid, 100 000 paths (L2 error held -> followed, s.e. 0.2-1.0%):
 /// at the light at 85 degrees -63% -> -27%, at 80 -38% -> -22%; (85, 0) seen along the normal
@@ -487,7 +371,7 @@ fn the_light_beyond_the_last_centre_follows_single_scattering() {
     let table = plain(0.3, 1, false);
     let cloth = Cloth::open(&table, [1.0, 1.0], 0.0).unwrap();
     let grid = cloth.table().light_grid();
-    let reference = Reference::from_cloth(&cloth);
+    let reference = reference_of(&cloth);
     for (at_light, l, v) in [
         (true, dir(85.0, 0.0), dir(85.0, 0.0)),
         (true, dir(85.0, 90.0), dir(85.0, 90.0)),
@@ -498,7 +382,7 @@ fn the_light_beyond_the_last_centre_follows_single_scattering() {
         (false, dir(88.0, 0.0), dir(70.0, 0.0)),
     ] {
         let ([with], se) = layer_errors(&reference, [&cloth], 1, (l, v), (100_000, 37));
-        let factor = grid.beyond_last_centre(l.z, v.z);
+        let factor = cloth_optics::beyond_last_centre(&grid, l.z, v.z);
         let without = (with + 1.0) / f64::from(factor) - 1.0;
         let say = format!(
             "light {l}, view {v}: factor {factor:.3}, L2 {:+.1}% with, {:+.1}% held (s.e. {:.1}%)",

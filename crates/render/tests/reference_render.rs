@@ -1,7 +1,7 @@
 //! `render_reference`: the image of a flat cloth path traced through its micro-geometry
 //! against the reference's own cell-averaged reflectance, and its thread-count independence.
 
-use cloth_render::{Film, Reference, Scene, render_reference};
+use cloth_render::{Film, Scene, reference_of, render_reference};
 use glam::Vec3;
 
 use crate::support::{first_cloth, flat_scene, load, polar};
@@ -50,7 +50,7 @@ fn flat_cloth_image_mean_is_the_reference_brdf_times_the_irradiance() {
     );
     let (m, se) = image_mean(&one);
     let cloth = first_cloth(&scene);
-    let r = Reference::from_cloth(cloth).brdf(Vec3::from(sun), Vec3::from(view), 40_000, 3);
+    let r = reference_of(cloth).brdf(Vec3::from(sun), Vec3::from(view), 40_000, 3);
     eprintln!(
         "image mean {m:?} +- {se:?}, 2 x reference {:?} +- {:?}",
         r.mean, r.std_err

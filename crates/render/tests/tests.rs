@@ -20,7 +20,7 @@ mod footprint;
 mod inputs;
 /// The real meshes of testdata/meshes.
 mod meshes;
-/// The brute-force reference path tracer, and the baked model measured against it.
+/// The baked model measured against the brute-force reference (cloth-reference).
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
 mod reference_render;
