@@ -1,5 +1,5 @@
 //! The renderer and its table lookups, on the default plain weave baked at a reduced grid
-//! (5 x 12 directions, 2 000 photons; about 3 s, once): `Ctab::eval_sampled` at random
+//! (5 x 12 directions, 2 000 photons; about 3 s, once): `TableLookup::eval_sampled` at random
 //! surface points for the `mixed` encoding the bake writes and for `block8`, and a reduced
 //! figure 5 (the flat cloth on a table under the Preetham sky and a sun, 160 x 90 pixels,
 //! 4 samples per pixel) rendered whole. The full-size figure-5 times come from `clothrender`
@@ -12,7 +12,7 @@ use cloth_benches::memory::{Counting, report_peak_if_selected};
 use cloth_benches::rng;
 use cloth_formats::{Ctab, Encoding, SceneSpec, Table, to_bytes};
 use cloth_precompute::Silent;
-use cloth_render::{Material, Scene, render};
+use cloth_render::{Material, Scene, TableLookup, render};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 #[global_allocator]

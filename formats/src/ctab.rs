@@ -2,14 +2,14 @@
 //! optics, low-rank and quantised. `formats/docs/ctab.md` specifies the bytes.
 //!
 //! The bake fills a [`CtabContents`] and calls [`write_atomic`]; the renderer opens the file
-//! with [`MappedCtab::open`], which validates it once, and then looks values up with
-//! [`Ctab::eval`] and [`Ctab::brdf`] without further checks.
+//! with [`MappedCtab::open`], which validates it once, and then reads its sections through
+//! zero-copy views ([`Ctab::stored`], [`Ctab::basis`], [`Ctab::brdf_values`]) without further
+//! checks (the lookups themselves are the renderer's).
 
 mod contents;
 mod error;
 mod grid;
 mod layout;
-mod lookup;
 mod packed;
 mod quantize;
 mod reader;
@@ -21,12 +21,11 @@ pub use contents::{
 };
 pub use error::CtabError;
 pub use grid::{DirGrid, wrap_lerp};
-pub use layout::{ElemType, SectionId, SectionKind, Table, TablePart};
-pub use lookup::Located;
-pub use packed::{MIXED_WIDTHS, width_max_code};
+pub use layout::{ElemType, MAX_RANK, SectionId, SectionKind, Table, TablePart};
+pub use packed::{MIXED_WIDTHS, PackedLayout, width_max_code};
 pub use quantize::{
     Codes, Encoding, MIXED_RMS_BUDGET, QuantizedArray, ValueError, bit_widths, column_scales,
     dequantize, quantize, quantize_mixed, quantize_with, value_error,
 };
-pub use reader::{Ctab, MappedCtab, SectionInfo, YarnTypeView, YarnView};
+pub use reader::{CodeSlice, Ctab, MappedCtab, SectionInfo, Stored, YarnTypeView, YarnView};
 pub use writer::{reseal_checksums, to_bytes, write_atomic};

@@ -13,12 +13,12 @@ mod weave;
 mod wif;
 
 pub use ctab::{
-    BakeSettings, CellInfo, Codes, Ctab, CtabContents, CtabError, DirGrid, ElemType, Encoding,
-    Figures, Located, LowRankTable, MIXED_RMS_BUDGET, MIXED_WIDTHS, MappedCtab, Meta,
-    QuantizedArray, SectionId, SectionInfo, SectionKind, SurfaceGrid, Table, TableFigures,
-    TablePart, ValueError, Yarn, YarnDirection, YarnOptics, YarnTypeView, YarnView, bit_widths,
-    column_scales, dequantize, quantize, quantize_mixed, quantize_with, reseal_checksums, to_bytes,
-    value_error, width_max_code, wrap_lerp, write_atomic,
+    BakeSettings, CellInfo, CodeSlice, Codes, Ctab, CtabContents, CtabError, DirGrid, ElemType,
+    Encoding, Figures, LowRankTable, MAX_RANK, MIXED_RMS_BUDGET, MIXED_WIDTHS, MappedCtab, Meta,
+    PackedLayout, QuantizedArray, SectionId, SectionInfo, SectionKind, Stored, SurfaceGrid, Table,
+    TableFigures, TablePart, ValueError, Yarn, YarnDirection, YarnOptics, YarnTypeView, YarnView,
+    bit_widths, column_scales, dequantize, quantize, quantize_mixed, quantize_with,
+    reseal_checksums, to_bytes, value_error, width_max_code, wrap_lerp, write_atomic,
 };
 pub use input::{
     MAX_MESH_BYTES, MAX_TOML_BYTES, MAX_WIF_BYTES, can_reserve, memory_budget, open_input,

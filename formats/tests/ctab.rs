@@ -1,5 +1,5 @@
 //! The `.ctab` file: round trips, the committed golden file, rejection of every truncation and
-//! every corrupted header byte, random mutations, lookups against brute force, atomic writes.
+//! every corrupted header byte, random mutations, atomic writes.
 
 use std::path::{Path, PathBuf};
 
@@ -497,7 +497,8 @@ impl Rng {
 }
 
 /// Random mutations anywhere, checksums resealed half of the time so that the checks behind
-/// them run too: never a panic; what decodes can be looked up and re-written.
+/// them run too: never a panic; what decodes can be re-written (and looked up: the
+/// renderer's tests/lookup.rs).
 #[test]
 fn random_mutations_never_panic() {
     for (name, bytes) in both() {
@@ -520,12 +521,6 @@ fn random_mutations_of(name: &str, bytes: &[u8]) {
         match Ctab::from_bytes(&b) {
             Ok(t) => {
                 decoded += 1;
-                let w = t.light_weights(Table::L3, 0.3, 1.0, [1.0; 3]);
-                let _ = t.eval(Table::L3, 1, 0.4, 0.2, 0.5, 6.0, &w);
-                let _ = t.eval_sampled(Table::L2, 0, 0.9, 0.7, 0.5, 6.0, &w, 0.6);
-                let mut out = vec![[0f32; 3]; t.rank(Table::L2)];
-                t.add_coefficients(Table::L2, 0, 0.1, 0.3, 0.2, 1.0, 1.0, &mut out);
-                let _ = t.brdf(0.1, 0.2, 0.3, 0.4);
                 let c = with_encoding(t.contents(), Encoding::F32);
                 let again = to_bytes(&c).expect("decoded contents are writable");
                 assert_eq!(Ctab::from_bytes(&again).unwrap().contents(), c);
@@ -777,120 +772,6 @@ fn inconsistent_contents_are_refused_by_the_writer() {
 }
 
 /// Value of the stored (dequantised) table by brute force.
-fn value(c: &CtabContents, table: Table, yarn: usize, entry: usize, light: usize) -> [f32; 3] {
-    let t = match table {
-        Table::L2 => &c.l2,
-        Table::L3 => &c.l3,
-    };
-    let k = t.rank as usize;
-    let n_light = c.light_grid.len();
-    let mut out = [0f32; 3];
-    for kk in 0..k {
-        for (ch, o) in out.iter_mut().enumerate() {
-            *o += t.coef[yarn][(entry * k + kk) * 3 + ch] * t.basis[kk * n_light + light];
-        }
-    }
-    out
-}
-
-fn close(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
-    a.iter()
-        .zip(&b)
-        .all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
-}
-
-#[test]
-fn eval_agrees_with_brute_force_at_centres_and_midpoints() {
-    for (_, bytes) in both() {
-        eval_agrees_with_brute_force_on(&bytes);
-    }
-}
-
-fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
-    let t = Ctab::from_bytes(bytes).unwrap();
-    let c = t.contents();
-    let (lg, vg) = (c.light_grid, c.view_grid);
-    for table in Table::ALL {
-        for (yi, y) in c.yarns.iter().enumerate() {
-            let (n_u, n_v) = (y.surface.n_u as usize, y.surface.n_v as usize);
-            for l in 0..lg.len() {
-                let (tl, pl) = lg.centre(l);
-                let w = t.light_weights(table, tl, pl, [1.0, 2.0, 0.5]);
-                for iu in 0..n_u {
-                    for iv in 0..n_v {
-                        for vi in 0..vg.len() {
-                            let (tv, pv) = vg.centre(vi);
-                            let u = (iu as f32 + 0.5) / n_u as f32;
-                            let v = (iv as f32 + 0.5) / n_v as f32 * y.y_length();
-                            let got = t.eval(table, yi, u, v, tv, pv, &w);
-                            let e = (iu * n_v + iv) * vg.len() + vi;
-                            let want = value(&c, table, yi, e, l);
-                            let want = [want[0], want[1] * 2.0, want[2] * 0.5];
-                            assert!(close(got, want, 1e-5), "{table:?} y{yi} {got:?} {want:?}");
-                        }
-                    }
-                }
-            }
-            // Halfway between u cells 0 and 1 (wrapping for the last), the mean of both.
-            let w = t.light_weights(table, lg.centre(0).0, lg.centre(0).1, [1.0; 3]);
-            let (tv, pv) = vg.centre(0);
-            let v = 0.5 / n_v as f32 * y.y_length();
-            let got = t.eval(table, yi, 1.0 / n_u as f32, v, tv, pv, &w);
-            let a = value(&c, table, yi, 0, 0);
-            let b = value(&c, table, yi, n_v * vg.len(), 0);
-            let mean = [0, 1, 2].map(|i| 0.5 * (a[i] + b[i]));
-            assert!(close(got, mean, 1e-5));
-            // u wraps: u and u + 1 agree.
-            let (a, b) = (
-                t.eval(table, yi, 1.3, v, 0.2, 0.1, &w),
-                t.eval(table, yi, 0.3, v, 0.2, 0.1, &w),
-            );
-            assert!(close(a, b, 1e-5), "{a:?} {b:?}");
-        }
-    }
-    assert_eq!(t.eval(Table::L2, 99, 0.0, 0.0, 0.0, 0.0, &[]), [0.0; 3]);
-}
-
-#[test]
-fn sky_projection_matches_directional_lights() {
-    let bytes = small_bytes();
-    let t = Ctab::from_bytes(&bytes).unwrap();
-    let g = t.light_grid();
-    // Radiance 1/solid_angle in bin 5 only is a unit directional light from its centre.
-    let w = t.project_radiance(Table::L2, |l| {
-        if l == 5 {
-            [1.0 / g.solid_angle(5); 3]
-        } else {
-            [0.0; 3]
-        }
-    });
-    let (th, ph) = g.centre(5);
-    let d = t.light_weights(Table::L2, th, ph, [1.0; 3]);
-    for (a, b) in w.iter().zip(&d) {
-        assert!(close(*a, *b, 1e-5), "{a:?} {b:?}");
-    }
-}
-
-#[test]
-fn brdf_interpolates_stored_values() {
-    let bytes = small_bytes();
-    let t = Ctab::from_bytes(&bytes).unwrap();
-    let c = t.contents();
-    let nv = c.view_grid.len();
-    for l in 0..c.light_grid.len() {
-        for v in 0..nv {
-            let (a, b) = (c.light_grid.centre(l), c.view_grid.centre(v));
-            let got = t.brdf(a.0, a.1, b.0, b.1);
-            let at = (l * nv + v) * 3;
-            assert!(close(
-                got,
-                [c.brdf[at], c.brdf[at + 1], c.brdf[at + 2]],
-                1e-6
-            ));
-        }
-    }
-}
-
 #[test]
 fn atomic_write_keeps_a_mapped_old_file_intact() {
     let dir = tempfile::tempdir().unwrap();

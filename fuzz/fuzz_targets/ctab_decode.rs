@@ -1,7 +1,9 @@
 //! Decodes arbitrary bytes as a `.ctab` file, as they are and with their checksums resealed
-//! (so that mutations reach the checks behind the checksums). Where decoding succeeds, the
-//! lookups run (every encoding, the bit-packed `mixed` one included) and the decoded contents
-//! survive an exact round trip through the writer.
+//! (so that mutations reach the checks behind the checksums). Where decoding succeeds, every
+//! code is read through the zero-copy views the renderer's lookups read (every encoding, the
+//! bit-packed `mixed` one included) and the decoded contents survive an exact round trip
+//! through the writer. (The lookups themselves are the renderer's: its tests/lookup.rs runs
+//! them on damaged tables.)
 
 #![no_main]
 
@@ -13,18 +15,17 @@ fn check(bytes: &[u8]) {
         return;
     };
     for t in Table::ALL {
-        let w = table.light_weights(t, 0.4, 2.0, [1.0, 0.5, 0.25]);
-        let sky = table.project_radiance(t, |_| [1.0; 3]);
-        let mut coef = vec![[0f32; 3]; table.rank(t)];
-        for y in 0..table.n_yarns() {
-            let _ = table.eval(t, y, 0.3, 0.7, 0.2, 5.0, &w);
-            let _ = table.eval(t, y, -2.5, 1e9, 3.0, -1.0, &sky);
-            let _ = table.eval_sampled(t, y, 0.6, 0.1, 1.2, 2.0, &w, 0.7);
-            table.add_coefficients(t, y, 0.9, 0.4, 0.3, 4.0, 1.0, &mut coef);
+        for y in 0..table.n_yarns() + 1 {
+            let stored = table.stored(t, y);
+            let block = (3 * table.rank(t)).max(1);
+            for i in 0..stored.codes.len() {
+                let _ = stored.codes.at(i) * stored.scale(i / block);
+            }
         }
         let _ = table.bit_widths(t);
+        let _ = table.basis(t);
     }
-    let _ = table.brdf(0.1, 0.2, 1.5, 6.0);
+    let _ = table.brdf_values();
     let mut c = table.contents();
     c.l2.encoding = Encoding::F32;
     c.l3.encoding = Encoding::F32;

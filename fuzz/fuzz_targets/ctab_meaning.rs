@@ -1,40 +1,37 @@
 //! Mutates the values of a valid `.ctab` file (the golden table), reseals its checksums so
 //! that the mutation reaches the checks of meaning, and asserts what the reader promises of
-//! a table it accepts: every lookup is finite, and the contents round-trip exactly through
-//! the writer. Each 8 bytes of input are one mutation: a little-endian u32 offset (taken
-//! modulo the file's length, aligned to 4) and the u32 written there, so a mutation can put
-//! any f32 (1e30, -50, NaN) or count into any field.
+//! a table it accepts: every value it decodes (basis, dequantised coefficients, BRDF) is
+//! finite, and the contents round-trip exactly through the writer (that every lookup over
+//! such a table is finite is the renderer's test: its tests/lookup.rs). Each 8 bytes of
+//! input are one mutation: a little-endian u32 offset (taken modulo the file's length,
+//! aligned to 4) and the u32 written there, so a mutation can put any f32 (1e30, -50, NaN) or
+//! count into any field.
 
 #![no_main]
 
-use cloth_formats::{Ctab, Encoding, Table, reseal_checksums, to_bytes};
+use cloth_formats::{Ctab, Encoding, reseal_checksums, to_bytes};
 use libfuzzer_sys::fuzz_target;
 
 const GOLDEN: &[u8] = include_bytes!("../../testdata/golden/small.ctab");
 
-fn finite(v: [f32; 3], what: &str) {
-    assert!(v.iter().all(|x| x.is_finite()), "{what}: {v:?}");
+fn finite(v: f32, what: &str) {
+    assert!(v.is_finite(), "{what}: {v}");
 }
 
 fn check(bytes: &[u8]) {
     let Ok(table) = Ctab::from_bytes(bytes) else {
         return;
     };
-    for t in Table::ALL {
-        let w = table.light_weights(t, 0.4, 2.0, [1.0, 0.5, 0.25]);
-        w.iter().for_each(|&x| finite(x, "light weight"));
-        let sky = table.project_radiance(t, |_| [1.0; 3]);
-        let mut coef = vec![[0f32; 3]; table.rank(t)];
-        for y in 0..table.n_yarns() {
-            finite(table.eval(t, y, 0.3, 0.7, 0.2, 5.0, &w), "eval");
-            finite(table.eval(t, y, -2.5, 1e9, 3.0, -1.0, &sky), "eval of the sky");
-            finite(table.eval_sampled(t, y, 0.6, 0.1, 1.2, 2.0, &w, 0.7), "eval_sampled");
-            table.add_coefficients(t, y, 0.9, 0.4, 0.3, 4.0, 1.0, &mut coef);
-        }
-        coef.iter().for_each(|&x| finite(x, "coefficient"));
-    }
-    finite(table.brdf(0.1, 0.2, 1.5, 6.0), "brdf");
     let mut c = table.contents();
+    for low_rank in [&c.l2, &c.l3] {
+        low_rank.basis.iter().for_each(|&x| finite(x, "basis"));
+        low_rank
+            .coef
+            .iter()
+            .flatten()
+            .for_each(|&x| finite(x, "coefficient"));
+    }
+    c.brdf.iter().for_each(|&x| finite(x, "brdf"));
     c.l2.encoding = Encoding::F32;
     c.l3.encoding = Encoding::F32;
     let again = to_bytes(&c).expect("decoded contents must be writable");

@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use bvh_tracing::{CellMesh, PeriodicTracer};
-use cloth_formats::{Ctab, Located, MappedCtab, Table, YarnDirection};
+use cloth_formats::{Ctab, MappedCtab, Table, YarnDirection};
 use cloth_optics::{Phong, beyond_last_centre, direct, interp_light, yarn_shadow};
 use glam::{Vec2, Vec3, Vec3A};
 use rayon::prelude::*;
@@ -16,6 +16,7 @@ use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
 
 use crate::RenderError;
 use crate::light::{Sky, Sun};
+use crate::lookup::{Located, TableLookup};
 use crate::mesh::{cosine_about, reference_frame};
 
 /// Nodes per side of the octahedral grid of cloth normals in the sky cache.
@@ -105,7 +106,7 @@ const RELIT_SLOTS: usize = 1 << 16;
 /// the block and the weights whether they were just computed or found, so results do not
 /// depend on what a thread shaded before. Only flat places ([`SurfacePlace::flat`]) use it:
 /// on curved cloth every point has a frame, so a light, of its own, and the lookup blends
-/// the corners' coefficients before one dot product ([`Ctab::eval_at`]), as cheap as it gets
+/// the corners' coefficients before one dot product ([`TableLookup::eval_at`]), as cheap as it gets
 /// without reuse.
 #[derive(Default)]
 struct Relit {
@@ -486,7 +487,7 @@ impl Cloth {
 
     /// [`Cloth::shade`] with the tables read at one of the view direction's four grid
     /// corners, picked by `xi[0]` (uniform in `[0, 1)`) with probability equal to its weight
-    /// ([`Ctab::eval_sampled`]), the sky's L1 from one cosine-weighted direction
+    /// ([`TableLookup::eval_sampled`]), the sky's L1 from one cosine-weighted direction
     /// (`xi[1..3]`), and the sun's yarn shadow traced, where the sun's L1 is small beside
     /// the point's L2 + L3, only when `xi[3]` falls below the probability
     /// `shadow_probability` gives: the same mean over `xi` at a quarter of the table reads
@@ -763,8 +764,8 @@ impl Cloth {
 
     /// The factor on the sun's L2 for a sun towards `l` seen from `w` (both in the cloth
     /// frame): single scattering's beyond the light grid's last centre
-    /// ([`beyond_last_centre`], 1 for a sun above
-    /// it). L3's light has bounced between yarns, and keeps the grid's interpolation.
+    /// ([`beyond_last_centre`], 1 for a sun above it). L3's light has bounced between yarns,
+    /// and keeps the grid's interpolation.
     fn l2_gain(&self, l: Vec3, w: Vec3) -> f32 {
         beyond_last_centre(&self.table().light_grid(), l.z, w.z)
     }

@@ -34,6 +34,7 @@ mod footprint;
 mod gltf;
 mod integrator;
 mod light;
+mod lookup;
 mod mesh;
 mod outputs;
 mod reference_render;
@@ -54,6 +55,7 @@ pub use integrator::{FirstSurface, Layers, SampleAux, SurfaceAlbedo, radiance};
 pub use light::{
     DomeSampler, Preetham, Sky, SkySampler, Sun, direction_from_angles, ground_radiance, sun_at,
 };
+pub use lookup::{Located, TableLookup};
 pub use mesh::{Mesh, orthonormal_tangent, reference_frame, up_matrix};
 pub use outputs::{
     BYTES_PER_PIXEL, check_outputs, image_bytes, input_paths, output_path, output_paths,

@@ -1,4 +1,4 @@
-use cloth_render::{Cloth, cell_average};
+use cloth_render::{Cloth, TableLookup, cell_average};
 use glam::Vec3;
 
 use crate::support::table;

@@ -1,5 +1,5 @@
 use cloth_formats::Table;
-use cloth_render::{ClothHit, SurfacePlace, render};
+use cloth_render::{ClothHit, SurfacePlace, TableLookup, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;
 
@@ -163,7 +163,7 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
 
 /// The renderer's L2 and L3 under the sun (each table block dotted with the light weights
 /// once per thread and light, then interpolated) equal the table's own lookup,
-/// [`cloth_formats::Ctab::eval`] with [`cloth_formats::Ctab::light_weights`], at the yarn
+/// [`TableLookup::eval`] with [`TableLookup::light_weights`], at the yarn
 /// point the view ray meets, traced here on its own: 64 cell points, shaded twice as flat
 /// cloth (the second pass finds every block already dotted) and once as curved cloth (the
 /// corners blended first), to 1e-4 relative.

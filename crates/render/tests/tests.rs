@@ -18,6 +18,8 @@ mod flat;
 mod footprint;
 /// Mesh files as artists hand them over: glTF, OBJ normals and materials, the up axis.
 mod inputs;
+/// Table lookups: against brute force, their variants, finite on damaged tables.
+mod lookup;
 /// The real meshes of testdata/meshes.
 mod meshes;
 /// The baked model measured against the brute-force reference (cloth-reference).

@@ -1,7 +1,7 @@
 //! The direction grid over the upper hemisphere (ALGORITHM.md section 6): bins, their centres
 //! and solid angles, and bilinear interpolation between bin centres.
 
-use std::f32::consts::{FRAC_PI_2, FRAC_PI_4, TAU};
+use std::f32::consts::{FRAC_PI_2, TAU};
 
 use serde::{Deserialize, Serialize};
 
@@ -90,47 +90,6 @@ impl DirGrid {
             (self.index(i1, j0), ft * (1.0 - fp)),
             (self.index(i1, j1), ft * fp),
         ]
-    }
-
-    /// Weights of the bins of a light grid for a directional light at `(theta, phi)`, for
-    /// tables that hold light per unit irradiance facing the light. Such light falls to zero
-    /// as the light sinks to the horizon (the cloth intercepts `cos theta` of it), so what is
-    /// interpolated is the value per unit irradiance on the cloth plane, scaled back by the
-    /// light's own `cos theta`: beyond the last bin centre this follows the fall instead of
-    /// holding the last bin's value (85 degree light on a 3-bin grid came out 85% too
-    /// bright). At bin centres the weights are those of [`interp`](DirGrid::interp).
-    pub fn interp_light(&self, theta: f32, phi: f32) -> [(usize, f32); 4] {
-        let cos = finite(theta).cos().max(0.0);
-        self.interp(theta, phi).map(|(l, w)| {
-            let centre = self.direction(l)[2];
-            (l, if centre > 0.0 { w * cos / centre } else { 0.0 })
-        })
-    }
-
-    /// The factor on light scattered once inside the yarns (L2) for a directional light
-    /// beyond the light grid's last bin centre with cosine `cos_light`, seen from a view
-    /// with cosine `cos_view` (both to the cloth's normal); 1 up to the last centre.
-    ///
-    /// Beyond the last centre [`interp_light`](DirGrid::interp_light) holds the value per
-    /// unit irradiance on the cloth plane, the BRDF, at the last centre's. Single
-    /// scattering under a surface has a BRDF proportional to `1 / (cos l + cos v)`
-    /// (Chandrasekhar's half-space, Hanrahan-Krueger's first order): it rises as the light
-    /// sinks where the view is grazing too, since the light the cloth intercepts gathers on
-    /// the crests that such a view sees. This factor follows that law from the last centre
-    /// `c`, `(cos c + cos v) / (cos l + cos v)`: with light and view at 88 degrees it is
-    /// 1.75 on the 9-bin grid, for a view along the normal 1.05 (docs/VALIDATION.md, "The
-    /// view at the light, 0-88 degrees").
-    pub fn beyond_last_centre(&self, cos_light: f32, cos_view: f32) -> f32 {
-        let n = self.n_theta.max(1) as f32;
-        let l = finite(cos_light);
-        // The last centre's cosine is `sin(pi / 4n) < pi / 4n`: a light above that needs no
-        // cosine (a renderer asks at every shading point).
-        if l >= FRAC_PI_4 / n || l <= 0.0 {
-            return 1.0;
-        }
-        let last = ((n - 0.5) / n * FRAC_PI_2).cos();
-        let v = finite(cos_view).max(0.0);
-        if l >= last { 1.0 } else { (last + v) / (l + v) }
     }
 }
 
@@ -244,46 +203,6 @@ mod tests {
             let w = g.interp(t, p);
             let s: f32 = w.iter().map(|(_, w)| w).sum();
             assert!((s - 1.0).abs() < 1e-5 && w.iter().all(|(i, _)| *i < g.len()));
-        }
-    }
-
-    /// Light scattered once under a flat surface, tabulated per unit irradiance facing the
-    /// light at the bin centres (`cos l / (cos l + cos v)`, Chandrasekhar's half-space),
-    /// comes back exact beyond the last centre from `interp_light` times
-    /// `beyond_last_centre`, for grazing and steep views; inside the grid the factor is 1.
-    #[test]
-    fn beyond_the_last_centre_single_scattering_comes_back_exact() {
-        for g in [DirGrid::new(9, 36), DirGrid::new(4, 8)] {
-            let last = g.centre(g.len() - 1).0;
-            for cos_v in [1.0f32, 0.5, 0.1, 0.035, 0.0] {
-                let value = |cos_l: f32| cos_l / (cos_l + cos_v);
-                let table: Vec<f32> = (0..g.len()).map(|b| value(g.direction(b)[2])).collect();
-                for k in 0..=20 {
-                    let theta = last + (FRAC_PI_2 - last) * k as f32 / 20.0 * 0.999;
-                    let cos_l = theta.cos();
-                    let interpolated: f32 = g
-                        .interp_light(theta, 0.7)
-                        .iter()
-                        .map(|&(b, w)| w * table[b])
-                        .sum();
-                    let got = interpolated * g.beyond_last_centre(cos_l, cos_v);
-                    let want = value(cos_l);
-                    assert!(
-                        (got - want).abs() <= 1e-4 * want,
-                        "{g:?} cos v {cos_v}, theta {theta}: {got} against {want}"
-                    );
-                }
-            }
-            // Between the last centre's cosine and the bound that skips computing it.
-            let n = g.n_theta as f32;
-            let band = 0.5 * (last.cos() + FRAC_PI_4 / n);
-            for cos_l in [1.0f32, 0.5f32.cos(), (last - 1e-3).cos(), band] {
-                assert_eq!(
-                    g.beyond_last_centre(cos_l, 0.05),
-                    1.0,
-                    "{g:?}, cos l {cos_l}"
-                );
-            }
         }
     }
 }

@@ -28,12 +28,12 @@ pub(crate) struct Run {
 
 /// Where every code of a `mixed` block lies.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub(crate) struct PackedLayout {
+pub struct PackedLayout {
     pub(crate) runs: Vec<Run>,
     /// Bytes per block.
-    pub(crate) block_bytes: usize,
+    pub block_bytes: usize,
     /// Values per block (`3 K`).
-    pub(crate) values: usize,
+    pub values: usize,
     /// `1 / Q` of each rank's width.
     pub(crate) inv_q: Vec<f32>,
     /// `2^(width - 8)` per value: what a code moved to the top of its byte (as the SIMD
@@ -146,7 +146,7 @@ impl PackedLayout {
     /// lookups. On x86-64 with AVX2 eight codes at a time (the same sums, bit for bit, as the
     /// portable loop).
     #[inline]
-    pub(crate) fn accumulate(&self, block: &[u8], s: f32, acc: &mut [f32]) {
+    pub fn accumulate(&self, block: &[u8], s: f32, acc: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         if self.simd && block.len() >= self.block_bytes && acc.len() >= self.values {
             // SAFETY: AVX2 was detected in `new`; lengths were checked just above.

@@ -376,7 +376,7 @@ impl<'a> Ctab<'a> {
     /// A table's per-rank factor from codes to coefficients, block scale aside: the column
     /// scale `g_k` (all 1 for [`Encoding::F32`]), for [`Encoding::Mixed`] divided by the `Q` of
     /// the rank's width (the other encodings divide by `Q` in [`Stored::scale`]).
-    pub(crate) fn col_scale(&self, table: Table, k: usize) -> f32 {
+    pub fn col_scale(&self, table: Table, k: usize) -> f32 {
         let t = &self.index.tables[table.slot()];
         let g = self.f32s(&t.col_scale).get(k).copied().unwrap_or(1.0);
         g * t.layout.inv_q.get(k).copied().unwrap_or(1.0)
@@ -408,7 +408,7 @@ impl<'a> Ctab<'a> {
     }
 
     /// The stored codes and block scales of one yarn of a table (empty past the last yarn).
-    pub(crate) fn stored(&self, table: Table, yarn: usize) -> Stored<'_> {
+    pub fn stored(&self, table: Table, yarn: usize) -> Stored<'_> {
         let codes = self.codes(table, yarn);
         let inv_q = 1.0 / self.encoding(table).max_code().unwrap_or(1.0);
         Stored {
@@ -490,21 +490,21 @@ impl<'a> Ctab<'a> {
 }
 
 /// The stored data of one yarn of one table: codes and the factors `s_block / Q`.
-pub(crate) struct Stored<'a> {
-    pub(crate) codes: CodeSlice<'a>,
+pub struct Stored<'a> {
+    pub codes: CodeSlice<'a>,
     scales: &'a [f16],
     inv_q: f32,
 }
 
 impl Stored<'_> {
     /// The block scales' bytes (two per block).
-    pub(crate) fn scale_bytes(&self) -> &[u8] {
+    pub fn scale_bytes(&self) -> &[u8] {
         bytemuck::cast_slice(self.scales)
     }
 
     /// `s_block / Q` of block `e` (1 for f32 codes, 0 past the last block).
     #[inline]
-    pub(crate) fn scale(&self, e: usize) -> f32 {
+    pub fn scale(&self, e: usize) -> f32 {
         match self.codes {
             CodeSlice::F32(_) => 1.0,
             _ => self.scales.get(e).map_or(0.0, |s| s.to_f32() * self.inv_q),
@@ -514,7 +514,7 @@ impl Stored<'_> {
 
 /// Stored codes of one yarn, by code type.
 #[derive(Clone, Copy)]
-pub(crate) enum CodeSlice<'a> {
+pub enum CodeSlice<'a> {
     F32(&'a [f32]),
     I8(&'a [i8]),
     I16(&'a [i16]),
@@ -524,7 +524,7 @@ pub(crate) enum CodeSlice<'a> {
 
 impl CodeSlice<'_> {
     /// The codes' bytes and the bytes per block of `values` codes.
-    pub(crate) fn bytes(&self, values: usize) -> (&[u8], usize) {
+    pub fn bytes(&self, values: usize) -> (&[u8], usize) {
         match *self {
             CodeSlice::F32(c) => (bytemuck::cast_slice(c), 4 * values),
             CodeSlice::I8(c) => (bytemuck::cast_slice(c), values),
@@ -534,7 +534,7 @@ impl CodeSlice<'_> {
     }
 
     /// Number of values (codes).
-    pub(crate) fn len(&self) -> usize {
+    pub fn len(&self) -> usize {
         match self {
             CodeSlice::F32(c) => c.len(),
             CodeSlice::I8(c) => c.len(),
@@ -543,8 +543,13 @@ impl CodeSlice<'_> {
         }
     }
 
+    /// Whether there are no codes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Code `i` as a float, 0 past the end.
-    pub(crate) fn at(&self, i: usize) -> f32 {
+    pub fn at(&self, i: usize) -> f32 {
         match self {
             CodeSlice::F32(c) => c.get(i).copied().unwrap_or(0.0),
             CodeSlice::I8(c) => c.get(i).map_or(0.0, |&x| f32::from(x)),

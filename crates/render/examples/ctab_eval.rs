@@ -1,4 +1,4 @@
-//! Times the per-sample lookups of `.ctab` tables: `cargo run --release -p cloth-formats
+//! Times the per-sample lookups of `.ctab` tables: `cargo run --release -p cloth-render
 //! --example ctab_eval -- FILE.ctab...`. For each file and table: nanoseconds per `eval`,
 //! `eval_sampled` and `add_coefficients` at pseudo-random surface points and view
 //! directions (the renderer's access pattern: random blocks of a table too large for the
@@ -8,6 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use cloth_formats::{MappedCtab, Table};
+use cloth_render::TableLookup;
 
 /// splitmix64, so every run and every file sees the same points.
 struct Rng(u64);
