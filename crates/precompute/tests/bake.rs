@@ -6,7 +6,8 @@ use cloth_formats::{
     WeaveSpec,
     ctab::{DirGrid, to_bytes},
 };
-use cloth_precompute::{BakeConfig, BakeOptions, Silent, bake, projected_solid_angle};
+use cloth_optics::projected_solid_angle;
+use cloth_precompute::{BakeConfig, BakeOptions, Silent, bake};
 use yarn_geometry::ResolvedWeave;
 
 /// A plain weave on a coarse direction grid and the default surface grid (the surface grid

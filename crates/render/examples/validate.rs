@@ -39,7 +39,7 @@ use std::time::Instant;
 
 use cloth_formats::WeaveSpec;
 use cloth_precompute::BakeConfig;
-use cloth_render::{Cloth, Reference, cell_average};
+use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 use yarn_geometry::ResolvedWeave;
 
@@ -254,7 +254,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 ));
                 cloths.push(baked(&file, &w, &args)?);
             }
-            let reference = Reference::from_cloth(&cloths[0]);
+            let reference = reference_of(&cloths[0]);
             for (i, &(tl, pl, tv, pv)) in args.pairs.iter().enumerate() {
                 let (l, v) = (dir(tl, pl), dir(tv, pv));
                 let t = Instant::now();

@@ -18,9 +18,11 @@ mod flat;
 mod footprint;
 /// Mesh files as artists hand them over: glTF, OBJ normals and materials, the up axis.
 mod inputs;
+/// Table lookups: against brute force, their variants, finite on damaged tables.
+mod lookup;
 /// The real meshes of testdata/meshes.
 mod meshes;
-/// The brute-force reference path tracer, and the baked model measured against it.
+/// The baked model measured against the brute-force reference (cloth-reference).
 mod reference;
 /// The path-traced image of a flat cloth against the reference's reflectance.
 mod reference_render;
