@@ -3,4 +3,5 @@
 mod ctab;
 mod hostile;
 mod scene;
+mod weave;
 mod wif;
