@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 use crate::grid::directions;
 use crate::optics::direct;
-use crate::transport::{Basis, Scene};
+use crate::transport::{Basis, TransportInputs};
 
 /// Stratified ray origins over one cell: `n x n` jittered points of `[0, W) x [0, H)`.
 pub fn cell_samples(period: Vec2, n: usize, seed: u64) -> Vec<Vec2> {
@@ -33,7 +33,7 @@ const RAYS: usize = 16;
 /// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 and L1 with the masks'
 /// yarn shadow.
 pub fn average_table(
-    scene: &Scene,
+    scene: &TransportInputs,
     basis: &Basis,
     coef2: &[Vec<f32>],
     coef3: &[Vec<f32>],

@@ -13,7 +13,7 @@ use crate::optics::Phong;
 use crate::scatter::{Medium, ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
-    self, Basis, Bounces, FoldedScatter, Orders, Rows, Scene, Sight, SurfaceOptics,
+    self, Basis, Bounces, FoldedScatter, Orders, Rows, Sight, SurfaceOptics, TransportInputs,
 };
 
 /// Everything up to the shadow masks, for the first yarn type of a weave.
@@ -110,8 +110,8 @@ impl Pieces {
     }
 
     /// The transport's view of the pieces.
-    pub fn scene(&self) -> Scene<'_> {
-        Scene {
+    pub fn inputs(&self) -> TransportInputs<'_> {
+        TransportInputs {
             cell: &self.cell,
             tracer: &self.tracer,
             surfaces: &self.surfaces,
@@ -160,7 +160,7 @@ impl Pieces {
     /// L2 per light, `[light][row]` (the L2 stage).
     pub fn l2(&self) -> Vec<f32> {
         transport::in_yarn(
-            &self.scene(),
+            &self.inputs(),
             &Rows::new(&self.surfaces, self.grid.len()),
             Orders::All,
         )
@@ -169,11 +169,11 @@ impl Pieces {
     /// Everything L3 needs, computed as the bake does (sights, arriving light, basis of at
     /// most `max_rank`, projection).
     pub fn l3_input(&self, max_rank: usize) -> L3Input {
-        let scene = self.scene();
+        let inputs = self.inputs();
         let rows = Rows::new(&self.surfaces, self.grid.len());
-        let l2 = transport::in_yarn(&scene, &rows, Orders::All);
-        let sights = transport::trace_sights(&scene);
-        let arriving = transport::arriving(&scene, &rows, &sights, &l2);
+        let l2 = transport::in_yarn(&inputs, &rows, Orders::All);
+        let sights = transport::trace_sights(&inputs);
+        let arriving = transport::arriving(&inputs, &rows, &sights, &l2);
         let weights = rows.flux_weights(&self.grid);
         let n = self.grid.len();
         let basis = Basis::fit(
@@ -204,7 +204,7 @@ impl Pieces {
             tail: b.bounce_tail,
         };
         transport::between_yarns(
-            &self.scene(),
+            &self.inputs(),
             &input.rows,
             &input.sights,
             input.rank,

@@ -399,6 +399,7 @@ struct Incidence {
     transmitted: [f32; 3],
 }
 
+/// F of incidence bin `inc`: the bin's photons traced from their entry through the yarn.
 fn trace_incidence(
     medium: &Medium,
     grid: &DirGrid,
@@ -428,8 +429,7 @@ fn trace_incidence(
             .map(|i| (i as f32 * std::f32::consts::FRAC_PI_2 / grid.n_theta as f32).cos())
             .collect(),
     };
-    let (r, tau) = (medium.radius, medium.tau);
-    let split_w = 1.0 / s.splits.max(1) as f32;
+    let r = medium.radius;
     let w0 = 1.0 / s.photons as f32;
     for _ in 0..s.photons {
         // Entry uniformly over the entry cell, direction uniformly (in projected solid angle)
@@ -440,7 +440,7 @@ fn trace_incidence(
         let local = sample_in_bin(grid, inc, rng.random(), rng.random());
         let towards_light = fx * local.x + fy * local.y + fz * local.z;
         let mut p = fz * r + Vec3::new(0.0, y0, 0.0);
-        let mut d = -towards_light;
+        let d = -towards_light;
         let mut w = [w0; 3];
         // The first flight is known exactly. Its uncollided exit is not scattering but
         // attenuation along the light's own line (the yarn shadow G accounts for it): F
@@ -454,72 +454,14 @@ fn trace_incidence(
         }) {
             continue;
         }
-        let mut splits = Vec::with_capacity(s.splits.max(1) as usize);
-        let mut once = true;
-        loop {
-            // Next-flight estimates of the uncollided exit after this collision, in
-            // `splits` phase-sampled directions.
-            splits.clear();
-            let mut collided = 0.0f32;
-            for _ in 0..s.splits.max(1) {
-                let ds = medium.phase.sample(d, rng.random(), rng.random());
-                let l = chord(p, ds, r);
-                let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
-                if l.is_finite() {
-                    dep.add(p + ds * l, ds, w.map(|x| x * tr * split_w), once);
-                }
-                collided += 1.0 - tr;
-                splits.push((ds, l, collided));
-            }
-            once = false;
-            if collided <= 0.0 {
-                break;
-            }
-            // The walk goes on along one of the split directions, chosen in proportion to
-            // what collides along it, carrying the collided weight of all of them: unbiased,
-            // and with albedo 1 the deposits telescope to exactly the entering flux.
-            let pick = rng.random::<f32>() * collided;
-            let &(dn, l, _) = splits
-                .iter()
-                .find(|(_, _, c)| *c >= pick)
-                .unwrap_or(&splits[splits.len() - 1]);
-            let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
-            let t = -(1.0 - rng.random::<f32>() * (1.0 - tr)).ln() / tau;
-            d = dn;
-            p = keep_inside(p + d * t.min(l), r);
-            for c in 0..3 {
-                w[c] *= collided * split_w * medium.albedo[c];
-            }
-            if w.iter().all(|&x| x <= 0.0) {
-                break;
-            }
-            // Russian roulette on the largest channel keeps the walk unbiased and finite.
-            let m = w[0].max(w[1]).max(w[2]);
-            if m < w0 * 1e-2 {
-                let survive = m / (w0 * 1e-2);
-                if rng.random::<f32>() >= survive {
-                    break;
-                }
-                w = w.map(|x| x / survive);
-            }
-        }
+        walk(p, d, w, medium, s, &mut dep, &mut rng);
     }
     let exit = dep.exit.map(|v| v as f32);
     let lost = dep.lost.map(|v| v as f32);
     // Flux per bin -> radiance: divide by cell area and projected solid angle.
     let area = std::f32::consts::TAU * r / s.n_u as f32 * s.dv;
-    let proj: Vec<f32> = (0..grid.len())
-        .map(|d| projected_solid_angle(grid, d))
-        .collect();
     for values in [&mut data, &mut single] {
-        for cell in values.chunks_exact_mut(grid.len() * 3) {
-            for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
-                let k = 1.0 / (area * proj[e]);
-                for v in rgb {
-                    *v *= k;
-                }
-            }
-        }
+        to_radiance(values, grid, area);
     }
     Incidence {
         data,
@@ -527,5 +469,86 @@ fn trace_incidence(
         exit,
         lost,
         transmitted: transmitted.map(|v| v as f32),
+    }
+}
+
+/// The random walk of one photon from its first collision at `p` (direction `d`, weight
+/// `w`), depositing next-flight estimates of its uncollided exit after every collision.
+fn walk(
+    mut p: Vec3,
+    mut d: Vec3,
+    mut w: [f32; 3],
+    medium: &Medium,
+    s: &ScatterSettings,
+    dep: &mut Deposit,
+    rng: &mut Pcg64Mcg,
+) {
+    let (r, tau) = (medium.radius, medium.tau);
+    let split_w = 1.0 / s.splits.max(1) as f32;
+    let w0 = 1.0 / s.photons as f32;
+    let mut splits = Vec::with_capacity(s.splits.max(1) as usize);
+    let mut once = true;
+    loop {
+        // Next-flight estimates of the uncollided exit after this collision, in
+        // `splits` phase-sampled directions.
+        splits.clear();
+        let mut collided = 0.0f32;
+        for _ in 0..s.splits.max(1) {
+            let ds = medium.phase.sample(d, rng.random(), rng.random());
+            let l = chord(p, ds, r);
+            let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
+            if l.is_finite() {
+                dep.add(p + ds * l, ds, w.map(|x| x * tr * split_w), once);
+            }
+            collided += 1.0 - tr;
+            splits.push((ds, l, collided));
+        }
+        once = false;
+        if collided <= 0.0 {
+            break;
+        }
+        // The walk goes on along one of the split directions, chosen in proportion to
+        // what collides along it, carrying the collided weight of all of them: unbiased,
+        // and with albedo 1 the deposits telescope to exactly the entering flux.
+        let pick = rng.random::<f32>() * collided;
+        let &(dn, l, _) = splits
+            .iter()
+            .find(|(_, _, c)| *c >= pick)
+            .unwrap_or(&splits[splits.len() - 1]);
+        let tr = if l.is_finite() { (-tau * l).exp() } else { 0.0 };
+        let t = -(1.0 - rng.random::<f32>() * (1.0 - tr)).ln() / tau;
+        d = dn;
+        p = keep_inside(p + d * t.min(l), r);
+        for c in 0..3 {
+            w[c] *= collided * split_w * medium.albedo[c];
+        }
+        if w.iter().all(|&x| x <= 0.0) {
+            break;
+        }
+        // Russian roulette on the largest channel keeps the walk unbiased and finite.
+        let m = w[0].max(w[1]).max(w[2]);
+        if m < w0 * 1e-2 {
+            let survive = m / (w0 * 1e-2);
+            if rng.random::<f32>() >= survive {
+                break;
+            }
+            w = w.map(|x| x / survive);
+        }
+    }
+}
+
+/// Divides each of `values`' exit bins, per cell, by the cell's `area` and the bin's
+/// projected solid angle: flux per bin to radiance.
+fn to_radiance(values: &mut [f32], grid: &DirGrid, area: f32) {
+    let proj: Vec<f32> = (0..grid.len())
+        .map(|d| projected_solid_angle(grid, d))
+        .collect();
+    for cell in values.chunks_exact_mut(grid.len() * 3) {
+        for (e, rgb) in cell.chunks_exact_mut(3).enumerate() {
+            let k = 1.0 / (area * proj[e]);
+            for v in rgb {
+                *v *= k;
+            }
+        }
     }
 }

@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 use crate::grid::directions;
 use crate::optics::rho_at;
-use crate::transport::{Rows, Scene};
+use crate::transport::{Rows, TransportInputs};
 
 /// Points per side of a cell where view rays enter (four points), each at one depth drawn
 /// from its own stratum of the chord's extinction: a light's value per row is a mean over
@@ -34,15 +34,15 @@ const POINTS: usize = 2;
 /// Adds the once-scattered light of the direct light per row to `out`, `[light][row]` per
 /// unit irradiance (the units of L2, whose orders from two on F gives). Deterministic: each
 /// row draws its own numbers from `seed`.
-pub fn add_single_scattering(scene: &Scene, rows: &Rows, seed: u64, out: &mut [f32]) {
-    let n_light = scene.light_grid.len();
-    let n_dir = scene.dir_grid.len();
-    let lights = directions(&scene.light_grid);
-    let dirs = directions(&scene.dir_grid);
+pub fn add_single_scattering(inputs: &TransportInputs, rows: &Rows, seed: u64, out: &mut [f32]) {
+    let n_light = inputs.light_grid.len();
+    let n_dir = inputs.dir_grid.len();
+    let lights = directions(&inputs.light_grid);
+    let dirs = directions(&inputs.dir_grid);
     assert_eq!(out.len(), n_light * rows.len, "one row set per light");
-    let taus: Vec<f32> = scene.media.iter().map(|m| m.tau).collect();
-    for (y, s) in scene.surfaces.iter().enumerate() {
-        let medium = &scene.media[s.yarn_type];
+    let taus: Vec<f32> = inputs.media.iter().map(|m| m.tau).collect();
+    for (y, s) in inputs.surfaces.iter().enumerate() {
+        let medium = &inputs.media[s.yarn_type];
         // Per (cell, direction), the once-scattered radiance per unit albedo for each light.
         let per_row: Vec<Vec<f32>> = (0..s.len() * n_dir)
             .into_par_iter()
@@ -52,7 +52,7 @@ pub fn add_single_scattering(scene: &Scene, rows: &Rows, seed: u64, out: &mut [f
                 let mut rng =
                     Pcg64Mcg::seed_from_u64(seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let mut acc = vec![0.0f32; n_light];
-                row_value(scene, y, c, dirs[d], &lights, &taus, &mut rng, &mut acc);
+                row_value(inputs, y, c, dirs[d], &lights, &taus, &mut rng, &mut acc);
                 acc
             })
             .collect();
@@ -74,7 +74,7 @@ pub fn add_single_scattering(scene: &Scene, rows: &Rows, seed: u64, out: &mut [f
 /// yarn `y` in the grid direction `local` (its frame at each point) under light `l`.
 #[allow(clippy::too_many_arguments)]
 fn row_value(
-    scene: &Scene,
+    inputs: &TransportInputs,
     y: usize,
     cell: usize,
     local: Vec3,
@@ -83,15 +83,15 @@ fn row_value(
     rng: &mut Pcg64Mcg,
     acc: &mut [f32],
 ) {
-    let s = &scene.surfaces[y];
-    let tube = &scene.cell.yarns[y].tube;
-    let medium = &scene.media[s.yarn_type];
+    let s = &inputs.surfaces[y];
+    let tube = &inputs.cell.yarns[y].tube;
+    let medium = &inputs.media[s.yarn_type];
     let tau = medium.tau;
     if tau <= 0.0 {
         return;
     }
     let k = POINTS * POINTS;
-    let lift = 1e-4 * scene.radii[s.yarn_type];
+    let lift = 1e-4 * inputs.radii[s.yarn_type];
     for j in 0..k {
         let offset = Vec2::new(rng.random(), rng.random());
         let (tri, bary) = tube.uv_to_triangle(s.sub_uv(cell, j, POINTS, offset));
@@ -105,7 +105,7 @@ fn row_value(
         }
         let into = -view;
         let o = sp.p + n_geom * (-lift);
-        let chord = scene
+        let chord = inputs
             .tracer
             .trace(o, into, 0.0)
             .map_or(f32::INFINITY, |h| h.t);
@@ -120,7 +120,7 @@ fn row_value(
         let x = o + into * depth.min(chord);
         let weight = inside / k as f32;
         for (l, &light) in lights.iter().enumerate() {
-            let Some(hit) = scene.tracer.trace(x, light, 0.0) else {
+            let Some(hit) = inputs.tracer.trace(x, light, 0.0) else {
                 continue;
             };
             let inner = (-tau * hit.t).exp();
@@ -132,8 +132,8 @@ fn row_value(
             // from a grazing light and shadow themselves (interpolated, at 82.5 degrees it
             // let out 0.56-0.69 of F's first-order flux).
             let o = spawn_origin(hit.p, hit.p_error, hit.n_geom, light);
-            let g = if scene.tracer.occluded(o, light, 0.0, f32::INFINITY) {
-                (-scene.tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
+            let g = if inputs.tracer.occluded(o, light, 0.0, f32::INFINITY) {
+                (-inputs.tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
             } else {
                 1.0
             };
@@ -141,11 +141,11 @@ fn row_value(
                 continue;
             }
             let h = hit.yarn as usize;
-            let exit = scene.cell.yarns[h]
+            let exit = inputs.cell.yarns[h]
                 .tube
                 .surface_point(hit.tri as usize, hit.bary);
             let rho = rho_at(
-                &scene.optics[scene.surfaces[h].yarn_type].rho_s,
+                &inputs.optics[inputs.surfaces[h].yarn_type].rho_s,
                 exit.frame.z.dot(light).max(0.0),
             );
             let phase = medium.phase.eval(-light.dot(view));
@@ -171,11 +171,11 @@ mod tests {
         let bake = "theta_bins = 6\nphi_bins = 12\nu_cells = 8\nv_cells_per_crossing = 4\n\
                     photons = 20000\n";
         let p = Pieces::two_flat(bake, 16);
-        let scene = p.scene();
+        let inputs = p.inputs();
         let rows = Rows::new(&p.surfaces, p.grid.len());
-        let binned = in_yarn(&scene, &rows, Orders::Single);
+        let binned = in_yarn(&inputs, &rows, Orders::Single);
         let mut exact = vec![0.0f32; binned.len()];
-        add_single_scattering(&scene, &rows, 7, &mut exact);
+        add_single_scattering(&inputs, &rows, 7, &mut exact);
         let mut worst = 0.0f64;
         for l in (0..p.grid.len()).step_by(5) {
             let (b, e) = (p.flux_out(&rows, &binned, l), p.flux_out(&rows, &exact, l));

@@ -1,0 +1,317 @@
+//! The bake's stages, each a function of what it needs, and what they hand on.
+
+use cloth_formats::{BakeConfig, DirGrid, ResolvedWeave, YarnType};
+use yarn_geometry::Cell;
+
+use super::BakeOptions;
+use super::progress::{L3_GFLOP, Stages, Steps};
+use crate::optics::Phong;
+use crate::scatter::{Medium, ScatterSettings, ScatterTable};
+use crate::single::add_single_scattering;
+use crate::surface::{YarnSurface, surface_grids};
+use crate::transport::{
+    self, Basis, Bounces, FoldedScatter, Orders, Rows, Sight, SurfaceOptics, TransportInputs,
+};
+
+/// The weave with the albedos that give its yarns' colours, `None` when no yarn names one.
+pub(super) fn solve_colours(
+    stages: &Stages,
+    weave: &ResolvedWeave,
+    opts: &BakeOptions,
+) -> Result<Option<ResolvedWeave>, super::BakeError> {
+    if !weave.yarn_types.iter().any(|t| t.color.is_some()) {
+        return Ok(None);
+    }
+    let solves = stages.run("colour solve", || crate::colour::solve_colours(weave, opts))?;
+    solves
+        .iter()
+        .flat_map(|s| &s.warnings)
+        .for_each(|w| stages.progress.warning(w));
+    Ok(Some(crate::colour::with_albedos(weave, &solves)))
+}
+
+/// The surface cells of every yarn, at the weave's `[bake]` resolution.
+pub(super) fn surfaces(stages: &Stages, cell: &Cell, weave: &ResolvedWeave) -> Vec<YarnSurface> {
+    let b = &weave.bake;
+    stages.run("surface grid", || {
+        surface_grids(
+            cell,
+            b.u_cells as usize,
+            b.v_cells_per_crossing as usize,
+            weave.n_ends,
+            weave.n_picks,
+        )
+    })
+}
+
+/// Per yarn type, its optics as the transport reads them.
+pub(super) struct TypeOptics {
+    pub radii: Vec<f32>,
+    pub taus: Vec<f32>,
+    pub surface: Vec<SurfaceOptics>,
+    pub media: Vec<Medium>,
+}
+
+impl TypeOptics {
+    pub fn of(types: &[YarnType]) -> TypeOptics {
+        let radii: Vec<f32> = types.iter().map(|t| t.radius).collect();
+        let taus: Vec<f32> = types.iter().map(|t| t.tau).collect();
+        let surface: Vec<SurfaceOptics> = types
+            .iter()
+            .map(|t| {
+                let phong = Phong {
+                    kd: t.kd,
+                    ks: t.ks,
+                    exponent: t.exponent,
+                };
+                SurfaceOptics {
+                    phong,
+                    rho_s: phong.albedo_table(64),
+                }
+            })
+            .collect();
+        let media: Vec<Medium> = types.iter().map(Medium::of).collect();
+        TypeOptics {
+            radii,
+            taus,
+            surface,
+            media,
+        }
+    }
+}
+
+/// F folded onto every yarn, and the largest share of F's energy lost over its bins.
+pub(super) struct Scattering {
+    pub folded: Vec<FoldedScatter>,
+    pub energy_lost: f64,
+}
+
+/// F traced once per yarn class (a yarn type with one surface cell length), folded onto
+/// each yarn of the class.
+pub(super) fn scattering(
+    stages: &Stages,
+    weave: &ResolvedWeave,
+    opts: &BakeOptions,
+    surfaces: &[YarnSurface],
+    media: &[Medium],
+) -> Scattering {
+    let (b, types, grid) = (&weave.bake, &weave.yarn_types, super::grid_of(weave));
+    let mut classes: Vec<(usize, usize, u32)> = Vec::new();
+    let class_of: Vec<usize> = surfaces
+        .iter()
+        .map(|s| {
+            let key = (s.yarn_type, s.n_v, s.dv().to_bits());
+            classes.iter().position(|&c| c == key).unwrap_or_else(|| {
+                classes.push(key);
+                classes.len() - 1
+            })
+        })
+        .collect();
+    let scatter: Vec<ScatterTable> = stages.run("F (photon tracing)", || {
+        let steps = Steps::new(
+            stages.progress,
+            classes.len() * ScatterTable::traced_bins(grid),
+        );
+        classes
+            .iter()
+            .map(|&(ty, n_v, dv_bits)| {
+                let t = &types[ty];
+                let dv = f32::from_bits(dv_bits);
+                let reach = 8.0 / t.tau + 2.0 * t.radius;
+                let half_v = ((reach / dv).ceil() as usize).clamp(n_v, 4 * n_v);
+                let settings = ScatterSettings {
+                    n_u: b.u_cells as usize,
+                    dv,
+                    half_v,
+                    photons: b.photons.min(u32::MAX as u64) as u32,
+                    splits: opts.splits,
+                    seed: b.seed ^ (ty as u64).wrapping_mul(0xA24B_AED4_963E_E407),
+                    single_apart: opts.exact_first_order,
+                };
+                ScatterTable::compute_with(&media[ty], grid, &settings, &|| steps.tick())
+            })
+            .collect()
+    });
+    let energy_lost = scatter
+        .iter()
+        .flat_map(|f| {
+            f.lost_fraction
+                .iter()
+                .zip(&f.exit_fraction)
+                .map(|(l, e)| l[0] as f64 / (e[0] as f64).max(1e-12))
+        })
+        .fold(0.0f64, f64::max);
+    let folded = surfaces
+        .iter()
+        .zip(&class_of)
+        .map(|(s, &c)| FoldedScatter::new(&scatter[c], s))
+        .collect();
+    Scattering {
+        folded,
+        energy_lost,
+    }
+}
+
+/// L2 per light, its first order from F's bins or, with `exact_first_order`, exact.
+pub(super) fn in_yarn(
+    stages: &Stages,
+    inputs: &TransportInputs,
+    rows: &Rows,
+    opts: &BakeOptions,
+    seed: u64,
+) -> Vec<f32> {
+    let n_dir = rows.n_dir;
+    if opts.exact_first_order {
+        let mut l2 = stages.run("L2, orders 2+ (in-yarn scattering)", || {
+            let steps = Steps::new(stages.progress, n_dir);
+            transport::in_yarn_with(inputs, rows, Orders::Multiple, &|| steps.tick())
+        });
+        stages.run("L2, first order (exact)", || {
+            add_single_scattering(inputs, rows, seed, &mut l2)
+        });
+        l2
+    } else {
+        stages.run("L2 (in-yarn scattering)", || {
+            let steps = Steps::new(stages.progress, n_dir);
+            transport::in_yarn_with(inputs, rows, Orders::All, &|| steps.tick())
+        })
+    }
+}
+
+/// The basis shared by L2 and the arriving light, their coefficients `[k][row]` and the
+/// relative errors of their truncation.
+pub(super) struct Projection {
+    pub basis: Basis,
+    pub l2: Vec<f32>,
+    pub arriving: Vec<f32>,
+    pub l2_truncation: f64,
+    pub arriving_truncation: f64,
+}
+
+/// Fits the basis to L2 and the arriving light and projects both onto it.
+pub(super) fn project(
+    stages: &Stages,
+    rows: &Rows,
+    grid: DirGrid,
+    l2: &[f32],
+    arriving: Vec<f32>,
+    opts: &BakeOptions,
+) -> Projection {
+    let n_dir = rows.n_dir;
+    let weights = rows.flux_weights(&grid);
+    let basis = stages.run("low-rank basis", || {
+        Basis::fit(
+            &[l2, &arriving],
+            &weights,
+            n_dir,
+            rows.len,
+            opts.rank_tolerance,
+            opts.max_rank,
+            opts.balanced_basis,
+        )
+    });
+    let (c2, c_in) = stages.run("projection", || {
+        (
+            basis.project(l2, rows.len),
+            basis.project(&arriving, rows.len),
+        )
+    });
+    let l2_truncation = basis.truncation_error(l2, &c2, &weights);
+    let arriving_truncation = basis.truncation_error(&arriving, &c_in, &weights);
+    Projection {
+        basis,
+        l2: c2,
+        arriving: c_in,
+        l2_truncation,
+        arriving_truncation,
+    }
+}
+
+/// The coefficients `[k][row]` of the light seen through the yarns, when the weave asks
+/// for it.
+pub(super) fn through(
+    stages: &Stages,
+    inputs: &TransportInputs,
+    rows: &Rows,
+    basis: &Basis,
+    l2: &[f32],
+    b: &BakeConfig,
+) -> Option<Vec<f32>> {
+    b.see_through.then(|| {
+        stages.run("light seen through the yarns", || {
+            let through = transport::trace_through(inputs, b.seed);
+            basis.project(&transport::through(inputs, rows, &through, l2), rows.len)
+        })
+    })
+}
+
+/// L3's coefficients `[k][row]`: the bounces between yarns from the arriving light's
+/// coefficients. Reports [`L3_GFLOP`] after the stage.
+pub(super) fn between_yarns(
+    stages: &Stages,
+    inputs: &TransportInputs,
+    rows: &Rows,
+    sights: &[Vec<Option<Sight>>],
+    rank: usize,
+    arriving: Vec<f32>,
+    mode: Bounces,
+) -> Vec<f32> {
+    let (c3, l3_flops) = stages.run("L3 (between yarns)", || {
+        let steps = Steps::new(stages.progress, mode.bounces.max(1) as usize);
+        transport::between_yarns(inputs, rows, sights, rank, arriving, mode, &|| steps.tick())
+    });
+    stages.progress.figure(L3_GFLOP, l3_flops as f64 / 1e9);
+    c3
+}
+
+/// Per yarn, the coefficients of L2 and L3 as the table stores them:
+/// `[(cell * n_dir + dir) * k + k'][colour]`.
+pub(super) struct Coefficients {
+    pub l2: Vec<Vec<f32>>,
+    pub l3: Vec<Vec<f32>>,
+}
+
+/// The coefficients `[k][row]` of L2 and L3 regrouped per yarn, histopolated when the weave
+/// asks for it.
+pub(super) fn per_yarn(
+    stages: &Stages,
+    surfaces: &[YarnSurface],
+    rows: &Rows,
+    k: usize,
+    (c2, c3): (Vec<f32>, Vec<f32>),
+    histopolation: bool,
+) -> Coefficients {
+    let n_dir = rows.n_dir;
+    let per_yarn = |coef: &[f32]| -> Vec<Vec<f32>> {
+        surfaces
+            .iter()
+            .enumerate()
+            .map(|(y, s)| {
+                let mut out = vec![0.0f32; s.len() * n_dir * k * 3];
+                for e in 0..s.len() * n_dir {
+                    for kk in 0..k {
+                        for c in 0..3 {
+                            out[(e * k + kk) * 3 + c] =
+                                coef[kk * rows.len + rows.offsets[y] + e * 3 + c];
+                        }
+                    }
+                }
+                out
+            })
+            .collect()
+    };
+    let (mut coef2, mut coef3) = (per_yarn(&c2), per_yarn(&c3));
+    drop((c2, c3));
+    if histopolation {
+        stages.run("histopolation", || {
+            for (y, s) in surfaces.iter().enumerate() {
+                crate::surface::histopolate(&mut coef2[y], s.n_u, s.n_v, n_dir * k * 3);
+                crate::surface::histopolate(&mut coef3[y], s.n_u, s.n_v, n_dir * k * 3);
+            }
+        });
+    }
+    Coefficients {
+        l2: coef2,
+        l3: coef3,
+    }
+}
