@@ -8,7 +8,7 @@ use cloth_formats::{OutputSpec, Staged, ViewTransform};
 use glam::Vec3;
 
 use crate::FilmError;
-use crate::integrator::Layers as Px;
+use crate::integrator::RadianceSplit as Px;
 
 /// A rendered image: the mean radiance of every pixel, by layer, and its compositing passes,
 /// rows from the top.
@@ -51,7 +51,7 @@ impl Default for Passes {
     }
 }
 
-/// EXR layer names of [`Px`](crate::Layers), in order l1, l2, l3, other.
+/// EXR layer names of [`Px`](crate::RadianceSplit), in order l1, l2, l3, other.
 pub const LAYER_NAMES: [&str; 4] = ["L1", "L2", "L3", "other"];
 
 /// How the film's files are encoded: the PNG's exposure, view transform and depth, and what

@@ -191,7 +191,22 @@ fn add_primitive(
             v
         }
     };
-    let tris: Vec<[u32; 3]> = match mode {
+    let tris = triangles(mode, &indices);
+    let name = prim.material().name().map(str::to_string);
+    append(
+        g,
+        name,
+        world,
+        &positions,
+        normals.as_deref(),
+        uvs.as_deref(),
+        tris,
+    )
+}
+
+/// The triangles of a primitive's `indices` drawn in `mode`, in one winding.
+fn triangles(mode: Mode, indices: &[u32]) -> Vec<[u32; 3]> {
+    match mode {
         Mode::Triangles => indices
             .chunks_exact(3)
             .map(|c| [c[0], c[1], c[2]])
@@ -206,8 +221,20 @@ fn add_primitive(
         _ => (2..indices.len())
             .map(|i| [indices[0], indices[i - 1], indices[i]])
             .collect(),
-    };
-    let name = prim.material().name().map(str::to_string);
+    }
+}
+
+/// Appends triangles `tris` over `positions` (with their `normals` and `uvs`, per
+/// position) placed by `world`, of the material `name`.
+fn append(
+    g: &mut Geometry,
+    name: Option<String>,
+    world: Mat4,
+    positions: &[Vec3],
+    normals: Option<&[Vec3]>,
+    uvs: Option<&[Vec2]>,
+    tris: Vec<[u32; 3]>,
+) -> Result<(), String> {
     let k = match g.names.iter().position(|x| *x == name) {
         Some(k) => k,
         None => {
@@ -219,7 +246,7 @@ fn add_primitive(
     let normal_m = m3.inverse().transpose();
     let flip = m3.determinant() < 0.0;
     let base = g.positions.len() as u32;
-    for p in &positions {
+    for p in positions {
         let w = world.transform_point3(*p);
         if !w.is_finite() {
             return Err("a position is not finite".into());

@@ -2,14 +2,14 @@
 
 use std::f32::consts::PI;
 
-use bvh_tracing::{Ray, spawn_origin};
+use bvh_tracing::{Hit, Ray, spawn_origin};
 use glam::Vec3;
 use rand::Rng;
 use yarn_geometry::Frame;
 
-use crate::cloth::{ClothHit, ClothRadiance, SurfacePlace};
+use crate::cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
 use crate::footprint::{PixelFootprint, average_weight, footprint_cells};
-use crate::light::Sky;
+use crate::light::{Sky, Sun};
 use crate::mesh::cosine_about;
 use crate::reference::Reference;
 use crate::reference_render::shade_reference;
@@ -26,7 +26,7 @@ fn shading_reference<'a>(shading: &'a ClothShading, m: usize) -> Option<&'a Refe
 
 /// Radiance split by where it comes from; the four add up to the pixel's colour.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Layers {
+pub struct RadianceSplit {
     /// Direct light on yarns (L1).
     pub l1: Vec3,
     /// Light scattered inside yarns (L2).
@@ -37,13 +37,13 @@ pub struct Layers {
     pub other: Vec3,
 }
 
-impl Layers {
+impl RadianceSplit {
     /// The pixel colour.
     pub fn total(&self) -> Vec3 {
         self.l1 + self.l2 + self.l3 + self.other
     }
 
-    pub(crate) fn add(&mut self, o: &Layers) {
+    pub(crate) fn add(&mut self, o: &RadianceSplit) {
         self.l1 += o.l1;
         self.l2 += o.l2;
         self.l3 += o.l3;
@@ -121,7 +121,7 @@ pub fn radiance(
     origin: Vec3,
     dir: Vec3,
     rng: &mut impl Rng,
-) -> Layers {
+) -> RadianceSplit {
     let mut rng = Unstratified(rng);
     radiance_with(
         scene,
@@ -150,8 +150,8 @@ pub(crate) fn radiance_with(
     shading: &ClothShading,
     footprint: Option<(&PixelFootprint, (f32, f32))>,
     aux: &mut SampleAux,
-) -> Layers {
-    let mut out = Layers::default();
+) -> RadianceSplit {
+    let mut out = RadianceSplit::default();
     let mut o = origin;
     let sun = light.sun.filter(|s| s.is_up());
     // A ray given up after `MAX_GAPS` gaps is black and counts as covered.
@@ -172,11 +172,7 @@ pub(crate) fn radiance_with(
         let material = scene.mesh_material[m];
         match &scene.materials[material] {
             Material::Diffuse(albedo) => {
-                let side = if frame.z.dot(wo) < 0.0 { -1.0 } else { 1.0 };
-                let (n, ng) = (
-                    frame.z * side,
-                    hit.n_geom * if hit.n_geom.dot(wo) < 0.0 { -1.0 } else { 1.0 },
-                );
+                let (n, reflected) = diffuse(scene, light, &hit, frame.z, wo, *albedo, rng);
                 if gap == 0 {
                     aux.first = Some(FirstSurface {
                         point: hit.p,
@@ -184,23 +180,7 @@ pub(crate) fn radiance_with(
                         albedo: SurfaceAlbedo::Known(*albedo),
                     });
                 }
-                // Both shadow rays leave on the viewer's side (`ng`), so they share one
-                // origin: `spawn_origin` looks at the direction's side alone.
-                let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, ng);
-                let visible = |l: Vec3| transmittance(scene, from, l);
-                if let Some(s) = sun {
-                    let c = n.dot(s.dir);
-                    if c > 0.0 && ng.dot(s.dir) > 0.0 {
-                        out.other += *albedo / PI * s.irradiance * (c * visible(s.dir));
-                    }
-                }
-                if !light.sky.is_black() {
-                    // The whole sky's reflection is known (`cosine_mean`); one direction
-                    // estimates the part the scene hides, so an open surface has no sky
-                    // noise at all.
-                    let hidden = hidden_sky(&light.sky, n, ng, rng.pair(), visible);
-                    out.other += *albedo * (light.sky.cosine_mean(n) - hidden);
-                }
+                out.other += reflected;
                 return out;
             }
             Material::Cloth(cloth) => {
@@ -244,27 +224,11 @@ pub(crate) fn radiance_with(
                         shade_reference(r, &place, wo, sun.as_ref(), sun_vis, &light.sky, rng)
                     }
                     None if average > 0.0 && rng.random::<f32>() < average => {
-                        // The cell's mean, and the ray goes on through a gap with the cell's
-                        // gap fraction (what lies behind then adds its share).
-                        let (r, gap) = cloth.shade_average(
-                            &place.frame,
-                            wo,
-                            sun.as_ref(),
-                            sun_vis,
-                            light.sky_weights[material].as_ref(),
-                            rng.pair(),
-                        );
-                        out.add(&Layers {
-                            l1: r.l1,
-                            l2: r.l2,
-                            l3: r.l3,
-                            other: Vec3::ZERO,
-                        });
-                        if rng.random::<f32>() < gap {
-                            ClothHit::Gap
-                        } else {
-                            ClothHit::Yarn(ClothRadiance::default())
-                        }
+                        let sky = light.sky_weights[material].as_ref();
+                        let (r, hit) =
+                            cell_average(cloth, &place.frame, wo, sun, sun_vis, sky, rng);
+                        out.add(&r);
+                        hit
                     }
                     None => {
                         // The sky's share and direction together, then the view node and
@@ -293,6 +257,72 @@ pub(crate) fn radiance_with(
         }
     }
     out
+}
+
+/// What a diffuse surface of `albedo` at `hit` (shading normal `shading_z`) reflects towards
+/// `wo`: the sun's and the sky's light, both shadowed by the scene; and the shading normal
+/// turned towards the viewer.
+fn diffuse(
+    scene: &Scene,
+    light: &Lighting,
+    hit: &Hit,
+    shading_z: Vec3,
+    wo: Vec3,
+    albedo: Vec3,
+    rng: &mut impl Dims,
+) -> (Vec3, Vec3) {
+    let sun = light.sun.filter(|s| s.is_up());
+    let mut out = Vec3::ZERO;
+    let side = if shading_z.dot(wo) < 0.0 { -1.0 } else { 1.0 };
+    let (n, ng) = (
+        shading_z * side,
+        hit.n_geom * if hit.n_geom.dot(wo) < 0.0 { -1.0 } else { 1.0 },
+    );
+    // Both shadow rays leave on the viewer's side (`ng`), so they share one
+    // origin: `spawn_origin` looks at the direction's side alone.
+    let from = spawn_origin(hit.p, hit.p_error, hit.n_geom, ng);
+    let visible = |l: Vec3| transmittance(scene, from, l);
+    if let Some(s) = sun {
+        let c = n.dot(s.dir);
+        if c > 0.0 && ng.dot(s.dir) > 0.0 {
+            out += albedo / PI * s.irradiance * (c * visible(s.dir));
+        }
+    }
+    if !light.sky.is_black() {
+        // The whole sky's reflection is known (`cosine_mean`); one direction
+        // estimates the part the scene hides, so an open surface has no sky
+        // noise at all.
+        let hidden = hidden_sky(&light.sky, n, ng, rng.pair(), visible);
+        out += albedo * (light.sky.cosine_mean(n) - hidden);
+    }
+    (n, out)
+}
+
+/// Baked `cloth`'s cell mean at the cloth frame `frame` towards `wo`, and whether the ray
+/// goes on through a gap, with the cell's gap fraction (what lies behind then adds its
+/// share).
+fn cell_average(
+    cloth: &Cloth,
+    frame: &Frame,
+    wo: Vec3,
+    sun: Option<Sun>,
+    sun_vis: impl FnOnce() -> f32,
+    sky: Option<&SkyWeights>,
+    rng: &mut impl Dims,
+) -> (RadianceSplit, ClothHit) {
+    let (r, gap) = cloth.shade_average(frame, wo, sun.as_ref(), sun_vis, sky, rng.pair());
+    let split = RadianceSplit {
+        l1: r.l1,
+        l2: r.l2,
+        l3: r.l3,
+        other: Vec3::ZERO,
+    };
+    let hit = if rng.random::<f32>() < gap {
+        ClothHit::Gap
+    } else {
+        ClothHit::Yarn(ClothRadiance::default())
+    };
+    (split, hit)
 }
 
 /// The share of samples that draw the hidden sky's direction from the sky's own

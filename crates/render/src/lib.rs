@@ -51,7 +51,7 @@ pub use envmap::Envmap;
 pub use error::{FilmError, RenderError, strip_path};
 pub use film::{BACKGROUND_DEPTH, Film, FilmEncoding, LAYER_NAMES, Passes, SOFTWARE};
 pub use footprint::{AVERAGE_FROM, MICRO_UP_TO, RayDifferential, average_weight, footprint_cells};
-pub use integrator::{FirstSurface, Layers, SampleAux, SurfaceAlbedo, radiance};
+pub use integrator::{FirstSurface, RadianceSplit, SampleAux, SurfaceAlbedo, radiance};
 pub use light::{
     DomeSampler, Preetham, Sky, SkySampler, Sun, direction_from_angles, ground_radiance, sun_at,
 };

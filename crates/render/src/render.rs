@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::film::{Film, Passes};
 use crate::footprint::PixelFootprint;
-use crate::integrator::{ClothShading, Layers, SampleAux, SurfaceAlbedo, radiance_with};
+use crate::integrator::{ClothShading, RadianceSplit, SampleAux, SurfaceAlbedo, radiance_with};
 use crate::sampler::{PixelSample, PixelScramble, splitmix64};
 use crate::scene::{Lighting, Material, Scene};
 
@@ -41,7 +41,7 @@ pub(crate) fn render_with(
     let samples = samples.max(1);
     // Bands of tile rows, written in place: no second copy of the image, and every pixel's
     // value is its own (seeded by pixel and sample), so the split does not change it.
-    let mut pixels = vec![Layers::default(); (w * h) as usize];
+    let mut pixels = vec![RadianceSplit::default(); (w * h) as usize];
     let mut passes = vec![Passes::default(); (w * h) as usize];
     pixels
         .par_chunks_mut((w * TILE) as usize)
@@ -79,7 +79,7 @@ fn pixel(
     samples: u32,
     x: u32,
     y: u32,
-) -> (Layers, Passes) {
+) -> (RadianceSplit, Passes) {
     let cam = &scene.camera;
     let image_seed = scene.spec.render.seed;
     let pixel = y as u64 * cam.width as u64 + x as u64;
@@ -90,7 +90,7 @@ fn pixel(
         .render
         .footprint
         .then(|| PixelFootprint::new(cam));
-    let mut acc = Layers::default();
+    let mut acc = RadianceSplit::default();
     let (mut covered, mut hits) = (0u32, 0u32);
     let (mut depth, mut normal, mut albedo) = (0.0f32, Vec3::ZERO, Vec3::ZERO);
     // The first cloth hit's albedo inputs and how many samples met that cloth first.

@@ -163,13 +163,13 @@ fn another_seed_gives_independent_noise() {
 /// several threads; their order in the file must not depend on which finishes first).
 #[test]
 fn exr_bytes_do_not_depend_on_the_encoders_threads() {
-    use cloth_render::{Film, Layers, Passes};
+    use cloth_render::{Film, Passes, RadianceSplit};
     use glam::Vec3;
     let (width, height) = (640, 640);
-    let pixels: Vec<Layers> = (0..width * height)
+    let pixels: Vec<RadianceSplit> = (0..width * height)
         .map(|i| {
             let x = Vec3::new((i % 97) as f32, (i % 13) as f32, (i / width) as f32) * 0.01;
-            Layers {
+            RadianceSplit {
                 l1: x,
                 l2: x * 0.5,
                 l3: x * 0.25,

@@ -65,7 +65,7 @@ fn flat_cloth_image_mean_is_the_reference_brdf_times_the_irradiance() {
             se[c]
         );
     }
-    let sum = |f: fn(&cloth_render::Layers) -> Vec3| one.pixels.iter().map(f).sum::<Vec3>();
+    let sum = |f: fn(&cloth_render::RadianceSplit) -> Vec3| one.pixels.iter().map(f).sum::<Vec3>();
     assert_eq!(sum(|p| p.other), Vec3::ZERO);
     for (name, layer) in [
         ("L1", sum(|p| p.l1)),

@@ -1,4 +1,4 @@
-use cloth_render::{Layers, Lighting, Scene, radiance};
+use cloth_render::{Lighting, RadianceSplit, Scene, radiance};
 use glam::Vec3;
 use rand::SeedableRng;
 use rand_pcg::Pcg32;
@@ -21,7 +21,7 @@ fn cloth_over_table(albedo: f32, light: &str) -> String {
 
 /// What the table's point under the cloth's centre sends towards the side (a ray from the
 /// side, below the cloth).
-fn under_the_cloth(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> Layers {
+fn under_the_cloth(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> RadianceSplit {
     radiance(
         scene,
         light,
@@ -32,7 +32,7 @@ fn under_the_cloth(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> Layers {
 }
 
 /// What an open point of the table, far from the cloth, sends straight up.
-fn in_the_open(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> Layers {
+fn in_the_open(scene: &Scene, light: &Lighting, rng: &mut Pcg32) -> RadianceSplit {
     radiance(scene, light, Vec3::new(20.0, 0.0, 5.0), Vec3::NEG_Z, rng)
 }
 
