@@ -5,7 +5,7 @@ use std::io::Write;
 use std::path::Path;
 
 use anyhow::Context;
-use cloth_formats::{Ctab, MappedCtab, SectionKind, Table, TablePart, YarnDirection};
+use cloth_formats::{BakeSettings, Ctab, MappedCtab, SectionKind, Table, TablePart, YarnDirection};
 use serde_json::json;
 
 /// Validates `path` and writes its description to `out`: text, or one JSON object.
@@ -151,43 +151,7 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         "generator: {}  source hash: {:016x}",
         m.generator, m.source_hash
     );
-    let b = &m.settings;
-    let on = |x: bool| if x { "on" } else { "off" };
-    let _ = writeln!(
-        s,
-        "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
-         surface values {}{}{}{}",
-        b.photons,
-        b.seed,
-        b.neighbour_radius,
-        b.bounces,
-        if b.bounce_tail {
-            " + geometric tail"
-        } else {
-            ""
-        },
-        on(b.indirect_reflection),
-        if b.histopolation {
-            "histopolated"
-        } else {
-            "cell means"
-        },
-        if b.exact_first_order {
-            ", L2's first order exact"
-        } else {
-            ""
-        },
-        if b.balanced_basis {
-            ", basis balanced over lights"
-        } else {
-            ""
-        },
-        if b.see_through {
-            ", light seen through the yarns"
-        } else {
-            ""
-        }
-    );
+    let _ = writeln!(s, "{}", bake_line(&m.settings));
     let _ = writeln!(
         s,
         "grids: light {} x {} (cell frame), view {} x {} (local frame)",
@@ -264,4 +228,43 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
     let meta = serde_json::to_string_pretty(m).unwrap_or_default();
     let _ = writeln!(s, "meta: {meta}");
     s
+}
+
+/// The listing's line of the bake's settings.
+fn bake_line(b: &BakeSettings) -> String {
+    let on = |x: bool| if x { "on" } else { "off" };
+    format!(
+        "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
+         surface values {}{}{}{}",
+        b.photons,
+        b.seed,
+        b.neighbour_radius,
+        b.bounces,
+        if b.bounce_tail {
+            " + geometric tail"
+        } else {
+            ""
+        },
+        on(b.indirect_reflection),
+        if b.histopolation {
+            "histopolated"
+        } else {
+            "cell means"
+        },
+        if b.exact_first_order {
+            ", L2's first order exact"
+        } else {
+            ""
+        },
+        if b.balanced_basis {
+            ", basis balanced over lights"
+        } else {
+            ""
+        },
+        if b.see_through {
+            ", light seen through the yarns"
+        } else {
+            ""
+        }
+    )
 }
