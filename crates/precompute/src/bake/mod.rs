@@ -152,7 +152,8 @@ pub fn bake(
         &surfaces,
         &rows,
         basis.rank,
-        (projection.l2, c3),
+        projection.l2,
+        c3,
         b.histopolation,
     );
     let brdf = stages.run("cell-averaged BRDF", || {

@@ -278,7 +278,8 @@ pub(super) fn per_yarn(
     surfaces: &[YarnSurface],
     rows: &Rows,
     k: usize,
-    (c2, c3): (Vec<f32>, Vec<f32>),
+    c2: Vec<f32>,
+    c3: Vec<f32>,
     histopolation: bool,
 ) -> Coefficients {
     let n_dir = rows.n_dir;
