@@ -5,7 +5,7 @@ use cloth_optics::{cell_samples, dir_to_polar, direct, directions};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use crate::transport::{Basis, Scene};
+use crate::transport::{Basis, TransportInputs};
 
 /// Rays per side of the stratified grid of each view direction.
 const RAYS: usize = 16;
@@ -14,7 +14,7 @@ const RAYS: usize = 16;
 /// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 and L1 with the masks'
 /// yarn shadow.
 pub fn average_table(
-    scene: &Scene,
+    scene: &TransportInputs,
     basis: &Basis,
     coef2: &[Vec<f32>],
     coef3: &[Vec<f32>],
