@@ -12,7 +12,7 @@ pub const GRID_MAX: usize = 64;
 
 /// Loads `file`, prints warnings on stderr, and on stdout either a summary with the repeat as
 /// a grid (`#` = warp end up, `.` = down; top line = first pick) or, with `json`, the object
-/// `{"ends", "picks", "repeat": [rows, cols], "weave_repeat": [rows, cols], "neighbourhoods",
+/// `{"ends", "picks", "spacing_mm": [warp, weft], "repeat": [rows, cols], "weave_repeat": [rows, cols], "neighbourhoods",
 /// "bake", "matrix", "warp_colors", "weft_colors"}` with the full drawdown (one row per pick)
 /// and sRGB colours as floats in 0..1.
 pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
@@ -27,6 +27,7 @@ pub fn run(file: &Path, json: bool) -> anyhow::Result<()> {
         let value = serde_json::json!({
             "ends": draft.ends,
             "picks": draft.picks,
+            "spacing_mm": [draft.warp_spacing, draft.weft_spacing],
             "repeat": [draft.repeat.0, draft.repeat.1],
             "weave_repeat": yarn_geometry::drawdown::weave_repeat(&draft),
             "neighbourhoods": {
@@ -149,6 +150,19 @@ impl std::fmt::Display for BakeCost {
     }
 }
 
+/// The draft's thread spacing, which a weave file without `[cell]` spacing bakes at.
+fn sett(draft: &Draft) -> String {
+    let one = |s: Option<f32>| match s {
+        Some(mm) => format!("{mm:.3} mm ({:.1} per cm)", 10.0 / mm),
+        None => "not given (the weave file's, else 1 mm)".to_string(),
+    };
+    format!(
+        "sett: ends {}, picks {}\n",
+        one(draft.warp_spacing),
+        one(draft.weft_spacing)
+    )
+}
+
 /// The human-readable summary and grid.
 pub fn summary(draft: &Draft, file: &Path) -> String {
     let (rows, cols) = draft.repeat;
@@ -167,6 +181,7 @@ pub fn summary(draft: &Draft, file: &Path) -> String {
         },
         draft.distinct_colors(),
     );
+    s += &sett(draft);
     let (r, c) = (rows.min(GRID_MAX), cols.min(GRID_MAX));
     if (r, c) != (rows, cols) {
         s += &format!("(grid shows the first {r} picks x {c} ends of the repeat)\n");

@@ -41,7 +41,10 @@ fn json_matches_the_library() {
         let wc: Vec<[f32; 3]> = serde_json::from_value(v["warp_colors"].clone()).unwrap();
         let fc: Vec<[f32; 3]> = serde_json::from_value(v["weft_colors"].clone()).unwrap();
         assert_eq!((wc, fc), (d.warp_colors, d.weft_colors));
-        assert_eq!(v.as_object().unwrap().len(), 9);
+        // Both drafts give their sett (in centimetres).
+        let sett = [d.warp_spacing.unwrap(), d.weft_spacing.unwrap()];
+        assert_eq!(v["spacing_mm"], serde_json::json!(sett));
+        assert_eq!(v.as_object().unwrap().len(), 10);
     }
 }
 
@@ -57,6 +60,10 @@ fn summary_shows_the_repeat_grid() {
         "{text}"
     );
     assert!(text.contains("repeat 6 picks x 4 ends"), "{text}");
+    assert!(
+        text.contains("sett: ends 2.120 mm (4.7 per cm), picks 2.120 mm (4.7 per cm)"),
+        "{text}"
+    );
     let grid: Vec<&str> = text
         .lines()
         .filter(|l| l.chars().all(|c| c == '#' || c == '.') && !l.is_empty())

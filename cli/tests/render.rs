@@ -1,5 +1,6 @@
-//! `clothrender`: a tiny scene renders into PNG and EXR; every kind of bad input exits with
-//! code 2, names the file, and writes no image.
+//! `clothrender`: a tiny scene renders into the PNG and EXR that the library renders and
+//! encodes for it; every kind of bad input exits with code 2, names the file, and writes no
+//! image.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -82,6 +83,16 @@ fn a_tiny_scene_writes_png_and_exr() {
             "no channel {layer} in the EXR header"
         );
     }
+    // The binary is thin: its files are the library's render of the scene, encoded by the
+    // library, byte for byte; and the cloth is lit (not a black or empty image).
+    let spec = cloth_formats::SceneSpec::load(&s).unwrap();
+    let enc = cloth_render::FilmEncoding::from(&spec.output);
+    let scene = cloth_render::Scene::load(spec, &cloth_precompute::Silent).unwrap();
+    let lighting = &scene.lightings().unwrap()[0];
+    let film = cloth_render::render(&scene, lighting, 1, &|_, _| {});
+    assert!(film.mean().min_element() > 0.0, "{}", film.mean());
+    assert_eq!(png, film.encode_png(&enc).unwrap());
+    assert_eq!(exr, film.encode_exr(&enc).unwrap());
 }
 
 /// `--seed N` is the scene's `[render] seed = N`: the same EXR bytes but for the scene's hash;

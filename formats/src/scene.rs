@@ -18,7 +18,7 @@ pub use camera::{CameraSpec, MAX_PIXELS, Projection};
 pub use error::SceneError;
 pub use image::{OutputSpec, ViewTransform};
 pub use light::{MAX_SUN_TIMES, SkyLight, SkySpec, SunPosition, SunSpec, TimeOfDay};
-pub use mesh::{MaterialSpec, MeshSpec, ShapeSpec, TableSource, TransformSpec, UpAxis};
+pub use mesh::{MaterialSpec, MeshSpec, ShapeSpec, TableSource, Tiling, TransformSpec, UpAxis};
 
 use camera::camera;
 use check::Ctx;

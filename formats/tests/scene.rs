@@ -5,7 +5,7 @@ use std::path::Path;
 
 use cloth_formats::{
     SceneSpec,
-    scene::{ShapeSpec, SkySpec, UpAxis},
+    scene::{MaterialSpec, ShapeSpec, SkySpec, Tiling, UpAxis},
 };
 
 const BASE: &str = r#"[camera]
@@ -142,4 +142,46 @@ fn bad_sky_keys_say_where_and_what() {
     for (extra, want) in cases {
         assert_eq!(parse(extra).unwrap_err(), want, "{extra}");
     }
+}
+
+/// `uv_metres` lays the cells at the table's real size, `tiles` by count; the two exclude
+/// each other and a length must be positive.
+#[test]
+fn a_cloth_is_tiled_by_count_or_at_real_size() {
+    let cloth = |keys: &str| {
+        let text = BASE.replace(
+            "table = \"plain.ctab\"\n",
+            &format!("table = \"plain.ctab\"\n{keys}"),
+        );
+        SceneSpec::from_toml_str(&text, Path::new("dir/scene.toml")).map_err(|e| e.to_string())
+    };
+    let tiling = |keys: &str| match &cloth(keys).unwrap().materials[0].1 {
+        MaterialSpec::Cloth { tiling, .. } => *tiling,
+        other => panic!("{other:?}"),
+    };
+    assert_eq!(tiling(""), Tiling::Tiles([1.0, 1.0]));
+    assert_eq!(tiling("tiles = [40, 20]\n"), Tiling::Tiles([40.0, 20.0]));
+    assert_eq!(tiling("uv_metres = 0.5\n"), Tiling::Metres(0.5));
+    // A 2 x 4 mm cell on UVs of half a metre: 250 cells across u, 125 along v.
+    assert_eq!(Tiling::Metres(0.5).tiles([2.0, 4.0]), [250.0, 125.0]);
+    assert_eq!(Tiling::Tiles([3.0, 5.0]).tiles([2.0, 4.0]), [3.0, 5.0]);
+    assert_eq!(
+        cloth("tiles = [4, 4]\nuv_metres = 1\n").unwrap_err(),
+        "dir/scene.toml:15:13: material `cloth`: `tiles` and `uv_metres` exclude each other: give one"
+    );
+    let e = cloth("uv_metres = 0\n").unwrap_err();
+    assert!(
+        e.starts_with("dir/scene.toml:14:13:") && e.contains("uv_metres") && e.contains("> 0"),
+        "{e}"
+    );
+    let e = SceneSpec::from_toml_str(
+        &BASE.replace(
+            "[materials.rod]\ntype = \"diffuse\"\n",
+            "[materials.rod]\ntype = \"diffuse\"\nuv_metres = 1\n",
+        ),
+        Path::new("dir/scene.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("uv_metres"), "{e}");
 }

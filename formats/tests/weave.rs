@@ -65,3 +65,30 @@ fn the_tail_needs_two_bounces_only_when_bounces_are_given() {
         "{e}"
     );
 }
+
+/// A draft's sett gives the spacing that `[cell]` leaves out; the file's own keys win.
+#[test]
+fn a_drafts_sett_is_the_default_spacing() {
+    let at = Path::new(env!("CARGO_MANIFEST_DIR")).join("../testdata/weaves/sett.toml");
+    let spacing = |text: &str| {
+        let s = WeaveSpec::from_toml_str(text, &at).unwrap();
+        (s.cell.warp_spacing, s.cell.weft_spacing)
+    };
+    // 01: `Spacing=0.04167` in inches each way; 04: 0.212 centimetres.
+    let (w, f) = spacing("[weave]\nwif = \"../wif/01_r-owen_32-shaft_twill.wif\"\n");
+    assert!(
+        (w - 1.058418).abs() < 1e-5 && (f - 1.058418).abs() < 1e-5,
+        "{w} {f}"
+    );
+    let (w, f) = spacing("[weave]\nwif = \"../wif/04_r-owen_two_color_multiple_treadles.wif\"\n");
+    assert!(
+        (w - 2.12).abs() < 1e-5 && (f - 2.12).abs() < 1e-5,
+        "{w} {f}"
+    );
+    let (w, f) = spacing(
+        "[weave]\nwif = \"../wif/01_r-owen_32-shaft_twill.wif\"\n[cell]\nwarp_spacing = 0.5\npicks_per_cm = 5\n",
+    );
+    assert_eq!((w, f), (0.5, 2.0));
+    // A preset has no sett: the default.
+    assert_eq!(spacing("[weave]\npreset = \"twill\"\n"), (1.0, 1.0));
+}

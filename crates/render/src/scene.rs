@@ -67,14 +67,15 @@ impl Scene {
                 MaterialSpec::Diffuse { albedo } => Material::Diffuse(Vec3::from(*albedo)),
                 MaterialSpec::Cloth {
                     source,
-                    tiles,
+                    tiling,
                     rotation_deg,
                 } => {
                     let (path, table) = open_table(source, &bake, &cache, progress)?;
+                    let tiles = tiling.tiles(table.cell().period);
                     Material::Cloth(Box::new(Cloth::from_table(
                         &path,
                         table,
-                        *tiles,
+                        tiles,
                         *rotation_deg,
                     )?))
                 }

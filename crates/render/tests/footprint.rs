@@ -4,7 +4,7 @@
 use cloth_render::{Film, render};
 use glam::Vec3;
 
-use crate::support::{flat_scene, load, polar};
+use crate::support::{first_cloth, flat_scene, load, polar};
 
 /// Light and view (as in `flat`): sun 45 degrees up, view 15 degrees from the normal.
 fn directions() -> ([f32; 3], [f32; 3]) {
@@ -109,4 +109,30 @@ fn the_transition_keeps_the_mean_and_near_views_are_untouched() {
     let near = near.mean();
     eprintln!("transition: near {near}, mid {mid}");
     assert!(max_rel(mid, near) < 0.05, "near {near} mid {mid}");
+}
+
+/// `uv_metres` is `tiles` worked out from the table's cell: on the quad (one UV unit across),
+/// half a metre of the tiny weave's 2 x 2 mm cell is 250 cells, the same image bit for bit
+/// as `tiles = [250, 250]`, near and far.
+#[test]
+fn real_size_is_tiles_from_the_cell() {
+    let (sun, view) = directions();
+    for (tiles, metres) in [(250.0, 0.5), (25000.0, 50.0)] {
+        let dir = tempfile::tempdir().unwrap();
+        let by_count = load(dir.path(), &flat_scene(view, sun, 48, 2, 1.0, tiles));
+        let text = flat_scene(view, sun, 48, 2, 1.0, tiles).replace(
+            &format!("tiles = [{tiles}, {tiles}]"),
+            &format!("uv_metres = {metres}"),
+        );
+        assert!(text.contains("uv_metres"));
+        let real = load(dir.path(), &text);
+        let cloth = first_cloth(&real);
+        assert_eq!(cloth.period(), glam::Vec2::splat(2.0));
+        assert_eq!(cloth.tiles(), glam::Vec2::splat(tiles));
+        let light = &real.lightings().unwrap()[0];
+        let a = render(&by_count, light, 2, &|_, _| {});
+        let b = render(&real, light, 2, &|_, _| {});
+        assert_eq!(a.rgb(), b.rgb());
+        assert!(a.mean().max_element() > 0.0);
+    }
 }

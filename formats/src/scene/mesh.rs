@@ -21,15 +21,35 @@ pub enum TableSource {
 /// A surface material.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MaterialSpec {
-    /// Baked cloth: the table, weave cells per UV unit in u and v, and the weave's rotation
-    /// on the surface in degrees (counter-clockwise in UV space).
+    /// Baked cloth: the table, how its cells lie over the UVs, and the weave's rotation on
+    /// the surface in degrees (counter-clockwise in UV space).
     Cloth {
         source: TableSource,
-        tiles: [f32; 2],
+        tiling: Tiling,
         rotation_deg: f32,
     },
     /// Lambertian with a linear RGB albedo.
     Diffuse { albedo: [f32; 3] },
+}
+
+/// How a cloth's weave cells lie over a mesh's texture coordinates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tiling {
+    /// `tiles`: this many weave cells per UV unit in u and v.
+    Tiles([f32; 2]),
+    /// `uv_metres`: one UV unit is this many metres of cloth, so the weave shows at its real
+    /// size (the table's cell is `W x H` millimetres).
+    Metres(f32),
+}
+
+impl Tiling {
+    /// Weave cells per UV unit for a cell of `period_mm` (`W`, `H`).
+    pub fn tiles(self, period_mm: [f32; 2]) -> [f32; 2] {
+        match self {
+            Tiling::Tiles(t) => t,
+            Tiling::Metres(m) => period_mm.map(|p| 1000.0 * m / p),
+        }
+    }
 }
 
 /// The geometry of a mesh entry.
@@ -113,15 +133,30 @@ pub(super) fn material(
                     });
                 }
             };
-            let tiles = match &r.tiles {
-                Some(t) => {
+            let tiling = match (&r.tiles, &r.uv_metres) {
+                (Some(_), Some(m)) => {
+                    return Err(SceneError::Conflicting {
+                        at: cx.at_span(m),
+                        message: format!(
+                            "material `{name}`: `tiles` and `uv_metres` exclude each other: give one"
+                        ),
+                    });
+                }
+                (Some(t), None) => {
                     let v = t.get_ref();
                     if !v.iter().all(|x| x.is_finite() && *x > 0.0 && *x < 1e9) {
                         return Err(cx.range(t, "tiles", "two numbers > 0"));
                     }
-                    [v[0] as f32, v[1] as f32]
+                    Tiling::Tiles([v[0] as f32, v[1] as f32])
                 }
-                None => [1.0, 1.0],
+                (None, Some(m)) => {
+                    let v = *m.get_ref();
+                    if !(v.is_finite() && v > 0.0 && v <= 1e6) {
+                        return Err(cx.range(m, "uv_metres", "a number > 0 (metres per UV unit)"));
+                    }
+                    Tiling::Metres(v as f32)
+                }
+                (None, None) => Tiling::Tiles([1.0, 1.0]),
             };
             let rotation_deg = match &r.rotation {
                 Some(a) if a.get_ref().is_finite() => *a.get_ref() as f32,
@@ -130,7 +165,7 @@ pub(super) fn material(
             };
             Ok(MaterialSpec::Cloth {
                 source,
-                tiles,
+                tiling,
                 rotation_deg,
             })
         }
@@ -139,6 +174,7 @@ pub(super) fn material(
                 ("table", r.table.as_ref().map(|s| s.span().start)),
                 ("weave", r.weave.as_ref().map(|s| s.span().start)),
                 ("tiles", r.tiles.as_ref().map(|s| s.span().start)),
+                ("uv_metres", r.uv_metres.as_ref().map(|s| s.span().start)),
                 ("rotation", r.rotation.as_ref().map(|s| s.span().start)),
             ] {
                 stray(key, s, "diffuse")?;

@@ -59,6 +59,7 @@ pub(super) struct MaterialToml {
     pub(super) table: Option<Spanned<String>>,
     pub(super) weave: Option<Spanned<String>>,
     pub(super) tiles: Option<Spanned<[f64; 2]>>,
+    pub(super) uv_metres: Option<Spanned<f64>>,
     pub(super) rotation: Option<Spanned<f64>>,
     pub(super) albedo: Option<Spanned<[f64; 3]>>,
 }

@@ -6,9 +6,14 @@ use toml::Spanned;
 use super::WeaveError;
 use super::check::Checker;
 use super::schema::CellToml;
+use crate::wif::Draft;
 
 /// Default distance between neighbouring ends / picks, millimetres.
 pub const DEFAULT_SPACING_MM: f32 = 1.0;
+
+/// A draft's sett wider than this (a metre between threads) is taken for a unit mistake and
+/// left for the default.
+pub const MAX_DRAFT_SPACING_MM: f32 = 1000.0;
 
 /// How warp and weft are stacked.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -48,9 +53,26 @@ pub struct CellSpec {
 }
 
 impl Checker<'_> {
-    pub(super) fn cell(&self, cell: &CellToml) -> Result<CellSpec, WeaveError> {
-        let warp_spacing = self.spacing(&cell.warp_spacing, &cell.ends_per_cm, "warp")?;
-        let weft_spacing = self.spacing(&cell.weft_spacing, &cell.picks_per_cm, "weft")?;
+    /// The `[cell]`; a draft's own sett (`[WARP]` / `[WEFT]` `Spacing`) stands in for a
+    /// spacing the file does not give.
+    pub(super) fn cell(
+        &self,
+        cell: &CellToml,
+        draft: Option<&Draft>,
+    ) -> Result<CellSpec, WeaveError> {
+        let sett = |s: Option<f32>| s.filter(|&mm| mm > 0.0 && mm <= MAX_DRAFT_SPACING_MM);
+        let warp_spacing = self.spacing(
+            &cell.warp_spacing,
+            &cell.ends_per_cm,
+            "warp",
+            sett(draft.and_then(|d| d.warp_spacing)),
+        )?;
+        let weft_spacing = self.spacing(
+            &cell.weft_spacing,
+            &cell.picks_per_cm,
+            "weft",
+            sett(draft.and_then(|d| d.weft_spacing)),
+        )?;
         let crimp = self.float(&cell.crimp, "crimp", ">= 1", |x| x >= 1.0, 1.0)? as f32;
         let crimp_balance = self.float(
             &cell.crimp_balance,
@@ -89,12 +111,13 @@ impl Checker<'_> {
         })
     }
 
-    /// Spacing in mm from `*_spacing` or `*_per_cm`.
+    /// Spacing in mm from `*_spacing` or `*_per_cm`, else the draft's, else the default.
     fn spacing(
         &self,
         mm: &Option<Spanned<f64>>,
         per_cm: &Option<Spanned<f64>>,
         dir: &'static str,
+        from_draft: Option<f32>,
     ) -> Result<f32, WeaveError> {
         let (k_mm, k_cm) = if dir == "warp" {
             ("warp_spacing", "ends_per_cm")
@@ -113,7 +136,7 @@ impl Checker<'_> {
             (None, Some(_)) => {
                 Ok((10.0 / self.float(per_cm, k_cm, "> 0", |x| x > 0.0, 1.0)?) as f32)
             }
-            (None, None) => Ok(DEFAULT_SPACING_MM),
+            (None, None) => Ok(from_draft.unwrap_or(DEFAULT_SPACING_MM)),
         }
     }
 }

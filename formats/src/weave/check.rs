@@ -176,7 +176,7 @@ impl<'a> Checker<'a> {
 
         let cell_default = CellToml::default();
         let cell_toml = file.cell.as_ref().map_or(&cell_default, |c| c.get_ref());
-        let cell = self.cell(cell_toml)?;
+        let cell = self.cell(cell_toml, draft.as_ref())?;
         let (yarns, yarn_radius) = self.yarns(&file)?;
         let (warp_yarns, weft_yarns) =
             self.thread_lists(cell_toml, file.yarn.as_deref(), draft.is_some(), &yarns)?;
