@@ -4,6 +4,7 @@
 
 use std::f32::consts::PI;
 
+use cloth_formats::weave::YarnType;
 use glam::Vec3;
 
 /// The normalised Phong layer: `f = kd / pi + ks * max(0, h.n)^n / A(n)`.
@@ -23,6 +24,15 @@ pub struct Phong {
 }
 
 impl Phong {
+    /// The surface layer of a yarn type.
+    pub fn of(t: &YarnType) -> Phong {
+        Phong {
+            kd: t.kd,
+            ks: t.ks,
+            exponent: t.exponent,
+        }
+    }
+
     /// BRDF value for unit directions towards the light `l` and the viewer `v` about the
     /// normal `n`; zero when either is below the surface.
     pub fn eval(&self, n: Vec3, l: Vec3, v: Vec3) -> f32 {

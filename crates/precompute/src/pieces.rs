@@ -83,11 +83,7 @@ impl Pieces {
         };
         let f = ScatterTable::compute(&medium, grid, &settings);
         let folded = surfaces.iter().map(|s| FoldedScatter::new(&f, s)).collect();
-        let phong = Phong {
-            kd: t.kd,
-            ks: t.ks,
-            exponent: t.exponent,
-        };
+        let phong = Phong::of(t);
         let optics = vec![SurfaceOptics {
             phong,
             rho_s: phong.albedo_table(16),

@@ -47,11 +47,7 @@ pub fn tiny() -> &'static Tiny {
             .yarn_types
             .iter()
             .map(|t| {
-                let phong = Phong {
-                    kd: t.kd,
-                    ks: t.ks,
-                    exponent: t.exponent,
-                };
+                let phong = Phong::of(t);
                 ReferenceOptics {
                     tau: t.tau,
                     albedo: t.albedo,

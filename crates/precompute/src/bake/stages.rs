@@ -62,11 +62,7 @@ impl TypeOptics {
         let surface: Vec<SurfaceOptics> = types
             .iter()
             .map(|t| {
-                let phong = Phong {
-                    kd: t.kd,
-                    ks: t.ks,
-                    exponent: t.exponent,
-                };
+                let phong = Phong::of(t);
                 SurfaceOptics {
                     phong,
                     rho_s: phong.albedo_table(64),
