@@ -9,9 +9,12 @@
 
 use cloth_formats::{
     Ctab,
-    ctab::{Encoding, Transport, reseal_checksums, to_bytes},
+    ctab::{Transport, reseal_checksums},
 };
 use libfuzzer_sys::fuzz_target;
+
+#[path = "../common/round_trip.rs"]
+mod round_trip;
 
 fn check(bytes: &[u8]) {
     let Ok(table) = Ctab::from_bytes(bytes) else {
@@ -29,14 +32,7 @@ fn check(bytes: &[u8]) {
         let _ = table.basis(t);
     }
     let _ = table.brdf_values();
-    let mut c = table.contents();
-    c.l2.encoding = Encoding::F32;
-    c.l3.encoding = Encoding::F32;
-    let again = to_bytes(&c).expect("decoded contents must be writable");
-    let back = Ctab::from_bytes(&again)
-        .expect("written bytes must decode")
-        .contents();
-    assert_eq!(back, c, "round trip changed the contents");
+    round_trip::assert_round_trip(table.contents());
 }
 
 fuzz_target!(|data: &[u8]| {

@@ -9,11 +9,11 @@
 
 #![no_main]
 
-use cloth_formats::{
-    Ctab,
-    ctab::{Encoding, reseal_checksums, to_bytes},
-};
+use cloth_formats::{Ctab, ctab::reseal_checksums};
 use libfuzzer_sys::fuzz_target;
+
+#[path = "../common/round_trip.rs"]
+mod round_trip;
 
 const GOLDEN: &[u8] = include_bytes!("../../testdata/golden/small.ctab");
 
@@ -25,7 +25,7 @@ fn check(bytes: &[u8]) {
     let Ok(table) = Ctab::from_bytes(bytes) else {
         return;
     };
-    let mut c = table.contents();
+    let c = table.contents();
     for low_rank in [&c.l2, &c.l3] {
         low_rank.basis.iter().for_each(|&x| finite(x, "basis"));
         low_rank
@@ -35,13 +35,7 @@ fn check(bytes: &[u8]) {
             .for_each(|&x| finite(x, "coefficient"));
     }
     c.brdf.iter().for_each(|&x| finite(x, "brdf"));
-    c.l2.encoding = Encoding::F32;
-    c.l3.encoding = Encoding::F32;
-    let again = to_bytes(&c).expect("decoded contents must be writable");
-    let back = Ctab::from_bytes(&again)
-        .expect("written bytes must decode")
-        .contents();
-    assert_eq!(back, c, "round trip changed the contents");
+    round_trip::assert_round_trip(c);
 }
 
 fuzz_target!(|data: &[u8]| {
