@@ -27,6 +27,7 @@ pub struct BakeRun {
     pub max_rank: Option<usize>,
     pub exact_first_order: bool,
     pub balanced_basis: bool,
+    pub whole_cell: bool,
     /// No progress or stage lines on stderr.
     pub quiet: bool,
     /// The summary as one JSON object on stdout instead of lines on stderr.
@@ -48,6 +49,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         max_rank: how.max_rank.unwrap_or(defaults.max_rank),
         exact_first_order: how.exact_first_order,
         balanced_basis: how.balanced_basis,
+        whole_cell: how.whole_cell,
         ..defaults
     };
     let estimate = cloth_precompute::check(&resolved, &opts)
@@ -57,10 +59,13 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     cloth_formats::output::check_outputs(&[&out], &inputs)?;
     let verbosity = Verbosity { quiet: how.quiet };
     verbosity.say(&format!(
-        "baking {} ({} ends x {} picks, {} surface cells, {} triangles, {:.1e} photon paths, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB",
+        "baking {} ({} ends x {} picks: {} keys in {} of {} crossings, {} surface cells stored, {} triangles, {:.1e} photon paths, grid {} x {}, {}): table at most {:.1} MB, working memory about {:.2} GB, about {:.0} s on 2 cores",
         weave.display(),
         resolved.n_ends,
         resolved.n_picks,
+        estimate.keys,
+        crate::draft::contexts(estimate.contexts),
+        estimate.context_crossings,
         estimate.cells,
         estimate.triangles,
         estimate.photon_paths as f64,
@@ -69,6 +74,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
         bounces(&bake),
         estimate.table_bytes as f64 / 1e6,
         estimate.memory_bytes as f64 / 1e9,
+        estimate.seconds,
     ));
     let t0 = Instant::now();
     let bars = StageBars::new(verbosity, "");
@@ -129,6 +135,10 @@ fn json_summary(
             "estimated_bytes": estimate.table_bytes,
             "estimated_working_memory_bytes": estimate.memory_bytes,
             "surface_cells": estimate.cells,
+            "keys": estimate.keys,
+            "contexts": estimate.contexts,
+            "context_crossings": estimate.context_crossings,
+            "estimated_seconds": estimate.seconds,
             "l3_gflop": l3.map(|(g, _)| g),
             "generator": c.meta.generator,
             "source_hash": format!("{:016x}", c.meta.source_hash),

@@ -81,21 +81,24 @@ impl std::fmt::Display for Variety {
     }
 }
 
-/// What `clothbake` would cost for a weave file of just `wif = FILE` (one yarn, the default
-/// `[bake]`): the bake's own estimate, or the reason it would refuse.
+/// What `clothbake` would cost for a weave file of just `wif = FILE` with a yarn type per
+/// thread colour (`"by-color"`, one `[[yarn]]`, the default `[bake]`): the bake's own
+/// estimate, or the reason it would refuse.
 pub enum BakeCost {
     Fits {
         ends: usize,
         picks: usize,
-        table_mb: f64,
-        memory_gb: f64,
+        estimate: cloth_precompute::Estimate,
     },
     Refused(String),
 }
 
 impl BakeCost {
     pub fn of(file: &Path) -> BakeCost {
-        let text = format!("[weave]\nwif = {:?}\n", file.display().to_string());
+        let text = format!(
+            "[weave]\nwif = {:?}\n[cell]\nwarp_yarns = \"by-color\"\nweft_yarns = \"by-color\"\n[[yarn]]\n",
+            file.display().to_string()
+        );
         let weave = match WeaveSpec::from_toml_str(&text, Path::new("(draft).toml")) {
             Ok(w) => match yarn_geometry::resolve(&w) {
                 Ok(w) => w,
@@ -104,11 +107,10 @@ impl BakeCost {
             Err(e) => return BakeCost::Refused(e.to_string()),
         };
         match cloth_precompute::check(&weave, &BakeOptions::default()) {
-            Ok(e) => BakeCost::Fits {
+            Ok(estimate) => BakeCost::Fits {
                 ends: weave.n_ends,
                 picks: weave.n_picks,
-                table_mb: e.table_bytes as f64 / 1e6,
-                memory_gb: e.memory_bytes as f64 / 1e9,
+                estimate,
             },
             Err(e) => BakeCost::Refused(e.to_string()),
         }
@@ -119,12 +121,15 @@ impl BakeCost {
             BakeCost::Fits {
                 ends,
                 picks,
-                table_mb,
-                memory_gb,
+                estimate: e,
             } => serde_json::json!({
                 "cell": [picks, ends],
-                "table_mb": table_mb,
-                "memory_gb": memory_gb,
+                "keys": e.keys,
+                "contexts": e.contexts,
+                "context_crossings": e.context_crossings,
+                "table_mb": e.table_bytes as f64 / 1e6,
+                "memory_gb": e.memory_bytes as f64 / 1e9,
+                "seconds": e.seconds,
             }),
             BakeCost::Refused(why) => serde_json::json!({ "refused": why }),
         }
@@ -137,16 +142,41 @@ impl std::fmt::Display for BakeCost {
             BakeCost::Fits {
                 ends,
                 picks,
-                table_mb,
-                memory_gb,
+                estimate: e,
             } => write!(
                 f,
-                "baked as one cell of {ends} ends x {picks} picks at the default [bake]: table at most {table_mb:.1} MB, working memory about {memory_gb:.2} GB"
+                "baked whole ({ends} ends x {picks} picks, a yarn per colour, the default [bake]): {} keys in {} of {} crossings; table at most {:.1} MB, working memory about {:.2} GB, about {} on 2 cores",
+                e.keys,
+                contexts(e.contexts),
+                e.context_crossings,
+                e.table_bytes as f64 / 1e6,
+                e.memory_bytes as f64 / 1e9,
+                duration(e.seconds),
             ),
             BakeCost::Refused(why) => {
-                write!(f, "baked as one cell at the default [bake]: refused, {why}")
+                write!(f, "baked whole at the default [bake]: refused, {why}")
             }
         }
+    }
+}
+
+/// `1 context`, `15 contexts`.
+pub(crate) fn contexts(n: u64) -> String {
+    if n == 1 {
+        "1 context".into()
+    } else {
+        format!("{n} contexts")
+    }
+}
+
+/// `12 s`, `3.4 min`, `2.1 h`.
+fn duration(seconds: f64) -> String {
+    if seconds < 90.0 {
+        format!("{seconds:.0} s")
+    } else if seconds < 5400.0 {
+        format!("{:.1} min", seconds / 60.0)
+    } else {
+        format!("{:.1} h", seconds / 3600.0)
     }
 }
 

@@ -30,11 +30,8 @@ pub fn run(path: &Path, json: bool, out: &mut dyn Write) -> anyhow::Result<()> {
 /// and as plain f32 would.
 fn coefficient_bytes(t: &Ctab<'_>, table: Transport) -> (u64, u64) {
     let rank = t.rank(table) as u64;
-    let n_view = t.view_grid().len() as u64;
-    let values: u64 = t
-        .yarns()
-        .map(|y| u64::from(y.surface.n_u) * u64::from(y.surface.n_v) * n_view * rank * 3)
-        .sum();
+    let per_piece = t.pieces().blocks_per_piece(t.view_grid().len()) as u64;
+    let values = t.n_stored() as u64 * per_piece * rank * 3;
     let stored = t
         .sections()
         .iter()
@@ -93,7 +90,7 @@ fn describe(t: &Ctab<'_>) -> serde_json::Value {
                 "direction": direction(y.direction), "index": y.index, "yarn_type": y.yarn_type,
                 "n_sides": y.n_sides, "n_rings": y.n_rings, "s_length": y.s_length,
                 "radius": y.radius, "n_u": y.surface.n_u, "n_v": y.surface.n_v,
-                "vertices": y.positions.len(),
+                "vertices": y.positions.len(), "n_pieces": y.n_pieces(),
             })
         })
         .collect();
@@ -127,6 +124,10 @@ fn describe(t: &Ctab<'_>) -> serde_json::Value {
         "light_grid": grid(t.light_grid()),
         "view_grid": grid(t.view_grid()),
         "cell": { "period": cell.period, "z_range": cell.z_range, "neighbour_radius": cell.neighbour_radius },
+        "pieces": {
+            "n_u": t.pieces().n_u, "rows_per_piece": t.pieces().rows_per_piece,
+            "n_stored": t.n_stored(),
+        },
         "yarn_types": types,
         "yarns": yarns,
         "tables": tables,
@@ -165,6 +166,14 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
         "cell: period {} x {}, z {} .. {}, neighbour radius {}",
         cell.period[0], cell.period[1], cell.z_range[0], cell.z_range[1], cell.neighbour_radius
     );
+    let (pieces, n_pieces) = (t.pieces(), t.yarns().map(|y| y.n_pieces()).sum::<usize>());
+    let _ = writeln!(
+        s,
+        "pieces: {} stored for {n_pieces} yarn pieces, each {} around x {} rows",
+        t.n_stored(),
+        pieces.n_u,
+        pieces.rows_per_piece
+    );
     let _ = writeln!(s, "yarn types:");
     for (i, y) in (0..t.n_yarn_types())
         .filter_map(|i| t.yarn_type(i))
@@ -187,7 +196,8 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
     for (i, y) in t.yarns().enumerate() {
         let _ = writeln!(
             s,
-            "  {i}: {} {} type {}, {} sides x {} rings, s_length {}, radius {}, surface {} x {}",
+            "  {i}: {} {} type {}, {} sides x {} rings, s_length {}, radius {}, surface {} x {}, \
+             {} pieces",
             direction(y.direction),
             y.index,
             y.yarn_type,
@@ -196,7 +206,8 @@ fn render(path: &Path, t: &Ctab<'_>) -> String {
             y.s_length,
             y.radius,
             y.surface.n_u,
-            y.surface.n_v
+            y.surface.n_v,
+            y.n_pieces()
         );
     }
     let _ = writeln!(s, "tables:");

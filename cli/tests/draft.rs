@@ -101,8 +101,9 @@ fn bad_files_exit_2_naming_the_file() {
 }
 
 /// The draft's variety (distinct neighbourhoods, counted independently in issue 27) and
-/// what baking it whole costs at the defaults today: draft 16 is a 10 x 40 cell whose
-/// table would not fit the default 64 MB limit, and the bake refuses it in the same words.
+/// what baking it whole costs at the defaults with a yarn per thread colour: draft 16 is a
+/// 10 x 40 cell of 179 keys whose table would not fit the default 256 MB limit, and the
+/// bake of that weave file refuses it in the same words.
 #[test]
 fn draft_tells_its_variety_and_what_a_bake_costs() {
     let path = wif("16_gx1400_hearts3.wif");
@@ -114,17 +115,20 @@ fn draft_tells_its_variety_and_what_a_bake_costs() {
         serde_json::json!({"crossings": 1240, "3x3": 161, "5x5": 459, "3x3_with_colours": 239})
     );
     let refused = v["bake"]["refused"].as_str().unwrap();
-    assert!(refused.contains("above the limit of 64 MB"), "{refused}");
+    assert!(refused.contains("above the limit of 256 MB"), "{refused}");
     let text = clothbake(&["draft", path.to_str().unwrap()]);
     let text = String::from_utf8_lossy(&text.stdout);
     assert!(
         text.contains("distinct neighbourhoods of its 1240 crossings: 161 of 3 x 3"),
         "{text}"
     );
-    // The same refusal as the bake of a weave file of just `wif = FILE` gives.
+    // The same refusal as the bake of the weave file of three lines gives.
     let dir = tempfile::tempdir().unwrap();
     let weave = dir.path().join("w.toml");
-    let toml = format!("[weave]\nwif = {:?}\n", path.display().to_string());
+    let toml = format!(
+        "[weave]\nwif = {:?}\n[cell]\nwarp_yarns = \"by-color\"\nweft_yarns = \"by-color\"\n[[yarn]]\n",
+        path.display().to_string()
+    );
     std::fs::write(&weave, toml).unwrap();
     let bake = clothbake(&[
         weave.to_str().unwrap(),

@@ -26,12 +26,15 @@ fn lists_the_golden_table() {
     );
     let text = String::from_utf8(out.stdout).unwrap();
     for want in [
-        ".ctab version 1.0, 7520 bytes",
+        ".ctab version 3.0, 7680 bytes",
         "all checksums ok",
         "grids: light 3 x 4 (cell frame), view 2 x 4 (local frame)",
         "L2: rank 2, block8",
         "L3: rank 3, block16",
-        "L3 codes (yarn 1)",
+        "L3 codes",
+        "piece map (yarn 1)",
+        "pieces: 3 stored for 5 yarn pieces, each 2 around x 2 rows",
+        "surface 2 x 6, 3 pieces",
         "\"source_hash\": 81985529216486895",
         "bake: 1000 photons, seed 7, neighbour radius 1, bounces 1, indirect reflection off, \
          surface values histopolated",
@@ -47,7 +50,7 @@ fn lists_the_mixed_golden_table_with_its_bit_widths() {
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
     for want in [
-        ".ctab version 2.0",
+        ".ctab version 3.0",
         "L2: rank 6, mixed (bits per rank: 8 x 1, 4 x 2, 2 x 3)",
         "L3 bit widths",
     ] {
@@ -64,7 +67,9 @@ fn json_listing_is_machine_readable() {
     let out = inspect(&[golden().to_str().unwrap(), "--json"]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["version"], "1.0");
+    assert_eq!(v["version"], "3.0");
+    assert_eq!(v["pieces"]["n_stored"], 3);
+    assert_eq!(v["yarns"][0]["n_pieces"], 3);
     assert_eq!(v["tables"]["L2"]["rank"], 2);
     assert_eq!(v["tables"]["L3"]["encoding"], "block16");
     assert_eq!(v["yarns"].as_array().unwrap().len(), 2);
@@ -97,7 +102,7 @@ fn bad_input_exits_2_naming_file_and_problem() {
                 b[n - 1] ^= 0x40;
                 b
             },
-            "checksum mismatch in section L3 codes (yarn 1)",
+            "checksum mismatch in section L3 codes",
         ),
         (
             "future.ctab",
@@ -107,6 +112,15 @@ fn bad_input_exits_2_naming_file_and_problem() {
                 b
             },
             "unsupported version 9.0",
+        ),
+        (
+            "old.ctab",
+            {
+                let mut b = bytes.clone();
+                b[8] = 2;
+                b
+            },
+            "table format version 2 is no longer read; rebake it with this clothbake",
         ),
     ];
     for (name, content, want) in cases {

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use cloth_formats::{
     Ctab, CtabContents, CtabError, MappedCtab,
     ctab::{
-        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, SurfaceGrid,
-        TableFigures, Transport, YarnDirection, YarnOptics, YarnRecord, reseal_checksums, to_bytes,
-        write_atomic,
+        BakeSettings, CellInfo, DirGrid, Encoding, Figures, LowRankTable, Meta, PieceGrid,
+        SurfaceGrid, TableFigures, Transport, YarnDirection, YarnOptics, YarnRecord,
+        reseal_checksums, to_bytes, write_atomic,
     },
 };
 
@@ -19,14 +19,23 @@ fn bump(t: f32) -> f32 {
     4.0 * f * (1.0 - f)
 }
 
+/// A yarn of `n_rings` rings of 0.5 cut into pieces at `piece_bounds`, read through
+/// `piece_map`, on `rows` rows per piece.
+#[allow(clippy::too_many_arguments)]
 fn yarn(
     direction: YarnDirection,
     index: u32,
     yarn_type: u32,
     n_sides: u32,
     n_rings: u32,
-    surface: SurfaceGrid,
+    pieces: PieceGrid,
+    piece_bounds: Vec<f32>,
+    piece_map: Vec<u32>,
 ) -> YarnRecord {
+    let surface = SurfaceGrid {
+        n_u: pieces.n_u,
+        n_v: pieces.rows_per_piece * piece_map.len() as u32,
+    };
     let radius = 0.2;
     let s_length = 0.5;
     let (rings, sides) = (n_rings as usize + 1, n_sides as usize + 1);
@@ -72,6 +81,8 @@ fn yarn(
         s_length,
         radius,
         surface,
+        piece_bounds,
+        piece_map,
         centers,
         tangents,
         positions,
@@ -79,15 +90,14 @@ fn yarn(
     }
 }
 
-/// A rank-`rank` table whose rank `k` has magnitude `1 / (k + 1)^power`.
-#[allow(clippy::too_many_arguments)]
+/// A rank-`rank` table of `n_stored` stored pieces of `per_piece` blocks each, whose rank `k`
+/// has magnitude `1 / (k + 1)^power`.
 fn low_rank_decaying(
     rank: u32,
     power: i32,
     encoding: Encoding,
-    yarns: &[YarnRecord],
+    (n_stored, per_piece): (usize, usize),
     n_light: usize,
-    n_view: usize,
     seed: f32,
 ) -> LowRankTable {
     let basis = (0..rank as usize)
@@ -101,11 +111,9 @@ fn low_rank_decaying(
             })
         })
         .collect();
-    let coef = yarns
-        .iter()
-        .map(|y| {
-            let n = y.surface.n_u as usize * y.surface.n_v as usize * n_view;
-            (0..n)
+    let coef = (0..n_stored)
+        .map(|s| {
+            (s * per_piece..(s + 1) * per_piece)
                 .flat_map(|e| {
                     (0..rank as usize).flat_map(move |k| {
                         (0..3).map(move |c| {
@@ -133,19 +141,32 @@ fn low_rank_decaying(
 fn low_rank(
     rank: u32,
     encoding: Encoding,
-    yarns: &[YarnRecord],
+    shape: (usize, usize),
     n_light: usize,
-    n_view: usize,
     seed: f32,
 ) -> LowRankTable {
-    low_rank_decaying(rank, 2, encoding, yarns, n_light, n_view, seed)
+    low_rank_decaying(rank, 2, encoding, shape, n_light, seed)
+}
+
+/// Stored pieces and blocks per stored piece of contents `c`.
+fn shape(c: &CtabContents) -> (usize, usize) {
+    (
+        c.l2.coef.len(),
+        c.pieces.blocks_per_piece(c.view_grid.len()),
+    )
 }
 
 /// The contents of `testdata/golden/small.ctab`: two yarns of two types, small grids, L2 in
-/// 8-bit and L3 in 16-bit blocks. Changing this function changes the golden file.
+/// 8-bit and L3 in 16-bit blocks; the warp cut into three pieces of unequal length, the weft
+/// into two, on three stored pieces that the yarns share (the warp's map `[0, 1, 0]`, the
+/// weft's `[2, 1]`). Changing this function changes the golden file.
 pub fn small_contents() -> CtabContents {
     let light_grid = DirGrid::new(3, 4);
     let view_grid = DirGrid::new(2, 4);
+    let pieces = PieceGrid {
+        n_u: 2,
+        rows_per_piece: 2,
+    };
     let yarns = vec![
         yarn(
             YarnDirection::Warp,
@@ -153,7 +174,9 @@ pub fn small_contents() -> CtabContents {
             0,
             4,
             3,
-            SurfaceGrid { n_u: 2, n_v: 3 },
+            pieces,
+            vec![0.0, 0.5, 0.75, 1.5],
+            vec![0, 1, 0],
         ),
         yarn(
             YarnDirection::Weft,
@@ -161,10 +184,13 @@ pub fn small_contents() -> CtabContents {
             1,
             3,
             2,
-            SurfaceGrid { n_u: 3, n_v: 2 },
+            pieces,
+            vec![0.0, 0.375, 1.0],
+            vec![2, 1],
         ),
     ];
-    let (n_light, n_view) = (light_grid.len(), view_grid.len());
+    let n_light = light_grid.len();
+    let shape = (3, pieces.blocks_per_piece(view_grid.len()));
     let optics = |tau: f32, albedo: [f32; 3]| YarnOptics {
         radius: 0.2,
         tau,
@@ -175,7 +201,7 @@ pub fn small_contents() -> CtabContents {
         exponent: 20.0,
         rho_s: (0..5).map(|i| 0.1 + 0.02 * i as f32).collect(),
     };
-    let brdf = (0..n_light * n_view * 3)
+    let brdf = (0..n_light * view_grid.len() * 3)
         .map(|i| 0.05 + 0.1 * bump(i as f32 / 37.0))
         .collect();
     let mut stage_seconds = std::collections::BTreeMap::new();
@@ -196,9 +222,12 @@ pub fn small_contents() -> CtabContents {
                 balanced_basis: false,
                 histopolation: true,
                 see_through: false,
+                whole_cell: false,
             },
             figures: Figures {
                 f_energy_lost: Some(0.015625),
+                keys: None,
+                contexts: None,
                 l2: TableFigures {
                     rank_truncation_rms_rel: Some(0.25),
                     quant_rms_rel: Some(0.5),
@@ -215,8 +244,9 @@ pub fn small_contents() -> CtabContents {
             z_range: [-0.3, 0.3],
             neighbour_radius: 1,
         },
-        l2: low_rank(2, Encoding::Block8, &yarns, n_light, n_view, 0.0),
-        l3: low_rank(3, Encoding::Block16, &yarns, n_light, n_view, 0.4),
+        pieces,
+        l2: low_rank(2, Encoding::Block8, shape, n_light, 0.0),
+        l3: low_rank(3, Encoding::Block16, shape, n_light, 0.4),
         yarns,
         yarn_types: vec![optics(4.0, [0.9, 0.5, 0.2]), optics(2.0, [0.3, 0.6, 0.9])],
         brdf,
@@ -225,14 +255,14 @@ pub fn small_contents() -> CtabContents {
 
 /// The contents of `testdata/golden/small-mixed.ctab`: [`small_contents`] with L2 at rank 6
 /// (magnitudes falling as `1/(k+1)^2`) and L3 at rank 9 (as `1/(k+1)`), both in the `mixed`
-/// encoding (version 2), so that between them every bit width occurs. Changing this function
+/// encoding, so that between them every bit width occurs. Changing this function
 /// changes that golden file.
 pub fn mixed_contents() -> CtabContents {
     let mut c = small_contents();
-    let (n_light, n_view) = (c.light_grid.len(), c.view_grid.len());
+    let (n_light, shape) = (c.light_grid.len(), shape(&c));
     c.meta.generator = "cloth-formats golden (mixed)".into();
-    c.l2 = low_rank(6, Encoding::Mixed, &c.yarns, n_light, n_view, 0.2);
-    c.l3 = low_rank_decaying(9, 1, Encoding::Mixed, &c.yarns, n_light, n_view, 0.7);
+    c.l2 = low_rank(6, Encoding::Mixed, shape, n_light, 0.2);
+    c.l3 = low_rank_decaying(9, 1, Encoding::Mixed, shape, n_light, 0.7);
     c
 }
 
@@ -347,7 +377,7 @@ fn golden_reads_and_regenerates(
 
 #[test]
 fn golden_file_reads_and_regenerates_byte_for_byte() {
-    let golden = golden_reads_and_regenerates(&golden_path(), &small_contents(), (1, 0));
+    let golden = golden_reads_and_regenerates(&golden_path(), &small_contents(), (3, 0));
     let c = Ctab::from_bytes(&golden).unwrap().contents();
     let mapped = MappedCtab::open(&golden_path()).unwrap();
     assert_eq!(mapped.contents(), c);
@@ -355,7 +385,7 @@ fn golden_file_reads_and_regenerates_byte_for_byte() {
 
 #[test]
 fn mixed_golden_file_reads_and_regenerates_byte_for_byte() {
-    let golden = golden_reads_and_regenerates(&mixed_golden_path(), &mixed_contents(), (2, 0));
+    let golden = golden_reads_and_regenerates(&mixed_golden_path(), &mixed_contents(), (3, 0));
     let read = Ctab::from_bytes(&golden).unwrap();
     for table in Transport::ALL {
         assert_eq!(read.encoding(table), Encoding::Mixed);
@@ -543,7 +573,8 @@ fn random_mutations_of(name: &str, bytes: &[u8]) {
 #[test]
 fn version_rules() {
     let bytes = small_bytes();
-    for major in [0, 3, 9] {
+    assert_eq!(Ctab::from_bytes(&bytes).unwrap().version(), (3, 0));
+    for major in [0, 4, 9] {
         let mut b = bytes.clone();
         b[8] = major;
         reseal_checksums(&mut b);
@@ -552,25 +583,28 @@ fn version_rules() {
             Err(CtabError::UnsupportedVersion { major: m, .. }) if m == u16::from(major)
         ));
     }
-    // A block8/16 file is stamped 1.0 (older readers read it) but is valid as 2.0 too.
-    let mut b = bytes.clone();
-    b[8] = 2;
-    reseal_checksums(&mut b);
-    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (2, 0));
-    // The mixed encoding needs version 2: stamped 1 it is refused, naming the encoding.
-    let mut b = mixed_bytes();
-    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (2, 0));
-    b[8] = 1;
-    reseal_checksums(&mut b);
-    let e = Ctab::from_bytes(&b).err().unwrap();
-    assert!(
-        matches!(e, CtabError::OutOfRange { .. }) && e.to_string().contains("encoding 3"),
-        "{e}"
-    );
+    // Tables of versions 1 and 2 (one block per yarn cell) are refused: rebake.
+    for major in [1u8, 2] {
+        for mut b in [bytes.clone(), mixed_bytes()] {
+            b[8] = major;
+            reseal_checksums(&mut b);
+            let e = Ctab::from_bytes(&b).err().unwrap();
+            assert!(
+                matches!(e, CtabError::Obsolete { major: m } if m == u16::from(major)),
+                "{e}"
+            );
+            assert_eq!(
+                e.to_string(),
+                format!(
+                    "table format version {major} is no longer read; rebake it with this clothbake"
+                )
+            );
+        }
+    }
     let mut b = bytes.clone();
     b[10] = 9;
     reseal_checksums(&mut b);
-    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (1, 9));
+    assert_eq!(Ctab::from_bytes(&b).unwrap().version(), (3, 9));
     assert!(matches!(
         Ctab::from_bytes(b"PK\x03\x04 not a table at all, a zip"),
         Err(CtabError::NotCtab { .. })
@@ -683,10 +717,10 @@ fn semantic_errors_are_typed() {
     ));
     // A corrupted section names itself.
     let mut b = bytes.clone();
-    b[find("L3 codes (yarn 1)")] ^= 1;
+    b[find("piece map (yarn 1)")] ^= 1;
     let msg = Ctab::from_bytes(&b).err().unwrap().to_string();
     assert!(
-        msg.starts_with("checksum mismatch in section L3 codes (yarn 1)"),
+        msg.starts_with("checksum mismatch in section piece map (yarn 1)"),
         "{msg}"
     );
     // A misaligned buffer is refused, not cast.
@@ -746,7 +780,7 @@ fn mixed_semantic_errors_are_typed() {
         k += run;
     }
     let (at, used) = pad.expect("the golden L3 widths leave unused bits in some run");
-    let codes = find("L3 codes (yarn 1)");
+    let codes = find("L3 codes");
     let mut b = bytes.clone();
     b[codes.offset as usize + at] |= 1 << used;
     reseal_checksums(&mut b);
@@ -775,6 +809,240 @@ fn inconsistent_contents_are_refused_by_the_writer() {
     let mut c = small_contents();
     c.yarns[1].yarn_type = 5;
     assert!(matches!(to_bytes(&c), Err(CtabError::OutOfRange { .. })));
+}
+
+/// The error of writing `c` (the writer validates its output with the reader).
+fn refused(c: &CtabContents) -> CtabError {
+    match to_bytes(c) {
+        Err(e) => e,
+        Ok(_) => panic!("contents must be refused"),
+    }
+}
+
+/// An `OutOfRange` of `field` in section `section`, else a panic naming `what` and `e`.
+fn assert_out_of_range(e: &CtabError, section: &str, field: &str, what: &str) {
+    match e {
+        CtabError::OutOfRange {
+            section: s,
+            field: f,
+            ..
+        } => assert_eq!(
+            (s.to_string().as_str(), f.as_str()),
+            (section, field),
+            "{what}: {e}"
+        ),
+        _ => panic!("{what}: {e}"),
+    }
+}
+
+/// Every rule of the pieces, the piece bounds and the piece maps: a file breaking it is
+/// refused with its error.
+#[test]
+fn piece_rules_are_enforced() {
+    let ok = small_contents();
+    // The pieces record.
+    let mut c = ok.clone();
+    c.pieces.rows_per_piece = 0;
+    assert_out_of_range(&refused(&c), "pieces", "rows_per_piece", "no rows");
+    let mut c = ok.clone();
+    c.pieces.rows_per_piece = 65537;
+    assert_out_of_range(&refused(&c), "pieces", "rows_per_piece", "too many rows");
+    let mut c = ok.clone();
+    c.pieces.n_u = 0;
+    assert_out_of_range(&refused(&c), "pieces", "n_u", "n_u 0");
+    let mut c = ok.clone();
+    c.l2.coef.clear();
+    c.l3.coef.clear();
+    assert_out_of_range(&refused(&c), "pieces", "n_stored", "nothing stored");
+    // A yarn's grid against the pieces.
+    let mut c = ok.clone();
+    c.yarns[1].surface.n_u = 3;
+    assert_out_of_range(&refused(&c), "yarns", "yarn 1 n_u", "n_u differs");
+    let mut c = ok.clone();
+    c.yarns[0].surface.n_v = 5;
+    assert_out_of_range(&refused(&c), "yarns", "yarn 0 n_v", "n_v not rows * pieces");
+    // The bounds: at least two, finite, from exactly 0, increasing, to exactly y_length.
+    let mut c = ok.clone();
+    c.yarns[0].piece_bounds = vec![1.5];
+    assert!(
+        matches!(
+            refused(&c),
+            CtabError::SizeMismatch {
+                len: 4,
+                expected: 8,
+                ..
+            }
+        ),
+        "one bound"
+    );
+    let mut c = ok.clone();
+    c.yarns[0].piece_bounds[1] = f32::NAN;
+    assert!(
+        matches!(refused(&c), CtabError::NonFinite { element: 1, .. }),
+        "NaN bound"
+    );
+    let mut c = ok.clone();
+    c.yarns[0].piece_bounds[0] = 1e-7;
+    assert_out_of_range(
+        &refused(&c),
+        "piece bounds (yarn 0)",
+        "value 0",
+        "from 1e-7",
+    );
+    let mut c = ok.clone();
+    c.yarns[0].piece_bounds[2] = 0.5;
+    assert_out_of_range(
+        &refused(&c),
+        "piece bounds (yarn 0)",
+        "value 2",
+        "equal bounds",
+    );
+    let mut c = ok.clone();
+    c.yarns[0].piece_bounds[1] = 0.8;
+    assert_out_of_range(
+        &refused(&c),
+        "piece bounds (yarn 0)",
+        "value 2",
+        "decreasing",
+    );
+    let mut c = ok.clone();
+    *c.yarns[1].piece_bounds.last_mut().unwrap() = 1.0f32.next_down();
+    assert_out_of_range(
+        &refused(&c),
+        "piece bounds (yarn 1)",
+        "value 2",
+        "short of y_length",
+    );
+    // The map: one stored piece per piece, each stored.
+    let mut c = ok.clone();
+    c.yarns[1].piece_map.push(0);
+    assert!(
+        matches!(
+            refused(&c),
+            CtabError::SizeMismatch {
+                len: 12,
+                expected: 8,
+                ..
+            }
+        ),
+        "map of three for two pieces"
+    );
+    let mut c = ok.clone();
+    c.yarns[1].piece_map[0] = 3;
+    assert_out_of_range(
+        &refused(&c),
+        "piece map (yarn 1)",
+        "piece 0",
+        "past the stored",
+    );
+    // The tables hold the stored pieces: both the same count, each piece whole.
+    let mut c = ok.clone();
+    c.l3.coef.pop();
+    assert_out_of_range(&refused(&c), "L3", "n_stored", "L3 with fewer pieces");
+    let mut c = ok.clone();
+    let moved = c.l2.coef[0].pop().unwrap();
+    c.l2.coef[1].push(moved);
+    assert!(
+        matches!(refused(&c), CtabError::SizeMismatch { .. }),
+        "a value moved between pieces"
+    );
+}
+
+/// The piece sections in the bytes: the map's element type, the index of pooled sections,
+/// the tables' stored-piece count.
+#[test]
+fn piece_sections_are_checked_in_the_bytes() {
+    let bytes = small_bytes();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    let entry = |name: &str| {
+        64 + 32
+            * t.sections()
+                .iter()
+                .position(|s| s.id.to_string() == name)
+                .unwrap()
+    };
+    let find = |name: &str| {
+        t.sections()
+            .iter()
+            .find(|s| s.id.to_string() == name)
+            .unwrap()
+            .offset as usize
+    };
+    // A piece map of f32.
+    let mut b = bytes.clone();
+    b[entry("piece map (yarn 0)") + 2] = 3;
+    reseal_checksums(&mut b);
+    assert!(matches!(
+        Ctab::from_bytes(&b),
+        Err(CtabError::WrongElementType { .. })
+    ));
+    // Codes and block scales are pooled: index 0 only.
+    for name in ["L2 codes", "L3 block scales"] {
+        let mut b = bytes.clone();
+        b[entry(name) + 4] = 1;
+        reseal_checksums(&mut b);
+        assert!(
+            matches!(
+                Ctab::from_bytes(&b),
+                Err(CtabError::UnexpectedSection { .. })
+            ),
+            "{name}"
+        );
+    }
+    // The L3 header's n_stored (third u32) differs from the pieces'.
+    let mut b = bytes.clone();
+    b[find("L3") + 8] = 2;
+    reseal_checksums(&mut b);
+    let e = Ctab::from_bytes(&b).err().unwrap();
+    assert_out_of_range(&e, "L3", "n_stored", "header n_stored");
+    // The pieces' n_stored changes every table's size.
+    let mut b = bytes.clone();
+    b[find("pieces") + 8] = 4;
+    reseal_checksums(&mut b);
+    let e = Ctab::from_bytes(&b).err().unwrap();
+    assert_out_of_range(&e, "L2", "n_stored", "pieces n_stored");
+}
+
+/// `block_index` addresses the stored piece of the map, and the decoded coefficients of a
+/// yarn's cell are those of that piece's row.
+#[test]
+fn block_index_follows_the_map() {
+    let c = with_encoding(small_contents(), Encoding::F32);
+    let bytes = to_bytes(&c).unwrap();
+    let t = Ctab::from_bytes(&bytes).unwrap();
+    assert_eq!(t.n_stored(), 3);
+    assert_eq!(t.pieces(), c.pieces);
+    let n_view = c.view_grid.len();
+    let (n_u, rows) = (c.pieces.n_u, c.pieces.rows_per_piece);
+    let k3 = 3 * c.l2.rank as usize;
+    let st = t.stored(Transport::L2);
+    assert_eq!(st.codes.len(), 3 * c.pieces.blocks_per_piece(n_view) * k3);
+    let mut seen = std::collections::BTreeSet::new();
+    for (yi, y) in c.yarns.iter().enumerate() {
+        let view = t.yarn(yi).unwrap();
+        assert_eq!(view.piece_bounds(), y.piece_bounds.as_slice());
+        assert_eq!(view.piece_map(), y.piece_map.as_slice());
+        for iu in 0..n_u {
+            for iv in 0..y.surface.n_v {
+                for w in 0..n_view {
+                    let b = t.block_index(yi, iu, iv, w).unwrap();
+                    let s = y.piece_map[(iv / rows) as usize] as usize;
+                    let r = (iv % rows) as usize;
+                    let local = ((iu as usize * rows as usize + r) * n_view + w) * k3;
+                    for j in 0..k3 {
+                        assert_eq!(st.codes.at(b * k3 + j), c.l2.coef[s][local + j]);
+                    }
+                    seen.insert(b);
+                }
+            }
+            assert_eq!(t.block_index(yi, iu, y.surface.n_v, 0), None);
+        }
+        assert_eq!(t.block_index(yi, n_u, 0, 0), None);
+        assert_eq!(t.block_index(yi, 0, 0, n_view), None);
+    }
+    // Every stored block is read by some yarn (the golden map uses every stored piece).
+    assert_eq!(seen.len(), 3 * c.pieces.blocks_per_piece(n_view));
+    assert_eq!(t.block_index(2, 0, 0, 0), None);
 }
 
 /// Value of the stored (dequantised) table by brute force.

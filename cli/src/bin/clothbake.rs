@@ -35,6 +35,11 @@ struct Cli {
     /// at the light, 0-88 degrees").
     #[arg(long)]
     balanced_basis: bool,
+    /// Bake the repeat whole as one cell instead of one small window around each distinct
+    /// neighbourhood: slower for a large draft, the reference the windows are measured
+    /// against (docs/VALIDATION.md, "Keyed tables against the whole cell").
+    #[arg(long)]
+    whole_cell: bool,
     /// Print nothing but errors (no progress bars, stage lines or summary).
     #[arg(long, short)]
     quiet: bool,
@@ -147,6 +152,7 @@ fn main() -> ExitCode {
                     max_rank: cli.max_rank.map(usize::from),
                     exact_first_order: cli.exact_first_order,
                     balanced_basis: cli.balanced_basis,
+                    whole_cell: cli.whole_cell,
                     quiet: cli.quiet,
                     json: cli.json,
                 },

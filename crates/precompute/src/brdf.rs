@@ -7,32 +7,39 @@ use rayon::prelude::*;
 
 use crate::transport::{Basis, TransportInputs};
 
-/// Rays per side of the stratified grid of each view direction.
-const RAYS: usize = 16;
+/// Rays per side of the stratified grid of each view direction, per crossing.
+const RAYS: f32 = 8.0;
 
-/// `brdf[light][view][colour]` over the bake's grids (view in the cell frame), from the
+/// Per crossing `(end, pick)` of the cell (`pick * ends + end`), the BRDF
+/// `[light][view][colour]` over the bake's grids (view in the cell frame) of the light that
+/// its two pieces send to the camera, per crossing's area: the cell's mean radiance split by
+/// the piece each ray hits (a grazing ray hits far from where it enters the cell), from the
 /// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 and L1 with the masks'
-/// yarn shadow.
-pub fn average_table(
+/// yarn shadow. Their mean is the cell's.
+pub fn average_by_crossing(
     scene: &TransportInputs,
     basis: &Basis,
     coef2: &[Vec<f32>],
     coef3: &[Vec<f32>],
     seed: u64,
-) -> Vec<f32> {
+    (ends, picks): (usize, usize),
+) -> Vec<Vec<f32>> {
     let (n_light, n_view) = (scene.light_grid.len(), scene.dir_grid.len());
     let k = basis.rank;
-    let z_top = scene.cell.z_range.1 + 0.01 * scene.cell.period.max_element();
+    let crossings = ends * picks;
+    let period = scene.cell.period;
+    let z_top = scene.cell.z_range.1 + 0.01 * period.max_element();
     let lights = directions(&scene.light_grid);
-    let per_view: Vec<Vec<f32>> = (0..n_view)
+    let rays = (RAYS * (crossings as f32).sqrt()).ceil() as usize;
+    let per_view: Vec<Vec<Vec<f32>>> = (0..n_view)
         .into_par_iter()
         .map(|v| {
             let view = Vec3::from(scene.dir_grid.direction(v));
-            let mut l1 = vec![0.0f64; n_light];
-            let mut coef = vec![0.0f64; k * 3];
+            let mut l1 = vec![vec![0.0f64; n_light]; crossings];
+            let mut coefs = vec![vec![0.0f64; k * 3]; crossings];
             let samples = cell_samples(
-                scene.cell.period,
-                RAYS,
+                period,
+                rays,
                 seed ^ (v as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
             );
             for s in &samples {
@@ -48,6 +55,19 @@ pub fn average_table(
                     .tube
                     .surface_point(hit.tri as usize, hit.bary);
                 let surf = &scene.surfaces[y];
+                // The crossing of the piece seen: a warp end's piece across pick `p`, a weft
+                // pick's across end `p`.
+                let p = surf
+                    .bounds
+                    .partition_point(|&b| b <= sp.uv.y)
+                    .clamp(1, surf.bounds.len() - 1)
+                    - 1;
+                let at = if y < ends {
+                    p * ends + y
+                } else {
+                    (y - ends) * ends + p
+                };
+                let (l1, coef) = (&mut l1[at], &mut coefs[at]);
                 let phong = &scene.optics[surf.yarn_type].phong;
                 let corners = surf.interp(sp.uv);
                 for (l, acc) in l1.iter_mut().enumerate() {
@@ -72,26 +92,36 @@ pub fn average_table(
                     }
                 }
             }
-            let n = samples.len() as f64;
-            let mut out = vec![0.0f32; n_light * 3];
-            for l in 0..n_light {
-                for c in 0..3 {
-                    let mut acc = l1[l];
-                    for kk in 0..k {
-                        acc += coef[kk * 3 + c] * basis.basis[kk * n_light + l] as f64;
+            // Each crossing's share of the cell's mean, times the crossings: their mean is
+            // the cell's.
+            let n = samples.len() as f64 / crossings as f64;
+            (0..crossings)
+                .map(|at| {
+                    let mut out = vec![0.0f32; n_light * 3];
+                    for l in 0..n_light {
+                        for c in 0..3 {
+                            let mut acc = l1[at][l];
+                            for kk in 0..k {
+                                acc += coefs[at][kk * 3 + c] * basis.basis[kk * n_light + l] as f64;
+                            }
+                            out[l * 3 + c] = (acc / n) as f32;
+                        }
                     }
-                    out[l * 3 + c] = (acc / n) as f32;
-                }
-            }
-            out
+                    out
+                })
+                .collect()
         })
         .collect();
-    let mut brdf = vec![0.0f32; n_light * n_view * 3];
-    for (v, vals) in per_view.iter().enumerate() {
-        for l in 0..n_light {
-            brdf[(l * n_view + v) * 3..(l * n_view + v) * 3 + 3]
-                .copy_from_slice(&vals[l * 3..l * 3 + 3]);
-        }
-    }
-    brdf
+    (0..crossings)
+        .map(|at| {
+            let mut brdf = vec![0.0f32; n_light * n_view * 3];
+            for (v, vals) in per_view.iter().enumerate() {
+                for l in 0..n_light {
+                    brdf[(l * n_view + v) * 3..(l * n_view + v) * 3 + 3]
+                        .copy_from_slice(&vals[at][l * 3..l * 3 + 3]);
+                }
+            }
+            brdf
+        })
+        .collect()
 }

@@ -9,7 +9,7 @@ use yarn_geometry::ResolvedWeave;
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-pub const BAKE_REVISION: u32 = 9;
+pub const BAKE_REVISION: u32 = 10;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.
@@ -73,7 +73,7 @@ impl Default for BakeConfig {
             histopolation: true,
             see_through: true,
             seed: 1,
-            max_table_mb: 64,
+            max_table_mb: 256,
         }
     }
 }

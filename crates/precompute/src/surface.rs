@@ -1,19 +1,23 @@
 //! The surface grid of every yarn: the cells on which masks and tables are kept.
 
-use cloth_formats::ctab::wrap_lerp;
+use cloth_formats::ctab::{row_fraction, v_at_row, wrap_lerp};
 use glam::Vec2;
 use rayon::prelude::*;
 use yarn_geometry::{Cell, SurfacePoint, YarnDir};
 
-/// One yarn's `(u, v)` grid: `n_u` cells around, `n_v` along one period; cell `iu * n_v + iv`
-/// has its centre at `((iu + 0.5) / n_u, (iv + 0.5) * y_length / n_v)`, the convention of
-/// the table file.
+/// One yarn's `(u, v)` grid: `n_u` cells around, `n_v` along one period, laid out piece by
+/// piece (`rows` rows of equal length inside each piece between `bounds`); cell
+/// `iu * n_v + iv` has its centre at `((iu + 0.5) / n_u, v_at_row(iv + 0.5))`, the
+/// convention of the table file.
 #[derive(Clone, Debug)]
 pub struct YarnSurface {
     pub yarn_type: usize,
     pub n_u: usize,
     pub n_v: usize,
-    pub y_length: f32,
+    /// Rows per piece.
+    pub rows: usize,
+    /// Where each piece starts along `v`, then `y_length` ([`yarn_geometry::Tube::piece_bounds`]).
+    pub bounds: Vec<f32>,
     /// Centre point and local frame of each cell.
     pub centres: Vec<SurfacePoint>,
     /// Area of each cell on the triangulated tube.
@@ -28,9 +32,21 @@ impl YarnSurface {
         self.n_u * self.n_v
     }
 
-    /// Length of one cell along the yarn.
+    /// Length of one period along `v`.
+    #[cfg(any(test, feature = "internals"))]
+    pub fn y_length(&self) -> f32 {
+        self.bounds[self.bounds.len() - 1]
+    }
+
+    /// Mean length of one cell along the yarn.
+    #[cfg(any(test, feature = "internals"))]
     pub fn dv(&self) -> f32 {
-        self.y_length / self.n_v as f32
+        self.y_length() / self.n_v as f32
+    }
+
+    /// The `v` at row coordinate `t` (`iv + 0.5`: the centre of row `iv`).
+    pub fn v_at(&self, t: f32) -> f32 {
+        v_at_row(&self.bounds, self.rows as u32, t)
     }
 
     /// The `(u, v)` of sub-cell `j` (`u` major) of cell `cell` split `m x m`, at `offset`
@@ -40,7 +56,7 @@ impl YarnSurface {
         let (a, b) = ((j / m) as f32 + offset.x, (j % m) as f32 + offset.y);
         Vec2::new(
             (iu + a / m as f32) / self.n_u as f32,
-            (iv + b / m as f32) * self.dv(),
+            self.v_at(iv + b / m as f32),
         )
     }
 
@@ -52,7 +68,7 @@ impl YarnSurface {
             (i0 as usize, i1 as usize, f)
         };
         let (u0, u1, fu) = lerp(uv.x, self.n_u);
-        let (v0, v1, fv) = lerp(uv.y / self.y_length, self.n_v);
+        let (v0, v1, fv) = lerp(row_fraction(&self.bounds, self.rows as u32, uv.y), self.n_v);
         [
             (u0 * self.n_v + v0, (1.0 - fu) * (1.0 - fv)),
             (u0 * self.n_v + v1, (1.0 - fu) * fv),
@@ -81,15 +97,16 @@ pub fn surface_grids(
             };
             let (n_u, n_v) = (u_cells, v_per_crossing * crossings);
             let tube = &yarn.tube;
-            let y_length = tube.y_length();
             let shift = tube.period_shift();
-            let (du, dv) = (1.0 / n_u as f32, y_length / n_v as f32);
+            let bounds = tube.piece_bounds(crossings);
+            let v_at = |t: f32| v_at_row(&bounds, v_per_crossing as u32, t);
+            let du = 1.0 / n_u as f32;
             let mut centres = Vec::with_capacity(n_u * n_v);
             let mut areas = Vec::with_capacity(n_u * n_v);
             let mut along_x = 0.0f32;
             for iu in 0..n_u {
                 for iv in 0..n_v {
-                    let uv = Vec2::new((iu as f32 + 0.5) * du, (iv as f32 + 0.5) * dv);
+                    let uv = Vec2::new((iu as f32 + 0.5) * du, v_at(iv as f32 + 0.5));
                     let c = tube.uv_to_point(uv);
                     let ahead = tube.uv_to_point(uv + Vec2::new(0.25 * du, 0.0));
                     along_x += (ahead.p - c.p).dot(c.frame.x);
@@ -102,7 +119,7 @@ pub fn surface_grids(
                         let p = tube
                             .uv_to_point(Vec2::new(
                                 (iu as f32 + a as f32 / m as f32) * du,
-                                (iv as f32 + b as f32 / m as f32) * dv,
+                                v_at(iv as f32 + b as f32 / m as f32),
                             ))
                             .p;
                         if iv + 1 == n_v && b == m {
@@ -128,7 +145,8 @@ pub fn surface_grids(
                 yarn_type: yarn.yarn_type,
                 n_u,
                 n_v,
-                y_length,
+                rows: v_per_crossing,
+                bounds,
                 centres,
                 areas,
                 u_along_x: along_x > 0.0,

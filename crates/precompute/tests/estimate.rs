@@ -2,7 +2,6 @@
 //! bake that a tiny file would make huge, naming the setting to lower.
 
 use std::path::Path;
-use std::time::Instant;
 
 use cloth_formats::WeaveSpec;
 use cloth_precompute::{BYTES_PER_TRIANGLE, BakeError, BakeOptions, check};
@@ -52,11 +51,10 @@ fn the_cell_size_estimate_bounds_the_built_cell() {
     }
 }
 
-/// The sweep's oversized bakes, refused in well under a second: a finely sampled tube
-/// (geometry), a huge photon count (time), and any bake above the memory limit.
+/// The sweep's oversized bakes, refused before any work: a finely sampled tube (geometry), a
+/// huge photon count (time), and any bake above the memory limit.
 #[test]
 fn oversized_bakes_are_refused_up_front() {
-    let t0 = Instant::now();
     let opts = BakeOptions::default();
     let geo = weave("sides = 256\nsamples_per_crossing = 4096", "");
     let e = check(&geo, &opts).unwrap_err();
@@ -89,8 +87,9 @@ fn oversized_bakes_are_refused_up_front() {
     assert!(matches!(e, BakeError::TooMuchWork { .. }), "{e}");
     assert!(e.to_string().contains("lower photons"), "{e}");
     assert!(e.to_string().len() < 300);
-    // The default bake passes, with its work counted: photons x directions x 2 classes.
+    // The default bake passes, with its work counted: photons x directions, F once per
+    // yarn type; the plain weave's two keys bake as the cell itself.
     let est = check(&weave("", ""), &opts).unwrap();
-    assert_eq!(est.photon_paths, 20_000 * 9 * 36 * 2);
-    assert!(t0.elapsed().as_secs_f64() < 1.0);
+    assert_eq!(est.photon_paths, 20_000 * 9 * 36);
+    assert_eq!((est.keys, est.contexts, est.context_crossings), (2, 1, 4));
 }

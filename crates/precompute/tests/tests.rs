@@ -2,4 +2,5 @@
 
 mod bake;
 mod estimate;
+mod keyed;
 mod scatter;

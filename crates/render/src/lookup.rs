@@ -6,8 +6,14 @@
 //! (a sky) once; weights of several lights add. Then per shading point
 //! [`TableLookup::eval`] costs 16 dot products of length K, without allocating. Weights are
 //! specific to their table (they fold in its column scales).
+//!
+//! A yarn's surface cell `(iu, iv)` is read from the stored piece its piece map names
+//! ([`Ctab::block_index`]), and `v` enters through the row coordinate of the yarn's pieces
+//! ([`row_fraction`]): rows of equal length within each piece, pieces of any length.
 
-use cloth_formats::ctab::{CodeSlice, Ctab, MAX_RANK, PackedLayout, Stored, Transport, wrap_lerp};
+use cloth_formats::ctab::{
+    CodeSlice, Ctab, MAX_RANK, PackedLayout, Stored, Transport, YarnView, row_fraction, wrap_lerp,
+};
 use cloth_optics::interp_light;
 
 /// Lookups in a table: implemented for the validated view [`Ctab`].
@@ -33,9 +39,9 @@ pub trait TableLookup {
 
     /// Radiance of `table` at surface point `(u, v)` of `yarn` seen from `(view_theta,
     /// view_phi)` (local frame, radians) under the light that `weights` describe: multilinear
-    /// over u, v (both wrap, v in `[0, y_length)`) and the view direction, dequantising the
-    /// 16 corners in place. A yarn index past the last gives 0; weights beyond the rank are
-    /// ignored.
+    /// over u, v (both wrap, v in `[0, y_length)` through the row coordinate of the yarn's
+    /// pieces, [`row_fraction`]) and the view direction, dequantising the 16 corners in place.
+    /// A yarn index past the last gives 0; weights beyond the rank are ignored.
     #[allow(clippy::too_many_arguments)]
     fn eval(
         &self,
@@ -120,9 +126,10 @@ pub trait TableLookup {
         out: &mut [[f32; 3]],
     );
 
-    /// Adds `scale` times the K dequantised coefficient triples of block `e` of `table` and
-    /// `yarn` (a block of [`Located::corners`]) to `out` (its first K entries). A block past
-    /// the last adds nothing.
+    /// Adds `scale` times the K dequantised coefficient triples of block `e` of `table` (a
+    /// block of [`Located::corners`] located on `yarn`: an index into the table's stored
+    /// pieces, as [`Ctab::block_index`] gives) to `out` (its first K entries). A block past
+    /// the last, or a yarn past the last, adds nothing.
     fn add_block(&self, table: Transport, yarn: usize, e: usize, scale: f32, out: &mut [[f32; 3]]);
 
     /// The cell-averaged BRDF for light from `(theta_l, phi_l)` seen from `(theta_v, phi_v)`,
@@ -267,7 +274,7 @@ impl TableLookup for Ctab<'_> {
         if at.n == 0 {
             return [0.0; 3];
         }
-        let stored = self.stored(at.table, at.yarn);
+        let stored = self.stored(at.table);
         let mut corners = at.corners;
         for c in &mut corners[..at.n] {
             c.1 *= stored.scale(c.0);
@@ -276,7 +283,7 @@ impl TableLookup for Ctab<'_> {
     }
 
     fn prefetch(&self, at: &Located) {
-        let stored = self.stored(at.table, at.yarn);
+        let stored = self.stored(at.table);
         let (codes, block) = stored.codes.bytes(self.rank(at.table) * 3);
         let scales = stored.scale_bytes();
         for &(e, _) in &at.corners[..at.n] {
@@ -301,26 +308,24 @@ impl TableLookup for Ctab<'_> {
             return;
         };
         let view = self.view_grid().interp(view_theta, view_phi);
-        let n_view = self.view_grid().len();
-        let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
-        let (u0, u1, fu) = wrap_lerp(u, n_u);
-        let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
-        let stored = self.stored(table, yarn);
-        for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
-            for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
-                let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-                for &(vi, wd) in &view {
-                    let w = wu * wv * wd;
-                    if w != 0.0 {
-                        add_stored(self, &stored, table, cell + vi, scale * w, out);
-                    }
+        let stored = self.stored(table);
+        for (cell, ws) in surface_corners(self, yarn, &y, u, v) {
+            let Some(cell) = cell else {
+                continue;
+            };
+            for &(vi, wd) in &view {
+                let w = ws * wd;
+                if w != 0.0 {
+                    add_stored(self, &stored, table, cell + vi, scale * w, out);
                 }
             }
         }
     }
 
     fn add_block(&self, table: Transport, yarn: usize, e: usize, scale: f32, out: &mut [[f32; 3]]) {
-        add_stored(self, &self.stored(table, yarn), table, e, scale, out);
+        if yarn < self.n_yarns() {
+            add_stored(self, &self.stored(table), table, e, scale, out);
+        }
     }
 
     fn brdf(&self, theta_l: f32, phi_l: f32, theta_v: f32, phi_v: f32) -> [f32; 3] {
@@ -360,23 +365,43 @@ fn locate(
     let Some(y) = t.yarn(yarn) else {
         return at;
     };
-    let n_view = t.view_grid().len();
-    let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
-    let (u0, u1, fu) = wrap_lerp(u, n_u);
-    let (v0, v1, fv) = wrap_lerp(v / y.y_length(), n_v);
-    for (iu, wu) in [(u0, 1.0 - fu), (u1, fu)] {
-        for (iv, wv) in [(v0, 1.0 - fv), (v1, fv)] {
-            let cell = (iu as usize * n_v as usize + iv as usize) * n_view;
-            for &(vi, wd) in view.iter().take(4) {
-                let w = wu * wv * wd;
-                if w != 0.0 {
-                    at.corners[at.n] = (cell + vi, w);
-                    at.n += 1;
-                }
+    for (cell, ws) in surface_corners(t, yarn, &y, u, v) {
+        let Some(cell) = cell else {
+            continue;
+        };
+        for &(vi, wd) in view.iter().take(4) {
+            let w = ws * wd;
+            if w != 0.0 {
+                at.corners[at.n] = (cell + vi, w);
+                at.n += 1;
             }
         }
     }
     at
+}
+
+/// The 4 surface corners around `(u, v)` of `yarn` (viewed as `y`): the block of each
+/// corner's cell at view bin 0 (`None` only for a table that is not a valid file's) and its
+/// bilinear weight; view bin `w` of the cell is that block plus `w`.
+#[inline]
+fn surface_corners(
+    t: &Ctab,
+    yarn: usize,
+    y: &YarnView<'_>,
+    u: f32,
+    v: f32,
+) -> [(Option<usize>, f32); 4] {
+    let (n_u, n_v) = (y.surface.n_u, y.surface.n_v);
+    let rows = t.pieces().rows_per_piece;
+    let (u0, u1, fu) = wrap_lerp(u, n_u);
+    let (v0, v1, fv) = wrap_lerp(row_fraction(y.piece_bounds(), rows, v), n_v);
+    let corner = |iu, iv, w| (t.block_index(yarn, iu, iv, 0), w);
+    [
+        corner(u0, v0, (1.0 - fu) * (1.0 - fv)),
+        corner(u0, v1, (1.0 - fu) * fv),
+        corner(u1, v0, fu * (1.0 - fv)),
+        corner(u1, v1, fu * fv),
+    ]
 }
 
 /// `sum over corners (block, weight times block scale)` of the block's codes dotted with
@@ -419,7 +444,7 @@ fn blend_corners(
     out
 }
 
-/// [`TableLookup::add_block`] from the yarn's stored codes.
+/// [`TableLookup::add_block`] from the table's stored codes.
 #[inline]
 fn add_stored(
     t: &Ctab,
@@ -468,7 +493,7 @@ fn add_stored(
 pub struct Located {
     table: Transport,
     yarn: usize,
-    /// (block index, weight), block scales not yet applied.
+    /// (block index into the table's stored pieces, weight), block scales not yet applied.
     corners: [(usize, f32); 16],
     n: usize,
 }
@@ -479,8 +504,8 @@ impl Located {
         self.table
     }
 
-    /// The same blocks in `table`: a yarn's tables share its surface and view grids, so one
-    /// lookup's blocks have the same indices and weights in each.
+    /// The same blocks in `table`: the tables share the stored pieces, the piece maps and the
+    /// view grid, so one lookup's blocks have the same indices and weights in each.
     pub fn in_table(mut self, table: Transport) -> Located {
         self.table = table;
         self
@@ -491,8 +516,10 @@ impl Located {
         self.yarn
     }
 
-    /// `(block, weight)` per corner: [`TableLookup::eval_at`] is the sum of the weights times the
-    /// blocks' coefficients ([`TableLookup::add_block`]) dotted with the light weights.
+    /// `(block, weight)` per corner, the block an index into the table's stored pieces (as
+    /// [`Ctab::block_index`] gives; the same stored block for every yarn whose map names its
+    /// piece): [`TableLookup::eval_at`] is the sum of the weights times the blocks'
+    /// coefficients ([`TableLookup::add_block`]) dotted with the light weights.
     pub fn corners(&self) -> &[(usize, f32)] {
         &self.corners[..self.n]
     }

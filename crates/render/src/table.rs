@@ -76,11 +76,12 @@ pub fn bake_key(weave: &ResolvedWeave, opts: &BakeOptions) -> u64 {
         max_table_mb: _,
         exact_first_order,
         balanced_basis,
+        whole_cell,
     } = *opts;
     let text = format!(
         "source {:016x}\ngenerator {}\nrank_tolerance {:016x}\nmax_rank {max_rank}\n\
          splits {splits}\nencoding {encoding:?}\nexact_first_order {exact_first_order}\n\
-         balanced_basis {balanced_basis}\n",
+         balanced_basis {balanced_basis}\nwhole_cell {whole_cell}\n",
         weave.source_hash,
         cloth_precompute::generator(),
         rank_tolerance.to_bits(),

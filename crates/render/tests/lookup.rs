@@ -5,7 +5,7 @@ use std::path::Path;
 
 use cloth_formats::{
     Ctab, CtabContents,
-    ctab::{Transport, reseal_checksums},
+    ctab::{Transport, reseal_checksums, v_at_row},
 };
 use cloth_render::TableLookup;
 
@@ -132,17 +132,29 @@ fn sampled_lookups_interpolate_the_surface() {
     }
 }
 
-fn value(c: &CtabContents, table: Transport, yarn: usize, entry: usize, light: usize) -> [f32; 3] {
+/// The value of `table` at `yarn`'s surface cell `(iu, iv)`, view bin `w` and light bin
+/// `light`, by brute force from the decoded coefficients: those of stored piece
+/// `map[iv / rows]`, row `iv % rows`.
+fn value(
+    c: &CtabContents,
+    table: Transport,
+    yarn: usize,
+    (iu, iv, w): (usize, usize, usize),
+    light: usize,
+) -> [f32; 3] {
     let t = match table {
         Transport::L2 => &c.l2,
         Transport::L3 => &c.l3,
     };
+    let rows = c.pieces.rows_per_piece as usize;
+    let s = c.yarns[yarn].piece_map[iv / rows] as usize;
+    let entry = (iu * rows + iv % rows) * c.view_grid.len() + w;
     let k = t.rank as usize;
     let n_light = c.light_grid.len();
     let mut out = [0f32; 3];
     for kk in 0..k {
         for (ch, o) in out.iter_mut().enumerate() {
-            *o += t.coef[yarn][(entry * k + kk) * 3 + ch] * t.basis[kk * n_light + light];
+            *o += t.coef[s][(entry * k + kk) * 3 + ch] * t.basis[kk * n_light + light];
         }
     }
     out
@@ -165,9 +177,12 @@ fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
     let t = Ctab::from_bytes(bytes).unwrap();
     let c = t.contents();
     let (lg, vg) = (c.light_grid, c.view_grid);
+    let rows = c.pieces.rows_per_piece;
     for table in Transport::ALL {
         for (yi, y) in c.yarns.iter().enumerate() {
             let (n_u, n_v) = (y.surface.n_u as usize, y.surface.n_v as usize);
+            // The centre of row `t - 0.5` along the yarn (rows of equal length per piece).
+            let at_row = |t: f32| v_at_row(&y.piece_bounds, rows, t);
             for l in 0..lg.len() {
                 let (tl, pl) = lg.centre(l);
                 let w = t.light_weights(table, tl, pl, [1.0, 2.0, 0.5]);
@@ -176,10 +191,9 @@ fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
                         for vi in 0..vg.len() {
                             let (tv, pv) = vg.centre(vi);
                             let u = (iu as f32 + 0.5) / n_u as f32;
-                            let v = (iv as f32 + 0.5) / n_v as f32 * y.y_length();
+                            let v = at_row(iv as f32 + 0.5);
                             let got = t.eval(table, yi, u, v, tv, pv, &w);
-                            let e = (iu * n_v + iv) * vg.len() + vi;
-                            let want = value(&c, table, yi, e, l);
+                            let want = value(&c, table, yi, (iu, iv, vi), l);
                             let want = [want[0], want[1] * 2.0, want[2] * 0.5];
                             assert!(close(got, want, 1e-5), "{table:?} y{yi} {got:?} {want:?}");
                         }
@@ -189,21 +203,100 @@ fn eval_agrees_with_brute_force_on(bytes: &[u8]) {
             // Halfway between u cells 0 and 1 (wrapping for the last), the mean of both.
             let w = t.light_weights(table, lg.centre(0).0, lg.centre(0).1, [1.0; 3]);
             let (tv, pv) = vg.centre(0);
-            let v = 0.5 / n_v as f32 * y.y_length();
+            let v = at_row(0.5);
             let got = t.eval(table, yi, 1.0 / n_u as f32, v, tv, pv, &w);
-            let a = value(&c, table, yi, 0, 0);
-            let b = value(&c, table, yi, n_v * vg.len(), 0);
+            let a = value(&c, table, yi, (0, 0, 0), 0);
+            let b = value(&c, table, yi, (1 % n_u, 0, 0), 0);
             let mean = [0, 1, 2].map(|i| 0.5 * (a[i] + b[i]));
             assert!(close(got, mean, 1e-5));
-            // u wraps: u and u + 1 agree.
+            // At every piece's start (pieces of unequal length, mapped to different stored
+            // pieces), halfway between the last row of the piece before and the first of
+            // this one; a quarter row further, three quarters and one quarter.
+            let u = 0.5 / n_u as f32;
+            for p in 0..y.piece_map.len() {
+                let first = p * rows as usize;
+                let last = (first + n_v - 1) % n_v;
+                let a = value(&c, table, yi, (0, last, 0), 0);
+                let b = value(&c, table, yi, (0, first, 0), 0);
+                for (dt, fb) in [(0.0, 0.5), (0.25, 0.75)] {
+                    let v = at_row(first as f32 + dt);
+                    let got = t.eval(table, yi, u, v, tv, pv, &w);
+                    let want = [0, 1, 2].map(|i| (1.0 - fb) * a[i] + fb * b[i]);
+                    assert!(
+                        close(got, want, 1e-5),
+                        "{table:?} y{yi} piece {p} +{dt}: {got:?} {want:?}"
+                    );
+                }
+            }
+            // u wraps: u and u + 1 agree; v wraps: v and v + y_length agree.
             let (a, b) = (
                 t.eval(table, yi, 1.3, v, 0.2, 0.1, &w),
+                t.eval(table, yi, 0.3, v, 0.2, 0.1, &w),
+            );
+            assert!(close(a, b, 1e-5), "{a:?} {b:?}");
+            let (a, b) = (
+                t.eval(table, yi, 0.3, v + y.y_length(), 0.2, 0.1, &w),
                 t.eval(table, yi, 0.3, v, 0.2, 0.1, &w),
             );
             assert!(close(a, b, 1e-5), "{a:?} {b:?}");
         }
     }
     assert_eq!(t.eval(Transport::L2, 99, 0.0, 0.0, 0.0, 0.0, &[]), [0.0; 3]);
+}
+
+/// Pieces that the maps send to one stored piece read the same blocks: at the centres of
+/// their rows, every yarn gives the same value, and `locate_at` the same blocks.
+#[test]
+fn pieces_sharing_a_stored_piece_look_up_alike() {
+    for name in ["small.ctab", "small-mixed.ctab"] {
+        let bytes = golden(name);
+        let t = Ctab::from_bytes(&bytes).unwrap();
+        let rows = t.pieces().rows_per_piece;
+        // (yarn, piece) of every piece, by stored piece.
+        let mut by_stored = vec![Vec::new(); t.n_stored()];
+        for (yi, y) in t.yarns().enumerate() {
+            for (p, &s) in y.piece_map().iter().enumerate() {
+                by_stored[s as usize].push((yi, p));
+            }
+        }
+        assert!(
+            by_stored
+                .iter()
+                .any(|v| { v.len() > 1 && v.iter().any(|x| x.0 != v[0].0) }),
+            "{name}: no stored piece shared between yarns"
+        );
+        let (vt, vp) = (0.5, 4.1);
+        for table in Transport::ALL {
+            let w = t.light_weights(table, 0.7, 2.0, [1.0, 0.5, 2.0]);
+            for pieces in &by_stored {
+                for r in 0..rows {
+                    let mut seen: Option<([f32; 3], Vec<usize>)> = None;
+                    for &(yi, p) in pieces {
+                        let y = t.yarn(yi).unwrap();
+                        let u = 0.5 / y.surface.n_u as f32;
+                        let row = (p as u32 * rows + r) as f32 + 0.5;
+                        let v = v_at_row(y.piece_bounds(), rows, row);
+                        let got = t.eval(table, yi, u, v, vt, vp, &w);
+                        let at = t.locate_at(table, yi, u, v, vt, vp);
+                        let mut blocks: Vec<usize> = at
+                            .corners()
+                            .iter()
+                            .filter(|c| c.1 > 1e-3)
+                            .map(|c| c.0)
+                            .collect();
+                        blocks.sort_unstable();
+                        match &seen {
+                            None => seen = Some((got, blocks)),
+                            Some((first, b)) => {
+                                assert!(close(got, *first, 1e-4), "{got:?} {first:?}");
+                                assert_eq!(&blocks, b, "{name} y{yi} piece {p}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[test]

@@ -204,4 +204,43 @@ impl Tube {
     pub fn period_shift(&self) -> Vec3 {
         self.centers[self.n_rings as usize] - self.centers[0]
     }
+
+    /// Where the yarn's `pieces` start along `v`, then `y_length`: piece `p` is the stretch
+    /// across the `p`-th thread it crosses, from the axis coordinate `p * period / pieces`
+    /// (midway between crossings) to the next, found on the centre polyline. The first is
+    /// exactly 0 and the last exactly [`Tube::y_length`]; a keyed table's surface rows are
+    /// laid out piece by piece on these bounds (ALGORITHM.md section 23).
+    pub fn piece_bounds(&self, pieces: usize) -> Vec<f32> {
+        let n = self.n_rings as usize;
+        let shift = self.period_shift();
+        // The axis is the direction the period points along.
+        let axis = if shift.x.abs() > shift.y.abs() { 0 } else { 1 };
+        let a: Vec<f64> = self
+            .centers
+            .iter()
+            .map(|c| f64::from(c.to_array()[axis] - self.centers[0].to_array()[axis]))
+            .collect();
+        let period = a[n];
+        let mut bounds = Vec::with_capacity(pieces + 1);
+        bounds.push(0.0f32);
+        let mut k = 0;
+        for p in 1..pieces {
+            let target = period * p as f64 / pieces as f64;
+            while k + 1 < n && a[k + 1] <= target {
+                k += 1;
+            }
+            let f = ((target - a[k]) / (a[k + 1] - a[k]).max(1e-300)).clamp(0.0, 1.0);
+            let v = ((k as f64 + f) * f64::from(self.s_length)) as f32;
+            // Strictly increasing even where f32 rounding would tie two bounds.
+            let last = *bounds.last().expect("bounds start with 0");
+            bounds.push(v.max(next_up(last)));
+        }
+        bounds.push(self.y_length());
+        bounds
+    }
+}
+
+/// The smallest f32 above a finite non-negative `x`.
+fn next_up(x: f32) -> f32 {
+    f32::from_bits(x.to_bits() + 1)
 }

@@ -44,3 +44,52 @@ fn real_drafts_hold_few_distinct_windows() {
         assert!(first.windows(2).all(|p| p[0] < p[1]), "{name}");
     }
 }
+
+/// The keyed bake's plan for every draft in testdata/wif, whole, with a yarn type per thread
+/// colour: crossings, keys, contexts and their crossings (docs/PERFORMANCE.md, "Real drafts,
+/// whole"). `cargo test -p yarn-geometry --test integration plans_of_the_shared_drafts --
+/// --ignored --nocapture`.
+#[test]
+#[ignore = "a report, not a check"]
+fn plans_of_the_shared_drafts() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/wif");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    for f in files {
+        let text = format!(
+            "[weave]\nwif = {:?}\n[cell]\nwarp_yarns = \"by-color\"\nweft_yarns = \"by-color\"\n[[yarn]]\n",
+            f.display().to_string()
+        );
+        let spec =
+            match cloth_formats::WeaveSpec::from_toml_str(&text, std::path::Path::new("d.toml")) {
+                Ok(s) => s,
+                Err(e) => {
+                    println!("{}: {e}", f.display());
+                    continue;
+                }
+            };
+        let w = match yarn_geometry::resolve(&spec) {
+            Ok(w) => w,
+            Err(e) => {
+                println!("{}: {e}", f.display());
+                continue;
+            }
+        };
+        let t0 = std::time::Instant::now();
+        let plan = yarn_geometry::KeyedPlan::of(&w);
+        println!(
+            "{}: {} x {} = {} crossings, {} keys, {} contexts of {} crossings ({:.2} s)",
+            f.file_name().unwrap().to_string_lossy(),
+            w.n_ends,
+            w.n_picks,
+            w.n_ends * w.n_picks,
+            plan.n_keys,
+            plan.contexts.len(),
+            plan.cost(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+}

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::grid::DirGrid;
+pub use super::pieces::PieceGrid;
 use super::quantize::Encoding;
 
 /// Everything a `.ctab` file holds.
@@ -19,7 +20,10 @@ pub struct CtabContents {
     pub view_grid: DirGrid,
     /// The cell's extent and tracing radius.
     pub cell: CellInfo,
-    /// Per yarn: geometry and surface grid, in file order.
+    /// The surface grid of every stored piece (the count of stored pieces is the tables'
+    /// `coef.len()`).
+    pub pieces: PieceGrid,
+    /// Per yarn: geometry, surface grid, pieces and their map, in file order.
     pub yarns: Vec<YarnRecord>,
     /// Optical parameters per yarn type; `YarnRecord::yarn_type` indexes this.
     pub yarn_types: Vec<YarnOptics>,
@@ -51,8 +55,9 @@ pub enum YarnDirection {
     Weft,
 }
 
-/// The `(u, v)` grid on which a yarn's L2 and L3 values are stored: `n_u` cells around
-/// (`u` in `[0, 1)`), `n_v` along (`v` in `[0, y_length)`); both wrap.
+/// The `(u, v)` grid on which a yarn's L2 and L3 values are looked up: `n_u` cells around
+/// (`u` in `[0, 1)`), `n_v = rows_per_piece * n_pieces` rows along (`v` in `[0, y_length)`,
+/// rows of equal length within each piece, see [`crate::ctab::row_fraction`]); both wrap.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct SurfaceGrid {
     /// Cells around the yarn.
@@ -84,8 +89,15 @@ pub struct YarnRecord {
     pub s_length: f32,
     /// Tube radius.
     pub radius: f32,
-    /// Grid of the L2 and L3 tables on this yarn.
+    /// Grid of the L2 and L3 tables on this yarn: `n_u` equal to [`PieceGrid::n_u`], `n_v`
+    /// to `rows_per_piece * n_pieces`.
     pub surface: SurfaceGrid,
+    /// Where each piece starts along `v`, then `y_length`: `n_pieces + 1` values, the first
+    /// exactly 0, strictly increasing, the last exactly [`YarnRecord::y_length`]. Piece `p`
+    /// is the yarn's stretch across the `p`-th thread it crosses.
+    pub piece_bounds: Vec<f32>,
+    /// The stored piece (index into each table's `coef`) of each of the `n_pieces` pieces.
+    pub piece_map: Vec<u32>,
     /// Centre-line control points, `n_rings + 1`.
     pub centers: Vec<[f32; 3]>,
     /// Bisector tangents at the control points, `n_rings + 1`.
@@ -124,8 +136,9 @@ pub struct YarnOptics {
     pub rho_s: Vec<f32>,
 }
 
-/// A low-rank table: value `(yarn, iu, iv, view, light, c) = sum_k coef[yarn][iu][iv][view][k][c]
-/// * basis[k][light]`.
+/// A low-rank table: value `(stored piece s, iu, r, view, light, c) =
+/// sum_k coef[s][iu][r][view][k][c] * basis[k][light]`; a yarn's cell `(iu, iv)` reads stored
+/// piece `piece_map[iv / rows_per_piece]`, row `iv % rows_per_piece`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LowRankTable {
     /// Rank K, 1..=256.
@@ -134,7 +147,8 @@ pub struct LowRankTable {
     pub encoding: Encoding,
     /// `[k][light]`, `K * n_light` values, shared by all yarns.
     pub basis: Vec<f32>,
-    /// Per yarn `[iu][iv][view][k][c]`, `n_u * n_v * n_view * K * 3` values.
+    /// Per stored piece `[iu][r][view][k][c]`, `n_u * rows_per_piece * n_view * K * 3`
+    /// values; `coef.len()` is the number of stored pieces.
     pub coef: Vec<Vec<f32>>,
 }
 
@@ -191,6 +205,10 @@ pub struct BakeSettings {
     /// (written only when true; false in files baked before the setting existed).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub see_through: bool,
+    /// Whether the repeat was baked whole as one cell rather than in windows around its
+    /// keys (written only when true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub whole_cell: bool,
 }
 
 /// Figures measured during the bake; absent ones were not measured.
@@ -199,6 +217,12 @@ pub struct BakeSettings {
 pub struct Figures {
     /// Fraction of F's energy outside the stored `dv` window.
     pub f_energy_lost: Option<f64>,
+    /// Distinct neighbourhoods of the repeat (a warp and a weft piece stored for each).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub keys: Option<u64>,
+    /// Periodic cells baked to hold them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub contexts: Option<u64>,
     /// Error figures of L2.
     pub l2: TableFigures,
     /// Error figures of L3.

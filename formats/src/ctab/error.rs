@@ -52,7 +52,14 @@ pub enum CtabError {
         /// Bytes present.
         len: u64,
     },
-    /// The major version is one this reader does not read (newer, or older than it supports).
+    /// A table of an older major version (1 or 2: one block per yarn cell), which this reader
+    /// no longer reads: it must be baked again.
+    #[error("table format version {major} is no longer read; rebake it with this clothbake")]
+    Obsolete {
+        /// File's major.
+        major: u16,
+    },
+    /// The major version is one this reader does not read (newer, or one that never existed).
     #[error(
         "unsupported version {major}.{minor}: this reader reads major versions {oldest} to {supported}"
     )]

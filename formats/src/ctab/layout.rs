@@ -8,12 +8,12 @@ use bytemuck::{Pod, Zeroable};
 
 /// First eight bytes of every `.ctab` file. The `\r\n` and `\x1a` catch text-mode mangling.
 pub const MAGIC: [u8; 8] = *b"CTAB\0\r\n\x1a";
-/// Newest major version this reader reads and the writer stamps on files that need it (a
-/// table in the `mixed` encoding); files with a newer major are refused.
-pub const VERSION_MAJOR: u16 = 2;
-/// Oldest major version this reader still reads; the writer stamps it on files that need
-/// nothing newer, so that older readers keep reading them.
-pub const OLDEST_MAJOR: u16 = 1;
+/// The major version this reader reads and the writer stamps (tables keyed by yarn piece);
+/// files with a newer major are refused.
+pub const VERSION_MAJOR: u16 = 3;
+/// Majors below [`VERSION_MAJOR`] that older bakes wrote (one table block per yarn cell):
+/// refused with [`crate::ctab::CtabError::Obsolete`], which says to rebake.
+pub const OBSOLETE_MAJORS: std::ops::RangeInclusive<u16> = 1..=2;
 /// Minor version this writer stamps; readers accept any minor of a major they read.
 pub const VERSION_MINOR: u16 = 0;
 /// Length of the fixed header that every version starts with.
@@ -52,6 +52,8 @@ pub const MAX_SIDES: u32 = 1024;
 pub const MAX_RINGS: u32 = 1 << 16;
 /// Largest rank K of a low-rank table.
 pub const MAX_RANK: u32 = 256;
+/// Most surface rows of one yarn piece.
+pub const MAX_ROWS_PER_PIECE: u32 = 1 << 16;
 
 /// Rounds `x` up to the next multiple of [`ALIGN`], `None` on overflow.
 pub fn align_up(x: u64) -> Option<u64> {
@@ -97,9 +99,9 @@ pub enum TransportPart {
     Basis,
     /// `K` f32, the per-rank column scales of a block encoding.
     ColScale,
-    /// One f16 per block (per `(iu, iv, view)` entry) of one yarn.
+    /// One f16 per block (per `(stored piece, iu, row, view)` entry), all stored pieces.
     BlockScale,
-    /// The coefficient codes of one yarn.
+    /// The coefficient codes of all stored pieces.
     Codes,
     /// `K` u8, the bits per code of each rank of a `mixed` table.
     BitWidths,
@@ -122,6 +124,12 @@ pub enum SectionKind {
     RhoS,
     /// f32 geometry arrays of one yarn.
     Geometry,
+    /// One [`RawPieces`] record: the grid of a stored piece and how many are stored.
+    Pieces,
+    /// f32 `v` where each piece of one yarn starts, then the yarn's length.
+    PieceBounds,
+    /// u32 stored piece of each piece of one yarn.
+    PieceMap,
     /// f32 cell-averaged BRDF.
     Brdf,
     /// A part of a low-rank table.
@@ -142,6 +150,9 @@ impl SectionKind {
             SectionKind::RhoS => 6,
             SectionKind::Geometry => 7,
             SectionKind::Brdf => 8,
+            SectionKind::Pieces => 9,
+            SectionKind::PieceBounds => 10,
+            SectionKind::PieceMap => 11,
             SectionKind::Transport(t, p) => {
                 let base = 16 * (t.slot() as u16 + 1);
                 base + match p {
@@ -177,6 +188,9 @@ impl SectionKind {
             6 => SectionKind::RhoS,
             7 => SectionKind::Geometry,
             8 => SectionKind::Brdf,
+            9 => SectionKind::Pieces,
+            10 => SectionKind::PieceBounds,
+            11 => SectionKind::PieceMap,
             16..=21 => table(Transport::L2, code - 16),
             32..=37 => table(Transport::L3, code - 32),
             _ => SectionKind::Unknown(code),
@@ -189,8 +203,8 @@ impl SectionKind {
             self,
             SectionKind::RhoS
                 | SectionKind::Geometry
-                | SectionKind::Transport(_, TransportPart::BlockScale)
-                | SectionKind::Transport(_, TransportPart::Codes)
+                | SectionKind::PieceBounds
+                | SectionKind::PieceMap
         )
     }
 }
@@ -210,6 +224,8 @@ pub enum ElemType {
     I8,
     /// Signed 16-bit codes.
     I16,
+    /// Unsigned 32-bit integers (the piece maps).
+    U32,
 }
 
 impl ElemType {
@@ -222,6 +238,7 @@ impl ElemType {
             ElemType::F16 => 4,
             ElemType::I8 => 5,
             ElemType::I16 => 6,
+            ElemType::U32 => 7,
         }
     }
 
@@ -234,6 +251,7 @@ impl ElemType {
             4 => ElemType::F16,
             5 => ElemType::I8,
             6 => ElemType::I16,
+            7 => ElemType::U32,
             _ => return None,
         })
     }
@@ -247,6 +265,7 @@ impl ElemType {
             ElemType::F16 => "f16",
             ElemType::I8 => "i8",
             ElemType::I16 => "i16",
+            ElemType::U32 => "u32",
         }
     }
 }
@@ -272,17 +291,18 @@ impl fmt::Display for SectionId {
             SectionKind::RhoS => write!(f, "rho_s (yarn type {i})"),
             SectionKind::Geometry => write!(f, "geometry (yarn {i})"),
             SectionKind::Brdf => write!(f, "brdf"),
+            SectionKind::Pieces => write!(f, "pieces"),
+            SectionKind::PieceBounds => write!(f, "piece bounds (yarn {i})"),
+            SectionKind::PieceMap => write!(f, "piece map (yarn {i})"),
             SectionKind::Transport(t, TransportPart::Header) => write!(f, "{}", t.name()),
             SectionKind::Transport(t, TransportPart::Basis) => write!(f, "{} basis", t.name()),
             SectionKind::Transport(t, TransportPart::ColScale) => {
                 write!(f, "{} column scales", t.name())
             }
             SectionKind::Transport(t, TransportPart::BlockScale) => {
-                write!(f, "{} block scales (yarn {i})", t.name())
+                write!(f, "{} block scales", t.name())
             }
-            SectionKind::Transport(t, TransportPart::Codes) => {
-                write!(f, "{} codes (yarn {i})", t.name())
-            }
+            SectionKind::Transport(t, TransportPart::Codes) => write!(f, "{} codes", t.name()),
             SectionKind::Transport(t, TransportPart::BitWidths) => {
                 write!(f, "{} bit widths", t.name())
             }
@@ -410,13 +430,24 @@ pub struct RawYarnType {
     pub reserved: [u32; 2],
 }
 
+/// The `pieces` section: the surface grid of one stored piece and how many are stored.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct RawPieces {
+    pub n_u: u32,
+    pub rows_per_piece: u32,
+    pub n_stored: u32,
+    pub reserved: u32,
+}
+
 /// The header section of a low-rank table.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct RawTable {
     pub rank: u32,
     pub encoding: u32,
-    pub n_yarns: u32,
+    /// Stored pieces (equal to the `pieces` record's).
+    pub n_stored: u32,
     pub reserved: u32,
 }
 
@@ -438,6 +469,7 @@ mod tests {
         assert_eq!(size_of::<RawYarn>(), 48);
         assert_eq!(size_of::<RawYarnType>(), 48);
         assert_eq!(size_of::<RawTable>(), 16);
+        assert_eq!(size_of::<RawPieces>(), 16);
     }
 
     #[test]

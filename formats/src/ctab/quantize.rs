@@ -3,11 +3,11 @@
 //! An array is a sequence of blocks, one per `(iu, iv, view)` entry, each holding `K x 3`
 //! values laid out `[k][colour]`. The coefficients come from an SVD, so their magnitude falls
 //! with `k`. Each value is stored as `x = q * (s_block / Q) * g_k`: `g_k` is a per-rank column
-//! scale shared by all blocks (and all yarns of a table), `s_block` an f16 scale per block and
-//! `q` an integer code in `[-Q, Q]`. Dividing by `g_k` first makes every rank use the full code
-//! range, so the absolute error of coefficient `k` shrinks with its magnitude, and the error
-//! of a reconstructed value is dominated by the few leading ranks instead of growing with
-//! `sqrt(K)`. The `mixed` encoding goes further: since a rank's share of the error is its
+//! scale shared by all blocks (of all stored pieces of a table), `s_block` an f16 scale per
+//! block and `q` an integer code in `[-Q, Q]`. Dividing by `g_k` first makes every rank use
+//! the full code range, so the absolute error of coefficient `k` shrinks with its magnitude,
+//! and the error of a reconstructed value is dominated by the few leading ranks instead of
+//! growing with `sqrt(K)`. The `mixed` encoding goes further: since a rank's share of the error is its
 //! share of the energy times its relative step `1 / Q`, small trailing ranks get fewer bits
 //! ([`bit_widths`] chooses them under an error budget).
 
@@ -122,7 +122,7 @@ pub enum Codes {
     Packed(Vec<u8>),
 }
 
-/// A quantised coefficient array: what one yarn's codes and block-scale sections hold.
+/// A quantised coefficient array: what a table's codes and block-scale sections hold.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuantizedArray {
     /// The encoding used.
@@ -153,8 +153,8 @@ impl QuantizedArray {
     }
 }
 
-/// Per-rank column scales `g_k` for a set of arrays that share them (all yarns of a table):
-/// the RMS of rank `k`'s values, raised where needed so that no value divided by it exceeds
+/// Per-rank column scales `g_k` for a set of arrays that share them (the stored pieces of a
+/// table): the RMS of rank `k`'s values, raised where needed so that no value divided by it exceeds
 /// what an f16 block scale can hold; 1 for a column that is all zeros.
 pub fn column_scales(arrays: &[&[f32]], rank: usize) -> Vec<f32> {
     let rank = rank.max(1);
@@ -310,8 +310,8 @@ pub fn quantize_mixed(
 /// ranks start at 8 bits; then, as long as the estimated RMS relative error of the values
 /// stays within `rms_budget`, the rank whose next narrower width (6, 4, 2) adds the least
 /// squared error per bit saved is narrowed. The error of each rank at each width is measured
-/// by quantising the `arrays` (all yarns of a table, sharing `col_scale`), weighted by the
-/// squared norm of the rank's row of `basis` (`[k][light]`; empty: an orthonormal basis), and
+/// by quantising the `arrays` (the stored pieces of a table, sharing `col_scale`), weighted by
+/// the squared norm of the rank's row of `basis` (`[k][light]`; empty: an orthonormal basis), and
 /// compared with the energy of the values. When even 8 bits everywhere exceed the budget (ranks
 /// of equal magnitude), every rank keeps 8 bits: the `Block8` error at a slightly larger size.
 pub fn bit_widths(

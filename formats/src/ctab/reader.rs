@@ -20,7 +20,8 @@ mod sections;
 use sections::validate;
 
 use super::contents::{
-    CellInfo, CtabContents, LowRankTable, Meta, SurfaceGrid, YarnDirection, YarnOptics, YarnRecord,
+    CellInfo, CtabContents, LowRankTable, Meta, PieceGrid, SurfaceGrid, YarnDirection, YarnOptics,
+    YarnRecord,
 };
 use super::error::CtabError;
 use super::grid::DirGrid;
@@ -69,6 +70,9 @@ struct YarnIndex {
     raw: RawYarn,
     /// f32 ranges (in bytes) of centres, tangents, positions, normals.
     geometry: [Range<usize>; 4],
+    /// The piece bounds (f32) and the piece map (u32).
+    bounds: Range<usize>,
+    map: Range<usize>,
 }
 
 #[derive(Clone, Debug)]
@@ -87,8 +91,9 @@ struct TableIndex {
     bit_widths: Range<usize>,
     /// Where each code of a block lies (`mixed` only, else empty).
     layout: PackedLayout,
-    /// Per yarn: block scales and codes.
-    yarns: Vec<(Range<usize>, Range<usize>)>,
+    /// Block scales and codes of all stored pieces.
+    scales: Range<usize>,
+    codes: Range<usize>,
 }
 
 /// Everything validation learnt, without borrowing the bytes.
@@ -100,6 +105,7 @@ struct Index {
     light_grid: DirGrid,
     view_grid: DirGrid,
     cell: CellInfo,
+    pieces: RawPieces,
     yarns: Vec<YarnIndex>,
     types: Vec<TypeIndex>,
     brdf: Range<usize>,
@@ -140,12 +146,30 @@ pub struct YarnView<'a> {
     pub positions: &'a [[f32; 3]],
     /// Vertex normals.
     pub normals: &'a [[f32; 3]],
+    piece_bounds: &'a [f32],
+    piece_map: &'a [u32],
 }
 
-impl YarnView<'_> {
+impl<'a> YarnView<'a> {
     /// Length of one period along `v`.
     pub fn y_length(&self) -> f32 {
         self.n_rings as f32 * self.s_length
+    }
+
+    /// Where each piece starts along `v`, then [`YarnView::y_length`] (`n_pieces + 1`
+    /// values, strictly increasing from 0): the `bounds` of [`crate::ctab::row_fraction`].
+    pub fn piece_bounds(&self) -> &'a [f32] {
+        self.piece_bounds
+    }
+
+    /// The stored piece of each piece.
+    pub fn piece_map(&self) -> &'a [u32] {
+        self.piece_map
+    }
+
+    /// Number of pieces.
+    pub fn n_pieces(&self) -> usize {
+        self.piece_map.len()
     }
 }
 
@@ -250,6 +274,13 @@ impl<'a> Ctab<'a> {
             .unwrap_or(&[])
     }
 
+    fn u32s(&self, r: &Range<usize>) -> &[u32] {
+        self.raw()
+            .get(r.clone())
+            .and_then(|b| bytemuck::try_cast_slice(b).ok())
+            .unwrap_or(&[])
+    }
+
     fn vec3s(&self, r: &Range<usize>) -> &[[f32; 3]] {
         self.raw()
             .get(r.clone())
@@ -321,12 +352,44 @@ impl<'a> Ctab<'a> {
             tangents: self.vec3s(&y.geometry[1]),
             positions: self.vec3s(&y.geometry[2]),
             normals: self.vec3s(&y.geometry[3]),
+            piece_bounds: self.f32s(&y.bounds),
+            piece_map: self.u32s(&y.map),
         })
     }
 
     /// All yarns in file order.
     pub fn yarns(&self) -> impl Iterator<Item = YarnView<'_>> {
         (0..self.n_yarns()).filter_map(|i| self.yarn(i))
+    }
+
+    /// The surface grid of every stored piece.
+    pub fn pieces(&self) -> PieceGrid {
+        PieceGrid {
+            n_u: self.index.pieces.n_u,
+            rows_per_piece: self.index.pieces.rows_per_piece,
+        }
+    }
+
+    /// Number of stored pieces (of each table).
+    pub fn n_stored(&self) -> usize {
+        self.index.pieces.n_stored as usize
+    }
+
+    /// The block in [`Ctab::stored`] of yarn `yarn`'s surface cell `(iu, iv)` (`iu < n_u`,
+    /// `iv < n_v`) and view bin `w`: stored piece `s = piece_map[iv / rows_per_piece]`, row
+    /// `r = iv % rows_per_piece`, block `((s * n_u + iu) * rows_per_piece + r) * n_view + w`.
+    /// `None` for a yarn past the last or a cell or view bin out of range.
+    #[inline]
+    pub fn block_index(&self, yarn: usize, iu: u32, iv: u32, w: usize) -> Option<usize> {
+        let y = self.index.yarns.get(yarn)?;
+        let p = &self.index.pieces;
+        let n_view = self.index.view_grid.len();
+        if iu >= p.n_u || w >= n_view {
+            return None;
+        }
+        let rows = p.rows_per_piece.max(1);
+        let s = *self.u32s(&y.map).get((iv / rows) as usize)?;
+        Some(self.pieces().block(n_view, s, iu, iv % rows, w))
     }
 
     /// Number of yarn types.
@@ -386,23 +449,18 @@ impl<'a> Ctab<'a> {
         g * t.layout.inv_q.get(k).copied().unwrap_or(1.0)
     }
 
-    /// Block scales of one yarn of a table, as f16.
-    fn block_scales(&self, table: Transport, yarn: usize) -> &[f16] {
+    /// Block scales of a table, as f16.
+    fn block_scales(&self, table: Transport) -> &[f16] {
         let t = &self.index.tables[table.slot()];
-        t.yarns
-            .get(yarn)
-            .and_then(|(s, _)| self.raw().get(s.clone()))
+        self.raw()
+            .get(t.scales.clone())
             .and_then(|b| bytemuck::try_cast_slice(b).ok())
             .unwrap_or(&[])
     }
 
-    fn codes(&self, table: Transport, yarn: usize) -> CodeSlice<'_> {
+    fn codes(&self, table: Transport) -> CodeSlice<'_> {
         let t = &self.index.tables[table.slot()];
-        let b = t
-            .yarns
-            .get(yarn)
-            .and_then(|(_, c)| self.raw().get(c.clone()))
-            .unwrap_or(&[]);
+        let b = self.raw().get(t.codes.clone()).unwrap_or(&[]);
         match t.encoding {
             Encoding::F32 => CodeSlice::F32(bytemuck::try_cast_slice(b).unwrap_or(&[])),
             Encoding::Block8 => CodeSlice::I8(bytemuck::cast_slice(b)),
@@ -411,13 +469,14 @@ impl<'a> Ctab<'a> {
         }
     }
 
-    /// The stored codes and block scales of one yarn of a table (empty past the last yarn).
-    pub fn stored(&self, table: Transport, yarn: usize) -> Stored<'_> {
-        let codes = self.codes(table, yarn);
+    /// The stored codes and block scales of a table: the blocks of all stored pieces, block
+    /// `b` as [`Ctab::block_index`] addresses it.
+    pub fn stored(&self, table: Transport) -> Stored<'_> {
+        let codes = self.codes(table);
         let inv_q = 1.0 / self.encoding(table).max_code().unwrap_or(1.0);
         Stored {
             codes,
-            scales: self.block_scales(table, yarn),
+            scales: self.block_scales(table),
             inv_q,
         }
     }
@@ -436,6 +495,8 @@ impl<'a> Ctab<'a> {
                 s_length: y.s_length,
                 radius: y.radius,
                 surface: y.surface,
+                piece_bounds: y.piece_bounds.to_vec(),
+                piece_map: y.piece_map.to_vec(),
                 centers: y.centers.to_vec(),
                 tangents: y.tangents.to_vec(),
                 positions: y.positions.to_vec(),
@@ -458,10 +519,11 @@ impl<'a> Ctab<'a> {
         let table = |table: Transport| {
             let rank = self.rank(table);
             let col: Vec<f32> = (0..rank).map(|k| self.col_scale(table, k)).collect();
-            let coef = (0..yarns.len())
-                .map(|y| {
-                    let st = self.stored(table, y);
-                    (0..st.codes.len())
+            let st = self.stored(table);
+            let values = self.pieces().blocks_per_piece(self.view_grid().len()) * rank * 3;
+            let coef = (0..self.n_stored())
+                .map(|s| {
+                    (s * values..(s + 1) * values)
                         .map(|i| {
                             let code = st.codes.at(i);
                             match st.codes {
@@ -484,6 +546,7 @@ impl<'a> Ctab<'a> {
             light_grid: self.index.light_grid,
             view_grid: self.index.view_grid,
             cell: self.index.cell,
+            pieces: self.pieces(),
             yarn_types,
             brdf: self.brdf_values().to_vec(),
             l2: table(Transport::L2),
@@ -493,7 +556,7 @@ impl<'a> Ctab<'a> {
     }
 }
 
-/// The stored data of one yarn of one table: codes and the factors `s_block / Q`.
+/// The stored data of one table, all stored pieces: codes and the factors `s_block / Q`.
 pub struct Stored<'a> {
     pub codes: CodeSlice<'a>,
     scales: &'a [f16],
@@ -516,7 +579,7 @@ impl Stored<'_> {
     }
 }
 
-/// Stored codes of one yarn, by code type.
+/// Stored codes of a table, by code type.
 #[derive(Clone, Copy)]
 pub enum CodeSlice<'a> {
     F32(&'a [f32]),

@@ -69,6 +69,18 @@ pub fn to_bytes(contents: &CtabContents) -> Result<Vec<u8>, CtabError> {
         ElemType::Record,
         bytemuck::bytes_of(&cell).to_vec(),
     ));
+    let pieces = RawPieces {
+        n_u: c.pieces.n_u,
+        rows_per_piece: c.pieces.rows_per_piece,
+        n_stored: count(c.l2.coef.len()),
+        reserved: 0,
+    };
+    out.push(sec(
+        SectionKind::Pieces,
+        0,
+        ElemType::Record,
+        bytemuck::bytes_of(&pieces).to_vec(),
+    ));
     let types: Vec<RawYarnType> = c
         .yarn_types
         .iter()
@@ -130,20 +142,25 @@ pub fn to_bytes(contents: &CtabContents) -> Result<Vec<u8>, CtabError> {
         b.extend(vec3_bytes(&y.positions));
         b.extend(vec3_bytes(&y.normals));
         out.push(sec(SectionKind::Geometry, count(i), ElemType::F32, b));
+        out.push(sec(
+            SectionKind::PieceBounds,
+            count(i),
+            ElemType::F32,
+            f32_bytes(&y.piece_bounds),
+        ));
+        out.push(sec(
+            SectionKind::PieceMap,
+            count(i),
+            ElemType::U32,
+            bytemuck::cast_slice(&y.piece_map).to_vec(),
+        ));
     }
     out.push(sec(SectionKind::Brdf, 0, ElemType::F32, f32_bytes(&c.brdf)));
+    let per_piece = c.pieces.blocks_per_piece(c.view_grid.len());
     for (table, t) in [(Transport::L2, &c.l2), (Transport::L3, &c.l3)] {
-        table_sections(&mut out, table, t)?;
+        table_sections(&mut out, table, t, per_piece)?;
     }
-    // The lowest version that can hold the file, so that older readers keep reading what
-    // they can: only the mixed encoding needs version 2.
-    let uses_mixed = [&c.l2, &c.l3].iter().any(|t| t.encoding == Encoding::Mixed);
-    let major = if uses_mixed {
-        VERSION_MAJOR
-    } else {
-        OLDEST_MAJOR
-    };
-    let bytes = assemble(&out, major);
+    let bytes = assemble(&out, VERSION_MAJOR);
     validate_written(&bytes)?;
     Ok(bytes)
 }
@@ -153,24 +170,42 @@ fn count(n: usize) -> u32 {
     u32::try_from(n).unwrap_or(u32::MAX)
 }
 
-fn table_sections(out: &mut Vec<Out>, table: Transport, t: &LowRankTable) -> Result<(), CtabError> {
+/// The sections of one table; `per_piece` is the number of blocks of one stored piece.
+fn table_sections(
+    out: &mut Vec<Out>,
+    table: Transport,
+    t: &LowRankTable,
+    per_piece: usize,
+) -> Result<(), CtabError> {
     let kind = |part| SectionKind::Transport(table, part);
-    for (y, coef) in t.coef.iter().enumerate() {
-        if let Some(e) = coef.iter().position(|x| !x.is_finite()) {
-            let section = SectionId {
-                kind: kind(TransportPart::Codes),
-                index: count(y),
-            };
-            return Err(CtabError::NonFinite {
-                section,
-                element: e as u64,
-            });
-        }
+    let codes_id = SectionId {
+        kind: kind(TransportPart::Codes),
+        index: 0,
+    };
+    let rank = (t.rank as usize).clamp(1, MAX_RANK as usize);
+    // Every stored piece holds the same number of values: checked here, since a short piece
+    // and a long one would otherwise pass as one array of the right total length (which the
+    // reader checks against the pieces record).
+    let values = per_piece.saturating_mul(rank * 3) as u64;
+    let uneven = t.coef.iter().any(|c| c.len() != t.coef[0].len());
+    if let Some(c) = t.coef.iter().find(|c| uneven && c.len() as u64 != values) {
+        return Err(CtabError::SizeMismatch {
+            section: codes_id,
+            len: c.len() as u64,
+            expected: values,
+        });
+    }
+    let all = t.coef.concat();
+    if let Some(e) = all.iter().position(|x| !x.is_finite()) {
+        return Err(CtabError::NonFinite {
+            section: codes_id,
+            element: e as u64,
+        });
     }
     let header = RawTable {
         rank: t.rank,
         encoding: t.encoding.code(),
-        n_yarns: count(t.coef.len()),
+        n_stored: count(t.coef.len()),
         reserved: 0,
     };
     out.push(sec(
@@ -185,9 +220,7 @@ fn table_sections(out: &mut Vec<Out>, table: Transport, t: &LowRankTable) -> Res
         ElemType::F32,
         f32_bytes(&t.basis),
     ));
-    let rank = (t.rank as usize).clamp(1, MAX_RANK as usize);
-    let arrays: Vec<&[f32]> = t.coef.iter().map(Vec::as_slice).collect();
-    let col = column_scales(&arrays, rank);
+    let col = column_scales(&[&all], rank);
     if t.encoding.is_block() {
         out.push(sec(
             kind(TransportPart::ColScale),
@@ -196,41 +229,34 @@ fn table_sections(out: &mut Vec<Out>, table: Transport, t: &LowRankTable) -> Res
             f32_bytes(&col),
         ));
     }
-    let widths = if t.encoding == Encoding::Mixed {
-        let w = bit_widths(&arrays, rank, &col, &t.basis, MIXED_RMS_BUDGET);
+    let q = if t.encoding == Encoding::Mixed {
+        let widths = bit_widths(&[&all], rank, &col, &t.basis, MIXED_RMS_BUDGET);
         out.push(sec(
             kind(TransportPart::BitWidths),
             0,
             ElemType::U8,
-            w.clone(),
+            widths.clone(),
         ));
-        w
+        quantize_mixed(&all, rank, &col, &widths)
     } else {
-        Vec::new()
+        quantize_with(&all, rank, t.encoding, &col)
     };
-    for (y, coef) in t.coef.iter().enumerate() {
-        let q = if t.encoding == Encoding::Mixed {
-            quantize_mixed(coef, rank, &col, &widths)
-        } else {
-            quantize_with(coef, rank, t.encoding, &col)
-        };
-        if t.encoding.is_block() {
-            let scales = bytemuck::cast_slice(&q.block_scale).to_vec();
-            out.push(sec(
-                kind(TransportPart::BlockScale),
-                count(y),
-                ElemType::F16,
-                scales,
-            ));
-        }
-        let (elem, bytes) = match q.codes {
-            Codes::F32(v) => (ElemType::F32, f32_bytes(&v)),
-            Codes::I8(v) => (ElemType::I8, bytemuck::cast_slice(&v).to_vec()),
-            Codes::I16(v) => (ElemType::I16, bytemuck::cast_slice(&v).to_vec()),
-            Codes::Packed(v) => (ElemType::U8, v),
-        };
-        out.push(sec(kind(TransportPart::Codes), count(y), elem, bytes));
+    if t.encoding.is_block() {
+        let scales = bytemuck::cast_slice(&q.block_scale).to_vec();
+        out.push(sec(
+            kind(TransportPart::BlockScale),
+            0,
+            ElemType::F16,
+            scales,
+        ));
     }
+    let (elem, bytes) = match q.codes {
+        Codes::F32(v) => (ElemType::F32, f32_bytes(&v)),
+        Codes::I8(v) => (ElemType::I8, bytemuck::cast_slice(&v).to_vec()),
+        Codes::I16(v) => (ElemType::I16, bytemuck::cast_slice(&v).to_vec()),
+        Codes::Packed(v) => (ElemType::U8, v),
+    };
+    out.push(sec(kind(TransportPart::Codes), 0, elem, bytes));
     Ok(())
 }
 

@@ -49,13 +49,39 @@ pub struct Estimate {
     pub table_bytes: u64,
     /// Peak bytes of the dense working matrices.
     pub memory_bytes: u64,
-    /// Surface cells over all yarns.
+    /// Surface cells of the stored pieces.
     pub cells: u64,
-    /// Triangles of the cell's yarn tubes.
+    /// Triangles of the draft's yarn tubes.
     pub triangles: u64,
     /// Photon paths traced for F (the bake's time term).
     pub photon_paths: u64,
+    /// Distinct neighbourhoods (keys) of the draft: half the stored pieces.
+    pub keys: u64,
+    /// Contexts baked, and their crossings together (what the transport costs).
+    pub contexts: u64,
+    pub context_crossings: u64,
+    /// Wall time on the reference machine (2 cores, docs/PERFORMANCE.md): F's photon paths
+    /// and the contexts' transport, from the rates the default plain weave's bake runs at.
+    pub seconds: f64,
 }
+
+/// Seconds per photon path of F on the reference machine (the default plain weave: 6.5e6
+/// paths in 15.9 s).
+pub const SECONDS_PER_PHOTON_PATH: f64 = 2.45e-6;
+
+/// Seconds of a context's transport per surface cell and squared direction count on the
+/// reference machine: L2 and the bounces are products over (cell, view, light); the
+/// overshot draft's 10 contexts (106 crossings, 6784 cells on 324 directions) took 428 s.
+pub const SECONDS_PER_CELL_DIR2: f64 = 6.0e-7;
+
+/// The share of a context's transport that a bake of several contexts spends again on the
+/// pass for their shared basis (L2 and the arriving light: 209 s against the overshot's
+/// 428 s).
+pub const GRAM_PASS_SHARE: f64 = 0.49;
+
+/// Seconds of the colour solve per yarn type that names a colour on the reference machine
+/// (the overshot's two colours: 57-125 s over three bakes).
+pub const SECONDS_PER_COLOUR: f64 = 45.0;
 
 /// Estimates the bake of `weave` and refuses it when it is too large.
 pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
@@ -71,15 +97,16 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
             return Err(BakeError::ZeroGrid { name });
         }
     }
+    let plan = super::plan_of(weave, opts);
     let n_dir = grid_of(weave).len() as u64;
     // Saturating throughout: every factor is bounded by the schema, their products need
     // not fit in 64 bits, and a saturated estimate is refused below.
     let mul = |xs: &[u64]| xs.iter().fold(1u64, |a, &x| a.saturating_mul(x));
     let per_crossing = mul(&[b.u_cells.into(), b.v_cells_per_crossing.into()]);
-    // Every warp end crosses n_picks picks; every weft pick n_ends ends.
-    let cells = mul(&[per_crossing, weave.n_ends as u64, weave.n_picks as u64, 2]);
-    let rows = mul(&[cells, n_dir, 3]);
     let rank = opts.max_rank as u64;
+    // A key stores its warp and its weft piece.
+    let cells = mul(&[per_crossing, plan.n_keys as u64, 2]);
+    let rows = mul(&[cells, n_dir, 3]);
     let code = match opts.encoding {
         Encoding::F32 => 4,
         // Mixed: at most one byte per code (8-bit ranks); the estimate is an upper bound.
@@ -95,25 +122,65 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
             .saturating_add(mul(&[rank, n_dir, 4])),
     ])
     .saturating_add(mul(&[n_dir, n_dir, 12]));
-    // L2 and L_in per light (f32), their coefficients, F per yarn class (twice with its
-    // once-scattered part apart), and the geometry.
-    let f_copies = 1 + u64::from(opts.exact_first_order);
     let size = yarn_geometry::CellSize::estimate(weave);
-    let triangles = size.triangles;
-    // The geometry sections: centres and tangents per ring, positions and normals per
-    // vertex, 12 bytes each (a ring has at least as many vertices).
-    let table_bytes = table_bytes.saturating_add(mul(&[size.vertices, 48]));
+    let crossings = mul(&[weave.n_ends as u64, weave.n_picks as u64]);
+    // The draft's geometry sections (centres and tangents per ring, positions and normals
+    // per vertex, 12 bytes each; a ring has at least as many vertices) and, per piece of
+    // every yarn, its bound and its map entry.
+    let table_bytes = table_bytes
+        .saturating_add(mul(&[size.vertices, 48]))
+        .saturating_add(mul(&[crossings, 2, 8]));
+    // The largest context's working memory: L2 and L_in per light in f32 (`2 * 12` bytes
+    // per surface cell and squared direction count), F folded onto its yarns (12, twice
+    // with its once-scattered part apart), their coefficients and its geometry; with F
+    // traced per yarn type (its window at most 8 crossings of rows each side), the stored
+    // pieces' coefficients of both tables in f32, and the draft's geometry as built and as
+    // written.
+    let f_copies = 1 + u64::from(opts.exact_first_order);
+    let types = weave.yarn_types.len().max(1) as u64;
+    let dir2 = mul(&[n_dir, n_dir]);
+    let context_memory = plan
+        .contexts
+        .iter()
+        .map(|c| {
+            let w = &c.weave;
+            let cells = mul(&[per_crossing, w.n_ends as u64, w.n_picks as u64, 2]);
+            let triangles = yarn_geometry::CellSize::estimate(w).triangles;
+            [
+                mul(&[cells, dir2, 24 + 12 * f_copies]),
+                mul(&[4, cells, n_dir, 3, rank, 4]),
+                mul(&[triangles, BYTES_PER_TRIANGLE]),
+                // The context's BRDF per crossing and view.
+                mul(&[w.n_ends as u64, w.n_picks as u64, dir2, 3, 8]),
+            ]
+            .into_iter()
+            .fold(0u64, u64::saturating_add)
+        })
+        .max()
+        .unwrap_or(0);
+    // F's window as `stages::scattering` sets it, its cells no longer than the spacing.
+    let rows_pc = u64::from(b.v_cells_per_crossing);
+    let f_window = weave
+        .yarn_types
+        .iter()
+        .map(|t| {
+            let dv = weave.warp_spacing.min(weave.weft_spacing) / rows_pc as f32;
+            let reach = 8.0 / t.tau + 2.0 * t.radius;
+            let half = ((reach / dv).ceil() as u64).clamp(2 * rows_pc, 8 * rows_pc);
+            2 * half + 1
+        })
+        .max()
+        .unwrap_or(1);
     let memory_bytes = [
-        mul(&[2, rows, n_dir, 4]),
-        mul(&[4, rows, rank, 4]),
-        mul(&[f_copies, 4, n_dir, n_dir, 3, b.u_cells.into(), 64]),
-        mul(&[triangles, BYTES_PER_TRIANGLE]),
+        context_memory,
+        mul(&[f_copies, types, dir2, 12, b.u_cells.into(), f_window]),
+        mul(&[2, rows, rank, 4]),
+        mul(&[size.vertices, 48, 2]),
     ]
     .into_iter()
     .fold(0u64, u64::saturating_add);
-    // F is traced once per yarn class: at most a warp and a weft class per yarn type.
-    let classes = 2 * weave.yarn_types.len().max(1) as u64;
-    let photon_paths = b.photons.saturating_mul(n_dir).saturating_mul(classes);
+    // F is traced once per yarn type.
+    let photon_paths = b.photons.saturating_mul(n_dir).saturating_mul(types);
     if photon_paths > MAX_PHOTON_PATHS {
         return Err(BakeError::TooMuchWork {
             paths: photon_paths as f64,
@@ -140,7 +207,25 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
         table_bytes,
         memory_bytes,
         cells,
-        triangles,
+        triangles: size.triangles,
         photon_paths,
+        keys: plan.n_keys as u64,
+        contexts: plan.contexts.len() as u64,
+        context_crossings: plan.cost() as u64,
+        seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH
+            + weave
+                .yarn_types
+                .iter()
+                .filter(|t| t.color.is_some())
+                .count() as f64
+                * SECONDS_PER_COLOUR
+            + (plan.cost() as u64 * per_crossing * 2) as f64
+                * (n_dir * n_dir) as f64
+                * SECONDS_PER_CELL_DIR2
+                * if plan.contexts.len() > 1 {
+                    1.0 + GRAM_PASS_SHARE
+                } else {
+                    1.0
+                },
     })
 }

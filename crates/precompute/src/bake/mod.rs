@@ -1,5 +1,6 @@
 //! The whole bake: a resolved weave in, the contents of a `.ctab` file out.
 
+mod context;
 mod limits;
 mod progress;
 mod stages;
@@ -12,14 +13,11 @@ use cloth_formats::{
     CtabContents,
     ctab::{DirGrid, Encoding},
 };
-use glam::Vec3;
-use yarn_geometry::{Cell, ResolvedWeave};
+use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave};
 
 use crate::settings::BakeConfig;
 
-use crate::brdf::average_table;
-use crate::mask::ShadowMasks;
-use crate::transport::{self, Bounces, Rows, TransportInputs};
+use crate::transport::Basis;
 
 pub use limits::{BYTES_PER_TRIANGLE, BakeError, Estimate, MAX_PHOTON_PATHS, check};
 pub use progress::{L3_GFLOP, Progress, Silent};
@@ -51,6 +49,9 @@ pub struct BakeOptions {
     /// Fit the basis over light directions with every light's column scaled to the same
     /// norm ([`Basis::fit`]'s `balance`): the same rank holds grazing lights better.
     pub balanced_basis: bool,
+    /// Bake the cell whole as one context ([`KeyedPlan::whole`]) instead of in windows
+    /// around its keys: the per-cell bake that the windows are measured against.
+    pub whole_cell: bool,
 }
 
 impl Default for BakeOptions {
@@ -64,6 +65,7 @@ impl Default for BakeOptions {
             max_table_mb: None,
             exact_first_order: false,
             balanced_basis: false,
+            whole_cell: false,
         }
     }
 }
@@ -84,7 +86,20 @@ pub fn geometry(weave: &ResolvedWeave) -> Result<(Cell, PeriodicTracer), BakeErr
     Ok((cell, tracer))
 }
 
-/// Bakes `weave` into table contents: the stages in order, each reported to `progress`.
+/// The keys and contexts `weave` bakes in.
+pub(crate) fn plan_of(weave: &ResolvedWeave, opts: &BakeOptions) -> KeyedPlan {
+    if opts.whole_cell {
+        KeyedPlan::whole(weave)
+    } else {
+        KeyedPlan::of(weave)
+    }
+}
+
+/// Bakes `weave` into table contents (ALGORITHM.md section 23): the draft's keys and
+/// contexts ([`KeyedPlan`]), F once per yarn type, each context's transport on one basis
+/// over light directions (fitted to all contexts' light dependence), and the pieces each
+/// context holds for its keys; the table maps every piece of the draft to its key's stored
+/// piece.
 pub fn bake(
     weave: &ResolvedWeave,
     opts: &BakeOptions,
@@ -95,85 +110,80 @@ pub fn bake(
     let solved = stages::solve_colours(&stages, weave, opts)?;
     let weave = solved.as_ref().unwrap_or(weave);
     let b = &BakeConfig::of_weave(weave);
-    let (cell, tracer) = stages.run("geometry", || geometry(weave))?;
-    let grid = grid_of(weave);
-    let n_dir = grid.len();
-    let surfaces = stages::surfaces(&stages, &cell, weave);
+    let plan = stages.run("neighbourhoods", || plan_of(weave, opts));
+    let draft = stages.run("geometry", || Cell::build(weave))?;
     let optics = TypeOptics::of(&weave.yarn_types);
-    let f = stages::scattering(&stages, weave, opts, &surfaces, &optics.media);
-
-    let lights: Vec<Vec3> = (0..n_dir).map(|l| Vec3::from(grid.direction(l))).collect();
-    let masks = stages.run("shadow masks", || {
-        ShadowMasks::compute(
-            &cell,
-            &tracer,
-            &surfaces,
-            &lights,
-            &optics.radii,
-            &optics.taus,
-        )
-    });
-    let inputs = TransportInputs {
-        cell: &cell,
-        tracer: &tracer,
-        surfaces: &surfaces,
-        folded: f.folded.iter().collect(),
-        optics: &optics.surface,
-        masks: &masks,
-        media: &optics.media,
-        light_grid: grid,
-        dir_grid: grid,
-        radii: &optics.radii,
+    let f = stages::scattering(&stages, weave, opts, &draft, &optics.media);
+    let mut kept = context::Kept::new(&plan, b, grid_of(weave).len());
+    let mut figures = context::Truncation::default();
+    let mut shared: Option<Basis> = None;
+    let mut each = |ctx: &yarn_geometry::Context, stages: &Stages, lead| -> Result<(), BakeError> {
+        let context::Baked::Context(done) =
+            context::bake_context(&ctx.weave, opts, stages, &f, &optics, lead)?
+        else {
+            unreachable!("a context bake with a basis bakes the context");
+        };
+        figures.add(&done);
+        kept.take(ctx, &done);
+        shared.get_or_insert(done.basis);
+        Ok(())
     };
-    let rows = Rows::new(&surfaces, n_dir);
-    let l2 = stages::in_yarn(&stages, &inputs, &rows, opts, b.seed);
-    let sights = stages.run("tracing between yarns", || transport::trace_sights(&inputs));
-    let arriving = stages.run("light arriving from other yarns", || {
-        transport::arriving(&inputs, &rows, &sights, &l2)
-    });
-    let projection = stages::project(&stages, &rows, grid, &l2, arriving, opts);
-    let basis = &projection.basis;
-    let through = stages::through(&stages, &inputs, &rows, basis, &l2, b);
-    drop(l2);
-    let mode = Bounces {
-        bounces: b.bounces,
-        indirect_reflection: b.indirect_reflection,
-        tail: b.bounce_tail,
-    };
-    let mut c3 = stages::between_yarns(
-        &stages,
-        &inputs,
-        &rows,
-        &sights,
-        basis.rank,
-        projection.arriving,
-        mode,
-    );
-    for (a, b) in c3.iter_mut().zip(through.iter().flatten()) {
-        *a += b;
+    if let [only] = plan.contexts.as_slice() {
+        each(only, &stages, context::Lead::Fit)?;
+    } else {
+        // One basis for every context, fitted to their light dependence together: each
+        // context's L2 and arriving light twice, once for the sum of their Gram matrices.
+        let n = plan.contexts.len();
+        let quiet = context::Quiet::new(progress);
+        let inner = Stages { progress: &quiet };
+        let basis = stages.run(&format!("light dependence of {n} contexts"), || {
+            let mut sum: Option<faer::Mat<f64>> = None;
+            for (c, ctx) in plan.contexts.iter().enumerate() {
+                let context::Baked::Gram(g) = context::bake_context(
+                    &ctx.weave,
+                    opts,
+                    &inner,
+                    &f,
+                    &optics,
+                    context::Lead::Gram,
+                )?
+                else {
+                    unreachable!("a Gram pass gives the Gram matrix");
+                };
+                match &mut sum {
+                    Some(s) => *s += &g,
+                    None => sum = Some(g),
+                }
+                progress.advance(c as u64 + 1, n as u64);
+            }
+            let sum = sum.expect("a plan has at least one context");
+            Ok::<Basis, BakeError>(Basis::of_gram(
+                sum,
+                opts.rank_tolerance,
+                opts.max_rank,
+                opts.balanced_basis,
+            ))
+        })?;
+        stages.run(&format!("transport of {n} contexts"), || {
+            for (c, ctx) in plan.contexts.iter().enumerate() {
+                each(ctx, &inner, context::Lead::Use(&basis))?;
+                progress.advance(c as u64 + 1, n as u64);
+            }
+            Ok::<(), BakeError>(())
+        })?;
+        quiet.report();
     }
-    let coefficients = stages::per_yarn(
-        &stages,
-        &surfaces,
-        &rows,
-        basis.rank,
-        projection.l2,
-        c3,
-        b.histopolation,
-    );
-    let brdf = stages.run("cell-averaged BRDF", || {
-        average_table(&inputs, basis, &coefficients.l2, &coefficients.l3, b.seed)
-    });
+    let basis = shared.expect("a plan has at least one context");
     let results = table::Results {
-        cell: &cell,
-        surfaces: &surfaces,
+        cell: &draft,
+        plan: &plan,
         optics: &optics,
-        basis,
-        coefficients,
-        brdf,
+        basis: &basis,
+        brdf: kept.brdf(&plan),
+        coefficients: kept.coefficients,
         energy_lost: f.energy_lost,
-        l2_truncation: projection.l2_truncation,
-        arriving_truncation: projection.arriving_truncation,
+        l2_truncation: figures.l2(),
+        arriving_truncation: figures.arriving(),
     };
     let mut contents = table::contents(weave, opts, results);
     stages.run("quantisation error", || {

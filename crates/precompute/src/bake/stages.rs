@@ -79,19 +79,30 @@ impl TypeOptics {
     }
 }
 
-/// F folded onto every yarn, and the largest share of F's energy lost over its bins.
+/// F of every yarn type, and the largest share of F's energy lost over its bins.
 pub(super) struct Scattering {
-    pub folded: Vec<FoldedScatter>,
+    pub tables: Vec<ScatterTable>,
     pub energy_lost: f64,
 }
 
-/// F traced once per yarn class (a yarn type with one surface cell length), folded onto
-/// each yarn of the class.
+impl Scattering {
+    /// F folded onto each of `surfaces`.
+    pub fn folded(&self, surfaces: &[YarnSurface]) -> Vec<FoldedScatter> {
+        surfaces
+            .iter()
+            .map(|s| FoldedScatter::new(&self.tables[s.yarn_type], s))
+            .collect()
+    }
+}
+
+/// F traced once per yarn type, on cells of the type's mean length along the yarns of
+/// `draft` (a piece's cells are longer or shorter by its crimp, which the folding's area
+/// factors take, as they take a bend's): shared by every context of the bake.
 pub(super) fn scattering(
     stages: &Stages,
     weave: &ResolvedWeave,
     opts: &BakeOptions,
-    surfaces: &[YarnSurface],
+    draft: &Cell,
     media: &[Medium],
 ) -> Scattering {
     let (b, types, grid) = (
@@ -99,29 +110,30 @@ pub(super) fn scattering(
         &weave.yarn_types,
         super::grid_of(weave),
     );
-    let mut classes: Vec<(usize, usize, u32)> = Vec::new();
-    let class_of: Vec<usize> = surfaces
-        .iter()
-        .map(|s| {
-            let key = (s.yarn_type, s.n_v, s.dv().to_bits());
-            classes.iter().position(|&c| c == key).unwrap_or_else(|| {
-                classes.push(key);
-                classes.len() - 1
-            })
-        })
-        .collect();
-    let scatter: Vec<ScatterTable> = stages.run("F (photon tracing)", || {
+    let rows = b.v_cells_per_crossing as usize;
+    // Per type: summed length and rows of its yarns.
+    let mut length = vec![(0.0f64, 0usize); types.len()];
+    for y in &draft.yarns {
+        let crossings = match y.dir {
+            yarn_geometry::YarnDir::Warp => weave.n_picks,
+            yarn_geometry::YarnDir::Weft => weave.n_ends,
+        };
+        length[y.yarn_type].0 += f64::from(y.tube.y_length());
+        length[y.yarn_type].1 += rows * crossings;
+    }
+    let tables: Vec<ScatterTable> = stages.run("F (photon tracing)", || {
         let steps = Steps::new(
             stages.progress,
-            classes.len() * ScatterTable::traced_bins(grid),
+            types.len() * ScatterTable::traced_bins(grid),
         );
-        classes
+        types
             .iter()
-            .map(|&(ty, n_v, dv_bits)| {
-                let t = &types[ty];
-                let dv = f32::from_bits(dv_bits);
+            .enumerate()
+            .map(|(ty, t)| {
+                let (sum, n) = length[ty];
+                let dv = (sum / n.max(1) as f64) as f32;
                 let reach = 8.0 / t.tau + 2.0 * t.radius;
-                let half_v = ((reach / dv).ceil() as usize).clamp(n_v, 4 * n_v);
+                let half_v = ((reach / dv).ceil() as usize).clamp(2 * rows, 8 * rows);
                 let settings = ScatterSettings {
                     n_u: b.u_cells as usize,
                     dv,
@@ -135,7 +147,7 @@ pub(super) fn scattering(
             })
             .collect()
     });
-    let energy_lost = scatter
+    let energy_lost = tables
         .iter()
         .flat_map(|f| {
             f.lost_fraction
@@ -144,13 +156,8 @@ pub(super) fn scattering(
                 .map(|(l, e)| l[0] as f64 / (e[0] as f64).max(1e-12))
         })
         .fold(0.0f64, f64::max);
-    let folded = surfaces
-        .iter()
-        .zip(&class_of)
-        .map(|(s, &c)| FoldedScatter::new(&scatter[c], s))
-        .collect();
     Scattering {
-        folded,
+        tables,
         energy_lost,
     }
 }
@@ -191,7 +198,8 @@ pub(super) struct Projection {
     pub arriving_truncation: f64,
 }
 
-/// Fits the basis to L2 and the arriving light and projects both onto it.
+/// Projects L2 and the arriving light onto `lead`, or onto the basis fitted to them when
+/// there is none.
 pub(super) fn project(
     stages: &Stages,
     rows: &Rows,
@@ -199,19 +207,22 @@ pub(super) fn project(
     l2: &[f32],
     arriving: Vec<f32>,
     opts: &BakeOptions,
+    lead: Option<&Basis>,
 ) -> Projection {
     let n_dir = rows.n_dir;
     let weights = rows.flux_weights(&grid);
-    let basis = stages.run("low-rank basis", || {
-        Basis::fit(
-            &[l2, &arriving],
-            &weights,
-            n_dir,
-            rows.len,
-            opts.rank_tolerance,
-            opts.max_rank,
-            opts.balanced_basis,
-        )
+    let basis = lead.cloned().unwrap_or_else(|| {
+        stages.run("low-rank basis", || {
+            Basis::fit(
+                &[l2, &arriving],
+                &weights,
+                n_dir,
+                rows.len,
+                opts.rank_tolerance,
+                opts.max_rank,
+                opts.balanced_basis,
+            )
+        })
     });
     let (c2, c_in) = stages.run("projection", || {
         (

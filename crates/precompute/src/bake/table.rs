@@ -5,23 +5,23 @@ use std::collections::BTreeMap;
 use cloth_formats::{
     CtabContents,
     ctab::{
-        BakeSettings, CellInfo, Figures, LowRankTable, Meta, SurfaceGrid, TableFigures,
+        BakeSettings, CellInfo, Figures, LowRankTable, Meta, PieceGrid, SurfaceGrid, TableFigures,
         YarnDirection, YarnOptics, YarnRecord,
     },
 };
-use yarn_geometry::{Cell, ResolvedWeave, YarnDir};
+use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave, YarnDir};
 
 use crate::settings::BakeConfig;
 
 use super::stages::{Coefficients, TypeOptics};
 use super::{BakeError, BakeOptions};
-use crate::surface::YarnSurface;
 use crate::transport::Basis;
 
 /// What the table records of the bake besides the yarns and the coefficients.
 pub(super) struct Results<'a> {
+    /// The draft's own geometry, whose pieces map to the stored ones.
     pub cell: &'a Cell,
-    pub surfaces: &'a [YarnSurface],
+    pub plan: &'a KeyedPlan,
     pub optics: &'a TypeOptics,
     pub basis: &'a Basis,
     pub coefficients: Coefficients,
@@ -36,11 +36,30 @@ pub(super) fn contents(weave: &ResolvedWeave, opts: &BakeOptions, r: Results) ->
     let (b, cell, grid) = (&BakeConfig::of_weave(weave), r.cell, super::grid_of(weave));
     let k = r.basis.rank;
     let basis = r.basis;
+    let (ends, picks) = (weave.n_ends, weave.n_picks);
+    let rows = b.v_cells_per_crossing;
     let yarns: Vec<YarnRecord> = cell
         .yarns
         .iter()
-        .zip(r.surfaces)
-        .map(|(y, s)| YarnRecord {
+        .map(|y| {
+            // Key `k`'s warp piece is stored piece `2 k`, its weft piece `2 k + 1`.
+            let (pieces, piece_map): (usize, Vec<u32>) = match y.dir {
+                YarnDir::Warp => (
+                    picks,
+                    (0..picks)
+                        .map(|j| 2 * r.plan.key_of[j * ends + y.index])
+                        .collect(),
+                ),
+                YarnDir::Weft => (
+                    ends,
+                    (0..ends)
+                        .map(|i| 2 * r.plan.key_of[y.index * ends + i] + 1)
+                        .collect(),
+                ),
+            };
+            (y, pieces, piece_map)
+        })
+        .map(|(y, pieces, piece_map)| YarnRecord {
             direction: match y.dir {
                 YarnDir::Warp => YarnDirection::Warp,
                 YarnDir::Weft => YarnDirection::Weft,
@@ -52,9 +71,11 @@ pub(super) fn contents(weave: &ResolvedWeave, opts: &BakeOptions, r: Results) ->
             s_length: y.tube.s_length,
             radius: y.radius,
             surface: SurfaceGrid {
-                n_u: s.n_u as u32,
-                n_v: s.n_v as u32,
+                n_u: b.u_cells,
+                n_v: rows * pieces as u32,
             },
+            piece_bounds: y.tube.piece_bounds(pieces),
+            piece_map,
             centers: y.tube.centers.iter().map(|v| v.to_array()).collect(),
             tangents: y.tube.tangents.iter().map(|v| v.to_array()).collect(),
             positions: y.tube.positions.iter().map(|v| v.to_array()).collect(),
@@ -98,9 +119,12 @@ pub(super) fn contents(weave: &ResolvedWeave, opts: &BakeOptions, r: Results) ->
                 balanced_basis: opts.balanced_basis,
                 histopolation: b.histopolation,
                 see_through: b.see_through,
+                whole_cell: opts.whole_cell,
             },
             figures: Figures {
                 f_energy_lost: Some(r.energy_lost),
+                keys: Some(r.plan.n_keys as u64),
+                contexts: Some(r.plan.contexts.len() as u64),
                 l2: TableFigures {
                     rank_truncation_rms_rel: Some(r.l2_truncation),
                     ..Default::default()
@@ -122,6 +146,10 @@ pub(super) fn contents(weave: &ResolvedWeave, opts: &BakeOptions, r: Results) ->
             period: cell.period.to_array(),
             z_range: [cell.z_range.0, cell.z_range.1],
             neighbour_radius: b.neighbour_radius,
+        },
+        pieces: PieceGrid {
+            n_u: b.u_cells,
+            rows_per_piece: rows,
         },
         yarns,
         yarn_types,

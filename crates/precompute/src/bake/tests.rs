@@ -3,7 +3,7 @@ use std::path::Path;
 use cloth_formats::WeaveSpec;
 
 use crate::pieces::Pieces;
-use crate::transport::{Bounces, Orders};
+use crate::transport::{self, Bounces, Orders, Rows};
 
 use super::*;
 

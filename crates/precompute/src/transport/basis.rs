@@ -9,7 +9,10 @@ const CHUNK: usize = 8192;
 
 /// The Gram matrix `sum A W A^T` (`n_light x n_light`) of `mats` with rows weighted by
 /// `row_weight`: f32 products per fixed chunk of columns, summed in f64 in chunk order.
-fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> faer::Mat<f64> {
+/// The Gram matrix `sum over rows of w_row m[l][row] m[l'][row]` of `mats` (each `[light][row]`,
+/// `n_light x len`), summed over them: what [`Basis::of_gram`] fits a basis to. Grams of
+/// several cells add.
+pub fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> faer::Mat<f64> {
     let chunks: Vec<(usize, usize)> = mats
         .iter()
         .enumerate()
@@ -50,6 +53,7 @@ fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> faer
 
 /// A low-rank basis over light directions: `basis[k][light]`, ordered by falling energy
 /// (orthonormal rows unless the lights are balanced, see [`Basis::fit`]).
+#[derive(Clone)]
 pub struct Basis {
     pub rank: usize,
     pub n_light: usize,
@@ -84,7 +88,22 @@ impl Basis {
         max_rank: usize,
         balance: bool,
     ) -> Basis {
-        let mut gram = gram(mats, row_weight, n_light, len);
+        Basis::of_gram(
+            gram(mats, row_weight, n_light, len),
+            tolerance,
+            max_rank,
+            balance,
+        )
+    }
+
+    /// [`Basis::fit`] from the Gram matrix ([`gram`]) of the matrices.
+    pub fn of_gram(
+        mut gram: faer::Mat<f64>,
+        tolerance: f64,
+        max_rank: usize,
+        balance: bool,
+    ) -> Basis {
+        let n_light = gram.nrows();
         let scale: Vec<f64> = if balance {
             let mean = (0..n_light).map(|l| gram[(l, l)]).sum::<f64>() / n_light as f64;
             (0..n_light)

@@ -27,7 +27,7 @@ use crate::surface::YarnSurface;
 use cloth_optics::{Medium, Phong};
 
 pub use arriving::arriving;
-pub use basis::Basis;
+pub use basis::{Basis, gram};
 pub use bounces::{Bounces, between_yarns};
 pub use folded::FoldedScatter;
 #[cfg(any(test, feature = "internals"))]

@@ -148,7 +148,7 @@ mod tests {
         let inputs = p.inputs();
         let (r, tau) = (p.weave.yarn_types[0].radius, p.weave.yarn_types[0].tau);
         let tube = &p.cell.yarns[0].tube;
-        let y_length = p.surfaces[0].y_length;
+        let y_length = p.surfaces[0].y_length();
         let (mut checked, mut worst) = (0, 0.0f32);
         for iu in 0..12 {
             for iv in 0..3 {

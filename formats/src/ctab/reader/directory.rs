@@ -221,11 +221,14 @@ fn validate_structure(bytes: &[u8]) -> Result<((u16, u16), Vec<SectionInfo>), Ct
         });
     }
     let (major, minor) = (u16_at(bytes, 8), u16_at(bytes, 10));
-    if !(OLDEST_MAJOR..=VERSION_MAJOR).contains(&major) {
+    if OBSOLETE_MAJORS.contains(&major) {
+        return Err(CtabError::Obsolete { major });
+    }
+    if major != VERSION_MAJOR {
         return Err(CtabError::UnsupportedVersion {
             major,
             minor,
-            oldest: OLDEST_MAJOR,
+            oldest: VERSION_MAJOR,
             supported: VERSION_MAJOR,
         });
     }
@@ -326,11 +329,17 @@ fn check_padding(bytes: &[u8], from: u64, to: u64) -> Result<(), CtabError> {
 fn required_elem(kind: SectionKind) -> Option<ElemType> {
     Some(match kind {
         SectionKind::Meta => ElemType::U8,
-        SectionKind::Grids | SectionKind::Cell | SectionKind::Yarns | SectionKind::YarnTypes => {
-            ElemType::Record
-        }
+        SectionKind::Grids
+        | SectionKind::Cell
+        | SectionKind::Pieces
+        | SectionKind::Yarns
+        | SectionKind::YarnTypes => ElemType::Record,
+        SectionKind::PieceMap => ElemType::U32,
         SectionKind::Transport(_, TransportPart::Header) => ElemType::Record,
-        SectionKind::RhoS | SectionKind::Geometry | SectionKind::Brdf => ElemType::F32,
+        SectionKind::RhoS
+        | SectionKind::Geometry
+        | SectionKind::PieceBounds
+        | SectionKind::Brdf => ElemType::F32,
         SectionKind::Transport(_, TransportPart::Basis | TransportPart::ColScale) => ElemType::F32,
         SectionKind::Transport(_, TransportPart::BlockScale) => ElemType::F16,
         SectionKind::Transport(_, TransportPart::BitWidths) => ElemType::U8,

@@ -123,8 +123,9 @@ pub(super) fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
     let grids = grids(&mut dir)?;
     let c = cell(&mut dir)?;
     let period_max = c.period[0].max(c.period[1]);
+    let pieces = pieces(&mut dir)?;
     let types = yarn_types(&mut dir, &c, period_max)?;
-    let yarns = yarns(&mut dir, &c, period_max)?;
+    let yarns = yarns(&mut dir, &c, &pieces, period_max)?;
 
     let brdf_n = product(
         id(SectionKind::Brdf, 0),
@@ -141,7 +142,7 @@ pub(super) fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
     )?;
 
     let tables = [Transport::L2, Transport::L3]
-        .map(|t| validate_table(&mut dir, t, version.0, &yarns, grids.n_light, grids.n_view));
+        .map(|t| validate_table(&mut dir, t, &pieces, grids.n_light, grids.n_view));
     let [l2, l3] = tables;
     let tables = [l2?, l3?];
     let sections = dir.finish()?;
@@ -156,6 +157,7 @@ pub(super) fn validate(bytes: &[u8]) -> Result<Index, CtabError> {
             z_range: c.z_range,
             neighbour_radius: c.neighbour_radius,
         },
+        pieces,
         yarns,
         types,
         brdf: Dir::range(&brdf_s),
@@ -255,6 +257,35 @@ fn cell(dir: &mut Dir<'_>) -> Result<RawCell, CtabError> {
     Ok(c)
 }
 
+/// The pieces record: a stored piece's grid and the count of stored pieces, each in range.
+fn pieces(dir: &mut Dir<'_>) -> Result<RawPieces, CtabError> {
+    let pieces_id = id(SectionKind::Pieces, 0);
+    let p = dir.records::<RawPieces>(pieces_id, 1)?[0];
+    if p.n_u == 0 {
+        return Err(out_of_range(pieces_id, "n_u".into(), p.n_u, "must be >= 1"));
+    }
+    if !(1..=MAX_ROWS_PER_PIECE).contains(&p.rows_per_piece) {
+        let v = p.rows_per_piece;
+        let expected = "must be in 1..=65536";
+        return Err(out_of_range(
+            pieces_id,
+            "rows_per_piece".into(),
+            v,
+            expected,
+        ));
+    }
+    if p.n_stored == 0 {
+        let v = p.n_stored;
+        return Err(out_of_range(
+            pieces_id,
+            "n_stored".into(),
+            v,
+            "must be >= 1",
+        ));
+    }
+    Ok(p)
+}
+
 /// The yarn-type records and each one's `rho_s` section.
 fn yarn_types(
     dir: &mut Dir<'_>,
@@ -296,8 +327,13 @@ fn yarn_types(
     Ok(types)
 }
 
-/// The yarn records, each in range, and each one's geometry section.
-fn yarns(dir: &mut Dir<'_>, c: &RawCell, period_max: f32) -> Result<Vec<YarnIndex>, CtabError> {
+/// The yarn records, each in range, and each one's geometry, piece bounds and piece map.
+fn yarns(
+    dir: &mut Dir<'_>,
+    c: &RawCell,
+    pieces: &RawPieces,
+    period_max: f32,
+) -> Result<Vec<YarnIndex>, CtabError> {
     let yarns_id = id(SectionKind::Yarns, 0);
     let raw_yarns = dir
         .records::<RawYarn>(yarns_id, c.n_yarns as usize)?
@@ -323,9 +359,90 @@ fn yarns(dir: &mut Dir<'_>, c: &RawCell, period_max: f32) -> Result<Vec<YarnInde
             at = r.end;
             r
         });
-        yarns.push(YarnIndex { raw: y, geometry });
+        let (bounds, map) = yarn_pieces(dir, yarns_id, i, &y, pieces)?;
+        yarns.push(YarnIndex {
+            raw: y,
+            geometry,
+            bounds,
+            map,
+        });
     }
     Ok(yarns)
+}
+
+/// One yarn's piece bounds and piece map, and its grid against them: the ranges of both.
+fn yarn_pieces(
+    dir: &mut Dir<'_>,
+    yarns_id: SectionId,
+    i: usize,
+    y: &RawYarn,
+    pieces: &RawPieces,
+) -> Result<(std::ops::Range<usize>, std::ops::Range<usize>), CtabError> {
+    let field = |name: &str| format!("yarn {i} {name}");
+    if y.n_u != pieces.n_u {
+        let expected = "must equal the pieces' n_u";
+        return Err(out_of_range(yarns_id, field("n_u"), y.n_u, expected));
+    }
+    let bounds_id = id(SectionKind::PieceBounds, i as u32);
+    let s = dir.take(bounds_id)?;
+    Dir::expect_elem(&s, ElemType::F32)?;
+    // At least one piece: a start and an end.
+    if s.len < 8 || !s.len.is_multiple_of(4) {
+        let expected = (s.len / 4 * 4).max(8);
+        return Err(CtabError::SizeMismatch {
+            section: bounds_id,
+            len: s.len,
+            expected,
+        });
+    }
+    let bounds = dir.cast::<f32>(&s)?;
+    finite(bounds_id, bounds)?;
+    let n_pieces = bounds.len() - 1;
+    let n_v = n_pieces as u64 * u64::from(pieces.rows_per_piece);
+    if u64::from(y.n_v) != n_v {
+        let expected = "must equal rows_per_piece times the yarn's pieces";
+        return Err(out_of_range(yarns_id, field("n_v"), y.n_v, expected));
+    }
+    let y_length = y.n_rings as f32 * y.s_length;
+    if bounds[0] != 0.0 {
+        return Err(out_of_range(
+            bounds_id,
+            "value 0".into(),
+            bounds[0],
+            "must be 0",
+        ));
+    }
+    // Finite (checked above), so `>=` is the negation of `<`.
+    if let Some(p) = bounds.windows(2).position(|w| w[0] >= w[1]) {
+        let v = bounds[p + 1];
+        let expected = "must be above the previous bound";
+        return Err(out_of_range(
+            bounds_id,
+            format!("value {}", p + 1),
+            v,
+            expected,
+        ));
+    }
+    if bounds[n_pieces] != y_length {
+        let v = bounds[n_pieces];
+        let expected = "must equal the yarn's length (n_rings * s_length)";
+        return Err(out_of_range(
+            bounds_id,
+            format!("value {n_pieces}"),
+            v,
+            expected,
+        ));
+    }
+    let map_id = id(SectionKind::PieceMap, i as u32);
+    let m = dir.take(map_id)?;
+    Dir::expect_elem(&m, ElemType::U32)?;
+    Dir::expect_len(&m, n_pieces, 4)?;
+    let map = dir.cast::<u32>(&m)?;
+    if let Some(p) = map.iter().position(|&x| x >= pieces.n_stored) {
+        let expected = "must name a stored piece";
+        return Err(out_of_range(map_id, format!("piece {p}"), map[p], expected));
+    }
+    Ok((Dir::range(&s), Dir::range(&m)))
 }
 
 /// One yarn record's counts, type index and sizes in range.
@@ -394,8 +511,7 @@ fn check_yarn(
 fn validate_table(
     dir: &mut Dir<'_>,
     table: Transport,
-    major: u16,
-    yarns: &[YarnIndex],
+    pieces: &RawPieces,
     n_light: usize,
     n_view: usize,
 ) -> Result<TableIndex, CtabError> {
@@ -411,16 +527,12 @@ fn validate_table(
     }
     let encoding = Encoding::from_code(h.encoding)
         .ok_or_else(|| out_of_range(hid, "encoding".into(), h.encoding, "must be 0, 1, 2 or 3"))?;
-    if encoding == Encoding::Mixed && major < 2 {
-        let expected = "must be 0, 1 or 2 in a version 1 file (3, mixed, needs version 2)";
-        return Err(out_of_range(hid, "encoding".into(), h.encoding, expected));
-    }
-    if h.n_yarns as usize != yarns.len() {
+    if h.n_stored != pieces.n_stored {
         return Err(out_of_range(
             hid,
-            "n_yarns".into(),
-            h.n_yarns,
-            "must equal the cell's yarn count",
+            "n_stored".into(),
+            h.n_stored,
+            "must equal the pieces' n_stored",
         ));
     }
     let rank = h.rank as usize;
@@ -460,17 +572,7 @@ fn validate_table(
     } else {
         (0..0, PackedLayout::default())
     };
-    let mut per_yarn = Vec::with_capacity(yarns.len());
-    for (i, y) in yarns.iter().enumerate() {
-        per_yarn.push(yarn_codes(
-            dir,
-            table,
-            (encoding, &layout, rank),
-            i,
-            y,
-            n_view,
-        )?);
-    }
+    let (scales, codes) = table_codes(dir, table, (encoding, &layout, rank), pieces, n_view)?;
     Ok(TableIndex {
         rank,
         encoding,
@@ -478,30 +580,31 @@ fn validate_table(
         col_scale,
         bit_widths,
         layout,
-        yarns: per_yarn,
+        scales,
+        codes,
     })
 }
 
-/// One yarn's block scales and codes in `table` (encoded as `encoding` with `layout`, of
-/// `rank`): their ranges in the file.
-fn yarn_codes(
+/// The block scales and codes of all stored pieces of `table` (encoded as `encoding` with
+/// `layout`, of `rank`): their ranges in the file.
+fn table_codes(
     dir: &mut Dir<'_>,
     table: Transport,
     (encoding, layout, rank): (Encoding, &PackedLayout, usize),
-    i: usize,
-    y: &YarnIndex,
+    pieces: &RawPieces,
     n_view: usize,
 ) -> Result<(std::ops::Range<usize>, std::ops::Range<usize>), CtabError> {
-    let i32_ = i as u32;
-    let codes_id = id(SectionKind::Transport(table, TransportPart::Codes), i32_);
-    let scale_id = id(
-        SectionKind::Transport(table, TransportPart::BlockScale),
-        i32_,
-    );
+    let codes_id = id(SectionKind::Transport(table, TransportPart::Codes), 0);
+    let scale_id = id(SectionKind::Transport(table, TransportPart::BlockScale), 0);
     let blocks = product(
         codes_id,
         "blocks",
-        &[y.raw.n_u as usize, y.raw.n_v as usize, n_view],
+        &[
+            pieces.n_stored as usize,
+            pieces.n_u as usize,
+            pieces.rows_per_piece as usize,
+            n_view,
+        ],
     )?;
     let n_codes = match encoding {
         Encoding::Mixed => product(codes_id, "codes", &[blocks, layout.block_bytes])?,
