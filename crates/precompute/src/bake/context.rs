@@ -157,7 +157,7 @@ pub(super) fn bake_context(
 
 /// The stored pieces, filled context by context: key `k`'s warp piece is stored piece `2 k`,
 /// its weft piece `2 k + 1`, each `[iu][r][view][k][c]`.
-pub(super) struct Kept {
+pub(super) struct StoredPieces {
     pub coefficients: Coefficients,
     /// Per key, the BRDF of its crossing.
     brdf: Vec<Vec<f32>>,
@@ -166,10 +166,10 @@ pub(super) struct Kept {
     n_dir: usize,
 }
 
-impl Kept {
-    pub fn new(plan: &KeyedPlan, b: &BakeConfig, n_dir: usize) -> Kept {
+impl StoredPieces {
+    pub fn new(plan: &KeyedPlan, b: &BakeConfig, n_dir: usize) -> StoredPieces {
         let n = 2 * plan.n_keys;
-        Kept {
+        StoredPieces {
             coefficients: Coefficients {
                 l2: vec![Vec::new(); n],
                 l3: vec![Vec::new(); n],

@@ -114,7 +114,7 @@ pub fn bake(
     let draft = stages.run("geometry", || Cell::build(weave))?;
     let optics = TypeOptics::of(&weave.yarn_types);
     let f = stages::scattering(&stages, weave, opts, &draft, &optics.media);
-    let mut kept = context::Kept::new(&plan, b, grid_of(weave).len());
+    let mut kept = context::StoredPieces::new(&plan, b, grid_of(weave).len());
     let mut figures = context::Truncation::default();
     let mut shared: Option<Basis> = None;
     let mut each = |ctx: &yarn_geometry::Context, stages: &Stages, lead| -> Result<(), BakeError> {
