@@ -3,7 +3,8 @@
 //! bake), and the whole bake of the default plain weave on a reduced grid (every stage:
 //! masks, L2, sights, basis, L3, BRDF), whose stage times and L3 rate are printed after it.
 //! The masks, L2 and L3 stages are also measured alone at the paper's grid, through the
-//! `internals` feature's `pieces`. Stage times of a full-size bake come from `clothbake`
+//! `internals` feature's `pieces`. The sharded bake's overhead: the same bake on one
+//! machine and in four shards in turn. Stage times of a full-size bake come from `clothbake`
 //! itself (docs/PERFORMANCE.md). After F and the whole bake, one more run of each prints its
 //! peak memory (heap high water and resident high water: `cloth_benches::memory`).
 
@@ -152,5 +153,60 @@ fn stages(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, l3_gemm, scatter, stages);
+/// The overshot (ten contexts) on a 3 x 8 grid baked on one machine, and in four shards run
+/// one after another in this process (every step, its parts encoded and decoded, and the
+/// merge): their ratio is the sharding's overhead in work.
+fn shards(c: &mut Criterion) {
+    use cloth_precompute::shard::{self, Job, Part, Shard, Step};
+    let dir = std::env::temp_dir().join(format!("cloth-bench-shards-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wif = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../testdata/wif/13_gx1400_Overshot_Honeysuckle.wif")
+        .canonicalize()
+        .unwrap();
+    let path = dir.join("overshot.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "[weave]\nwif = {:?}\n[[yarn]]\nradius = 0.8\ntau = 5.0\n[bake]\ntheta_bins = 3\n\
+             phi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\nphotons = 2000\n",
+            wif.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    let weave = yarn_geometry::resolve(&WeaveSpec::load(&path).unwrap()).unwrap();
+    let opts = BakeOptions::default();
+    let job = Job {
+        path: &path,
+        weave: &weave,
+        opts: &opts,
+    };
+    let silent = &cloth_precompute::Silent;
+    let in_shards = |n: u32| {
+        let run = |step, index, of, with: &[Part]| {
+            let bytes = shard::run_step(&job, step, Shard { index, of }, with, silent).unwrap();
+            Part::from_bytes(Path::new("part"), bytes).unwrap()
+        };
+        let optics = run(Step::Optics, 0, 1, &[]);
+        let mut with = vec![optics.clone()];
+        for i in 0..n {
+            with.push(run(Step::Light, i, n, std::slice::from_ref(&optics)));
+        }
+        let mut parts = vec![optics.clone()];
+        for i in 0..n {
+            parts.push(run(Step::Transport, i, n, &with));
+        }
+        shard::merge(&parts, &opts, silent).unwrap()
+    };
+    let mut g = c.benchmark_group("bake shards, overshot 3x8 grid");
+    g.sample_size(10);
+    g.bench_function("one machine", |b| {
+        b.iter(|| bake(&weave, &opts, silent).unwrap())
+    });
+    g.bench_function("4 shards in turn", |b| b.iter(|| in_shards(4)));
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, l3_gemm, scatter, stages, shards);
 criterion_main!(benches);

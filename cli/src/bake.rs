@@ -34,6 +34,21 @@ pub struct BakeRun {
     pub json: bool,
 }
 
+impl BakeRun {
+    /// The bake's options: the defaults with what was asked.
+    pub fn options(&self) -> BakeOptions {
+        let defaults = BakeOptions::default();
+        BakeOptions {
+            max_table_mb: self.max_size_mb,
+            max_rank: self.max_rank.unwrap_or(defaults.max_rank),
+            exact_first_order: self.exact_first_order,
+            balanced_basis: self.balanced_basis,
+            whole_cell: self.whole_cell,
+            ..defaults
+        }
+    }
+}
+
 /// Bakes `weave` as `how` says, with a bar per stage and a summary.
 pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let spec = WeaveSpec::load(weave)?;
@@ -43,15 +58,7 @@ pub fn run(weave: &Path, how: &BakeRun) -> anyhow::Result<()> {
     let resolved = yarn_geometry::resolve(&spec)?;
     let bake = BakeConfig::of_weave(&resolved);
     let out = how.output.clone().unwrap_or_else(|| default_output(weave));
-    let defaults = BakeOptions::default();
-    let opts = BakeOptions {
-        max_table_mb: how.max_size_mb,
-        max_rank: how.max_rank.unwrap_or(defaults.max_rank),
-        exact_first_order: how.exact_first_order,
-        balanced_basis: how.balanced_basis,
-        whole_cell: how.whole_cell,
-        ..defaults
-    };
+    let opts = how.options();
     let estimate = cloth_precompute::check(&resolved, &opts)
         .with_context(|| format!("{}", weave.display()))?;
     let inputs = spec.inputs();

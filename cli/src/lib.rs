@@ -19,6 +19,9 @@ pub mod progress;
 /// `clothrender SCENE.toml`.
 pub mod render;
 
+/// `clothbake --step`, `clothbake merge`, `clothbake plan`.
+pub mod shard;
+
 /// A mistake in what the user gave us (a flag, a path): exit code 2, like a library's
 /// input error.
 #[derive(Debug)]
@@ -44,6 +47,7 @@ pub fn exit_code(err: &anyhow::Error) -> u8 {
             || cause.is::<cloth_formats::output::OutputError>()
             || cause.is::<yarn_geometry::GeometryError>()
             || cause.is::<cloth_precompute::BakeError>()
+            || cause.is::<cloth_precompute::shard::ShardError>()
             || cause.is::<cloth_formats::SceneError>()
             || cause.is::<cloth_render::RenderError>()
             || matches!(

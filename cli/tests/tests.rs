@@ -10,3 +10,4 @@ mod inspect;
 mod manners;
 mod render;
 mod render_reference;
+mod shard;

@@ -8,6 +8,7 @@
 pub mod ctab;
 pub mod input;
 pub mod output;
+pub mod part;
 pub mod quote;
 pub mod scene;
 pub mod weave;

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 
 /// Bake the light transport of a woven cell into a `.ctab` table file.
 #[derive(Parser, Debug)]
@@ -16,6 +16,32 @@ struct Cli {
     /// Output table (default: the weave file with extension .ctab).
     #[arg(short, long)]
     output: Option<PathBuf>,
+    #[command(flatten)]
+    bake: BakeFlags,
+    /// Run one step of the bake in shards (optics, light, transport) and write its part
+    /// file to -o; `clothbake merge` makes the table of the parts (deploy/README.md).
+    #[arg(long, value_name = "STEP")]
+    step: Option<String>,
+    /// The shard of the step: I/N (0-based), or auto/N to take I from SLURM_ARRAY_TASK_ID
+    /// or JOB_COMPLETION_INDEX.
+    #[arg(long, value_name = "I/N", requires = "step")]
+    shard: Option<String>,
+    /// The parts of the steps before this one: the optics part, and for the transport
+    /// every light part.
+    #[arg(long, value_name = "PART", num_args = 1.., requires = "step")]
+    with: Vec<PathBuf>,
+    /// Print nothing but errors (no progress bars, stage lines or summary).
+    #[arg(long, short)]
+    quiet: bool,
+    /// Print the summary as one JSON object on stdout: outputs and sizes, times per stage,
+    /// the table's rank and error figures.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The options of a bake that change its table (also those of a sharded bake's steps).
+#[derive(Args, Debug, Clone)]
+struct BakeFlags {
     /// Refuse to bake a table larger than this many megabytes (default: the weave's
     /// max_table_mb).
     #[arg(long, value_name = "MB")]
@@ -40,17 +66,38 @@ struct Cli {
     /// against (docs/VALIDATION.md, "Keyed tables against the whole cell").
     #[arg(long)]
     whole_cell: bool,
-    /// Print nothing but errors (no progress bars, stage lines or summary).
-    #[arg(long, short)]
-    quiet: bool,
-    /// Print the summary as one JSON object on stdout: outputs and sizes, times per stage,
-    /// the table's rank and error figures.
-    #[arg(long)]
-    json: bool,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Make the table of a sharded bake from its optics part and every transport part: the
+    /// bytes `clothbake WEAVE.toml` writes on one machine.
+    Merge {
+        /// The part files (any order).
+        #[arg(required = true)]
+        parts: Vec<PathBuf>,
+        /// Output table (written atomically).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Print nothing but errors.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// What each task of a bake in N shards holds, and its estimated time and memory (for
+    /// sbatch --time and --mem); several weave files plan one catalogue.
+    Plan {
+        /// The weave.toml files.
+        #[arg(required = true)]
+        weaves: Vec<PathBuf>,
+        /// Shards of the light and transport steps.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        shards: u32,
+        #[command(flatten)]
+        bake: BakeFlags,
+        /// Print one JSON object (the schema is in deploy/README.md).
+        #[arg(long)]
+        json: bool,
+    },
     /// Write the weave cell's yarn tubes as a Wavefront OBJ (with (u, v) and normals).
     ExportObj {
         /// The weave.toml file.
@@ -113,6 +160,21 @@ enum Command {
     },
 }
 
+impl BakeFlags {
+    fn run(&self, output: Option<PathBuf>, quiet: bool, json: bool) -> cloth_cli::bake::BakeRun {
+        cloth_cli::bake::BakeRun {
+            output,
+            max_size_mb: self.max_size,
+            max_rank: self.max_rank.map(usize::from),
+            exact_first_order: self.exact_first_order,
+            balanced_basis: self.balanced_basis,
+            whole_cell: self.whole_cell,
+            quiet,
+            json,
+        }
+    }
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
@@ -143,20 +205,32 @@ fn main() -> ExitCode {
             output,
             tiles,
         }) => cloth_cli::export_obj::run(&weave, &output, tiles),
+        Some(Command::Merge {
+            parts,
+            output,
+            quiet,
+        }) => cloth_cli::shard::merge(&parts, &output, quiet),
+        Some(Command::Plan {
+            weaves,
+            shards,
+            bake,
+            json,
+        }) => cloth_cli::shard::plan(&weaves, shards, json, &bake.run(None, false, json)),
         None => match &cli.weave {
-            Some(weave) => cloth_cli::bake::run(
-                weave,
-                &cloth_cli::bake::BakeRun {
-                    output: cli.output.clone(),
-                    max_size_mb: cli.max_size,
-                    max_rank: cli.max_rank.map(usize::from),
-                    exact_first_order: cli.exact_first_order,
-                    balanced_basis: cli.balanced_basis,
-                    whole_cell: cli.whole_cell,
-                    quiet: cli.quiet,
-                    json: cli.json,
-                },
-            ),
+            Some(weave) => {
+                let how = cli.bake.run(cli.output.clone(), cli.quiet, cli.json);
+                match &cli.step {
+                    Some(step) => cloth_cli::shard::run_step(
+                        weave,
+                        step,
+                        cli.shard.as_deref(),
+                        &cli.with,
+                        cli.output.as_deref(),
+                        &how,
+                    ),
+                    None => cloth_cli::bake::run(weave, &how),
+                }
+            }
             None => Err(cloth_cli::UsageError(
                 "nothing to do: give a weave.toml to bake (see clothbake --help)".into(),
             )

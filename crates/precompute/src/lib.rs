@@ -21,9 +21,10 @@ mod single;
 mod surface;
 mod transport;
 
+pub use bake::shard;
 pub use bake::{
     BYTES_PER_TRIANGLE, BakeError, BakeOptions, Estimate, L3_GFLOP, MAX_PHOTON_PATHS, Progress,
-    Silent, bake, check, geometry,
+    Silent, bake, check, estimate, geometry,
 };
 pub use colour::{
     ColourSolve, SOLVE_GRID, SOLVE_TOLERANCE, linear_to_srgb, normal_reflectance, solve_colours,

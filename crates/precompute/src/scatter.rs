@@ -16,6 +16,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use cloth_formats::ctab::DirGrid;
+use cloth_formats::part::{PartError, PayloadReader, PayloadWriter};
 use cloth_optics::{Medium, projected_solid_angle, sample_in_bin};
 
 use crate::atan::atan2_fast;
@@ -127,12 +128,7 @@ impl ScatterTable {
     /// How many incidence bins of `grid` [`ScatterTable::compute`] traces (the others follow
     /// by the cylinder's mirror symmetries when the phi bins divide by 4).
     pub fn traced_bins(grid: DirGrid) -> usize {
-        let n_phi = grid.n_phi as usize;
-        if n_phi.is_multiple_of(4) {
-            grid.len() / 4
-        } else {
-            grid.len()
-        }
+        traced_incidences(grid).len()
     }
 
     pub fn compute(medium: &Medium, grid: DirGrid, settings: &ScatterSettings) -> ScatterTable {
@@ -151,13 +147,8 @@ impl ScatterTable {
         let n_v = 2 * settings.half_v + 1;
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
-        let n_phi = grid.n_phi as usize;
-        let use_symmetry = n_phi.is_multiple_of(4);
-        // Incidence bins traced directly: all, or one quadrant of phi when the mirror
-        // symmetries of the cylinder map bins onto bins.
-        let traced: Vec<usize> = (0..n_dir)
-            .filter(|&d| !use_symmetry || d % n_phi < n_phi / 4)
-            .collect();
+        let traced = traced_incidences(grid);
+        let use_symmetry = traced.len() < n_dir;
         let results: Vec<(usize, Incidence)> = traced
             .par_iter()
             .map(|&inc| {
@@ -196,6 +187,94 @@ impl ScatterTable {
             table.fill_by_symmetry(&traced);
         }
         table
+    }
+
+    /// Writes the table for a part file: its shape, then each traced incidence bin (the
+    /// others follow by symmetry on reading, as they do when traced).
+    pub(crate) fn write(&self, w: &mut PayloadWriter) {
+        let (n_theta, n_phi) = (self.grid.n_theta, self.grid.n_phi);
+        [n_theta, n_phi].into_iter().for_each(|v| w.u32(v));
+        [self.n_u, self.n_v]
+            .into_iter()
+            .for_each(|v| w.u64(v as u64));
+        w.f32s(&[self.dv, self.radius]);
+        w.u32(u32::from(self.has_single()));
+        let slice = self.slice_len();
+        for inc in traced_incidences(self.grid) {
+            w.f32s(&self.data[inc * slice..(inc + 1) * slice]);
+            if self.has_single() {
+                w.f32s(&self.single[inc * slice..(inc + 1) * slice]);
+            }
+            let fractions = [
+                self.exit_fraction[inc],
+                self.lost_fraction[inc],
+                self.transmitted_fraction[inc],
+            ];
+            w.f32s(fractions.as_flattened());
+        }
+    }
+
+    /// Reads back what [`ScatterTable::write`] wrote: the same table, bit for bit.
+    pub(crate) fn read(r: &mut PayloadReader) -> Result<ScatterTable, PartError> {
+        let (n_theta, n_phi) = (r.u32("F's theta bins")?, r.u32("F's phi bins")?);
+        let (n_u, n_v) = (r.u64("F's u cells")?, r.u64("F's v cells")?);
+        let shape = r.f32s("F's cell length and radius")?;
+        let has_single = r.u32("F's single-scattering flag")? == 1;
+        let (Ok(n_u), Ok(n_v), &[dv, radius]) =
+            (usize::try_from(n_u), usize::try_from(n_v), &shape[..])
+        else {
+            return Err(r.error("F's shape is not valid"));
+        };
+        if n_theta == 0 || n_phi == 0 || n_theta > 1024 || n_phi > 1024 {
+            return Err(r.error(format!("F's grid {n_theta} x {n_phi} is not valid")));
+        }
+        let grid = DirGrid::new(n_theta, n_phi);
+        let n_dir = grid.len();
+        let slice = n_u
+            .checked_mul(n_v)
+            .and_then(|c| c.checked_mul(n_dir * 3))
+            .ok_or_else(|| r.error("F's shape overflows"))?;
+        let mut table = ScatterTable {
+            grid,
+            n_u,
+            n_v,
+            dv,
+            radius,
+            data: Vec::new(),
+            single: Vec::new(),
+            exit_fraction: vec![[0.0; 3]; n_dir],
+            lost_fraction: vec![[0.0; 3]; n_dir],
+            transmitted_fraction: vec![[0.0; 3]; n_dir],
+        };
+        let traced = traced_incidences(grid);
+        let put = |to: &mut Vec<f32>, inc: usize, r: &mut PayloadReader| {
+            let v = r.f32s("an incidence bin of F")?;
+            if v.len() != slice {
+                return Err(r.error(format!("F's bin holds {} values, not {slice}", v.len())));
+            }
+            if to.is_empty() {
+                to.resize(n_dir * slice, 0.0);
+            }
+            to[inc * slice..(inc + 1) * slice].copy_from_slice(&v);
+            Ok(())
+        };
+        for &inc in &traced {
+            put(&mut table.data, inc, r)?;
+            if has_single {
+                put(&mut table.single, inc, r)?;
+            }
+            let f = r.f32s("F's fractions")?;
+            let [e0, e1, e2, l0, l1, l2, t0, t1, t2] = f[..] else {
+                return Err(r.error("F's fractions are not nine values"));
+            };
+            table.exit_fraction[inc] = [e0, e1, e2];
+            table.lost_fraction[inc] = [l0, l1, l2];
+            table.transmitted_fraction[inc] = [t0, t1, t2];
+        }
+        if traced.len() < n_dir {
+            table.fill_by_symmetry(&traced);
+        }
+        Ok(table)
     }
 
     /// Mirror X -> -X maps phi to pi - phi and du to -du; mirror Y -> -Y maps phi to -phi and
@@ -245,6 +324,16 @@ impl ScatterTable {
             }
         }
     }
+}
+
+/// The incidence bins traced directly: all, or one quadrant of phi when the mirror
+/// symmetries of the cylinder map bins onto bins (the phi bins divide by 4).
+fn traced_incidences(grid: DirGrid) -> Vec<usize> {
+    let n_phi = grid.n_phi as usize;
+    let use_symmetry = n_phi.is_multiple_of(4);
+    (0..grid.len())
+        .filter(|&d| !use_symmetry || d % n_phi < n_phi / 4)
+        .collect()
 }
 
 /// Position on the cylinder (axis along y) at angle `psi` from the top, and its local frame

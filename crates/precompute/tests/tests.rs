@@ -4,3 +4,4 @@ mod bake;
 mod estimate;
 mod keyed;
 mod scatter;
+mod shard;

@@ -155,40 +155,30 @@ pub(super) fn bake_context(
     })))
 }
 
-/// The stored pieces, filled context by context: key `k`'s warp piece is stored piece `2 k`,
-/// its weft piece `2 k + 1`, each `[iu][r][view][k][c]`.
-pub(super) struct StoredPieces {
-    pub coefficients: Coefficients,
-    /// Per key, the BRDF of its crossing.
-    brdf: Vec<Vec<f32>>,
-    n_u: usize,
-    rows: usize,
-    n_dir: usize,
+/// One key's pieces as a context's bake gives them: the warp piece and the weft piece
+/// (`[iu][r][view][k][c]` each) of both tables, and the BRDF of the key's crossing.
+pub(super) struct KeptPiece {
+    pub key: u32,
+    pub l2: [Vec<f32>; 2],
+    pub l3: [Vec<f32>; 2],
+    pub brdf: Vec<f32>,
 }
 
-impl StoredPieces {
-    pub fn new(plan: &KeyedPlan, b: &BakeConfig, n_dir: usize) -> StoredPieces {
-        let n = 2 * plan.n_keys;
-        StoredPieces {
-            coefficients: Coefficients {
-                l2: vec![Vec::new(); n],
-                l3: vec![Vec::new(); n],
-            },
-            brdf: vec![Vec::new(); plan.n_keys],
-            n_u: b.u_cells as usize,
-            rows: b.v_cells_per_crossing as usize,
-            n_dir,
-        }
-    }
-
-    /// Takes the pieces of the keys that `ctx` holds from its bake: each the mean over the
-    /// context's crossings of that key (alike by their key; the mean has less of the
-    /// bake's sampling noise than one of them), and their BRDF likewise.
-    pub fn take(&mut self, ctx: &Context, done: &ContextBake) {
-        let ends = ctx.weave.n_ends;
-        let k = done.basis.rank;
-        let stride = self.n_dir * k * 3;
-        for kept in &ctx.keeps {
+/// The pieces of the keys that `ctx` holds, from its bake: each the mean over the context's
+/// crossings of that key (alike by their key; the mean has less of the bake's sampling
+/// noise than one of them), and their BRDF likewise.
+pub(super) fn kept_pieces(
+    ctx: &Context,
+    done: &ContextBake,
+    b: &BakeConfig,
+    n_dir: usize,
+) -> Vec<KeptPiece> {
+    let ends = ctx.weave.n_ends;
+    let (n_u, rows) = (b.u_cells as usize, b.v_cells_per_crossing as usize);
+    let stride = n_dir * done.basis.rank * 3;
+    ctx.keeps
+        .iter()
+        .map(|kept| {
             let key = kept.key;
             let alike: Vec<(usize, usize)> = (0..ctx.keys.len())
                 .filter(|&at| ctx.keys[at] == Some(key))
@@ -196,36 +186,66 @@ impl StoredPieces {
                 .collect();
             let w = 1.0 / alike.len() as f32;
             // The warp end's piece across this pick, the weft pick's across this end.
-            for half in 0..2 {
-                let mean = |coef: &[Vec<f32>]| -> Vec<f32> {
-                    let mut out = vec![0.0f32; self.n_u * self.rows * stride];
-                    for &(end, pick) in &alike {
-                        let (yarn, piece) = if half == 0 {
-                            (end, pick)
-                        } else {
-                            (ends + pick, end)
-                        };
-                        let n_v = done.n_v[yarn];
-                        for iu in 0..self.n_u {
-                            let first = (iu * n_v + piece * self.rows) * stride;
-                            let src = &coef[yarn][first..first + self.rows * stride];
-                            let dst = &mut out[iu * self.rows * stride..][..self.rows * stride];
-                            dst.iter_mut().zip(src).for_each(|(d, s)| *d += w * s);
-                        }
+            let mean = |coef: &[Vec<f32>], half: usize| -> Vec<f32> {
+                let mut out = vec![0.0f32; n_u * rows * stride];
+                for &(end, pick) in &alike {
+                    let (yarn, piece) = if half == 0 {
+                        (end, pick)
+                    } else {
+                        (ends + pick, end)
+                    };
+                    let n_v = done.n_v[yarn];
+                    for iu in 0..n_u {
+                        let first = (iu * n_v + piece * rows) * stride;
+                        let src = &coef[yarn][first..first + rows * stride];
+                        let dst = &mut out[iu * rows * stride..][..rows * stride];
+                        dst.iter_mut().zip(src).for_each(|(d, s)| *d += w * s);
                     }
-                    out
-                };
-                let slot = 2 * key as usize + half;
-                self.coefficients.l2[slot] = mean(&done.coefficients.l2);
-                self.coefficients.l3[slot] = mean(&done.coefficients.l3);
-            }
+                }
+                out
+            };
             let mut brdf = vec![0.0f32; done.brdf[0].len()];
             for &(end, pick) in &alike {
                 let src = &done.brdf[pick * ends + end];
                 brdf.iter_mut().zip(src).for_each(|(d, s)| *d += w * s);
             }
-            self.brdf[key as usize] = brdf;
+            KeptPiece {
+                key,
+                l2: [0, 1].map(|half| mean(&done.coefficients.l2, half)),
+                l3: [0, 1].map(|half| mean(&done.coefficients.l3, half)),
+                brdf,
+            }
+        })
+        .collect()
+}
+
+/// The stored pieces, filled key by key: key `k`'s warp piece is stored piece `2 k`, its
+/// weft piece `2 k + 1`.
+pub(super) struct StoredPieces {
+    pub coefficients: Coefficients,
+    /// Per key, the BRDF of its crossing.
+    brdf: Vec<Vec<f32>>,
+}
+
+impl StoredPieces {
+    pub fn new(plan: &KeyedPlan) -> StoredPieces {
+        let n = 2 * plan.n_keys;
+        StoredPieces {
+            coefficients: Coefficients {
+                l2: vec![Vec::new(); n],
+                l3: vec![Vec::new(); n],
+            },
+            brdf: vec![Vec::new(); plan.n_keys],
         }
+    }
+
+    pub fn put(&mut self, p: KeptPiece) {
+        let k = p.key as usize;
+        let [l2w, l2f] = p.l2;
+        let [l3w, l3f] = p.l3;
+        (self.coefficients.l2[2 * k], self.coefficients.l2[2 * k + 1]) = (l2w, l2f);
+        (self.coefficients.l3[2 * k], self.coefficients.l3[2 * k + 1]) = (l3w, l3f);
+        self.brdf[k] = p.brdf;
     }
 
     /// The draft's cell-averaged BRDF: its keys' crossings' BRDFs, each weighed by the
@@ -253,10 +273,10 @@ pub(super) struct Truncation {
 }
 
 impl Truncation {
-    pub fn add(&mut self, c: &ContextBake) {
-        let w = c.crossings as f64;
-        self.l2 += w * c.l2_truncation * c.l2_truncation;
-        self.arriving += w * c.arriving_truncation * c.arriving_truncation;
+    pub fn add(&mut self, l2: f64, arriving: f64, crossings: usize) {
+        let w = crossings as f64;
+        self.l2 += w * l2 * l2;
+        self.arriving += w * arriving * arriving;
         self.weight += w;
     }
 

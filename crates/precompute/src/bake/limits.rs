@@ -2,7 +2,7 @@
 
 use bvh_tracing::TraceError;
 use cloth_formats::ctab::Encoding;
-use yarn_geometry::{GeometryError, ResolvedWeave};
+use yarn_geometry::{GeometryError, KeyedPlan, ResolvedWeave};
 
 use crate::settings::BakeConfig;
 
@@ -85,6 +85,26 @@ pub const SECONDS_PER_COLOUR: f64 = 45.0;
 
 /// Estimates the bake of `weave` and refuses it when it is too large.
 pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
+    let e = estimate(weave, opts)?;
+    refuse_memory(e.memory_bytes, opts)?;
+    Ok(e)
+}
+
+/// Refuses a bake or a task of `bytes` estimated working memory that the machine has not.
+pub(crate) fn refuse_memory(bytes: u64, opts: &BakeOptions) -> Result<(), BakeError> {
+    // The budget is read from the machine; a reservation of the whole estimate also meets
+    // the limits it cannot read (an address-space limit below it, strict overcommit).
+    if bytes > opts.max_memory || !cloth_formats::input::can_reserve(bytes) {
+        return Err(BakeError::TooMuchMemory {
+            estimate_gb: bytes as f64 / 1e9,
+            limit_gb: opts.max_memory as f64 / 1e9,
+        });
+    }
+    Ok(())
+}
+
+/// [`check`] but for the memory, which a sharded bake checks per task.
+pub fn estimate(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, BakeError> {
     let b = &BakeConfig::of_weave(weave);
     for (name, v) in [
         ("theta_bins", b.theta_bins as u64),
@@ -98,6 +118,73 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
         }
     }
     let plan = super::plan_of(weave, opts);
+    let c = costs(weave, opts, &plan);
+    let memory_bytes = [
+        c.context_memory.iter().copied().max().unwrap_or(0),
+        c.f_memory,
+        c.stored_memory,
+        c.geometry_memory,
+    ]
+    .into_iter()
+    .fold(0u64, u64::saturating_add);
+    let (table_bytes, photon_paths) = (c.table_bytes, c.photon_paths);
+    if photon_paths > MAX_PHOTON_PATHS {
+        return Err(BakeError::TooMuchWork {
+            paths: photon_paths as f64,
+            limit: MAX_PHOTON_PATHS as f64,
+        });
+    }
+    let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
+    let estimate_mb = table_bytes as f64 / 1e6;
+    if estimate_mb > limit_mb as f64 {
+        return Err(BakeError::TooLarge {
+            estimate_mb,
+            limit_mb,
+        });
+    }
+    Ok(Estimate {
+        table_bytes,
+        memory_bytes,
+        cells: c.cells,
+        triangles: c.triangles,
+        photon_paths,
+        keys: plan.n_keys as u64,
+        contexts: plan.contexts.len() as u64,
+        context_crossings: plan.cost() as u64,
+        seconds: c.optics_seconds
+            + c.context_seconds.iter().sum::<f64>()
+                * if plan.contexts.len() > 1 {
+                    1.0 + GRAM_PASS_SHARE
+                } else {
+                    1.0
+                },
+    })
+}
+
+/// What the estimate is made of, per part of the bake.
+pub(crate) struct Costs {
+    pub table_bytes: u64,
+    pub cells: u64,
+    pub triangles: u64,
+    pub photon_paths: u64,
+    /// Working memory of each context's bake.
+    pub context_memory: Vec<u64>,
+    /// Seconds of each context's transport (its pass for the shared basis costs
+    /// [`GRAM_PASS_SHARE`] of it again).
+    pub context_seconds: Vec<f64>,
+    /// F of every yarn type.
+    pub f_memory: u64,
+    /// The stored pieces' coefficients of both tables in f32.
+    pub stored_memory: u64,
+    /// The draft's geometry as built and as written.
+    pub geometry_memory: u64,
+    /// The colour solve and F.
+    pub optics_seconds: f64,
+}
+
+/// The parts of the estimate of `weave`'s bake in `plan`.
+pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan) -> Costs {
+    let b = &BakeConfig::of_weave(weave);
     let n_dir = grid_of(weave).len() as u64;
     // Saturating throughout: every factor is bounded by the schema, their products need
     // not fit in 64 bits, and a saturated estimate is refused below.
@@ -139,7 +226,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
     let f_copies = 1 + u64::from(opts.exact_first_order);
     let types = weave.yarn_types.len().max(1) as u64;
     let dir2 = mul(&[n_dir, n_dir]);
-    let context_memory = plan
+    let context_memory: Vec<u64> = plan
         .contexts
         .iter()
         .map(|c| {
@@ -156,8 +243,7 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
             .into_iter()
             .fold(0u64, u64::saturating_add)
         })
-        .max()
-        .unwrap_or(0);
+        .collect();
     // F's window as `stages::scattering` sets it, its cells no longer than the spacing.
     let rows_pc = u64::from(b.v_cells_per_crossing);
     let f_window = weave
@@ -171,61 +257,33 @@ pub fn check(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, Bake
         })
         .max()
         .unwrap_or(1);
-    let memory_bytes = [
-        context_memory,
-        mul(&[f_copies, types, dir2, 12, b.u_cells.into(), f_window]),
-        mul(&[2, rows, rank, 4]),
-        mul(&[size.vertices, 48, 2]),
-    ]
-    .into_iter()
-    .fold(0u64, u64::saturating_add);
+    let context_seconds = plan
+        .contexts
+        .iter()
+        .map(|c| {
+            (c.weave.n_ends as u64 * c.weave.n_picks as u64 * per_crossing * 2) as f64
+                * (n_dir * n_dir) as f64
+                * SECONDS_PER_CELL_DIR2
+        })
+        .collect();
     // F is traced once per yarn type.
     let photon_paths = b.photons.saturating_mul(n_dir).saturating_mul(types);
-    if photon_paths > MAX_PHOTON_PATHS {
-        return Err(BakeError::TooMuchWork {
-            paths: photon_paths as f64,
-            limit: MAX_PHOTON_PATHS as f64,
-        });
-    }
-    let limit_mb = opts.max_table_mb.unwrap_or(b.max_table_mb);
-    let estimate_mb = table_bytes as f64 / 1e6;
-    if estimate_mb > limit_mb as f64 {
-        return Err(BakeError::TooLarge {
-            estimate_mb,
-            limit_mb,
-        });
-    }
-    // The budget is read from the machine; a reservation of the whole estimate also meets
-    // the limits it cannot read (an address-space limit below it, strict overcommit).
-    if memory_bytes > opts.max_memory || !cloth_formats::input::can_reserve(memory_bytes) {
-        return Err(BakeError::TooMuchMemory {
-            estimate_gb: memory_bytes as f64 / 1e9,
-            limit_gb: opts.max_memory as f64 / 1e9,
-        });
-    }
-    Ok(Estimate {
+    let colours = weave
+        .yarn_types
+        .iter()
+        .filter(|t| t.color.is_some())
+        .count();
+    Costs {
         table_bytes,
-        memory_bytes,
         cells,
         triangles: size.triangles,
         photon_paths,
-        keys: plan.n_keys as u64,
-        contexts: plan.contexts.len() as u64,
-        context_crossings: plan.cost() as u64,
-        seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH
-            + weave
-                .yarn_types
-                .iter()
-                .filter(|t| t.color.is_some())
-                .count() as f64
-                * SECONDS_PER_COLOUR
-            + (plan.cost() as u64 * per_crossing * 2) as f64
-                * (n_dir * n_dir) as f64
-                * SECONDS_PER_CELL_DIR2
-                * if plan.contexts.len() > 1 {
-                    1.0 + GRAM_PASS_SHARE
-                } else {
-                    1.0
-                },
-    })
+        context_memory,
+        context_seconds,
+        f_memory: mul(&[f_copies, types, dir2, 12, b.u_cells.into(), f_window]),
+        stored_memory: mul(&[2, rows, rank, 4]),
+        geometry_memory: mul(&[size.vertices, 48, 2]),
+        optics_seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH
+            + colours as f64 * SECONDS_PER_COLOUR,
+    }
 }

@@ -2,7 +2,9 @@
 
 mod context;
 mod limits;
+mod passes;
 mod progress;
+pub mod shard;
 mod stages;
 mod table;
 #[cfg(test)]
@@ -17,13 +19,10 @@ use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave};
 
 use crate::settings::BakeConfig;
 
-use crate::transport::Basis;
-
-pub use limits::{BYTES_PER_TRIANGLE, BakeError, Estimate, MAX_PHOTON_PATHS, check};
+pub use limits::{BYTES_PER_TRIANGLE, BakeError, Estimate, MAX_PHOTON_PATHS, check, estimate};
 pub use progress::{L3_GFLOP, Progress, Silent};
 
 use progress::Stages;
-use stages::TypeOptics;
 
 /// Knobs of the bake that are not in weave.toml.
 #[derive(Clone, Copy, Debug)]
@@ -107,87 +106,17 @@ pub fn bake(
 ) -> Result<CtabContents, BakeError> {
     check(weave, opts)?;
     let stages = Stages { progress };
-    let solved = stages::solve_colours(&stages, weave, opts)?;
-    let weave = solved.as_ref().unwrap_or(weave);
-    let b = &BakeConfig::of_weave(weave);
-    let plan = stages.run("neighbourhoods", || plan_of(weave, opts));
-    let draft = stages.run("geometry", || Cell::build(weave))?;
-    let optics = TypeOptics::of(&weave.yarn_types);
-    let f = stages::scattering(&stages, weave, opts, &draft, &optics.media);
-    let mut kept = context::StoredPieces::new(&plan, b, grid_of(weave).len());
-    let mut figures = context::Truncation::default();
-    let mut shared: Option<Basis> = None;
-    let mut each = |ctx: &yarn_geometry::Context, stages: &Stages, lead| -> Result<(), BakeError> {
-        let context::Baked::Context(done) =
-            context::bake_context(&ctx.weave, opts, stages, &f, &optics, lead)?
-        else {
-            unreachable!("a context bake with a basis bakes the context");
-        };
-        figures.add(&done);
-        kept.take(ctx, &done);
-        shared.get_or_insert(done.basis);
-        Ok(())
+    let (prepared, draft) = passes::Prepared::of(&stages, weave, opts)?;
+    let all: Vec<usize> = (0..prepared.plan.contexts.len()).collect();
+    // One basis for every context of several, fitted to their light dependence together:
+    // each context's L2 and arriving light twice, once for the sum of their Gram matrices.
+    let basis = match all.len() {
+        1 => None,
+        _ => Some(passes::shared_basis(
+            passes::light(progress, &prepared, opts, &all)?,
+            opts,
+        )),
     };
-    if let [only] = plan.contexts.as_slice() {
-        each(only, &stages, context::Lead::Fit)?;
-    } else {
-        // One basis for every context, fitted to their light dependence together: each
-        // context's L2 and arriving light twice, once for the sum of their Gram matrices.
-        let n = plan.contexts.len();
-        let quiet = context::Quiet::new(progress);
-        let inner = Stages { progress: &quiet };
-        let basis = stages.run(&format!("light dependence of {n} contexts"), || {
-            let mut sum: Option<faer::Mat<f64>> = None;
-            for (c, ctx) in plan.contexts.iter().enumerate() {
-                let context::Baked::Gram(g) = context::bake_context(
-                    &ctx.weave,
-                    opts,
-                    &inner,
-                    &f,
-                    &optics,
-                    context::Lead::Gram,
-                )?
-                else {
-                    unreachable!("a Gram pass gives the Gram matrix");
-                };
-                match &mut sum {
-                    Some(s) => *s += &g,
-                    None => sum = Some(g),
-                }
-                progress.advance(c as u64 + 1, n as u64);
-            }
-            let sum = sum.expect("a plan has at least one context");
-            Ok::<Basis, BakeError>(Basis::of_gram(
-                sum,
-                opts.rank_tolerance,
-                opts.max_rank,
-                opts.balanced_basis,
-            ))
-        })?;
-        stages.run(&format!("transport of {n} contexts"), || {
-            for (c, ctx) in plan.contexts.iter().enumerate() {
-                each(ctx, &inner, context::Lead::Use(&basis))?;
-                progress.advance(c as u64 + 1, n as u64);
-            }
-            Ok::<(), BakeError>(())
-        })?;
-        quiet.report();
-    }
-    let basis = shared.expect("a plan has at least one context");
-    let results = table::Results {
-        cell: &draft,
-        plan: &plan,
-        optics: &optics,
-        basis: &basis,
-        brdf: kept.brdf(&plan),
-        coefficients: kept.coefficients,
-        energy_lost: f.energy_lost,
-        l2_truncation: figures.l2(),
-        arriving_truncation: figures.arriving(),
-    };
-    let mut contents = table::contents(weave, opts, results);
-    stages.run("quantisation error", || {
-        table::measure_quantisation(&mut contents)
-    })?;
-    Ok(contents)
+    let done = passes::transport(progress, &prepared, opts, &all, basis.as_ref())?;
+    passes::assemble(progress, &prepared, opts, &draft, done)
 }

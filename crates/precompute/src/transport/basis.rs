@@ -1,5 +1,6 @@
 //! The low-rank basis over light directions that L2 and L3 share (ALGORITHM.md section 12).
 
+use cloth_formats::part::{PartError, PayloadReader, PayloadWriter};
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
@@ -51,6 +52,30 @@ pub fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> 
     gram
 }
 
+/// Writes a Gram matrix ([`gram`]) for a part file.
+pub(crate) fn write_gram(g: &faer::Mat<f64>, w: &mut PayloadWriter) {
+    let n = g.nrows();
+    let values: Vec<f64> = (0..n * n).map(|at| g[(at / n, at % n)]).collect();
+    w.f64s(&values);
+}
+
+/// Reads back what [`write_gram`] wrote: a square matrix over `n_light` lights.
+pub(crate) fn read_gram(
+    r: &mut PayloadReader,
+    n_light: usize,
+) -> Result<faer::Mat<f64>, PartError> {
+    let values = r.f64s("a Gram matrix")?;
+    if values.len() != n_light * n_light {
+        return Err(r.error(format!(
+            "a Gram matrix of {} values is not {n_light} x {n_light}",
+            values.len()
+        )));
+    }
+    Ok(faer::Mat::from_fn(n_light, n_light, |i, j| {
+        values[i * n_light + j]
+    }))
+}
+
 /// A low-rank basis over light directions: `basis[k][light]`, ordered by falling energy
 /// (orthonormal rows unless the lights are balanced, see [`Basis::fit`]).
 #[derive(Clone)]
@@ -94,6 +119,43 @@ impl Basis {
             max_rank,
             balance,
         )
+    }
+
+    /// Writes the basis for a part file.
+    pub(crate) fn write(&self, w: &mut PayloadWriter) {
+        w.u64(self.rank as u64);
+        w.u64(self.n_light as u64);
+        w.f32s(&self.basis);
+        w.f32s(&self.analysis);
+        w.f64s(&self.scale);
+    }
+
+    /// Reads back what [`Basis::write`] wrote.
+    pub(crate) fn read(r: &mut PayloadReader) -> Result<Basis, PartError> {
+        let (rank, n_light) = (r.u64("the rank")?, r.u64("the light count")?);
+        let (basis, analysis, scale) = (
+            r.f32s("the basis")?,
+            r.f32s("the analysis")?,
+            r.f64s("the scales")?,
+        );
+        let len = rank.checked_mul(n_light);
+        if rank == 0
+            || len != Some(basis.len() as u64)
+            || analysis.len() != basis.len()
+            || scale.len() as u64 != n_light
+        {
+            return Err(r.error(format!(
+                "a basis of rank {rank} over {n_light} lights does not hold {} values",
+                basis.len()
+            )));
+        }
+        Ok(Basis {
+            rank: rank as usize,
+            n_light: n_light as usize,
+            basis,
+            analysis,
+            scale,
+        })
     }
 
     /// [`Basis::fit`] from the Gram matrix ([`gram`]) of the matrices.

@@ -28,6 +28,7 @@ use cloth_optics::{Medium, Phong};
 
 pub use arriving::arriving;
 pub use basis::{Basis, gram};
+pub(crate) use basis::{read_gram, write_gram};
 pub use bounces::{Bounces, between_yarns};
 pub use folded::FoldedScatter;
 #[cfg(any(test, feature = "internals"))]
