@@ -8,8 +8,9 @@
 # Needs on the submit host: sbatch (Slurm client), python3 (reads the plan's JSON) and the
 # clothbake binary: $CLOTHBAKE, or `clothbake` on PATH. The binary, the weave files and
 # OUTDIR must be at the same paths on the compute nodes (a shared filesystem).
-# Sizing: --time = 2 x plan seconds + 5 min, --mem = 1.25 x plan bytes (MiB, rounded up),
-# --cpus-per-task = $CPUS (default 2, the plan's reference machine; merge gets 1).
+# Sizing (README.md, "Sizing"): --time = 2 x plan seconds + 5 min; --mem = 1.25 x plan
+# bytes + $MEM_EXTRA_MB (default 128) MiB, rounded up; --cpus-per-task = $CPUS (default 2,
+# the plan's reference machine; merge gets 1).
 # Other sbatch options come from sbatch's own environment variables
 # (SBATCH_PARTITION, SBATCH_ACCOUNT, SBATCH_QOS, ...).
 set -euo pipefail
@@ -36,6 +37,8 @@ bin=$(command -v "${CLOTHBAKE:-clothbake}") ||
 bin=$(realpath "$bin")
 here=$(cd "$(dirname "$0")" && pwd)
 cpus=${CPUS:-2}
+extra=${MEM_EXTRA_MB:-128}
+[[ $cpus =~ ^[1-9][0-9]*$ && $extra =~ ^[0-9]+$ ]] || die "CPUS and MEM_EXTRA_MB must be whole numbers"
 
 # Absolute paths: the jobs may start in another directory. One stem per weave, since the
 # parts and the table are named after it.
@@ -56,15 +59,15 @@ for w in "${weaves[@]}"; do mkdir -p "$outdir/parts/$(basename "$w" .toml)"; don
     die "clothbake plan failed (see above)"
 
 # One line per step: "step minutes mebibytes", the per-step maximum over every weave.
-sizes=$(python3 - "$outdir/plan.json" "$n" "${#weaves[@]}" <<'EOF'
+sizes=$(python3 - "$outdir/plan.json" "$n" "${#weaves[@]}" "$extra" <<'EOF'
 import json, math, sys
 plan = json.load(open(sys.argv[1]))
-n, w = int(sys.argv[2]), int(sys.argv[3])
+n, w, extra = int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 if plan["shards"] != n or len(plan["weaves"]) != w:
     sys.exit(f"plan.json: {plan['shards']} shards of {len(plan['weaves'])} weaves, expected {n} of {w}")
 for s in plan["steps"]:
     minutes = math.ceil((2 * s["seconds"] + 300) / 60)
-    mib = math.ceil(1.25 * s["memory_bytes"] / 2**20)
+    mib = math.ceil(1.25 * s["memory_bytes"] / 2**20) + extra
     print(s["step"], minutes, mib)
 EOF
 )

@@ -78,7 +78,11 @@ ProctrackType=proctrack/linuxproc
 TaskPlugin=task/none
 SelectType=select/cons_tres
 SelectTypeParameters=CR_Core_Memory
-JobAcctGatherType=jobacct_gather/none
+# Without cgroups, memory limits are enforced by polling each task's memory every second:
+# a task larger than its --mem is killed, as on a cluster, so too small a --mem fails here.
+JobAcctGatherType=jobacct_gather/linux
+JobAcctGatherFrequency=task=1
+JobAcctGatherParams=OverMemoryKill
 AccountingStorageType=accounting_storage/none
 # A failed task cancels the steps after it instead of leaving them pending for ever.
 DependencyParameters=kill_invalid_depend
