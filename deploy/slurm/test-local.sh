@@ -8,7 +8,8 @@
 # Run as root on Debian (12 tested), no systemd needed:
 #   deploy/slurm/test-local.sh                 # builds the CLI: cargo build --release -p cloth-cli
 #   CLOTHBAKE=/path/to/clothbake deploy/slurm/test-local.sh     # uses that binary instead
-# Environment: WEAVE (default testdata/weaves/shard_04.toml), N (default 4),
+# Environment: WEAVE (default testdata/weaves/shard_04.toml; several files, separated by
+# spaces, are baked as one catalogue and each compared), N (default 4),
 # WORK (default /tmp/clothbake-slurm-test, wiped at start), TIMEOUT (seconds, default 3600).
 #
 # Everything lives in WORK: slurm.conf (pointed to by SLURM_CONF), its own munge key and
@@ -19,12 +20,11 @@ die() { echo "test-local.sh: $*" >&2; exit 1; }
 [[ $(id -u) == 0 ]] || die "run as root (it installs packages and starts daemons)"
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
-weave=${WEAVE:-$repo/testdata/weaves/shard_04.toml}
+read -ra weaves <<<"${WEAVE:-$repo/testdata/weaves/shard_04.toml}"
 n=${N:-4}
 work=${WORK:-/tmp/clothbake-slurm-test}
 timeout=${TIMEOUT:-3600}
-[[ -f $weave ]] || die "weave file not found: $weave (set WEAVE)"
-weave=$(realpath "$weave")
+for w in "${weaves[@]}"; do [[ -f $w ]] || die "weave file not found: $w (set WEAVE)"; done
 
 # A previous run killed before its trap could run left its daemons: stop those (their pids
 # are in WORK; the name check guards against a pid reused since).
@@ -138,7 +138,7 @@ done
 echo "slurm: node $host idle ($(nproc) CPUs, ${mem} MiB)"
 
 t0=$SECONDS
-"$here/submit.sh" -n "$n" -o "$work/out" "$weave"
+"$here/submit.sh" -n "$n" -o "$work/out" "${weaves[@]}"
 ids=$(cut -f2 "$work/out/jobs.tsv" | paste -sd,)
 while [[ -n $(squeue -h -j "$ids" 2>/dev/null) ]]; do
     ((SECONDS - t0 < timeout)) || { squeue; break; }
@@ -158,14 +158,19 @@ states=$(jobstates)
 bad=$(grep -vc 'JobState=COMPLETED' <<<"$states" || true)
 echo "array tasks: $(wc -l <<<"$states"), not completed: $bad"
 
-table=$work/out/$(basename "$weave" .toml).ctab
+# Each merged table against its one-machine bake.
+same=0
 if [[ $bad == 0 ]]; then
-    t0=$SECONDS
-    nice -n 10 "$CLOTHBAKE" "$weave" -o "$work/one-machine.ctab"
-    echo "one-machine bake: $((SECONDS - t0)) s"
+    for w in "${weaves[@]}"; do
+        stem=$(basename "$w" .toml)
+        t0=$SECONDS
+        nice -n 10 "$CLOTHBAKE" "$w" -q -o "$work/$stem.one-machine.ctab"
+        echo "one-machine bake of $stem: $((SECONDS - t0)) s"
+        cmp "$work/out/$stem.ctab" "$work/$stem.one-machine.ctab" && same=$((same + 1))
+    done
 fi
-if [[ $bad == 0 ]] && cmp "$table" "$work/one-machine.ctab"; then
-    echo "PASS: $table is byte-identical to the one-machine bake (N=$n; install ${install_s} s, run ${run_s} s)"
+if [[ $same == "${#weaves[@]}" ]]; then
+    echo "PASS: ${#weaves[@]} merged table(s) byte-identical to the one-machine bake (N=$n; install ${install_s} s, run ${run_s} s)"
     exit 0
 fi
 echo "FAIL: the sharded table differs from the one-machine bake or a job did not complete"
