@@ -10,7 +10,8 @@
 #   CLOTHBAKE=/path/to/clothbake deploy/slurm/test-local.sh     # uses that binary instead
 # Environment: WEAVE (default testdata/weaves/shard_04.toml; several files, separated by
 # spaces, are baked as one catalogue and each compared), N (default 4),
-# WORK (default /tmp/clothbake-slurm-test, wiped at start), TIMEOUT (seconds, default 3600).
+# WORK (default /tmp/clothbake-slurm-test, wiped at start), TIMEOUT (seconds, default 3600),
+# RERUN=1 (also kill the first optics task while it runs, and finish with rerun.sh).
 #
 # Everything lives in WORK: slurm.conf (pointed to by SLURM_CONF), its own munge key and
 # socket, state, logs. /etc/slurm and a system munged, if any, are left alone.
@@ -140,10 +141,27 @@ echo "slurm: node $host idle ($(nproc) CPUs, ${mem} MiB)"
 t0=$SECONDS
 "$here/submit.sh" -n "$n" -o "$work/out" "${weaves[@]}"
 ids=$(cut -f2 "$work/out/jobs.tsv" | paste -sd,)
-while [[ -n $(squeue -h -j "$ids" 2>/dev/null) ]]; do
-    ((SECONDS - t0 < timeout)) || { squeue; break; }
-    sleep 2
-done
+wait_jobs() {
+    while [[ -n $(squeue -h -j "$ids" 2>/dev/null) ]]; do
+        ((SECONDS - t0 < timeout)) || { squeue; break; }
+        sleep 2
+    done
+}
+if [[ -n ${RERUN:-} ]]; then
+    # Kill the first optics task while it runs: it must leave no part, the later steps are
+    # cancelled, and rerun.sh of that one index must complete the bake.
+    optics=$(cut -f2 "$work/out/jobs.tsv" | head -n 1)
+    until [[ $(squeue -h -j "${optics}_0" -o %T 2>/dev/null) == RUNNING ]]; do sleep 0.5; done
+    sleep 3
+    scancel "${optics}_0"
+    wait_jobs
+    part=$work/out/parts/$(basename "${weaves[0]}" .toml)/optics.part
+    [[ ! -e $part ]] || die "the killed optics task left $part"
+    echo "rerun: killed task ${optics}_0 left no part; rerunning it"
+    "$here/rerun.sh" "$work/out" optics 0
+    ids=$(cut -f2 "$work/out/jobs.tsv" | paste -sd,)
+fi
+wait_jobs
 run_s=$((SECONDS - t0))
 echo "slurm run (submit to merged table): ${run_s} s"
 
