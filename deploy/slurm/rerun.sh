@@ -17,7 +17,7 @@ grep -q "^$step	" "$jobs" || die "no step '$step' in $jobs (optics, light, trans
 command -v sbatch >/dev/null || die "sbatch not found"
 
 new=$(mktemp)
-dep= later=
+dep='' later=''
 while IFS=$'\t' read -r s id cmd; do
     if [[ $s == "$step" ]]; then
         # This step: only the indices, after nothing (the step before completed).

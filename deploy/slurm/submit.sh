@@ -18,7 +18,7 @@ set -euo pipefail
 die() { echo "submit.sh: $*" >&2; exit 1; }
 usage() { die "usage: submit.sh -n N -o OUTDIR WEAVE.toml [WEAVE.toml ...]"; }
 
-n= outdir=
+n='' outdir=''
 while getopts "n:o:h" opt; do
     case $opt in
         n) n=$OPTARG ;;

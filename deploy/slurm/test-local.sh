@@ -54,7 +54,8 @@ if [[ -z ${CLOTHBAKE:-} ]]; then
     CLOTHBAKE=$repo/target/release/clothbake
 fi
 [[ -x $CLOTHBAKE ]] || die "CLOTHBAKE is not an executable: $CLOTHBAKE"
-export CLOTHBAKE=$(realpath "$CLOTHBAKE")
+CLOTHBAKE=$(realpath "$CLOTHBAKE")
+export CLOTHBAKE
 echo "build: $((SECONDS - t0)) s ($CLOTHBAKE)"
 
 rm -rf "$work"
@@ -103,6 +104,7 @@ export SLURM_CONF=$work/slurm.conf
 
 # Stops the daemons this script started: slurmd and slurmctld first, munged (which they
 # talk to while shutting down) last; kill -9 what has not stopped after 10 s.
+# shellcheck disable=SC2317 # called by the trap
 stop() {
     local name pid
     for name in slurmd slurmctld munged; do
