@@ -3,7 +3,8 @@
 # the Debian packages (if missing), starts munged, slurmctld and slurmd, bakes a weave with
 # submit.sh -n N, waits, and compares the merged table with a one-machine bake (cmp).
 # Prints PASS and exits 0 only if the tables are identical; prints FAIL and the job logs
-# otherwise. Stops the daemons it started, whatever happens.
+# otherwise (exit 1); exits 77 when it cannot run here (not root, the packages cannot be
+# installed). Stops the daemons it started, whatever happens.
 #
 # Run as root on Debian (12 tested), no systemd needed:
 #   deploy/slurm/test-local.sh                 # builds the CLI: cargo build --release -p cloth-cli
@@ -18,7 +19,9 @@
 set -euo pipefail
 
 die() { echo "test-local.sh: $*" >&2; exit 1; }
-[[ $(id -u) == 0 ]] || die "run as root (it installs packages and starts daemons)"
+# Exit code 77 (the automake convention for a skipped test): this machine cannot run it.
+skip() { echo "test-local.sh: SKIP: $*" >&2; exit 77; }
+[[ $(id -u) == 0 ]] || skip "run as root (it installs packages and starts daemons)"
 here=$(cd "$(dirname "$0")" && pwd)
 repo=$(cd "$here/../.." && pwd)
 read -ra weaves <<<"${WEAVE:-$repo/testdata/weaves/shard_04.toml}"
@@ -40,9 +43,10 @@ done
 t0=$SECONDS
 if ! command -v slurmctld >/dev/null || ! command -v slurmd >/dev/null ||
     ! command -v sbatch >/dev/null || ! command -v munged >/dev/null; then
+    command -v apt-get >/dev/null || skip "no apt-get to install slurm-wlm and munge"
     export DEBIAN_FRONTEND=noninteractive
-    apt-get update -q
-    apt-get install -y -q --no-install-recommends slurm-wlm munge
+    { apt-get update -q && apt-get install -y -q --no-install-recommends slurm-wlm munge; } ||
+        skip "slurm-wlm and munge cannot be installed here (apt-get failed)"
 fi
 install_s=$((SECONDS - t0))
 echo "install: ${install_s} s"

@@ -11,8 +11,6 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::quote::quote_path;
-
 /// The first eight bytes of every part file.
 pub const MAGIC: [u8; 8] = *b"CLTHPART";
 
@@ -49,7 +47,8 @@ pub struct PartHeader {
 /// Why a part file is refused.
 #[derive(Debug, thiserror::Error)]
 pub enum PartError {
-    #[error("{}: cannot read: {source}", quote_path(path))]
+    /// Reading failed (the caller names the file: `path` is for it).
+    #[error("cannot read: {source}")]
     Io {
         path: PathBuf,
         #[source]

@@ -79,8 +79,10 @@ pub const SECONDS_PER_CELL_DIR2: f64 = 6.0e-7;
 /// 428 s).
 pub const GRAM_PASS_SHARE: f64 = 0.49;
 
-/// Seconds of the colour solve per yarn type that names a colour on the reference machine
-/// (the overshot's two colours: 57-125 s over three bakes).
+/// Seconds of the colour solve per yarn type that names a colour on the reference machine at
+/// the solve's finest grid ([`crate::SOLVE_GRID`]; the overshot's two colours: 57-125 s over
+/// three bakes); on a coarser weave grid it scales with the solve's squared direction count
+/// and its surface cells.
 pub const SECONDS_PER_COLOUR: f64 = 45.0;
 
 /// Estimates the bake of `weave` and refuses it when it is too large.
@@ -273,6 +275,11 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         .iter()
         .filter(|t| t.color.is_some())
         .count();
+    let (st, sp, su, sv, _) = crate::SOLVE_GRID;
+    let at_most = |v: u32, most: u32| f64::from(v.min(most)) / f64::from(most);
+    let solve_scale = (at_most(b.theta_bins, st) * at_most(b.phi_bins, sp)).powi(2)
+        * at_most(b.u_cells, su)
+        * at_most(b.v_cells_per_crossing, sv);
     Costs {
         table_bytes,
         cells,
@@ -284,6 +291,6 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         stored_memory: mul(&[2, rows, rank, 4]),
         geometry_memory: mul(&[size.vertices, 48, 2]),
         optics_seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH
-            + colours as f64 * SECONDS_PER_COLOUR,
+            + colours as f64 * SECONDS_PER_COLOUR * solve_scale,
     }
 }

@@ -28,9 +28,13 @@ use super::{BakeError, BakeOptions, grid_of};
 use crate::scatter::ScatterTable;
 use crate::transport::{Basis, read_gram, write_gram};
 
-/// Seconds of the merge per byte of the table on the reference machine (the quantisation
-/// error measured over the coefficients dominates it).
+/// Seconds of the merge per byte of the table (draft 04 at the defaults: 4.5 s for a 52.9 MB
+/// table on the Zen 5 of docs/PERFORMANCE.md).
 pub const SECONDS_PER_TABLE_BYTE: f64 = 1.0e-7;
+
+/// Memory of a task besides what it computes: the process, its weave and draft, and the
+/// colour solve's small bakes (70 MB measured on the optics task of a coarse draft).
+pub const PROCESS_BASE_BYTES: u64 = 96 << 20;
 
 /// Most shards a step may have.
 pub const MAX_SHARDS: u32 = 100_000;
@@ -627,7 +631,7 @@ fn read_done(
 /// twice (kept and encoded).
 fn task_memory(costs: &Costs, plan: &KeyedPlan, mine: &[usize], pieces: bool) -> u64 {
     if mine.is_empty() {
-        return 0;
+        return PROCESS_BASE_BYTES;
     }
     let context = mine
         .iter()
@@ -639,7 +643,11 @@ fn task_memory(costs: &Costs, plan: &KeyedPlan, mine: &[usize], pieces: bool) ->
         .map(|&c| plan.contexts[c].keeps.len() as u64)
         .sum();
     let stored = costs.stored_memory / (plan.n_keys.max(1) as u64) * keys;
-    context + costs.f_memory + costs.f_memory / 4 + if pieces { 2 * stored } else { 0 }
+    PROCESS_BASE_BYTES
+        + context
+        + costs.f_memory
+        + costs.f_memory / 4
+        + if pieces { 2 * stored } else { 0 }
 }
 
 /// One task of a sharded bake as a scheduler sizes it (estimates on the reference machine,
@@ -711,7 +719,7 @@ pub fn tasks(
             "optics",
             vec![single(
                 costs.optics_seconds,
-                costs.f_memory + costs.f_memory / 2 + costs.geometry_memory,
+                PROCESS_BASE_BYTES + costs.f_memory + costs.f_memory / 2 + costs.geometry_memory,
             )],
         ),
         ("light", per_shard(Step::Light)),
@@ -720,7 +728,12 @@ pub fn tasks(
             "merge",
             vec![single(
                 whole.table_bytes as f64 * SECONDS_PER_TABLE_BYTE,
-                2 * costs.stored_memory + costs.geometry_memory + whole.table_bytes,
+                // The parts as read, their pieces decoded, and the writer's work on them:
+                // 0.89 GB measured on draft 04 at the defaults, 3.2 times its pieces in f32.
+                PROCESS_BASE_BYTES
+                    + 4 * costs.stored_memory
+                    + costs.geometry_memory
+                    + whole.table_bytes,
             )],
         ),
     ])
