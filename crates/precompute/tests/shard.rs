@@ -122,7 +122,7 @@ fn parts_that_do_not_belong_together_are_refused() {
         opts: &opts,
     };
     let (optics, light, transport) = parts(&job, 3);
-    let err = |r: Result<Vec<u8>, ShardError>| r.err().expect("refused").to_string();
+    let err = |r: Result<Vec<u8>, ShardError>| r.expect_err("refused").to_string();
     let missing = err(merged(&optics, &transport[..2], &opts));
     assert!(missing.contains("transport shard(s) 2 of 3"), "{missing}");
     let twice = vec![
