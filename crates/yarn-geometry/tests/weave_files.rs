@@ -141,7 +141,7 @@ fn example_files_load() {
         );
         n += 1;
     }
-    assert_eq!(n, 9);
+    assert_eq!(n, 10);
     let two = load(&weaves_dir().join("two_flat.toml")).unwrap();
     assert_eq!(two.layers, Layers::TwoFlat);
     assert_eq!(
