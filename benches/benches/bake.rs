@@ -153,9 +153,10 @@ fn stages(c: &mut Criterion) {
     g.finish();
 }
 
-/// The overshot (ten contexts) on a 3 x 8 grid baked on one machine, and in four shards run
-/// one after another in this process (every step, its parts encoded and decoded, and the
-/// merge): their ratio is the sharding's overhead in work.
+/// The overshot (nine contexts without colours) on a 3 x 8 grid baked on one machine, and in
+/// four shards run one after another in this process (every step, its parts encoded and
+/// decoded, and the merge): their ratio is the sharding's overhead in work where the tasks'
+/// fixed costs are not hidden by the transport (docs/PERFORMANCE.md, "Bakes in shards").
 fn shards(c: &mut Criterion) {
     use cloth_precompute::shard::{self, Job, Part, Shard, Step};
     let dir = std::env::temp_dir().join(format!("cloth-bench-shards-{}", std::process::id()));
