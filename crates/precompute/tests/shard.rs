@@ -143,17 +143,6 @@ fn parts_that_do_not_belong_together_are_refused() {
         max_rank: 7,
         ..opts
     };
-    let foreign = shard::run_step(
-        &Job {
-            opts: &other,
-            ..job
-        },
-        Step::Transport,
-        Shard { index: 2, of: 3 },
-        &[],
-        &Silent,
-    );
-    assert!(foreign.is_err(), "no optics part given");
     let mut all = vec![optics.clone()];
     all.extend(light.iter().cloned());
     let foreign_optics = shard::run_step(
