@@ -58,14 +58,11 @@ pub fn parse_shard(text: &str, env: impl Fn(&str) -> Option<String>) -> Result<S
     Ok(Shard { index, of })
 }
 
-/// The resolved weave at `path` with its warnings printed.
-fn load_weave(
-    path: &Path,
-    verbosity: Verbosity,
-) -> anyhow::Result<(WeaveSpec, yarn_geometry::ResolvedWeave)> {
+/// The resolved weave at `path` with its warnings printed (as the bake prints them).
+fn load_weave(path: &Path) -> anyhow::Result<(WeaveSpec, yarn_geometry::ResolvedWeave)> {
     let spec = WeaveSpec::load(path)?;
     for w in spec.warnings() {
-        verbosity.say(&format!("warning: {w}"));
+        eprintln!("warning: {w}");
     }
     let resolved = yarn_geometry::resolve(&spec)?;
     Ok((spec, resolved))
@@ -107,7 +104,7 @@ pub fn run_step(
     let output =
         output.ok_or_else(|| UsageError("a step needs -o PART, the part file it writes".into()))?;
     let verbosity = Verbosity { quiet: how.quiet };
-    let (spec, resolved) = load_weave(weave, verbosity)?;
+    let (spec, resolved) = load_weave(weave)?;
     let mut inputs = spec.inputs();
     inputs.extend(with.iter().cloned());
     let inputs: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
@@ -169,12 +166,7 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
     let mut out = Vec::new();
     let mut maxima: Vec<(&'static str, f64, u64)> = Vec::new();
     for weave in weaves {
-        let (_, resolved) = load_weave(
-            weave,
-            Verbosity {
-                quiet: json || how.quiet,
-            },
-        )?;
+        let (_, resolved) = load_weave(weave)?;
         let steps = shard::tasks(&resolved, &opts, shards)
             .with_context(|| format!("{}", weave.display()))?;
         let plan = cloth_precompute::estimate(&resolved, &opts)?;

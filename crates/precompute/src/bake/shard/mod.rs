@@ -20,6 +20,7 @@ use std::path::{Path, PathBuf};
 use cloth_formats::CtabContents;
 use cloth_formats::ctab::Encoding;
 use cloth_formats::part::{self, PartError, PartHeader, PayloadWriter};
+use cloth_formats::quote::quote_path;
 use yarn_geometry::{Cell, ResolvedWeave};
 
 use super::passes::{self, Prepared};
@@ -70,15 +71,19 @@ pub struct Shard {
 /// Why a shard's step or the merge is refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ShardError {
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {source}", quote_path(path))]
     Part {
         path: PathBuf,
         #[source]
         source: PartError,
     },
-    #[error("{}: {what}", path.display())]
+    #[error("{}: {what}", quote_path(path))]
     Mismatch { path: PathBuf, what: String },
-    #[error("{}: shard {index} of {of} of step {step} again (also {})", path.display(), other.display())]
+    #[error(
+        "{}: shard {index} of {of} of step {step} again (also {})",
+        quote_path(path),
+        quote_path(other)
+    )]
     Duplicate {
         path: PathBuf,
         other: PathBuf,
@@ -88,7 +93,9 @@ pub enum ShardError {
     },
     #[error("missing parts: {what}")]
     Missing { what: String },
-    #[error("shard {index} of {of}: the index must be below the count, which is 1 to {MAX_SHARDS}")]
+    #[error(
+        "shard {index} of {of} is not one of this step's (optics is one task, 0 of 1; light and transport have 1 to {MAX_SHARDS}, the index below their count)"
+    )]
     BadShard { index: u32, of: u32 },
     #[error(transparent)]
     Bake(#[from] BakeError),
@@ -281,7 +288,7 @@ pub fn merge(
     let spec = cloth_formats::WeaveSpec::load(&path).map_err(|e| {
         optics.mismatch(format!(
             "its weave {} cannot be read again: {e}",
-            path.display()
+            quote_path(&path)
         ))
     })?;
     let weave = yarn_geometry::resolve(&spec)?;
@@ -310,7 +317,7 @@ pub fn merge(
             Some((b, other)) if *b != bytes => {
                 return Err(p.mismatch(format!(
                     "was projected onto another basis than {} (rebake its light parts and both transport parts)",
-                    other.path.display()
+                    quote_path(&other.path)
                 )));
             }
             Some(_) => {}

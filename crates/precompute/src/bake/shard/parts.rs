@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use cloth_formats::part::{self, PartError, PartHeader, PayloadReader, PayloadWriter};
+use cloth_formats::quote::quote_path;
 use yarn_geometry::KeyedPlan;
 
 use super::tasks::holds;
@@ -116,7 +117,7 @@ pub(super) fn complete_set<'a>(
                 "is shard {} of {}, but {} is of {of}",
                 h.shard,
                 h.of,
-                first.path.display()
+                quote_path(&first.path)
             )));
         }
         let Some(slot) = slots.get_mut(h.shard as usize) else {
