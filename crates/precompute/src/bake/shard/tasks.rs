@@ -122,9 +122,10 @@ pub fn tasks(
             vec![single(
                 whole.table_bytes as f64 * SECONDS_PER_TABLE_BYTE,
                 // The parts as read, their pieces decoded, and the writer's work on them:
-                // 0.89 GB measured on draft 04 at the defaults, 3.2 times its pieces in f32.
+                // 3.1-3.3 times the pieces in f32 besides the table and the geometry
+                // (0.89 GB on draft 04, 2.76 GB on the overshot, at the defaults).
                 PROCESS_BASE_BYTES
-                    + 4 * costs.stored_memory
+                    + 7 * costs.stored_memory / 2
                     + costs.geometry_memory
                     + whole.table_bytes,
             )],
