@@ -20,7 +20,7 @@ struct Cli {
     bake: BakeFlags,
     /// Run one step of the bake in shards (optics, light, transport) and write its part
     /// file to -o; `clothbake merge` makes the table of the parts (deploy/README.md).
-    #[arg(long, value_name = "STEP")]
+    #[arg(long, value_name = "STEP", conflicts_with = "json")]
     step: Option<String>,
     /// The shard of the step: I/N (0-based), or auto/N to take I from SLURM_ARRAY_TASK_ID
     /// or JOB_COMPLETION_INDEX.
@@ -90,7 +90,8 @@ enum Command {
         #[arg(required = true)]
         weaves: Vec<PathBuf>,
         /// Shards of the light and transport steps.
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+        #[arg(long, value_parser = clap::value_parser!(u32)
+              .range(1..=i64::from(cloth_precompute::shard::MAX_SHARDS)))]
         shards: u32,
         #[command(flatten)]
         bake: BakeFlags,

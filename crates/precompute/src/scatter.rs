@@ -618,3 +618,55 @@ fn to_radiance(values: &mut [f32], grid: &DirGrid, area: f32) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use cloth_formats::part::{PayloadReader, PayloadWriter};
+    use cloth_optics::{Medium, Phase};
+
+    use super::*;
+
+    /// What a part file carries of F reads back bit for bit: with and without the mirror
+    /// symmetries (8 and 6 phi bins), with and without the once-scattered part.
+    #[test]
+    fn a_table_written_for_a_part_reads_back_bit_for_bit() {
+        let medium = Medium {
+            radius: 0.25,
+            tau: 8.0,
+            albedo: [0.9, 0.6, 0.3],
+            phase: Phase { g: 0.2 },
+        };
+        for (phi, single_apart) in [(8, false), (8, true), (6, false), (6, true)] {
+            let settings = ScatterSettings {
+                n_u: 4,
+                dv: 0.2,
+                half_v: 3,
+                photons: 40,
+                splits: 2,
+                seed: 7,
+                single_apart,
+            };
+            let f = ScatterTable::compute(&medium, DirGrid::new(3, phi), &settings);
+            let mut w = PayloadWriter::default();
+            f.write(&mut w);
+            let bytes = w.into_bytes();
+            let mut r = PayloadReader::new(&bytes);
+            let back = ScatterTable::read(&mut r).unwrap();
+            r.finish().unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&back.data), bits(&f.data), "{phi} phi bins");
+            assert_eq!(bits(&back.single), bits(&f.single));
+            assert_eq!(back.exit_fraction, f.exit_fraction);
+            assert_eq!(back.lost_fraction, f.lost_fraction);
+            assert_eq!(back.transmitted_fraction, f.transmitted_fraction);
+            assert_eq!(
+                (back.n_u, back.n_v, back.dv, back.radius),
+                (f.n_u, f.n_v, f.dv, f.radius)
+            );
+            // Cut short anywhere, it is refused.
+            for n in [0, 8, bytes.len() / 2, bytes.len() - 1] {
+                assert!(ScatterTable::read(&mut PayloadReader::new(&bytes[..n])).is_err());
+            }
+        }
+    }
+}
