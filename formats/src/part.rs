@@ -5,7 +5,7 @@
 //!
 //! A part is read whole and checked before its payload is trusted: a truncated, damaged or
 //! foreign file is refused, never half-read. Every count read from a payload is checked
-//! against the bytes left before anything is allocated for it.
+//! against the bytes left before anything is allocated for it, and every value is finite.
 
 use std::path::{Path, PathBuf};
 
@@ -168,6 +168,16 @@ pub fn read(path: &Path) -> Result<Vec<u8>, PartError> {
     })
 }
 
+fn finite(all: bool, at: usize, what: &str) -> Result<(), PartError> {
+    if all {
+        return Ok(());
+    }
+    Err(PartError::Payload {
+        at,
+        what: format!("{what} holds a value that is not finite"),
+    })
+}
+
 /// Little-endian numbers and arrays of them, in the order a reader takes them back.
 #[derive(Default)]
 pub struct PayloadWriter {
@@ -249,8 +259,12 @@ impl<'a> PayloadReader<'a> {
         ))
     }
 
+    /// A finite value.
     pub fn f64(&mut self, what: &str) -> Result<f64, PartError> {
-        Ok(f64::from_bits(self.u64(what)?))
+        let at = self.at;
+        let v = f64::from_bits(self.u64(what)?);
+        finite(v.is_finite(), at, what)?;
+        Ok(v)
     }
 
     /// A count that must fit in what is left at `size` bytes per element.
@@ -265,20 +279,30 @@ impl<'a> PayloadReader<'a> {
         Ok(n as usize)
     }
 
+    /// An array of finite values (a bake writes no other).
     pub fn f32s(&mut self, what: &str) -> Result<Vec<f32>, PartError> {
         let n = self.count(4, what)?;
+        let at = self.at;
         let s = self.take(4 * n, what)?;
-        Ok(s.chunks_exact(4)
+        let v: Vec<f32> = s
+            .chunks_exact(4)
             .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
-            .collect())
+            .collect();
+        finite(v.iter().all(|x| x.is_finite()), at, what)?;
+        Ok(v)
     }
 
+    /// An array of finite values (a bake writes no other).
     pub fn f64s(&mut self, what: &str) -> Result<Vec<f64>, PartError> {
         let n = self.count(8, what)?;
+        let at = self.at;
         let s = self.take(8 * n, what)?;
-        Ok(s.chunks_exact(8)
+        let v: Vec<f64> = s
+            .chunks_exact(8)
             .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-            .collect())
+            .collect();
+        finite(v.iter().all(|x| x.is_finite()), at, what)?;
+        Ok(v)
     }
 
     /// Refuses bytes left over after the last value.
@@ -348,6 +372,23 @@ mod tests {
         let mut longer = bytes.clone();
         longer.push(0);
         assert!(decode(&longer).is_err());
+    }
+
+    #[test]
+    fn a_value_that_is_not_finite_is_refused() {
+        for bad in [f32::NAN, f32::INFINITY] {
+            let mut w = PayloadWriter::default();
+            w.f32s(&[1.0, bad]);
+            w.f64(f64::from(bad));
+            let b = w.into_bytes();
+            let e = PayloadReader::new(&b).f32s("x").unwrap_err().to_string();
+            assert!(e.contains("not finite"), "{e}");
+            let e = PayloadReader::new(&b[16..])
+                .f64("y")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("not finite"), "{e}");
+        }
     }
 
     #[test]

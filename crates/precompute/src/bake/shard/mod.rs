@@ -301,6 +301,11 @@ pub fn merge(
     let plan = super::plan_of(&weave, &opts);
     let transport = complete_set(parts, Step::Transport, &plan)?;
     let prepared = read_optics(optics, &job, false)?;
+    let b = crate::settings::BakeConfig::of_weave(&weave);
+    let (n_dir, cells) = (
+        grid_of(&weave).len(),
+        (b.u_cells * b.v_cells_per_crossing) as usize,
+    );
     let mut done = Vec::new();
     let mut first_basis: Option<(Vec<u8>, &Part)> = None;
     for p in transport {
@@ -310,6 +315,13 @@ pub fn merge(
             continue;
         }
         let basis = Basis::read(&mut r).map_err(|e| p.bad(e))?;
+        if basis.n_light != n_dir || basis.rank > opts.max_rank {
+            return Err(p.mismatch(format!(
+                "its basis of rank {} over {} lights is not one of this bake ({n_dir} lights, rank at most {})",
+                basis.rank, basis.n_light, opts.max_rank
+            )));
+        }
+        let sizes = (cells * n_dir * basis.rank * 3, n_dir * n_dir * 3);
         let mut bytes = PayloadWriter::default();
         basis.write(&mut bytes);
         let bytes = bytes.into_bytes();
@@ -324,7 +336,7 @@ pub fn merge(
             None => first_basis = Some((bytes, p)),
         }
         for &c in &p.header.contexts {
-            let d = read_done(&mut r, c as usize, &basis, &plan).map_err(|e| p.bad(e))?;
+            let d = read_done(&mut r, c as usize, &basis, &plan, sizes).map_err(|e| p.bad(e))?;
             done.push(d);
         }
         r.finish().map_err(|e| p.bad(e))?;

@@ -208,8 +208,17 @@ pub(super) fn read_optics(p: &Part, job: &Job, with_f: bool) -> Result<Prepared,
         if n != types {
             return Err(p.mismatch(format!("holds {n} F tables for {types} yarn types")));
         }
+        let b = crate::settings::BakeConfig::of_weave(job.weave);
+        let grid = crate::bake::grid_of(job.weave);
         for _ in 0..n {
-            tables.push(ScatterTable::read(&mut r).map_err(|e| p.bad(e))?);
+            let f = ScatterTable::read(&mut r).map_err(|e| p.bad(e))?;
+            if f.grid != grid || f.n_u != b.u_cells as usize {
+                return Err(p.mismatch(format!(
+                    "holds F on a {} x {} grid of {} cells around, not the weave's",
+                    f.grid.n_theta, f.grid.n_phi, f.n_u
+                )));
+            }
+            tables.push(f);
         }
         r.finish().map_err(|e| p.bad(e))?;
     }
@@ -232,11 +241,14 @@ pub(super) fn write_done(d: &ContextDone, w: &mut PayloadWriter) {
     }
 }
 
+/// Reads one context's results of a transport part; `piece` and `brdf` are the lengths the
+/// weave's grids give a stored piece and a key's BRDF on `basis`.
 pub(super) fn read_done(
     r: &mut PayloadReader,
     index: usize,
     basis: &Basis,
     plan: &KeyedPlan,
+    (piece, brdf_len): (usize, usize),
 ) -> Result<ContextDone, PartError> {
     let l2_truncation = r.f64("a truncation error")?;
     let arriving_truncation = r.f64("a truncation error")?;
@@ -261,9 +273,10 @@ pub(super) fn read_done(
         }
         let brdf = r.f32s("a BRDF")?;
         let [l2w, l2f, l3w, l3f]: [Vec<f32>; 4] = four.try_into().expect("four pieces");
-        let len = l2w.len();
-        if len == 0 || [&l2f, &l3w, &l3f].iter().any(|v| v.len() != len) {
-            return Err(r.error("a key's four pieces differ in size"));
+        if [&l2w, &l2f, &l3w, &l3f].iter().any(|v| v.len() != piece) || brdf.len() != brdf_len {
+            return Err(r.error(format!(
+                "key {key}'s pieces or BRDF are not of the weave's grids ({piece} and {brdf_len} values)"
+            )));
         }
         pieces.push(KeptPiece {
             key,
