@@ -217,12 +217,19 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
         return Ok(());
     }
     for (w, _, e, steps) in &out {
+        // Each step after the one before, its tasks side by side.
+        let chain: f64 = steps
+            .iter()
+            .map(|(_, tasks)| tasks.iter().map(|t| t.seconds).fold(0.0, f64::max))
+            .sum();
         println!(
-            "{}: {} keys in {} contexts, {} shards",
+            "{}: {} keys in {} contexts, {} shards: about {:.0} s with a node per task, {:.0} s on one machine",
             w.display(),
             e.keys,
             e.contexts,
-            shards
+            shards,
+            chain,
+            e.seconds
         );
         for (name, tasks) in steps {
             let total: f64 = tasks.iter().map(|t| t.seconds).sum();
