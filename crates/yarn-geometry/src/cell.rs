@@ -299,101 +299,167 @@ impl CellSize {
     }
 }
 
+/// A yarn's centre line, resampled to equal segments, before its tube is built.
+struct Line {
+    dir: YarnDir,
+    index: usize,
+    yarn_type: usize,
+    radius: f32,
+    /// The radius the tube is built at (the contact radius of the crossings).
+    wrap: f64,
+    sides: u32,
+    points: Vec<DVec3>,
+    chord: f64,
+}
+
+impl Line {
+    /// The tube's length along `v`, as [`Tube::y_length`] gives it.
+    fn y_length(&self) -> f32 {
+        (self.points.len() - 1) as u32 as f32 * self.chord as f32
+    }
+}
+
+/// A yarn's length along its surface's `v`, without its tube.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct YarnLength {
+    pub dir: YarnDir,
+    pub yarn_type: usize,
+    /// What [`Tube::y_length`] of its tube is.
+    pub y_length: f32,
+}
+
+/// The cell's centre lines with crimp, resampled to equal segments, and its period.
+/// Rejects inconsistent or impossible parameters with the numbers at fault.
+fn lines(p: &ResolvedWeave) -> Result<(Vec<Line>, Vec2), GeometryError> {
+    let shapes: Vec<YarnShape> = p.yarn_types.iter().map(YarnShape::of).collect();
+    let (n_picks, n_ends) = check_matrix(&p.matrix)?;
+    positive(|| "warp spacing".into(), p.warp_spacing)?;
+    positive(|| "weft spacing".into(), p.weft_spacing)?;
+    if !(p.crimp.is_finite() && p.crimp >= 1.0) {
+        return Err(GeometryError::CrimpBelowOne(p.crimp));
+    }
+    if !(0.0..=1.0).contains(&p.crimp_balance) {
+        return Err(GeometryError::CrimpBalance(p.crimp_balance));
+    }
+    for (i, shape) in shapes.iter().enumerate() {
+        check_shape(i, shape)?;
+    }
+    let warp = thread_shapes(YarnDir::Warp, &shapes, &p.warp_yarn, n_ends, p.warp_spacing)?;
+    let weft = thread_shapes(
+        YarnDir::Weft,
+        &shapes,
+        &p.weft_yarn,
+        n_picks,
+        p.weft_spacing,
+    )?;
+
+    let crimp = f64::from(p.crimp);
+    let share = f64::from(p.crimp_balance);
+    let r_warp: Vec<f64> = warp.iter().map(|s| f64::from(s.radius)).collect();
+    let r_weft: Vec<f64> = weft.iter().map(|s| f64::from(s.radius)).collect();
+    let max_warp = r_warp.iter().copied().fold(0.0, f64::max);
+    let max_weft = r_weft.iter().copied().fold(0.0, f64::max);
+    // Contact distance of end i and pick j: each wraps the other at this radius.
+    let contact = |i: usize, j: usize| r_warp[i] + r_weft[j];
+    // Height of warp end i over pick j (and, negated, of pick j under end i) where they
+    // cross; two flat layers keep every warp clear of the thickest weft and vice versa.
+    let warp_height = |i: usize, j: usize| match p.layers {
+        Layers::Interlaced => {
+            let h = share * crimp * (r_warp[i] + r_weft[j]);
+            if p.matrix[j][i] == 1 { h } else { -h }
+        }
+        Layers::TwoFlat => share * crimp * (r_warp[i] + max_weft),
+    };
+    let weft_height = |i: usize, j: usize| match p.layers {
+        Layers::Interlaced => {
+            let h = (1.0 - share) * crimp * (r_warp[i] + r_weft[j]);
+            if p.matrix[j][i] == 1 { -h } else { h }
+        }
+        Layers::TwoFlat => -(1.0 - share) * crimp * (max_warp + r_weft[j]),
+    };
+
+    let (w, h) = (f64::from(p.warp_spacing), f64::from(p.weft_spacing));
+    let mut yarns = Vec::with_capacity(n_ends + n_picks);
+    for (i, shape) in warp.iter().enumerate() {
+        let wrap: Vec<f64> = (0..n_picks).map(|j| contact(i, j)).collect();
+        let heights = (0..n_picks).map(|j| warp_height(i, j)).collect();
+        let profile = checked_profile(YarnDir::Warp, i, h, heights, &wrap)?;
+        let x = (i as f64 + 0.5) * w;
+        let n = segment_count(YarnDir::Warp, i, shape, &profile)?;
+        let line = profile.resample(n);
+        let points: Vec<DVec3> = line
+            .points
+            .iter()
+            .map(|&[a, z]| DVec3::new(x, a, z))
+            .collect();
+        yarns.push(Line {
+            dir: YarnDir::Warp,
+            index: i,
+            yarn_type: p.warp_yarn[i],
+            radius: shape.radius,
+            wrap: r_warp[i],
+            sides: shape.sides,
+            points,
+            chord: line.chord,
+        });
+    }
+    for (j, shape) in weft.iter().enumerate() {
+        let wrap: Vec<f64> = (0..n_ends).map(|i| contact(i, j)).collect();
+        let heights = (0..n_ends).map(|i| weft_height(i, j)).collect();
+        let profile = checked_profile(YarnDir::Weft, j, w, heights, &wrap)?;
+        let y = (j as f64 + 0.5) * h;
+        let n = segment_count(YarnDir::Weft, j, shape, &profile)?;
+        let line = profile.resample(n);
+        let points: Vec<DVec3> = line
+            .points
+            .iter()
+            .map(|&[a, z]| DVec3::new(a, y, z))
+            .collect();
+        yarns.push(Line {
+            dir: YarnDir::Weft,
+            index: j,
+            yarn_type: p.weft_yarn[j],
+            radius: shape.radius,
+            wrap: r_weft[j],
+            sides: shape.sides,
+            points,
+            chord: line.chord,
+        });
+    }
+    let period = Vec2::new((w * n_ends as f64) as f32, (h * n_picks as f64) as f32);
+    Ok((yarns, period))
+}
+
 impl Cell {
     /// Builds the cell's yarns: centre lines with crimp, resampled to equal segments, and
     /// their tubes. Rejects inconsistent or impossible parameters with the numbers at fault.
     pub fn build(p: &ResolvedWeave) -> Result<Cell, GeometryError> {
-        let shapes: Vec<YarnShape> = p.yarn_types.iter().map(YarnShape::of).collect();
-        let (n_picks, n_ends) = check_matrix(&p.matrix)?;
-        positive(|| "warp spacing".into(), p.warp_spacing)?;
-        positive(|| "weft spacing".into(), p.weft_spacing)?;
-        if !(p.crimp.is_finite() && p.crimp >= 1.0) {
-            return Err(GeometryError::CrimpBelowOne(p.crimp));
-        }
-        if !(0.0..=1.0).contains(&p.crimp_balance) {
-            return Err(GeometryError::CrimpBalance(p.crimp_balance));
-        }
-        for (i, shape) in shapes.iter().enumerate() {
-            check_shape(i, shape)?;
-        }
-        let warp = thread_shapes(YarnDir::Warp, &shapes, &p.warp_yarn, n_ends, p.warp_spacing)?;
-        let weft = thread_shapes(
-            YarnDir::Weft,
-            &shapes,
-            &p.weft_yarn,
-            n_picks,
-            p.weft_spacing,
-        )?;
-
-        let crimp = f64::from(p.crimp);
-        let share = f64::from(p.crimp_balance);
-        let r_warp: Vec<f64> = warp.iter().map(|s| f64::from(s.radius)).collect();
-        let r_weft: Vec<f64> = weft.iter().map(|s| f64::from(s.radius)).collect();
-        let max_warp = r_warp.iter().copied().fold(0.0, f64::max);
-        let max_weft = r_weft.iter().copied().fold(0.0, f64::max);
-        // Contact distance of end i and pick j: each wraps the other at this radius.
-        let contact = |i: usize, j: usize| r_warp[i] + r_weft[j];
-        // Height of warp end i over pick j (and, negated, of pick j under end i) where they
-        // cross; two flat layers keep every warp clear of the thickest weft and vice versa.
-        let warp_height = |i: usize, j: usize| match p.layers {
-            Layers::Interlaced => {
-                let h = share * crimp * (r_warp[i] + r_weft[j]);
-                if p.matrix[j][i] == 1 { h } else { -h }
-            }
-            Layers::TwoFlat => share * crimp * (r_warp[i] + max_weft),
-        };
-        let weft_height = |i: usize, j: usize| match p.layers {
-            Layers::Interlaced => {
-                let h = (1.0 - share) * crimp * (r_warp[i] + r_weft[j]);
-                if p.matrix[j][i] == 1 { -h } else { h }
-            }
-            Layers::TwoFlat => -(1.0 - share) * crimp * (max_warp + r_weft[j]),
-        };
-
-        let (w, h) = (f64::from(p.warp_spacing), f64::from(p.weft_spacing));
-        let mut yarns = Vec::with_capacity(n_ends + n_picks);
-        for (i, shape) in warp.iter().enumerate() {
-            let wrap: Vec<f64> = (0..n_picks).map(|j| contact(i, j)).collect();
-            let heights = (0..n_picks).map(|j| warp_height(i, j)).collect();
-            let profile = checked_profile(YarnDir::Warp, i, h, heights, &wrap)?;
-            let x = (i as f64 + 0.5) * w;
-            let n = segment_count(YarnDir::Warp, i, shape, &profile)?;
-            let line = profile.resample(n);
-            let points: Vec<DVec3> = line
-                .points
-                .iter()
-                .map(|&[a, z]| DVec3::new(x, a, z))
-                .collect();
-            yarns.push(Yarn {
-                dir: YarnDir::Warp,
-                index: i,
-                yarn_type: p.warp_yarn[i],
-                radius: shape.radius,
-                tube: Tube::around(&points, line.chord, r_warp[i], shape.sides),
-            });
-        }
-        for (j, shape) in weft.iter().enumerate() {
-            let wrap: Vec<f64> = (0..n_ends).map(|i| contact(i, j)).collect();
-            let heights = (0..n_ends).map(|i| weft_height(i, j)).collect();
-            let profile = checked_profile(YarnDir::Weft, j, w, heights, &wrap)?;
-            let y = (j as f64 + 0.5) * h;
-            let n = segment_count(YarnDir::Weft, j, shape, &profile)?;
-            let line = profile.resample(n);
-            let points: Vec<DVec3> = line
-                .points
-                .iter()
-                .map(|&[a, z]| DVec3::new(a, y, z))
-                .collect();
-            yarns.push(Yarn {
-                dir: YarnDir::Weft,
-                index: j,
-                yarn_type: p.weft_yarn[j],
-                radius: shape.radius,
-                tube: Tube::around(&points, line.chord, r_weft[j], shape.sides),
-            });
-        }
-        let period = Vec2::new((w * n_ends as f64) as f32, (h * n_picks as f64) as f32);
+        let (lines, period) = lines(p)?;
+        let yarns = lines
+            .into_iter()
+            .map(|l| Yarn {
+                dir: l.dir,
+                index: l.index,
+                yarn_type: l.yarn_type,
+                radius: l.radius,
+                tube: Tube::around(&l.points, l.chord, l.wrap, l.sides),
+            })
+            .collect();
         Ok(Cell::from_parts(period, yarns))
+    }
+
+    /// Every yarn's length along `v` as [`Cell::build`]'s tubes have it, without building
+    /// them (what F's cell length is taken from).
+    pub fn yarn_lengths(p: &ResolvedWeave) -> Result<Vec<YarnLength>, GeometryError> {
+        Ok(lines(p)?
+            .0
+            .iter()
+            .map(|l| YarnLength {
+                dir: l.dir,
+                yarn_type: l.yarn_type,
+                y_length: l.y_length(),
+            })
+            .collect())
     }
 
     /// A cell from already built yarns (the renderer rebuilds them from a table); computes

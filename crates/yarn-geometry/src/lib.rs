@@ -38,7 +38,7 @@ mod tube;
 mod uv;
 mod weave;
 
-pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir, YarnShape};
+pub use cell::{Cell, CellSize, MAX_SEGMENTS, MAX_SIDES, Yarn, YarnDir, YarnLength, YarnShape};
 pub use error::GeometryError;
 pub use frame::Frame;
 pub use keyed::{Context, Kept, KeyedPlan, MAX_CONTEXT_CROSSINGS};

@@ -23,6 +23,18 @@ fn testdata_weaves_build_valid_cells() {
         let cell = Cell::build(&params).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         assert_eq!(cell.yarns.len(), params.n_ends + params.n_picks, "{name}");
+        // The lengths without the tubes are the tubes' own, bit for bit.
+        let lengths = Cell::yarn_lengths(&params).unwrap();
+        let of_tubes: Vec<_> = cell
+            .yarns
+            .iter()
+            .map(|y| (y.dir, y.yarn_type, y.tube.y_length().to_bits()))
+            .collect();
+        let without: Vec<_> = lengths
+            .iter()
+            .map(|l| (l.dir, l.yarn_type, l.y_length.to_bits()))
+            .collect();
+        assert_eq!(without, of_tubes, "{name}");
         // The large WIF repeats only get the cheap checks (the all-pairs clearance is
         // quadratic in their length).
         if cell.triangle_count() < 100_000 {

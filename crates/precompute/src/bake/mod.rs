@@ -106,7 +106,8 @@ pub fn bake(
 ) -> Result<CtabContents, BakeError> {
     check(weave, opts)?;
     let stages = Stages { progress };
-    let (prepared, draft) = passes::Prepared::of(&stages, weave, opts)?;
+    let (prepared, draft) = passes::Prepared::of(&stages, weave, opts, true)?;
+    let draft = draft.expect("asked for");
     let all: Vec<usize> = (0..prepared.plan.contexts.len()).collect();
     // One basis for every context of several, fitted to their light dependence together:
     // each context's L2 and arriving light twice, once for the sum of their Gram matrices.

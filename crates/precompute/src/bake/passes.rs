@@ -3,7 +3,7 @@
 //! combined in context order, so that any split gives the same bytes.
 
 use cloth_formats::CtabContents;
-use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave};
+use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave, YarnLength};
 
 use super::context::{self, Baked, KeptPiece, Quiet, StoredPieces, Truncation};
 use super::progress::{Progress, Stages};
@@ -22,19 +22,35 @@ pub(super) struct Prepared {
 }
 
 impl Prepared {
-    /// The colour solve, the plan and F of `weave`, and the draft's geometry (which F's
-    /// cell lengths are taken from).
+    /// The colour solve, the plan and F of `weave`, and with `draft` the draft's geometry
+    /// (F's cell lengths are taken from it, or without it from the yarns' centre lines).
     pub fn of(
         stages: &Stages,
         weave: &ResolvedWeave,
         opts: &BakeOptions,
-    ) -> Result<(Prepared, Cell), BakeError> {
+        draft: bool,
+    ) -> Result<(Prepared, Option<Cell>), BakeError> {
         let solved = super::stages::solve_colours(stages, weave, opts)?;
         let weave = solved.unwrap_or_else(|| weave.clone());
         let plan = stages.run("neighbourhoods", || super::plan_of(&weave, opts));
-        let draft = stages.run("geometry", || Cell::build(&weave))?;
+        let (draft, lengths) = if draft {
+            let cell = stages.run("geometry", || Cell::build(&weave))?;
+            let lengths = cell
+                .yarns
+                .iter()
+                .map(|y| YarnLength {
+                    dir: y.dir,
+                    yarn_type: y.yarn_type,
+                    y_length: y.tube.y_length(),
+                })
+                .collect();
+            (Some(cell), lengths)
+        } else {
+            let lengths = stages.run("yarn lengths", || Cell::yarn_lengths(&weave))?;
+            (None, lengths)
+        };
         let optics = TypeOptics::of(&weave.yarn_types);
-        let f = super::stages::scattering(stages, &weave, opts, &draft, &optics.media);
+        let f = super::stages::scattering(stages, &weave, opts, &lengths, &optics.media);
         Ok((
             Prepared {
                 weave,

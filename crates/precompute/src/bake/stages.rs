@@ -2,7 +2,7 @@
 
 use cloth_formats::{ctab::DirGrid, weave::YarnType};
 use cloth_optics::Medium;
-use yarn_geometry::{Cell, ResolvedWeave};
+use yarn_geometry::{Cell, ResolvedWeave, YarnLength};
 
 use crate::settings::BakeConfig;
 
@@ -95,14 +95,14 @@ impl Scattering {
     }
 }
 
-/// F traced once per yarn type, on cells of the type's mean length along the yarns of
-/// `draft` (a piece's cells are longer or shorter by its crimp, which the folding's area
+/// F traced once per yarn type, on cells of the type's mean length along the draft's yarns
+/// (`lengths`; a piece's cells are longer or shorter by its crimp, which the folding's area
 /// factors take, as they take a bend's): shared by every context of the bake.
 pub(super) fn scattering(
     stages: &Stages,
     weave: &ResolvedWeave,
     opts: &BakeOptions,
-    draft: &Cell,
+    lengths: &[YarnLength],
     media: &[Medium],
 ) -> Scattering {
     let (b, types, grid) = (
@@ -113,12 +113,12 @@ pub(super) fn scattering(
     let rows = b.v_cells_per_crossing as usize;
     // Per type: summed length and rows of its yarns.
     let mut length = vec![(0.0f64, 0usize); types.len()];
-    for y in &draft.yarns {
+    for y in lengths {
         let crossings = match y.dir {
             yarn_geometry::YarnDir::Warp => weave.n_picks,
             yarn_geometry::YarnDir::Weft => weave.n_ends,
         };
-        length[y.yarn_type].0 += f64::from(y.tube.y_length());
+        length[y.yarn_type].0 += f64::from(y.y_length);
         length[y.yarn_type].1 += rows * crossings;
     }
     let tables: Vec<ScatterTable> = stages.run("F (photon tracing)", || {

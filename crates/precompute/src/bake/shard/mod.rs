@@ -233,7 +233,7 @@ pub fn run_step(
                 of: shard.of,
             });
         }
-        let (prepared, _) = Prepared::of(&stages, job.weave, job.opts)?;
+        let (prepared, _) = Prepared::of(&stages, job.weave, job.opts, false)?;
         let payload = write_optics(&prepared);
         return Ok(part::encode(&job.header(step, shard, &[]), &payload));
     }
