@@ -171,8 +171,7 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
             .with_context(|| format!("{}", weave.display()))?;
         let plan = cloth_precompute::estimate(&resolved, &opts)?;
         for (name, tasks) in &steps {
-            let s = tasks.iter().map(|t| t.seconds).fold(0.0, f64::max);
-            let m = tasks.iter().map(|t| t.memory_bytes).max().unwrap_or(0);
+            let (s, m) = longest(tasks);
             match maxima.iter_mut().find(|(n, _, _)| n == name) {
                 Some(e) => {
                     e.1 = e.1.max(s);
@@ -218,10 +217,7 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
     }
     for (w, _, e, steps) in &out {
         // Each step after the one before, its tasks side by side.
-        let chain: f64 = steps
-            .iter()
-            .map(|(_, tasks)| tasks.iter().map(|t| t.seconds).fold(0.0, f64::max))
-            .sum();
+        let chain: f64 = steps.iter().map(|(_, tasks)| longest(tasks).0).sum();
         println!(
             "{}: {} keys in {} contexts, {} shards: about {:.0} s with a node per task, {:.0} s on one machine",
             w.display(),
@@ -233,10 +229,7 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
         );
         for (name, tasks) in steps {
             let total: f64 = tasks.iter().map(|t| t.seconds).sum();
-            let (s, m) = (
-                tasks.iter().map(|t| t.seconds).fold(0.0, f64::max),
-                tasks.iter().map(|t| t.memory_bytes).max().unwrap_or(0),
-            );
+            let (s, m) = longest(tasks);
             println!(
                 "  {name:<9} {:>3} task(s): longest about {s:.0} s, {total:.0} s in all, memory up to {:.2} GB",
                 tasks.len(),
@@ -245,4 +238,12 @@ pub fn plan(weaves: &[PathBuf], shards: u32, json: bool, how: &BakeRun) -> anyho
         }
     }
     Ok(())
+}
+
+/// The most seconds and the most memory of any of `tasks`.
+fn longest(tasks: &[shard::Task]) -> (f64, u64) {
+    (
+        tasks.iter().map(|t| t.seconds).fold(0.0, f64::max),
+        tasks.iter().map(|t| t.memory_bytes).max().unwrap_or(0),
+    )
 }

@@ -462,6 +462,18 @@ impl Cell {
             .collect())
     }
 
+    /// The lengths [`Cell::yarn_lengths`] gives, of a cell already built.
+    pub fn lengths(&self) -> Vec<YarnLength> {
+        self.yarns
+            .iter()
+            .map(|y| YarnLength {
+                dir: y.dir,
+                yarn_type: y.yarn_type,
+                y_length: y.tube.y_length(),
+            })
+            .collect()
+    }
+
     /// A cell from already built yarns (the renderer rebuilds them from a table); computes
     /// `z_range`, `(0, 0)` if there are no vertices.
     pub fn from_parts(period: Vec2, yarns: Vec<Yarn>) -> Cell {

@@ -3,7 +3,7 @@
 //! combined in context order, so that any split gives the same bytes.
 
 use cloth_formats::CtabContents;
-use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave, YarnLength};
+use yarn_geometry::{Cell, KeyedPlan, ResolvedWeave};
 
 use super::context::{self, Baked, KeptPiece, Quiet, StoredPieces, Truncation};
 use super::progress::{Progress, Stages};
@@ -35,15 +35,7 @@ impl Prepared {
         let plan = stages.run("neighbourhoods", || super::plan_of(&weave, opts));
         let (draft, lengths) = if draft {
             let cell = stages.run("geometry", || Cell::build(&weave))?;
-            let lengths = cell
-                .yarns
-                .iter()
-                .map(|y| YarnLength {
-                    dir: y.dir,
-                    yarn_type: y.yarn_type,
-                    y_length: y.tube.y_length(),
-                })
-                .collect();
+            let lengths = cell.lengths();
             (Some(cell), lengths)
         } else {
             let lengths = stages.run("yarn lengths", || Cell::yarn_lengths(&weave))?;

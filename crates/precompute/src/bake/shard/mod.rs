@@ -203,13 +203,8 @@ pub fn run_step(
     inputs: &[Part],
     progress: &dyn Progress,
 ) -> Result<Vec<u8>, ShardError> {
-    if shard.of == 0 || shard.of > MAX_SHARDS || shard.index >= shard.of {
-        return Err(ShardError::BadShard {
-            index: shard.index,
-            of: shard.of,
-        });
-    }
-    // Refused as the whole bake would be (table size, work), but the memory is the task's.
+    // Refused as the whole bake would be (table size, work), but the memory is the task's;
+    // a shard that is not one of the step's tasks is refused here too.
     let steps = tasks(job.weave, job.opts, shard.of)?;
     let task = steps
         .iter()
