@@ -16,7 +16,8 @@ use crate::mask::ShadowMasks;
 use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
-    self, Basis, Bounces, FoldedScatter, Orders, Rows, Sight, SurfaceOptics, TransportInputs,
+    self, Basis, Bounces, FoldedScatter, LightRows, Orders, Rows, Sight, SurfaceOptics,
+    TransportInputs,
 };
 
 /// Everything up to the shadow masks, for the first yarn type of a weave.
@@ -176,7 +177,7 @@ impl Pieces {
         let weights = rows.flux_weights(&self.grid);
         let n = self.grid.len();
         let basis = Basis::fit(
-            &[&l2, &arriving],
+            &[LightRows::Dense(&l2), LightRows::Dense(&arriving)],
             &weights,
             n,
             rows.len,

@@ -10,6 +10,9 @@
 //! albedo 1 the deposits telescope to exactly the entering flux, so the estimator is
 //! energy-conserving by construction (up to Russian roulette, which is unbiased).
 
+use std::borrow::Cow;
+use std::ops::Range;
+
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -42,6 +45,8 @@ pub struct ScatterSettings {
 
 /// F as a dense table `[incident][du][dv][exit][colour]`, outgoing radiance per unit
 /// entering flux. Directions are outward, in the local frame (Z normal, Y along the yarn).
+/// Only the traced incidence bins are held; the others are read through the mirror that
+/// maps a traced one onto them (a quarter of the memory on the paper's grid).
 #[derive(Clone, Debug)]
 pub struct ScatterTable {
     pub grid: DirGrid,
@@ -49,7 +54,10 @@ pub struct ScatterTable {
     pub n_v: usize,
     pub dv: f32,
     pub radius: f32,
+    /// The traced bins' slices, in the order of `traced_incidences`.
     data: Vec<f32>,
+    /// Per incidence bin, where its values are read.
+    sources: Vec<Source>,
     /// The part of `data` scattered exactly once, same layout, when asked for
     /// (`single_apart`; else empty): the bake may compute that order of the direct light
     /// exactly on the cell's own tubes (`single.rs`) and take it out of F there.
@@ -70,22 +78,45 @@ impl ScatterTable {
     }
 
     /// The slice of one incidence bin.
-    pub fn incident(&self, inc: usize) -> &[f32] {
-        let n = self.slice_len();
-        &self.data[inc * n..(inc + 1) * n]
+    pub fn incident(&self, inc: usize) -> Cow<'_, [f32]> {
+        self.values_of(&self.data, inc, 0..self.n_u * self.n_v)
     }
 
     /// Radiance values `[exit][colour]` for one incidence bin and cell offset (`du` in
     /// `0..n_u`, `dv` index in `0..n_v` with the entry cell at `n_v / 2`).
-    pub fn exits(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        &self.data[self.span(inc, du, dv)]
+    pub fn exits(&self, inc: usize, du: usize, dv: usize) -> Cow<'_, [f32]> {
+        let cell = du * self.n_v + dv;
+        self.values_of(&self.data, inc, cell..cell + 1)
     }
 
-    /// Where [`exits`](ScatterTable::exits) lies in `data` (and in `single`).
-    fn span(&self, inc: usize, du: usize, dv: usize) -> std::ops::Range<usize> {
-        let m = self.grid.len() * 3;
-        let base = inc * self.slice_len() + (du * self.n_v + dv) * m;
-        base..base + m
+    /// Values `[cell][exit][colour]` of bin `inc` over the cell offsets `cells` (`du * n_v +
+    /// dv`) from `values` (`data` or `single`): borrowed for a traced bin, mirrored for the
+    /// others.
+    fn values_of<'a>(&self, values: &'a [f32], inc: usize, cells: Range<usize>) -> Cow<'a, [f32]> {
+        let (n_dir, m) = (self.grid.len(), self.grid.len() * 3);
+        let src = self.sources[inc];
+        let base = src.slot * self.slice_len();
+        if !src.fx && !src.fy {
+            return Cow::Borrowed(&values[base + cells.start * m..base + cells.end * m]);
+        }
+        let n_phi = self.grid.n_phi as usize;
+        let mirror = |d: usize| mirror_dir(d, n_phi, src.fx, src.fy);
+        let mut out = vec![0.0f32; cells.len() * m];
+        for (cell, dst) in cells.zip(out.chunks_exact_mut(m)) {
+            let (du, dv) = (cell / self.n_v, cell % self.n_v);
+            let du = if src.fx {
+                (self.n_u - du) % self.n_u
+            } else {
+                du
+            };
+            let dv = if src.fy { self.n_v - 1 - dv } else { dv };
+            let from = &values[base + (du * self.n_v + dv) * m..][..m];
+            for e in 0..n_dir {
+                let e2 = mirror(e) * 3;
+                dst[e * 3..e * 3 + 3].copy_from_slice(&from[e2..e2 + 3]);
+            }
+        }
+        Cow::Owned(out)
     }
 
     /// Whether the once-scattered part is kept apart.
@@ -97,8 +128,9 @@ impl ScatterTable {
     ///
     /// # Panics
     /// If it was not kept apart ([`ScatterSettings::single_apart`]).
-    pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        &self.single[self.span(inc, du, dv)]
+    pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> Cow<'_, [f32]> {
+        let cell = du * self.n_v + dv;
+        self.values_of(&self.single, inc, cell..cell + 1)
     }
 
     /// Area of one surface cell on the cylinder.
@@ -148,7 +180,6 @@ impl ScatterTable {
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
         let traced = traced_incidences(grid);
-        let use_symmetry = traced.len() < n_dir;
         let results: Vec<(usize, Incidence)> = traced
             .par_iter()
             .map(|&inc| {
@@ -158,7 +189,7 @@ impl ScatterTable {
             })
             .collect();
         let single_len = if settings.single_apart {
-            n_dir * slice
+            traced.len() * slice
         } else {
             0
         };
@@ -168,24 +199,23 @@ impl ScatterTable {
             n_v,
             dv: settings.dv,
             radius: medium.radius,
-            data: vec![0.0; n_dir * slice],
+            data: vec![0.0; traced.len() * slice],
+            sources: sources(grid, &traced),
             single: vec![0.0; single_len],
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
             transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
-        for (inc, r) in results {
-            table.data[inc * slice..(inc + 1) * slice].copy_from_slice(&r.data);
+        for (slot, (inc, r)) in results.into_iter().enumerate() {
+            table.data[slot * slice..(slot + 1) * slice].copy_from_slice(&r.data);
             if settings.single_apart {
-                table.single[inc * slice..(inc + 1) * slice].copy_from_slice(&r.single);
+                table.single[slot * slice..(slot + 1) * slice].copy_from_slice(&r.single);
             }
             table.exit_fraction[inc] = r.exit;
             table.lost_fraction[inc] = r.lost;
             table.transmitted_fraction[inc] = r.transmitted;
         }
-        if use_symmetry {
-            table.fill_by_symmetry(&traced);
-        }
+        table.fractions_by_symmetry();
         table
     }
 
@@ -200,10 +230,10 @@ impl ScatterTable {
         w.f32s(&[self.dv, self.radius]);
         w.u32(u32::from(self.has_single()));
         let slice = self.slice_len();
-        for inc in traced_incidences(self.grid) {
-            w.f32s(&self.data[inc * slice..(inc + 1) * slice]);
+        for (slot, inc) in traced_incidences(self.grid).into_iter().enumerate() {
+            w.f32s(&self.data[slot * slice..(slot + 1) * slice]);
             if self.has_single() {
-                w.f32s(&self.single[inc * slice..(inc + 1) * slice]);
+                w.f32s(&self.single[slot * slice..(slot + 1) * slice]);
             }
             let fractions = [
                 self.exit_fraction[inc],
@@ -241,27 +271,26 @@ impl ScatterTable {
             dv,
             radius,
             data: Vec::new(),
+            sources: Vec::new(),
             single: Vec::new(),
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
             transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
         let traced = traced_incidences(grid);
-        let put = |to: &mut Vec<f32>, inc: usize, r: &mut PayloadReader| {
+        table.sources = sources(grid, &traced);
+        let put = |to: &mut Vec<f32>, r: &mut PayloadReader| {
             let v = r.f32s("an incidence bin of F")?;
             if v.len() != slice {
                 return Err(r.error(format!("F's bin holds {} values, not {slice}", v.len())));
             }
-            if to.is_empty() {
-                to.resize(n_dir * slice, 0.0);
-            }
-            to[inc * slice..(inc + 1) * slice].copy_from_slice(&v);
+            to.extend_from_slice(&v);
             Ok(())
         };
         for &inc in &traced {
-            put(&mut table.data, inc, r)?;
+            put(&mut table.data, r)?;
             if has_single {
-                put(&mut table.single, inc, r)?;
+                put(&mut table.single, r)?;
             }
             let f = r.f32s("F's fractions")?;
             let [e0, e1, e2, l0, l1, l2, t0, t1, t2] = f[..] else {
@@ -271,59 +300,68 @@ impl ScatterTable {
             table.lost_fraction[inc] = [l0, l1, l2];
             table.transmitted_fraction[inc] = [t0, t1, t2];
         }
-        if traced.len() < n_dir {
-            table.fill_by_symmetry(&traced);
-        }
+        table.fractions_by_symmetry();
         Ok(table)
     }
 
-    /// Mirror X -> -X maps phi to pi - phi and du to -du; mirror Y -> -Y maps phi to -phi and
-    /// dv to -dv. Both map the cylinder onto itself, so one quadrant of incidence bins gives
-    /// the other three.
-    fn fill_by_symmetry(&mut self, traced: &[usize]) {
-        let n_phi = self.grid.n_phi as usize;
-        let n_dir = self.grid.len();
-        let (n_u, n_v) = (self.n_u, self.n_v);
-        let slice = self.slice_len();
-        let has_single = self.has_single();
-        let mirror_x = |d: usize| {
-            let (t, p) = (d / n_phi, d % n_phi);
-            t * n_phi + (n_phi / 2 + n_phi - 1 - p) % n_phi
-        };
-        let mirror_y = |d: usize| {
-            let (t, p) = (d / n_phi, d % n_phi);
-            t * n_phi + (n_phi - 1 - p)
-        };
-        for &src in traced {
+    /// The fractions of the bins that are not traced, from the bins they mirror.
+    fn fractions_by_symmetry(&mut self) {
+        let traced = traced_incidences(self.grid);
+        for (inc, src) in self.sources.iter().enumerate() {
+            let from = traced[src.slot];
+            self.exit_fraction[inc] = self.exit_fraction[from];
+            self.lost_fraction[inc] = self.lost_fraction[from];
+            self.transmitted_fraction[inc] = self.transmitted_fraction[from];
+        }
+    }
+}
+
+/// Where an incidence bin's values are read: the traced bin (its slot in
+/// `ScatterTable::data`) and the mirrors that map that bin onto it.
+#[derive(Clone, Copy, Debug)]
+struct Source {
+    slot: usize,
+    fx: bool,
+    fy: bool,
+}
+
+/// Mirror X -> -X maps phi to pi - phi and du to -du; mirror Y -> -Y maps phi to -phi and
+/// dv to -dv. Both map the cylinder onto itself, so one quadrant of incidence bins gives
+/// the other three. Each mirror, and both, is its own inverse.
+fn mirror_dir(d: usize, n_phi: usize, fx: bool, fy: bool) -> usize {
+    let (t, mut p) = (d / n_phi, d % n_phi);
+    if fx {
+        p = (n_phi / 2 + n_phi - 1 - p) % n_phi;
+    }
+    if fy {
+        p = n_phi - 1 - p;
+    }
+    t * n_phi + p
+}
+
+/// The source of every incidence bin of `grid`, `traced` those traced.
+fn sources(grid: DirGrid, traced: &[usize]) -> Vec<Source> {
+    let n_phi = grid.n_phi as usize;
+    let mut out: Vec<Option<Source>> = vec![None; grid.len()];
+    for (slot, &src) in traced.iter().enumerate() {
+        out[src] = Some(Source {
+            slot,
+            fx: false,
+            fy: false,
+        });
+    }
+    if traced.len() < grid.len() {
+        for (slot, &src) in traced.iter().enumerate() {
             for (fx, fy) in [(true, false), (false, true), (true, true)] {
-                let map_dir = |d: usize| {
-                    let d = if fx { mirror_x(d) } else { d };
-                    if fy { mirror_y(d) } else { d }
-                };
-                let dst = map_dir(src);
-                for du in 0..n_u {
-                    let du2 = if fx { (n_u - du) % n_u } else { du };
-                    for dv in 0..n_v {
-                        let dv2 = if fy { n_v - 1 - dv } else { dv };
-                        for e in 0..n_dir {
-                            let e2 = map_dir(e);
-                            let from = src * slice + ((du * n_v + dv) * n_dir + e) * 3;
-                            let to = dst * slice + ((du2 * n_v + dv2) * n_dir + e2) * 3;
-                            for c in 0..3 {
-                                self.data[to + c] = self.data[from + c];
-                                if has_single {
-                                    self.single[to + c] = self.single[from + c];
-                                }
-                            }
-                        }
-                    }
-                }
-                self.exit_fraction[dst] = self.exit_fraction[src];
-                self.lost_fraction[dst] = self.lost_fraction[src];
-                self.transmitted_fraction[dst] = self.transmitted_fraction[src];
+                let dst = mirror_dir(src, n_phi, fx, fy);
+                debug_assert!(out[dst].is_none(), "bin {dst} has two sources");
+                out[dst] = Some(Source { slot, fx, fy });
             }
         }
     }
+    out.into_iter()
+        .map(|s| s.expect("every bin is traced or a mirror of a traced one"))
+        .collect()
 }
 
 /// The incidence bins traced directly: all, or one quadrant of phi when the mirror
@@ -666,6 +704,92 @@ mod tests {
             // Cut short anywhere, it is refused.
             for n in [0, 8, bytes.len() / 2, bytes.len() - 1] {
                 assert!(ScatterTable::read(&mut PayloadReader::new(&bytes[..n])).is_err());
+            }
+        }
+    }
+
+    /// The cylinder's mirrors that F's quarter storage reads through hold for traced bins:
+    /// on 6 phi bins every bin is traced, and the summed difference between a bin's values
+    /// and its mirror image's (at the mirrored offsets and exits) is the photons' noise: it
+    /// falls by about half (stated: below 0.65) with four times the photons, where a wrong
+    /// mirror would leave a difference that stays. On 8 phi bins only the quarter is held,
+    /// and the other bins read it through the mirrors exactly.
+    #[test]
+    fn mirrored_bins_are_fs_own_symmetry() {
+        let medium = Medium {
+            radius: 0.25,
+            tau: 8.0,
+            albedo: [0.9, 0.6, 0.3],
+            phase: Phase { g: 0.2 },
+        };
+        let settings = ScatterSettings {
+            n_u: 4,
+            dv: 0.2,
+            half_v: 3,
+            photons: 5_000,
+            splits: 2,
+            seed: 7,
+            single_apart: false,
+        };
+        let mirror_difference = |photons: u32, fx: bool, fy: bool| {
+            let s = ScatterSettings {
+                photons,
+                ..settings
+            };
+            let f = ScatterTable::compute(&medium, DirGrid::new(3, 6), &s);
+            assert_eq!(f.data.len(), f.grid.len() * f.slice_len());
+            let (mut diff, mut sum) = (0.0f64, 0.0f64);
+            for inc in 0..f.grid.len() {
+                let image = mirror_dir(inc, 6, fx, fy);
+                for du in 0..f.n_u {
+                    for dv in 0..f.n_v {
+                        let du2 = if fx { (f.n_u - du) % f.n_u } else { du };
+                        let dv2 = if fy { f.n_v - 1 - dv } else { dv };
+                        let (a, b) = (f.exits(inc, du, dv), f.exits(image, du2, dv2));
+                        for e in 0..f.grid.len() {
+                            let e2 = mirror_dir(e, 6, fx, fy);
+                            for c in 0..3 {
+                                diff += f64::from((a[e * 3 + c] - b[e2 * 3 + c]).abs());
+                                sum += f64::from(a[e * 3 + c]);
+                            }
+                        }
+                    }
+                }
+            }
+            diff / sum
+        };
+        for (fx, fy) in [(true, false), (false, true), (true, true)] {
+            let (few, more) = (
+                mirror_difference(5_000, fx, fy),
+                mirror_difference(20_000, fx, fy),
+            );
+            assert!(
+                more < 0.65 * few,
+                "mirror ({fx}, {fy}): {few} with 5000 photons, {more} with 20000"
+            );
+        }
+        let quarter = ScatterTable::compute(
+            &medium,
+            DirGrid::new(3, 8),
+            &ScatterSettings {
+                photons: 40,
+                ..settings
+            },
+        );
+        assert_eq!(quarter.data.len(), 3 * 2 * quarter.slice_len());
+        for inc in 0..quarter.grid.len() {
+            let image = mirror_dir(inc, 8, true, true);
+            let (a, b) = (
+                quarter.exits(inc, 1, 2),
+                quarter.exits(image, 3, quarter.n_v - 3),
+            );
+            for e in 0..quarter.grid.len() {
+                let e2 = mirror_dir(e, 8, true, true);
+                assert_eq!(
+                    a[e * 3..e * 3 + 3],
+                    b[e2 * 3..e2 * 3 + 3],
+                    "bin {inc}, exit {e}"
+                );
             }
         }
     }

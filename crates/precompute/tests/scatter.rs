@@ -247,7 +247,11 @@ fn the_first_order_kept_apart_is_fs_part_linear_in_the_albedo() {
         for du in 0..plain.n_u {
             for dv in 0..plain.n_v {
                 let (all, a) = (plain.exits(inc, du, dv), apart.exits(inc, du, dv));
-                assert!(all.iter().zip(a).all(|(x, y)| x.to_bits() == y.to_bits()));
+                assert!(
+                    all.iter()
+                        .zip(a.iter())
+                        .all(|(x, y)| x.to_bits() == y.to_bits())
+                );
                 for (all, once) in all.chunks(3).zip(apart.exits_single(inc, du, dv).chunks(3)) {
                     once_total += f64::from(once[0]);
                     assert!(once[0] <= all[0] * (1.0 + 1e-5), "once {once:?} of {all:?}");

@@ -12,7 +12,7 @@ use super::{BakeError, BakeOptions, geometry, grid_of};
 use crate::brdf::average_by_crossing;
 use crate::mask::ShadowMasks;
 use crate::settings::BakeConfig;
-use crate::transport::{self, Basis, Bounces, Rows, TransportInputs};
+use crate::transport::{self, Basis, Bounces, ByBlocks, LightRows, Rows, TransportInputs};
 
 /// What a context's bake hands on.
 pub(super) struct ContextBake {
@@ -87,23 +87,31 @@ pub(super) fn bake_context(
     let rows = Rows::new(&surfaces, n_dir);
     let l2 = stages::in_yarn(stages, &inputs, &rows, opts, b.seed);
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&inputs));
-    let arriving = stages.run("light arriving from other yarns", || {
-        transport::arriving(&inputs, &rows, &sights, &l2)
-    });
+    // The light arriving from other yarns is as large as L2: it is computed a block of rows
+    // at a time wherever it is used, and not kept whole.
+    let arriving_in = |span| transport::arriving_in(&inputs, &rows, &sights, &l2, span);
+    let arriving_blocks = ByBlocks::new(n_dir, &arriving_in);
+    let arriving = LightRows::Blocks(&arriving_blocks);
     let lead = match lead {
         Lead::Gram => {
             let weights = rows.flux_weights(&grid);
-            return Ok(Baked::Gram(transport::gram(
-                &[&l2, &arriving],
-                &weights,
-                n_dir,
-                rows.len,
+            return Ok(Baked::Gram(stages.run(
+                "Gram matrix (light arriving)",
+                || {
+                    transport::gram(
+                        &[LightRows::Dense(&l2), arriving],
+                        &weights,
+                        n_dir,
+                        rows.len,
+                    )
+                },
             )));
         }
         Lead::Fit => None,
         Lead::Use(basis) => Some(basis),
     };
     let projection = stages::project(stages, &rows, grid, &l2, arriving, opts, lead);
+    drop(arriving_blocks);
     let basis = &projection.basis;
     let through = stages::through(stages, &inputs, &rows, basis, &l2, b);
     drop(l2);

@@ -5,6 +5,7 @@ use cloth_formats::ctab::Encoding;
 use yarn_geometry::{GeometryError, KeyedPlan, ResolvedWeave};
 
 use crate::settings::BakeConfig;
+use crate::transport;
 
 use super::{BakeOptions, grid_of};
 
@@ -174,7 +175,7 @@ pub(crate) struct Costs {
     /// Seconds of each context's transport (its pass for the shared basis costs
     /// [`GRAM_PASS_SHARE`] of it again).
     pub context_seconds: Vec<f64>,
-    /// F of every yarn type.
+    /// F of every yarn type (its traced bins).
     pub f_memory: u64,
     /// The stored pieces' coefficients of both tables in f32.
     pub stored_memory: u64,
@@ -219,15 +220,19 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
     let table_bytes = table_bytes
         .saturating_add(mul(&[size.vertices, 48]))
         .saturating_add(mul(&[crossings, 2, 8]));
-    // The largest context's working memory: L2 and L_in per light in f32 (`2 * 12` bytes
-    // per surface cell and squared direction count), F folded onto its yarns (12, twice
-    // with its once-scattered part apart), their coefficients and its geometry; with F
-    // traced per yarn type (its window at most 8 crossings of rows each side), the stored
-    // pieces' coefficients of both tables in f32, and the draft's geometry as built and as
-    // written.
+    // The largest context's working memory where the bake peaks (seeing through the
+    // yarns): L2 per light in f32 (12 bytes per surface cell and squared direction count),
+    // one block of the light seen through (`ByBlocks`), F folded once per yarn type and
+    // period (warp and weft alike share it; as large as one yarn's L2, twice with its
+    // once-scattered part apart), three arrays of coefficients, what each cell sees along
+    // each direction (a sight of 48 bytes, and four of 52 through its yarn), the context's
+    // geometry and its BRDF per crossing; with F traced per yarn type (its window at most 8
+    // crossings of rows each side), the stored pieces' coefficients of both tables in f32,
+    // and the draft's geometry as built and as written.
     let f_copies = 1 + u64::from(opts.exact_first_order);
     let types = weave.yarn_types.len().max(1) as u64;
     let dir2 = mul(&[n_dir, n_dir]);
+    let rows_pc = u64::from(b.v_cells_per_crossing);
     let context_memory: Vec<u64> = plan
         .contexts
         .iter()
@@ -235,9 +240,24 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             let w = &c.weave;
             let cells = mul(&[per_crossing, w.n_ends as u64, w.n_picks as u64, 2]);
             let triangles = yarn_geometry::CellSize::estimate(w).triangles;
+            let l2 = mul(&[cells, dir2, 12]);
+            // Distinct (yarn type, crossings along the yarn) of the context's yarns.
+            let periods: std::collections::BTreeSet<(usize, usize)> = (w.warp_yarn.iter())
+                .map(|&t| (t, w.n_picks))
+                .chain(w.weft_yarn.iter().map(|&t| (t, w.n_ends)))
+                .collect();
+            let kernels = periods
+                .iter()
+                .map(|&(_, along)| {
+                    mul(&[dir2, b.u_cells.into(), rows_pc, along as u64, 12, f_copies])
+                })
+                .fold(0u64, u64::saturating_add);
             [
-                mul(&[cells, dir2, 24 + 12 * f_copies]),
-                mul(&[4, cells, n_dir, 3, rank, 4]),
+                l2,
+                l2.min(transport::BLOCK_BYTES as u64),
+                kernels,
+                mul(&[3, cells, n_dir, 3, rank, 4]),
+                mul(&[cells, n_dir, 48 + 4 * 52]),
                 mul(&[triangles, BYTES_PER_TRIANGLE]),
                 // The context's BRDF per crossing and view.
                 mul(&[w.n_ends as u64, w.n_picks as u64, dir2, 3, 8]),
@@ -247,7 +267,6 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         })
         .collect();
     // F's window as `stages::scattering` sets it, its cells no longer than the spacing.
-    let rows_pc = u64::from(b.v_cells_per_crossing);
     let f_window = weave
         .yarn_types
         .iter()
@@ -287,7 +306,16 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         photon_paths,
         context_memory,
         context_seconds,
-        f_memory: mul(&[f_copies, types, dir2, 12, b.u_cells.into(), f_window]),
+        // F holds its traced bins alone (a quarter of them on the paper's grid).
+        f_memory: mul(&[
+            f_copies,
+            types,
+            crate::scatter::ScatterTable::traced_bins(grid_of(weave)) as u64,
+            n_dir,
+            12,
+            b.u_cells.into(),
+            f_window,
+        ]),
         stored_memory: mul(&[2, rows, rank, 4]),
         geometry_memory: mul(&[size.vertices, 48, 2]),
         optics_seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH

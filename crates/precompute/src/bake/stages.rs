@@ -12,7 +12,8 @@ use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::single::add_single_scattering;
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
-    self, Basis, Bounces, FoldedScatter, Orders, Rows, Sight, SurfaceOptics, TransportInputs,
+    self, Basis, Bounces, ByBlocks, FoldedScatter, LightRows, Orders, Rows, Sight, SurfaceOptics,
+    TransportInputs,
 };
 use cloth_optics::Phong;
 
@@ -88,10 +89,7 @@ pub(super) struct Scattering {
 impl Scattering {
     /// F folded onto each of `surfaces`.
     pub fn folded(&self, surfaces: &[YarnSurface]) -> Vec<FoldedScatter> {
-        surfaces
-            .iter()
-            .map(|s| FoldedScatter::new(&self.tables[s.yarn_type], s))
-            .collect()
+        FoldedScatter::onto(&self.tables, surfaces)
     }
 }
 
@@ -199,22 +197,23 @@ pub(super) struct Projection {
 }
 
 /// Projects L2 and the arriving light onto `lead`, or onto the basis fitted to them when
-/// there is none.
+/// there is none (the arriving light is then computed twice unless it is one block).
 pub(super) fn project(
     stages: &Stages,
     rows: &Rows,
     grid: DirGrid,
     l2: &[f32],
-    arriving: Vec<f32>,
+    arriving: LightRows,
     opts: &BakeOptions,
     lead: Option<&Basis>,
 ) -> Projection {
     let n_dir = rows.n_dir;
     let weights = rows.flux_weights(&grid);
+    let l2 = LightRows::Dense(l2);
     let basis = lead.cloned().unwrap_or_else(|| {
-        stages.run("low-rank basis", || {
+        stages.run("low-rank basis (light arriving)", || {
             Basis::fit(
-                &[l2, &arriving],
+                &[l2, arriving],
                 &weights,
                 n_dir,
                 rows.len,
@@ -224,14 +223,14 @@ pub(super) fn project(
             )
         })
     });
-    let (c2, c_in) = stages.run("projection", || {
+    let ((c2, n2), (c_in, n_in)) = stages.run("projection (light arriving)", || {
         (
-            basis.project(l2, rows.len),
-            basis.project(&arriving, rows.len),
+            basis.project_rows(l2, rows.len, Some(&weights)),
+            basis.project_rows(arriving, rows.len, Some(&weights)),
         )
     });
-    let l2_truncation = basis.truncation_error(l2, &c2, &weights);
-    let arriving_truncation = basis.truncation_error(&arriving, &c_in, &weights);
+    let l2_truncation = basis.truncation_error(n2, &c2, &weights);
+    let arriving_truncation = basis.truncation_error(n_in, &c_in, &weights);
     Projection {
         basis,
         l2: c2,
@@ -254,7 +253,9 @@ pub(super) fn through(
     b.see_through.then(|| {
         stages.run("light seen through the yarns", || {
             let through = transport::trace_through(inputs, b.seed);
-            basis.project(&transport::through(inputs, rows, &through, l2), rows.len)
+            let rows_in = |span| transport::through_in(inputs, rows, &through, l2, span);
+            let by = ByBlocks::new(rows.n_dir, &rows_in);
+            basis.project_rows(LightRows::Blocks(&by), rows.len, None).0
         })
     })
 }

@@ -1,5 +1,7 @@
 //! `L_in = L1 + L2`, the light arriving at each surface cell from the yarn it sees.
 
+use std::ops::Range;
+
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -9,16 +11,38 @@ use cloth_optics::direct;
 
 /// `L_in = L1 + L2` arriving at every (yarn, cell, direction) from the yarn that direction
 /// sees: row-major `[light][row]`.
+#[cfg(any(test, feature = "internals"))]
 pub fn arriving(
     inputs: &TransportInputs,
     rows: &Rows,
     sights: &[Vec<Option<Sight>>],
     l2: &[f32],
 ) -> Vec<f32> {
-    light_at_sights(inputs, rows, sights, 1, |s| Some((s.as_ref()?, 1.0)), l2)
+    arriving_in(inputs, rows, sights, l2, 0..rows.len)
 }
 
-/// The sum of `w (L1 + L2)` over each row's `per_row` sights, `(sight, w) = pick(entry)`.
+/// [`arriving`] at the rows `span` alone: `[light][row - span.start]`.
+pub fn arriving_in(
+    inputs: &TransportInputs,
+    rows: &Rows,
+    sights: &[Vec<Option<Sight>>],
+    l2: &[f32],
+    span: Range<usize>,
+) -> Vec<f32> {
+    light_at_sights(
+        inputs,
+        rows,
+        sights,
+        1,
+        |s| Some((s.as_ref()?, 1.0)),
+        l2,
+        span,
+    )
+}
+
+/// The sum of `w (L1 + L2)` over each row's `per_row` sights, `(sight, w) = pick(entry)`,
+/// at the rows `span`: `[light][row - span.start]`. Each value adds its sights in the same
+/// order whatever the span.
 pub(super) fn light_at_sights<T: Sync>(
     inputs: &TransportInputs,
     rows: &Rows,
@@ -26,17 +50,29 @@ pub(super) fn light_at_sights<T: Sync>(
     per_row: usize,
     pick: impl Fn(&T) -> Option<(&Sight, f32)> + Sync,
     l2: &[f32],
+    span: Range<usize>,
 ) -> Vec<f32> {
     let n_light = inputs.light_grid.len();
-    let mut out = vec![0.0f32; n_light * rows.len];
-    out.par_chunks_mut(rows.len)
+    let width = span.len();
+    let mut out = vec![0.0f32; n_light * width];
+    out.par_chunks_mut(width.max(1))
         .enumerate()
         .for_each(|(l, row)| {
             let light = Vec3::from(inputs.light_grid.direction(l));
             let l2row = &l2[l * rows.len..(l + 1) * rows.len];
             for (y, per_yarn) in sights.iter().enumerate() {
-                for (i, entry) in per_yarn.iter().enumerate() {
-                    let Some((sight, share)) = pick(entry) else {
+                // The entries (three rows each) of this yarn that meet the span.
+                let first = rows.offsets[y];
+                let (lo, hi) = (
+                    span.start.max(first),
+                    span.end.min(first + per_yarn.len() / per_row * 3),
+                );
+                if lo >= hi {
+                    continue;
+                }
+                let entries = (lo - first) / 3..(hi - first).div_ceil(3);
+                for i in entries.start * per_row..entries.end * per_row {
+                    let Some((sight, share)) = pick(&per_yarn[i]) else {
                         continue;
                     };
                     let hy = sight.yarn as usize;
@@ -50,9 +86,11 @@ pub(super) fn light_at_sights<T: Sync>(
                         g,
                     );
                     let l2v = at_sight(inputs, rows, l2row, sight);
-                    let at = rows.offsets[y] + i / per_row * 3;
-                    for c in 0..3 {
-                        row[at + c] += share * (l1 + l2v[c]);
+                    let at = first + i / per_row * 3;
+                    for (c, v) in l2v.iter().enumerate() {
+                        if span.contains(&(at + c)) {
+                            row[at + c - span.start] += share * (l1 + v);
+                        }
                     }
                 }
             }

@@ -1,6 +1,9 @@
 //! The low-rank basis over light directions that L2 and L3 share (ALGORITHM.md section 12).
 
 use cloth_formats::part::{PartError, PayloadReader, PayloadWriter};
+use std::ops::Range;
+use std::sync::{Arc, Mutex};
+
 use faer::{Accum, MatMut, MatRef, Par};
 use rayon::prelude::*;
 
@@ -8,29 +11,115 @@ use rayon::prelude::*;
 /// the thread count.
 const CHUNK: usize = 8192;
 
-/// The Gram matrix `sum A W A^T` (`n_light x n_light`) of `mats` with rows weighted by
-/// `row_weight`: f32 products per fixed chunk of columns, summed in f64 in chunk order.
-/// The Gram matrix `sum over rows of w_row m[l][row] m[l'][row]` of `mats` (each `[light][row]`,
-/// `n_light x len`), summed over them: what [`Basis::of_gram`] fits a basis to. Grams of
-/// several cells add.
-pub fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> faer::Mat<f64> {
-    let chunks: Vec<(usize, usize)> = mats
-        .iter()
-        .enumerate()
-        .flat_map(|(m, _)| (0..len.div_ceil(CHUNK)).map(move |c| (m, c)))
-        .collect();
-    let partials: Vec<faer::Mat<f32>> = chunks
-        .par_iter()
-        .map(|&(m, c)| {
-            let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(len));
-            let width = end - start;
+/// A matrix over (light) x (row), `n_light x len`, `[light][row]`: in memory, or computed
+/// a block of rows at a time ([`ByBlocks`]) so that it is never whole (the light arriving
+/// from other yarns and the light seen through them are each as large as L2). Either gives
+/// the same bits to every product below.
+#[derive(Clone, Copy)]
+pub enum LightRows<'a> {
+    Dense(&'a [f32]),
+    Blocks(&'a ByBlocks<'a>),
+}
+
+/// The rows of a [`LightRows`] computed on demand, in blocks of whole [`CHUNK`]s of at most
+/// [`BLOCK_BYTES`]. The last block is kept and read first the next time, so a matrix read
+/// twice (the basis fit, then the projection) computes one block fewer, and a matrix of
+/// one block is computed once.
+pub struct ByBlocks<'a> {
+    /// `[light][row - start]` for the rows `start..end`.
+    rows: &'a (dyn Fn(Range<usize>) -> Vec<f32> + Sync),
+    chunks_per_block: usize,
+    last: Mutex<Option<(usize, Arc<Vec<f32>>)>>,
+}
+
+/// The most a block of [`ByBlocks`] holds: the default plain weave's arriving light in one.
+pub const BLOCK_BYTES: usize = 512 << 20;
+
+impl<'a> ByBlocks<'a> {
+    pub fn new(n_light: usize, rows: &'a (dyn Fn(Range<usize>) -> Vec<f32> + Sync)) -> Self {
+        ByBlocks {
+            rows,
+            chunks_per_block: (BLOCK_BYTES / (4 * CHUNK * n_light.max(1))).max(1),
+            last: Mutex::new(None),
+        }
+    }
+
+    /// The block that is kept.
+    fn kept(&self) -> Option<usize> {
+        let last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        last.as_ref().map(|(b, _)| *b)
+    }
+
+    /// Block `b` of a matrix of `len` rows.
+    fn block(&self, b: usize, len: usize) -> Arc<Vec<f32>> {
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((at, values)) = last.as_ref()
+            && *at == b
+        {
+            return values.clone();
+        }
+        *last = None;
+        let rows = CHUNK * self.chunks_per_block;
+        let values = Arc::new((self.rows)(b * rows..((b + 1) * rows).min(len)));
+        *last = Some((b, values.clone()));
+        values
+    }
+}
+
+impl LightRows<'_> {
+    /// `f(c, values, stride)` for every chunk `c` in order, in parallel within a block:
+    /// light `l`'s row `c * CHUNK + j` is `values[l * stride + j]`.
+    fn map_chunks<R: Send>(
+        &self,
+        len: usize,
+        f: impl Fn(usize, &[f32], usize) -> R + Sync,
+    ) -> Vec<R> {
+        let n_chunks = len.div_ceil(CHUNK);
+        match self {
+            LightRows::Dense(m) => (0..n_chunks)
+                .into_par_iter()
+                .map(|c| f(c, &m[c * CHUNK..], len))
+                .collect(),
+            LightRows::Blocks(by) => {
+                let per = by.chunks_per_block;
+                let n_blocks = n_chunks.div_ceil(per);
+                // The block kept from the last reading first, so that it is not computed again.
+                let kept = by.kept().filter(|&b| b < n_blocks);
+                let order = kept
+                    .into_iter()
+                    .chain((0..n_blocks).filter(|&b| Some(b) != kept));
+                let mut out: Vec<Vec<R>> = (0..n_blocks).map(|_| Vec::new()).collect();
+                for b in order {
+                    let values = by.block(b, len);
+                    let first = b * per;
+                    let width = (len - first * CHUNK).min(per * CHUNK);
+                    out[b] = (first..(first + per).min(n_chunks))
+                        .into_par_iter()
+                        .map(|c| f(c, &values[(c - first) * CHUNK..], width))
+                        .collect();
+                }
+                out.into_iter().flatten().collect()
+            }
+        }
+    }
+}
+
+/// The Gram matrix `sum over rows of w_row m[l][row] m[l'][row]` of `mats` (each `n_light x
+/// len`), summed over them: what [`Basis::of_gram`] fits a basis to. f32 products per fixed
+/// chunk of rows, summed in f64 in chunk order. Grams of several cells add.
+pub fn gram(mats: &[LightRows], row_weight: &[f32], n_light: usize, len: usize) -> faer::Mat<f64> {
+    let partials = mats.iter().flat_map(|m| {
+        m.map_chunks(len, |c, src, stride| {
+            let start = c * CHUNK;
+            let width = (len - start).min(CHUNK);
+            let w = &row_weight[start..start + width];
             let mut scaled = vec![0.0f32; n_light * width];
             for l in 0..n_light {
-                let src = &mats[m][l * len + start..l * len + end];
+                let src = &src[l * stride..l * stride + width];
                 for ((d, s), w) in scaled[l * width..(l + 1) * width]
                     .iter_mut()
                     .zip(src)
-                    .zip(&row_weight[start..end])
+                    .zip(w)
                 {
                     *d = s * w.sqrt();
                 }
@@ -40,9 +129,9 @@ pub fn gram(mats: &[&[f32]], row_weight: &[f32], n_light: usize, len: usize) -> 
             faer::linalg::matmul::matmul(&mut g, Accum::Replace, a, a.transpose(), 1.0, Par::Seq);
             g
         })
-        .collect();
+    });
     let mut gram = faer::Mat::<f64>::zeros(n_light, n_light);
-    for p in &partials {
+    for p in partials {
         for j in 0..n_light {
             for i in 0..n_light {
                 gram[(i, j)] += p[(i, j)] as f64;
@@ -105,7 +194,7 @@ impl Basis {
     /// norm.
     #[allow(clippy::too_many_arguments)]
     pub fn fit(
-        mats: &[&[f32]],
+        mats: &[LightRows],
         row_weight: &[f32],
         n_light: usize,
         len: usize,
@@ -238,55 +327,71 @@ impl Basis {
     }
 
     /// Coefficients `[k][row]` of `mat` (`[light][row]`): the projection onto the basis.
+    #[cfg(any(test, feature = "internals"))]
     pub fn project(&self, mat: &[f32], len: usize) -> Vec<f32> {
+        self.project_rows(LightRows::Dense(mat), len, None).0
+    }
+
+    /// [`Basis::project`] of `mat` in memory or in chunks, and with `row_weight` the
+    /// squared norm of `mat` in the fit's norm, for [`Basis::truncation_error`].
+    pub fn project_rows(
+        &self,
+        mat: LightRows,
+        len: usize,
+        row_weight: Option<&[f32]>,
+    ) -> (Vec<f32>, f64) {
         let v = MatRef::from_row_major_slice(&self.analysis, self.rank, self.n_light);
-        let blocks: Vec<Vec<f32>> = (0..len.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let (start, end) = (c * CHUNK, ((c + 1) * CHUNK).min(len));
-                let a = MatRef::from_row_major_slice_with_stride(
-                    &mat[start..],
-                    self.n_light,
-                    end - start,
-                    len,
-                );
-                let mut out = vec![0.0f32; self.rank * (end - start)];
-                let dst = MatMut::from_row_major_slice_mut(&mut out, self.rank, end - start);
-                faer::linalg::matmul::matmul(dst, Accum::Replace, v, a, 1.0, Par::Seq);
-                out
-            })
-            .collect();
+        let blocks: Vec<(Vec<f32>, f64)> = mat.map_chunks(len, |c, src, stride| {
+            let start = c * CHUNK;
+            let width = (len - start).min(CHUNK);
+            let a = MatRef::from_row_major_slice_with_stride(src, self.n_light, width, stride);
+            let mut out = vec![0.0f32; self.rank * width];
+            let dst = MatMut::from_row_major_slice_mut(&mut out, self.rank, width);
+            faer::linalg::matmul::matmul(dst, Accum::Replace, v, a, 1.0, Par::Seq);
+            let norm = row_weight.map_or(0.0, |w| {
+                let w = &w[start..start + width];
+                (0..self.n_light)
+                    .map(|l| {
+                        let row = &src[l * stride..l * stride + width];
+                        row.iter()
+                            .zip(w)
+                            .map(|(&x, &w)| {
+                                let x = self.scale[l] * f64::from(x);
+                                f64::from(w) * x * x
+                            })
+                            .sum::<f64>()
+                    })
+                    .sum()
+            });
+            (out, norm)
+        });
         let mut coef = vec![0.0f32; self.rank * len];
-        for (c, block) in blocks.iter().enumerate() {
+        let mut norm = 0.0;
+        for (c, (block, n)) in blocks.iter().enumerate() {
             let (start, width) = (c * CHUNK, block.len() / self.rank);
             for k in 0..self.rank {
                 coef[k * len + start..k * len + start + width]
                     .copy_from_slice(&block[k * width..(k + 1) * width]);
             }
+            norm += n;
         }
-        coef
+        (coef, norm)
     }
 
-    /// Relative RMS error `||A - V^T V A|| / ||A||` given `A` and its coefficients, in the
-    /// norm of the fit: row `r` weighted by `row_weight[r]`, and each light's column by its
-    /// balancing scale.
-    pub fn truncation_error(&self, mat: &[f32], coef: &[f32], row_weight: &[f32]) -> f64 {
+    /// Relative RMS error `||A - V^T V A|| / ||A||` given `||A||^2` ([`Basis::project_rows`]
+    /// with the weights) and `A`'s coefficients, in the norm of the fit: row `r` weighted by
+    /// `row_weight[r]`, and each light's column by its balancing scale.
+    pub fn truncation_error(&self, norm: f64, coef: &[f32], row_weight: &[f32]) -> f64 {
         let len = row_weight.len();
-        // `scale[i]` weighs the matrix's row `i` (a light, or a coefficient).
-        let norm = |m: &[f32], scale: &[f64]| -> f64 {
-            m.iter()
-                .enumerate()
-                .map(|(i, &x)| {
-                    let v = scale[i / len] * x as f64;
-                    row_weight[i % len] as f64 * v * v
-                })
-                .sum()
-        };
-        let (a, c) = (norm(mat, &self.scale), norm(coef, &vec![1.0; self.rank]));
-        if a <= 0.0 {
+        let c: f64 = coef
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| row_weight[i % len] as f64 * x as f64 * x as f64)
+            .sum();
+        if norm <= 0.0 {
             0.0
         } else {
-            ((a - c).max(0.0) / a).sqrt()
+            ((norm - c).max(0.0) / norm).sqrt()
         }
     }
 }
@@ -315,7 +420,17 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            pool.install(|| Basis::fit(&[&mat], &weights, n_light, len, 1e-3, 32, false))
+            pool.install(|| {
+                Basis::fit(
+                    &[LightRows::Dense(&mat)],
+                    &weights,
+                    n_light,
+                    len,
+                    1e-3,
+                    32,
+                    false,
+                )
+            })
         };
         let (a, b) = (fit(1), fit(2));
         assert_eq!(a.rank, b.rank);
@@ -343,7 +458,15 @@ mod tests {
             .collect();
         let weights = vec![1.0f32; len];
         let relative_errors = |balance: bool| -> Vec<f64> {
-            let b = Basis::fit(&[&mat], &weights, n_light, len, 1e-6, 11, balance);
+            let b = Basis::fit(
+                &[LightRows::Dense(&mat)],
+                &weights,
+                n_light,
+                len,
+                1e-6,
+                11,
+                balance,
+            );
             assert_eq!(b.rank, 11);
             let coef = b.project(&mat, len);
             let back = |coef: &[f32]| -> Vec<f32> {

@@ -1,13 +1,17 @@
 //! F folded onto a yarn's own surface cells, with the area factors of a crimped yarn.
 
+use std::sync::Arc;
+
 use rayon::prelude::*;
 
 use crate::scatter::ScatterTable;
 use crate::surface::YarnSurface;
 
-/// F of one yarn folded onto the yarn's own period and `u` winding:
-/// `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v` cell offsets.
-pub struct FoldedScatter {
+/// F of one yarn type folded onto a yarn period of `n_v` rows and one `u` winding:
+/// `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v` cell offsets. It
+/// depends on the yarn only through its type, period and winding, so the yarns alike in
+/// those share one (a window's warp ends do): it is as large as the yarn's L2.
+pub struct FoldedKernel {
     n_u: usize,
     n_v: usize,
     n_dir: usize,
@@ -15,6 +19,90 @@ pub struct FoldedScatter {
     /// The once-scattered part of `data` (see [`ScatterTable::exits_single`]), empty when
     /// F did not keep it.
     single: Vec<f32>,
+    /// Per incident bin and offset (`[inc * cells + off]`), the flux per colour F sends
+    /// there (per unit area).
+    flux: Vec<[f64; 3]>,
+    significant: Vec<(usize, usize)>,
+    reached: Vec<(usize, usize)>,
+}
+
+impl FoldedKernel {
+    /// F folded onto `surface`'s period and winding.
+    pub fn new(f: &ScatterTable, surface: &YarnSurface) -> FoldedKernel {
+        let (n_u, n_v, n_dir) = (surface.n_u, surface.n_v, f.grid.len());
+        assert_eq!(f.n_u, n_u, "F and the surface grid must agree on u cells");
+        let m = n_dir * 3;
+        let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
+        let mut single = vec![0.0f32; if f.has_single() { data.len() } else { 0 }];
+        let half = (f.n_v / 2) as i64;
+        let add = |dst: &mut [f32], src: &[f32]| dst.iter_mut().zip(src).for_each(|(d, s)| *d += s);
+        for inc in 0..n_dir {
+            for du in 0..n_u {
+                let du_tube = if surface.u_along_x {
+                    du
+                } else {
+                    (n_u - du) % n_u
+                };
+                for j in 0..f.n_v {
+                    let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
+                    let at = ((inc * n_u + du_tube) * n_v + dv) * m;
+                    add(&mut data[at..at + m], &f.exits(inc, du, j));
+                    if f.has_single() {
+                        add(&mut single[at..at + m], &f.exits_single(inc, du, j));
+                    }
+                }
+            }
+        }
+        // Energy per offset, summed over incident and exit bins (projected solid angles).
+        let grid = f.grid;
+        let proj: Vec<f32> = (0..n_dir)
+            .map(|d| cloth_optics::projected_solid_angle(&grid, d))
+            .collect();
+        let cells = n_u * n_v;
+        let mut flux = vec![[0.0f64; 3]; n_dir * cells];
+        for (at, e) in flux.iter_mut().enumerate() {
+            for (rgb, p) in data[at * m..(at + 1) * m].chunks_exact(3).zip(&proj) {
+                for c in 0..3 {
+                    e[c] += f64::from(rgb[c] * p);
+                }
+            }
+        }
+        let mut energy = vec![0.0f64; cells];
+        for inc in 0..n_dir {
+            for off in 0..cells {
+                let e = flux[inc * cells + off];
+                energy[off] += (e[0] + e[1] + e[2]) * f64::from(proj[inc]);
+            }
+        }
+        let total: f64 = energy.iter().sum();
+        let significant = (0..cells)
+            .filter(|&o| energy[o] > 1e-5 * total)
+            .map(|o| (o / n_v, o % n_v))
+            .collect();
+        let reached = (0..cells)
+            .filter(|&o| (0..n_dir).any(|inc| flux[inc * cells + o] != [0.0; 3]))
+            .map(|o| (o / n_v, o % n_v))
+            .collect();
+        FoldedKernel {
+            n_u,
+            n_v,
+            n_dir,
+            data,
+            single,
+            flux,
+            significant,
+            reached,
+        }
+    }
+}
+
+/// What a [`FoldedKernel`] depends on: yarn type, `n_u`, `n_v` and winding.
+type KernelKey = (usize, usize, usize, bool);
+
+/// F folded onto one yarn's surface cells: the kernel its type, period and winding share,
+/// and the area factors of its own cells.
+pub struct FoldedScatter {
+    kernel: Arc<FoldedKernel>,
     /// Per entry cell and incident bin (`[cell * n_dir + inc]`), per colour: the factor on
     /// F's radiance of the light entering there (see `exit_scale`).
     entry_scale: Vec<[f32; 3]>,
@@ -39,62 +127,44 @@ pub struct FoldedScatter {
 }
 
 impl FoldedScatter {
+    /// F folded onto `surface` alone, on a kernel of its own.
+    #[cfg(any(test, feature = "internals"))]
     pub fn new(f: &ScatterTable, surface: &YarnSurface) -> FoldedScatter {
-        let (n_u, n_v, n_dir) = (surface.n_u, surface.n_v, f.grid.len());
-        assert_eq!(f.n_u, n_u, "F and the surface grid must agree on u cells");
-        let m = n_dir * 3;
-        let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
-        let mut single = vec![0.0f32; if f.has_single() { data.len() } else { 0 }];
-        let half = (f.n_v / 2) as i64;
-        let add = |dst: &mut [f32], src: &[f32]| dst.iter_mut().zip(src).for_each(|(d, s)| *d += s);
-        for inc in 0..n_dir {
-            for du in 0..n_u {
-                let du_tube = if surface.u_along_x {
-                    du
-                } else {
-                    (n_u - du) % n_u
-                };
-                for j in 0..f.n_v {
-                    let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
-                    let at = ((inc * n_u + du_tube) * n_v + dv) * m;
-                    add(&mut data[at..at + m], f.exits(inc, du, j));
-                    if f.has_single() {
-                        add(&mut single[at..at + m], f.exits_single(inc, du, j));
+        FoldedScatter::on_kernel(Arc::new(FoldedKernel::new(f, surface)), f, surface)
+    }
+
+    /// F of `tables[yarn type]` folded onto every one of `surfaces`, one kernel per type,
+    /// period and winding.
+    pub fn onto(tables: &[ScatterTable], surfaces: &[YarnSurface]) -> Vec<FoldedScatter> {
+        let mut kernels: Vec<(KernelKey, Arc<FoldedKernel>)> = Vec::new();
+        surfaces
+            .iter()
+            .map(|s| {
+                let f = &tables[s.yarn_type];
+                let key = (s.yarn_type, s.n_u, s.n_v, s.u_along_x);
+                let kernel = match kernels.iter().find(|(k, _)| *k == key) {
+                    Some((_, kern)) => kern.clone(),
+                    None => {
+                        let kern = Arc::new(FoldedKernel::new(f, s));
+                        kernels.push((key, kern.clone()));
+                        kern
                     }
-                }
-            }
-        }
-        // Energy per offset, summed over incident and exit bins (projected solid angles).
-        let grid = f.grid;
-        let proj: Vec<f32> = (0..n_dir)
-            .map(|d| cloth_optics::projected_solid_angle(&grid, d))
-            .collect();
-        // Per incident bin and offset, the flux per colour F sends there (per unit area).
+                };
+                FoldedScatter::on_kernel(kernel, f, s)
+            })
+            .collect()
+    }
+
+    /// The area factors of `surface`'s cells on F's `kernel`.
+    fn on_kernel(
+        kernel: Arc<FoldedKernel>,
+        f: &ScatterTable,
+        surface: &YarnSurface,
+    ) -> FoldedScatter {
+        let FoldedKernel {
+            n_u, n_v, n_dir, ..
+        } = *kernel;
         let cells = n_u * n_v;
-        let mut flux = vec![[0.0f64; 3]; n_dir * cells];
-        for (at, e) in flux.iter_mut().enumerate() {
-            for (rgb, p) in data[at * m..(at + 1) * m].chunks_exact(3).zip(&proj) {
-                for c in 0..3 {
-                    e[c] += f64::from(rgb[c] * p);
-                }
-            }
-        }
-        let mut energy = vec![0.0f64; cells];
-        for inc in 0..n_dir {
-            for off in 0..cells {
-                let e = flux[inc * cells + off];
-                energy[off] += (e[0] + e[1] + e[2]) * f64::from(proj[inc]);
-            }
-        }
-        let total: f64 = energy.iter().sum();
-        let significant = (0..cells)
-            .filter(|&o| energy[o] > 1e-5 * total)
-            .map(|o| (o / n_v, o % n_v))
-            .collect();
-        let reached_any: Vec<(usize, usize)> = (0..cells)
-            .filter(|&o| (0..n_dir).any(|inc| flux[inc * cells + o] != [0.0; 3]))
-            .map(|o| (o / n_v, o % n_v))
-            .collect();
         let a_f = f64::from(f.cell_area());
         let exit_scale: Vec<f32> = surface
             .areas
@@ -109,6 +179,7 @@ impl FoldedScatter {
             .collect();
         // Per incident bin, the offsets F sends any light to (F's window along the yarn
         // leaves most of a long yarn's offsets empty) and the flux F lets out.
+        let flux = &kernel.flux;
         let reached: Vec<Vec<(usize, [f64; 3])>> = (0..n_dir)
             .map(|inc| {
                 (0..cells)
@@ -148,41 +219,38 @@ impl FoldedScatter {
                 }
             });
         FoldedScatter {
-            n_u,
-            n_v,
-            n_dir,
-            data,
-            single,
+            significant: kernel.significant.clone(),
+            reached: kernel.reached.clone(),
+            kernel,
             entry_scale,
             exit_scale,
-            significant,
-            reached: reached_any,
         }
     }
 
     /// The factor per colour on F's radiance for light entering `cell` over bin `inc`.
     pub(crate) fn entry_scale(&self, cell: usize, inc: usize) -> [f32; 3] {
-        self.entry_scale[cell * self.n_dir + inc]
+        self.entry_scale[cell * self.kernel.n_dir + inc]
     }
 
     pub(crate) fn slice(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        &self.data[self.span(inc, du, dv)]
+        &self.kernel.data[self.span(inc, du, dv)]
     }
 
     /// Where [`slice`](FoldedScatter::slice) lies in `data` (and in `single`).
     fn span(&self, inc: usize, du: usize, dv: usize) -> std::ops::Range<usize> {
-        let m = self.n_dir * 3;
-        let at = ((inc * self.n_u + du) * self.n_v + dv) * m;
+        let k = &self.kernel;
+        let m = k.n_dir * 3;
+        let at = ((inc * k.n_u + du) * k.n_v + dv) * m;
         at..at + m
     }
 
     /// Whether F's first order was kept apart.
     pub(crate) fn has_single(&self) -> bool {
-        !self.single.is_empty()
+        !self.kernel.single.is_empty()
     }
 
     /// The once-scattered part of [`slice`](FoldedScatter::slice).
     pub(crate) fn slice_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        &self.single[self.span(inc, du, dv)]
+        &self.kernel.single[self.span(inc, du, dv)]
     }
 }

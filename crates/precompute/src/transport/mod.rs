@@ -26,8 +26,10 @@ use crate::mask::ShadowMasks;
 use crate::surface::YarnSurface;
 use cloth_optics::{Medium, Phong};
 
+#[cfg(any(test, feature = "internals"))]
 pub use arriving::arriving;
-pub use basis::{Basis, gram};
+pub use arriving::arriving_in;
+pub use basis::{BLOCK_BYTES, Basis, ByBlocks, LightRows, gram};
 pub(crate) use basis::{read_gram, write_gram};
 pub use bounces::{Bounces, between_yarns};
 pub use folded::FoldedScatter;
@@ -35,7 +37,7 @@ pub use folded::FoldedScatter;
 pub use in_yarn::in_yarn;
 pub use in_yarn::{Orders, in_yarn_with};
 pub use sights::{Sight, trace_sights};
-pub use through::{through, trace_through};
+pub use through::{through_in, trace_through};
 
 /// Where each yarn's rows start: row `(yarn, cell, dir, c)` is
 /// `offsets[yarn] + (cell * n_dir + dir) * 3 + c`.

@@ -1,5 +1,7 @@
 //! The light a view ray into a yarn sees through it, unscattered, from the surface behind.
 
+use std::ops::Range;
+
 use bvh_tracing::spawn_origin;
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
@@ -108,14 +110,15 @@ const THROUGH_SAMPLES: usize = 2;
 const THROUGH_SALT: u64 = 0x7468_726f_7567_6800;
 
 /// The light every (yarn, cell, direction) shows through its own yarn ([`trace_through`]):
-/// `L1 + L2` of the surface behind, times the share that comes through; row-major
-/// `[light][row]`, the same for every bounce setting (what the later bounces leave the
-/// surfaces behind is not seen through).
-pub fn through(
+/// `L1 + L2` of the surface behind, times the share that comes through, the same for every
+/// bounce setting (what the later bounces leave the surfaces behind is not seen through),
+/// at the rows `span`: `[light][row - span.start]`.
+pub fn through_in(
     inputs: &TransportInputs,
     rows: &Rows,
     through: &[Vec<Option<(Sight, f32)>>],
     l2: &[f32],
+    span: Range<usize>,
 ) -> Vec<f32> {
     let m = THROUGH_SAMPLES * THROUGH_SAMPLES;
     light_at_sights(
@@ -125,6 +128,7 @@ pub fn through(
         m,
         |t| t.as_ref().map(|(s, w)| (s, *w)),
         l2,
+        span,
     )
 }
 

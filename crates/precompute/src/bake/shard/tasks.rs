@@ -112,7 +112,7 @@ pub fn tasks(
             "optics",
             vec![single(
                 costs.optics_seconds,
-                PROCESS_BASE_BYTES + costs.f_memory + costs.f_memory / 2 + costs.geometry_memory,
+                PROCESS_BASE_BYTES + 2 * costs.f_memory + costs.geometry_memory,
             )],
         ),
         ("light", per_shard(Step::Light)),
@@ -150,9 +150,5 @@ pub(super) fn task_memory(costs: &Costs, plan: &KeyedPlan, mine: &[usize], piece
         .map(|&c| plan.contexts[c].keeps.len() as u64)
         .sum();
     let stored = costs.stored_memory / (plan.n_keys.max(1) as u64) * keys;
-    PROCESS_BASE_BYTES
-        + context
-        + costs.f_memory
-        + costs.f_memory / 4
-        + if pieces { 2 * stored } else { 0 }
+    PROCESS_BASE_BYTES + context + 2 * costs.f_memory + if pieces { 2 * stored } else { 0 }
 }
