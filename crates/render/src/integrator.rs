@@ -8,7 +8,7 @@ use glam::Vec3;
 use rand::Rng;
 use yarn_geometry::Frame;
 
-use crate::cloth::{Cloth, ClothHit, ClothRadiance, SkyWeights, SurfacePlace};
+use crate::cloth::{Cloth, ClothHit, SkyWeights, SurfacePlace};
 use crate::footprint::{PixelFootprint, average_weight, footprint_cells};
 use crate::light::{Sky, Sun};
 use crate::mesh::cosine_about;
@@ -70,8 +70,9 @@ impl RadianceSplit {
 /// on through a gap between its yarns).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SampleAux {
-    /// The ray ended on a surface: it was not seen through to the sky.
-    pub covered: bool,
+    /// How much of the ray ended on a surface, in `[0, 1]`: 0 seen through to the sky,
+    /// between where the cloth's cell average let the rest through its gaps.
+    pub covered: f32,
     /// The first surface met, if any.
     pub first: Option<FirstSurface>,
 }
@@ -154,15 +155,19 @@ pub(crate) fn radiance_with(
     let mut out = RadianceSplit::default();
     let mut o = origin;
     let sun = light.sun.filter(|s| s.is_up());
+    // The share of the camera ray's light still to come: the cell average lets its gap
+    // fraction through deterministically, so what lies behind far cloth adds that share
+    // (no noise from a coin flip per sample between yarn and floor).
+    let mut through = 1.0f32;
     // A ray given up after `MAX_GAPS` gaps is black and counts as covered.
-    aux.covered = true;
+    aux.covered = 1.0;
     for gap in 0..MAX_GAPS {
         let Some(hit) = scene
             .bvh
             .closest(&Ray { origin: o, dir }, 0.0, f32::INFINITY)
         else {
-            out.other += light.sky.radiance(dir);
-            aux.covered = false;
+            out.other += through * light.sky.radiance(dir);
+            aux.covered = 1.0 - through;
             return out;
         };
         let (m, t) = scene.locate(hit.prim);
@@ -180,7 +185,7 @@ pub(crate) fn radiance_with(
                         albedo: SurfaceAlbedo::Known(*albedo),
                     });
                 }
-                out.other += reflected;
+                out.other += through * reflected;
                 return out;
             }
             Material::Cloth(cloth) => {
@@ -225,10 +230,15 @@ pub(crate) fn radiance_with(
                     }
                     None if average > 0.0 && rng.random::<f32>() < average => {
                         let sky = light.sky_weights[material].as_ref();
-                        let (r, hit) =
+                        let (mut r, gap) =
                             cell_average(cloth, &place.frame, wo, sun, sun_vis, sky, rng);
+                        r.scale(through);
                         out.add(&r);
-                        hit
+                        through *= gap;
+                        if through <= 0.0 {
+                            return out;
+                        }
+                        ClothHit::Gap
                     }
                     None => {
                         // The sky's share and direction together, then the view node and
@@ -246,9 +256,9 @@ pub(crate) fn radiance_with(
                 };
                 match shaded {
                     ClothHit::Yarn(r) => {
-                        out.l1 += r.l1;
-                        out.l2 += r.l2;
-                        out.l3 += r.l3;
+                        out.l1 += through * r.l1;
+                        out.l2 += through * r.l2;
+                        out.l3 += through * r.l3;
                         return out;
                     }
                     ClothHit::Gap => o = spawn_origin(hit.p, hit.p_error, hit.n_geom, dir),
@@ -298,9 +308,8 @@ fn diffuse(
     (n, out)
 }
 
-/// Baked `cloth`'s cell mean at the cloth frame `frame` towards `wo`, and whether the ray
-/// goes on through a gap, with the cell's gap fraction (what lies behind then adds its
-/// share).
+/// Baked `cloth`'s cell mean at the cloth frame `frame` towards `wo` (gaps counting 0), and
+/// the cell's gap fraction, the share of the ray that goes on.
 fn cell_average(
     cloth: &Cloth,
     frame: &Frame,
@@ -309,7 +318,7 @@ fn cell_average(
     sun_vis: impl FnOnce() -> f32,
     sky: Option<&SkyWeights>,
     rng: &mut impl Dims,
-) -> (RadianceSplit, ClothHit) {
+) -> (RadianceSplit, f32) {
     let (r, gap) = cloth.shade_average(frame, wo, sun.as_ref(), sun_vis, sky, rng.pair());
     let split = RadianceSplit {
         l1: r.l1,
@@ -317,12 +326,7 @@ fn cell_average(
         l3: r.l3,
         other: Vec3::ZERO,
     };
-    let hit = if rng.random::<f32>() < gap {
-        ClothHit::Gap
-    } else {
-        ClothHit::Yarn(ClothRadiance::default())
-    };
-    (split, hit)
+    (split, gap)
 }
 
 /// The share of samples that draw the hidden sky's direction from the sky's own

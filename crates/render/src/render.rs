@@ -91,7 +91,7 @@ fn pixel(
         .footprint
         .then(|| PixelFootprint::new(cam));
     let mut acc = RadianceSplit::default();
-    let (mut covered, mut hits) = (0u32, 0u32);
+    let (mut covered, mut hits) = (0.0f32, 0u32);
     let (mut depth, mut normal, mut albedo) = (0.0f32, Vec3::ZERO, Vec3::ZERO);
     // The first cloth hit's albedo inputs and how many samples met that cloth first.
     let mut cloth: Option<(SurfaceAlbedo, u32)> = None;
@@ -111,7 +111,7 @@ fn pixel(
             footprint.as_ref().map(|f| (f, (px, py))),
             &mut aux,
         ));
-        covered += u32::from(aux.covered);
+        covered += aux.covered;
         if let Some(f) = aux.first {
             hits += 1;
             depth += cam.depth(f.point);
@@ -138,7 +138,7 @@ fn pixel(
     // the low-rank L2 and L3 can do the same in principle). Clamping each layer's mean moves
     // only such pixels, by less than their noise, and keeps the layers summing to the pixel.
     acc.clamp_negative();
-    let alpha = covered as f32 / samples as f32;
+    let alpha = covered / samples as f32;
     let passes = if hits == 0 {
         Passes {
             alpha,

@@ -136,3 +136,43 @@ fn real_size_is_tiles_from_the_cell() {
         assert!(a.mean().max_element() > 0.0);
     }
 }
+
+/// Far away over a bright floor (the tablecloth case), what shows through the gaps comes
+/// through deterministically: a flat cloth's pixels are alike, as they are with nothing
+/// behind it (each sample's coin flip between yarn and floor left a per-pixel noise of
+/// about `sqrt(g (1 - g) / spp)` of the floor's light), and the floor adds exactly what the
+/// gap fractions let through: `g(view) g(sun)` times the open floor's radiance.
+#[test]
+fn what_shows_through_distant_cloth_is_not_noise() {
+    let (sun, view) = directions();
+    let floor = "\n[materials.floor]\ntype = \"diffuse\"\nalbedo = [0.8, 0.8, 0.8]\n\n\
+                 [[mesh]]\nquad = [60, 60]\nmaterial = \"floor\"\ntranslate = [0, 0, -0.5]\n";
+    let over_floor = render_flat(FAR_TILES, 2, floor);
+    let alone = render_flat(FAR_TILES, 2, "");
+    let lum = |c: Vec3| c.dot(Vec3::new(0.2126, 0.7152, 0.0722));
+    let (s_floor, s_alone) = (luminance_std(&over_floor), luminance_std(&alone));
+    let mean = lum(over_floor.mean());
+    eprintln!("luminance std: over the floor {s_floor}, alone {s_alone} (mean {mean})");
+    assert!(
+        s_floor <= 1.5 * s_alone + 1e-4 * mean,
+        "{s_floor} vs {s_alone}"
+    );
+    // What the floor adds, against the gap fractions and the open floor's radiance.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = load(dir.path(), &flat_scene(view, sun, 8, 1, 1.0, FAR_TILES));
+    let cloth = first_cloth(&scene);
+    let flat = yarn_geometry::Frame::IDENTITY;
+    let (g_view, g_sun) = (
+        cloth.gap_fraction(&flat, Vec3::from(view)),
+        cloth.gap_fraction(&flat, Vec3::from(sun)),
+    );
+    assert!((0.01..0.99).contains(&g_view), "gap fraction {g_view}");
+    let open = 0.8 / std::f32::consts::PI * 2.0 * sun[2];
+    let added = lum(over_floor.mean() - alone.mean());
+    let expected = g_view * g_sun * open;
+    eprintln!("the floor adds {added}, the gaps let through {expected}");
+    assert!(
+        (added - expected).abs() < 1e-3 * expected,
+        "{added} vs {expected}"
+    );
+}
