@@ -172,6 +172,8 @@ pub(crate) struct Costs {
     pub photon_paths: u64,
     /// Working memory of each context's bake.
     pub context_memory: Vec<u64>,
+    /// Working memory of each context's pass for the shared basis (its Gram matrix).
+    pub gram_memory: Vec<u64>,
     /// Seconds of each context's transport (its pass for the shared basis costs
     /// [`GRAM_PASS_SHARE`] of it again).
     pub context_seconds: Vec<f64>,
@@ -233,7 +235,10 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
     let types = weave.yarn_types.len().max(1) as u64;
     let dir2 = mul(&[n_dir, n_dir]);
     let rows_pc = u64::from(b.v_cells_per_crossing);
-    let context_memory: Vec<u64> = plan
+    // Per context: its Gram pass (L2, a block of the arriving light, F folded, its sights
+    // and geometry) and its whole bake (besides, the coefficients, the sights through the
+    // yarns and the BRDF).
+    let (gram_memory, context_memory): (Vec<u64>, Vec<u64>) = plan
         .contexts
         .iter()
         .map(|c| {
@@ -252,20 +257,24 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
                     mul(&[dir2, b.u_cells.into(), rows_pc, along as u64, 12, f_copies])
                 })
                 .fold(0u64, u64::saturating_add);
-            [
+            let sum = |xs: &[u64]| xs.iter().fold(0u64, |a, &x| a.saturating_add(x));
+            let gram = sum(&[
                 l2,
                 l2.min(transport::BLOCK_BYTES as u64),
                 kernels,
-                mul(&[3, cells, n_dir, 3, rank, 4]),
-                mul(&[cells, n_dir, 48 + 4 * 52]),
+                mul(&[cells, n_dir, 48]),
                 mul(&[triangles, BYTES_PER_TRIANGLE]),
+            ]);
+            let whole = sum(&[
+                gram,
+                mul(&[3, cells, n_dir, 3, rank, 4]),
+                mul(&[cells, n_dir, 4 * 52]),
                 // The context's BRDF per crossing and view.
                 mul(&[w.n_ends as u64, w.n_picks as u64, dir2, 3, 8]),
-            ]
-            .into_iter()
-            .fold(0u64, u64::saturating_add)
+            ]);
+            (gram, whole)
         })
-        .collect();
+        .unzip();
     // F's window as `stages::scattering` sets it, its cells no longer than the spacing.
     let f_window = weave
         .yarn_types
@@ -305,6 +314,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         triangles: size.triangles,
         photon_paths,
         context_memory,
+        gram_memory,
         context_seconds,
         // F holds its traced bins alone (a quarter of them on the paper's grid).
         f_memory: mul(&[

@@ -112,7 +112,8 @@ pub fn tasks(
             "optics",
             vec![single(
                 costs.optics_seconds,
-                PROCESS_BASE_BYTES + 2 * costs.f_memory + costs.geometry_memory,
+                // F, its part's payload as it grows (up to twice F).
+                PROCESS_BASE_BYTES + 3 * costs.f_memory + costs.geometry_memory,
             )],
         ),
         ("light", per_shard(Step::Light)),
@@ -134,17 +135,19 @@ pub fn tasks(
 }
 
 /// Estimated working memory of a light or transport task holding `mine`: its largest
-/// context, F (with the optics part it was read from) and, for the transport, its pieces
-/// twice (kept and encoded).
+/// context (its Gram pass for the light, its whole bake for the transport), F (with the
+/// optics part it was read from) and, for the transport, its pieces twice (kept and
+/// encoded).
 pub(super) fn task_memory(costs: &Costs, plan: &KeyedPlan, mine: &[usize], pieces: bool) -> u64 {
     if mine.is_empty() {
         return PROCESS_BASE_BYTES;
     }
-    let context = mine
-        .iter()
-        .map(|&c| costs.context_memory[c])
-        .max()
-        .unwrap_or(0);
+    let per_context = if pieces {
+        &costs.context_memory
+    } else {
+        &costs.gram_memory
+    };
+    let context = mine.iter().map(|&c| per_context[c]).max().unwrap_or(0);
     let keys: u64 = mine
         .iter()
         .map(|&c| plan.contexts[c].keeps.len() as u64)
