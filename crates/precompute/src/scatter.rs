@@ -664,27 +664,33 @@ mod tests {
 
     use super::*;
 
+    /// A small yarn of three albedos, and F's settings for it on 4 u cells.
+    const MEDIUM: Medium = Medium {
+        radius: 0.25,
+        tau: 8.0,
+        albedo: [0.9, 0.6, 0.3],
+        phase: Phase { g: 0.2 },
+    };
+
+    fn settings(photons: u32, single_apart: bool) -> ScatterSettings {
+        ScatterSettings {
+            n_u: 4,
+            dv: 0.2,
+            half_v: 3,
+            photons,
+            splits: 2,
+            seed: 7,
+            single_apart,
+        }
+    }
+
     /// What a part file carries of F reads back bit for bit: with and without the mirror
     /// symmetries (8 and 6 phi bins), with and without the once-scattered part.
     #[test]
     fn a_table_written_for_a_part_reads_back_bit_for_bit() {
-        let medium = Medium {
-            radius: 0.25,
-            tau: 8.0,
-            albedo: [0.9, 0.6, 0.3],
-            phase: Phase { g: 0.2 },
-        };
         for (phi, single_apart) in [(8, false), (8, true), (6, false), (6, true)] {
-            let settings = ScatterSettings {
-                n_u: 4,
-                dv: 0.2,
-                half_v: 3,
-                photons: 40,
-                splits: 2,
-                seed: 7,
-                single_apart,
-            };
-            let f = ScatterTable::compute(&medium, DirGrid::new(3, phi), &settings);
+            let settings = settings(40, single_apart);
+            let f = ScatterTable::compute(&MEDIUM, DirGrid::new(3, phi), &settings);
             let mut w = PayloadWriter::default();
             f.write(&mut w);
             let bytes = w.into_bytes();
@@ -716,27 +722,8 @@ mod tests {
     /// and the other bins read it through the mirrors exactly.
     #[test]
     fn mirrored_bins_are_fs_own_symmetry() {
-        let medium = Medium {
-            radius: 0.25,
-            tau: 8.0,
-            albedo: [0.9, 0.6, 0.3],
-            phase: Phase { g: 0.2 },
-        };
-        let settings = ScatterSettings {
-            n_u: 4,
-            dv: 0.2,
-            half_v: 3,
-            photons: 5_000,
-            splits: 2,
-            seed: 7,
-            single_apart: false,
-        };
         let mirror_difference = |photons: u32, fx: bool, fy: bool| {
-            let s = ScatterSettings {
-                photons,
-                ..settings
-            };
-            let f = ScatterTable::compute(&medium, DirGrid::new(3, 6), &s);
+            let f = ScatterTable::compute(&MEDIUM, DirGrid::new(3, 6), &settings(photons, false));
             assert_eq!(f.data.len(), f.grid.len() * f.slice_len());
             let (mut diff, mut sum) = (0.0f64, 0.0f64);
             for inc in 0..f.grid.len() {
@@ -768,14 +755,7 @@ mod tests {
                 "mirror ({fx}, {fy}): {few} with 5000 photons, {more} with 20000"
             );
         }
-        let quarter = ScatterTable::compute(
-            &medium,
-            DirGrid::new(3, 8),
-            &ScatterSettings {
-                photons: 40,
-                ..settings
-            },
-        );
+        let quarter = ScatterTable::compute(&MEDIUM, DirGrid::new(3, 8), &settings(40, false));
         assert_eq!(quarter.data.len(), 3 * 2 * quarter.slice_len());
         for inc in 0..quarter.grid.len() {
             let image = mirror_dir(inc, 8, true, true);

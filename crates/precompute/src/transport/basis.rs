@@ -37,9 +37,18 @@ pub const BLOCK_BYTES: usize = 512 << 20;
 
 impl<'a> ByBlocks<'a> {
     pub fn new(n_light: usize, rows: &'a (dyn Fn(Range<usize>) -> Vec<f32> + Sync)) -> Self {
+        ByBlocks::of_at_most(BLOCK_BYTES, n_light, rows)
+    }
+
+    /// Blocks of at most `bytes` (at least one chunk).
+    fn of_at_most(
+        bytes: usize,
+        n_light: usize,
+        rows: &'a (dyn Fn(Range<usize>) -> Vec<f32> + Sync),
+    ) -> Self {
         ByBlocks {
             rows,
-            chunks_per_block: (BLOCK_BYTES / (4 * CHUNK * n_light.max(1))).max(1),
+            chunks_per_block: (bytes / (4 * CHUNK * n_light.max(1))).max(1),
             last: Mutex::new(None),
         }
     }
@@ -402,6 +411,41 @@ mod tests {
     use rand_pcg::Pcg64Mcg;
 
     use super::*;
+
+    /// A matrix read in blocks gives the Gram matrix, the coefficients and the norm of the
+    /// whole matrix bit for bit (three blocks of two chunks, the last one short), and read
+    /// twice it computes one block fewer the second time.
+    #[test]
+    fn blocks_give_the_whole_matrix_bits() {
+        let (n_light, len) = (12, 5 * CHUNK + 100);
+        let mut rng = Pcg64Mcg::seed_from_u64(3);
+        let mat: Vec<f32> = (0..n_light * len).map(|_| rng.random::<f32>()).collect();
+        let weights: Vec<f32> = (0..len).map(|r| 0.5 + (r % 5) as f32 * 0.1).collect();
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let rows = |span: Range<usize>| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            let mut out = Vec::with_capacity(n_light * span.len());
+            for l in 0..n_light {
+                out.extend_from_slice(&mat[l * len + span.start..l * len + span.end]);
+            }
+            out
+        };
+        let by = ByBlocks::of_at_most(2 * 4 * CHUNK * n_light, n_light, &rows);
+        let (dense, blocks) = (LightRows::Dense(&mat), LightRows::Blocks(&by));
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let (g_dense, g_blocks) = (
+            gram(&[dense], &weights, n_light, len),
+            gram(&[blocks], &weights, n_light, len),
+        );
+        assert_eq!(calls.load(std::sync::atomic::Ordering::Relaxed), 3);
+        assert!(g_dense == g_blocks, "the Gram matrices differ");
+        let basis = Basis::of_gram(g_dense, 1e-3, 6, false);
+        let (c_dense, n_dense) = basis.project_rows(dense, len, Some(&weights));
+        let (c_blocks, n_blocks) = basis.project_rows(blocks, len, Some(&weights));
+        assert_eq!(calls.load(std::sync::atomic::Ordering::Relaxed), 5);
+        assert_eq!(bits(&c_dense), bits(&c_blocks));
+        assert_eq!(n_dense.to_bits(), n_blocks.to_bits());
+    }
 
     /// The basis at the paper's grid (324 lights) is the same bits on 1 and 2 threads: the
     /// eigen-decomposition of its Gram matrix once rounded differently with the thread count.
