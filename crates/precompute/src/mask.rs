@@ -96,10 +96,10 @@ impl ShadowMasks {
         self.values[yarn][cell * self.n_light + light]
     }
 
-    /// `G` interpolated bilinearly between cell centres at `uv` of yarn `yarn`.
-    pub fn interp(&self, surface: &YarnSurface, yarn: usize, uv: Vec2, light: usize) -> f32 {
-        surface
-            .interp(uv)
+    /// `G` interpolated bilinearly between cell centres of yarn `yarn`, the point's cells
+    /// and weights given (`YarnSurface::interp`).
+    pub fn interp(&self, yarn: usize, cells: &[(usize, f32); 4], light: usize) -> f32 {
+        cells
             .iter()
             .map(|&(c, w)| w * self.at(yarn, c, light))
             .sum()

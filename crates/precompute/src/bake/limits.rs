@@ -258,9 +258,13 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
                 })
                 .fold(0u64, u64::saturating_add);
             let sum = |xs: &[u64]| xs.iter().fold(0u64, |a, &x| a.saturating_add(x));
+            // A block, and what its sights read (`Gather`, 168 bytes with its place, per
+            // sight: one per entry of three rows for the arriving light, four through).
+            let block = l2.min(transport::BLOCK_BYTES as u64);
             let gram = sum(&[
                 l2,
-                l2.min(transport::BLOCK_BYTES as u64),
+                block,
+                block / n_dir * 14,
                 kernels,
                 mul(&[cells, n_dir, 48]),
                 mul(&[triangles, BYTES_PER_TRIANGLE]),
@@ -269,6 +273,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
                 gram,
                 mul(&[3, cells, n_dir, 3, rank, 4]),
                 mul(&[cells, n_dir, 4 * 52]),
+                block / n_dir * 42,
                 // The context's BRDF per crossing and view.
                 mul(&[w.n_ends as u64, w.n_picks as u64, dir2, 3, 8]),
             ]);

@@ -5,7 +5,7 @@ use std::ops::Range;
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::sights::{Sight, at_sight};
+use super::sights::{Gather, Sight, at_gather};
 use super::{Rows, TransportInputs};
 use cloth_optics::direct;
 
@@ -54,43 +54,51 @@ pub(super) fn light_at_sights<T: Sync>(
 ) -> Vec<f32> {
     let n_light = inputs.light_grid.len();
     let width = span.len();
+    // The sights that meet the span, each with where it reads (the same for every light):
+    // `(first row of its entry, share, sight, gather)`, in the order of the sights.
+    let mut meet = Vec::new();
+    for (y, per_yarn) in sights.iter().enumerate() {
+        // The entries (three rows each) of this yarn that meet the span.
+        let first = rows.offsets[y];
+        let (lo, hi) = (
+            span.start.max(first),
+            span.end.min(first + per_yarn.len() / per_row * 3),
+        );
+        if lo >= hi {
+            continue;
+        }
+        let entries = (lo - first) / 3..(hi - first).div_ceil(3);
+        for i in entries.start * per_row..entries.end * per_row {
+            if let Some((sight, share)) = pick(&per_yarn[i]) {
+                meet.push((
+                    first + i / per_row * 3,
+                    share,
+                    sight,
+                    Gather::of(inputs, sight),
+                ));
+            }
+        }
+    }
     let mut out = vec![0.0f32; n_light * width];
     out.par_chunks_mut(width.max(1))
         .enumerate()
         .for_each(|(l, row)| {
             let light = Vec3::from(inputs.light_grid.direction(l));
             let l2row = &l2[l * rows.len..(l + 1) * rows.len];
-            for (y, per_yarn) in sights.iter().enumerate() {
-                // The entries (three rows each) of this yarn that meet the span.
-                let first = rows.offsets[y];
-                let (lo, hi) = (
-                    span.start.max(first),
-                    span.end.min(first + per_yarn.len() / per_row * 3),
+            for (at, share, sight, gather) in &meet {
+                let hs = &inputs.surfaces[gather.yarn];
+                let g = inputs.masks.interp(gather.yarn, &gather.cells, l);
+                let l1 = direct(
+                    &inputs.optics[hs.yarn_type].phong,
+                    sight.normal,
+                    light,
+                    sight.back,
+                    g,
                 );
-                if lo >= hi {
-                    continue;
-                }
-                let entries = (lo - first) / 3..(hi - first).div_ceil(3);
-                for i in entries.start * per_row..entries.end * per_row {
-                    let Some((sight, share)) = pick(&per_yarn[i]) else {
-                        continue;
-                    };
-                    let hy = sight.yarn as usize;
-                    let hs = &inputs.surfaces[hy];
-                    let g = inputs.masks.interp(hs, hy, sight.uv, l);
-                    let l1 = direct(
-                        &inputs.optics[hs.yarn_type].phong,
-                        sight.normal,
-                        light,
-                        sight.back,
-                        g,
-                    );
-                    let l2v = at_sight(inputs, rows, l2row, sight);
-                    let at = first + i / per_row * 3;
-                    for (c, v) in l2v.iter().enumerate() {
-                        if span.contains(&(at + c)) {
-                            row[at + c - span.start] += share * (l1 + v);
-                        }
+                let l2v = at_gather(rows, l2row, gather);
+                for (c, v) in l2v.iter().enumerate() {
+                    if span.contains(&(at + c)) {
+                        row[at + c - span.start] += share * (l1 + v);
                     }
                 }
             }

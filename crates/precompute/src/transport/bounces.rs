@@ -5,7 +5,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use glam::Vec3;
 use rayon::prelude::*;
 
-use super::sights::{Sight, at_sight};
+use super::sights::{Gather, Sight, at_gather};
 use super::{Rows, TransportInputs};
 use cloth_optics::{Phong, rho_at};
 
@@ -195,6 +195,16 @@ pub fn between_yarns(
 ) -> (Vec<f32>, u64) {
     let mut total = vec![0.0f32; rank * rows.len];
     let mut incoming = arriving;
+    // Where each sight reads, found once for every bounce and coefficient.
+    let gathers: Vec<Vec<Option<Gather>>> = sights
+        .iter()
+        .map(|per_yarn| {
+            per_yarn
+                .par_iter()
+                .map(|s| s.as_ref().map(|s| Gather::of(inputs, s)))
+                .collect()
+        })
+        .collect();
     let mut flops = 0;
     let mut last_norm = 0.0f64;
     for b in 0..mode.bounces.max(1) {
@@ -230,10 +240,10 @@ pub fn between_yarns(
             .enumerate()
             .for_each(|(k, row)| {
                 let src = &out[k * rows.len..(k + 1) * rows.len];
-                for (y, per_yarn) in sights.iter().enumerate() {
-                    for (i, sight) in per_yarn.iter().enumerate() {
-                        if let Some(sight) = sight {
-                            let v = at_sight(inputs, rows, src, sight);
+                for (y, per_yarn) in gathers.iter().enumerate() {
+                    for (i, gather) in per_yarn.iter().enumerate() {
+                        if let Some(gather) = gather {
+                            let v = at_gather(rows, src, gather);
                             row[rows.offsets[y] + i * 3..rows.offsets[y] + i * 3 + 3]
                                 .copy_from_slice(&v);
                         }

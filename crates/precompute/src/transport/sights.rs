@@ -63,22 +63,33 @@ pub(super) fn sight_of(inputs: &TransportInputs, hit: &PeriodicHit, dir: Vec3) -
     })
 }
 
-/// The value of a row-major quantity (one light or basis row) at a sight: bilinear over the
-/// hit yarn's cells and over the direction back towards the viewer.
-pub(super) fn at_sight(
-    inputs: &TransportInputs,
-    rows: &Rows,
-    src: &[f32],
-    sight: &Sight,
-) -> [f32; 3] {
-    let y = sight.yarn as usize;
-    let s = &inputs.surfaces[y];
+/// Where a sight reads: the hit yarn, its cells and the grid directions back towards the
+/// viewer, with their weights. The same for every light, so found once per sight.
+pub(super) struct Gather {
+    pub yarn: usize,
+    pub cells: [(usize, f32); 4],
+    pub dirs: [(usize, f32); 4],
+}
+
+impl Gather {
+    pub fn of(inputs: &TransportInputs, sight: &Sight) -> Gather {
+        let y = sight.yarn as usize;
+        Gather {
+            yarn: y,
+            cells: inputs.surfaces[y].interp(sight.uv),
+            dirs: inputs.dir_grid.interp(sight.back_theta, sight.back_phi),
+        }
+    }
+}
+
+/// The value of a row-major quantity (one light or basis row) where a sight reads:
+/// bilinear over the hit yarn's cells and over the direction back towards the viewer.
+pub(super) fn at_gather(rows: &Rows, src: &[f32], g: &Gather) -> [f32; 3] {
     let mut out = [0.0f32; 3];
-    let dirs = inputs.dir_grid.interp(sight.back_theta, sight.back_phi);
-    for (cell, wc) in s.interp(sight.uv) {
-        for &(d, wd) in &dirs {
+    for &(cell, wc) in &g.cells {
+        for &(d, wd) in &g.dirs {
             let w = wc * wd;
-            let at = rows.at(y, cell, d);
+            let at = rows.at(g.yarn, cell, d);
             for c in 0..3 {
                 out[c] += w * src[at + c];
             }
