@@ -48,14 +48,14 @@ fn l3_counts_its_gemm_flops() {
         for _bounce in 0..bounces {
             for (s, f) in p.surfaces.iter().zip(&p.folded) {
                 for _colour in 0..3 {
-                    let products = f.significant.len() + indirect_reflection as usize;
+                    let products = f.significant().len() + indirect_reflection as usize;
                     for _ in 0..products {
                         expected += 2 * (rank * s.len() * n_dir * n_dir) as u64;
                     }
                 }
             }
         }
-        assert!(p.folded.iter().all(|f| !f.significant.is_empty()));
+        assert!(p.folded.iter().all(|f| !f.significant().is_empty()));
         assert_eq!(
             flops, expected,
             "bounces {bounces}, reflection {indirect_reflection}"

@@ -115,7 +115,7 @@ fn gather(
             let mut fmat = vec![0.0f32; n_dir * n_dir];
             let mut prod = vec![0.0f32; rank * cells * n_dir];
             let mut flops = 0u64;
-            for &(du, dv) in &f.significant {
+            for &(du, dv) in f.significant() {
                 for w in 0..n_dir {
                     let src = f.slice(w, du, dv);
                     for v in 0..n_dir {

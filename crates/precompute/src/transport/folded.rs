@@ -22,7 +22,10 @@ pub struct FoldedKernel {
     /// Per incident bin and offset (`[inc * cells + off]`), the flux per colour F sends
     /// there (per unit area).
     flux: Vec<[f64; 3]>,
+    /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
     significant: Vec<(usize, usize)>,
+    /// Offsets `(du, dv)` that F sends any light to, for L2: F's photons reach only part of
+    /// a long yarn (the overshot draft's: 498-700 of 960 cells, 572 of 1 920).
     reached: Vec<(usize, usize)>,
 }
 
@@ -119,11 +122,6 @@ pub struct FoldedScatter {
     /// Both limits hold: light leaving its entry cell gets `A_F / A_cell`, and a straight
     /// yarn gets 1.
     pub(crate) exit_scale: Vec<f32>,
-    /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
-    pub(crate) significant: Vec<(usize, usize)>,
-    /// Offsets `(du, dv)` that F sends any light to, for L2: F's photons reach only part of
-    /// a long yarn (the overshot draft's: 498-700 of 960 cells, 572 of 1 920).
-    pub(crate) reached: Vec<(usize, usize)>,
 }
 
 impl FoldedScatter {
@@ -219,12 +217,20 @@ impl FoldedScatter {
                 }
             });
         FoldedScatter {
-            significant: kernel.significant.clone(),
-            reached: kernel.reached.clone(),
             kernel,
             entry_scale,
             exit_scale,
         }
+    }
+
+    /// Offsets `(du, dv)` that carry all but a negligible part of F's energy, for L3.
+    pub(crate) fn significant(&self) -> &[(usize, usize)] {
+        &self.kernel.significant
+    }
+
+    /// Offsets `(du, dv)` that F sends any light to, for L2.
+    pub(crate) fn reached(&self) -> &[(usize, usize)] {
+        &self.kernel.reached
     }
 
     /// The factor per colour on F's radiance for light entering `cell` over bin `inc`.

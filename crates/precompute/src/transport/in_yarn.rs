@@ -81,7 +81,7 @@ pub fn in_yarn_with(
                         for (k, x) in w.iter_mut().enumerate() {
                             *x = w0 * wb * e[k % 3];
                         }
-                        for &(du, dv) in &f.reached {
+                        for &(du, dv) in f.reached() {
                             let pv = ((iu_c + du) % s.n_u) * s.n_v + (iv_c + dv) % s.n_v;
                             let y = &mut dst[pv * m..(pv + 1) * m];
                             match orders {
