@@ -14,8 +14,8 @@ const RAYS: f32 = 8.0;
 /// `[light][view][colour]` over the bake's grids (view in the cell frame) of the light that
 /// its two pieces send to the camera, per crossing's area: the cell's mean radiance split by
 /// the piece each ray hits (a grazing ray hits far from where it enters the cell), from the
-/// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 and L1 with the masks'
-/// yarn shadow. Their mean is the cell's.
+/// unquantised coefficients `[yarn][iu][iv][view][k][c]` of L2 and L3 (each clamped at 0 per
+/// ray) and L1 with the masks' yarn shadow. Their mean is the cell's.
 pub fn average_by_crossing(
     scene: &TransportInputs,
     basis: &Basis,
@@ -36,7 +36,14 @@ pub fn average_by_crossing(
         .map(|v| {
             let view = Vec3::from(scene.dir_grid.direction(v));
             let mut l1 = vec![vec![0.0f64; n_light]; crossings];
-            let mut coefs = vec![vec![0.0f64; k * 3]; crossings];
+            // Per crossing, the sums over its rays of L2 and L3 `[light][colour]`, each
+            // clamped at 0 per ray as the renderer clamps each point's values: where a low
+            // light's low-rank L2 rings below 0 beside its lit strips, the mean of the
+            // clamped values is the renderer's (5 % above the unclamped mean at 85
+            // degrees on the default plain weave).
+            let mut rest = vec![vec![0.0f64; n_light * 3]; crossings];
+            let (mut c2, mut c3) = (vec![0.0f32; k * 3], vec![0.0f32; k * 3]);
+            let (mut v2, mut v3) = (vec![0.0f32; n_light * 3], vec![0.0f32; n_light * 3]);
             let samples = cell_samples(
                 period,
                 rays,
@@ -67,7 +74,7 @@ pub fn average_by_crossing(
                 } else {
                     (y - ends) * ends + p
                 };
-                let (l1, coef) = (&mut l1[at], &mut coefs[at]);
+                let l1 = &mut l1[at];
                 let phong = &scene.optics[surf.yarn_type].phong;
                 let corners = surf.interp(sp.uv);
                 for (l, acc) in l1.iter_mut().enumerate() {
@@ -82,13 +89,39 @@ pub fn average_by_crossing(
                 }
                 let (theta, phi) = dir_to_polar(sp.frame.to_local(view));
                 let dirs = scene.dir_grid.interp(theta, phi);
+                c2.fill(0.0);
+                c3.fill(0.0);
                 for (cell, wc) in corners {
                     for &(d, wd) in &dirs {
-                        let w = (wc * wd) as f64;
-                        let at = (cell * n_view + d) * k * 3;
+                        let w = wc * wd;
+                        let from = (cell * n_view + d) * k * 3;
                         for i in 0..k * 3 {
-                            coef[i] += w * (coef2[y][at + i] + coef3[y][at + i]) as f64;
+                            c2[i] += w * coef2[y][from + i];
+                            c3[i] += w * coef3[y][from + i];
                         }
+                    }
+                }
+                // `[colour][light]`, so that each rank adds a basis row: six plain axpys.
+                v2.fill(0.0);
+                v3.fill(0.0);
+                for kk in 0..k {
+                    let row = &basis.basis[kk * n_light..(kk + 1) * n_light];
+                    for c in 0..3 {
+                        let (a2, a3) = (c2[kk * 3 + c], c3[kk * 3 + c]);
+                        let lights = c * n_light..(c + 1) * n_light;
+                        for ((x2, x3), &b) in
+                            v2[lights.clone()].iter_mut().zip(&mut v3[lights]).zip(row)
+                        {
+                            *x2 += a2 * b;
+                            *x3 += a3 * b;
+                        }
+                    }
+                }
+                let rest = &mut rest[at];
+                for c in 0..3 {
+                    for l in 0..n_light {
+                        let (a, b) = (v2[c * n_light + l], v3[c * n_light + l]);
+                        rest[l * 3 + c] += (a.max(0.0) + b.max(0.0)) as f64;
                     }
                 }
             }
@@ -100,11 +133,7 @@ pub fn average_by_crossing(
                     let mut out = vec![0.0f32; n_light * 3];
                     for l in 0..n_light {
                         for c in 0..3 {
-                            let mut acc = l1[at][l];
-                            for kk in 0..k {
-                                acc += coefs[at][kk * 3 + c] * basis.basis[kk * n_light + l] as f64;
-                            }
-                            out[l * 3 + c] = (acc / n) as f32;
+                            out[l * 3 + c] = ((l1[at][l] + rest[at][l * 3 + c]) / n) as f32;
                         }
                     }
                     out

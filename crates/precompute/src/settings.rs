@@ -9,7 +9,7 @@ use yarn_geometry::ResolvedWeave;
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-pub const BAKE_REVISION: u32 = 10;
+pub const BAKE_REVISION: u32 = 11;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.

@@ -24,17 +24,22 @@ pub const MICRO_UP_TO: f32 = 0.5;
 /// Footprints from which a cloth hit is shaded from the cell average alone.
 pub const AVERAGE_FROM: f32 = 3.0;
 
-/// The side in weave cells of the pixel footprint at point `p` of triangle `tri` of `mesh`
-/// (geometric normal `n`), with `tiles` cells per UV unit: the longer of the two pixel
-/// steps, each found where the neighbouring pixel's ray meets the triangle's plane and
-/// mapped through the triangle's UVs. Infinite where a neighbouring ray misses the plane
-/// (the pixel reaches the horizon); 0 where the UVs are degenerate (no footprint known).
+/// The side in weave cells of the pixel footprint at point `p` (barycentrics `b`) of
+/// triangle `tri` of `mesh` (shading normal `n`), with `tiles` cells per UV unit: the
+/// longer of the two pixel steps, each found where the neighbouring pixel's ray meets the
+/// plane through `p` across `n` and measured with the UV metric interpolated over the
+/// triangle ([`Mesh::uv_length`]). Normal and metric are the mesh's smooth ones, so the
+/// footprint, and the blend into the cell average, does not jump at triangle edges.
+/// Infinite where a neighbouring ray misses the plane (the pixel reaches the horizon); 0
+/// where the UVs are degenerate (no footprint known).
+#[allow(clippy::too_many_arguments)]
 pub fn footprint_cells(
     diff: &RayDifferential,
     p: Vec3,
     n: Vec3,
     mesh: &Mesh,
     tri: usize,
+    b: Vec3,
     tiles: Vec2,
 ) -> f32 {
     let mut side = 0.0f32;
@@ -43,10 +48,10 @@ pub fn footprint_cells(
         if !(t > 0.0 && t.is_finite()) {
             return f32::INFINITY;
         }
-        let Some(duv) = mesh.uv_differential(tri, o + d * t - p) else {
+        let Some(len) = mesh.uv_length(tri, b, o + d * t - p, tiles) else {
             return 0.0;
         };
-        side = side.max((duv * tiles).length());
+        side = side.max(len);
     }
     side
 }
@@ -125,6 +130,9 @@ mod tests {
         assert!((average_weight(mid) - 0.5).abs() < 1e-5);
     }
 
+    /// The middle of a triangle.
+    const B: Vec3 = Vec3::splat(1.0 / 3.0);
+
     #[test]
     fn footprint_of_an_oblique_view_stretches_by_the_secant() {
         let quad = Mesh::load(
@@ -146,14 +154,22 @@ mod tests {
             x: (o + right * 0.01, d),
             y: (o + Vec3::Y * 0.01, d),
         };
-        let f = footprint_cells(&diff, Vec3::ZERO, Vec3::Z, &quad, 0, Vec2::splat(10.0));
+        let f = footprint_cells(&diff, Vec3::ZERO, Vec3::Z, &quad, 0, B, Vec2::splat(10.0));
         assert!((f - 0.02 * 5.0).abs() < 1e-4, "{f}");
         // A neighbouring ray parallel to the plane: the footprint reaches the horizon.
         let grazing = RayDifferential {
             x: (o, Vec3::X),
             y: diff.y,
         };
-        let f = footprint_cells(&grazing, Vec3::ZERO, Vec3::Z, &quad, 0, Vec2::splat(10.0));
+        let f = footprint_cells(
+            &grazing,
+            Vec3::ZERO,
+            Vec3::Z,
+            &quad,
+            0,
+            B,
+            Vec2::splat(10.0),
+        );
         assert_eq!(f, f32::INFINITY);
     }
 }

@@ -220,7 +220,7 @@ pub(crate) fn radiance_with(
                 // Only baked cloth blends into its cell average.
                 let average = match (reference, footprint) {
                     (None, Some((pixel, at))) => average_weight(pixel.cells(at, hit.prim, |d| {
-                        footprint_cells(d, hit.p, hit.n_geom, mesh, t, cloth.tiles())
+                        footprint_cells(d, hit.p, frame.z, mesh, t, hit.bary, cloth.tiles())
                     })),
                     _ => 0.0,
                 };

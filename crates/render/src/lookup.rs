@@ -133,7 +133,10 @@ pub trait TableLookup {
     fn add_block(&self, table: Transport, yarn: usize, e: usize, scale: f32, out: &mut [[f32; 3]]);
 
     /// The cell-averaged BRDF for light from `(theta_l, phi_l)` seen from `(theta_v, phi_v)`,
-    /// both in the cell frame (radians), interpolated bilinearly in each direction.
+    /// both in the cell frame (radians), per unit irradiance facing the light: interpolated
+    /// bilinearly in the view direction and across the light grid as [`interp_light`] does
+    /// (per unit irradiance on the cloth plane, held beyond the last centre, times the
+    /// light's cosine), as the L2 and L3 lookups are.
     fn brdf(&self, theta_l: f32, phi_l: f32, theta_v: f32, phi_v: f32) -> [f32; 3];
 }
 
@@ -332,7 +335,7 @@ impl TableLookup for Ctab<'_> {
         let values = self.brdf_values();
         let n_view = self.view_grid().len();
         let mut out = [0f32; 3];
-        for (l, wl) in self.light_grid().interp(theta_l, phi_l) {
+        for (l, wl) in interp_light(&self.light_grid(), theta_l, phi_l) {
             for (v, wv) in self.view_grid().interp(theta_v, phi_v) {
                 let at = (l * n_view + v) * 3;
                 if let Some(rgb) = values.get(at..at + 3) {

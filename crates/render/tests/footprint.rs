@@ -17,8 +17,12 @@ const NEAR_TILES: f32 = 300.0;
 const FAR_TILES: f32 = 30000.0;
 
 fn render_flat(tiles: f32, spp: u32, extra: &str) -> Film {
-    let dir = tempfile::tempdir().unwrap();
     let (sun, view) = directions();
+    render_flat_at(sun, view, tiles, spp, extra)
+}
+
+fn render_flat_at(sun: [f32; 3], view: [f32; 3], tiles: f32, spp: u32, extra: &str) -> Film {
+    let dir = tempfile::tempdir().unwrap();
     let text = format!("{}{extra}", flat_scene(view, sun, 96, spp, 1.0, tiles));
     let scene = load(dir.path(), &text);
     let light = &scene.lightings().unwrap()[0];
@@ -77,6 +81,35 @@ fn distant_cloth_keeps_the_near_mean() {
     );
     assert!(near.min_element() > 0.0);
     assert!(max_rel(far, near) < 0.03, "near {near} far {far}");
+}
+
+/// At a low sun far cloth keeps the near view's mean (red channel): within 5 % up to the
+/// light grid's last centre (75 degrees on the tiny weave's 3-bin grid; measured +3.2 % at
+/// 60, -0.9 % at 75) and within 30 % beyond it (-5.5 % at 82, -22 % at 88), where the far
+/// view holds the surface reflection L1 per unit irradiance on the cloth plane at the last
+/// centre's and the near view computes it at the sun (on the default 9-bin grid, 85
+/// degrees, the far view is 5 % below the near at 88). The cell-averaged BRDF goes across
+/// the light grid as the L2 and L3 lookups do; interpolated per unit irradiance facing the
+/// light, as it is stored, it made the far cloth 71 % too bright at 82 degrees and 5.2
+/// times at 88.
+#[test]
+fn distant_cloth_keeps_the_near_mean_at_a_low_sun() {
+    let view = polar(35.0, 180.0);
+    for (theta, tolerance) in [(60.0, 0.05), (75.0, 0.05), (82.0, 0.3), (88.0, 0.3)] {
+        let sun = polar(theta, 20.0);
+        let near = render_flat_at(sun, view, NEAR_TILES, 16, "").mean();
+        let far = render_flat_at(sun, view, FAR_TILES, 1, "").mean();
+        let e = far.x / near.x - 1.0;
+        eprintln!(
+            "sun at {theta}: near {near}, far {far}, {:+.2} %",
+            100.0 * e
+        );
+        assert!(
+            e.abs() < tolerance,
+            "sun at {theta}: far {:+.1} % off the near view",
+            100.0 * e
+        );
+    }
 }
 
 /// Far away at one sample per pixel, the micro-geometry aliases: every pixel shows one

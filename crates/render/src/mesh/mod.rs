@@ -37,6 +37,11 @@ pub struct Mesh {
     /// Per triangle whose corners agree on normal and tangent, its shading frame (the same
     /// at every point of it), found once: flat cloth is shaded at every sample.
     flat: Vec<Option<Frame>>,
+    /// Per position, how fast the texture coordinates change along a world step: the
+    /// area-weighted mean over its triangles of `grad s grad s^T` and `grad t grad t^T`
+    /// (zero without UVs). Interpolated across a triangle it gives footprints that are
+    /// continuous over its edges ([`Mesh::uv_length`]).
+    uv_metric: Vec<[Mat3; 2]>,
 }
 
 /// A mesh file's triangles before they are split by material: positions, corner UVs and
@@ -205,6 +210,8 @@ impl Mesh {
         let mut normals = vec![Vec3::ZERO; positions.len()];
         let mut tangents = vec![Vec3::ZERO; positions.len()];
         let mut uv_sign = vec![1.0; triangles.len()];
+        let mut uv_metric = vec![[Mat3::ZERO; 2]; positions.len()];
+        let mut uv_area = vec![0.0f32; positions.len()];
         for (i, t) in triangles.iter().enumerate() {
             let [a, b, c] = t.map(|k| positions[k as usize]);
             let (e1, e2) = (b - a, c - a);
@@ -215,6 +222,16 @@ impl Mesh {
             if let Some(uvs) = &uvs {
                 let [ua, ub, uc] = uvs[i];
                 let (d1, d2) = (ub - ua, uc - ua);
+                if let Some(grads) = uv_gradients(e1, e2, d1, d2) {
+                    let w = 0.5 * n.length();
+                    for &k in t {
+                        let m = &mut uv_metric[k as usize];
+                        for (m, g) in m.iter_mut().zip(grads) {
+                            *m += Mat3::from_cols(g * g.x, g * g.y, g * g.z) * w;
+                        }
+                        uv_area[k as usize] += w;
+                    }
+                }
                 let det = d1.x * d2.y - d2.x * d1.y;
                 let scale = d1.length_squared().max(d2.length_squared());
                 if det.abs() > 1e-9 * scale && det.is_finite() {
@@ -236,6 +253,11 @@ impl Mesh {
         for (n, t) in normals.iter_mut().zip(&mut tangents) {
             *n = n.normalize_or(Vec3::Z);
             *t = orthonormal_tangent(*n, *t);
+        }
+        for (m, &w) in uv_metric.iter_mut().zip(&uv_area) {
+            if w > 0.0 {
+                m.iter_mut().for_each(|m| *m *= 1.0 / w);
+            }
         }
         let corner_normals = file_normals.iter().any(Option::is_some).then(|| {
             triangles
@@ -277,6 +299,7 @@ impl Mesh {
             uvs,
             uv_sign,
             flat,
+            uv_metric,
         }
     }
 
@@ -336,25 +359,33 @@ fn agree(v: &[Vec3; 3]) -> bool {
 }
 
 impl Mesh {
-    /// The change of texture coordinates along a small step `dp` (world) on the plane of
-    /// triangle `t`: the least-squares solution of `dp = a e1 + b e2` over its edges, mapped
-    /// through the edges' UV differences. `None` without UVs or for a degenerate triangle.
-    /// Pixel footprints in weave cells come from this (ray differentials).
-    pub fn uv_differential(&self, t: usize, dp: Vec3) -> Option<Vec2> {
-        let uvs = self.uvs.as_ref()?;
-        let [a, b, c] = self.triangle(t);
-        let (e1, e2) = (b - a, c - a);
-        let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
-        let det = g11 * g22 - g12 * g12;
-        if det.is_nan() || det <= 1e-12 * g11 * g22 {
-            return None;
-        }
-        let (r1, r2) = (dp.dot(e1), dp.dot(e2));
-        let (ka, kb) = ((g22 * r1 - g12 * r2) / det, (g11 * r2 - g12 * r1) / det);
-        let [ua, ub, uc] = uvs[t];
-        let d = (ub - ua) * ka + (uc - ua) * kb;
-        d.is_finite().then_some(d)
+    /// The length in weave cells (`tiles` per UV unit) of a small world step `dp` at
+    /// barycentrics `b` of triangle `t`: the positions' UV metrics interpolated, so that the
+    /// same step gives the same length on both sides of an edge even where the triangles'
+    /// UVs stretch differently. `None` without UVs or where they are degenerate.
+    pub fn uv_length(&self, t: usize, b: Vec3, dp: Vec3, tiles: Vec2) -> Option<f32> {
+        self.uvs.as_ref()?;
+        let m = self.triangles[t].map(|k| &self.uv_metric[k as usize]);
+        let at = |c: usize| m[0][c] * b.x + m[1][c] * b.y + m[2][c] * b.z;
+        let (ms, mt) = (at(0), at(1));
+        let len2 = tiles.x * tiles.x * dp.dot(ms * dp) + tiles.y * tiles.y * dp.dot(mt * dp);
+        (len2 > 0.0 && len2.is_finite()).then(|| len2.sqrt())
     }
+}
+
+/// The world gradients of `s` and `t` on a triangle with edges `e1`, `e2` and their UV
+/// differences `d1`, `d2`: the vectors in its plane whose dot product with a step gives
+/// the step's change of `s` and `t`. `None` for a degenerate triangle.
+fn uv_gradients(e1: Vec3, e2: Vec3, d1: Vec2, d2: Vec2) -> Option<[Vec3; 2]> {
+    let (g11, g12, g22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let det = g11 * g22 - g12 * g12;
+    if det.is_nan() || det <= 1e-12 * g11 * g22 {
+        return None;
+    }
+    // A step `dp` in the plane is `a e1 + b e2` with `a = dp . ga`, `b = dp . gb`.
+    let (ga, gb) = ((e1 * g22 - e2 * g12) / det, (e2 * g11 - e1 * g12) / det);
+    let grads = [ga * d1.x + gb * d2.x, ga * d1.y + gb * d2.y];
+    grads.iter().all(|g| g.is_finite()).then_some(grads)
 }
 
 /// `t` made orthogonal to the unit `n` and unit length; where it vanishes, the tangent of
@@ -419,7 +450,7 @@ mod tests {
     }
 
     #[test]
-    fn uv_differential_follows_the_mapping() {
+    fn uv_length_follows_the_mapping() {
         // The quad scaled by 2 along x: one UV unit spans 2 world units in x, 1 in y.
         let t = TransformSpec {
             scale: [2.0, 1.0, 1.0],
@@ -427,16 +458,61 @@ mod tests {
             translate: [0.0; 3],
         };
         let m = Mesh::load(&ShapeSpec::Quad { size: [1.0, 1.0] }, &t).unwrap();
+        let b = Vec3::splat(1.0 / 3.0);
         for tri in 0..2 {
-            let d = m.uv_differential(tri, Vec3::new(0.1, 0.3, 0.0)).unwrap();
-            assert!((d - Vec2::new(0.05, 0.3)).length() < 1e-5, "{d}");
+            // 10 cells per unit of s, 20 per unit of t: a step (0.1, 0.3) is (0.5, 6) cells.
+            let len = |dp| m.uv_length(tri, b, dp, Vec2::new(10.0, 20.0)).unwrap();
+            let want = Vec2::new(0.5, 6.0).length();
+            assert!((len(Vec3::new(0.1, 0.3, 0.0)) - want).abs() < 1e-4);
             // Out of the plane steps do not count.
-            let d = m.uv_differential(tri, Vec3::new(0.0, 0.0, 5.0)).unwrap();
-            assert!(d.length() < 1e-5, "{d}");
+            assert!(len(Vec3::new(0.1, 0.3, 5.0)) - want < 1e-4);
         }
         let p = vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
         let line = Mesh::from_parts(p, vec![[0, 1, 2]], Some(vec![[Vec2::ZERO; 3]]));
-        assert_eq!(line.uv_differential(0, Vec3::X), None);
+        assert_eq!(line.uv_length(0, b, Vec3::X, Vec2::ONE), None);
+    }
+
+    /// Two triangles of a square whose UVs stretch differently (the second twice as fast in
+    /// t): at a point of their shared edge both give the same length of a step, where each
+    /// triangle's own mapping gives lengths 1.6 times apart.
+    #[test]
+    fn uv_length_is_continuous_across_an_edge() {
+        let p = vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
+        let uv = |x: f32, y: f32| Vec2::new(x, y);
+        let uvs = vec![
+            [uv(0.0, 0.0), uv(1.0, 0.0), uv(1.0, 1.0)],
+            [uv(0.0, 0.0), uv(1.0, 1.0), uv(0.0, 2.0)],
+        ];
+        let m = Mesh::from_parts(p, vec![[0, 1, 2], [0, 2, 3]], Some(uvs));
+        let dp = Vec3::new(0.0, 0.01, 0.0);
+        // The edge's midpoint (0.5, 0.5): corners 0 and 2 of the first triangle, 0 and 1 of
+        // the second.
+        let a = m
+            .uv_length(0, Vec3::new(0.5, 0.0, 0.5), dp, Vec2::ONE)
+            .unwrap();
+        let b = m
+            .uv_length(1, Vec3::new(0.5, 0.5, 0.0), dp, Vec2::ONE)
+            .unwrap();
+        assert!((a - b).abs() < 1e-6 * a, "{a} {b}");
+        // Each triangle's own gradients: t changes by 0.01 and by 0.02 along that step.
+        let own = |e1, e2, d1, d2| {
+            let g = uv_gradients(e1, e2, d1, d2).unwrap();
+            Vec2::new(g[0].dot(dp), g[1].dot(dp)).length()
+        };
+        let first = own(
+            Vec3::X,
+            Vec3::new(1.0, 1.0, 0.0),
+            uv(1.0, 0.0),
+            uv(1.0, 1.0),
+        );
+        let second = own(
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::Y,
+            uv(1.0, 1.0),
+            uv(0.0, 2.0),
+        );
+        assert!((first - 0.01).abs() < 1e-6 && (second - 0.02).abs() < 1e-6);
+        assert!(a > first && a < second, "{a} between {first} and {second}");
     }
 
     #[test]
