@@ -7,6 +7,8 @@
 //!     [--pair THETA_L,PHI_L,THETA_V,PHI_V]... [--beyond]
 //! ```
 //!
+//! Beside the baked cell average (the mean of the micro-geometry's shading), `far` is what a
+//! pixel covering many cells shows (`Cloth::shade_average`: the table's cell-averaged BRDF).
 //! Default pairs: normal light and view; (45, 0) light with (30, 180) view. `--beyond` adds
 //! 162 pairs with the light beyond the 9-bin grid's last centre (86, 88 and 89 degrees at
 //! azimuths 0, 45 and 90; views at 0-88 degrees, at the light's azimuth and 90 and 180 from
@@ -16,8 +18,9 @@
 
 use std::path::PathBuf;
 
-use cloth_render::{Cloth, cell_average, reference_of};
+use cloth_render::{Cloth, Sun, cell_average, reference_of};
 use glam::Vec3;
+use yarn_geometry::Frame;
 
 fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
     let (t, p) = (theta_deg.to_radians(), phi_deg.to_radians());
@@ -75,25 +78,36 @@ fn main() -> Result<()> {
     let grid = cloth.table().light_grid();
     // Per pair: the light's theta, the rendered and the held errors of L2 and the total.
     let mut errors: Vec<(f32, [f64; 4])> = Vec::new();
-    println!("| light | view | layer | baked | reference | s.e. | baked / ref - 1 |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| light | view | layer | baked | reference | s.e. | baked / ref - 1 | far | far / ref - 1 |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (l, v, deg) in pairs {
         let r = reference.brdf_layers(l, v, paths, 0x1a7e);
         let b = cell_average(&cloth, l, v, 96, 3);
         let baked = [b.l1.x, b.l2.x, b.l3.x];
+        // What a pixel covering many cells shows: the cell-averaged shading, no
+        // micro-geometry traced.
+        let sun = Sun {
+            dir: l,
+            irradiance: Vec3::ONE,
+        };
+        let (f, _) = cloth.shade_average(&Frame::IDENTITY, v, Some(&sun), || 1.0, None, [0.5; 2]);
+        let far = [f.l1.x, f.l2.x, f.l3.x].map(f64::from);
         let total = |x: [f64; 3]| x[0] + x[1] + x[2];
         let mean = r.map(|e| e.mean[0]);
         // The layers' errors are not independent; the total's is at most their sum.
         let se = r.map(|e| e.std_err[0]);
         let rows = [
-            ("L1", f64::from(baked[0]), mean[0], se[0]),
-            ("L2", f64::from(baked[1]), mean[1], se[1]),
-            ("L3", f64::from(baked[2]), mean[2], se[2]),
+            ("L1", f64::from(baked[0]), mean[0], se[0], far[0]),
+            ("L2", f64::from(baked[1]), mean[1], se[1], far[1]),
+            ("L3", f64::from(baked[2]), mean[2], se[2], far[2]),
             (
                 "total",
                 f64::from(baked[0] + baked[1] + baked[2]),
                 total(mean),
                 total(se),
+                total(far),
             ),
         ];
         let factor = f64::from(cloth_optics::beyond_last_centre(&grid, l.z, v.z));
@@ -109,14 +123,15 @@ fn main() -> Result<()> {
                 (sum - l2 + held) / total(mean) - 1.0,
             ],
         ));
-        for (name, b, m, e) in rows {
+        for (name, b, m, e, f) in rows {
             println!(
-                "| ({}, {}) | ({}, {}) | {name} | {b:.5} | {m:.5} | {e:.5} | {:+.1}% |",
+                "| ({}, {}) | ({}, {}) | {name} | {b:.5} | {m:.5} | {e:.5} | {:+.1}% | {f:.5} | {:+.1}% |",
                 deg[0],
                 deg[1],
                 deg[2],
                 deg[3],
-                100.0 * (b / m - 1.0)
+                100.0 * (b / m - 1.0),
+                100.0 * (f / m - 1.0)
             );
         }
     }

@@ -43,6 +43,8 @@ use cloth_render::{Cloth, cell_average, reference_of};
 use glam::Vec3;
 use yarn_geometry::ResolvedWeave;
 
+#[path = "support/font.rs"]
+mod font;
 #[path = "support/plot.rs"]
 mod plot;
 

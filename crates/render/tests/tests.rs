@@ -1,5 +1,9 @@
 //! Integration tests of this crate.
 
+/// The per-pixel comparison of `examples/pixels.rs`.
+#[allow(dead_code)]
+#[path = "../examples/support/pixels.rs"]
+mod pixels;
 mod support;
 
 /// The cell-averaged reflectance against the table's BRDF section.
@@ -24,7 +28,8 @@ mod lookup;
 mod meshes;
 /// The baked model measured against the brute-force reference (cloth-reference).
 mod reference;
-/// The path-traced image of a flat cloth against the reference's reflectance.
+/// The path-traced image of a flat cloth against the reference's reflectance, and the baked
+/// close-up against it crossing by crossing.
 mod reference_render;
 /// Shadows of cloth on what lies below: the sun through its gaps.
 mod shadow;

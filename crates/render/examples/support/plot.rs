@@ -1,11 +1,13 @@
 //! The validation plot: baked against reference values on log-log axes, one point per
 //! (weave, albedo, light-view pair, model), with the line y = x, the band of +-5% around
 //! it and the reference's standard error as horizontal bars. Drawn into an RGB buffer
-//! with a built-in 5 x 7 pixel font (no system fonts needed) and written as PNG.
+//! with the built-in pixel font (`font.rs`) and written as PNG.
 
 use std::path::Path;
 
 use image::{Rgb, RgbImage};
+
+use crate::font::{put, text, text_width};
 
 /// One line of the validation CSV.
 pub struct Row {
@@ -82,7 +84,6 @@ const W: u32 = 960;
 const H: u32 = 860;
 /// The plot area: left, top, right, bottom.
 const AREA: (i32, i32, i32, i32) = (100, 40, 720, 760);
-const SCALE: i32 = 2;
 
 /// Draws `rows` and writes the PNG to `out`; returns how many values were left out (not
 /// positive, so not on log axes).
@@ -233,12 +234,6 @@ fn decade_label(d: i32) -> String {
     }
 }
 
-fn put(img: &mut RgbImage, x: i32, y: i32, c: [u8; 3]) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, Rgb(c));
-    }
-}
-
 /// A one-pixel line (Bresenham).
 fn line(img: &mut RgbImage, (mut x0, mut y0): (i32, i32), (x1, y1): (i32, i32), c: [u8; 3]) {
     let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
@@ -294,74 +289,6 @@ fn marker(img: &mut RgbImage, x: i32, y: i32, kind: usize, c: [u8; 3]) {
                 line(img, top, bl, c);
                 line(img, top, br, c);
                 line(img, bl, br, c);
-            }
-        }
-    }
-}
-
-/// The 5 x 7 glyph of `ch` (rows from the top, bit 4 the leftmost column).
-fn glyph(ch: char) -> [u8; 7] {
-    match ch {
-        '0' => [14, 17, 19, 21, 25, 17, 14],
-        '1' => [4, 12, 4, 4, 4, 4, 14],
-        '2' => [14, 17, 1, 2, 4, 8, 31],
-        '3' => [31, 2, 4, 2, 1, 17, 14],
-        '4' => [2, 6, 10, 18, 31, 2, 2],
-        '5' => [31, 16, 30, 1, 1, 17, 14],
-        '6' => [6, 8, 16, 30, 17, 17, 14],
-        '7' => [31, 1, 2, 4, 8, 8, 8],
-        '8' => [14, 17, 17, 14, 17, 17, 14],
-        '9' => [14, 17, 17, 15, 1, 2, 12],
-        '.' => [0, 0, 0, 0, 0, 12, 12],
-        '+' => [0, 4, 4, 31, 4, 4, 0],
-        '-' => [0, 0, 0, 31, 0, 0, 0],
-        '=' => [0, 0, 31, 0, 31, 0, 0],
-        '%' => [24, 25, 2, 4, 8, 19, 3],
-        ':' => [0, 12, 12, 0, 12, 12, 0],
-        'a' => [0, 0, 14, 1, 15, 17, 15],
-        'b' => [16, 16, 22, 25, 17, 17, 30],
-        'c' => [0, 0, 14, 16, 16, 17, 14],
-        'd' => [1, 1, 13, 19, 17, 17, 15],
-        'e' => [0, 0, 14, 17, 31, 16, 14],
-        'f' => [6, 9, 8, 28, 8, 8, 8],
-        'i' => [4, 0, 12, 4, 4, 4, 14],
-        'k' => [16, 16, 18, 20, 24, 20, 18],
-        'l' => [12, 4, 4, 4, 4, 4, 14],
-        'm' => [0, 0, 26, 21, 21, 17, 17],
-        'n' => [0, 0, 22, 25, 17, 17, 17],
-        'o' => [0, 0, 14, 17, 17, 17, 14],
-        'p' => [0, 0, 30, 17, 30, 16, 16],
-        'r' => [0, 0, 22, 25, 16, 16, 16],
-        's' => [0, 0, 14, 16, 14, 1, 30],
-        't' => [8, 8, 28, 8, 8, 9, 6],
-        'x' => [0, 0, 17, 10, 4, 10, 17],
-        'y' => [0, 0, 17, 17, 15, 1, 14],
-        _ => [0; 7],
-    }
-}
-
-fn text_width(s: &str) -> i32 {
-    s.chars().count() as i32 * 6 * SCALE
-}
-
-/// `s` with its top-left corner at `(x, y)`, each font pixel `SCALE` pixels wide.
-fn text(img: &mut RgbImage, x: i32, y: i32, s: &str, c: [u8; 3]) {
-    for (i, ch) in s.chars().enumerate() {
-        let g = glyph(ch);
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5 {
-                if bits & (16 >> col) != 0 {
-                    for sy in 0..SCALE {
-                        for sx in 0..SCALE {
-                            put(
-                                img,
-                                x + (i as i32 * 6 + col) * SCALE + sx,
-                                y + row as i32 * SCALE + sy,
-                                c,
-                            );
-                        }
-                    }
-                }
             }
         }
     }
