@@ -32,7 +32,7 @@ impl PeriodicTracer {
     /// A yarn the origin lies inside counts from `t = 0`.
     pub fn inside_lengths(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Vec<(u32, f32)> {
         let mut out: Vec<(u32, f32)> = Vec::new();
-        self.inside_segments(origin, dir, t_max, |ty, len| {
+        self.inside_segments(origin, dir, t_max, |ty, len, _| {
             match out.iter_mut().find(|e| e.0 == ty) {
                 Some(e) => e.1 += len,
                 None => out.push((ty, len)),
@@ -42,19 +42,37 @@ impl PeriodicTracer {
         out
     }
 
+    /// The intervals `(yarn, t_in, t_out)` of the segment (see [`Self::inside_lengths`])
+    /// inside each yarn (an index into the cell's yarns), grouped by yarn: where two yarns'
+    /// intervals meet, their tubes overlap.
+    pub fn inside_intervals(&self, origin: Vec3, dir: Vec3, t_max: f32) -> Vec<(u32, f32, f32)> {
+        let mut out = Vec::new();
+        self.inside_segments(origin, dir, t_max, |_, _, (yarn, a, b)| {
+            out.push((yarn, a, b))
+        });
+        out
+    }
+
     /// `sum over yarn types of tau * L` along the segment (see [`Self::inside_lengths`]); the
     /// attenuation is `exp(-optical_depth)`. `tau_of_type[yarn_type]` in 1 / world units; a type
     /// without an entry counts as `tau = 0`. Allocation-free after the first call per thread.
     pub fn optical_depth(&self, origin: Vec3, dir: Vec3, t_max: f32, tau_of_type: &[f32]) -> f32 {
         let mut depth = 0.0;
-        self.inside_segments(origin, dir, t_max, |ty, len| {
+        self.inside_segments(origin, dir, t_max, |ty, len, _| {
             depth += tau_of_type.get(ty as usize).copied().unwrap_or(0.0) * len;
         });
         depth
     }
 
-    /// Calls `f(yarn_type, length)` for every interval of the segment inside one yarn.
-    fn inside_segments(&self, origin: Vec3, dir: Vec3, t_max: f32, mut f: impl FnMut(u32, f32)) {
+    /// Calls `f(yarn_type, length, (yarn, t_in, t_out))` for every interval of the segment
+    /// inside one yarn.
+    fn inside_segments(
+        &self,
+        origin: Vec3,
+        dir: Vec3,
+        t_max: f32,
+        mut f: impl FnMut(u32, f32, (u32, f32, f32)),
+    ) {
         if t_max.is_nan() || t_max <= 0.0 {
             return;
         }
@@ -88,7 +106,7 @@ impl PeriodicTracer {
             let mut emit = |yarn: u32, a: f32, b: f32| {
                 let (a, b) = (a.max(0.0), b.min(t_hi));
                 if b > a {
-                    f(ty[yarn as usize], (b - a) * speed);
+                    f(ty[yarn as usize], (b - a) * speed, (yarn, a, b));
                 }
             };
             let mut k = 0;

@@ -1,7 +1,7 @@
 //! Path lengths inside yarns: analytic chords, brute-force intervals, inside starts, grazing.
 
 use bvh_tracing::{BruteForce, PeriodicTracer};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 use rand::Rng;
 
 use crate::common::*;
@@ -230,6 +230,66 @@ fn grazing_and_edge_rays_are_robust() {
             o,
             Vec3::new(a.cos(), a.sin(), 0.0),
             f32::INFINITY,
+        );
+    }
+}
+
+/// The example weaves at their own settings (`testdata/weaves/`), their tubes as the bake and
+/// the reference trace them: along 512 x 512 vertical rays over the cell, the intervals inside
+/// two yarns at once. Where the polygonal tubes of crimped yarns meet they overlap by a hair:
+/// at most 3% of the radius deep and 1e-5 of the yarns' volume (measured at most 1.7% on the
+/// satin, 0.8% on the plain weave, and 2.3e-6 of the volume), so that how a tracer treats a
+/// path inside two yarns (the reference: the medium entered last; the yarn shadow: both
+/// optical depths) moves no figure by more than that share.
+#[test]
+fn the_example_weaves_tubes_overlap_by_a_hair() {
+    use cloth_formats::WeaveSpec;
+    use yarn_geometry::Cell;
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../testdata/weaves");
+    for name in [
+        "plain",
+        "twill_2_2",
+        "twill_2_1",
+        "satin_5",
+        "basket",
+        "two_flat",
+    ] {
+        let path = dir.join(format!("{name}.toml"));
+        let text = std::fs::read_to_string(&path).unwrap();
+        let w = yarn_geometry::resolve(&WeaveSpec::from_toml_str(&text, &path).unwrap()).unwrap();
+        let cell = Cell::build(&w).unwrap();
+        let radius = cell
+            .yarns
+            .iter()
+            .map(|y| y.radius)
+            .fold(f32::INFINITY, f32::min);
+        let tr = PeriodicTracer::new(bvh_tracing::CellMesh::from(&cell)).unwrap();
+        let (z0, z1) = tr.z_range();
+        let n = 512;
+        let (mut inside, mut overlap, mut deepest) = (0.0f64, 0.0f64, 0.0f32);
+        for i in 0..n * n {
+            let p = Vec2::new((i % n) as f32 + 0.5, (i / n) as f32 + 0.5) / n as f32 * cell.period;
+            let o = p.extend(z1 + 0.1);
+            let iv = tr.inside_intervals(o, Vec3::NEG_Z, z1 - z0 + 0.2);
+            inside += iv.iter().map(|&(_, a, b)| f64::from(b - a)).sum::<f64>();
+            for (k, &(ya, a0, a1)) in iv.iter().enumerate() {
+                for &(yb, b0, b1) in &iv[k + 1..] {
+                    if ya != yb {
+                        let d = (a1.min(b1) - a0.max(b0)).max(0.0);
+                        overlap += f64::from(d);
+                        deepest = deepest.max(d);
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "{name}: overlap at most {deepest:.5} mm deep ({:.2}% of the radius), {:.2e} of the yarn volume",
+            100.0 * deepest / radius,
+            overlap / inside
+        );
+        assert!(
+            inside > 0.0 && deepest < 0.03 * radius && overlap < 1e-5 * inside,
+            "{name}"
         );
     }
 }

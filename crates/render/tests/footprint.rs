@@ -88,7 +88,7 @@ fn distant_cloth_keeps_the_near_mean() {
 /// 60, -0.9 % at 75) and within 30 % beyond it (-5.5 % at 82, -22 % at 88), where the far
 /// view holds the surface reflection L1 per unit irradiance on the cloth plane at the last
 /// centre's and the near view computes it at the sun (on the default 9-bin grid, 85
-/// degrees, the far view is 5 % below the near at 88). The cell-averaged BRDF goes across
+/// degrees, the far view is 1 % below the near at 88). The cell-averaged BRDF goes across
 /// the light grid as the L2 and L3 lookups do; interpolated per unit irradiance facing the
 /// light, as it is stored, it made the far cloth 71 % too bright at 82 degrees and 5.2
 /// times at 88.

@@ -465,7 +465,7 @@ mod tests {
             let want = Vec2::new(0.5, 6.0).length();
             assert!((len(Vec3::new(0.1, 0.3, 0.0)) - want).abs() < 1e-4);
             // Out of the plane steps do not count.
-            assert!(len(Vec3::new(0.1, 0.3, 5.0)) - want < 1e-4);
+            assert!((len(Vec3::new(0.1, 0.3, 5.0)) - want).abs() < 1e-4);
         }
         let p = vec![Vec3::ZERO, Vec3::X, Vec3::X * 2.0];
         let line = Mesh::from_parts(p, vec![[0, 1, 2]], Some(vec![[Vec2::ZERO; 3]]));
@@ -474,7 +474,7 @@ mod tests {
 
     /// Two triangles of a square whose UVs stretch differently (the second twice as fast in
     /// t): at a point of their shared edge both give the same length of a step, where each
-    /// triangle's own mapping gives lengths 1.6 times apart.
+    /// triangle's own mapping gives lengths twice apart.
     #[test]
     fn uv_length_is_continuous_across_an_edge() {
         let p = vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
