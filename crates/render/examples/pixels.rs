@@ -39,7 +39,9 @@ mod font;
 #[path = "support/pixels.rs"]
 mod pixels;
 
-use pixels::{Halves, compare, error_colour, group_errors, luminance, median, median_abs};
+use pixels::{
+    Halves, compare, crossing_on_plane, error_colour, group_errors, luminance, median, median_abs,
+};
 
 type Result<T> = std::result::Result<T, Box<dyn std::error::Error>>;
 
@@ -259,13 +261,8 @@ fn places(scene: &Scene, view: View, tiles: [f32; 2], threads: [u32; 2], sun: Ve
             let (o, d) = cam.ray(x as f32 + 0.5, y as f32 + 0.5);
             match view {
                 View::Close => {
-                    let q = o + d * (-o.z / d.z);
-                    let (s, t) = (q.x + 0.5, q.y + 0.5);
                     p.mask[i] = true;
-                    p.crossing[i] = Some((
-                        (s * tiles[0] * threads[0] as f32).floor() as i64,
-                        (t * tiles[1] * threads[1] as f32).floor() as i64,
-                    ));
+                    p.crossing[i] = Some(crossing_on_plane(o, d, 1.0, tiles, threads));
                 }
                 View::Far => {
                     let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];

@@ -5,7 +5,7 @@
 use cloth_render::{Film, Scene, cell_average, reference_of, render_reference};
 use glam::Vec3;
 
-use crate::pixels::{Halves, group_errors, luminance, median};
+use crate::pixels::{Halves, crossing_on_plane, group_errors, luminance, median};
 use crate::support::{first_cloth, flat_scene, load, polar};
 
 fn film(scene: &Scene, threads: usize) -> Film {
@@ -122,9 +122,7 @@ fn the_close_up_agrees_with_the_reference_crossing_by_crossing() {
         let crossing: Vec<Option<(i64, i64)>> = (0..px * px)
             .map(|i| {
                 let (o, d) = cam.ray((i % px) as f32 + 0.5, (i / px) as f32 + 0.5);
-                let q = o + d * (-o.z / d.z);
-                let at = |x: f32| ((x / quad + 0.5) * tiles * 2.0).floor() as i64;
-                Some((at(q.x), at(q.y)))
+                Some(crossing_on_plane(o, d, quad, [tiles; 2], [2, 2]))
             })
             .collect();
         let groups = group_errors(&baked, &reference, &crossing, 0.9);

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 
 use cloth_render::Film;
+use glam::Vec3;
 
 /// Rec. 709 luminance of every pixel of `film`.
 pub fn luminance(film: &Film) -> Vec<f64> {
@@ -57,6 +58,21 @@ pub fn compare(baked: &Halves, reference: &Halves, mask: &[bool], floor: f64) ->
         }
     }
     PixelErrors { error, noise }
+}
+
+/// The crossing that the ray `o + t d` meets the plane `z = 0` in, on a `quad x quad` quad
+/// centred at the origin (UV `x / quad + 1/2, y / quad + 1/2`) with `tiles` cells per UV unit
+/// of `threads` crossings each: `(column, row)` counted over the whole quad.
+pub fn crossing_on_plane(
+    o: Vec3,
+    d: Vec3,
+    quad: f32,
+    tiles: [f32; 2],
+    threads: [u32; 2],
+) -> (i64, i64) {
+    let q = o + d * (-o.z / d.z);
+    let at = |x: f32, k: usize| ((x / quad + 0.5) * tiles[k] * threads[k] as f32).floor() as i64;
+    (at(q.x, 0), at(q.y, 1))
 }
 
 /// Per group of pixels (`groups[i]`, e.g. the crossing pixel `i` sees): `sum baked / sum
