@@ -249,7 +249,7 @@ fn bake_line(b: &BakeSettings) -> String {
     let on = |x: bool| if x { "on" } else { "off" };
     format!(
         "bake: {} photons, seed {}, neighbour radius {}, bounces {}{}, indirect reflection {}, \
-         surface values {}{}{}{}",
+         surface values {}{}{}{}{}",
         b.photons,
         b.seed,
         b.neighbour_radius,
@@ -277,6 +277,11 @@ fn bake_line(b: &BakeSettings) -> String {
         },
         if b.see_through {
             ", light seen through the yarns"
+        } else {
+            ""
+        },
+        if b.first_order_at_render {
+            ", L2's first order at render time"
         } else {
             ""
         }

@@ -4,10 +4,11 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A plain weave of albedo 0.7 on coarse grids: a bake of a fraction of a second whose
-/// image mean is within 0.5% of the reference's (measured at 64 and 256 spp).
+/// A plain weave of albedo 0.7 on coarse grids: a bake of about a second whose cell average
+/// is within 2.1% of the reference's at normal light and view (with 4 x 2 surface cells per
+/// crossing L2's orders from two on lose 6%: measured).
 const WEAVE: &str = "[weave]\npreset = \"plain\"\n[[yarn]]\nalbedo = [0.7, 0.7, 0.7]\n\
-                     [bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 4\nv_cells_per_crossing = 2\n\
+                     [bake]\ntheta_bins = 3\nphi_bins = 8\nu_cells = 8\nv_cells_per_crossing = 4\n\
                      photons = 300\n";
 
 /// An orthographic 12 x 8 view of a cloth quad on `table`, lit by the sun and a uniform
@@ -55,7 +56,7 @@ fn clothrender(scene: &Path, reference: bool, samples: u32) -> (Vec<u8>, Vec<u8>
 }
 
 /// The reference writes a PNG and an EXR, the same bytes on every run; its image mean agrees
-/// with the baked table's within 4% (the coarse table's error, 0.5%, plus the noise of 96
+/// with the baked table's within 4% (the coarse table's error, about 2%, plus the noise of 96
 /// pixels at 64 samples), while a table that is not a bake of this weave (the golden file,
 /// built from arbitrary numbers) is 30 times off.
 #[test]

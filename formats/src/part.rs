@@ -326,7 +326,7 @@ mod tests {
             step: "light".into(),
             weave: "/w/weave.toml".into(),
             source_hash: "0123456789abcdef".into(),
-            generator: "clothbake 0 (bake revision 11)".into(),
+            generator: "clothbake 0 (bake revision 12)".into(),
             options: "max_rank=32".into(),
             shard: 1,
             of: 3,

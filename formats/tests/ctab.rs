@@ -222,6 +222,7 @@ pub fn small_contents() -> CtabContents {
                 balanced_basis: false,
                 histopolation: true,
                 see_through: false,
+                first_order_at_render: false,
                 whole_cell: false,
             },
             figures: Figures {

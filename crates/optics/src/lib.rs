@@ -3,7 +3,7 @@
 //!
 //! The yarn surface's Phong layer, its directional albedo and direct light L1
 //! (ALGORITHM.md sections 7 and 9); the medium inside a yarn and its phase function
-//! (section 8); the yarn shadow (section 10); stratified sampling of a cell; and what the
+//! (section 8); the yarn shadow (section 10); light scattered once inside a yarn (section 16); stratified sampling of a cell; and what the
 //! direction grids of a table need beyond their bins: projected solid angles, sampling
 //! inside a bin, and how light is interpolated between and beyond the light grid's centres.
 
@@ -12,6 +12,7 @@ mod grid;
 mod medium;
 mod phase;
 mod shadow;
+mod single;
 mod surface;
 
 pub use cell::cell_samples;
@@ -22,4 +23,5 @@ pub use grid::{
 pub use medium::Medium;
 pub use phase::Phase;
 pub use shadow::yarn_shadow;
+pub use single::{Chord, reaching};
 pub use surface::{Phong, direct, direct_shadowed, rho_at};

@@ -9,7 +9,7 @@ use yarn_geometry::ResolvedWeave;
 
 /// Raised whenever a change to the bake changes what a table holds, so that tables cached
 /// by an older bake are rebaked rather than rendered (CHANGELOG.md lists the revisions).
-pub const BAKE_REVISION: u32 = 11;
+pub const BAKE_REVISION: u32 = 12;
 
 /// The `generator` a table baked by this code records; a cached table whose generator differs
 /// is stale.
@@ -51,6 +51,11 @@ pub struct BakeConfig {
     /// dimmed by its chord (false = the paper: F holds only light that scattered in the
     /// yarn, so near a yarn's silhouette the grazing view saw nothing behind it).
     pub see_through: bool,
+    /// Leave L2's first order out of the table: the renderer integrates it exactly at each
+    /// shading point (`cloth_optics::Chord`), where a grazing light's thin lit strips and
+    /// a yarn's along/across difference need no table resolution. The bake still adds it
+    /// exactly to the light that bounces between yarns and to the cell-averaged BRDF.
+    pub first_order_at_render: bool,
     /// Seed of every random choice of the bake.
     pub seed: u64,
     /// Upper bound for the table file, megabytes.
@@ -72,6 +77,7 @@ impl Default for BakeConfig {
             bounce_tail: true,
             histopolation: true,
             see_through: true,
+            first_order_at_render: true,
             seed: 1,
             max_table_mb: 256,
         }
@@ -96,6 +102,7 @@ impl BakeConfig {
             bounce_tail: s.bounce_tail.unwrap_or(d.bounce_tail && bounces >= 2),
             histopolation: s.histopolation.unwrap_or(d.histopolation),
             see_through: s.see_through.unwrap_or(d.see_through),
+            first_order_at_render: s.first_order_at_render.unwrap_or(d.first_order_at_render),
             seed: s.seed.unwrap_or(d.seed),
             max_table_mb: s.max_table_mb.unwrap_or(d.max_table_mb),
         }
@@ -120,6 +127,7 @@ impl BakeConfig {
             bounce_tail: Some(self.bounce_tail),
             histopolation: Some(self.histopolation),
             see_through: Some(self.see_through),
+            first_order_at_render: Some(self.first_order_at_render),
             seed: Some(self.seed),
             max_table_mb: Some(self.max_table_mb),
         }

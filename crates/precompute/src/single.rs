@@ -16,8 +16,8 @@
 //! then takes only the orders from two on from F (ALGORITHM.md section 16; what it changes:
 //! docs/VALIDATION.md, "Contrasting yarns and `--exact-first-order`").
 
-use bvh_tracing::spawn_origin;
-use cloth_optics::{directions, rho_at};
+use bvh_tracing::PeriodicHit;
+use cloth_optics::{Chord, directions, reaching, rho_at};
 use glam::{Vec2, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -51,7 +51,7 @@ pub fn add_single_scattering(inputs: &TransportInputs, rows: &Rows, seed: u64, o
                 let mut rng =
                     Pcg64Mcg::seed_from_u64(seed ^ key.wrapping_mul(0x9E37_79B9_7F4A_7C15));
                 let mut acc = vec![0.0f32; n_light];
-                row_value(inputs, y, c, dirs[d], &lights, &taus, &mut rng, &mut acc);
+                row_value(inputs, (y, c, dirs[d]), &lights, &taus, &mut rng, &mut acc);
                 acc
             })
             .collect();
@@ -71,12 +71,9 @@ pub fn add_single_scattering(inputs: &TransportInputs, rows: &Rows, seed: u64, o
 
 /// Adds to `acc[l]` the once-scattered radiance per unit albedo that leaves cell `cell` of
 /// yarn `y` in the grid direction `local` (its frame at each point) under light `l`.
-#[allow(clippy::too_many_arguments)]
 fn row_value(
     inputs: &TransportInputs,
-    y: usize,
-    cell: usize,
-    local: Vec3,
+    (y, cell, local): (usize, usize, Vec3),
     lights: &[Vec3],
     taus: &[f32],
     rng: &mut Pcg64Mcg,
@@ -86,9 +83,6 @@ fn row_value(
     let tube = &inputs.cell.yarns[y].tube;
     let medium = &inputs.media[s.yarn_type];
     let tau = medium.tau;
-    if tau <= 0.0 {
-        return;
-    }
     let k = POINTS * POINTS;
     let lift = 1e-4 * inputs.radii[s.yarn_type];
     for j in 0..k {
@@ -98,59 +92,34 @@ fn row_value(
         let [p0, p1, p2] = tube.triangle(tri);
         let n_geom = (p1 - p0).cross(p2 - p0).normalize_or_zero();
         let view = sp.frame.to_world(local);
-        // A direction the flat triangle faces away from lets no view ray in here.
-        if view.dot(n_geom) <= 0.0 {
+        let Some(chord) = Chord::into_yarn(inputs.tracer, sp.p, n_geom, view, tau, lift) else {
             continue;
-        }
-        let into = -view;
-        let o = sp.p + n_geom * (-lift);
-        let chord = inputs
-            .tracer
-            .trace(o, into, 0.0)
-            .map_or(f32::INFINITY, |h| h.t);
-        if chord <= 0.0 {
-            continue;
-        }
-        // The depth from this point's stratum of the extinction inside the chord; its
-        // weight is the fraction of the view ray's light that scatters in the chord.
-        let inside = 1.0 - (-tau * chord).exp();
-        let xi = (j as f32 + rng.random::<f32>()) / k as f32;
-        let depth = -(1.0 - xi * inside).ln() / tau;
-        let x = o + into * depth.min(chord);
-        let weight = inside / k as f32;
+        };
+        // The depth from this point's stratum of the extinction inside the chord.
+        let x = chord.point((j as f32 + rng.random::<f32>()) / k as f32);
+        let weight = chord.inside / k as f32;
         for (l, &light) in lights.iter().enumerate() {
-            let Some(hit) = inputs.tracer.trace(x, light, 0.0) else {
-                continue;
-            };
-            let inner = (-tau * hit.t).exp();
-            if inner < 1e-6 {
-                continue;
+            let reached = reaching(inputs.tracer, x, light, tau, taus, |hit| {
+                rho_where_it_enters(inputs, hit, light)
+            });
+            if reached > 0.0 {
+                acc[l] += weight * medium.phase.eval(-light.dot(view)) * reached;
             }
-            // Past the yarn's surface, the yarn shadow of the rest of the cloth, traced: the
-            // masks hold it at cell centres, where half of a crest's neighbours face away
-            // from a grazing light and shadow themselves (interpolated, at 82.5 degrees it
-            // let out 0.56-0.69 of F's first-order flux).
-            let o = spawn_origin(hit.p, hit.p_error, hit.n_geom, light);
-            let g = if inputs.tracer.occluded(o, light, 0.0, f32::INFINITY) {
-                (-inputs.tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
-            } else {
-                1.0
-            };
-            if g <= 0.0 {
-                continue;
-            }
-            let h = hit.yarn as usize;
-            let exit = inputs.cell.yarns[h]
-                .tube
-                .surface_point(hit.tri as usize, hit.bary);
-            let rho = rho_at(
-                &inputs.optics[inputs.surfaces[h].yarn_type].rho_s,
-                exit.frame.z.dot(light).max(0.0),
-            );
-            let phase = medium.phase.eval(-light.dot(view));
-            acc[l] += weight * phase * inner * (1.0 - rho) * g;
         }
     }
+}
+
+/// The surface layer's reflectance for `light` at the point `hit` of a yarn, where light from
+/// it enters: `rho_s` at the cosine of the yarn's shading normal there.
+pub(crate) fn rho_where_it_enters(inputs: &TransportInputs, hit: &PeriodicHit, light: Vec3) -> f32 {
+    let h = hit.yarn as usize;
+    let exit = inputs.cell.yarns[h]
+        .tube
+        .surface_point(hit.tri as usize, hit.bary);
+    rho_at(
+        &inputs.optics[inputs.surfaces[h].yarn_type].rho_s,
+        exit.frame.z.dot(light).max(0.0),
+    )
 }
 
 #[cfg(test)]

@@ -244,13 +244,22 @@ pub(crate) fn radiance_with(
                         // The sky's share and direction together, then the view node and
                         // the sun's shadow roulette.
                         let [a, b] = rng.pair();
+                        let (node, roulette) = (rng.random(), rng.random());
+                        // L2's first order's depth and sky direction, where the table
+                        // leaves it to the renderer (other tables keep their numbers).
+                        let [depth, c, d] = if cloth.first_order_at_render() {
+                            let [c, d] = rng.pair();
+                            [rng.random(), c, d]
+                        } else {
+                            [0.5; 3]
+                        };
                         cloth.shade_sampled(
                             &place,
                             wo,
                             sun.as_ref(),
                             sun_vis,
                             light.sky_weights[material].as_ref(),
-                            [rng.random(), a, b, rng.random()],
+                            [node, a, b, roulette, depth, c, d],
                         )
                     }
                 };

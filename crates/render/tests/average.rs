@@ -8,13 +8,12 @@ fn dir(theta_deg: f32, phi_deg: f32) -> Vec3 {
     Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
 }
 
-/// Two code paths agree: the renderer's shading averaged over the cell (exact yarn shadow,
-/// quantised tables) and the table's own cell-averaged BRDF section (mask-interpolated
-/// shadow, unquantised coefficients, 256 rays per view), at bin centres of the grids.
-/// Stated tolerance: 15%. The table's BRDF interpolates the yarn shadow between mask cells
-/// (a 4 x 2 grid per crossing on this tiny table) where the renderer traces it; at 75 degree
-/// light that alone made 11% while L2 was too bright, 12.6% in blue since L2 is right and
-/// L1, which carries the error, weighs more.
+/// Two code paths agree: the renderer's shading averaged over the cell (quantised tables,
+/// L2's first order at 8 depths per point) and the table's own cell-averaged BRDF section
+/// (unquantised coefficients, 256 rays per view, the first order at one depth per ray and
+/// light), at bin centres of the grids, both tracing the yarn shadow. Stated tolerance:
+/// 10% (measured 0.8% at normal light and view and at 45 degrees, 6.3% at 75-degree light);
+/// while the BRDF read the yarn shadow from the masks' cell centres it was 11-15% at 75.
 #[test]
 fn cell_average_matches_the_tables_brdf_section() {
     let cloth = Cloth::open(table(), [1.0, 1.0], 0.0).unwrap();
@@ -31,10 +30,11 @@ fn cell_average_matches_the_tables_brdf_section() {
         );
         let rgb = avg.l1 + avg.l2 + avg.l3;
         let table_value = Vec3::from(t.brdf(tl, pl, tv, pv));
+        eprintln!("bins ({l}, {v}): average {rgb}, table {table_value}");
         for c in 0..3 {
             let (a, b) = (rgb[c], table_value[c]);
             assert!(
-                a > 0.0 && (a - b).abs() <= 0.15 * b,
+                a > 0.0 && (a - b).abs() <= 0.10 * b,
                 "bins ({l}, {v}) colour {c}: average {a} vs table {b}"
             );
         }

@@ -1,9 +1,9 @@
 use cloth_formats::ctab::Transport;
-use cloth_render::{ClothHit, SurfacePlace, TableLookup, render};
+use cloth_render::{Cloth, ClothHit, SurfacePlace, TableLookup, render};
 use glam::{Vec2, Vec3};
 use yarn_geometry::Frame;
 
-use crate::support::{first_cloth, flat_scene, load, polar};
+use crate::support::{self, first_cloth, flat_scene, load, polar};
 
 /// `(theta, phi)` in radians.
 type Polar = (f32, f32);
@@ -166,15 +166,11 @@ fn shading_does_not_depend_on_what_was_shaded_before() {
 /// [`TableLookup::eval`] with [`TableLookup::light_weights`], at the yarn
 /// point the view ray meets, traced here on its own: 64 cell points, shaded twice as flat
 /// cloth (the second pass finds every block already dotted) and once as curved cloth (the
-/// corners blended first), to 1e-4 relative.
+/// corners blended first), to 1e-4 relative. The table holds L2's first order itself, so
+/// that the shaded L2 is the table's alone.
 #[test]
 fn shaded_tables_equal_the_table_lookup() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = load(
-        dir.path(),
-        &flat_scene(polar(35.0, 120.0), polar(50.0, 300.0), 8, 1, 1.0, 100.0),
-    );
-    let cloth = first_cloth(&scene);
+    let cloth = &Cloth::open(support::table_storing_first_order(), [100.0; 2], 0.0).unwrap();
     let t = cloth.table();
     let sun = cloth_render::Sun {
         dir: Vec3::from(polar(50.0, 300.0)),

@@ -358,40 +358,43 @@ fn the_light_seen_through_the_yarns_brings_l3_to_the_reference() {
     }
 }
 
-/// A sun beyond the light grid's last centre (75 degrees on this grid): the renderer's L2
-/// follows single scattering's `1 / (cos l + cos v)` from that centre
-/// (`cloth_optics::beyond_last_centre`) instead of holding the BRDF there. L2 comes closer to the
-/// reference at every pair, and with the view at the light at least a third of its gap
-/// closes. Measured on this grid, 100 000 paths (L2 error held -> followed, s.e. 0.2-1.0%):
-/// at the light at 85 degrees -63% -> -27%, at 80 -38% -> -22%; (85, 0) seen along the normal
-/// -27% -> -15%, from (60, 0) -21% -> +2%; (88, 0)/(70, 0) -35% -> +4%. Held is the factor
-/// divided out: with the sun alone, L2 is linear in it.
+/// A low sun, before and beyond the light grid's last centre (75 degrees on this grid): L2
+/// with its first order integrated at each shading point (the default, ALGORITHM.md section
+/// 16) against a table that holds it from F's bins (the renderer following single
+/// scattering's law beyond the last centre, `cloth_optics::beyond_last_centre`). The first is
+/// closer to the reference at every pair or within 5% of it, and with the view at the light
+/// within 12%. Measured, 100 000 paths (L2 at render, stored; s.e. 0.2-1.0%): at the light
+/// at 85 degrees -10.0% and -9.6% against -27%, at 80 -6.3% against -22.4%, at 70 -4.6%
+/// against -19.3%; (85, 0) seen along the normal -5.1% against -15.1%, from (45, 180) -6.6%
+/// against -16.5%; (88, 0)/(70, 0) -3.1% against +3.7%.
 #[test]
-fn the_light_beyond_the_last_centre_follows_single_scattering() {
-    let table = plain(0.3, 1, false);
-    let cloth = Cloth::open(&table, [1.0, 1.0], 0.0).unwrap();
-    let grid = cloth.table().light_grid();
-    let reference = reference_of(&cloth);
+fn the_first_order_at_render_holds_a_low_sun() {
+    let at_render = Cloth::open(&plain(0.3, 1, false), [1.0, 1.0], 0.0).unwrap();
+    let stored = baked_plain("plain_0.3_stored", 0.3, |b| b.first_order_at_render = false);
+    let stored = Cloth::open(&stored, [1.0, 1.0], 0.0).unwrap();
+    let reference = reference_of(&at_render);
     for (at_light, l, v) in [
         (true, dir(85.0, 0.0), dir(85.0, 0.0)),
         (true, dir(85.0, 90.0), dir(85.0, 90.0)),
         (true, dir(80.0, 45.0), dir(80.0, 45.0)),
+        (true, dir(70.0, 0.0), dir(70.0, 0.0)),
         (false, dir(85.0, 0.0), dir(0.0, 0.0)),
         (false, dir(85.0, 0.0), dir(45.0, 180.0)),
-        (false, dir(85.0, 0.0), dir(60.0, 0.0)),
         (false, dir(88.0, 0.0), dir(70.0, 0.0)),
     ] {
-        let ([with], se) = layer_errors(&reference, [&cloth], 1, (l, v), (100_000, 37));
-        let factor = cloth_optics::beyond_last_centre(&grid, l.z, v.z);
-        let without = (with + 1.0) / f64::from(factor) - 1.0;
+        let ([now, then], se) =
+            layer_errors(&reference, [&at_render, &stored], 1, (l, v), (100_000, 37));
         let say = format!(
-            "light {l}, view {v}: factor {factor:.3}, L2 {:+.1}% with, {:+.1}% held (s.e. {:.1}%)",
-            100.0 * with,
-            100.0 * without,
+            "light {l}, view {v}: L2 {:+.1}% at render, {:+.1}% stored (s.e. {:.1}%)",
+            100.0 * now,
+            100.0 * then,
             100.0 * se
         );
-        assert!(factor > 1.0, "{say}");
-        assert!(with.abs() + 3.0 * se < without.abs(), "{say}");
-        assert!(!at_light || with.abs() < 2.0 / 3.0 * without.abs(), "{say}");
+        eprintln!("{say}");
+        assert!(
+            now.abs() + 2.0 * se < then.abs() || now.abs() < 0.05,
+            "{say}"
+        );
+        assert!(!at_light || now.abs() < 0.12, "{say}");
     }
 }

@@ -28,8 +28,8 @@ exponent = 10.0
 [bake]
 theta_bins = 3
 phi_bins = 8
-u_cells = 4
-v_cells_per_crossing = 2
+u_cells = 8
+v_cells_per_crossing = 4
 photons = 500
 neighbour_radius = 1
 "#;
@@ -42,11 +42,26 @@ struct Baked {
 /// The tiny weave's table, baked once per test run.
 pub fn table() -> &'static Path {
     static BAKED: OnceLock<Baked> = OnceLock::new();
-    &BAKED
+    baked(&BAKED, TINY_WEAVE)
+}
+
+/// The tiny weave's table holding L2's first order itself (`first_order_at_render =
+/// false`), so that the shaded L2 is the tables' alone.
+#[allow(dead_code)]
+pub fn table_storing_first_order() -> &'static Path {
+    static BAKED: OnceLock<Baked> = OnceLock::new();
+    baked(
+        &BAKED,
+        &format!("{TINY_WEAVE}first_order_at_render = false\n"),
+    )
+}
+
+fn baked<'a>(once: &'a OnceLock<Baked>, text: &str) -> &'a Path {
+    &once
         .get_or_init(|| {
             let dir = tempfile::tempdir().unwrap();
             let weave = dir.path().join("tiny.toml");
-            std::fs::write(&weave, TINY_WEAVE).unwrap();
+            std::fs::write(&weave, text).unwrap();
             let source = cloth_formats::scene::TableSource::Weave(weave);
             let cache = cloth_render::TableCache::at(dir.path().join("cache"));
             let opts = cloth_precompute::BakeOptions::default();

@@ -205,6 +205,10 @@ pub struct BakeSettings {
     /// (written only when true; false in files baked before the setting existed).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub see_through: bool,
+    /// Whether L2 holds only the orders of scattering from two on, its first order being
+    /// the renderer's to integrate at each shading point (written only when true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub first_order_at_render: bool,
     /// Whether the repeat was baked whole as one cell rather than in windows around its
     /// keys (written only when true).
     #[serde(skip_serializing_if = "std::ops::Not::not")]

@@ -30,6 +30,8 @@ pub struct BakeSection {
     pub histopolation: Option<bool>,
     /// The light a view ray meets behind a yarn after crossing it unscattered.
     pub see_through: Option<bool>,
+    /// L2's first order left out of the table, for the renderer to integrate per point.
+    pub first_order_at_render: Option<bool>,
     /// Seed of every random choice of the bake.
     pub seed: Option<u64>,
     /// Upper bound for the table file, megabytes, 1..=u32::MAX.
@@ -79,6 +81,7 @@ impl Checker<'_> {
             bounce_tail: b.bounce_tail.as_ref().map(|t| *t.get_ref()),
             histopolation: b.histopolation,
             see_through: b.see_through,
+            first_order_at_render: b.first_order_at_render,
             seed: self
                 .int_opt(&b.seed, "bake seed", 0, i64::MAX)?
                 .map(|x| x as u64),

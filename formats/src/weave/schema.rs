@@ -89,6 +89,7 @@ pub(super) struct BakeToml {
     pub bounce_tail: Option<Spanned<bool>>,
     pub histopolation: Option<bool>,
     pub see_through: Option<bool>,
+    pub first_order_at_render: Option<bool>,
     pub seed: Option<Spanned<i64>>,
     pub max_table_mb: Option<Spanned<i64>>,
 }

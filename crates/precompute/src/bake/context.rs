@@ -85,7 +85,9 @@ pub(super) fn bake_context(
         radii: &optics.radii,
     };
     let rows = Rows::new(&surfaces, n_dir);
-    let l2 = stages::in_yarn(stages, &inputs, &rows, opts, b.seed);
+    // `l2` whole lights the other yarns; the table stores `stored` where it is apart.
+    let (l2, stored) = stages::in_yarn(stages, &inputs, &rows, opts, b);
+    let l2_table = stored.as_deref().unwrap_or(&l2);
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&inputs));
     // The light arriving from other yarns is as large as L2: it is computed a block of rows
     // at a time wherever it is used, and not kept whole.
@@ -99,7 +101,7 @@ pub(super) fn bake_context(
                 "Gram matrix (light arriving)",
                 || {
                     transport::gram(
-                        &[LightRows::Dense(&l2), arriving],
+                        &[LightRows::Dense(l2_table), arriving],
                         &weights,
                         n_dir,
                         rows.len,
@@ -110,8 +112,9 @@ pub(super) fn bake_context(
         Lead::Fit => None,
         Lead::Use(basis) => Some(basis),
     };
-    let projection = stages::project(stages, &rows, grid, &l2, arriving, opts, lead);
+    let projection = stages::project(stages, &rows, grid, l2_table, arriving, opts, lead);
     drop(arriving_blocks);
+    drop(stored);
     let basis = &projection.basis;
     let through = stages::through(stages, &inputs, &rows, basis, &l2, b);
     drop(l2);
@@ -150,6 +153,7 @@ pub(super) fn bake_context(
             &coefficients.l3,
             b.seed,
             crossings,
+            opts.first_order_at_render(b),
         )
     });
     Ok(Baked::Context(Box::new(ContextBake {

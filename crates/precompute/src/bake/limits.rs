@@ -75,6 +75,11 @@ pub const SECONDS_PER_PHOTON_PATH: f64 = 2.45e-6;
 /// overshot draft's 10 contexts (106 crossings, 6784 cells on 324 directions) took 428 s.
 pub const SECONDS_PER_CELL_DIR2: f64 = 6.0e-7;
 
+/// A context's transport where the renderer integrates L2's first order, against one that
+/// stores it from F: L2 without it beside the whole, and the cell-averaged BRDF's exact first
+/// order (measured on the default plain weave: 18.4 s against 13.9 s beside F).
+const FIRST_ORDER_AT_RENDER_TIME: f64 = 1.3;
+
 /// The share of a context's transport that a bake of several contexts spends again on the
 /// pass for their shared basis (L2 and the arriving light: 209 s against the overshot's
 /// 428 s).
@@ -231,7 +236,11 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
     // geometry and its BRDF per crossing; with F traced per yarn type (its window at most 8
     // crossings of rows each side), the stored pieces' coefficients of both tables in f32,
     // and the draft's geometry as built and as written.
-    let f_copies = 1 + u64::from(opts.exact_first_order);
+    // Where the renderer integrates L2's first order the table's L2 (orders from two on) is
+    // held beside the whole.
+    let at_render = opts.first_order_at_render(b);
+    let f_copies = 1 + u64::from(opts.exact_first_order || at_render);
+    let l2_copies = 1 + u64::from(at_render);
     let types = weave.yarn_types.len().max(1) as u64;
     let dir2 = mul(&[n_dir, n_dir]);
     let rows_pc = u64::from(b.v_cells_per_crossing);
@@ -245,7 +254,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             let w = &c.weave;
             let cells = mul(&[per_crossing, w.n_ends as u64, w.n_picks as u64, 2]);
             let triangles = yarn_geometry::CellSize::estimate(w).triangles;
-            let l2 = mul(&[cells, dir2, 12]);
+            let l2 = mul(&[cells, dir2, 12, l2_copies]);
             // Distinct (yarn type, crossings along the yarn) of the context's yarns.
             let periods: std::collections::BTreeSet<(usize, usize)> = (w.warp_yarn.iter())
                 .map(|&t| (t, w.n_picks))
@@ -260,7 +269,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             let sum = |xs: &[u64]| xs.iter().fold(0u64, |a, &x| a.saturating_add(x));
             // A block, and what its sights read (`Gather`, 168 bytes with its place, per
             // sight: one per entry of three rows for the arriving light, four through).
-            let block = l2.min(transport::BLOCK_BYTES as u64);
+            let block = (l2 / l2_copies).min(transport::BLOCK_BYTES as u64);
             let gram = sum(&[
                 l2,
                 block,
@@ -299,6 +308,11 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             (c.weave.n_ends as u64 * c.weave.n_picks as u64 * per_crossing * 2) as f64
                 * (n_dir * n_dir) as f64
                 * SECONDS_PER_CELL_DIR2
+                * if at_render {
+                    FIRST_ORDER_AT_RENDER_TIME
+                } else {
+                    1.0
+                }
         })
         .collect();
     // F is traced once per yarn type.

@@ -69,6 +69,14 @@ impl Default for BakeOptions {
     }
 }
 
+impl BakeOptions {
+    /// Whether the table leaves L2's first order to the renderer: `b`'s setting, unless
+    /// `exact_first_order` asks for it in the table.
+    pub(crate) fn first_order_at_render(&self, b: &BakeConfig) -> bool {
+        b.first_order_at_render && !self.exact_first_order
+    }
+}
+
 /// The memory limit where the machine's cannot be read.
 const FALLBACK_MEMORY: u64 = 16 << 30;
 

@@ -139,7 +139,7 @@ pub(super) fn scattering(
                     photons: b.photons.min(u32::MAX as u64) as u32,
                     splits: opts.splits,
                     seed: b.seed ^ (ty as u64).wrapping_mul(0xA24B_AED4_963E_E407),
-                    single_apart: opts.exact_first_order,
+                    single_apart: opts.exact_first_order || b.first_order_at_render,
                 };
                 ScatterTable::compute_with(&media[ty], grid, &settings, &|| steps.tick())
             })
@@ -160,29 +160,35 @@ pub(super) fn scattering(
     }
 }
 
-/// L2 per light, its first order from F's bins or, with `exact_first_order`, exact.
+/// L2 per light, its first order from F's bins or, with `exact_first_order`, exact; where
+/// the renderer integrates the first order (`first_order_at_render`), also the orders from
+/// two on apart, which the table stores (the whole, with F's first order, lights the other
+/// yarns: L3 averages it over many cells and directions).
 pub(super) fn in_yarn(
     stages: &Stages,
     inputs: &TransportInputs,
     rows: &Rows,
     opts: &BakeOptions,
-    seed: u64,
-) -> Vec<f32> {
+    b: &BakeConfig,
+) -> (Vec<f32>, Option<Vec<f32>>) {
     let n_dir = rows.n_dir;
-    if opts.exact_first_order {
-        let mut l2 = stages.run("L2, orders 2+ (in-yarn scattering)", || {
+    let pass = |label: &str, orders| {
+        stages.run(label, || {
             let steps = Steps::new(stages.progress, n_dir);
-            transport::in_yarn_with(inputs, rows, Orders::Multiple, &|| steps.tick())
-        });
-        stages.run("L2, first order (exact)", || {
-            add_single_scattering(inputs, rows, seed, &mut l2)
-        });
-        l2
-    } else {
-        stages.run("L2 (in-yarn scattering)", || {
-            let steps = Steps::new(stages.progress, n_dir);
-            transport::in_yarn_with(inputs, rows, Orders::All, &|| steps.tick())
+            transport::in_yarn_with(inputs, rows, orders, &|| steps.tick())
         })
+    };
+    if opts.first_order_at_render(b) {
+        let multiple = pass("L2, orders 2+ (in-yarn scattering)", Orders::Multiple);
+        (pass("L2 (in-yarn scattering)", Orders::All), Some(multiple))
+    } else if opts.exact_first_order {
+        let mut l2 = pass("L2, orders 2+ (in-yarn scattering)", Orders::Multiple);
+        stages.run("L2, first order (exact)", || {
+            add_single_scattering(inputs, rows, b.seed, &mut l2)
+        });
+        (l2, None)
+    } else {
+        (pass("L2 (in-yarn scattering)", Orders::All), None)
     }
 }
 

@@ -119,6 +119,7 @@ pub(super) fn contents(weave: &ResolvedWeave, opts: &BakeOptions, r: Results) ->
                 balanced_basis: opts.balanced_basis,
                 histopolation: b.histopolation,
                 see_through: b.see_through,
+                first_order_at_render: opts.first_order_at_render(b),
                 whole_cell: opts.whole_cell,
             },
             figures: Figures {

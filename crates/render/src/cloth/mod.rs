@@ -14,7 +14,7 @@ use cloth_formats::{
     Ctab, MappedCtab,
     ctab::{Transport, YarnDirection},
 };
-use cloth_optics::Phong;
+use cloth_optics::{Medium, Phase, Phong};
 use glam::{Vec2, Vec3};
 use yarn_geometry::{Cell, Frame, Tube, Yarn, YarnDir};
 
@@ -50,6 +50,9 @@ pub struct Cloth {
     tracer: PeriodicTracer,
     taus: Vec<f32>,
     phong: Vec<Phong>,
+    /// Per yarn type, the medium and the surface layer's `rho_s` by cosine, where the
+    /// table leaves L2's first order to the renderer (`None`: the table holds it).
+    first_order: Option<Vec<(Medium, Vec<f32>)>>,
     tiles: Vec2,
     rot: (f32, f32),
     z_top: f32,
@@ -161,6 +164,20 @@ impl Cloth {
                 exponent: y.exponent,
             })
             .collect();
+        let first_order = t.meta().settings.first_order_at_render.then(|| {
+            types
+                .iter()
+                .map(|y| {
+                    let medium = Medium {
+                        radius: y.radius,
+                        tau: y.tau,
+                        albedo: y.albedo,
+                        phase: Phase { g: y.g },
+                    };
+                    (medium, y.rho_s.to_vec())
+                })
+                .collect()
+        });
         let z_top = cell.z_range.1.max(info.z_range[1]) + 0.01 * cell.period.max_element();
         let grid = t.light_grid();
         let bin_weights = Transport::ALL.map(|tab| {
@@ -184,6 +201,7 @@ impl Cloth {
             tracer,
             taus,
             phong,
+            first_order,
             tiles: Vec2::from(tiles),
             rot: (c, s),
             z_top,

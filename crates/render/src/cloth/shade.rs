@@ -4,7 +4,7 @@
 use std::f32::consts::PI;
 
 use cloth_formats::ctab::Transport;
-use cloth_optics::{direct, yarn_shadow};
+use cloth_optics::{Chord, Medium, direct, reaching, rho_at, yarn_shadow};
 use glam::Vec3;
 use yarn_geometry::Frame;
 
@@ -18,6 +18,9 @@ use crate::mesh::cosine_about;
 /// Strata per side of the cosine-weighted directions over which [`Cloth::shade`] integrates
 /// the sky's direct light (its sampled form takes one direction).
 const SKY_STRATA: usize = 8;
+
+/// Depths along the view ray at which [`Cloth::shade`] integrates L2's first order.
+const FIRST_ORDER_DEPTHS: usize = 8;
 
 /// The sun in the cloth frame `f` and its irradiance at the shading point, if it is up, in
 /// front of the cloth and not hidden by the scene (`visible` is asked only then).
@@ -67,7 +70,9 @@ impl Cloth {
     /// (`xi[1..3]`), and the sun's yarn shadow traced, where the sun's L1 is small beside
     /// the point's L2 + L3, only when `xi[3]` falls below the probability
     /// `shadow_probability` gives: the same mean over `xi` at a quarter of the table reads
-    /// and at most two shadow rays, for the renderer's many samples per pixel.
+    /// and at most two shadow rays, for the renderer's many samples per pixel. Where the
+    /// table leaves L2's first order to the renderer, `xi[4]` picks its depth and `xi[5..7]`
+    /// its sky direction ([`Cloth::first_order_at_render`]; otherwise they are not read).
     pub fn shade_sampled(
         &self,
         place: &SurfacePlace,
@@ -75,7 +80,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: [f32; 4],
+        xi: [f32; 7],
     ) -> ClothHit {
         self.shade_with(place, wo, sun, sun_visible, sky, Some(xi))
     }
@@ -87,7 +92,7 @@ impl Cloth {
         sun: Option<&Sun>,
         sun_visible: impl FnOnce() -> f32,
         sky: Option<&SkyWeights>,
-        xi: Option<[f32; 4]>,
+        xi: Option<[f32; 7]>,
     ) -> ClothHit {
         let f = &place.frame;
         let w = view_in(f, wo);
@@ -140,6 +145,9 @@ impl Cloth {
             }
         }
         let ty = y.yarn_type.min(self.phong.len().saturating_sub(1));
+        if let Some((medium, _)) = self.first_order.as_ref().and_then(|m| m.get(ty)) {
+            out.l2 += self.first_order_at(&hit, medium, w, f, sun, sky, xi);
+        }
         if let Some(phong) = self.phong.get(ty) {
             let n = sp.frame.z;
             let shadow =
@@ -177,7 +185,7 @@ impl Cloth {
                     // Only a share of the samples, the sky's share of the light, pays for
                     // this shadow ray (the estimate is unbiased, its noise small beside the
                     // sun's), and of those the sun's roulette number picks as for the sun.
-                    Some([_, a, b, r]) if a < sky.direct_share => {
+                    Some([_, a, b, r, ..]) if a < sky.direct_share => {
                         unshadowed([a / sky.direct_share, b]).map_or(Vec3::ZERO, |(l, v)| {
                             shadowed(v / sky.direct_share, l, Some(r))
                         })
@@ -194,6 +202,98 @@ impl Cloth {
             }
         }
         ClothHit::Yarn(out)
+    }
+
+    /// L2's first order at the yarn point `hit` seen from `w` (cloth frame), which the table
+    /// leaves to the renderer: for the sun (towards `l`, irradiance `e`) and the sky,
+    /// integrated along the view ray into the yarn (ALGORITHM.md section 16). With `xi`, at
+    /// one depth (`xi[4]`) and the sky from one cosine-weighted direction (`xi[5..7]`) on the
+    /// sky's share of the samples; without, at `FIRST_ORDER_DEPTHS` depths and the sky over
+    /// `SKY_STRATA`^2 directions.
+    #[allow(clippy::too_many_arguments)]
+    fn first_order_at(
+        &self,
+        hit: &bvh_tracing::PeriodicHit,
+        medium: &Medium,
+        w: Vec3,
+        f: &Frame,
+        sun: Option<(Vec3, Vec3)>,
+        sky: Option<&SkyWeights>,
+        xi: Option<[f32; 7]>,
+    ) -> Vec3 {
+        let lift = 1e-4 * self.cell.yarns[hit.yarn as usize].radius;
+        let Some(chord) = Chord::into_yarn(&self.tracer, hit.p, hit.n_geom, w, medium.tau, lift)
+        else {
+            return Vec3::ZERO;
+        };
+        // Per unit irradiance facing `l`, at the depth `xi` of the chord's extinction.
+        let once = |l: Vec3, xi: f32| {
+            let reached = reaching(
+                &self.tracer,
+                chord.point(xi),
+                l,
+                medium.tau,
+                &self.taus,
+                |h| self.rho_entering(h, l),
+            );
+            Vec3::from(medium.albedo) * (chord.inside * medium.phase.eval(-l.dot(w)) * reached)
+        };
+        let mut out = Vec3::ZERO;
+        if let Some((l, e)) = sun {
+            out += e * match xi {
+                Some(x) => once(l, x[4]),
+                None => {
+                    (0..FIRST_ORDER_DEPTHS)
+                        .map(|i| once(l, (i as f32 + 0.5) / FIRST_ORDER_DEPTHS as f32))
+                        .sum::<Vec3>()
+                        / FIRST_ORDER_DEPTHS as f32
+                }
+            };
+        }
+        if let Some(sky) = sky {
+            // Cosine-weighted about the cloth's normal: the estimate is L pi / cos times the
+            // value per unit irradiance facing the direction.
+            let from = |u: [f32; 2], depth: f32| {
+                let l = cosine_about(Vec3::Z, u);
+                let radiance = sky.sky.radiance(f.to_world(l));
+                if l.z <= 1e-4 || radiance == Vec3::ZERO {
+                    return Vec3::ZERO;
+                }
+                radiance * (PI / l.z) * once(l, depth)
+            };
+            out += match xi {
+                // As the sky's L1: only the sky's share of the samples pays for the rays.
+                Some(x) if x[5] < sky.direct_share => {
+                    from([x[5] / sky.direct_share, x[6]], x[4]) / sky.direct_share
+                }
+                Some(_) => Vec3::ZERO,
+                None => {
+                    let n = (SKY_STRATA * SKY_STRATA) as f32;
+                    stratified(SKY_STRATA)
+                        .enumerate()
+                        .map(|(i, u)| from(u, ((i as f32 + 0.5) / n * 7.0).fract()))
+                        .sum::<Vec3>()
+                        / n
+                }
+            };
+        }
+        out
+    }
+
+    /// The surface layer's reflectance for light from `l` entering a yarn at `hit`.
+    fn rho_entering(&self, hit: &bvh_tracing::PeriodicHit, l: Vec3) -> f32 {
+        let y = &self.cell.yarns[hit.yarn as usize];
+        let Some((_, rho)) = self.first_order.as_ref().and_then(|m| m.get(y.yarn_type)) else {
+            return 0.0;
+        };
+        let n = y.tube.surface_point(hit.tri as usize, hit.bary).frame.z;
+        rho_at(rho, n.dot(l).max(0.0))
+    }
+
+    /// Whether the table leaves L2's first order to the renderer: [`Cloth::shade_sampled`]
+    /// then reads `xi[4..7]`.
+    pub fn first_order_at_render(&self) -> bool {
+        self.first_order.is_some()
     }
 
     /// The view ray towards `w` (cloth frame, from [`view_in`]) through the micro-geometry

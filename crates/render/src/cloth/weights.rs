@@ -306,6 +306,10 @@ impl Cloth {
     /// ([`beyond_last_centre`], 1 for a sun above
     /// it). L3's light has bounced between yarns, and keeps the grid's interpolation.
     pub(super) fn l2_gain(&self, l: Vec3, w: Vec3) -> f32 {
+        if self.first_order.is_some() {
+            // The table holds no once-scattered light to follow: the renderer adds it.
+            return 1.0;
+        }
         beyond_last_centre(&self.table().light_grid(), l.z, w.z)
     }
 
