@@ -79,11 +79,7 @@ pub fn reaching(
     // from a grazing light and shadow themselves (interpolated, at 82.5 degrees it let out
     // 0.56-0.69 of F's first-order flux).
     let o = spawn_origin(hit.p, hit.p_error, hit.n_geom, light);
-    let g = if tracer.occluded(o, light, 0.0, f32::INFINITY) {
-        (-tracer.optical_depth(o, light, f32::INFINITY, taus)).exp()
-    } else {
-        1.0
-    };
+    let g = (-tracer.optical_depth(o, light, f32::INFINITY, taus)).exp();
     if g <= 0.0 {
         return 0.0;
     }

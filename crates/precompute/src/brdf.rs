@@ -93,12 +93,7 @@ pub fn average_by_crossing(
                     // cell centres, interpolated, put a grazing light's shadow edges where
                     // the cells are (the far view's L1 28% low at 75 degrees on a coarse grid).
                     *acc += direct_shadowed(phong, n, lights[l], view, || {
-                        let o = sp.p + n * lift;
-                        if scene.tracer.occluded(o, lights[l], 0.0, f32::INFINITY) {
-                            yarn_shadow(scene.tracer, sp.p, n, lights[l], lift, &taus)
-                        } else {
-                            1.0
-                        }
+                        yarn_shadow(scene.tracer, sp.p, n, lights[l], lift, &taus)
                     }) as f64;
                 }
                 let (theta, phi) = dir_to_polar(sp.frame.to_local(view));

@@ -254,7 +254,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             let w = &c.weave;
             let cells = mul(&[per_crossing, w.n_ends as u64, w.n_picks as u64, 2]);
             let triangles = yarn_geometry::CellSize::estimate(w).triangles;
-            let l2 = mul(&[cells, dir2, 12, l2_copies]);
+            let l2 = mul(&[cells, dir2, 12]);
             // Distinct (yarn type, crossings along the yarn) of the context's yarns.
             let periods: std::collections::BTreeSet<(usize, usize)> = (w.warp_yarn.iter())
                 .map(|&t| (t, w.n_picks))
@@ -269,23 +269,29 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
             let sum = |xs: &[u64]| xs.iter().fold(0u64, |a, &x| a.saturating_add(x));
             // A block, and what its sights read (`Gather`, 168 bytes with its place, per
             // sight: one per entry of three rows for the arriving light, four through).
-            let block = (l2 / l2_copies).min(transport::BLOCK_BYTES as u64);
-            let gram = sum(&[
-                l2,
-                block,
-                block / n_dir * 14,
-                kernels,
-                mul(&[cells, n_dir, 48]),
-                mul(&[triangles, BYTES_PER_TRIANGLE]),
-            ]);
+            let block = l2.min(transport::BLOCK_BYTES as u64);
+            let with_l2 = |copies: u64| {
+                sum(&[
+                    l2.saturating_mul(copies),
+                    block,
+                    block / n_dir * 14,
+                    kernels,
+                    mul(&[cells, n_dir, 48]),
+                    mul(&[triangles, BYTES_PER_TRIANGLE]),
+                ])
+            };
+            // The Gram pass and the projection hold both L2s; the table's is dropped before
+            // the light seen through the yarns, where the rest peaks.
+            let gram = with_l2(l2_copies);
             let whole = sum(&[
-                gram,
+                with_l2(1),
                 mul(&[3, cells, n_dir, 3, rank, 4]),
                 mul(&[cells, n_dir, 4 * 52]),
                 block / n_dir * 42,
                 // The context's BRDF per crossing and view.
                 mul(&[w.n_ends as u64, w.n_picks as u64, dir2, 3, 8]),
-            ]);
+            ])
+            .max(gram);
             (gram, whole)
         })
         .unzip();
