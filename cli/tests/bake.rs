@@ -55,10 +55,10 @@ fn brdf_layers(path: &Path) -> [[f64; 3]; 3] {
 /// Each option changes what it says and nothing else. The same bake twice gives the same
 /// bytes. `--max-rank` caps both tables' rank, and the basis' truncation error grows (fewer
 /// eigenvectors of the same Gram matrix); the default meets the rank tolerance (1%, over L2
-/// and the arriving light together) and `--balanced-basis` needs no higher a rank. `--exact-first-order`
-/// puts L2's first order back into the table (the default leaves it to the renderer), which
-/// changes L2 by more than the 1% quantisation noise and leaves the direct light L1 bit for
-/// bit. Each choice is recorded in the table's settings, as are the default `see_through`
+/// and the arriving light together) and `--balanced-basis` needs no higher a rank.
+/// `--exact-first-order` puts L2's first order back into the table (the default leaves it to
+/// the renderer), which changes L2 by more than the 1% quantisation noise and leaves the
+/// direct light L1 bit for bit. Each choice is recorded in the table's settings, as are the default `see_through`
 /// and `first_order_at_render`.
 #[test]
 fn options_change_what_they_say() {

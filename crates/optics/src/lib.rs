@@ -3,9 +3,10 @@
 //!
 //! The yarn surface's Phong layer, its directional albedo and direct light L1
 //! (ALGORITHM.md sections 7 and 9); the medium inside a yarn and its phase function
-//! (section 8); the yarn shadow (section 10); light scattered once inside a yarn (section 16); stratified sampling of a cell; and what the
-//! direction grids of a table need beyond their bins: projected solid angles, sampling
-//! inside a bin, and how light is interpolated between and beyond the light grid's centres.
+//! (section 8); the yarn shadow (section 10); light scattered once inside a yarn (section
+//! 16); stratified sampling of a cell; and what the direction grids of a table need beyond
+//! their bins: projected solid angles, sampling inside a bin, and how light is interpolated
+//! between and beyond the light grid's centres.
 
 mod cell;
 mod grid;

@@ -49,9 +49,9 @@ fn max_rel(a: Vec3, b: Vec3) -> f32 {
 /// pixel, micro-geometry traced) within 5 % per channel: the far image goes through the
 /// bake's cell-averaged BRDF, whose agreement with the renderer's own cell average is what
 /// `flat` checks (1-4 %). Under a uniform sky alone, where both paths use the same table
-/// coefficients for L2 and L3 (but the far one takes the sky's L1 from the BRDF section),
-/// within 3 % (measured 0.7 % at 16 samples per pixel each, the sun's 4.3 %; at one far sample per pixel the
-/// far mean varies by about 1 % from seed to seed).
+/// coefficients for L2 and L3 (but the far one takes the sky's L1 and L2's first order from
+/// the BRDF section), within 3 % (measured 0.7 % at 16 samples per pixel each, the sun's
+/// 4.3 %; at one far sample per pixel the far mean varies by about 1 % from seed to seed).
 #[test]
 fn distant_cloth_keeps_the_near_mean() {
     let near = render_flat(NEAR_TILES, 4, "").mean();
