@@ -2,7 +2,7 @@
 //! shape in the default plain bake (faer's own rate, to set against what L3 achieves in the
 //! bake), and the whole bake of the default plain weave on a reduced grid (every stage:
 //! masks, L2, sights, basis, L3, BRDF), whose stage times and L3 rate are printed after it.
-//! The masks, L2 and L3 stages are also measured alone at the paper's grid, through the
+//! The masks, L2 (also from F's first order alone) and L3 stages are also measured alone at the paper's grid, through the
 //! `internals` feature's `pieces`. The sharded bake's overhead: the same bake on one
 //! machine and in four shards in turn. Stage times of a full-size bake come from `clothbake`
 //! itself (docs/PERFORMANCE.md). After F and the whole bake, one more run of each prints its
@@ -143,6 +143,14 @@ fn stages(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("shadow masks", |b| b.iter(|| pieces.shadow_masks()));
     g.bench_function("L2 (in-yarn scattering)", |b| b.iter(|| pieces.l2()));
+    // What the projection computes where the renderer integrates the first order.
+    let once = pieces.once_folded();
+    g.bench_function("L2 from F's first order alone", |b| {
+        b.iter(|| pieces.l2_from(&once))
+    });
+    g.bench_function("L2 from F's first order alone, in 8 blocks", |b| {
+        b.iter(|| pieces.l2_from_in_blocks(&once, 8))
+    });
     g.bench_function("L3 (defaults: two bounces, rank 32)", |b| {
         b.iter(|| pieces.l3(&input))
     });

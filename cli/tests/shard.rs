@@ -219,6 +219,13 @@ fn plan_lists_every_task_of_every_step() {
         .map(|t| t["contexts"].as_u64().unwrap())
         .sum();
     assert_eq!(contexts, weaves[0]["contexts"].as_u64().unwrap());
+    // A shard that holds nothing takes +0 s, not -0 (a float sum of nothing).
+    for step in steps {
+        for t in step["tasks"].as_array().unwrap() {
+            let seconds = t["seconds"].as_f64().unwrap();
+            assert!(seconds.is_sign_positive(), "{}: {seconds}", step["step"]);
+        }
+    }
     for (i, step) in j["steps"].as_array().unwrap().iter().enumerate() {
         let most = steps[i]["tasks"]
             .as_array()

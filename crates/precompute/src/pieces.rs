@@ -16,7 +16,7 @@ use crate::mask::ShadowMasks;
 use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
-    self, Basis, Bounces, FoldedScatter, LightRows, Orders, Rows, Sight, SurfaceOptics,
+    self, Basis, Bounces, FoldedScatter, LightRows, Part, Rows, Sight, SurfaceOptics,
     TransportInputs,
 };
 
@@ -157,13 +157,41 @@ impl Pieces {
         )
     }
 
+    /// F's first order alone folded onto the yarns (their area factors as F's), for
+    /// [`TransportInputs::with_folded`].
+    pub fn once_folded(&self) -> Vec<FoldedScatter> {
+        let whole = self.surfaces.iter().map(|s| FoldedScatter::new(&self.f, s));
+        FoldedScatter::refold(
+            whole.collect(),
+            std::slice::from_ref(&self.f),
+            &self.surfaces,
+            Part::Single,
+        )
+    }
+
     /// L2 per light, `[light][row]` (the L2 stage).
     pub fn l2(&self) -> Vec<f32> {
-        transport::in_yarn(
-            &self.inputs(),
-            &Rows::new(&self.surfaces, self.grid.len()),
-            Orders::All,
-        )
+        self.l2_from(&self.folded)
+    }
+
+    /// L2 per light from F folded as `folded` (F's first order alone: [`Self::once_folded`]).
+    pub fn l2_from(&self, folded: &[FoldedScatter]) -> Vec<f32> {
+        let rows = Rows::new(&self.surfaces, self.grid.len());
+        transport::in_yarn(&self.inputs().with_folded(folded), &rows)
+    }
+
+    /// [`Self::l2_from`] computed in `blocks` spans of rows, as the bake's blocks compute it.
+    pub fn l2_from_in_blocks(&self, folded: &[FoldedScatter], blocks: usize) -> Vec<Vec<f32>> {
+        let rows = Rows::new(&self.surfaces, self.grid.len());
+        let inputs = self.inputs().with_folded(folded);
+        let per = rows.len.div_ceil(blocks.max(1));
+        (0..rows.len)
+            .step_by(per.max(1))
+            .map(|start| {
+                let span = start..(start + per).min(rows.len);
+                transport::in_yarn_in(&inputs, &rows, span, &|| {})
+            })
+            .collect()
     }
 
     /// Everything L3 needs, computed as the bake does (sights, arriving light, basis of at
@@ -171,7 +199,7 @@ impl Pieces {
     pub fn l3_input(&self, max_rank: usize) -> L3Input {
         let inputs = self.inputs();
         let rows = Rows::new(&self.surfaces, self.grid.len());
-        let l2 = transport::in_yarn(&inputs, &rows, Orders::All);
+        let l2 = transport::in_yarn(&inputs, &rows);
         let sights = transport::trace_sights(&inputs);
         let arriving = transport::arriving(&inputs, &rows, &sights, &l2);
         let weights = rows.flux_weights(&self.grid);

@@ -12,9 +12,9 @@
 //! drawn from the extinction along the chord (stratified too), the light's path back out
 //! towards each grid light is traced in the cell's triangles: the exact attenuation
 //! `exp(-tau l)` inside the yarn, the entry weight `1 - rho_s` where it leaves the yarn (as
-//! the reference has it) and the yarn shadow `G` beyond. [`in_yarn`](crate::transport::in_yarn)
-//! then takes only the orders from two on from F (ALGORITHM.md section 16; what it changes:
-//! docs/VALIDATION.md, "Contrasting yarns and `--exact-first-order`").
+//! the reference has it) and the yarn shadow `G` beyond, in place of L2's first order from
+//! F's bins (ALGORITHM.md section 16; what it changes: docs/VALIDATION.md, "Contrasting
+//! yarns and `--exact-first-order`").
 
 use bvh_tracing::PeriodicHit;
 use cloth_optics::{Chord, directions, reaching, rho_at};
@@ -126,7 +126,7 @@ pub(crate) fn rho_where_it_enters(inputs: &TransportInputs, hit: &PeriodicHit, l
 mod tests {
     use super::*;
     use crate::pieces::Pieces;
-    use crate::transport::{Orders, in_yarn};
+    use crate::transport::in_yarn;
 
     /// Exact once-scattered light and F's first order solve the same integral; on the
     /// two-flat model's straight yarns they differ only by the 12-sided tube against F's
@@ -139,9 +139,10 @@ mod tests {
         let bake = "theta_bins = 6\nphi_bins = 12\nu_cells = 8\nv_cells_per_crossing = 4\n\
                     photons = 20000\n";
         let p = Pieces::two_flat(bake, 16);
-        let inputs = p.inputs();
+        let once = p.once_folded();
+        let inputs = p.inputs().with_folded(&once);
         let rows = Rows::new(&p.surfaces, p.grid.len());
-        let binned = in_yarn(&inputs, &rows, Orders::Single);
+        let binned = in_yarn(&inputs, &rows);
         let mut exact = vec![0.0f32; binned.len()];
         add_single_scattering(&inputs, &rows, 7, &mut exact);
         let mut worst = 0.0f64;

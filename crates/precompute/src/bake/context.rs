@@ -12,7 +12,9 @@ use super::{BakeError, BakeOptions, geometry, grid_of};
 use crate::brdf::average_by_crossing;
 use crate::mask::ShadowMasks;
 use crate::settings::BakeConfig;
-use crate::transport::{self, Basis, Bounces, ByBlocks, LightRows, Rows, TransportInputs};
+use crate::transport::{
+    self, Basis, Bounces, ByBlocks, FoldedScatter, LightRows, Part, Rows, TransportInputs,
+};
 
 /// What a context's bake hands on.
 pub(super) struct ContextBake {
@@ -60,7 +62,7 @@ pub(super) fn bake_context(
     let grid = grid_of(weave);
     let n_dir = grid.len();
     let surfaces = stages::surfaces(stages, &cell, weave);
-    let folded = f.folded(&surfaces);
+    let mut folded = f.folded(&surfaces);
     let lights: Vec<Vec3> = (0..n_dir).map(|l| Vec3::from(grid.direction(l))).collect();
     let masks = stages.run("shadow masks", || {
         ShadowMasks::compute(
@@ -72,11 +74,11 @@ pub(super) fn bake_context(
             &optics.taus,
         )
     });
-    let inputs = TransportInputs {
+    let base = TransportInputs {
         cell: &cell,
         tracer: &tracer,
         surfaces: &surfaces,
-        folded: folded.iter().collect(),
+        folded: Vec::new(),
         optics: &optics.surface,
         masks: &masks,
         media: &optics.media,
@@ -85,9 +87,27 @@ pub(super) fn bake_context(
         radii: &optics.radii,
     };
     let rows = Rows::new(&surfaces, n_dir);
-    // `l2` whole lights the other yarns; the table stores `stored` where it is apart.
-    let (l2, stored) = stages::in_yarn(stages, &inputs, &rows, opts, b);
-    let l2_table = stored.as_deref().unwrap_or(&l2);
+    // The whole L2 lights the other yarns. Where its first order is computed elsewhere (by
+    // the renderer, or exactly here) F's first order alone is folded in F's place until
+    // the projection: the table's L2 is the whole less it.
+    let mut l2 = stages::in_yarn(stages, &base.with_folded(&folded), &rows);
+    let at_render = opts.first_order_at_render(b);
+    let apart = at_render || opts.exact_first_order;
+    if apart {
+        folded = FoldedScatter::refold(folded, &f.tables, &surfaces, Part::Single);
+    }
+    let inputs = base.with_folded(&folded);
+    if opts.exact_first_order {
+        stages::exact_first_order(stages, &inputs, &rows, b, &mut l2);
+    }
+    let multiple_in = |span| stages::multiple_in(&inputs, &rows, &l2, span);
+    let block = stages::multiple_block_bytes(std::mem::size_of_val(l2.as_slice()) as u64);
+    let multiple_blocks = ByBlocks::of_at_most(block, n_dir, &multiple_in);
+    let l2_table = if at_render {
+        LightRows::Blocks(&multiple_blocks)
+    } else {
+        LightRows::Dense(&l2)
+    };
     let sights = stages.run("tracing between yarns", || transport::trace_sights(&inputs));
     // The light arriving from other yarns is as large as L2: it is computed a block of rows
     // at a time wherever it is used, and not kept whole.
@@ -97,27 +117,26 @@ pub(super) fn bake_context(
     let lead = match lead {
         Lead::Gram => {
             let weights = rows.flux_weights(&grid);
-            return Ok(Baked::Gram(stages.run(
-                "Gram matrix (light arriving)",
-                || {
-                    transport::gram(
-                        &[LightRows::Dense(l2_table), arriving],
-                        &weights,
-                        n_dir,
-                        rows.len,
-                    )
-                },
-            )));
+            return Ok(Baked::Gram(
+                stages.run("Gram matrix (light arriving)", || {
+                    transport::gram(&[l2_table, arriving], &weights, n_dir, rows.len)
+                }),
+            ));
         }
         Lead::Fit => None,
         Lead::Use(basis) => Some(basis),
     };
     let projection = stages::project(stages, &rows, grid, l2_table, arriving, opts, lead);
     drop(arriving_blocks);
-    drop(stored);
+    drop(multiple_blocks);
     let basis = &projection.basis;
     let through = stages::through(stages, &inputs, &rows, basis, &l2, b);
     drop(l2);
+    drop(inputs);
+    if apart {
+        folded = FoldedScatter::refold(folded, &f.tables, &surfaces, Part::All);
+    }
+    let inputs = base.with_folded(&folded);
     let mode = Bounces {
         bounces: b.bounces,
         indirect_reflection: b.indirect_reflection,

@@ -230,17 +230,16 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
     // The largest context's working memory where the bake peaks (seeing through the
     // yarns): L2 per light in f32 (12 bytes per surface cell and squared direction count),
     // one block of the light seen through (`ByBlocks`), F folded once per yarn type and
-    // period (warp and weft alike share it; as large as one yarn's L2, twice with its
-    // once-scattered part apart), three arrays of coefficients, what each cell sees along
-    // each direction (a sight of 48 bytes, and four of 52 through its yarn), the context's
-    // geometry and its BRDF per crossing; with F traced per yarn type (its window at most 8
-    // crossings of rows each side), the stored pieces' coefficients of both tables in f32,
-    // and the draft's geometry as built and as written.
-    // Where the renderer integrates L2's first order the table's L2 (orders from two on) is
-    // held beside the whole.
+    // period (warp and weft alike share it; as large as one yarn's L2; its first order
+    // apart is folded in its place, not beside it), three arrays of coefficients, what each
+    // cell sees along each direction (a sight of 48 bytes, and four of 52 through its
+    // yarn), the context's geometry and its BRDF per crossing; with F traced per yarn type
+    // (its window at most 8 crossings of rows each side), the stored pieces' coefficients
+    // of both tables in f32, and the draft's geometry as built and as written.
+    // Where the renderer integrates L2's first order a block of the table's L2 (orders from
+    // two on; all of it where it fits one block of the arriving light) is held beside the
+    // whole through the Gram pass and the projection.
     let at_render = opts.first_order_at_render(b);
-    let f_copies = 1 + u64::from(opts.exact_first_order || at_render);
-    let l2_copies = 1 + u64::from(at_render);
     let types = weave.yarn_types.len().max(1) as u64;
     let dir2 = mul(&[n_dir, n_dir]);
     let rows_pc = u64::from(b.v_cells_per_crossing);
@@ -262,29 +261,30 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
                 .collect();
             let kernels = periods
                 .iter()
-                .map(|&(_, along)| {
-                    mul(&[dir2, b.u_cells.into(), rows_pc, along as u64, 12, f_copies])
-                })
+                .map(|&(_, along)| mul(&[dir2, b.u_cells.into(), rows_pc, along as u64, 12]))
                 .fold(0u64, u64::saturating_add);
             let sum = |xs: &[u64]| xs.iter().fold(0u64, |a, &x| a.saturating_add(x));
             // A block, and what its sights read (`Gather`, 168 bytes with its place, per
             // sight: one per entry of three rows for the arriving light, four through).
             let block = l2.min(transport::BLOCK_BYTES as u64);
-            let with_l2 = |copies: u64| {
+            let multiple = l2.min(super::stages::multiple_block_bytes(l2) as u64);
+            let with_blocks = |multiple: u64| {
                 sum(&[
-                    l2.saturating_mul(copies),
+                    l2,
                     block,
+                    multiple,
                     block / n_dir * 14,
                     kernels,
                     mul(&[cells, n_dir, 48]),
                     mul(&[triangles, BYTES_PER_TRIANGLE]),
                 ])
             };
-            // The Gram pass and the projection hold both L2s; the table's is dropped before
-            // the light seen through the yarns, where the rest peaks.
-            let gram = with_l2(l2_copies);
+            // The Gram pass and the projection hold a block of the arriving light and, where
+            // the first order is apart, one of the table's L2; both are dropped before the
+            // light seen through the yarns, where the rest peaks.
+            let gram = with_blocks(if at_render { multiple } else { 0 });
             let whole = sum(&[
-                with_l2(1),
+                with_blocks(0),
                 mul(&[3, cells, n_dir, 3, rank, 4]),
                 mul(&[cells, n_dir, 4 * 52]),
                 block / n_dir * 42,
@@ -341,9 +341,10 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         context_memory,
         gram_memory,
         context_seconds,
-        // F holds its traced bins alone (a quarter of them on the paper's grid).
+        // F holds its traced bins alone (a quarter of them on the paper's grid), and its
+        // first order apart where that is computed elsewhere.
         f_memory: mul(&[
-            f_copies,
+            1 + u64::from(opts.exact_first_order || at_render),
             types,
             crate::scatter::ScatterTable::traced_bins(grid_of(weave)) as u64,
             n_dir,

@@ -2,6 +2,7 @@
 
 use cloth_formats::{ctab::DirGrid, weave::YarnType};
 use cloth_optics::Medium;
+use std::ops::Range;
 use yarn_geometry::{Cell, ResolvedWeave, YarnLength};
 
 use crate::settings::BakeConfig;
@@ -12,7 +13,7 @@ use crate::scatter::{ScatterSettings, ScatterTable};
 use crate::single::add_single_scattering;
 use crate::surface::{YarnSurface, surface_grids};
 use crate::transport::{
-    self, Basis, Bounces, ByBlocks, FoldedScatter, LightRows, Orders, Rows, Sight, SurfaceOptics,
+    self, Basis, Bounces, ByBlocks, FoldedScatter, LightRows, Rows, Sight, SurfaceOptics,
     TransportInputs,
 };
 use cloth_optics::Phong;
@@ -160,36 +161,70 @@ pub(super) fn scattering(
     }
 }
 
-/// L2 per light, its first order from F's bins or, with `exact_first_order`, exact; where
-/// the renderer integrates the first order (`first_order_at_render`), also the orders from
-/// two on apart, which the table stores (the whole, with F's first order, lights the other
-/// yarns: L3 averages it over many cells and directions).
-pub(super) fn in_yarn(
-    stages: &Stages,
-    inputs: &TransportInputs,
-    rows: &Rows,
-    opts: &BakeOptions,
-    b: &BakeConfig,
-) -> (Vec<f32>, Option<Vec<f32>>) {
-    let n_dir = rows.n_dir;
-    let pass = |label: &str, orders| {
-        stages.run(label, || {
-            let steps = Steps::new(stages.progress, n_dir);
-            transport::in_yarn_with(inputs, rows, orders, &|| steps.tick())
-        })
-    };
-    if opts.first_order_at_render(b) {
-        let multiple = pass("L2, orders 2+ (in-yarn scattering)", Orders::Multiple);
-        (pass("L2 (in-yarn scattering)", Orders::All), Some(multiple))
-    } else if opts.exact_first_order {
-        let mut l2 = pass("L2, orders 2+ (in-yarn scattering)", Orders::Multiple);
-        stages.run("L2, first order (exact)", || {
-            add_single_scattering(inputs, rows, b.seed, &mut l2)
-        });
-        (l2, None)
+/// L2 per light from F (all of it), `[light][row]`.
+pub(super) fn in_yarn(stages: &Stages, inputs: &TransportInputs, rows: &Rows) -> Vec<f32> {
+    stages.run("L2 (in-yarn scattering)", || {
+        let steps = Steps::new(stages.progress, rows.n_dir);
+        transport::in_yarn_with(inputs, rows, &|| steps.tick())
+    })
+}
+
+/// The most a block of L2's orders from two on holds ([`multiple_in`]) where they do not
+/// fit one block of the arriving light: less than its blocks, since a block costs only
+/// what it holds.
+pub(super) const MULTIPLE_BLOCK_BYTES: usize = 128 << 20;
+
+/// The most a block of L2's orders from two on holds for an L2 of `l2_bytes`: one block,
+/// computed once for the basis fit and the projection, where it fits one of the arriving
+/// light's ([`transport::BLOCK_BYTES`]); else [`MULTIPLE_BLOCK_BYTES`], each block then
+/// computed once per reading.
+pub(super) fn multiple_block_bytes(l2_bytes: u64) -> usize {
+    if l2_bytes <= transport::BLOCK_BYTES as u64 {
+        transport::BLOCK_BYTES
     } else {
-        (pass("L2 (in-yarn scattering)", Orders::All), None)
+        MULTIPLE_BLOCK_BYTES
     }
+}
+
+/// L2's orders from two on at the rows `span`, `[light][row - span.start]`: the whole `l2`
+/// less its first order from F's bins (`once` holds F's first order alone). As large as L2,
+/// they are computed a block at a time where they are read ([`ByBlocks`]), never whole
+/// beside it.
+pub(super) fn multiple_in(
+    once: &TransportInputs,
+    rows: &Rows,
+    l2: &[f32],
+    span: Range<usize>,
+) -> Vec<f32> {
+    let width = span.len();
+    let mut out = transport::in_yarn_in(once, rows, span.clone(), &|| {});
+    for (l, row) in out.chunks_exact_mut(width.max(1)).enumerate() {
+        let whole = &l2[l * rows.len + span.start..][..width];
+        row.iter_mut().zip(whole).for_each(|(o, x)| *o = x - *o);
+    }
+    out
+}
+
+/// `--exact-first-order`: `l2`'s first order from F's bins (`once` holds F's first order
+/// alone) replaced, a block of rows at a time, by the exact one on the cell's own tubes.
+pub(super) fn exact_first_order(
+    stages: &Stages,
+    once: &TransportInputs,
+    rows: &Rows,
+    b: &BakeConfig,
+    l2: &mut [f32],
+) {
+    stages.run("L2, first order (exact)", || {
+        let per_block = (MULTIPLE_BLOCK_BYTES / (4 * rows.n_dir.max(1))).max(1);
+        for start in (0..rows.len).step_by(per_block) {
+            let span = start..(start + per_block).min(rows.len);
+            let multiple = multiple_in(once, rows, l2, span.clone());
+            for (l, row) in multiple.chunks_exact(span.len()).enumerate() {
+                l2[l * rows.len + span.start..][..span.len()].copy_from_slice(row);
+            }
+        }
+        add_single_scattering(once, rows, b.seed, l2)
+    });
 }
 
 /// The basis shared by L2 and the arriving light, their coefficients `[k][row]` and the
@@ -203,19 +238,18 @@ pub(super) struct Projection {
 }
 
 /// Projects L2 and the arriving light onto `lead`, or onto the basis fitted to them when
-/// there is none (the arriving light is then computed twice unless it is one block).
+/// there is none (each is then computed twice where it is in more than one block).
 pub(super) fn project(
     stages: &Stages,
     rows: &Rows,
     grid: DirGrid,
-    l2: &[f32],
+    l2: LightRows,
     arriving: LightRows,
     opts: &BakeOptions,
     lead: Option<&Basis>,
 ) -> Projection {
     let n_dir = rows.n_dir;
     let weights = rows.flux_weights(&grid);
-    let l2 = LightRows::Dense(l2);
     let basis = lead.cloned().unwrap_or_else(|| {
         stages.run("low-rank basis (light arriving)", || {
             Basis::fit(

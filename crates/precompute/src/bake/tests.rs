@@ -3,7 +3,7 @@ use std::path::Path;
 use cloth_formats::WeaveSpec;
 
 use crate::pieces::Pieces;
-use crate::transport::{self, Bounces, Orders, Rows};
+use crate::transport::{self, Bounces, Rows};
 
 use super::*;
 
@@ -71,7 +71,7 @@ fn no_light_arrives_where_no_yarn_is_seen() {
     let p = Pieces::new(small("", 4, 2), 4);
     let inputs = p.inputs();
     let rows = Rows::new(&p.surfaces, p.grid.len());
-    let l2 = transport::in_yarn(&inputs, &rows, Orders::All);
+    let l2 = transport::in_yarn(&inputs, &rows);
     let sights = transport::trace_sights(&inputs);
     let arriving = transport::arriving(&inputs, &rows, &sights, &l2);
     let (mut blind, mut seen_lit) = (0, 0);
@@ -98,6 +98,46 @@ fn no_light_arrives_where_no_yarn_is_seen() {
     );
 }
 
+/// L2 computed a span of rows at a time (as `ByBlocks` reads the orders from two on) gives
+/// the whole's bits, whatever the spans' edges (here mid-cell and mid-yarn).
+#[test]
+fn l2_by_spans_equals_the_whole() {
+    let p = Pieces::new(small("", 4, 2), 4);
+    let once = p.once_folded();
+    let rows = Rows::new(&p.surfaces, p.grid.len());
+    let n_light = p.grid.len();
+    for (part, inputs) in [
+        ("all", p.inputs()),
+        ("first", p.inputs().with_folded(&once)),
+    ] {
+        let whole = transport::in_yarn(&inputs, &rows);
+        assert!(whole.iter().any(|&v| v > 0.0), "{part}: no light");
+        let cuts = [
+            0,
+            1,
+            977,
+            rows.offsets[1] - 5,
+            rows.offsets[1] + 3,
+            rows.len,
+        ];
+        let mut joined = vec![0.0f32; whole.len()];
+        for pair in cuts.windows(2) {
+            let span = pair[0]..pair[1];
+            let cut = transport::in_yarn_in(&inputs, &rows, span.clone(), &|| {});
+            for l in 0..n_light {
+                joined[l * rows.len + span.start..l * rows.len + span.end]
+                    .copy_from_slice(&cut[l * span.len()..(l + 1) * span.len()]);
+            }
+        }
+        let differ = whole
+            .iter()
+            .zip(&joined)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(differ, 0, "{part}: {differ} values differ");
+    }
+}
+
 /// L2 moves F's energy around the yarn and makes none: for every light, the flux that L2
 /// sends out of all surface cells equals the flux entering them times F's scattered exit
 /// fraction, and no more flux enters than falls on the cell. (Both failed while the last
@@ -110,7 +150,7 @@ fn l2_carries_the_flux_that_enters() {
     );
     let inputs = p.inputs();
     let rows = Rows::new(&p.surfaces, p.grid.len());
-    let l2 = transport::in_yarn(&inputs, &rows, Orders::All);
+    let l2 = transport::in_yarn(&inputs, &rows);
     let rho = &p.optics[0].rho_s;
     let cell_area = p.cell.period.x * p.cell.period.y;
     for l in [0, 7, 13, 19, 25, 30, 37, 43, 49, 55] {

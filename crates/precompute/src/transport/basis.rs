@@ -41,7 +41,7 @@ impl<'a> ByBlocks<'a> {
     }
 
     /// Blocks of at most `bytes` (at least one chunk).
-    fn of_at_most(
+    pub fn of_at_most(
         bytes: usize,
         n_light: usize,
         rows: &'a (dyn Fn(Range<usize>) -> Vec<f32> + Sync),

@@ -7,7 +7,17 @@ use rayon::prelude::*;
 use crate::scatter::ScatterTable;
 use crate::surface::YarnSurface;
 
-/// F of one yarn type folded onto a yarn period of `n_v` rows and one `u` winding:
+/// Which part of F a [`FoldedKernel`] holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// Every order of scattering.
+    All,
+    /// The first order alone ([`ScatterTable::exits_single`]): the part of L2 that is
+    /// computed elsewhere where the renderer integrates it, or exactly.
+    Single,
+}
+
+/// F (or its first order, [`Part`]) of one yarn type folded onto a yarn period of `n_v` rows and one `u` winding:
 /// `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v` cell offsets. It
 /// depends on the yarn only through its type, period and winding, so the yarns alike in
 /// those share one (a window's warp ends do): it is as large as the yarn's L2.
@@ -16,9 +26,6 @@ pub struct FoldedKernel {
     n_v: usize,
     n_dir: usize,
     data: Vec<f32>,
-    /// The once-scattered part of `data` (see [`ScatterTable::exits_single`]), empty when
-    /// F did not keep it.
-    single: Vec<f32>,
     /// Per incident bin and offset (`[inc * cells + off]`), the flux per colour F sends
     /// there (per unit area).
     flux: Vec<[f64; 3]>,
@@ -30,13 +37,19 @@ pub struct FoldedKernel {
 }
 
 impl FoldedKernel {
-    /// F folded onto `surface`'s period and winding.
-    pub fn new(f: &ScatterTable, surface: &YarnSurface) -> FoldedKernel {
+    /// F's `part` folded onto `surface`'s period and winding.
+    ///
+    /// # Panics
+    /// For [`Part::Single`] if F did not keep its first order apart.
+    pub fn new(f: &ScatterTable, surface: &YarnSurface, part: Part) -> FoldedKernel {
         let (n_u, n_v, n_dir) = (surface.n_u, surface.n_v, f.grid.len());
         assert_eq!(f.n_u, n_u, "F and the surface grid must agree on u cells");
+        assert!(
+            part == Part::All || f.has_single(),
+            "F's first order must be kept apart (ScatterSettings::single_apart)"
+        );
         let m = n_dir * 3;
         let mut data = vec![0.0f32; n_dir * n_u * n_v * m];
-        let mut single = vec![0.0f32; if f.has_single() { data.len() } else { 0 }];
         let half = (f.n_v / 2) as i64;
         let add = |dst: &mut [f32], src: &[f32]| dst.iter_mut().zip(src).for_each(|(d, s)| *d += s);
         for inc in 0..n_dir {
@@ -49,10 +62,11 @@ impl FoldedKernel {
                 for j in 0..f.n_v {
                     let dv = (j as i64 - half).rem_euclid(n_v as i64) as usize;
                     let at = ((inc * n_u + du_tube) * n_v + dv) * m;
-                    add(&mut data[at..at + m], &f.exits(inc, du, j));
-                    if f.has_single() {
-                        add(&mut single[at..at + m], &f.exits_single(inc, du, j));
-                    }
+                    let exits = match part {
+                        Part::All => f.exits(inc, du, j),
+                        Part::Single => f.exits_single(inc, du, j),
+                    };
+                    add(&mut data[at..at + m], &exits);
                 }
             }
         }
@@ -91,7 +105,6 @@ impl FoldedKernel {
             n_v,
             n_dir,
             data,
-            single,
             flux,
             significant,
             reached,
@@ -128,27 +141,40 @@ impl FoldedScatter {
     /// F folded onto `surface` alone, on a kernel of its own.
     #[cfg(any(test, feature = "internals"))]
     pub fn new(f: &ScatterTable, surface: &YarnSurface) -> FoldedScatter {
-        FoldedScatter::on_kernel(Arc::new(FoldedKernel::new(f, surface)), f, surface)
+        FoldedScatter::on_kernel(
+            Arc::new(FoldedKernel::new(f, surface, Part::All)),
+            f,
+            surface,
+        )
     }
 
     /// F of `tables[yarn type]` folded onto every one of `surfaces`, one kernel per type,
     /// period and winding.
     pub fn onto(tables: &[ScatterTable], surfaces: &[YarnSurface]) -> Vec<FoldedScatter> {
-        let mut kernels: Vec<(KernelKey, Arc<FoldedKernel>)> = Vec::new();
-        surfaces
-            .iter()
-            .map(|s| {
-                let f = &tables[s.yarn_type];
-                let key = (s.yarn_type, s.n_u, s.n_v, s.u_along_x);
-                let kernel = match kernels.iter().find(|(k, _)| *k == key) {
-                    Some((_, kern)) => kern.clone(),
-                    None => {
-                        let kern = Arc::new(FoldedKernel::new(f, s));
-                        kernels.push((key, kern.clone()));
-                        kern
-                    }
-                };
-                FoldedScatter::on_kernel(kernel, f, s)
+        (kernels(tables, surfaces, Part::All)
+            .into_iter()
+            .zip(surfaces))
+        .map(|(kernel, s)| FoldedScatter::on_kernel(kernel, &tables[s.yarn_type], s))
+        .collect()
+    }
+
+    /// `scatters` (folded by [`onto`](FoldedScatter::onto)) on kernels of F's `part`, their
+    /// area factors kept (they are F's whole, as the light it lets out is). The old kernels
+    /// are dropped before the new are made, so that one set is held at a time.
+    pub fn refold(
+        scatters: Vec<FoldedScatter>,
+        tables: &[ScatterTable],
+        surfaces: &[YarnSurface],
+        part: Part,
+    ) -> Vec<FoldedScatter> {
+        let scales: Vec<_> = (scatters.into_iter())
+            .map(|s| (s.entry_scale, s.exit_scale))
+            .collect();
+        (kernels(tables, surfaces, part).into_iter().zip(scales))
+            .map(|(kernel, (entry_scale, exit_scale))| FoldedScatter {
+                kernel,
+                entry_scale,
+                exit_scale,
             })
             .collect()
     }
@@ -242,21 +268,35 @@ impl FoldedScatter {
         &self.kernel.data[self.span(inc, du, dv)]
     }
 
-    /// Where [`slice`](FoldedScatter::slice) lies in `data` (and in `single`).
+    /// Where [`slice`](FoldedScatter::slice) lies in `data`.
     fn span(&self, inc: usize, du: usize, dv: usize) -> std::ops::Range<usize> {
         let k = &self.kernel;
         let m = k.n_dir * 3;
         let at = ((inc * k.n_u + du) * k.n_v + dv) * m;
         at..at + m
     }
+}
 
-    /// Whether F's first order was kept apart.
-    pub(crate) fn has_single(&self) -> bool {
-        !self.kernel.single.is_empty()
-    }
-
-    /// The once-scattered part of [`slice`](FoldedScatter::slice).
-    pub(crate) fn slice_single(&self, inc: usize, du: usize, dv: usize) -> &[f32] {
-        &self.kernel.single[self.span(inc, du, dv)]
-    }
+/// F's `part` of `tables[yarn type]` folded onto `surfaces`: each one's kernel, one per
+/// type, period and winding.
+fn kernels(
+    tables: &[ScatterTable],
+    surfaces: &[YarnSurface],
+    part: Part,
+) -> Vec<Arc<FoldedKernel>> {
+    let mut made: Vec<(KernelKey, Arc<FoldedKernel>)> = Vec::new();
+    surfaces
+        .iter()
+        .map(|s| {
+            let key = (s.yarn_type, s.n_u, s.n_v, s.u_along_x);
+            match made.iter().find(|(k, _)| *k == key) {
+                Some((_, kernel)) => kernel.clone(),
+                None => {
+                    let kernel = Arc::new(FoldedKernel::new(&tables[s.yarn_type], s, part));
+                    made.push((key, kernel.clone()));
+                    kernel
+                }
+            }
+        })
+        .collect()
 }

@@ -32,10 +32,10 @@ pub use arriving::arriving_in;
 pub use basis::{BLOCK_BYTES, Basis, ByBlocks, LightRows, gram};
 pub(crate) use basis::{read_gram, write_gram};
 pub use bounces::{Bounces, between_yarns};
-pub use folded::FoldedScatter;
+pub use folded::{FoldedScatter, Part};
 #[cfg(any(test, feature = "internals"))]
 pub use in_yarn::in_yarn;
-pub use in_yarn::{Orders, in_yarn_with};
+pub use in_yarn::{in_yarn_in, in_yarn_with};
 pub use sights::{Sight, trace_sights};
 pub use through::{through_in, trace_through};
 
@@ -98,6 +98,19 @@ pub struct TransportInputs<'a> {
     pub light_grid: DirGrid,
     pub dir_grid: DirGrid,
     pub radii: &'a [f32],
+}
+
+impl<'a> TransportInputs<'a> {
+    /// The same inputs on another folding of F (all of it, or its first order alone).
+    pub fn with_folded<'b>(&self, folded: &'b [FoldedScatter]) -> TransportInputs<'b>
+    where
+        'a: 'b,
+    {
+        TransportInputs {
+            folded: folded.iter().collect(),
+            ..*self
+        }
+    }
 }
 
 /// Polar angles of a local direction, phi in `[0, 2 pi)`.

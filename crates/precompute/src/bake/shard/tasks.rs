@@ -72,7 +72,8 @@ pub fn tasks(
     let crossings =
         |c: usize| (plan.contexts[c].weave.n_ends * plan.contexts[c].weave.n_picks) as u64;
     let share = |mine: &[usize], light: bool| {
-        let seconds: f64 = mine.iter().map(|&c| costs.context_seconds[c]).sum();
+        // From +0 (a float sum of nothing is -0, which prints as "-0 s").
+        let seconds = (mine.iter()).fold(0.0, |s, &c| s + costs.context_seconds[c]);
         let memory = task_memory(&costs, &plan, mine, !light);
         Task {
             shard: Shard { index: 0, of },
