@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 pub const MAGIC: [u8; 8] = *b"CLTHPART";
 
 /// The part format's version, raised with any change to its bytes.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// Magic, version, header length.
 const PREAMBLE: usize = 8 + 4 + 4;
@@ -204,6 +204,13 @@ impl PayloadWriter {
             .for_each(|x| self.bytes.extend_from_slice(&x.to_le_bytes()));
     }
 
+    /// A length, then the values (raw bits, such as f16's).
+    pub fn u16s(&mut self, v: &[u16]) {
+        self.u64(v.len() as u64);
+        v.iter()
+            .for_each(|x| self.bytes.extend_from_slice(&x.to_le_bytes()));
+    }
+
     /// A length, then the values.
     pub fn f64s(&mut self, v: &[f64]) {
         self.u64(v.len() as u64);
@@ -290,6 +297,15 @@ impl<'a> PayloadReader<'a> {
             .collect();
         finite(v.iter().all(|x| x.is_finite()), at, what)?;
         Ok(v)
+    }
+
+    /// An array of raw 16-bit values; what they mean is the caller's to check.
+    pub fn u16s(&mut self, what: &str) -> Result<Vec<u16>, PartError> {
+        let n = self.count(2, what)?;
+        let s = self.take(2 * n, what)?;
+        Ok(s.chunks_exact(2)
+            .map(|c| u16::from_le_bytes([c[0], c[1]]))
+            .collect())
     }
 
     /// An array of finite values (a bake writes no other).

@@ -11,6 +11,7 @@ mod atan;
 mod bake;
 mod brdf;
 mod colour;
+mod halves;
 mod mask;
 #[cfg(any(test, feature = "internals"))]
 #[doc(hidden)]

@@ -10,10 +10,10 @@
 //! albedo 1 the deposits telescope to exactly the entering flux, so the estimator is
 //! energy-conserving by construction (up to Russian roulette, which is unbiased).
 
-use std::borrow::Cow;
 use std::ops::Range;
 
 use glam::Vec3;
+use half::f16;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
@@ -23,6 +23,7 @@ use cloth_formats::part::{PartError, PayloadReader, PayloadWriter};
 use cloth_optics::{Medium, projected_solid_angle, sample_in_bin};
 
 use crate::atan::atan2_fast;
+use crate::halves::Halves;
 
 /// How finely F is sampled and how hard the photons work.
 #[derive(Clone, Copy, Debug)]
@@ -45,8 +46,8 @@ pub struct ScatterSettings {
 
 /// F as a dense table `[incident][du][dv][exit][colour]`, outgoing radiance per unit
 /// entering flux. Directions are outward, in the local frame (Z normal, Y along the yarn).
-/// Only the traced incidence bins are held; the others are read through the mirror that
-/// maps a traced one onto them (a quarter of the memory on the paper's grid).
+/// Only the traced incidence bins are held, in f16 ([`Halves`]); the others are read through
+/// the mirror that maps a traced one onto them (a quarter of the memory on the paper's grid).
 #[derive(Clone, Debug)]
 pub struct ScatterTable {
     pub grid: DirGrid,
@@ -55,13 +56,13 @@ pub struct ScatterTable {
     pub dv: f32,
     pub radius: f32,
     /// The traced bins' slices, in the order of `traced_incidences`.
-    data: Vec<f32>,
+    data: Halves,
     /// Per incidence bin, where its values are read.
     sources: Vec<Source>,
     /// The part of `data` scattered exactly once, same layout, when asked for
     /// (`single_apart`; else empty): the bake may compute that order of the direct light
     /// exactly on the cell's own tubes (`single.rs`) and take it out of F there.
-    single: Vec<f32>,
+    single: Halves,
     /// Per incidence bin: the fraction of entering flux per colour that leaves the yarn after
     /// scattering at least once.
     pub exit_fraction: Vec<[f32; 3]>,
@@ -78,26 +79,29 @@ impl ScatterTable {
     }
 
     /// The slice of one incidence bin.
-    pub fn incident(&self, inc: usize) -> Cow<'_, [f32]> {
+    pub fn incident(&self, inc: usize) -> Vec<f32> {
         self.values_of(&self.data, inc, 0..self.n_u * self.n_v)
     }
 
     /// Radiance values `[exit][colour]` for one incidence bin and cell offset (`du` in
     /// `0..n_u`, `dv` index in `0..n_v` with the entry cell at `n_v / 2`).
-    pub fn exits(&self, inc: usize, du: usize, dv: usize) -> Cow<'_, [f32]> {
+    pub fn exits(&self, inc: usize, du: usize, dv: usize) -> Vec<f32> {
         let cell = du * self.n_v + dv;
         self.values_of(&self.data, inc, cell..cell + 1)
     }
 
     /// Values `[cell][exit][colour]` of bin `inc` over the cell offsets `cells` (`du * n_v +
-    /// dv`) from `values` (`data` or `single`): borrowed for a traced bin, mirrored for the
-    /// others.
-    fn values_of<'a>(&self, values: &'a [f32], inc: usize, cells: Range<usize>) -> Cow<'a, [f32]> {
+    /// dv`) from `values` (`data` or `single`), mirrored for a bin that is not traced.
+    fn values_of(&self, values: &Halves, inc: usize, cells: Range<usize>) -> Vec<f32> {
         let (n_dir, m) = (self.grid.len(), self.grid.len() * 3);
         let src = self.sources[inc];
-        let base = src.slot * self.slice_len();
+        let (slot, scale) = values.slot(src.slot, self.slice_len());
+        let decode = |h: &f16| h.to_f32() * scale;
         if !src.fx && !src.fy {
-            return Cow::Borrowed(&values[base + cells.start * m..base + cells.end * m]);
+            return slot[cells.start * m..cells.end * m]
+                .iter()
+                .map(decode)
+                .collect();
         }
         let n_phi = self.grid.n_phi as usize;
         let mirror = |d: usize| mirror_dir(d, n_phi, src.fx, src.fy);
@@ -110,13 +114,15 @@ impl ScatterTable {
                 du
             };
             let dv = if src.fy { self.n_v - 1 - dv } else { dv };
-            let from = &values[base + (du * self.n_v + dv) * m..][..m];
+            let from = &slot[(du * self.n_v + dv) * m..][..m];
             for e in 0..n_dir {
                 let e2 = mirror(e) * 3;
-                dst[e * 3..e * 3 + 3].copy_from_slice(&from[e2..e2 + 3]);
+                for (d, h) in dst[e * 3..e * 3 + 3].iter_mut().zip(&from[e2..e2 + 3]) {
+                    *d = decode(h);
+                }
             }
         }
-        Cow::Owned(out)
+        out
     }
 
     /// Whether the once-scattered part is kept apart.
@@ -128,7 +134,7 @@ impl ScatterTable {
     ///
     /// # Panics
     /// If it was not kept apart ([`ScatterSettings::single_apart`]).
-    pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> Cow<'_, [f32]> {
+    pub fn exits_single(&self, inc: usize, du: usize, dv: usize) -> Vec<f32> {
         let cell = du * self.n_v + dv;
         self.values_of(&self.single, inc, cell..cell + 1)
     }
@@ -180,37 +186,47 @@ impl ScatterTable {
         let n_dir = grid.len();
         let slice = settings.n_u * n_v * n_dir * 3;
         let traced = traced_incidences(grid);
-        let results: Vec<(usize, Incidence)> = traced
+        // Each bin in f16 as it is traced, so that F is never whole in f32.
+        let results: Vec<(usize, Incidence, [Halves; 2])> = traced
             .par_iter()
             .map(|&inc| {
-                let r = trace_incidence(medium, &grid, settings, n_v, inc);
+                let mut r = trace_incidence(medium, &grid, settings, n_v, inc);
                 tick();
-                (inc, r)
+                let halves = [&mut r.data, &mut r.single].map(|v| {
+                    let h = if v.is_empty() {
+                        Halves::default()
+                    } else {
+                        Halves::of(v)
+                    };
+                    *v = Vec::new();
+                    h
+                });
+                (inc, r, halves)
             })
             .collect();
-        let single_len = if settings.single_apart {
-            traced.len() * slice
-        } else {
-            0
-        };
         let mut table = ScatterTable {
             grid,
             n_u: settings.n_u,
             n_v,
             dv: settings.dv,
             radius: medium.radius,
-            data: vec![0.0; traced.len() * slice],
+            data: Halves::with_capacity(traced.len(), slice),
             sources: sources(grid, &traced),
-            single: vec![0.0; single_len],
+            single: Halves::with_capacity(
+                if settings.single_apart {
+                    traced.len()
+                } else {
+                    0
+                },
+                slice,
+            ),
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
             transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
-        for (slot, (inc, r)) in results.into_iter().enumerate() {
-            table.data[slot * slice..(slot + 1) * slice].copy_from_slice(&r.data);
-            if settings.single_apart {
-                table.single[slot * slice..(slot + 1) * slice].copy_from_slice(&r.single);
-            }
+        for (inc, r, [data, single]) in results {
+            table.data.append(data);
+            table.single.append(single);
             table.exit_fraction[inc] = r.exit;
             table.lost_fraction[inc] = r.lost;
             table.transmitted_fraction[inc] = r.transmitted;
@@ -231,9 +247,9 @@ impl ScatterTable {
         w.u32(u32::from(self.has_single()));
         let slice = self.slice_len();
         for (slot, inc) in traced_incidences(self.grid).into_iter().enumerate() {
-            w.f32s(&self.data[slot * slice..(slot + 1) * slice]);
+            self.data.write_slot(slot, slice, w);
             if self.has_single() {
-                w.f32s(&self.single[slot * slice..(slot + 1) * slice]);
+                self.single.write_slot(slot, slice, w);
             }
             let fractions = [
                 self.exit_fraction[inc],
@@ -270,22 +286,17 @@ impl ScatterTable {
             n_v,
             dv,
             radius,
-            data: Vec::new(),
+            data: Halves::default(),
             sources: Vec::new(),
-            single: Vec::new(),
+            single: Halves::default(),
             exit_fraction: vec![[0.0; 3]; n_dir],
             lost_fraction: vec![[0.0; 3]; n_dir],
             transmitted_fraction: vec![[0.0; 3]; n_dir],
         };
         let traced = traced_incidences(grid);
         table.sources = sources(grid, &traced);
-        let put = |to: &mut Vec<f32>, r: &mut PayloadReader| {
-            let v = r.f32s("an incidence bin of F")?;
-            if v.len() != slice {
-                return Err(r.error(format!("F's bin holds {} values, not {slice}", v.len())));
-            }
-            to.extend_from_slice(&v);
-            Ok(())
+        let put = |to: &mut Halves, r: &mut PayloadReader| {
+            to.read_slot(r, slice, "an incidence bin of F")
         };
         for &inc in &traced {
             put(&mut table.data, r)?;
@@ -684,6 +695,30 @@ mod tests {
         }
     }
 
+    /// F held in f16 is the f32 it was traced as, within 2^-11 of each value (of 2^-39 of the
+    /// bin's largest below 2^-29 of it: `halves.rs`), in both parts; and not every value is exact (else the test would not see the rounding it bounds).
+    #[test]
+    fn f_in_f16_is_within_its_rounding_of_the_f32_traced() {
+        let (grid, s) = (DirGrid::new(3, 8), settings(200, true));
+        let f = ScatterTable::compute(&MEDIUM, grid, &s);
+        let mut inexact = 0;
+        for (slot, inc) in traced_incidences(grid).into_iter().enumerate() {
+            let traced = trace_incidence(&MEDIUM, &grid, &s, f.n_v, inc);
+            for (held, exact) in [(&f.data, &traced.data), (&f.single, &traced.single)] {
+                let (back, scale) = held.slot(slot, f.slice_len());
+                let max = exact.iter().fold(0f32, |m, x| m.max(x.abs()));
+                assert!(max > 0.0, "bin {inc} holds nothing");
+                for (h, &x) in back.iter().zip(exact) {
+                    let err = (h.to_f32() * scale - x).abs();
+                    let bound = (x * 2f32.powi(-11)).max(max * 2f32.powi(-39));
+                    assert!(err <= bound, "bin {inc}: {x} held as {h}");
+                    inexact += usize::from(err > 0.0);
+                }
+            }
+        }
+        assert!(inexact > 0);
+    }
+
     /// What a part file carries of F reads back bit for bit: with and without the mirror
     /// symmetries (8 and 6 phi bins), with and without the once-scattered part.
     #[test]
@@ -697,9 +732,8 @@ mod tests {
             let mut r = PayloadReader::new(&bytes);
             let back = ScatterTable::read(&mut r).unwrap();
             r.finish().unwrap();
-            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&back.data), bits(&f.data), "{phi} phi bins");
-            assert_eq!(bits(&back.single), bits(&f.single));
+            assert_eq!(back.data, f.data, "{phi} phi bins");
+            assert_eq!(back.single, f.single);
             assert_eq!(back.exit_fraction, f.exit_fraction);
             assert_eq!(back.lost_fraction, f.lost_fraction);
             assert_eq!(back.transmitted_fraction, f.transmitted_fraction);

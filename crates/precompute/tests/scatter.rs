@@ -228,8 +228,9 @@ fn thick_cylinder_reflects_like_a_half_space() {
 }
 
 /// The once-scattered part kept apart leaves F as it was, bit for bit; it is F's first
-/// order: in proportion to the albedo (channel 1 has half of channel 0's, exactly), while
-/// the rest, two orders and more, has at most its square (a quarter).
+/// order: in proportion to the albedo (channel 1 has half of channel 0's), while
+/// the rest, two orders and more, has at most its square (a quarter), within the f16 that F
+/// is held in (2^-11 of each value).
 #[test]
 fn the_first_order_kept_apart_is_fs_part_linear_in_the_albedo() {
     let m = medium(0.8, 0.0);
@@ -254,11 +255,11 @@ fn the_first_order_kept_apart_is_fs_part_linear_in_the_albedo() {
                 );
                 for (all, once) in all.chunks(3).zip(apart.exits_single(inc, du, dv).chunks(3)) {
                     once_total += f64::from(once[0]);
-                    assert!(once[0] <= all[0] * (1.0 + 1e-5), "once {once:?} of {all:?}");
-                    assert!((once[1] - 0.5 * once[0]).abs() <= 1e-6 * once[0]);
+                    assert!(once[0] <= all[0] * (1.0 + 1e-3), "once {once:?} of {all:?}");
+                    assert!((once[1] - 0.5 * once[0]).abs() <= 1e-3 * once[0] + 1e-9);
                     let rest = [all[0] - once[0], all[1] - once[1]];
                     assert!(
-                        rest[1] <= 0.25 * rest[0] + 1e-5 * all[0],
+                        rest[1] <= 0.25 * rest[0] + 2e-3 * all[0],
                         "{all:?} {once:?}"
                     );
                 }

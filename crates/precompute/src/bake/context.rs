@@ -10,6 +10,7 @@ use super::progress::{L3_GFLOP, Progress, Stages};
 use super::stages::{self, Coefficients, Scattering, TypeOptics};
 use super::{BakeError, BakeOptions, geometry, grid_of};
 use crate::brdf::average_by_crossing;
+use crate::halves::Halves;
 use crate::mask::ShadowMasks;
 use crate::settings::BakeConfig;
 use crate::transport::{
@@ -187,11 +188,12 @@ pub(super) fn bake_context(
 }
 
 /// One key's pieces as a context's bake gives them: the warp piece and the weft piece
-/// (`[iu][r][view][k][c]` each) of both tables, and the BRDF of the key's crossing.
+/// (`[iu][r][view][k][c]` each, in f16: the bake holds every key's to the end) of both
+/// tables, and the BRDF of the key's crossing.
 pub(super) struct KeptPiece {
     pub key: u32,
-    pub l2: [Vec<f32>; 2],
-    pub l3: [Vec<f32>; 2],
+    pub l2: [Halves; 2],
+    pub l3: [Halves; 2],
     pub brdf: Vec<f32>,
 }
 
@@ -242,8 +244,8 @@ pub(super) fn kept_pieces(
             }
             KeptPiece {
                 key,
-                l2: [0, 1].map(|half| mean(&done.coefficients.l2, half)),
-                l3: [0, 1].map(|half| mean(&done.coefficients.l3, half)),
+                l2: [0, 1].map(|half| Halves::of(&mean(&done.coefficients.l2, half))),
+                l3: [0, 1].map(|half| Halves::of(&mean(&done.coefficients.l3, half))),
                 brdf,
             }
         })
@@ -253,7 +255,8 @@ pub(super) fn kept_pieces(
 /// The stored pieces, filled key by key: key `k`'s warp piece is stored piece `2 k`, its
 /// weft piece `2 k + 1`.
 pub(super) struct StoredPieces {
-    pub coefficients: Coefficients,
+    l2: Vec<Halves>,
+    l3: Vec<Halves>,
     /// Per key, the BRDF of its crossing.
     brdf: Vec<Vec<f32>>,
 }
@@ -262,10 +265,8 @@ impl StoredPieces {
     pub fn new(plan: &KeyedPlan) -> StoredPieces {
         let n = 2 * plan.n_keys;
         StoredPieces {
-            coefficients: Coefficients {
-                l2: vec![Vec::new(); n],
-                l3: vec![Vec::new(); n],
-            },
+            l2: vec![Halves::default(); n],
+            l3: vec![Halves::default(); n],
             brdf: vec![Vec::new(); plan.n_keys],
         }
     }
@@ -274,9 +275,19 @@ impl StoredPieces {
         let k = p.key as usize;
         let [l2w, l2f] = p.l2;
         let [l3w, l3f] = p.l3;
-        (self.coefficients.l2[2 * k], self.coefficients.l2[2 * k + 1]) = (l2w, l2f);
-        (self.coefficients.l3[2 * k], self.coefficients.l3[2 * k + 1]) = (l3w, l3f);
+        (self.l2[2 * k], self.l2[2 * k + 1]) = (l2w, l2f);
+        (self.l3[2 * k], self.l3[2 * k + 1]) = (l3w, l3f);
         self.brdf[k] = p.brdf;
+    }
+
+    /// The coefficients of both tables in f32, the f16 dropped piece by piece.
+    pub fn coefficients(&mut self) -> Coefficients {
+        let f32s =
+            |v: &mut Vec<Halves>| std::mem::take(v).into_iter().map(|h| h.to_f32()).collect();
+        Coefficients {
+            l2: f32s(&mut self.l2),
+            l3: f32s(&mut self.l3),
+        }
     }
 
     /// The draft's cell-averaged BRDF: its keys' crossings' BRDFs, each weighed by the

@@ -127,14 +127,19 @@ pub fn estimate(weave: &ResolvedWeave, opts: &BakeOptions) -> Result<Estimate, B
     }
     let plan = super::plan_of(weave, opts);
     let c = costs(weave, opts, &plan);
-    let memory_bytes = [
-        c.context_memory.iter().copied().max().unwrap_or(0),
-        c.f_memory,
-        c.stored_memory,
-        c.geometry_memory,
-    ]
-    .into_iter()
-    .fold(0u64, u64::saturating_add);
+    // The contexts peak with the stored pieces so far (f16) beside them; the table's
+    // assembly holds them in f32 as well, and what the writer makes of them.
+    let pieces = c
+        .context_memory
+        .iter()
+        .copied()
+        .max()
+        .unwrap_or(0)
+        .saturating_add(c.stored_memory)
+        .max(c.stored_memory.saturating_mul(7) / 2);
+    let memory_bytes = [pieces, c.f_memory, c.geometry_memory]
+        .into_iter()
+        .fold(0u64, u64::saturating_add);
     let (table_bytes, photon_paths) = (c.table_bytes, c.photon_paths);
     if photon_paths > MAX_PHOTON_PATHS {
         return Err(BakeError::TooMuchWork {
@@ -184,7 +189,7 @@ pub(crate) struct Costs {
     pub context_seconds: Vec<f64>,
     /// F of every yarn type (its traced bins).
     pub f_memory: u64,
-    /// The stored pieces' coefficients of both tables in f32.
+    /// The stored pieces' coefficients of both tables in f16.
     pub stored_memory: u64,
     /// The draft's geometry as built and as written.
     pub geometry_memory: u64,
@@ -235,7 +240,7 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
     // cell sees along each direction (a sight of 48 bytes, and four of 52 through its
     // yarn), the context's geometry and its BRDF per crossing; with F traced per yarn type
     // (its window at most 8 crossings of rows each side), the stored pieces' coefficients
-    // of both tables in f32, and the draft's geometry as built and as written.
+    // of both tables in f16, and the draft's geometry as built and as written.
     // Where the renderer integrates L2's first order a block of the table's L2 (orders from
     // two on; all of it where it fits one block of the arriving light) is held beside the
     // whole through the Gram pass and the projection.
@@ -341,18 +346,19 @@ pub(crate) fn costs(weave: &ResolvedWeave, opts: &BakeOptions, plan: &KeyedPlan)
         context_memory,
         gram_memory,
         context_seconds,
-        // F holds its traced bins alone (a quarter of them on the paper's grid), and its
-        // first order apart where that is computed elsewhere.
+        // F holds its traced bins alone (a quarter of them on the paper's grid) in f16 (six
+        // bytes per exit of three colours), and its first order apart where that is computed
+        // elsewhere.
         f_memory: mul(&[
             1 + u64::from(opts.exact_first_order || at_render),
             types,
             crate::scatter::ScatterTable::traced_bins(grid_of(weave)) as u64,
             n_dir,
-            12,
+            6,
             b.u_cells.into(),
             f_window,
         ]),
-        stored_memory: mul(&[2, rows, rank, 4]),
+        stored_memory: mul(&[2, rows, rank, 2]),
         geometry_memory: mul(&[size.vertices, 48, 2]),
         optics_seconds: photon_paths as f64 * SECONDS_PER_PHOTON_PATH
             + colours as f64 * SECONDS_PER_COLOUR * solve_scale,

@@ -208,7 +208,7 @@ pub(super) fn assemble(
         optics: &p.optics,
         basis: &basis,
         brdf: kept.brdf(&p.plan),
-        coefficients: kept.coefficients,
+        coefficients: kept.coefficients(),
         energy_lost: p.f.energy_lost,
         l2_truncation: figures.l2(),
         arriving_truncation: figures.arriving(),

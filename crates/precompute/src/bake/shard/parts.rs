@@ -12,6 +12,7 @@ use super::{Job, ShardError, Step};
 use crate::bake::context::KeptPiece;
 use crate::bake::passes::{ContextDone, Prepared};
 use crate::bake::stages::Scattering;
+use crate::halves::Halves;
 use crate::scatter::ScatterTable;
 use crate::transport::{Basis, read_gram};
 
@@ -236,7 +237,9 @@ pub(super) fn write_done(d: &ContextDone, w: &mut PayloadWriter) {
     w.u64(d.pieces.len() as u64);
     for p in &d.pieces {
         w.u32(p.key);
-        p.l2.iter().chain(&p.l3).for_each(|v| w.f32s(v));
+        p.l2.iter()
+            .chain(&p.l3)
+            .for_each(|v| v.write_slot(0, v.len(), w));
         w.f32s(&p.brdf);
     }
 }
@@ -267,17 +270,17 @@ pub(super) fn read_done(
         if key != k.key {
             return Err(r.error(format!("key {key} where the plan keeps {}", k.key)));
         }
-        let mut four = Vec::with_capacity(4);
-        for _ in 0..4 {
-            four.push(r.f32s("a stored piece")?);
+        let mut four: [Halves; 4] = Default::default();
+        for h in &mut four {
+            h.read_slot(r, piece, "a stored piece")?;
         }
         let brdf = r.f32s("a BRDF")?;
-        let [l2w, l2f, l3w, l3f]: [Vec<f32>; 4] = four.try_into().expect("four pieces");
-        if [&l2w, &l2f, &l3w, &l3f].iter().any(|v| v.len() != piece) || brdf.len() != brdf_len {
+        if brdf.len() != brdf_len {
             return Err(r.error(format!(
-                "key {key}'s pieces or BRDF are not of the weave's grids ({piece} and {brdf_len} values)"
+                "key {key}'s BRDF is not of the weave's grids ({brdf_len} values)"
             )));
         }
+        let [l2w, l2f, l3w, l3f] = four;
         pieces.push(KeptPiece {
             key,
             l2: [l2w, l2f],

@@ -123,11 +123,11 @@ pub fn tasks(
             "merge",
             vec![single(
                 whole.table_bytes as f64 * SECONDS_PER_TABLE_BYTE,
-                // The parts as read, their pieces decoded, and the writer's work on them:
-                // 3.1-3.3 times the pieces in f32 besides the table and the geometry
-                // (0.89 GB on draft 04, 2.76 GB on the overshot, at the defaults).
+                // The parts as read and their pieces (both f16), the pieces in f32 and the
+                // writer's work on them: about 6 times the pieces in f16 besides the table
+                // and the geometry.
                 PROCESS_BASE_BYTES
-                    + 7 * costs.stored_memory / 2
+                    + 6 * costs.stored_memory
                     + costs.geometry_memory
                     + whole.table_bytes,
             )],
