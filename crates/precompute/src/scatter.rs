@@ -695,8 +695,9 @@ mod tests {
         }
     }
 
-    /// F held in f16 is the f32 it was traced as, within 2^-11 of each value (of 2^-39 of the
-    /// bin's largest below 2^-29 of it: `halves.rs`), in both parts; and not every value is exact (else the test would not see the rounding it bounds).
+    /// F held in f16 is the f32 it was traced as, within 2^-11 of each value (2^-39 of the
+    /// bin's largest below 2^-29 of it: `halves.rs`), in both parts; and not every value is
+    /// exact (else the test would not see the rounding it bounds).
     #[test]
     fn f_in_f16_is_within_its_rounding_of_the_f32_traced() {
         let (grid, s) = (DirGrid::new(3, 8), settings(200, true));

@@ -17,10 +17,10 @@ pub enum Part {
     Single,
 }
 
-/// F (or its first order, [`Part`]) of one yarn type folded onto a yarn period of `n_v` rows and one `u` winding:
-/// `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v` cell offsets. It
-/// depends on the yarn only through its type, period and winding, so the yarns alike in
-/// those share one (a window's warp ends do): it is as large as the yarn's L2.
+/// F (or its first order, [`Part`]) of one yarn type folded onto a yarn period of `n_v` rows
+/// and one `u` winding: `[incident][du][dv][exit][colour]` with `du in 0..n_u`, `dv in 0..n_v`
+/// cell offsets. It depends on the yarn only through its type, period and winding, so the
+/// yarns alike in those share one (a window's warp ends do): it is as large as the yarn's L2.
 pub struct FoldedKernel {
     n_u: usize,
     n_v: usize,
