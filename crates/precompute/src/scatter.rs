@@ -192,14 +192,9 @@ impl ScatterTable {
             .map(|&inc| {
                 let mut r = trace_incidence(medium, &grid, settings, n_v, inc);
                 tick();
-                let halves = [&mut r.data, &mut r.single].map(|v| {
-                    let h = if v.is_empty() {
-                        Halves::default()
-                    } else {
-                        Halves::of(v)
-                    };
-                    *v = Vec::new();
-                    h
+                let halves = [&mut r.data, &mut r.single].map(|v| match std::mem::take(v) {
+                    v if v.is_empty() => Halves::default(),
+                    v => Halves::of(&v),
                 });
                 (inc, r, halves)
             })
